@@ -1,0 +1,72 @@
+# libifpm front door. The real build is meson (meson.build); this file installs what the build
+# needs, configures the build directories and runs them.
+#
+#   make            build the library, examples and tests (build/)
+#   make check      all tests: release build, ASan+UBSan build, bounded fuzz run
+#   make demo       the paper's tables and the short accuracy/cost table
+#   make bench      the full accuracy/cost sweep (CSV + PNG in out/)
+#   make doc        Doxygen HTML in build/doc/html
+#   make install    PREFIX=/usr/local by default
+
+PREFIX ?= /usr/local
+BUILD ?= build
+ASAN_BUILD ?= build-asan
+FUZZ_BUILD ?= build-fuzz
+FUZZ_SECONDS ?= 60
+# Debian's interpreter, which has python3-numpy (a python3 earlier on PATH may not).
+PYTHON ?= /usr/bin/python3
+
+BUILD_PACKAGES = gcc g++ make meson ninja-build pkg-config libgsl-dev libnanoflann-dev \
+                 libcmocka-dev gfortran python3 python3-numpy libinih-dev libmuparser-dev
+CHECK_PACKAGES = $(BUILD_PACKAGES) clang libclang-rt-14-dev
+DEMO_PACKAGES = $(BUILD_PACKAGES) gnuplot-nox
+DOC_PACKAGES = $(BUILD_PACKAGES) doxygen
+
+MESON_OPTIONS = --buildtype=release --werror -Dpython_interpreter=$(PYTHON)
+
+.PHONY: all deps check demo bench doc install clean
+
+all: $(BUILD)/build.ninja
+	meson compile -C $(BUILD)
+
+deps:
+	@sh tools/install-deps.sh $(BUILD_PACKAGES)
+
+$(BUILD)/build.ninja:
+	@sh tools/install-deps.sh $(BUILD_PACKAGES)
+	meson setup $(BUILD) $(MESON_OPTIONS) --prefix=$(PREFIX)
+
+$(ASAN_BUILD)/build.ninja:
+	meson setup $(ASAN_BUILD) --buildtype=debug --werror -Dpython_interpreter=$(PYTHON) \
+	  -Db_sanitize=address,undefined -Db_lundef=false -Dopenmp=disabled -Dfortran=disabled \
+	  -Dpython=disabled -Dcpp_args=-fsanitize=float-divide-by-zero -Dc_args=-fsanitize=float-divide-by-zero \
+	  -Dcpp_link_args=-fsanitize=float-divide-by-zero -Dc_link_args=-fsanitize=float-divide-by-zero
+
+$(FUZZ_BUILD)/build.ninja:
+	CC=clang CXX=clang++ meson setup $(FUZZ_BUILD) --buildtype=debugoptimized -Dfuzz=true \
+	  -Dtests=false -Dopenmp=disabled -Dfortran=disabled -Dpython=disabled \
+	  -Db_sanitize=address,undefined -Db_lundef=false -Dpython_interpreter=$(PYTHON)
+
+check:
+	@sh tools/install-deps.sh $(CHECK_PACKAGES)
+	@$(MAKE) --no-print-directory all
+	@sh tools/run-checks.sh $(BUILD) $(ASAN_BUILD) $(FUZZ_BUILD) $(FUZZ_SECONDS) $(PYTHON)
+
+demo: all
+	@sh tools/install-deps.sh $(DEMO_PACKAGES)
+	./$(BUILD)/examples/paper_tables
+
+bench: all
+	@sh tools/install-deps.sh $(DEMO_PACKAGES)
+	./$(BUILD)/examples/accuracy_cost --out out
+
+doc: $(BUILD)/build.ninja
+	@sh tools/install-deps.sh $(DOC_PACKAGES)
+	meson compile -C $(BUILD) doc
+
+install: all
+	meson configure $(BUILD) --prefix=$(PREFIX)
+	meson install -C $(BUILD) $(if $(DESTDIR),--destdir $(DESTDIR))
+
+clean:
+	rm -rf $(BUILD) $(ASAN_BUILD) $(FUZZ_BUILD) out

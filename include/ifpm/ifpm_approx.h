@@ -1,0 +1,135 @@
+/**
+ * @file ifpm_approx.h
+ * @brief Approximators: value and gradient of a field sampled on particles, by SPH, FPM or IFPM.
+ *
+ * The pattern is GSL's interpolation one, planned like FFTW:
+ * ifpm_approx_alloc() (cheap) -> ifpm_approx_set_param() -> ifpm_approx_init() (the plan:
+ * neighbour search, local systems, their factorisations and condition numbers) ->
+ * ifpm_approx_apply() as many times as wanted -> ifpm_approx_free().
+ * After the particles move, call ifpm_approx_init() again.
+ *
+ * Each method reduces to precomputed weights: value_i = sum_j a_ij f_j and
+ * grad_i = sum_j b_ij f_j over the particle's stencil, so apply costs one pass over the
+ * stencils whatever the method. A const approximator may be applied from several threads.
+ */
+#ifndef IFPM_APPROX_H
+#define IFPM_APPROX_H
+
+#include <stddef.h>
+#include <ifpm/ifpm_export.h>
+#include <ifpm/ifpm_kernel.h>
+#include <ifpm/ifpm_particles.h>
+
+IFPM_BEGIN_DECLS
+
+/** Opaque method type (a table of functions). */
+typedef struct ifpm_approx_type ifpm_approx_type;
+
+/** Plain SPH: f_i = sum_j f_j W(x_i-x_j) V_j, grad_i = sum_j f_j gradW(x_i-x_j) V_j (self included). */
+IFPM_API extern const ifpm_approx_type *ifpm_approx_sph;
+/** FPM (Liu, Xie & Liu 2005), eq. (4)/(5): basis W and dW/dx_d over the support, self included. */
+IFPM_API extern const ifpm_approx_type *ifpm_approx_fpm;
+/** IFPM (the paper), eq. (11)/(12): Taylor fit through the dim+1 nearest other particles. */
+IFPM_API extern const ifpm_approx_type *ifpm_approx_ifpm;
+
+/**
+ * @brief Look a method up by name: "sph", "fpm", "ifpm".
+ * @return the type, or NULL if name is NULL or unknown (IFPM_EINVAL in ifpm_last_error()).
+ */
+IFPM_API const ifpm_approx_type *ifpm_approx_type_by_name(const char *name);
+
+/** Opaque approximator. */
+typedef struct ifpm_approx ifpm_approx;
+
+/**
+ * @brief Allocate an approximator of method T in dim dimensions.
+ * @param T a method type
+ * @param dim 1, 2 or 3
+ * @param k kernel: required for sph and fpm (same dim), may be NULL for ifpm. The approximator
+ *          keeps its own copy; the caller may free k at once.
+ * @return the approximator, or NULL with the reason in ifpm_last_error(). Complexity O(1).
+ */
+IFPM_API ifpm_approx *ifpm_approx_alloc(const ifpm_approx_type *T, size_t dim, const ifpm_kernel *k);
+
+/** @brief Free an approximator and its plan; NULL is a no-op. */
+IFPM_API void ifpm_approx_free(ifpm_approx *a);
+
+/** @brief Name of the method, "sph", "fpm" or "ifpm" (NULL if a is NULL). */
+IFPM_API const char *ifpm_approx_name(const ifpm_approx *a);
+
+/** Parameters of an approximator (keys of ifpm_approx_set_param()). */
+typedef enum {
+  IFPM_PARAM_ORDER = 1,    /**< Taylor order: 1 (value and gradient), the only one supported; 2 is reserved */
+  IFPM_PARAM_COND_MAX = 2, /**< condition number (1-norm, scaled system) above which a particle's system is degenerate; default 1e8 */
+  IFPM_PARAM_THREADS = 3,  /**< OpenMP threads for init and apply; 0 = OpenMP default (the default) */
+  IFPM_PARAM_STRICT = 4,   /**< 1: a degenerate particle makes init fail with IFPM_ESING instead of falling back; default 0 */
+} ifpm_param;
+
+/**
+ * @brief Set a parameter. Takes effect at the next ifpm_approx_init().
+ * @return IFPM_SUCCESS; IFPM_EINVAL for NULL a, an unknown key or a value out of range
+ *         (ORDER other than 1, COND_MAX not finite or < 1, THREADS not a whole number >= 0,
+ *         STRICT not 0 or 1).
+ */
+IFPM_API int ifpm_approx_set_param(ifpm_approx *a, ifpm_param key, double value);
+
+/**
+ * @brief Read a parameter.
+ * @return IFPM_SUCCESS; IFPM_EINVAL for NULL a or value, or an unknown key.
+ */
+IFPM_API int ifpm_approx_get_param(const ifpm_approx *a, ifpm_param key, double *value);
+
+/**
+ * @brief Build the plan for particle set p: neighbours, local systems, weights, diagnostics.
+ *
+ * Complexity O(n log n) for the neighbour search plus O(n m dim^2) for n particles with m
+ * neighbours each. A previous plan is kept if init fails.
+ * @return IFPM_SUCCESS; IFPM_EINVAL for NULL; IFPM_EBADLEN if p's dim differs from a's;
+ *         IFPM_ESING in strict mode when a particle's system is degenerate (the message names it);
+ *         IFPM_EDOM if the positions span too large a range to square; IFPM_ENOMEM.
+ */
+IFPM_API int ifpm_approx_init(ifpm_approx *a, const ifpm_particles *p);
+
+/**
+ * @brief Apply the plan to a field.
+ * @param a an initialised approximator
+ * @param f n finite values at the particles (in the order of the particle set)
+ * @param value output, n values (may be NULL)
+ * @param grad output, n*dim gradient components, point-major (may be NULL)
+ * @return IFPM_SUCCESS; IFPM_EINVAL for NULL a or f; IFPM_ESTATE before init; IFPM_EDOM
+ *         naming the first NaN/Inf in f. Nothing is written on failure. Allocates nothing.
+ *         Complexity O(n m).
+ */
+IFPM_API int ifpm_approx_apply(const ifpm_approx *a, const double *f, double *value, double *grad);
+
+/** Per-particle diagnostic flags of the last init (bits, see ifpm_approx_diagnostics()). */
+enum {
+  IFPM_FLAG_OK = 0,                    /**< the method's own system was solved as such */
+  IFPM_FLAG_ILL_CONDITIONED = 1u << 0, /**< condition number above COND_MAX: fallback used */
+  IFPM_FLAG_STENCIL_REPAIRED = 1u << 1,/**< IFPM: nearest set was degenerate, another was chosen */
+  IFPM_FLAG_REDUCED_ORDER = 1u << 2,   /**< gradient could not be recovered: value only */
+  IFPM_FLAG_ISOLATED = 1u << 3,        /**< no neighbour besides itself */
+};
+
+/**
+ * @brief Per-particle condition numbers and flags of the last init.
+ * @param a an initialised approximator
+ * @param cond output, n values (may be NULL): 1-norm condition number of the scaled local
+ *        system that was first tried (1 for SPH; +Inf where it was singular)
+ * @param flags output, n values (may be NULL): IFPM_FLAG_* bits
+ * @return IFPM_SUCCESS; IFPM_EINVAL for NULL a; IFPM_ESTATE before init.
+ */
+IFPM_API int ifpm_approx_diagnostics(const ifpm_approx *a, double *cond, unsigned *flags);
+
+/** @brief Number of particles with any flag set in the last init (0 if a is NULL or not initialised). */
+IFPM_API size_t ifpm_approx_count_flagged(const ifpm_approx *a);
+
+/** @brief Number of particles of the last init (0 if a is NULL or not initialised). */
+IFPM_API size_t ifpm_approx_size(const ifpm_approx *a);
+
+/** @brief Total number of (particle, neighbour) weights in the plan (0 before init). */
+IFPM_API size_t ifpm_approx_stencil_entries(const ifpm_approx *a);
+
+IFPM_END_DECLS
+
+#endif /* IFPM_APPROX_H */

@@ -1,0 +1,37 @@
+project('libifpm', ['c', 'cpp'],
+  version : '0.1.0',
+  license : 'MIT',
+  meson_version : '>= 0.63',
+  default_options : ['cpp_std=c++17', 'c_std=c11', 'warning_level=2', 'buildtype=release',
+                     'b_ndebug=if-release'])
+
+version_parts = meson.project_version().split('.')
+soversion = '0'
+
+gsl = dependency('gsl')
+nanoflann = dependency('nanoflann', required : false)
+if not nanoflann.found()
+  # Debian's libnanoflann-dev ships the header without a pkg-config file on some releases.
+  if not meson.get_compiler('cpp').has_header('nanoflann.hpp')
+    error('nanoflann.hpp not found: install libnanoflann-dev')
+  endif
+  nanoflann = declare_dependency()
+endif
+openmp = dependency('openmp', required : get_option('openmp'))
+m_dep = meson.get_compiler('c').find_library('m', required : false)
+
+subdir('include/ifpm')
+subdir('src')
+subdir('examples')
+if get_option('tests')
+  subdir('tests')
+endif
+subdir('bindings')
+subdir('doc')
+
+pkg = import('pkgconfig')
+pkg.generate(libifpm,
+  name : 'ifpm',
+  description : 'Meshfree particle approximation by SPH, FPM and IFPM',
+  subdirs : [],
+  libraries_private : [gsl])

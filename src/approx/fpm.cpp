@@ -1,0 +1,86 @@
+// FPM (Liu, Xie & Liu 2005; the paper's eq. (4)/(5)): a first-order Taylor expansion at x_i,
+// tested against the basis phi_1 = W and phi_{1+d} = dW/dx_d over the support (i included):
+//   A c = sum_j phi(x_j) f_j V_j,  A_kl = sum_j phi_k(x_j) P_l(x_j - x_i) V_j,  P = [1, x - x_i].
+// The system is formed scale-free: offsets divided by h and the derivative rows multiplied by
+// h, so c = [f_i, h grad f_i] and A is O(1) whatever the units of x.
+// Solved by LU when cond_1(A) <= COND_MAX; otherwise by a truncated-SVD pseudo-inverse
+// (ILL_CONDITIONED, and REDUCED_ORDER when a direction of the gradient was dropped). A particle
+// alone in its support keeps f_i with gradient 0 (ISOLATED | REDUCED_ORDER).
+#include <cmath>
+#include <limits>
+#include <vector>
+
+#include "approx/method.hpp"
+#include "linalg/local_solver.hpp"
+
+namespace {
+
+void fpm_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
+  const ifpm_particles &p = input.particles;
+  const ifpm_kernel &kernel = *input.kernel;
+  const std::size_t dim = p.dim, m = dim + 1;
+  const double h = kernel.h, cond_max = input.settings.cond_max;
+  block.start(dim);
+
+  ifpm::LocalSolver solver(m, m);
+  std::vector<ifpm::index_t> stencil;
+  std::vector<double> basis;  // m per stencil entry: phi_k(x_j) V_j
+  double moment[16], inverse[16];
+
+  for (std::size_t i = block.begin; i < block.end; ++i) {
+    const double *xi = &p.positions[i * dim];
+    input.search.within(xi, kernel.support, stencil);
+    if (stencil.size() <= 1) {
+      double *w = block.append(static_cast<ifpm::index_t>(i));
+      w[0] = 1.0;
+      block.finish_particle(std::numeric_limits<double>::infinity(),
+                            IFPM_FLAG_ISOLATED | IFPM_FLAG_REDUCED_ORDER);
+      continue;
+    }
+
+    basis.resize(stencil.size() * m);
+    for (std::size_t e = 0; e < m * m; ++e) moment[e] = 0.0;
+    for (std::size_t s = 0; s < stencil.size(); ++s) {
+      const double *xj = &p.positions[stencil[s] * dim];
+      double r[3], grad[3], offset[3];
+      for (std::size_t d = 0; d < dim; ++d) {
+        r[d] = xj[d] - xi[d];
+        offset[d] = r[d] / h;
+      }
+      const double volume = p.volumes[stencil[s]];
+      double *phi = &basis[s * m];
+      phi[0] = kernel.eval(r, grad) * volume;
+      for (std::size_t d = 0; d < dim; ++d) phi[1 + d] = grad[d] * h * volume;
+      for (std::size_t k = 0; k < m; ++k) {
+        moment[k * m] += phi[k];
+        for (std::size_t d = 0; d < dim; ++d) moment[k * m + 1 + d] += phi[k] * offset[d];
+      }
+    }
+
+    unsigned flags = IFPM_FLAG_OK;
+    const double cond = solver.invert(moment, inverse);
+    if (!(cond <= cond_max)) {
+      flags |= IFPM_FLAG_ILL_CONDITIONED;
+      if (solver.pseudo_inverse(moment, m, cond_max, inverse) < m) flags |= IFPM_FLAG_REDUCED_ORDER;
+    }
+    // weights of f_j: c = A^-1 phi(x_j); the gradient rows carry the factor h back out.
+    for (std::size_t s = 0; s < stencil.size(); ++s) {
+      const double *phi = &basis[s * m];
+      double *w = block.append(stencil[s]);
+      for (std::size_t c = 0; c < m; ++c) {
+        double sum = 0;
+        for (std::size_t k = 0; k < m; ++k) sum += inverse[c * m + k] * phi[k];
+        w[c] = c == 0 ? sum : sum / h;
+      }
+    }
+    block.finish_particle(cond, flags);
+  }
+}
+
+const ifpm_approx_type fpm_type = {"fpm", true, 1, fpm_build_block};
+
+}  // namespace
+
+extern "C" {
+IFPM_API const ifpm_approx_type *ifpm_approx_fpm = &fpm_type;
+}

@@ -1,0 +1,174 @@
+// IFPM, the paper's eq. (11)/(12): with K and D invertible, FPM's K D C c = K D F reduces to
+// C c = F over the dim+1 nearest particles other than x_i,
+//   C = [1, (x_j - x_i)/L],  c = [f_i, L grad f_i],  L = distance to the farthest of them,
+// so value and gradient are those of the affine function through the stencil (extrapolated
+// at a boundary, where all neighbours lie on one side). Volumes and kernel play no part.
+//
+// The paper's "C is always invertible" is false: C is singular when two stencil points
+// coincide or the stencil is collinear (2D) or coplanar (3D), and ill-conditioned near that.
+// When cond_1(C) > COND_MAX the stencil is repaired: walking the nearest-neighbour list in
+// (distance, index) order, a point joins only if it is affinely independent of those already
+// taken (STENCIL_REPAIRED). If no well-conditioned set is found among the candidates, a
+// least-squares fit over all of them by truncated SVD is used (STENCIL_REPAIRED, plus
+// ILL_CONDITIONED | REDUCED_ORDER when a gradient direction could not be recovered).
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <vector>
+
+#include "approx/method.hpp"
+#include "linalg/local_solver.hpp"
+
+namespace {
+
+using ifpm::index_t;
+
+// Relative distance from the affine hull of the points taken so far below which a candidate
+// is treated as lying on it.
+constexpr double independence_tolerance = 1e-2;
+
+std::size_t candidate_count(std::size_t m) { return std::max<std::size_t>(4 * m, 12); }
+
+// Scratch of one block, sized once.
+struct IfpmScratch {
+  explicit IfpmScratch(std::size_t m)
+      : solver(m, std::max(candidate_count(m), m)), system(std::max(candidate_count(m), m) * m),
+        inverse(std::max(candidate_count(m), m) * m) {}
+  ifpm::LocalSolver solver;
+  std::vector<index_t> nearest, chosen;
+  std::vector<double> dist2, system, inverse;
+};
+
+// Rows [1, (x_j - x_i)/scale] for the stencil points; returns the scale (largest distance, 1 if
+// all coincide with x_i).
+double fill_system(const ifpm_particles &p, std::size_t i, const std::vector<index_t> &stencil,
+                   std::size_t rows, double *system) {
+  const std::size_t dim = p.dim, m = dim + 1;
+  const double *xi = &p.positions[i * dim];
+  double scale = 0;
+  for (index_t j : stencil) {
+    double r2 = 0;
+    for (std::size_t d = 0; d < dim; ++d) {
+      const double r = p.positions[j * dim + d] - xi[d];
+      r2 += r * r;
+    }
+    scale = std::max(scale, std::sqrt(r2));
+  }
+  if (!(scale > 0)) scale = 1.0;
+  std::fill(system, system + rows * m, 0.0);
+  for (std::size_t s = 0; s < stencil.size(); ++s) {
+    system[s * m] = 1.0;
+    for (std::size_t d = 0; d < dim; ++d)
+      system[s * m + 1 + d] = (p.positions[stencil[s] * dim + d] - xi[d]) / scale;
+  }
+  return scale;
+}
+
+// Weights of the solution c = S F where S (m x columns) is the inverse or pseudo-inverse.
+void append_weights(ifpm::StencilBlock &block, const std::vector<index_t> &stencil,
+                    const double *solution, std::size_t columns, std::size_t m, double scale) {
+  for (std::size_t s = 0; s < stencil.size(); ++s) {
+    double *w = block.append(stencil[s]);
+    w[0] = solution[s];
+    for (std::size_t c = 1; c < m; ++c) w[c] = solution[c * columns + s] / scale;
+  }
+}
+
+// Greedy affinely independent subset of the candidates, nearest first (Gram-Schmidt on the
+// directions from the first point taken). Returns true when m points were found.
+bool choose_independent(const ifpm_particles &p, std::size_t i, const std::vector<index_t> &candidates,
+                        std::size_t m, std::vector<index_t> &chosen) {
+  const std::size_t dim = p.dim;
+  const double *xi = &p.positions[i * dim];
+  double basis[3][3];
+  std::size_t rank = 0;
+  chosen.clear();
+  for (index_t c : candidates) {
+    const double *xc = &p.positions[c * dim];
+    if (chosen.empty()) {
+      chosen.push_back(c);
+      continue;
+    }
+    const double *anchor = &p.positions[chosen[0] * dim];
+    double v[3], local_scale = 0;
+    for (std::size_t d = 0; d < dim; ++d) {
+      v[d] = xc[d] - anchor[d];
+      local_scale = std::max(local_scale, std::fabs(xc[d] - xi[d]));
+      local_scale = std::max(local_scale, std::fabs(v[d]));
+    }
+    for (std::size_t b = 0; b < rank; ++b) {
+      double dot = 0;
+      for (std::size_t d = 0; d < dim; ++d) dot += v[d] * basis[b][d];
+      for (std::size_t d = 0; d < dim; ++d) v[d] -= dot * basis[b][d];
+    }
+    double norm = 0;
+    for (std::size_t d = 0; d < dim; ++d) norm += v[d] * v[d];
+    norm = std::sqrt(norm);
+    if (!(norm > independence_tolerance * local_scale)) continue;
+    for (std::size_t d = 0; d < dim; ++d) basis[rank][d] = v[d] / norm;
+    ++rank;
+    chosen.push_back(c);
+    if (chosen.size() == m) return true;
+  }
+  return false;
+}
+
+void ifpm_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
+  const ifpm_particles &p = input.particles;
+  const std::size_t dim = p.dim, m = dim + 1;
+  const double cond_max = input.settings.cond_max;
+  block.start(dim);
+  IfpmScratch scratch(m);
+
+  for (std::size_t i = block.begin; i < block.end; ++i) {
+    const double *xi = &p.positions[i * dim];
+    input.search.nearest(xi, m, i, scratch.nearest, scratch.dist2);
+    if (scratch.nearest.empty()) {  // a set of one particle
+      double *w = block.append(static_cast<index_t>(i));
+      w[0] = 1.0;
+      block.finish_particle(std::numeric_limits<double>::infinity(),
+                            IFPM_FLAG_ISOLATED | IFPM_FLAG_REDUCED_ORDER);
+      continue;
+    }
+
+    double cond = std::numeric_limits<double>::infinity();
+    if (scratch.nearest.size() == m) {
+      const double scale = fill_system(p, i, scratch.nearest, m, scratch.system.data());
+      cond = scratch.solver.invert(scratch.system.data(), scratch.inverse.data());
+      if (cond <= cond_max) {
+        append_weights(block, scratch.nearest, scratch.inverse.data(), m, m, scale);
+        block.finish_particle(cond, IFPM_FLAG_OK);
+        continue;
+      }
+    }
+
+    // Repair: look further along the nearest-neighbour list.
+    input.search.nearest(xi, candidate_count(m), i, scratch.nearest, scratch.dist2);
+    if (choose_independent(p, i, scratch.nearest, m, scratch.chosen)) {
+      const double scale = fill_system(p, i, scratch.chosen, m, scratch.system.data());
+      if (scratch.solver.invert(scratch.system.data(), scratch.inverse.data()) <= cond_max) {
+        append_weights(block, scratch.chosen, scratch.inverse.data(), m, m, scale);
+        block.finish_particle(cond, IFPM_FLAG_STENCIL_REPAIRED);
+        continue;
+      }
+    }
+
+    // Least squares over every candidate; zero rows pad a set smaller than m.
+    const std::size_t rows = std::max(scratch.nearest.size(), m);
+    const double scale = fill_system(p, i, scratch.nearest, rows, scratch.system.data());
+    const std::size_t rank =
+        scratch.solver.pseudo_inverse(scratch.system.data(), rows, cond_max, scratch.inverse.data());
+    unsigned flags = IFPM_FLAG_STENCIL_REPAIRED;
+    if (rank < m) flags |= IFPM_FLAG_ILL_CONDITIONED | IFPM_FLAG_REDUCED_ORDER;
+    append_weights(block, scratch.nearest, scratch.inverse.data(), rows, m, scale);
+    block.finish_particle(cond, flags);
+  }
+}
+
+const ifpm_approx_type ifpm_type = {"ifpm", false, 1, ifpm_build_block};
+
+}  // namespace
+
+extern "C" {
+IFPM_API const ifpm_approx_type *ifpm_approx_ifpm = &ifpm_type;
+}

@@ -1,0 +1,66 @@
+// What every method file provides, and the approximator handle the C API hands out.
+#ifndef IFPM_APPROX_METHOD_HPP
+#define IFPM_APPROX_METHOD_HPP
+
+#include <cstddef>
+#include <optional>
+
+#include <ifpm/ifpm_approx.h>
+
+#include "approx/plan.hpp"
+#include "core/particles.hpp"
+#include "kernels/kernel.hpp"
+#include "neighbours/search.hpp"
+
+namespace ifpm {
+
+struct Settings {
+  double cond_max = 1e8;
+  int threads = 0;
+  bool strict = false;
+};
+
+// Everything a method needs to build the stencils of a block of particles. The front end has
+// checked it all: dims agree, positions are finite, the kernel is present when required.
+struct BuildInput {
+  const ifpm_particles &particles;
+  const ifpm_kernel *kernel;  // null for ifpm without a kernel
+  const Settings &settings;
+  const NeighbourSearch &search;
+};
+
+}  // namespace ifpm
+
+struct ifpm_approx_type {
+  const char *name;
+  bool needs_kernel;
+  std::size_t min_particles;
+  // Fills block (whose begin/end are set) with the stencils, weights, cond and flags of its
+  // particles. May throw std::bad_alloc; the front end catches it.
+  void (*build_block)(const ifpm::BuildInput &input, ifpm::StencilBlock &block);
+};
+
+struct ifpm_approx {
+  const ifpm_approx_type *type;
+  std::size_t dim;
+  std::optional<ifpm_kernel> kernel;
+  ifpm::Settings settings;
+  ifpm::Plan plan;
+  bool initialised = false;
+};
+
+namespace ifpm {
+
+// Builds the plan of method `a` for particles p (front end: search, blocks, threads). Returns a
+// status; on failure the approximator's previous plan is left as it was.
+int build_plan(ifpm_approx &a, const ifpm_particles &p);
+
+// Applies a's plan: value (n) and grad (n*dim) may be null. f is checked by the caller.
+void apply_plan(const ifpm_approx &a, const double *f, double *value, double *grad);
+
+// Threads to use for a parallel region under these settings.
+int thread_count(const Settings &settings);
+
+}  // namespace ifpm
+
+#endif

@@ -1,0 +1,99 @@
+// The shared front end of init: one neighbour search for the whole set, particles cut into
+// blocks that threads build independently, then the strict-mode check. A particle's stencil
+// and weights depend only on the particle, never on its block or thread, so results are
+// bitwise identical for any thread count.
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <limits>
+#include <new>
+
+#ifdef _OPENMP
+#include <omp.h>
+#endif
+
+#include "approx/method.hpp"
+#include "core/error.hpp"
+
+namespace ifpm {
+namespace {
+
+constexpr std::size_t particles_per_block = 2048;
+
+// The largest coordinate span must have a finite square, or distances overflow.
+bool extent_is_representable(const ifpm_particles &p) {
+  for (std::size_t d = 0; d < p.dim; ++d) {
+    double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+    for (std::size_t i = 0; i < p.n; ++i) {
+      lo = std::min(lo, p.positions[i * p.dim + d]);
+      hi = std::max(hi, p.positions[i * p.dim + d]);
+    }
+    const double span = hi - lo;
+    if (!std::isfinite(span * span * 3.0)) return false;
+  }
+  return true;
+}
+
+}  // namespace
+
+int thread_count(const Settings &settings) {
+#ifdef _OPENMP
+  return settings.threads > 0 ? settings.threads : omp_get_max_threads();
+#else
+  (void)settings;
+  return 1;
+#endif
+}
+
+int build_plan(ifpm_approx &a, const ifpm_particles &p) {
+  static const char *fn = "ifpm_approx_init";
+  if (p.n < a.type->min_particles)
+    return IFPM_RAISE(IFPM_EINVAL, "%s: %s needs at least %zu particles, p has %zu", fn,
+                      a.type->name, a.type->min_particles, p.n);
+  if (p.n >= std::numeric_limits<index_t>::max())
+    return IFPM_RAISE(IFPM_EINVAL, "%s: p has %zu particles, at most %zu are supported", fn, p.n,
+                      static_cast<std::size_t>(std::numeric_limits<index_t>::max()) - 1);
+  if (!extent_is_representable(p))
+    return IFPM_RAISE(IFPM_EDOM, "%s: the particles span too large a range for squared distances", fn);
+
+  const auto search = make_neighbour_search(p.positions.data(), p.n, p.dim);
+  const BuildInput input{p, a.kernel ? &*a.kernel : nullptr, a.settings, *search};
+
+  Plan plan;
+  plan.n = p.n;
+  plan.dim = p.dim;
+  const std::size_t block_count = (p.n + particles_per_block - 1) / particles_per_block;
+  plan.blocks.resize(block_count);
+  std::atomic<bool> out_of_memory{false};
+
+#pragma omp parallel for schedule(dynamic, 1) num_threads(thread_count(a.settings))
+  for (std::size_t b = 0; b < block_count; ++b) {
+    if (out_of_memory.load(std::memory_order_relaxed)) continue;
+    StencilBlock &block = plan.blocks[b];
+    block.begin = b * particles_per_block;
+    block.end = std::min(p.n, block.begin + particles_per_block);
+    try {  // no exception may cross the OpenMP region
+      a.type->build_block(input, block);
+    } catch (...) {
+      out_of_memory.store(true);
+    }
+  }
+  if (out_of_memory.load()) return IFPM_RAISE(IFPM_ENOMEM, "%s: out of memory building the plan", fn);
+
+  for (const StencilBlock &block : plan.blocks) {
+    plan.entries += block.neighbours.size();
+    for (std::size_t k = 0; k < block.flags.size(); ++k) {
+      if (block.flags[k] == IFPM_FLAG_OK) continue;
+      if (a.settings.strict)
+        return IFPM_RAISE(IFPM_ESING,
+                          "%s: strict mode: particle %zu is degenerate for %s (flags 0x%x, cond %.3g)",
+                          fn, block.begin + k, a.type->name, block.flags[k], block.cond[k]);
+      ++plan.flagged;
+    }
+  }
+  a.plan = std::move(plan);
+  a.initialised = true;
+  return IFPM_SUCCESS;
+}
+
+}  // namespace ifpm

@@ -1,0 +1,38 @@
+// Plain SPH, the paper's baseline: f_i = sum_j f_j W(x_i - x_j) V_j and
+// grad f_i = sum_j f_j gradW(x_i - x_j) V_j over all particles in the support, i itself
+// included. No correction: it reproduces neither constants nor linear fields near boundaries.
+#include <vector>
+
+#include "approx/method.hpp"
+
+namespace {
+
+void sph_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
+  const ifpm_particles &p = input.particles;
+  const ifpm_kernel &kernel = *input.kernel;
+  const std::size_t dim = p.dim;
+  block.start(dim);
+  std::vector<ifpm::index_t> stencil;
+  for (std::size_t i = block.begin; i < block.end; ++i) {
+    const double *xi = &p.positions[i * dim];
+    input.search.within(xi, kernel.support, stencil);
+    for (ifpm::index_t j : stencil) {
+      const double *xj = &p.positions[j * dim];
+      double r[3], grad[3];
+      for (std::size_t d = 0; d < dim; ++d) r[d] = xi[d] - xj[d];
+      double *w = block.append(j);
+      const double volume = p.volumes[j];
+      w[0] = kernel.eval(r, grad) * volume;
+      for (std::size_t d = 0; d < dim; ++d) w[1 + d] = grad[d] * volume;
+    }
+    block.finish_particle(1.0, stencil.size() <= 1 ? IFPM_FLAG_ISOLATED : IFPM_FLAG_OK);
+  }
+}
+
+const ifpm_approx_type sph_type = {"sph", true, 1, sph_build_block};
+
+}  // namespace
+
+extern "C" {
+IFPM_API const ifpm_approx_type *ifpm_approx_sph = &sph_type;
+}

@@ -1,0 +1,145 @@
+// C API of approximators: every argument is checked here, once, before dispatching to the
+// method (the algorithm files assume valid input).
+#include <cmath>
+#include <cstring>
+#include <initializer_list>
+
+#include "approx/method.hpp"
+#include "core/checks.hpp"
+#include "core/guard.hpp"
+
+using ifpm::guarded;
+
+extern "C" {
+
+IFPM_API const ifpm_approx_type *ifpm_approx_type_by_name(const char *name) {
+  if (name == nullptr) {
+    IFPM_RAISE(IFPM_EINVAL, "ifpm_approx_type_by_name: name is NULL");
+    return nullptr;
+  }
+  for (const ifpm_approx_type *type : {ifpm_approx_sph, ifpm_approx_fpm, ifpm_approx_ifpm})
+    if (std::strcmp(type->name, name) == 0) return type;
+  IFPM_RAISE(IFPM_EINVAL, "ifpm_approx_type_by_name: unknown method \"%.64s\" (sph, fpm, ifpm)", name);
+  return nullptr;
+}
+
+IFPM_API ifpm_approx *ifpm_approx_alloc(const ifpm_approx_type *T, size_t dim, const ifpm_kernel *k) {
+  static const char *fn = "ifpm_approx_alloc";
+  return ifpm::guarded_alloc<ifpm_approx>(fn, [&]() -> ifpm_approx * {
+    if (T == nullptr) {
+      IFPM_RAISE(IFPM_EINVAL, "%s: T is NULL", fn);
+      return nullptr;
+    }
+    if (!ifpm::valid_dim(dim)) {
+      IFPM_RAISE(IFPM_EINVAL, "%s: dim is %zu, must be 1, 2 or 3", fn, dim);
+      return nullptr;
+    }
+    if (k == nullptr && T->needs_kernel) {
+      IFPM_RAISE(IFPM_EINVAL, "%s: k is NULL, and %s needs a kernel", fn, T->name);
+      return nullptr;
+    }
+    if (k != nullptr && k->dim != dim) {
+      IFPM_RAISE(IFPM_EBADLEN, "%s: kernel has dim %zu, approximator %zu", fn, k->dim, dim);
+      return nullptr;
+    }
+    auto *a = new ifpm_approx{T, dim, {}, {}, {}, false};
+    if (k) a->kernel = *k;
+    return a;
+  });
+}
+
+IFPM_API void ifpm_approx_free(ifpm_approx *a) { delete a; }
+
+IFPM_API const char *ifpm_approx_name(const ifpm_approx *a) { return a ? a->type->name : nullptr; }
+
+IFPM_API int ifpm_approx_set_param(ifpm_approx *a, ifpm_param key, double value) {
+  static const char *fn = "ifpm_approx_set_param";
+  return guarded(fn, [&]() -> int {
+    IFPM_REQUIRE_NONNULL(fn, a);
+    switch (key) {
+      case IFPM_PARAM_ORDER:
+        if (value != 1.0)
+          return IFPM_RAISE(IFPM_EINVAL, "%s: ORDER = %g, only order 1 is supported", fn, value);
+        return IFPM_SUCCESS;
+      case IFPM_PARAM_COND_MAX:
+        if (!(std::isfinite(value) && value >= 1.0))
+          return IFPM_RAISE(IFPM_EINVAL, "%s: COND_MAX = %g, must be finite and >= 1", fn, value);
+        a->settings.cond_max = value;
+        return IFPM_SUCCESS;
+      case IFPM_PARAM_THREADS:
+        if (!(value >= 0 && value <= 4096 && value == std::floor(value)))
+          return IFPM_RAISE(IFPM_EINVAL, "%s: THREADS = %g, must be a whole number in 0..4096", fn, value);
+        a->settings.threads = static_cast<int>(value);
+        return IFPM_SUCCESS;
+      case IFPM_PARAM_STRICT:
+        if (value != 0.0 && value != 1.0)
+          return IFPM_RAISE(IFPM_EINVAL, "%s: STRICT = %g, must be 0 or 1", fn, value);
+        a->settings.strict = value == 1.0;
+        return IFPM_SUCCESS;
+    }
+    return IFPM_RAISE(IFPM_EINVAL, "%s: unknown parameter key %d", fn, static_cast<int>(key));
+  });
+}
+
+IFPM_API int ifpm_approx_get_param(const ifpm_approx *a, ifpm_param key, double *value) {
+  static const char *fn = "ifpm_approx_get_param";
+  return guarded(fn, [&]() -> int {
+    IFPM_REQUIRE_NONNULL(fn, a);
+    IFPM_REQUIRE_NONNULL(fn, value);
+    switch (key) {
+      case IFPM_PARAM_ORDER: *value = 1.0; return IFPM_SUCCESS;
+      case IFPM_PARAM_COND_MAX: *value = a->settings.cond_max; return IFPM_SUCCESS;
+      case IFPM_PARAM_THREADS: *value = a->settings.threads; return IFPM_SUCCESS;
+      case IFPM_PARAM_STRICT: *value = a->settings.strict ? 1.0 : 0.0; return IFPM_SUCCESS;
+    }
+    return IFPM_RAISE(IFPM_EINVAL, "%s: unknown parameter key %d", fn, static_cast<int>(key));
+  });
+}
+
+IFPM_API int ifpm_approx_init(ifpm_approx *a, const ifpm_particles *p) {
+  static const char *fn = "ifpm_approx_init";
+  return guarded(fn, [&]() -> int {
+    IFPM_REQUIRE_NONNULL(fn, a);
+    IFPM_REQUIRE_NONNULL(fn, p);
+    if (p->dim != a->dim)
+      return IFPM_RAISE(IFPM_EBADLEN, "%s: particles have dim %zu, approximator %zu", fn, p->dim, a->dim);
+    return ifpm::build_plan(*a, *p);
+  });
+}
+
+IFPM_API int ifpm_approx_apply(const ifpm_approx *a, const double *f, double *value, double *grad) {
+  static const char *fn = "ifpm_approx_apply";
+  return guarded(fn, [&]() -> int {
+    IFPM_REQUIRE_NONNULL(fn, a);
+    IFPM_REQUIRE_NONNULL(fn, f);
+    if (!a->initialised) return IFPM_RAISE(IFPM_ESTATE, "%s: apply before ifpm_approx_init", fn);
+    if (int rc = ifpm::check_finite(fn, "f", f, a->plan.n)) return rc;
+    ifpm::apply_plan(*a, f, value, grad);
+    return IFPM_SUCCESS;
+  });
+}
+
+IFPM_API int ifpm_approx_diagnostics(const ifpm_approx *a, double *cond, unsigned *flags) {
+  static const char *fn = "ifpm_approx_diagnostics";
+  return guarded(fn, [&]() -> int {
+    IFPM_REQUIRE_NONNULL(fn, a);
+    if (!a->initialised) return IFPM_RAISE(IFPM_ESTATE, "%s: diagnostics before ifpm_approx_init", fn);
+    for (const ifpm::StencilBlock &block : a->plan.blocks) {
+      if (cond) std::copy(block.cond.begin(), block.cond.end(), cond + block.begin);
+      if (flags) std::copy(block.flags.begin(), block.flags.end(), flags + block.begin);
+    }
+    return IFPM_SUCCESS;
+  });
+}
+
+IFPM_API size_t ifpm_approx_count_flagged(const ifpm_approx *a) {
+  return a && a->initialised ? a->plan.flagged : 0;
+}
+
+IFPM_API size_t ifpm_approx_size(const ifpm_approx *a) { return a && a->initialised ? a->plan.n : 0; }
+
+IFPM_API size_t ifpm_approx_stencil_entries(const ifpm_approx *a) {
+  return a && a->initialised ? a->plan.entries : 0;
+}
+
+}  // extern "C"

@@ -1,0 +1,118 @@
+// C API of particle sets: argument checks, then plain copies.
+#include <algorithm>
+#include <numeric>
+
+#include "core/checks.hpp"
+#include "core/guard.hpp"
+#include "core/particles.hpp"
+
+using ifpm::guarded;
+
+extern "C" {
+
+IFPM_API ifpm_particles *ifpm_particles_alloc(size_t dim, size_t n) {
+  return ifpm::guarded_alloc<ifpm_particles>("ifpm_particles_alloc", [&]() -> ifpm_particles * {
+    if (!ifpm::valid_dim(dim)) {
+      IFPM_RAISE(IFPM_EINVAL, "ifpm_particles_alloc: dim is %zu, must be 1, 2 or 3", dim);
+      return nullptr;
+    }
+    if (n == 0) {
+      IFPM_RAISE(IFPM_EINVAL, "ifpm_particles_alloc: n is 0");
+      return nullptr;
+    }
+    if (n > ((size_t)-1) / (3 * sizeof(double))) {
+      IFPM_RAISE(IFPM_ENOMEM, "ifpm_particles_alloc: n = %zu is too large", n);
+      return nullptr;
+    }
+    auto *p = new ifpm_particles{dim, n, {}, {}};
+    try {
+      p->positions.assign(n * dim, 0.0);
+      p->volumes.assign(n, 1.0);
+    } catch (...) {
+      delete p;
+      throw;
+    }
+    return p;
+  });
+}
+
+IFPM_API void ifpm_particles_free(ifpm_particles *p) { delete p; }
+
+IFPM_API size_t ifpm_particles_dim(const ifpm_particles *p) { return p ? p->dim : 0; }
+
+IFPM_API size_t ifpm_particles_size(const ifpm_particles *p) { return p ? p->n : 0; }
+
+IFPM_API int ifpm_particles_set_positions(ifpm_particles *p, const double *x) {
+  static const char *fn = "ifpm_particles_set_positions";
+  return guarded(fn, [&]() -> int {
+    IFPM_REQUIRE_NONNULL(fn, p);
+    IFPM_REQUIRE_NONNULL(fn, x);
+    if (int rc = ifpm::check_finite_points(fn, "x", x, p->n, p->dim)) return rc;
+    std::copy(x, x + p->n * p->dim, p->positions.begin());
+    return IFPM_SUCCESS;
+  });
+}
+
+IFPM_API int ifpm_particles_set_volumes(ifpm_particles *p, const double *v) {
+  static const char *fn = "ifpm_particles_set_volumes";
+  return guarded(fn, [&]() -> int {
+    IFPM_REQUIRE_NONNULL(fn, p);
+    IFPM_REQUIRE_NONNULL(fn, v);
+    for (size_t i = 0; i < p->n; ++i)
+      if (!(std::isfinite(v[i]) && v[i] > 0))
+        return IFPM_RAISE(IFPM_EDOM, "%s: v[%zu] is %g, must be finite and > 0", fn, i, v[i]);
+    std::copy(v, v + p->n, p->volumes.begin());
+    return IFPM_SUCCESS;
+  });
+}
+
+IFPM_API int ifpm_particles_volumes_uniform(ifpm_particles *p, double v) {
+  static const char *fn = "ifpm_particles_volumes_uniform";
+  return guarded(fn, [&]() -> int {
+    IFPM_REQUIRE_NONNULL(fn, p);
+    if (!(std::isfinite(v) && v > 0))
+      return IFPM_RAISE(IFPM_EDOM, "%s: v is %g, must be finite and > 0", fn, v);
+    std::fill(p->volumes.begin(), p->volumes.end(), v);
+    return IFPM_SUCCESS;
+  });
+}
+
+IFPM_API int ifpm_particles_volumes_voronoi1d(ifpm_particles *p, double lo, double hi) {
+  static const char *fn = "ifpm_particles_volumes_voronoi1d";
+  return guarded(fn, [&]() -> int {
+    IFPM_REQUIRE_NONNULL(fn, p);
+    if (p->dim != 1) return IFPM_RAISE(IFPM_EINVAL, "%s: p has dim %zu, must be 1", fn, p->dim);
+    if (!(std::isfinite(lo) && std::isfinite(hi) && lo < hi))
+      return IFPM_RAISE(IFPM_EDOM, "%s: [lo, hi] = [%g, %g] is not a finite interval", fn, lo, hi);
+    const std::vector<double> &x = p->positions;
+    for (size_t i = 0; i < p->n; ++i)
+      if (x[i] < lo || x[i] > hi)
+        return IFPM_RAISE(IFPM_EDOM, "%s: x[%zu] = %g lies outside [%g, %g]", fn, i, x[i], lo, hi);
+    // Sort indices by position (ties by index) and give each particle the half-gaps to its
+    // sorted neighbours, the outermost ones reaching to the ends of the interval.
+    std::vector<size_t> order(p->n);
+    std::iota(order.begin(), order.end(), size_t{0});
+    std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) { return x[a] < x[b]; });
+    std::vector<double> cell(p->n);
+    for (size_t k = 0; k < p->n; ++k) {
+      const double left = k == 0 ? lo : 0.5 * (x[order[k - 1]] + x[order[k]]);
+      const double right = k + 1 == p->n ? hi : 0.5 * (x[order[k]] + x[order[k + 1]]);
+      cell[order[k]] = right - left;
+      if (!(cell[order[k]] > 0))
+        return IFPM_RAISE(IFPM_EDOM, "%s: particle %zu has an empty Voronoi cell (coincident particles)",
+                          fn, order[k]);
+    }
+    p->volumes = std::move(cell);
+    return IFPM_SUCCESS;
+  });
+}
+
+IFPM_API const double *ifpm_particles_positions(const ifpm_particles *p) {
+  return p ? p->positions.data() : nullptr;
+}
+
+IFPM_API const double *ifpm_particles_volumes(const ifpm_particles *p) {
+  return p ? p->volumes.data() : nullptr;
+}
+
+}  // extern "C"

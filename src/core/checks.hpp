@@ -1,0 +1,44 @@
+// Argument checks shared by the C API layer. Each returns IFPM_SUCCESS or raises the error with
+// a message naming the function, the argument and the first offending index.
+#ifndef IFPM_CORE_CHECKS_HPP
+#define IFPM_CORE_CHECKS_HPP
+
+#include <cmath>
+#include <cstddef>
+
+#include "core/error.hpp"
+
+namespace ifpm {
+
+inline bool valid_dim(std::size_t dim) { return dim >= 1 && dim <= 3; }
+
+// All n*dim entries finite; names the first bad one as name[i*dim+d].
+inline int check_finite_points(const char *function, const char *name, const double *x,
+                               std::size_t n, std::size_t dim) {
+  for (std::size_t i = 0; i < n; ++i)
+    for (std::size_t d = 0; d < dim; ++d) {
+      const double value = x[i * dim + d];
+      if (!std::isfinite(value))
+        return IFPM_RAISE(IFPM_EDOM, "%s: %s[%zu*%zu+%zu] is %s", function, name, i, dim, d,
+                          std::isnan(value) ? "NaN" : "Inf");
+    }
+  return IFPM_SUCCESS;
+}
+
+// All n entries finite; names the first bad one as name[i].
+inline int check_finite(const char *function, const char *name, const double *x, std::size_t n) {
+  for (std::size_t i = 0; i < n; ++i)
+    if (!std::isfinite(x[i]))
+      return IFPM_RAISE(IFPM_EDOM, "%s: %s[%zu] is %s", function, name, i,
+                        std::isnan(x[i]) ? "NaN" : "Inf");
+  return IFPM_SUCCESS;
+}
+
+}  // namespace ifpm
+
+#define IFPM_REQUIRE_NONNULL(function, arg) \
+  do {                                      \
+    if ((arg) == nullptr) return IFPM_RAISE(IFPM_EINVAL, "%s: %s is NULL", function, #arg); \
+  } while (0)
+
+#endif

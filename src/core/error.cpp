@@ -1,0 +1,48 @@
+#include "core/error.hpp"
+
+#include <atomic>
+#include <cstdarg>
+#include <cstdio>
+
+namespace {
+
+thread_local char last_message[512] = "";
+std::atomic<ifpm_error_handler_t *> user_handler{nullptr};
+
+}  // namespace
+
+namespace ifpm {
+
+int raise(int code, const char *file, int line, const char *fmt, ...) {
+  va_list args;
+  va_start(args, fmt);
+  std::vsnprintf(last_message, sizeof last_message, fmt, args);
+  va_end(args);
+  if (ifpm_error_handler_t *handler = user_handler.load()) handler(last_message, file, line, code);
+  return code;
+}
+
+}  // namespace ifpm
+
+extern "C" {
+
+IFPM_API const char *ifpm_strerror(int ifpm_errno) {
+  switch (ifpm_errno) {
+    case IFPM_SUCCESS: return "success";
+    case IFPM_EINVAL: return "invalid argument";
+    case IFPM_EDOM: return "input data out of domain (NaN, Inf or non-positive volume)";
+    case IFPM_EBADLEN: return "sizes or dimensions do not match";
+    case IFPM_ENOMEM: return "out of memory";
+    case IFPM_ESING: return "singular local system and no fallback allowed";
+    case IFPM_ESTATE: return "call out of order (e.g. apply before init)";
+    default: return "unknown error";
+  }
+}
+
+IFPM_API const char *ifpm_last_error(void) { return last_message; }
+
+IFPM_API ifpm_error_handler_t *ifpm_set_error_handler(ifpm_error_handler_t *handler) {
+  return user_handler.exchange(handler);
+}
+
+}  // extern "C"

@@ -1,0 +1,85 @@
+#include "linalg/local_solver.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include <gsl/gsl_linalg.h>
+#include <gsl/gsl_matrix.h>
+#include <gsl/gsl_permutation.h>
+#include <gsl/gsl_vector.h>
+
+namespace ifpm {
+namespace {
+
+double norm1(const double *a, std::size_t rows, std::size_t cols) {
+  double largest = 0;
+  for (std::size_t c = 0; c < cols; ++c) {
+    double column = 0;
+    for (std::size_t r = 0; r < rows; ++r) column += std::fabs(a[r * cols + c]);
+    largest = std::max(largest, column);
+  }
+  return largest;
+}
+
+}  // namespace
+
+LocalSolver::LocalSolver(std::size_t m, std::size_t max_rows)
+    : m_(m), max_rows_(std::max(m, max_rows)), lu_(m * m), inverse_(m * m),
+      u_(max_rows_ * m), v_(m * m), s_(m), work_(m), permutation_(m) {}
+
+double LocalSolver::invert(const double *matrix, double *inverse) {
+  const double infinity = std::numeric_limits<double>::infinity();
+  const double norm = norm1(matrix, m_, m_);
+  if (!(norm > 0) || !std::isfinite(norm)) return infinity;
+  std::copy(matrix, matrix + m_ * m_, lu_.begin());
+  gsl_matrix_view lu = gsl_matrix_view_array(lu_.data(), m_, m_);
+  gsl_permutation permutation = {m_, permutation_.data()};
+  int signum = 0;
+  gsl_linalg_LU_decomp(&lu.matrix, &permutation, &signum);  // never errs on a square matrix
+  // A pivot below eps * ||A|| means the matrix is singular to working precision; LU_invert
+  // would err (and abort under GSL's default handler) on an exact zero, so stop here.
+  const double tiny = std::numeric_limits<double>::epsilon() * norm;
+  for (std::size_t k = 0; k < m_; ++k)
+    if (!(std::fabs(lu_[k * m_ + k]) > tiny)) return infinity;
+  gsl_matrix_view inv = gsl_matrix_view_array(inverse_.data(), m_, m_);
+  gsl_linalg_LU_invert(&lu.matrix, &permutation, &inv.matrix);
+  const double cond = norm * norm1(inverse_.data(), m_, m_);
+  if (!std::isfinite(cond)) return infinity;
+  std::copy(inverse_.begin(), inverse_.end(), inverse);
+  return cond;
+}
+
+std::size_t LocalSolver::pseudo_inverse(const double *matrix, std::size_t rows, double cond_max,
+                                        double *pinv) {
+  std::fill(pinv, pinv + m_ * rows, 0.0);
+  last_svd_condition_ = std::numeric_limits<double>::infinity();
+  if (rows < m_ || rows > max_rows_) return 0;
+  for (std::size_t e = 0; e < rows * m_; ++e)
+    if (!std::isfinite(matrix[e])) return 0;
+  std::copy(matrix, matrix + rows * m_, u_.begin());
+  gsl_matrix_view u = gsl_matrix_view_array(u_.data(), rows, m_);
+  gsl_matrix_view v = gsl_matrix_view_array(v_.data(), m_, m_);
+  gsl_vector_view s = gsl_vector_view_array(s_.data(), m_);
+  gsl_vector_view work = gsl_vector_view_array(work_.data(), m_);
+  // Golub-Kahan SVD: errs only for rows < cols (excluded above) or on failing to converge, which
+  // needs non-finite entries; the callers pass finite, O(1)-scaled matrices.
+  gsl_linalg_SV_decomp(&u.matrix, &v.matrix, &s.vector, &work.vector);
+  const double s_max = s_[0];  // singular values come sorted, largest first
+  if (!(s_max > 0) || !std::isfinite(s_max)) return 0;
+  if (s_[m_ - 1] > 0) last_svd_condition_ = s_max / s_[m_ - 1];
+  const double cutoff = s_max / cond_max;
+  std::size_t rank = 0;
+  for (std::size_t k = 0; k < m_; ++k) {
+    if (!(s_[k] > cutoff)) break;
+    ++rank;
+    // pinv += v_k (1/s_k) u_k^T
+    for (std::size_t a = 0; a < m_; ++a) {
+      const double scale = v_[a * m_ + k] / s_[k];
+      for (std::size_t r = 0; r < rows; ++r) pinv[a * rows + r] += scale * u_[r * m_ + k];
+    }
+  }
+  return rank;
+}
+
+}  // namespace ifpm

@@ -1,0 +1,43 @@
+// Small dense solves for the per-particle systems of FPM and IFPM, on GSL views of storage
+// preallocated once per thread (no allocation per particle).
+//
+// GSL's error handler is global to the caller's program and aborts by default, so every GSL
+// call here is made only where it cannot err: LU_invert only after the pivots were checked,
+// SVD only on matrices with rows >= cols.
+#ifndef IFPM_LINALG_LOCAL_SOLVER_HPP
+#define IFPM_LINALG_LOCAL_SOLVER_HPP
+
+#include <cstddef>
+#include <vector>
+
+namespace ifpm {
+
+class LocalSolver {
+ public:
+  // m: order of the square systems; max_rows: most rows a least-squares system may have.
+  LocalSolver(std::size_t m, std::size_t max_rows);
+
+  // Inverts the m x m row-major matrix into inverse (m x m, row-major) by LU with partial
+  // pivoting. Returns the 1-norm condition number ||A||_1 ||A^-1||_1, or +Inf (inverse not
+  // written) when a pivot vanishes to working precision.
+  double invert(const double *matrix, double *inverse);
+
+  // Pseudo-inverse of the rows x m row-major matrix (rows >= m) by SVD, dropping singular values
+  // below s_max / cond_max. Writes pinv (m x rows, row-major) and returns the rank kept (0 when
+  // the matrix is zero, pinv then all zero).
+  std::size_t pseudo_inverse(const double *matrix, std::size_t rows, double cond_max, double *pinv);
+
+  // The 2-norm condition number s_max/s_min from the SVD of the last pseudo_inverse() call
+  // (+Inf if s_min is 0).
+  double last_svd_condition() const { return last_svd_condition_; }
+
+ private:
+  std::size_t m_, max_rows_;
+  std::vector<double> lu_, inverse_, u_, v_, s_, work_;
+  std::vector<std::size_t> permutation_;
+  double last_svd_condition_ = 0;
+};
+
+}  // namespace ifpm
+
+#endif

@@ -1,0 +1,28 @@
+library_sources = files(
+  'core/error.cpp', 'core/version.cpp',
+  'capi/particles.cpp', 'capi/kernel.cpp', 'capi/approx.cpp',
+  'kernels/cubic_spline.cpp', 'kernels/quintic_spline.cpp', 'kernels/wendland_c2.cpp',
+  'kernels/gaussian.cpp',
+  'neighbours/kdtree.cpp',
+  'linalg/local_solver.cpp',
+  'approx/plan.cpp', 'approx/apply.cpp', 'approx/sph.cpp', 'approx/fpm.cpp', 'approx/ifpm.cpp',
+)
+
+# '../include' is both the source include/ (<ifpm/...>) and its build twin, which holds the
+# generated ifpm_version.h.
+public_include = include_directories('../include')
+private_include = include_directories('.')
+
+version_script = meson.current_source_dir() / 'libifpm.map'
+libifpm = library('ifpm', library_sources,
+  include_directories : [public_include, private_include],
+  cpp_args : ['-DIFPM_BUILDING_LIBRARY'],
+  dependencies : [gsl, nanoflann, openmp, m_dep],
+  gnu_symbol_visibility : 'hidden',
+  link_args : ['-Wl,--version-script=' + version_script, '-Wl,--no-undefined'],
+  link_depends : version_script,
+  version : meson.project_version(),
+  soversion : soversion,
+  install : true)
+
+ifpm_dep = declare_dependency(link_with : libifpm, include_directories : public_include)

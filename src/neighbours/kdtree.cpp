@@ -1,0 +1,119 @@
+// nanoflann kd-tree behind NeighbourSearch, with result sets of our own: the radius one
+// appends into the caller's vector (no allocation once it has grown), the k-nearest one
+// skips the query particle and orders ties by index.
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include <nanoflann.hpp>
+
+#include "neighbours/search.hpp"
+
+namespace ifpm {
+namespace {
+
+struct PointCloud {
+  const double *points;
+  std::size_t n;
+  std::size_t dim;
+  std::size_t kdtree_get_point_count() const { return n; }
+  double kdtree_get_pt(std::size_t i, std::size_t d) const { return points[i * dim + d]; }
+  template <class BBox>
+  bool kdtree_get_bbox(BBox &) const { return false; }
+};
+
+// Collects every index with squared distance below radius2.
+class WithinRadius {
+ public:
+  WithinRadius(double radius2, std::vector<index_t> &out) : radius2_(radius2), out_(out) {}
+  bool addPoint(double dist2, std::size_t index) {
+    if (dist2 < radius2_) out_.push_back(static_cast<index_t>(index));
+    return true;
+  }
+  double worstDist() const { return radius2_; }
+  bool full() const { return true; }
+
+ private:
+  double radius2_;
+  std::vector<index_t> &out_;
+};
+
+// Keeps the k smallest (dist2, index) pairs in lexicographic order, skipping `exclude`.
+// worstDist() is just above the current k-th distance so that tree leaves still offer points
+// at exactly that distance: a lower index among them must win the tie.
+class NearestK {
+ public:
+  NearestK(std::size_t k, std::size_t exclude, std::vector<index_t> &index,
+           std::vector<double> &dist2)
+      : k_(k), exclude_(exclude), index_(index), dist2_(dist2) {
+    index_.clear();
+    dist2_.clear();
+  }
+  bool addPoint(double dist2, std::size_t index) {
+    if (index == exclude_) return true;
+    const auto candidate = static_cast<index_t>(index);
+    if (index_.size() == k_ && !less(dist2, candidate, dist2_.back(), index_.back())) return true;
+    std::size_t at = index_.size();
+    while (at > 0 && less(dist2, candidate, dist2_[at - 1], index_[at - 1])) --at;
+    if (index_.size() == k_) {
+      index_.pop_back();
+      dist2_.pop_back();
+    }
+    index_.insert(index_.begin() + static_cast<std::ptrdiff_t>(at), candidate);
+    dist2_.insert(dist2_.begin() + static_cast<std::ptrdiff_t>(at), dist2);
+    return true;
+  }
+  double worstDist() const {
+    if (index_.size() < k_) return std::numeric_limits<double>::max();
+    return std::nextafter(dist2_.back(), std::numeric_limits<double>::infinity());
+  }
+  bool full() const { return index_.size() == k_; }
+
+ private:
+  static bool less(double da, index_t ia, double db, index_t ib) {
+    return da < db || (da == db && ia < ib);
+  }
+  std::size_t k_, exclude_;
+  std::vector<index_t> &index_;
+  std::vector<double> &dist2_;
+};
+
+template <int DIM>
+class KdTreeSearch final : public NeighbourSearch {
+  using Tree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<double, PointCloud>,
+                                                   PointCloud, DIM, std::size_t>;
+
+ public:
+  KdTreeSearch(const double *points, std::size_t n)
+      : cloud_{points, n, DIM}, tree_(DIM, cloud_, nanoflann::KDTreeSingleIndexAdaptorParams(16)) {}
+
+  void within(const double *query, double radius, std::vector<index_t> &out) const override {
+    out.clear();
+    WithinRadius result(radius * radius, out);
+    tree_.findNeighbors(result, query, nanoflann::SearchParams(0, 0.0, false));
+    std::sort(out.begin(), out.end());
+  }
+
+  void nearest(const double *query, std::size_t k, std::size_t exclude,
+               std::vector<index_t> &out_index, std::vector<double> &out_dist2) const override {
+    NearestK result(k, exclude, out_index, out_dist2);
+    if (k > 0) tree_.findNeighbors(result, query, nanoflann::SearchParams(0, 0.0, false));
+  }
+
+ private:
+  PointCloud cloud_;
+  Tree tree_;
+};
+
+}  // namespace
+
+std::unique_ptr<NeighbourSearch> make_neighbour_search(const double *points, std::size_t n,
+                                                       std::size_t dim) {
+  switch (dim) {
+    case 1: return std::make_unique<KdTreeSearch<1>>(points, n);
+    case 2: return std::make_unique<KdTreeSearch<2>>(points, n);
+    default: return std::make_unique<KdTreeSearch<3>>(points, n);
+  }
+}
+
+}  // namespace ifpm

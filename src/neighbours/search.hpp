@@ -1,0 +1,36 @@
+// Neighbour search over a fixed set of points: all points within a radius, and the k nearest
+// points other than a given one. Backed by nanoflann's kd-tree (O(n log n) build, O(log n + m)
+// per query), which copes with clustered and degenerate sets where a cell list degrades.
+// Ties in distance are broken by the lower index, so results never depend on the tree's layout.
+#ifndef IFPM_NEIGHBOURS_SEARCH_HPP
+#define IFPM_NEIGHBOURS_SEARCH_HPP
+
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+namespace ifpm {
+
+using index_t = std::uint32_t;  // particle index inside a plan; init refuses n >= 2^32
+
+class NeighbourSearch {
+ public:
+  virtual ~NeighbourSearch() = default;
+
+  // Indices j with |x_j - query| < radius, in increasing index order (replaces out).
+  virtual void within(const double *query, double radius, std::vector<index_t> &out) const = 0;
+
+  // The k nearest points other than `exclude` (pass SIZE_MAX for none), ordered by
+  // (distance, index); fewer if the set is smaller. Replaces out_index and out_dist2.
+  virtual void nearest(const double *query, std::size_t k, std::size_t exclude,
+                       std::vector<index_t> &out_index, std::vector<double> &out_dist2) const = 0;
+};
+
+// The points are n*dim doubles, point-major; they must outlive the returned search.
+std::unique_ptr<NeighbourSearch> make_neighbour_search(const double *points, std::size_t n,
+                                                       std::size_t dim);
+
+}  // namespace ifpm
+
+#endif
