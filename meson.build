@@ -23,10 +23,10 @@ m_dep = meson.get_compiler('c').find_library('m', required : false)
 subdir('include/ifpm')
 subdir('src')
 subdir('examples')
+subdir('bindings')
 if get_option('tests')
   subdir('tests')
 endif
-subdir('bindings')
 subdir('doc')
 
 pkg = import('pkgconfig')

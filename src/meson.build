@@ -1,4 +1,6 @@
-library_sources = files(
+subdir('scene')
+
+library_sources = scene_sources + files(
   'core/error.cpp', 'core/version.cpp',
   'capi/particles.cpp', 'capi/kernel.cpp', 'capi/approx.cpp',
   'kernels/cubic_spline.cpp', 'kernels/quintic_spline.cpp', 'kernels/wendland_c2.cpp',
@@ -17,7 +19,7 @@ version_script = meson.current_source_dir() / 'libifpm.map'
 libifpm = library('ifpm', library_sources,
   include_directories : [public_include, private_include],
   cpp_args : ['-DIFPM_BUILDING_LIBRARY'],
-  dependencies : [gsl, nanoflann, openmp, m_dep],
+  dependencies : [gsl, nanoflann, openmp, m_dep] + scene_deps,
   gnu_symbol_visibility : 'hidden',
   link_args : ['-Wl,--version-script=' + version_script, '-Wl,--no-undefined'],
   link_depends : version_script,
@@ -26,3 +28,5 @@ libifpm = library('ifpm', library_sources,
   install : true)
 
 ifpm_dep = declare_dependency(link_with : libifpm, include_directories : public_include)
+
+subdir('cli')

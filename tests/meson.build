@@ -1,1 +1,16 @@
 cmocka = dependency('cmocka')
+test_include = include_directories('.')
+
+# One cmocka program per module; suite 'slow' is left out of the sanitizer run.
+unit_tests = {
+}
+foreach name, suites : unit_tests
+  exe = executable(name, name + '.c', dependencies : [ifpm_dep, cmocka, m_dep],
+                   include_directories : test_include)
+  test(name, exe, suite : suites, timeout : 300)
+endforeach
+
+subdir('python')
+subdir('fortran')
+subdir('scene')
+subdir('fuzz')

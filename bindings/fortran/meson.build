@@ -1,0 +1,1 @@
+# Fortran module (owned by the Fortran binding)

@@ -1,0 +1,1 @@
+# Python package: see bindings/python/README (owned by the Python binding)

@@ -1,0 +1,1 @@
+# The ifpm-scene command (owned by the scene engine)
