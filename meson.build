@@ -6,6 +6,11 @@ project('libifpm', ['c', 'cpp'],
                      'b_ndebug=if-release'])
 
 version_parts = meson.project_version().split('.')
+
+if get_option('fuzz')
+  # Coverage instrumentation for the library too, so that libFuzzer sees inside it.
+  add_project_arguments('-fsanitize=fuzzer-no-link', language : ['c', 'cpp'])
+endif
 soversion = '0'
 
 gsl = dependency('gsl')
@@ -26,6 +31,9 @@ subdir('examples')
 subdir('bindings')
 if get_option('tests')
   subdir('tests')
+endif
+if get_option('fuzz')
+  subdir('tests/fuzz')
 endif
 subdir('doc')
 

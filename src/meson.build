@@ -16,12 +16,17 @@ public_include = include_directories('../include')
 private_include = include_directories('.')
 
 version_script = meson.current_source_dir() / 'libifpm.map'
+library_link_args = ['-Wl,--version-script=' + version_script]
+if get_option('b_sanitize') == 'none'
+  # Sanitizer runtimes are resolved by the executable, so only plain builds can insist.
+  library_link_args += ['-Wl,--no-undefined']
+endif
 libifpm = library('ifpm', library_sources,
   include_directories : [public_include, private_include],
   cpp_args : ['-DIFPM_BUILDING_LIBRARY'],
   dependencies : [gsl, nanoflann, openmp, m_dep] + scene_deps,
   gnu_symbol_visibility : 'hidden',
-  link_args : ['-Wl,--version-script=' + version_script, '-Wl,--no-undefined'],
+  link_args : library_link_args,
   link_depends : version_script,
   version : meson.project_version(),
   soversion : soversion,

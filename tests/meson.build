@@ -3,9 +3,15 @@ test_include = include_directories('.')
 
 # One cmocka program per module; suite 'slow' is left out of the sanitizer run.
 unit_tests = {
+  'test_paper' : ['paper'],
+  'test_approx' : ['unit'],
+  'test_kernel' : ['unit'],
+  'test_particles' : ['unit'],
+  'test_errors' : ['unit'],
+  'test_threads' : ['unit'],
 }
 foreach name, suites : unit_tests
-  exe = executable(name, name + '.c', dependencies : [ifpm_dep, cmocka, m_dep],
+  exe = executable(name, name + '.c', dependencies : [ifpm_dep, cmocka, m_dep, dependency('threads')],
                    include_directories : test_include)
   test(name, exe, suite : suites, timeout : 300)
 endforeach
@@ -13,4 +19,3 @@ endforeach
 subdir('python')
 subdir('fortran')
 subdir('scene')
-subdir('fuzz')

@@ -63,13 +63,14 @@ typedef enum {
   IFPM_PARAM_COND_MAX = 2, /**< condition number (1-norm, scaled system) above which a particle's system is degenerate; default 1e8 */
   IFPM_PARAM_THREADS = 3,  /**< OpenMP threads for init and apply; 0 = OpenMP default (the default) */
   IFPM_PARAM_STRICT = 4,   /**< 1: a degenerate particle makes init fail with IFPM_ESING instead of falling back; default 0 */
+  IFPM_PARAM_STENCIL_COND = 5, /**< IFPM: condition number above which the nearest stencil is replaced by a better one (STENCIL_REPAIRED); default 100 (min with COND_MAX applies) */
 } ifpm_param;
 
 /**
  * @brief Set a parameter. Takes effect at the next ifpm_approx_init().
  * @return IFPM_SUCCESS; IFPM_EINVAL for NULL a, an unknown key or a value out of range
- *         (ORDER other than 1, COND_MAX not finite or < 1, THREADS not a whole number >= 0,
- *         STRICT not 0 or 1).
+ *         (ORDER other than 1, COND_MAX or STENCIL_COND not finite or < 1, THREADS not a
+ *         whole number in 0..4096, STRICT not 0 or 1).
  */
 IFPM_API int ifpm_approx_set_param(ifpm_approx *a, ifpm_param key, double value);
 
@@ -86,7 +87,8 @@ IFPM_API int ifpm_approx_get_param(const ifpm_approx *a, ifpm_param key, double 
  * neighbours each. A previous plan is kept if init fails.
  * @return IFPM_SUCCESS; IFPM_EINVAL for NULL; IFPM_EBADLEN if p's dim differs from a's;
  *         IFPM_ESING in strict mode when a particle's system is degenerate (the message names it);
- *         IFPM_EDOM if the positions span too large a range to square; IFPM_ENOMEM.
+ *         IFPM_EDOM if the positions span too large a range to square, or volumes and h are
+ *         so extreme that a weight overflows; IFPM_ENOMEM.
  */
 IFPM_API int ifpm_approx_init(ifpm_approx *a, const ifpm_particles *p);
 
@@ -97,7 +99,9 @@ IFPM_API int ifpm_approx_init(ifpm_approx *a, const ifpm_particles *p);
  * @param value output, n values (may be NULL)
  * @param grad output, n*dim gradient components, point-major (may be NULL)
  * @return IFPM_SUCCESS; IFPM_EINVAL for NULL a or f; IFPM_ESTATE before init; IFPM_EDOM
- *         naming the first NaN/Inf in f. Nothing is written on failure. Allocates nothing.
+ *         naming the first NaN/Inf in f, or when max |f| is so large (near DBL_MAX) that an
+ *         output could overflow. Outputs are always finite. Nothing is written on failure.
+ *         Allocates nothing.
  *         Complexity O(n m).
  */
 IFPM_API int ifpm_approx_apply(const ifpm_approx *a, const double *f, double *value, double *grad);

@@ -63,8 +63,8 @@ IFPM_API int ifpm_particles_volumes_uniform(ifpm_particles *p, double v);
  * With particles sorted, V_1 = (x_1 + x_2)/2 - lo, V_k = (x_{k+1} - x_{k-1})/2,
  * V_n = hi - (x_{n-1} + x_n)/2; particles need not be given sorted. A single particle gets hi - lo.
  * @return IFPM_SUCCESS; IFPM_EINVAL for NULL or dim != 1; IFPM_EDOM if lo, hi are not finite,
- *         lo >= hi, a particle lies outside [lo, hi] or a cell length is not > 0 (coincident
- *         particles). Complexity O(n log n).
+ *         lo >= hi, a particle lies outside [lo, hi] or a cell length is not > 0 (three or
+ *         more coincident particles: two split their cell). Complexity O(n log n).
  */
 IFPM_API int ifpm_particles_volumes_voronoi1d(ifpm_particles *p, double lo, double hi);
 

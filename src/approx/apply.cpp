@@ -1,43 +1,53 @@
 // Apply for every method: one pass over the stencils of the plan. Reads the weights once,
 // allocates nothing, and sums each particle's stencil in a fixed order (deterministic for any
-// thread count).
+// thread count). Differenced plans (FPM, IFPM) hold weights for f_j - f_i.
 #include "approx/method.hpp"
 
 namespace ifpm {
 namespace {
 
-template <std::size_t DIM>
+template <std::size_t DIM, bool DIFFERENCED>
 void apply_block(const StencilBlock &block, const double *f, double *value, double *grad) {
   constexpr std::size_t stride = DIM + 1;
   for (std::size_t k = 0; k < block.end - block.begin; ++k) {
+    const std::size_t i = block.begin + k;
+    const double reference = DIFFERENCED ? f[i] : 0.0;
     double sum[stride] = {};
     for (std::size_t e = block.offsets[k]; e < block.offsets[k + 1]; ++e) {
-      const double fj = f[block.neighbours[e]];
+      const double fj = f[block.neighbours[e]] - reference;
       const double *w = &block.weights[e * stride];
       for (std::size_t c = 0; c < stride; ++c) sum[c] += w[c] * fj;
     }
-    const std::size_t i = block.begin + k;
-    if (value) value[i] = sum[0];
+    if (value) value[i] = reference + sum[0];
     if (grad)
       for (std::size_t d = 0; d < DIM; ++d) grad[i * DIM + d] = sum[1 + d];
   }
 }
 
-template <std::size_t DIM>
+template <std::size_t DIM, bool DIFFERENCED>
 void apply_all(const ifpm_approx &a, const double *f, double *value, double *grad) {
   const std::vector<StencilBlock> &blocks = a.plan.blocks;
 #pragma omp parallel for schedule(static) num_threads(thread_count(a.settings))
-  for (std::size_t b = 0; b < blocks.size(); ++b) apply_block<DIM>(blocks[b], f, value, grad);
+  for (std::size_t b = 0; b < blocks.size(); ++b)
+    apply_block<DIM, DIFFERENCED>(blocks[b], f, value, grad);
+}
+
+template <bool DIFFERENCED>
+void apply_dim(const ifpm_approx &a, const double *f, double *value, double *grad) {
+  switch (a.plan.dim) {
+    case 1: apply_all<1, DIFFERENCED>(a, f, value, grad); break;
+    case 2: apply_all<2, DIFFERENCED>(a, f, value, grad); break;
+    default: apply_all<3, DIFFERENCED>(a, f, value, grad); break;
+  }
 }
 
 }  // namespace
 
 void apply_plan(const ifpm_approx &a, const double *f, double *value, double *grad) {
-  switch (a.plan.dim) {
-    case 1: apply_all<1>(a, f, value, grad); break;
-    case 2: apply_all<2>(a, f, value, grad); break;
-    default: apply_all<3>(a, f, value, grad); break;
-  }
+  if (a.type->differenced)
+    apply_dim<true>(a, f, value, grad);
+  else
+    apply_dim<false>(a, f, value, grad);
 }
 
 }  // namespace ifpm

@@ -6,6 +6,8 @@
 // Solved by LU when cond_1(A) <= COND_MAX; otherwise by a truncated-SVD pseudo-inverse
 // (ILL_CONDITIONED, and REDUCED_ORDER when a direction of the gradient was dropped). A particle
 // alone in its support keeps f_i with gradient 0 (ISOLATED | REDUCED_ORDER).
+// The weights reproduce constants, so the plan stores them for f_j - f_i (see method.hpp).
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <vector>
@@ -30,14 +32,17 @@ void fpm_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
   for (std::size_t i = block.begin; i < block.end; ++i) {
     const double *xi = &p.positions[i * dim];
     input.search.within(xi, kernel.support, stencil);
-    if (stencil.size() <= 1) {
-      double *w = block.append(static_cast<ifpm::index_t>(i));
-      w[0] = 1.0;
+    if (stencil.size() <= 1) {  // empty stencil: value f_i, gradient 0
       block.finish_particle(std::numeric_limits<double>::infinity(),
                             IFPM_FLAG_ISOLATED | IFPM_FLAG_REDUCED_ORDER);
       continue;
     }
 
+    // A c = B is homogeneous in the basis, so phi is divided by norm * (largest volume in the
+    // stencil): every entry is then O(1) and nothing overflows, whatever h and the volumes.
+    double largest_volume = 0;
+    for (ifpm::index_t j : stencil) largest_volume = std::max(largest_volume, p.volumes[j]);
+    const double basis_scale = 1.0 / (kernel.norm * largest_volume);
     basis.resize(stencil.size() * m);
     for (std::size_t e = 0; e < m * m; ++e) moment[e] = 0.0;
     for (std::size_t s = 0; s < stencil.size(); ++s) {
@@ -47,7 +52,7 @@ void fpm_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
         r[d] = xj[d] - xi[d];
         offset[d] = r[d] / h;
       }
-      const double volume = p.volumes[stencil[s]];
+      const double volume = p.volumes[stencil[s]] * basis_scale;
       double *phi = &basis[s * m];
       phi[0] = kernel.eval(r, grad) * volume;
       for (std::size_t d = 0; d < dim; ++d) phi[1 + d] = grad[d] * h * volume;
@@ -63,8 +68,10 @@ void fpm_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
       flags |= IFPM_FLAG_ILL_CONDITIONED;
       if (solver.pseudo_inverse(moment, m, cond_max, inverse) < m) flags |= IFPM_FLAG_REDUCED_ORDER;
     }
-    // weights of f_j: c = A^-1 phi(x_j); the gradient rows carry the factor h back out.
+    // Weights of f_j - f_i: c = A^-1 phi(x_j); the gradient rows carry the factor h back out.
+    // The particle itself contributes f_i - f_i = 0 and is left out of the stencil.
     for (std::size_t s = 0; s < stencil.size(); ++s) {
+      if (stencil[s] == i) continue;
       const double *phi = &basis[s * m];
       double *w = block.append(stencil[s]);
       for (std::size_t c = 0; c < m; ++c) {
@@ -77,7 +84,7 @@ void fpm_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
   }
 }
 
-const ifpm_approx_type fpm_type = {"fpm", true, 1, fpm_build_block};
+const ifpm_approx_type fpm_type = {"fpm", true, true, 1, fpm_build_block};
 
 }  // namespace
 

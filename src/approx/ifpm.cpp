@@ -6,11 +6,13 @@
 //
 // The paper's "C is always invertible" is false: C is singular when two stencil points
 // coincide or the stencil is collinear (2D) or coplanar (3D), and ill-conditioned near that.
-// When cond_1(C) > COND_MAX the stencil is repaired: walking the nearest-neighbour list in
+// When cond_1(C) > STENCIL_COND (default 100: a near-collinear stencil amplifies rounding and
+// truncation errors by cond) the stencil is repaired: walking the nearest-neighbour list in
 // (distance, index) order, a point joins only if it is affinely independent of those already
 // taken (STENCIL_REPAIRED). If no well-conditioned set is found among the candidates, a
 // least-squares fit over all of them by truncated SVD is used (STENCIL_REPAIRED, plus
 // ILL_CONDITIONED | REDUCED_ORDER when a gradient direction could not be recovered).
+// The weights reproduce constants, so apply uses them on f_j - f_i (see method.hpp).
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -117,15 +119,14 @@ void ifpm_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) 
   const ifpm_particles &p = input.particles;
   const std::size_t dim = p.dim, m = dim + 1;
   const double cond_max = input.settings.cond_max;
+  const double repair_above = std::min(input.settings.stencil_cond, cond_max);
   block.start(dim);
   IfpmScratch scratch(m);
 
   for (std::size_t i = block.begin; i < block.end; ++i) {
     const double *xi = &p.positions[i * dim];
     input.search.nearest(xi, m, i, scratch.nearest, scratch.dist2);
-    if (scratch.nearest.empty()) {  // a set of one particle
-      double *w = block.append(static_cast<index_t>(i));
-      w[0] = 1.0;
+    if (scratch.nearest.empty()) {  // a set of one particle: value f_i, gradient 0
       block.finish_particle(std::numeric_limits<double>::infinity(),
                             IFPM_FLAG_ISOLATED | IFPM_FLAG_REDUCED_ORDER);
       continue;
@@ -135,7 +136,7 @@ void ifpm_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) 
     if (scratch.nearest.size() == m) {
       const double scale = fill_system(p, i, scratch.nearest, m, scratch.system.data());
       cond = scratch.solver.invert(scratch.system.data(), scratch.inverse.data());
-      if (cond <= cond_max) {
+      if (cond <= repair_above) {
         append_weights(block, scratch.nearest, scratch.inverse.data(), m, m, scale);
         block.finish_particle(cond, IFPM_FLAG_OK);
         continue;
@@ -146,7 +147,7 @@ void ifpm_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) 
     input.search.nearest(xi, candidate_count(m), i, scratch.nearest, scratch.dist2);
     if (choose_independent(p, i, scratch.nearest, m, scratch.chosen)) {
       const double scale = fill_system(p, i, scratch.chosen, m, scratch.system.data());
-      if (scratch.solver.invert(scratch.system.data(), scratch.inverse.data()) <= cond_max) {
+      if (scratch.solver.invert(scratch.system.data(), scratch.inverse.data()) <= repair_above) {
         append_weights(block, scratch.chosen, scratch.inverse.data(), m, m, scale);
         block.finish_particle(cond, IFPM_FLAG_STENCIL_REPAIRED);
         continue;
@@ -165,7 +166,7 @@ void ifpm_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) 
   }
 }
 
-const ifpm_approx_type ifpm_type = {"ifpm", false, 1, ifpm_build_block};
+const ifpm_approx_type ifpm_type = {"ifpm", false, true, 1, ifpm_build_block};
 
 }  // namespace
 

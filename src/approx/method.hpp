@@ -16,6 +16,7 @@ namespace ifpm {
 
 struct Settings {
   double cond_max = 1e8;
+  double stencil_cond = 100;  // IFPM repairs stencils above min(stencil_cond, cond_max)
   int threads = 0;
   bool strict = false;
 };
@@ -34,6 +35,10 @@ struct BuildInput {
 struct ifpm_approx_type {
   const char *name;
   bool needs_kernel;
+  // Weights reproduce constants (value weights sum to 1, gradient weights to 0): the plan
+  // then stores them relative to f_i and apply computes f_i + sum_j w_j (f_j - f_i), which
+  // keeps constants exact and makes rounding scale with the field's variation, not its size.
+  bool differenced;
   std::size_t min_particles;
   // Fills block (whose begin/end are set) with the stencils, weights, cond and flags of its
   // particles. May throw std::bad_alloc; the front end catches it.

@@ -82,9 +82,25 @@ int build_plan(ifpm_approx &a, const ifpm_particles &p) {
 
   for (const StencilBlock &block : plan.blocks) {
     plan.entries += block.neighbours.size();
+    const std::size_t stride = p.dim + 1;
+    for (std::size_t k = 0; k + 1 < block.offsets.size(); ++k)
+      for (std::size_t c = 0; c < stride; ++c) {
+        double sum = 0;
+        for (std::size_t e = block.offsets[k]; e < block.offsets[k + 1]; ++e)
+          sum += std::fabs(block.weights[e * stride + c]);
+        if (!std::isfinite(sum))
+          return IFPM_RAISE(IFPM_EDOM,
+                            "%s: the weights of particle %zu overflow (volumes %g and h out of range)",
+                            fn, block.begin + k, p.volumes[block.begin + k]);
+        plan.weight_bound = std::max(plan.weight_bound, sum);
+      }
     for (std::size_t k = 0; k < block.flags.size(); ++k) {
       if (block.flags[k] == IFPM_FLAG_OK) continue;
-      if (a.settings.strict)
+      // Degenerate: the method's own system was singular or above COND_MAX. An IFPM stencil
+      // repaired for a condition number between STENCIL_COND and COND_MAX is not.
+      const bool degenerate = !(block.cond[k] <= a.settings.cond_max) ||
+                              (block.flags[k] & ~unsigned{IFPM_FLAG_STENCIL_REPAIRED}) != 0;
+      if (a.settings.strict && degenerate)
         return IFPM_RAISE(IFPM_ESING,
                           "%s: strict mode: particle %zu is degenerate for %s (flags 0x%x, cond %.3g)",
                           fn, block.begin + k, a.type->name, block.flags[k], block.cond[k]);

@@ -49,6 +49,9 @@ struct Plan {
   std::size_t n = 0, dim = 0;
   std::vector<StencilBlock> blocks;
   std::size_t flagged = 0;  // particles with any flag set
+  // Largest sum of |weights| of one particle and component: apply's outputs are bounded by
+  // max|f| (1 + 2 weight_bound), which is how apply refuses fields that would overflow.
+  double weight_bound = 0;
   std::size_t entries = 0;  // total stencil entries
 };
 

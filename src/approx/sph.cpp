@@ -29,7 +29,7 @@ void sph_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
   }
 }
 
-const ifpm_approx_type sph_type = {"sph", true, 1, sph_build_block};
+const ifpm_approx_type sph_type = {"sph", true, false, 1, sph_build_block};
 
 }  // namespace
 

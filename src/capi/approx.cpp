@@ -1,6 +1,8 @@
 // C API of approximators: every argument is checked here, once, before dispatching to the
 // method (the algorithm files assume valid input).
+#include <algorithm>
 #include <cmath>
+#include <limits>
 #include <cstring>
 #include <initializer_list>
 
@@ -66,6 +68,11 @@ IFPM_API int ifpm_approx_set_param(ifpm_approx *a, ifpm_param key, double value)
           return IFPM_RAISE(IFPM_EINVAL, "%s: COND_MAX = %g, must be finite and >= 1", fn, value);
         a->settings.cond_max = value;
         return IFPM_SUCCESS;
+      case IFPM_PARAM_STENCIL_COND:
+        if (!(std::isfinite(value) && value >= 1.0))
+          return IFPM_RAISE(IFPM_EINVAL, "%s: STENCIL_COND = %g, must be finite and >= 1", fn, value);
+        a->settings.stencil_cond = value;
+        return IFPM_SUCCESS;
       case IFPM_PARAM_THREADS:
         if (!(value >= 0 && value <= 4096 && value == std::floor(value)))
           return IFPM_RAISE(IFPM_EINVAL, "%s: THREADS = %g, must be a whole number in 0..4096", fn, value);
@@ -89,6 +96,7 @@ IFPM_API int ifpm_approx_get_param(const ifpm_approx *a, ifpm_param key, double 
     switch (key) {
       case IFPM_PARAM_ORDER: *value = 1.0; return IFPM_SUCCESS;
       case IFPM_PARAM_COND_MAX: *value = a->settings.cond_max; return IFPM_SUCCESS;
+      case IFPM_PARAM_STENCIL_COND: *value = a->settings.stencil_cond; return IFPM_SUCCESS;
       case IFPM_PARAM_THREADS: *value = a->settings.threads; return IFPM_SUCCESS;
       case IFPM_PARAM_STRICT: *value = a->settings.strict ? 1.0 : 0.0; return IFPM_SUCCESS;
     }
@@ -114,6 +122,12 @@ IFPM_API int ifpm_approx_apply(const ifpm_approx *a, const double *f, double *va
     IFPM_REQUIRE_NONNULL(fn, f);
     if (!a->initialised) return IFPM_RAISE(IFPM_ESTATE, "%s: apply before ifpm_approx_init", fn);
     if (int rc = ifpm::check_finite(fn, "f", f, a->plan.n)) return rc;
+    double largest = 0;
+    for (size_t i = 0; i < a->plan.n; ++i) largest = std::max(largest, std::fabs(f[i]));
+    // Outputs are bounded by largest * (1 + 2 weight_bound); refuse what could overflow.
+    if (largest > std::numeric_limits<double>::max() / (4.0 * (1.0 + a->plan.weight_bound)))
+      return IFPM_RAISE(IFPM_EDOM, "%s: max |f| = %g would overflow with this plan (weights sum to %g)",
+                        fn, largest, a->plan.weight_bound);
     ifpm::apply_plan(*a, f, value, grad);
     return IFPM_SUCCESS;
   });

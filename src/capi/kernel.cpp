@@ -1,4 +1,5 @@
 // C API of kernels: lookup by name, alloc with checks, evaluation.
+#include <algorithm>
 #include <cstring>
 #include <initializer_list>
 
@@ -48,7 +49,16 @@ IFPM_API ifpm_kernel *ifpm_kernel_alloc(const ifpm_kernel_type *T, size_t dim, d
       return nullptr;
     }
     ifpm_kernel kernel = ifpm::make_kernel(T, dim, h);
-    if (!(std::isfinite(kernel.norm) && kernel.norm > 0 && std::isfinite(kernel.support))) {
+    // W and dW/dr must stay finite over the support: bound the shape and its slope by sampling.
+    double shape_max = 0, slope_max = 0;
+    for (int s = 0; s < 512; ++s) {
+      double w = 0, dwdq = 0;
+      T->shape(dim, T->support_q * s / 512.0, &w, &dwdq);
+      shape_max = std::max(shape_max, std::fabs(w));
+      slope_max = std::max(slope_max, std::fabs(dwdq));
+    }
+    if (!(std::isfinite(kernel.norm) && kernel.norm > 0 && std::isfinite(kernel.support) &&
+          std::isfinite(2 * kernel.norm * shape_max) && std::isfinite(2 * kernel.norm * slope_max / h))) {
       IFPM_RAISE(IFPM_EINVAL, "%s: h = %g overflows the kernel's normalisation in %zu D", fn, h, dim);
       return nullptr;
     }

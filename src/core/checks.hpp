@@ -12,14 +12,14 @@ namespace ifpm {
 
 inline bool valid_dim(std::size_t dim) { return dim >= 1 && dim <= 3; }
 
-// All n*dim entries finite; names the first bad one as name[i*dim+d].
+// All n*dim entries finite; names the first bad one as name[dim*i+d], as in "x[2*7+1]".
 inline int check_finite_points(const char *function, const char *name, const double *x,
                                std::size_t n, std::size_t dim) {
   for (std::size_t i = 0; i < n; ++i)
     for (std::size_t d = 0; d < dim; ++d) {
       const double value = x[i * dim + d];
       if (!std::isfinite(value))
-        return IFPM_RAISE(IFPM_EDOM, "%s: %s[%zu*%zu+%zu] is %s", function, name, i, dim, d,
+        return IFPM_RAISE(IFPM_EDOM, "%s: %s[%zu*%zu+%zu] is %s", function, name, dim, i, d,
                           std::isnan(value) ? "NaN" : "Inf");
     }
   return IFPM_SUCCESS;

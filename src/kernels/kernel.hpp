@@ -32,9 +32,10 @@ struct ifpm_kernel {
     double w = 0, dwdq = 0;
     if (q < type->support_q) type->shape(dim, q, &w, &dwdq);
     if (grad) {
-      // dW/dr = norm * dw/dq * (1/h) * r/|r|; zero at r = 0 where every kernel here is flat.
-      const double radial = dist > 0 ? norm * dwdq / (h * dist) : 0.0;
-      for (std::size_t d = 0; d < dim; ++d) grad[d] = radial * r[d];
+      // dW/dr = (norm dw/dq / h) r/|r|, in that order so that nothing overflows for tiny h;
+      // zero at r = 0 where every kernel here is flat.
+      const double slope = norm * dwdq / h;
+      for (std::size_t d = 0; d < dim; ++d) grad[d] = dist > 0 ? slope * (r[d] / dist) : 0.0;
     }
     return norm * w;
   }

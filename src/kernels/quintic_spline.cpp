@@ -9,7 +9,7 @@ double quintic_sigma(std::size_t dim) {
   switch (dim) {
     case 1: return 1.0 / 120.0;
     case 2: return 7.0 / (478.0 * M_PI);
-    default: return 3.0 / (359.0 * M_PI);
+    default: return 1.0 / (120.0 * M_PI);
   }
 }
 

@@ -1,0 +1,112 @@
+/* libFuzzer harness: builds particle sets, kernels, parameters and fields from the input bytes
+   (NaN, Inf, huge, tiny, duplicated points included) and drives the whole C API. It aborts
+   when the library breaks a promise: a non-finite output after a successful apply, an output
+   written by a failed call, or a diagnostic array out of range. ASan/UBSan catch the rest. */
+#include <math.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include <ifpm/ifpm.h>
+
+typedef struct {
+  const uint8_t *data;
+  size_t size;
+} input;
+
+static uint8_t take_byte(input *in) {
+  if (in->size == 0) return 0;
+  const uint8_t b = in->data[0];
+  ++in->data;
+  --in->size;
+  return b;
+}
+
+/* A double from 8 raw bytes when the mode byte is odd (anything, NaN and Inf included), else a
+   tame value in [0, scale) from one byte. */
+static double take_double(input *in, double scale) {
+  if (take_byte(in) & 1) {
+    double value = 0;
+    uint8_t raw[8] = {0};
+    for (int b = 0; b < 8; ++b) raw[b] = take_byte(in);
+    memcpy(&value, raw, sizeof value);
+    return value;
+  }
+  return scale * take_byte(in) / 256.0;
+}
+
+#define SENTINEL 7.25
+
+int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
+  input in = {data, size};
+  const size_t dim = 1 + take_byte(&in) % 3;
+  const size_t n = 1 + take_byte(&in) % 48;
+  const char *methods[] = {"sph", "fpm", "ifpm", "bad"};
+  const char *kernels[] = {"cubic_spline", "quintic_spline", "wendland_c2", "gaussian"};
+  const char *method = methods[take_byte(&in) % 4];
+  const char *kernel_name = kernels[take_byte(&in) % 4];
+  const double h = take_double(&in, 0.5);
+
+  double *x = malloc(n * dim * sizeof *x), *v = malloc(n * sizeof *v), *f = malloc(n * sizeof *f);
+  double *value = malloc(n * sizeof *value), *grad = malloc(n * dim * sizeof *grad);
+  double *cond = malloc(n * sizeof *cond);
+  unsigned *flags = malloc(n * sizeof *flags);
+  for (size_t i = 0; i < n; ++i) {
+    const uint8_t how = take_byte(&in) % 4;
+    for (size_t d = 0; d < dim; ++d) {
+      if (how == 0 && i > 0)
+        x[i * dim + d] = x[(i - 1) * dim + d]; /* coincident with the previous one */
+      else if (how == 1)
+        x[i * dim + d] = d == 0 ? take_double(&in, 1.0) : 0.0; /* on a line */
+      else
+        x[i * dim + d] = take_double(&in, 1.0);
+    }
+    v[i] = take_double(&in, 0.1);
+    f[i] = take_double(&in, 10.0);
+  }
+
+  ifpm_particles *p = ifpm_particles_alloc(dim, n);
+  if (!p) abort(); /* dim and n are valid */
+  ifpm_particles_set_positions(p, x);
+  switch (take_byte(&in) % 3) {
+    case 0: ifpm_particles_set_volumes(p, v); break;
+    case 1: ifpm_particles_volumes_uniform(p, v[0]); break;
+    default: ifpm_particles_volumes_voronoi1d(p, take_double(&in, 1.0) - 0.5, take_double(&in, 2.0)); break;
+  }
+  ifpm_kernel *k = ifpm_kernel_alloc(ifpm_kernel_type_by_name(kernel_name), dim, h);
+  double r[3] = {x[0], n > 1 ? x[1] : 0, 0}, w = SENTINEL, kgrad[3];
+  if (k && ifpm_kernel_eval(k, r, &w, kgrad) == IFPM_SUCCESS && !isfinite(w)) abort();
+
+  const ifpm_approx_type *type = ifpm_approx_type_by_name(method);
+  ifpm_approx *a = ifpm_approx_alloc(type, dim, take_byte(&in) & 1 ? k : NULL);
+  if (a) {
+    ifpm_approx_set_param(a, IFPM_PARAM_COND_MAX, take_double(&in, 1e9));
+    ifpm_approx_set_param(a, IFPM_PARAM_STENCIL_COND, take_double(&in, 1e3));
+    ifpm_approx_set_param(a, IFPM_PARAM_STRICT, take_byte(&in) % 3);
+    ifpm_approx_set_param(a, IFPM_PARAM_THREADS, 1);
+    const int init_status = ifpm_approx_init(a, p);
+    for (size_t i = 0; i < n; ++i) value[i] = SENTINEL;
+    for (size_t e = 0; e < n * dim; ++e) grad[e] = SENTINEL;
+    const int status = ifpm_approx_apply(a, f, value, grad);
+    if (status == IFPM_SUCCESS) {
+      if (init_status != IFPM_SUCCESS && ifpm_approx_size(a) == 0) abort();
+      for (size_t i = 0; i < n; ++i)
+        if (!isfinite(value[i])) abort();
+      for (size_t e = 0; e < n * dim; ++e)
+        if (!isfinite(grad[e])) abort();
+    } else {
+      for (size_t i = 0; i < n; ++i)
+        if (value[i] != SENTINEL) abort();
+      if (ifpm_last_error()[0] == '\0') abort();
+    }
+    if (ifpm_approx_diagnostics(a, cond, flags) == IFPM_SUCCESS) {
+      for (size_t i = 0; i < n; ++i)
+        if (isnan(cond[i]) || cond[i] < 0 || flags[i] > 15u) abort();
+    }
+    ifpm_approx_free(a);
+  }
+  ifpm_kernel_free(k);
+  ifpm_particles_free(p);
+  free(x); free(v); free(f); free(value); free(grad); free(cond); free(flags);
+  return 0;
+}

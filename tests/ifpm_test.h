@@ -1,0 +1,79 @@
+/* Shared helpers of the cmocka test programs. */
+#ifndef IFPM_TEST_H
+#define IFPM_TEST_H
+
+#include <float.h>
+#include <math.h>
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include <cmocka.h>
+
+#include <ifpm/ifpm.h>
+
+#ifndef M_PI /* strict C11 (the tests check the headers under it) has no M_PI */
+#define M_PI 3.14159265358979323846
+#endif
+
+/* cmocka 1.1.5 has no double comparison (assert_float_equal casts to float): |a - b| <= tol,
+   with the values printed on failure. NaN never passes. */
+#define IFPM_ASSERT_NEAR(a, b, tol)                                                         \
+  do {                                                                                      \
+    const double ifpm_a_ = (a), ifpm_b_ = (b), ifpm_tol_ = (tol);                           \
+    if (!(fabs(ifpm_a_ - ifpm_b_) <= ifpm_tol_))                                            \
+      fail_msg("%s = %.17g, %s = %.17g: |difference| %.3g > %.3g", #a, ifpm_a_, #b, ifpm_b_, \
+               fabs(ifpm_a_ - ifpm_b_), ifpm_tol_);                                         \
+  } while (0)
+
+/* |a - b| <= rel * max(|b|, floor): a relative tolerance with a floor for values near 0. */
+#define IFPM_ASSERT_REL(a, b, rel, floor_) \
+  IFPM_ASSERT_NEAR((a), (b), (rel) * fmax(fabs((double)(b)), (floor_)))
+
+#define IFPM_ASSERT_OK(call)                                                            \
+  do {                                                                                  \
+    int ifpm_rc_ = (call);                                                              \
+    if (ifpm_rc_ != IFPM_SUCCESS)                                                       \
+      fail_msg("%s returned %d (%s): %s", #call, ifpm_rc_, ifpm_strerror(ifpm_rc_),     \
+               ifpm_last_error());                                                      \
+  } while (0)
+
+/* Deterministic uniform numbers in [0, 1) (SplitMix64), identical on every platform. */
+static inline double test_uniform(uint64_t *state) {
+  uint64_t z = (*state += 0x9E3779B97F4A7C15ull);
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+  z ^= z >> 31;
+  return (double)(z >> 11) * 0x1.0p-53;
+}
+
+/* n random points in [0, side)^dim, point-major; caller frees. */
+static inline double *test_random_points(size_t n, size_t dim, double side, uint64_t seed) {
+  double *x = malloc(n * dim * sizeof *x);
+  for (size_t e = 0; e < n * dim; ++e) x[e] = side * test_uniform(&seed);
+  return x;
+}
+
+/* A set of n particles at x with uniform volume v (v <= 0: keep the default 1). */
+static inline ifpm_particles *test_particles(size_t dim, size_t n, const double *x, double v) {
+  ifpm_particles *p = ifpm_particles_alloc(dim, n);
+  assert_non_null(p);
+  IFPM_ASSERT_OK(ifpm_particles_set_positions(p, x));
+  if (v > 0) IFPM_ASSERT_OK(ifpm_particles_volumes_uniform(p, v));
+  return p;
+}
+
+/* Approximator of the named method, initialised on p; kernel may be NULL for ifpm. */
+static inline ifpm_approx *test_approx(const char *method, const ifpm_kernel *k,
+                                       const ifpm_particles *p) {
+  ifpm_approx *a = ifpm_approx_alloc(ifpm_approx_type_by_name(method), ifpm_particles_dim(p), k);
+  assert_non_null(a);
+  IFPM_ASSERT_OK(ifpm_approx_init(a, p));
+  return a;
+}
+
+#endif

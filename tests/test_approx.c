@@ -1,0 +1,267 @@
+/* Approximators: FPM and IFPM reproduce constants and linear fields (value and gradient) in
+   1D, 2D and 3D on random and uniform sets; SPH does not; the plan/apply life cycle and the
+   parameter interface. */
+#include "ifpm_test.h"
+
+typedef enum { LAYOUT_UNIFORM, LAYOUT_RANDOM } layout_t;
+
+typedef struct {
+  size_t dim, n;
+  double *x;
+  double spacing;
+} point_set;
+
+/* About `target` particles in the unit box: a grid with the same count per axis, or random. */
+static point_set make_set(size_t dim, size_t target, layout_t layout, uint64_t seed) {
+  point_set s = {dim, 0, NULL, 0};
+  const size_t per_axis = (size_t)llround(pow((double)target, 1.0 / (double)dim));
+  if (layout == LAYOUT_UNIFORM) {
+    s.n = 1;
+    for (size_t d = 0; d < dim; ++d) s.n *= per_axis;
+    s.x = malloc(s.n * dim * sizeof *s.x);
+    for (size_t i = 0; i < s.n; ++i) {
+      size_t rest = i;
+      for (size_t d = 0; d < dim; ++d) {
+        s.x[i * dim + d] = (double)(rest % per_axis) / (double)(per_axis - 1);
+        rest /= per_axis;
+      }
+    }
+    s.spacing = 1.0 / (double)(per_axis - 1);
+  } else {
+    s.n = target;
+    s.x = test_random_points(s.n, dim, 1.0, seed);
+    s.spacing = pow(1.0 / (double)s.n, 1.0 / (double)dim);
+  }
+  return s;
+}
+
+static const double slope[3] = {2.0, -3.0, 0.5};
+
+static double linear_field(const double *x, size_t dim) {
+  double f = 1.5;
+  for (size_t d = 0; d < dim; ++d) f += slope[d] * x[d];
+  return f;
+}
+
+/* Largest relative error of value and gradient for f = const and f linear over the particles
+   that were not flagged; returns how many were flagged (random 1D sets have gaps wider than
+   the support, where FPM keeps f_i and flags the particle isolated). */
+static size_t reproduction_errors(const char *method, size_t dim, layout_t layout, double *worst) {
+  point_set s = make_set(dim, dim == 1 ? 200 : dim == 2 ? 900 : 1000, layout, 11 + dim);
+  double volume = 1.0 / (double)s.n;
+  ifpm_particles *p = test_particles(dim, s.n, s.x, volume);
+  ifpm_kernel *k = ifpm_kernel_alloc(ifpm_kernel_cubic_spline, dim, 1.2 * s.spacing);
+  ifpm_approx *a = test_approx(method, k, p);
+  double *f = malloc(s.n * sizeof *f), *value = malloc(s.n * sizeof *value);
+  double *grad = malloc(s.n * dim * sizeof *grad);
+  unsigned *flags = malloc(s.n * sizeof *flags);
+  IFPM_ASSERT_OK(ifpm_approx_diagnostics(a, NULL, flags));
+  *worst = 0;
+  for (int linear = 0; linear < 2; ++linear) {
+    for (size_t i = 0; i < s.n; ++i) f[i] = linear ? linear_field(&s.x[i * dim], dim) : 4.0;
+    IFPM_ASSERT_OK(ifpm_approx_apply(a, f, value, grad));
+    for (size_t i = 0; i < s.n; ++i) {
+      if (flags[i] != IFPM_FLAG_OK && flags[i] != IFPM_FLAG_STENCIL_REPAIRED) continue;
+      *worst = fmax(*worst, fabs(value[i] - f[i]) / fmax(fabs(f[i]), 1.0));
+      for (size_t d = 0; d < dim; ++d)
+        *worst = fmax(*worst, fabs(grad[i * dim + d] - (linear ? slope[d] : 0.0)) / 3.0);
+    }
+  }
+  const size_t flagged = ifpm_approx_count_flagged(a);
+  free(f);
+  free(value);
+  free(grad);
+  free(flags);
+  free(s.x);
+  ifpm_approx_free(a);
+  ifpm_kernel_free(k);
+  ifpm_particles_free(p);
+  return flagged;
+}
+
+static void test_fpm_ifpm_reproduce_linear_fields(void **state) {
+  (void)state;
+  const char *methods[] = {"fpm", "ifpm"};
+  for (int m = 0; m < 2; ++m)
+    for (size_t dim = 1; dim <= 3; ++dim)
+      for (int layout = 0; layout < 2; ++layout) {
+        double worst;
+        const size_t flagged = reproduction_errors(methods[m], dim, (layout_t)layout, &worst);
+        /* FPM: only random 1D gaps wider than the support; IFPM: repaired stencils only. */
+        if (strcmp(methods[m], "fpm") == 0) assert_true(flagged <= (dim == 1 && layout ? 10u : 0u));
+        if (!(worst <= 1e-12))
+          fail_msg("%s %zuD %s: relative error %.3g > 1e-12", methods[m], dim,
+                   layout ? "random" : "uniform", worst);
+      }
+}
+
+static void test_sph_does_not_reproduce_linear_fields(void **state) {
+  (void)state;
+  for (size_t dim = 1; dim <= 3; ++dim) {
+    double worst;
+    reproduction_errors("sph", dim, LAYOUT_RANDOM, &worst);
+    assert_true(worst > 1e-2); /* boundary particles see half a kernel */
+  }
+}
+
+/* IFPM interior particles of a uniform 1D set: central difference, value error dx^2 for x^2. */
+static void test_ifpm_quadratic_error_is_dx_squared(void **state) {
+  (void)state;
+  const size_t n = 101;
+  const double dx = 0.01;
+  double x[101], f[101], value[101], grad[101];
+  for (size_t i = 0; i < n; ++i) {
+    x[i] = (double)i * dx;
+    f[i] = x[i] * x[i];
+  }
+  ifpm_particles *p = test_particles(1, n, x, dx);
+  ifpm_approx *a = test_approx("ifpm", NULL, p);
+  IFPM_ASSERT_OK(ifpm_approx_apply(a, f, value, grad));
+  for (size_t i = 1; i + 1 < n; ++i) {
+    IFPM_ASSERT_NEAR(value[i] - f[i], dx * dx, 1e-14);
+    IFPM_ASSERT_NEAR(grad[i], 2 * x[i], 1e-12);
+  }
+  IFPM_ASSERT_NEAR(value[0] - f[0], -2 * dx * dx, 1e-14); /* extrapolated from x1, x2 */
+  ifpm_approx_free(a);
+  ifpm_particles_free(p);
+}
+
+/* value or grad may be NULL; the other output is the same as with both. */
+static void test_apply_optional_outputs(void **state) {
+  (void)state;
+  point_set s = make_set(2, 400, LAYOUT_RANDOM, 5);
+  ifpm_particles *p = test_particles(2, s.n, s.x, 1.0 / (double)s.n);
+  ifpm_kernel *k = ifpm_kernel_alloc(ifpm_kernel_wendland_c2, 2, 1.3 * s.spacing);
+  ifpm_approx *a = test_approx("fpm", k, p);
+  double *f = malloc(s.n * sizeof *f), *v1 = malloc(s.n * sizeof *v1), *v2 = malloc(s.n * sizeof *v2);
+  double *g1 = malloc(2 * s.n * sizeof *g1), *g2 = malloc(2 * s.n * sizeof *g2);
+  for (size_t i = 0; i < s.n; ++i) f[i] = sin(3 * s.x[2 * i]) * cos(2 * s.x[2 * i + 1]);
+  IFPM_ASSERT_OK(ifpm_approx_apply(a, f, v1, g1));
+  IFPM_ASSERT_OK(ifpm_approx_apply(a, f, v2, NULL));
+  IFPM_ASSERT_OK(ifpm_approx_apply(a, f, NULL, g2));
+  IFPM_ASSERT_OK(ifpm_approx_apply(a, f, NULL, NULL));
+  assert_memory_equal(v1, v2, s.n * sizeof *v1);
+  assert_memory_equal(g1, g2, 2 * s.n * sizeof *g1);
+  free(f); free(v1); free(v2); free(g1); free(g2); free(s.x);
+  ifpm_approx_free(a);
+  ifpm_kernel_free(k);
+  ifpm_particles_free(p);
+}
+
+/* Every kernel gives FPM its linear reproduction; the kernel copy outlives the caller's. */
+static void test_fpm_with_every_kernel(void **state) {
+  (void)state;
+  const char *kernels[] = {"cubic_spline", "quintic_spline", "wendland_c2", "gaussian"};
+  point_set s = make_set(2, 500, LAYOUT_RANDOM, 9);
+  ifpm_particles *p = test_particles(2, s.n, s.x, 1.0 / (double)s.n);
+  double *f = malloc(s.n * sizeof *f), *value = malloc(s.n * sizeof *value);
+  double *grad = malloc(2 * s.n * sizeof *grad);
+  for (size_t i = 0; i < s.n; ++i) f[i] = linear_field(&s.x[2 * i], 2);
+  for (int kk = 0; kk < 4; ++kk) {
+    ifpm_kernel *k = ifpm_kernel_alloc(ifpm_kernel_type_by_name(kernels[kk]), 2, 1.2 * s.spacing);
+    ifpm_approx *a = ifpm_approx_alloc(ifpm_approx_fpm, 2, k);
+    ifpm_kernel_free(k); /* the approximator keeps its own copy */
+    IFPM_ASSERT_OK(ifpm_approx_init(a, p));
+    IFPM_ASSERT_OK(ifpm_approx_apply(a, f, value, grad));
+    for (size_t i = 0; i < s.n; ++i) {
+      IFPM_ASSERT_REL(value[i], f[i], 1e-12, 1.0);
+      IFPM_ASSERT_NEAR(grad[2 * i], slope[0], 1e-10);
+      IFPM_ASSERT_NEAR(grad[2 * i + 1], slope[1], 1e-10);
+    }
+    ifpm_approx_free(a);
+  }
+  free(f); free(value); free(grad); free(s.x);
+  ifpm_particles_free(p);
+}
+
+/* After the particles move, init again: the new plan follows the new positions. */
+static void test_reinit_after_move(void **state) {
+  (void)state;
+  point_set s = make_set(2, 300, LAYOUT_RANDOM, 21);
+  ifpm_particles *p = test_particles(2, s.n, s.x, 1.0 / (double)s.n);
+  ifpm_approx *a = test_approx("ifpm", NULL, p);
+  for (size_t e = 0; e < 2 * s.n; ++e) s.x[e] = 5.0 + 2.0 * s.x[e]; /* moved and stretched */
+  IFPM_ASSERT_OK(ifpm_particles_set_positions(p, s.x));
+  IFPM_ASSERT_OK(ifpm_approx_init(a, p));
+  double *f = malloc(s.n * sizeof *f), *value = malloc(s.n * sizeof *value);
+  double *grad = malloc(2 * s.n * sizeof *grad);
+  for (size_t i = 0; i < s.n; ++i) f[i] = linear_field(&s.x[2 * i], 2);
+  IFPM_ASSERT_OK(ifpm_approx_apply(a, f, value, grad));
+  for (size_t i = 0; i < s.n; ++i) {
+    IFPM_ASSERT_REL(value[i], f[i], 1e-12, 1.0);
+    IFPM_ASSERT_NEAR(grad[2 * i + 1], slope[1], 1e-10);
+  }
+  assert_int_equal(ifpm_approx_size(a), s.n);
+  free(f); free(value); free(grad); free(s.x);
+  ifpm_approx_free(a);
+  ifpm_particles_free(p);
+}
+
+static void test_names_and_parameters(void **state) {
+  (void)state;
+  assert_ptr_equal(ifpm_approx_type_by_name("sph"), ifpm_approx_sph);
+  assert_ptr_equal(ifpm_approx_type_by_name("fpm"), ifpm_approx_fpm);
+  assert_ptr_equal(ifpm_approx_type_by_name("ifpm"), ifpm_approx_ifpm);
+  ifpm_approx *a = ifpm_approx_alloc(ifpm_approx_ifpm, 3, NULL);
+  assert_string_equal(ifpm_approx_name(a), "ifpm");
+  double value;
+  IFPM_ASSERT_OK(ifpm_approx_get_param(a, IFPM_PARAM_ORDER, &value));
+  IFPM_ASSERT_NEAR(value, 1.0, 0);
+  IFPM_ASSERT_OK(ifpm_approx_get_param(a, IFPM_PARAM_COND_MAX, &value));
+  IFPM_ASSERT_NEAR(value, 1e8, 0);
+  IFPM_ASSERT_OK(ifpm_approx_get_param(a, IFPM_PARAM_STENCIL_COND, &value));
+  IFPM_ASSERT_NEAR(value, 100, 0);
+  IFPM_ASSERT_OK(ifpm_approx_set_param(a, IFPM_PARAM_COND_MAX, 1e6));
+  IFPM_ASSERT_OK(ifpm_approx_set_param(a, IFPM_PARAM_THREADS, 2));
+  IFPM_ASSERT_OK(ifpm_approx_set_param(a, IFPM_PARAM_STRICT, 1));
+  IFPM_ASSERT_OK(ifpm_approx_get_param(a, IFPM_PARAM_COND_MAX, &value));
+  IFPM_ASSERT_NEAR(value, 1e6, 0);
+  IFPM_ASSERT_OK(ifpm_approx_get_param(a, IFPM_PARAM_THREADS, &value));
+  IFPM_ASSERT_NEAR(value, 2, 0);
+  IFPM_ASSERT_OK(ifpm_approx_get_param(a, IFPM_PARAM_STRICT, &value));
+  IFPM_ASSERT_NEAR(value, 1, 0);
+  assert_int_equal(ifpm_approx_size(a), 0);
+  assert_int_equal(ifpm_approx_count_flagged(a), 0);
+  ifpm_approx_free(a);
+  ifpm_approx_free(NULL);
+}
+
+/* Diagnostics of a regular interior set: every system well conditioned, nothing flagged. */
+static void test_diagnostics_of_a_regular_set(void **state) {
+  (void)state;
+  point_set s = make_set(2, 400, LAYOUT_UNIFORM, 0);
+  ifpm_particles *p = test_particles(2, s.n, s.x, s.spacing * s.spacing);
+  ifpm_kernel *k = ifpm_kernel_alloc(ifpm_kernel_cubic_spline, 2, 1.2 * s.spacing);
+  const char *methods[] = {"sph", "fpm", "ifpm"};
+  double *cond = malloc(s.n * sizeof *cond);
+  unsigned *flags = malloc(s.n * sizeof *flags);
+  for (int m = 0; m < 3; ++m) {
+    ifpm_approx *a = test_approx(methods[m], k, p);
+    IFPM_ASSERT_OK(ifpm_approx_diagnostics(a, cond, flags));
+    assert_int_equal(ifpm_approx_count_flagged(a), 0);
+    for (size_t i = 0; i < s.n; ++i) {
+      assert_int_equal(flags[i], IFPM_FLAG_OK);
+      assert_true(cond[i] >= 1.0 && cond[i] < 100.0);
+    }
+    IFPM_ASSERT_OK(ifpm_approx_diagnostics(a, NULL, NULL));
+    assert_true(ifpm_approx_stencil_entries(a) >= s.n);
+    ifpm_approx_free(a);
+  }
+  free(cond); free(flags); free(s.x);
+  ifpm_kernel_free(k);
+  ifpm_particles_free(p);
+}
+
+int main(void) {
+  const struct CMUnitTest tests[] = {
+      cmocka_unit_test(test_fpm_ifpm_reproduce_linear_fields),
+      cmocka_unit_test(test_sph_does_not_reproduce_linear_fields),
+      cmocka_unit_test(test_ifpm_quadratic_error_is_dx_squared),
+      cmocka_unit_test(test_apply_optional_outputs),
+      cmocka_unit_test(test_fpm_with_every_kernel),
+      cmocka_unit_test(test_reinit_after_move),
+      cmocka_unit_test(test_names_and_parameters),
+      cmocka_unit_test(test_diagnostics_of_a_regular_set),
+  };
+  return cmocka_run_group_tests(tests, NULL, NULL);
+}

@@ -1,0 +1,279 @@
+/* Every error condition, provoked explicitly: its code, a message naming the argument (and the
+   first bad index for data), and outputs left untouched. Also the handler, strerror, version. */
+#include "ifpm_test.h"
+
+#define SENTINEL 12345.0
+
+static void assert_message_contains(const char *needle) {
+  if (strstr(ifpm_last_error(), needle) == NULL)
+    fail_msg("last error \"%s\" does not contain \"%s\"", ifpm_last_error(), needle);
+}
+
+static void test_strerror_and_version(void **state) {
+  (void)state;
+  const int codes[] = {IFPM_SUCCESS, IFPM_EINVAL, IFPM_EDOM, IFPM_EBADLEN, IFPM_ENOMEM, IFPM_ESING, IFPM_ESTATE};
+  for (int c = 0; c < 7; ++c) {
+    assert_non_null(ifpm_strerror(codes[c]));
+    for (int d = 0; d < c; ++d) assert_string_not_equal(ifpm_strerror(codes[c]), ifpm_strerror(codes[d]));
+  }
+  assert_string_equal(ifpm_strerror(999), "unknown error");
+  assert_string_equal(ifpm_version(), IFPM_VERSION_STRING);
+  char expected[64];
+  snprintf(expected, sizeof expected, "%d.%d.%d", IFPM_VERSION_MAJOR, IFPM_VERSION_MINOR, IFPM_VERSION_PATCH);
+  assert_string_equal(ifpm_version(), expected);
+}
+
+static void test_particles_alloc_errors(void **state) {
+  (void)state;
+  assert_null(ifpm_particles_alloc(0, 10));
+  assert_message_contains("dim");
+  assert_null(ifpm_particles_alloc(4, 10));
+  assert_message_contains("dim is 4");
+  assert_null(ifpm_particles_alloc(2, 0));
+  assert_message_contains("n is 0");
+  assert_null(ifpm_particles_alloc(3, (size_t)-1 / 2));
+}
+
+static void test_positions_nan_and_inf(void **state) {
+  (void)state;
+  double x[16];
+  for (int i = 0; i < 16; ++i) x[i] = i;
+  ifpm_particles *p = test_particles(2, 8, x, 0);
+  double bad[16];
+  memcpy(bad, x, sizeof x);
+  bad[2 * 7 + 1] = NAN;
+  bad[2 * 7] = 99.0;
+  assert_int_equal(ifpm_particles_set_positions(p, bad), IFPM_EDOM);
+  assert_string_equal(ifpm_last_error(), "ifpm_particles_set_positions: x[2*7+1] is NaN");
+  IFPM_ASSERT_NEAR(ifpm_particles_positions(p)[2 * 7], 14.0, 0); /* nothing written */
+  bad[2 * 7 + 1] = 0;
+  bad[3] = -INFINITY;
+  assert_int_equal(ifpm_particles_set_positions(p, bad), IFPM_EDOM);
+  assert_message_contains("x[2*1+1] is Inf");
+  assert_int_equal(ifpm_particles_set_positions(NULL, x), IFPM_EINVAL);
+  assert_message_contains("p is NULL");
+  assert_int_equal(ifpm_particles_set_positions(p, NULL), IFPM_EINVAL);
+  assert_message_contains("x is NULL");
+  ifpm_particles_free(p);
+}
+
+static void test_volume_errors(void **state) {
+  (void)state;
+  ifpm_particles *p = ifpm_particles_alloc(1, 4);
+  const double cases[3] = {0.0, -1.0, NAN};
+  for (int c = 0; c < 3; ++c) {
+    double v[4] = {1, 1, 1, 1};
+    v[2] = cases[c];
+    assert_int_equal(ifpm_particles_set_volumes(p, v), IFPM_EDOM);
+    assert_message_contains("v[2]");
+    assert_int_equal(ifpm_particles_volumes_uniform(p, cases[c]), IFPM_EDOM);
+  }
+  assert_int_equal(ifpm_particles_volumes_uniform(p, INFINITY), IFPM_EDOM);
+  for (int i = 0; i < 4; ++i) IFPM_ASSERT_NEAR(ifpm_particles_volumes(p)[i], 1.0, 0);
+  assert_int_equal(ifpm_particles_set_volumes(p, NULL), IFPM_EINVAL);
+  assert_int_equal(ifpm_particles_volumes_uniform(NULL, 1.0), IFPM_EINVAL);
+  /* Voronoi: particles outside [lo, hi], bad interval, coincident particles, dim != 1. */
+  IFPM_ASSERT_OK(ifpm_particles_set_positions(p, (double[]){0.5, 1.5, 2.5, 3.5}));
+  assert_int_equal(ifpm_particles_volumes_voronoi1d(p, 1.0, 4.0), IFPM_EDOM);
+  assert_message_contains("x[0]");
+  assert_int_equal(ifpm_particles_volumes_voronoi1d(p, 4.0, 0.0), IFPM_EDOM);
+  assert_int_equal(ifpm_particles_volumes_voronoi1d(p, 0.0, NAN), IFPM_EDOM);
+  /* two coincident particles split the cell between them; a third in the middle gets none */
+  IFPM_ASSERT_OK(ifpm_particles_set_positions(p, (double[]){1.5, 1.5, 1.5, 3.5}));
+  assert_int_equal(ifpm_particles_volumes_voronoi1d(p, 0.0, 4.0), IFPM_EDOM);
+  assert_message_contains("coincident");
+  for (int i = 0; i < 4; ++i) IFPM_ASSERT_NEAR(ifpm_particles_volumes(p)[i], 1.0, 0);
+  ifpm_particles *p2 = ifpm_particles_alloc(2, 4);
+  assert_int_equal(ifpm_particles_volumes_voronoi1d(p2, 0.0, 4.0), IFPM_EINVAL);
+  assert_message_contains("dim 2");
+  ifpm_particles_free(p2);
+  ifpm_particles_free(p);
+}
+
+static void test_kernel_errors(void **state) {
+  (void)state;
+  assert_null(ifpm_kernel_type_by_name("cubic"));
+  assert_message_contains("unknown kernel \"cubic\"");
+  assert_null(ifpm_kernel_type_by_name(NULL));
+  assert_null(ifpm_kernel_alloc(NULL, 2, 1.0));
+  assert_message_contains("T is NULL");
+  assert_null(ifpm_kernel_alloc(ifpm_kernel_cubic_spline, 0, 1.0));
+  assert_null(ifpm_kernel_alloc(ifpm_kernel_cubic_spline, 4, 1.0));
+  const double bad_h[] = {0.0, -1.0, NAN, INFINITY};
+  for (int c = 0; c < 4; ++c) {
+    assert_null(ifpm_kernel_alloc(ifpm_kernel_cubic_spline, 2, bad_h[c]));
+    assert_message_contains("h is");
+  }
+  assert_null(ifpm_kernel_alloc(ifpm_kernel_cubic_spline, 3, 1e-120)); /* 1/h^3 overflows */
+  assert_message_contains("overflows");
+  ifpm_kernel *k = ifpm_kernel_alloc(ifpm_kernel_gaussian, 2, 1.0);
+  double w = SENTINEL, grad[2] = {SENTINEL, SENTINEL};
+  assert_int_equal(ifpm_kernel_eval(k, (double[]){0.1, NAN}, &w, grad), IFPM_EDOM);
+  assert_message_contains("r[1] is NaN");
+  IFPM_ASSERT_NEAR(w, SENTINEL, 0);
+  IFPM_ASSERT_NEAR(grad[0], SENTINEL, 0);
+  assert_int_equal(ifpm_kernel_eval(NULL, (double[]){0, 0}, &w, grad), IFPM_EINVAL);
+  assert_int_equal(ifpm_kernel_eval(k, NULL, &w, grad), IFPM_EINVAL);
+  assert_int_equal(ifpm_kernel_eval(k, (double[]){0, 0}, NULL, grad), IFPM_EINVAL);
+  assert_message_contains("w is NULL");
+  assert_null(ifpm_kernel_name(NULL));
+  IFPM_ASSERT_NEAR(ifpm_kernel_h(NULL), 0, 0);
+  ifpm_kernel_free(k);
+  ifpm_kernel_free(NULL);
+}
+
+static void test_approx_alloc_errors(void **state) {
+  (void)state;
+  ifpm_kernel *k2 = ifpm_kernel_alloc(ifpm_kernel_cubic_spline, 2, 1.0);
+  assert_null(ifpm_approx_type_by_name("FPM"));
+  assert_message_contains("unknown method \"FPM\"");
+  assert_null(ifpm_approx_type_by_name(NULL));
+  assert_null(ifpm_approx_alloc(NULL, 2, k2));
+  assert_null(ifpm_approx_alloc(ifpm_approx_fpm, 0, k2));
+  assert_null(ifpm_approx_alloc(ifpm_approx_fpm, 4, k2));
+  assert_null(ifpm_approx_alloc(ifpm_approx_fpm, 2, NULL));
+  assert_message_contains("needs a kernel");
+  assert_null(ifpm_approx_alloc(ifpm_approx_sph, 2, NULL));
+  assert_null(ifpm_approx_alloc(ifpm_approx_fpm, 3, k2)); /* kernel dim 2, approximator 3 */
+  assert_message_contains("kernel has dim 2");
+  ifpm_approx *a = ifpm_approx_alloc(ifpm_approx_ifpm, 3, NULL);
+  assert_non_null(a);
+  ifpm_approx_free(a);
+  ifpm_kernel_free(k2);
+}
+
+static void test_param_errors(void **state) {
+  (void)state;
+  ifpm_approx *a = ifpm_approx_alloc(ifpm_approx_ifpm, 2, NULL);
+  assert_int_equal(ifpm_approx_set_param(a, IFPM_PARAM_ORDER, 2), IFPM_EINVAL);
+  assert_message_contains("ORDER");
+  assert_int_equal(ifpm_approx_set_param(a, IFPM_PARAM_COND_MAX, 0.5), IFPM_EINVAL);
+  assert_int_equal(ifpm_approx_set_param(a, IFPM_PARAM_COND_MAX, NAN), IFPM_EINVAL);
+  assert_int_equal(ifpm_approx_set_param(a, IFPM_PARAM_COND_MAX, INFINITY), IFPM_EINVAL);
+  assert_int_equal(ifpm_approx_set_param(a, IFPM_PARAM_STENCIL_COND, 0), IFPM_EINVAL);
+  assert_int_equal(ifpm_approx_set_param(a, IFPM_PARAM_THREADS, -1), IFPM_EINVAL);
+  assert_int_equal(ifpm_approx_set_param(a, IFPM_PARAM_THREADS, 1.5), IFPM_EINVAL);
+  assert_int_equal(ifpm_approx_set_param(a, IFPM_PARAM_STRICT, 2), IFPM_EINVAL);
+  assert_int_equal(ifpm_approx_set_param(a, (ifpm_param)99, 1), IFPM_EINVAL);
+  assert_message_contains("unknown parameter key 99");
+  double value = SENTINEL;
+  assert_int_equal(ifpm_approx_get_param(a, (ifpm_param)0, &value), IFPM_EINVAL);
+  IFPM_ASSERT_NEAR(value, SENTINEL, 0);
+  assert_int_equal(ifpm_approx_get_param(a, IFPM_PARAM_ORDER, NULL), IFPM_EINVAL);
+  assert_int_equal(ifpm_approx_set_param(NULL, IFPM_PARAM_ORDER, 1), IFPM_EINVAL);
+  IFPM_ASSERT_OK(ifpm_approx_get_param(a, IFPM_PARAM_COND_MAX, &value));
+  IFPM_ASSERT_NEAR(value, 1e8, 0); /* unchanged by the refused calls */
+  ifpm_approx_free(a);
+}
+
+static void test_init_and_apply_errors(void **state) {
+  (void)state;
+  double x[8] = {0, 0, 1, 0, 0, 1, 1, 1};
+  ifpm_particles *p2 = test_particles(2, 4, x, 0);
+  ifpm_particles *p1 = test_particles(1, 8, x, 0);
+  ifpm_approx *a = ifpm_approx_alloc(ifpm_approx_ifpm, 2, NULL);
+  double f[8] = {1, 2, 3, 4, 5, 6, 7, 8}, value[8], grad[16], cond[8];
+  unsigned flags[8];
+  for (int i = 0; i < 8; ++i) value[i] = SENTINEL;
+  /* apply and diagnostics before init */
+  assert_int_equal(ifpm_approx_apply(a, f, value, grad), IFPM_ESTATE);
+  assert_message_contains("before ifpm_approx_init");
+  assert_int_equal(ifpm_approx_diagnostics(a, cond, flags), IFPM_ESTATE);
+  /* dimension mismatch */
+  assert_int_equal(ifpm_approx_init(a, p1), IFPM_EBADLEN);
+  assert_message_contains("particles have dim 1, approximator 2");
+  assert_int_equal(ifpm_approx_init(NULL, p2), IFPM_EINVAL);
+  assert_int_equal(ifpm_approx_init(a, NULL), IFPM_EINVAL);
+  assert_int_equal(ifpm_approx_apply(a, f, value, grad), IFPM_ESTATE); /* still not initialised */
+  IFPM_ASSERT_OK(ifpm_approx_init(a, p2));
+  /* NaN / Inf in the field */
+  f[2] = NAN;
+  assert_int_equal(ifpm_approx_apply(a, f, value, grad), IFPM_EDOM);
+  assert_string_equal(ifpm_last_error(), "ifpm_approx_apply: f[2] is NaN");
+  f[2] = INFINITY;
+  assert_int_equal(ifpm_approx_apply(a, f, value, grad), IFPM_EDOM);
+  assert_message_contains("f[2] is Inf");
+  for (int i = 0; i < 8; ++i) IFPM_ASSERT_NEAR(value[i], SENTINEL, 0);
+  assert_int_equal(ifpm_approx_apply(a, NULL, value, grad), IFPM_EINVAL);
+  assert_int_equal(ifpm_approx_apply(NULL, f, value, grad), IFPM_EINVAL);
+  assert_int_equal(ifpm_approx_diagnostics(NULL, cond, flags), IFPM_EINVAL);
+  /* a failed init keeps the previous plan */
+  assert_int_equal(ifpm_approx_init(a, p1), IFPM_EBADLEN);
+  f[2] = 3;
+  IFPM_ASSERT_OK(ifpm_approx_apply(a, f, value, grad));
+  assert_int_equal(ifpm_approx_size(a), 4);
+  ifpm_approx_free(a);
+  ifpm_particles_free(p1);
+  ifpm_particles_free(p2);
+}
+
+/* Positions whose span squares to Inf cannot be searched: refused, not NaN. */
+static void test_init_refuses_unsquarable_span(void **state) {
+  (void)state;
+  ifpm_particles *p = test_particles(1, 3, (double[]){-1e300, 0, 1e300}, 0);
+  ifpm_approx *a = ifpm_approx_alloc(ifpm_approx_ifpm, 1, NULL);
+  assert_int_equal(ifpm_approx_init(a, p), IFPM_EDOM);
+  assert_message_contains("too large a range");
+  ifpm_approx_free(a);
+  ifpm_particles_free(p);
+}
+
+/* Strict mode: a particle alone in its support makes FPM's init fail, naming it. */
+static void test_strict_mode_singular(void **state) {
+  (void)state;
+  ifpm_particles *p = test_particles(1, 3, (double[]){0.0, 0.5, 10.0}, 0);
+  ifpm_kernel *k = ifpm_kernel_alloc(ifpm_kernel_cubic_spline, 1, 1.0);
+  ifpm_approx *a = ifpm_approx_alloc(ifpm_approx_fpm, 1, k);
+  IFPM_ASSERT_OK(ifpm_approx_set_param(a, IFPM_PARAM_STRICT, 1));
+  assert_int_equal(ifpm_approx_init(a, p), IFPM_ESING);
+  assert_message_contains("particle 2");
+  assert_int_equal(ifpm_approx_size(a), 0);
+  IFPM_ASSERT_OK(ifpm_approx_set_param(a, IFPM_PARAM_STRICT, 0));
+  IFPM_ASSERT_OK(ifpm_approx_init(a, p));
+  assert_int_equal(ifpm_approx_count_flagged(a), 1);
+  ifpm_approx_free(a);
+  ifpm_kernel_free(k);
+  ifpm_particles_free(p);
+}
+
+static int handler_calls;
+static int handler_code;
+static char handler_reason[256];
+
+static void recording_handler(const char *reason, const char *file, int line, int code) {
+  ++handler_calls;
+  handler_code = code;
+  snprintf(handler_reason, sizeof handler_reason, "%s", reason);
+  assert_non_null(file);
+  assert_true(line > 0);
+}
+
+static void test_error_handler(void **state) {
+  (void)state;
+  assert_null(ifpm_set_error_handler(recording_handler));
+  handler_calls = 0;
+  assert_null(ifpm_particles_alloc(7, 1));
+  assert_int_equal(handler_calls, 1);
+  assert_int_equal(handler_code, IFPM_EINVAL);
+  assert_string_equal(handler_reason, ifpm_last_error());
+  assert_ptr_equal(ifpm_set_error_handler(NULL), recording_handler);
+  assert_null(ifpm_particles_alloc(7, 1));
+  assert_int_equal(handler_calls, 1);
+}
+
+int main(void) {
+  const struct CMUnitTest tests[] = {
+      cmocka_unit_test(test_strerror_and_version),
+      cmocka_unit_test(test_particles_alloc_errors),
+      cmocka_unit_test(test_positions_nan_and_inf),
+      cmocka_unit_test(test_volume_errors),
+      cmocka_unit_test(test_kernel_errors),
+      cmocka_unit_test(test_approx_alloc_errors),
+      cmocka_unit_test(test_param_errors),
+      cmocka_unit_test(test_init_and_apply_errors),
+      cmocka_unit_test(test_init_refuses_unsquarable_span),
+      cmocka_unit_test(test_strict_mode_singular),
+      cmocka_unit_test(test_error_handler),
+  };
+  return cmocka_run_group_tests(tests, NULL, NULL);
+}
