@@ -17,13 +17,17 @@ private_include = include_directories('.')
 
 version_script = meson.current_source_dir() / 'libifpm.map'
 library_link_args = ['-Wl,--version-script=' + version_script]
+library_cpp_args = ['-DIFPM_BUILDING_LIBRARY']
+if not openmp.found()
+  library_cpp_args += ['-Wno-unknown-pragmas']  # the omp pragmas then simply run serially
+endif
 if get_option('b_sanitize') == 'none'
   # Sanitizer runtimes are resolved by the executable, so only plain builds can insist.
   library_link_args += ['-Wl,--no-undefined']
 endif
 libifpm = library('ifpm', library_sources,
   include_directories : [public_include, private_include],
-  cpp_args : ['-DIFPM_BUILDING_LIBRARY'],
+  cpp_args : library_cpp_args,
   dependencies : [gsl, nanoflann, openmp, m_dep] + scene_deps,
   gnu_symbol_visibility : 'hidden',
   link_args : library_link_args,

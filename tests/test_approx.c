@@ -204,6 +204,8 @@ static void test_names_and_parameters(void **state) {
   assert_ptr_equal(ifpm_approx_type_by_name("ifpm"), ifpm_approx_ifpm);
   ifpm_approx *a = ifpm_approx_alloc(ifpm_approx_ifpm, 3, NULL);
   assert_string_equal(ifpm_approx_name(a), "ifpm");
+  assert_int_equal(ifpm_approx_dim(a), 3);
+  assert_int_equal(ifpm_approx_dim(NULL), 0);
   double value;
   IFPM_ASSERT_OK(ifpm_approx_get_param(a, IFPM_PARAM_ORDER, &value));
   IFPM_ASSERT_NEAR(value, 1.0, 0);

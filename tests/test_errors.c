@@ -31,7 +31,9 @@ static void test_particles_alloc_errors(void **state) {
   assert_message_contains("dim is 4");
   assert_null(ifpm_particles_alloc(2, 0));
   assert_message_contains("n is 0");
+  assert_int_equal(ifpm_last_errno(), IFPM_EINVAL);
   assert_null(ifpm_particles_alloc(3, (size_t)-1 / 2));
+  assert_int_equal(ifpm_last_errno(), IFPM_ENOMEM);
 }
 
 static void test_positions_nan_and_inf(void **state) {

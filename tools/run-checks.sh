@@ -5,6 +5,7 @@ set -u
 build=$1 asan_build=$2 fuzz_build=$3 fuzz_seconds=$4 python=$5
 status=0
 logs=""
+failed_stages=""
 
 echo "== tests (release build: $build)"
 meson test -C "$build" --print-errorlogs --num-processes 2 || status=1
@@ -18,6 +19,7 @@ if meson compile -C "$asan_build"; then
   logs="$logs $asan_build/meson-logs/testlog.json"
 else
   status=1
+  failed_stages="$failed_stages --failed-stage sanitizer-build"
 fi
 
 fuzz_result=skipped
@@ -30,7 +32,7 @@ if command -v clang >/dev/null 2>&1; then
     cp tests/fuzz/corpus/* "$corpus"/ 2>/dev/null || true
     if ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=halt_on_error=1 \
        "$fuzz_build/tests/fuzz/fuzz_api" -max_total_time="$fuzz_seconds" -timeout=10 -rss_limit_mb=4096 \
-       -print_final_stats=1 "$corpus" > "$fuzz_build/fuzz.log" 2>&1; then
+       -print_final_stats=1 -artifact_prefix="$fuzz_build/" "$corpus" > "$fuzz_build/fuzz.log" 2>&1; then
       fuzz_result=passed
       grep -E "stat::number_of_executed_units|Done" "$fuzz_build/fuzz.log" | tail -2
     else
@@ -44,5 +46,5 @@ if command -v clang >/dev/null 2>&1; then
   fi
 fi
 
-"$python" tools/test_summary.py --fuzz "$fuzz_result" $logs || status=1
+"$python" tools/test_summary.py --fuzz "$fuzz_result" $failed_stages $logs || status=1
 exit $status

@@ -40,6 +40,8 @@ def count(log_path):
 def main():
     parser = argparse.ArgumentParser()
     parser.add_argument("--fuzz", default="skipped", choices=["passed", "failed", "skipped"])
+    parser.add_argument("--failed-stage", action="append", default=[],
+                        help="a stage that did not build or run; counts as one failure")
     parser.add_argument("logs", nargs="*")
     args = parser.parse_args()
     passed = failed = 0
@@ -47,6 +49,9 @@ def main():
         p, f = count(log)
         passed += p
         failed += f
+    for stage in args.failed_stage:
+        print(f"FAILED: stage {stage}", file=sys.stderr)
+        failed += 1
     if args.fuzz == "passed":
         passed += 1
     elif args.fuzz == "failed":

@@ -57,6 +57,9 @@ IFPM_API void ifpm_approx_free(ifpm_approx *a);
 /** @brief Name of the method, "sph", "fpm" or "ifpm" (NULL if a is NULL). */
 IFPM_API const char *ifpm_approx_name(const ifpm_approx *a);
 
+/** @brief Dimension of the approximator (0 if a is NULL). */
+IFPM_API size_t ifpm_approx_dim(const ifpm_approx *a);
+
 /** Parameters of an approximator (keys of ifpm_approx_set_param()). */
 typedef enum {
   IFPM_PARAM_ORDER = 1,    /**< Taylor order: 1 (value and gradient), the only one supported; 2 is reserved */

@@ -42,6 +42,13 @@ IFPM_API const char *ifpm_strerror(int ifpm_errno);
 IFPM_API const char *ifpm_last_error(void);
 
 /**
+ * @brief Code of the last error raised in the calling thread (IFPM_SUCCESS if none yet).
+ *
+ * Useful after an allocator returned NULL, to tell IFPM_EINVAL from IFPM_ENOMEM.
+ */
+IFPM_API int ifpm_last_errno(void);
+
+/**
  * @brief Signature of an error handler.
  * @param reason the message (as ifpm_last_error() returns it)
  * @param file source file of the library where the error was raised

@@ -54,6 +54,8 @@ IFPM_API void ifpm_approx_free(ifpm_approx *a) { delete a; }
 
 IFPM_API const char *ifpm_approx_name(const ifpm_approx *a) { return a ? a->type->name : nullptr; }
 
+IFPM_API size_t ifpm_approx_dim(const ifpm_approx *a) { return a ? a->dim : 0; }
+
 IFPM_API int ifpm_approx_set_param(ifpm_approx *a, ifpm_param key, double value) {
   static const char *fn = "ifpm_approx_set_param";
   return guarded(fn, [&]() -> int {

@@ -7,6 +7,7 @@
 namespace {
 
 thread_local char last_message[512] = "";
+thread_local int last_code = IFPM_SUCCESS;
 std::atomic<ifpm_error_handler_t *> user_handler{nullptr};
 
 }  // namespace
@@ -18,6 +19,7 @@ int raise(int code, const char *file, int line, const char *fmt, ...) {
   va_start(args, fmt);
   std::vsnprintf(last_message, sizeof last_message, fmt, args);
   va_end(args);
+  last_code = code;
   if (ifpm_error_handler_t *handler = user_handler.load()) handler(last_message, file, line, code);
   return code;
 }
@@ -40,6 +42,8 @@ IFPM_API const char *ifpm_strerror(int ifpm_errno) {
 }
 
 IFPM_API const char *ifpm_last_error(void) { return last_message; }
+
+IFPM_API int ifpm_last_errno(void) { return last_code; }
 
 IFPM_API ifpm_error_handler_t *ifpm_set_error_handler(ifpm_error_handler_t *handler) {
   return user_handler.exchange(handler);
