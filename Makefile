@@ -45,7 +45,9 @@ $(ASAN_BUILD)/build.ninja:
 $(FUZZ_BUILD)/build.ninja:
 	CC=clang CXX=clang++ meson setup $(FUZZ_BUILD) --buildtype=debugoptimized -Dfuzz=true \
 	  -Dtests=false -Dopenmp=disabled -Dfortran=disabled -Dpython=disabled \
-	  -Db_sanitize=address,undefined -Db_lundef=false -Dpython_interpreter=$(PYTHON)
+	  -Db_sanitize=address,undefined -Db_lundef=false -Dpython_interpreter=$(PYTHON) \
+	  -Dcpp_args=-fsanitize=float-divide-by-zero -Dc_args=-fsanitize=float-divide-by-zero \
+	  -Dcpp_link_args=-fsanitize=float-divide-by-zero -Dc_link_args=-fsanitize=float-divide-by-zero
 
 check:
 	@sh tools/install-deps.sh $(CHECK_PACKAGES)

@@ -38,11 +38,10 @@ void fpm_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
       continue;
     }
 
-    // A c = B is homogeneous in the basis, so phi is divided by norm * (largest volume in the
-    // stencil): every entry is then O(1) and nothing overflows, whatever h and the volumes.
+    // A c = B is homogeneous in the basis, so the kernel's norm and the largest volume of the
+    // stencil are left out of phi: every entry is then O(1), whatever h and the volumes.
     double largest_volume = 0;
     for (ifpm::index_t j : stencil) largest_volume = std::max(largest_volume, p.volumes[j]);
-    const double basis_scale = 1.0 / (kernel.norm * largest_volume);
     basis.resize(stencil.size() * m);
     for (std::size_t e = 0; e < m * m; ++e) moment[e] = 0.0;
     for (std::size_t s = 0; s < stencil.size(); ++s) {
@@ -52,10 +51,10 @@ void fpm_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
         r[d] = xj[d] - xi[d];
         offset[d] = r[d] / h;
       }
-      const double volume = p.volumes[stencil[s]] * basis_scale;
+      const double volume = p.volumes[stencil[s]] / largest_volume;
       double *phi = &basis[s * m];
-      phi[0] = kernel.eval(r, grad) * volume;
-      for (std::size_t d = 0; d < dim; ++d) phi[1 + d] = grad[d] * h * volume;
+      phi[0] = kernel.shape(r, grad) * volume;  // W / norm, and h dW/dx_d / norm
+      for (std::size_t d = 0; d < dim; ++d) phi[1 + d] = grad[d] * volume;
       for (std::size_t k = 0; k < m; ++k) {
         moment[k * m] += phi[k];
         for (std::size_t d = 0; d < dim; ++d) moment[k * m + 1 + d] += phi[k] * offset[d];

@@ -23,20 +23,26 @@ struct ifpm_kernel {
   double support;  // support_q * h
   double norm;     // sigma(dim) / h^dim
 
-  // W(r) and, if grad is not null, dW/dr. r has dim entries, assumed finite.
-  double eval(const double *r, double *grad) const {
+  // The unnormalised shape w(|r|/h) and, if dshape is not null, h times its gradient,
+  // dw/dq r/|r| (zero at r = 0, where every kernel here is flat). Both are O(1) whatever h,
+  // which is what the moment systems use. r has dim finite entries.
+  double shape(const double *r, double *dshape) const {
     double r2 = 0;
     for (std::size_t d = 0; d < dim; ++d) r2 += r[d] * r[d];
     const double dist = std::sqrt(r2);
     const double q = dist / h;
     double w = 0, dwdq = 0;
     if (q < type->support_q) type->shape(dim, q, &w, &dwdq);
-    if (grad) {
-      // dW/dr = (norm dw/dq / h) r/|r|, in that order so that nothing overflows for tiny h;
-      // zero at r = 0 where every kernel here is flat.
-      const double slope = norm * dwdq / h;
-      for (std::size_t d = 0; d < dim; ++d) grad[d] = dist > 0 ? slope * (r[d] / dist) : 0.0;
-    }
+    if (dshape)
+      for (std::size_t d = 0; d < dim; ++d) dshape[d] = dist > 0 ? dwdq * (r[d] / dist) : 0.0;
+    return w;
+  }
+
+  // W(r) and, if grad is not null, dW/dr = (norm / h) dw/dq r/|r|.
+  double eval(const double *r, double *grad) const {
+    const double w = shape(r, grad);
+    if (grad)
+      for (std::size_t d = 0; d < dim; ++d) grad[d] *= norm / h;
     return norm * w;
   }
 };
