@@ -9,6 +9,8 @@ unit_tests = {
   'test_particles' : ['unit'],
   'test_errors' : ['unit'],
   'test_threads' : ['unit'],
+  'test_stability' : ['stability'],
+  'test_stability_large' : ['stability', 'slow'],
 }
 foreach name, suites : unit_tests
   exe = executable(name, name + '.c', dependencies : [ifpm_dep, cmocka, m_dep, dependency('threads')],

@@ -7,11 +7,12 @@
 // The paper's "C is always invertible" is false: C is singular when two stencil points
 // coincide or the stencil is collinear (2D) or coplanar (3D), and ill-conditioned near that.
 // When cond_1(C) > STENCIL_COND (default 100: a near-collinear stencil amplifies rounding and
-// truncation errors by cond) the stencil is repaired: walking the nearest-neighbour list in
-// (distance, index) order, a point joins only if it is affinely independent of those already
-// taken (STENCIL_REPAIRED). If no well-conditioned set is found among the candidates, a
-// least-squares fit over all of them by truncated SVD is used (STENCIL_REPAIRED, plus
-// ILL_CONDITIONED | REDUCED_ORDER when a gradient direction could not be recovered).
+// truncation errors by cond) the particle is repaired (STENCIL_REPAIRED):
+//  1. least squares over its 4(dim+1) (at least 12) nearest particles, when they span the space;
+//  2. otherwise (they lie on a line, a plane, a cluster) the nearest affinely independent set,
+//     walking further along the (distance, index)-ordered nearest-neighbour list;
+//  3. otherwise the truncated least-squares fit of 1 (ILL_CONDITIONED | REDUCED_ORDER: only the
+//     gradient along the particles is recovered; with no direction at all, f_i and gradient 0).
 // The weights reproduce constants, so apply uses them on f_j - f_i (see method.hpp).
 #include <algorithm>
 #include <cmath>
@@ -31,13 +32,18 @@ constexpr double independence_tolerance = 1e-2;
 
 std::size_t candidate_count(std::size_t m) { return std::max<std::size_t>(4 * m, 12); }
 
+// The repair looks at no more than this many candidates per unknown: enough to see past a
+// cluster of a thousand nearly coincident particles, while bounding the cost of a set that is
+// degenerate everywhere (all on one line) to a k-nearest query of 3072 (2D) per particle.
+constexpr std::size_t max_candidates = 1024;
+
 // Scratch of one block, sized once.
 struct IfpmScratch {
   explicit IfpmScratch(std::size_t m)
       : solver(m, std::max(candidate_count(m), m)), system(std::max(candidate_count(m), m) * m),
         inverse(std::max(candidate_count(m), m) * m) {}
   ifpm::LocalSolver solver;
-  std::vector<index_t> nearest, chosen;
+  std::vector<index_t> nearest, chosen_from, chosen;
   std::vector<double> dist2, system, inverse;
 };
 
@@ -143,29 +149,49 @@ void ifpm_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) 
       }
     }
 
-    // Repair: look further along the nearest-neighbour list.
+    // Repair 1: a least-squares fit over the nearest candidates, when they span the space.
     input.search.nearest(xi, candidate_count(m), i, scratch.nearest, scratch.dist2);
-    if (choose_independent(p, i, scratch.nearest, m, scratch.chosen)) {
-      const double scale = fill_system(p, i, scratch.chosen, m, scratch.system.data());
-      if (scratch.solver.invert(scratch.system.data(), scratch.inverse.data()) <= repair_above) {
-        append_weights(block, scratch.chosen, scratch.inverse.data(), m, m, scale);
+    const std::size_t rows = std::max(scratch.nearest.size(), m);
+    const double scale = fill_system(p, i, scratch.nearest, rows, scratch.system.data());
+    const std::size_t rank =
+        scratch.solver.pseudo_inverse(scratch.system.data(), rows, cond_max, scratch.inverse.data());
+    if (rank == m) {
+      append_weights(block, scratch.nearest, scratch.inverse.data(), rows, m, scale);
+      block.finish_particle(cond, IFPM_FLAG_STENCIL_REPAIRED);
+      continue;
+    }
+
+    // Repair 2: the candidates lie on a lower-dimensional set (a line of particles, a column
+    // of a grid spaced 1e-6 in y, a cluster): walk further along the nearest-neighbour list,
+    // 4x wider each time, for the nearest affinely independent set.
+    bool independent = false;
+    for (std::size_t count = 4 * candidate_count(m);; count *= 4) {
+      input.search.nearest(xi, count, i, scratch.chosen_from, scratch.dist2);
+      independent = choose_independent(p, i, scratch.chosen_from, m, scratch.chosen);
+      if (independent || scratch.chosen_from.size() < count || count >= max_candidates * m) break;
+    }
+    if (independent) {
+      const double chosen_scale = fill_system(p, i, scratch.chosen, m, scratch.system.data());
+      if (scratch.solver.invert(scratch.system.data(), scratch.inverse.data()) <= cond_max) {
+        append_weights(block, scratch.chosen, scratch.inverse.data(), m, m, chosen_scale);
         block.finish_particle(cond, IFPM_FLAG_STENCIL_REPAIRED);
         continue;
       }
     }
 
-    // Least squares over every candidate; zero rows pad a set smaller than m.
-    const std::size_t rows = std::max(scratch.nearest.size(), m);
-    const double scale = fill_system(p, i, scratch.nearest, rows, scratch.system.data());
-    const std::size_t rank =
-        scratch.solver.pseudo_inverse(scratch.system.data(), rows, cond_max, scratch.inverse.data());
-    unsigned flags = IFPM_FLAG_STENCIL_REPAIRED;
-    if (rank < m) flags |= IFPM_FLAG_ILL_CONDITIONED | IFPM_FLAG_REDUCED_ORDER;
-    append_weights(block, scratch.nearest, scratch.inverse.data(), rows, m, scale);
+    // Nothing spans the space: the truncated least-squares fit of repair 1 recovers what it
+    // can (the gradient along a line of particles), flagged.
+    unsigned flags = IFPM_FLAG_STENCIL_REPAIRED | IFPM_FLAG_ILL_CONDITIONED | IFPM_FLAG_REDUCED_ORDER;
+    // Rank 1: the candidates are one point as far as the fit can tell, and their mean would
+    // be no value for x_i. Keep f_i with gradient 0 (an empty differenced stencil).
+    if (rank > 1) {
+      fill_system(p, i, scratch.nearest, rows, scratch.system.data());
+      scratch.solver.pseudo_inverse(scratch.system.data(), rows, cond_max, scratch.inverse.data());
+      append_weights(block, scratch.nearest, scratch.inverse.data(), rows, m, scale);
+    }
     block.finish_particle(cond, flags);
   }
 }
-
 const ifpm_approx_type ifpm_type = {"ifpm", false, true, 1, ifpm_build_block};
 
 }  // namespace

@@ -22,17 +22,47 @@ double norm1(const double *a, std::size_t rows, std::size_t cols) {
   return largest;
 }
 
+// 2^-e with 2^e the binade of value: multiplying by it is exact. 1 for a zero value.
+double power_of_two_scale(double value) {
+  if (!(value > 0)) return 1.0;
+  int exponent = 0;
+  std::frexp(value, &exponent);
+  return std::ldexp(1.0, -exponent);
+}
+
+// Column scales of a rows x cols row-major matrix; false if a column is all zero.
+bool column_scales(const double *a, std::size_t rows, std::size_t cols, double *scale) {
+  for (std::size_t c = 0; c < cols; ++c) {
+    double largest = 0;
+    for (std::size_t r = 0; r < rows; ++r) largest = std::max(largest, std::fabs(a[r * cols + c]));
+    if (!(largest > 0)) return false;
+    scale[c] = power_of_two_scale(largest);
+  }
+  return true;
+}
+
 }  // namespace
 
 LocalSolver::LocalSolver(std::size_t m, std::size_t max_rows)
     : m_(m), max_rows_(std::max(m, max_rows)), lu_(m * m), inverse_(m * m),
-      u_(max_rows_ * m), v_(m * m), s_(m), work_(m), permutation_(m) {}
+      u_(max_rows_ * m), v_(m * m), s_(m), work_(m), row_scale_(m),
+      column_scale_(m), permutation_(m) {}
 
 double LocalSolver::invert(const double *matrix, double *inverse) {
   const double infinity = std::numeric_limits<double>::infinity();
-  const double norm = norm1(matrix, m_, m_);
-  if (!(norm > 0) || !std::isfinite(norm)) return infinity;
-  std::copy(matrix, matrix + m_ * m_, lu_.begin());
+  for (std::size_t e = 0; e < m_ * m_; ++e)
+    if (!std::isfinite(matrix[e])) return infinity;
+  for (std::size_t r = 0; r < m_; ++r) {
+    double largest = 0;
+    for (std::size_t c = 0; c < m_; ++c) largest = std::max(largest, std::fabs(matrix[r * m_ + c]));
+    if (!(largest > 0)) return infinity;  // a zero row
+    row_scale_[r] = power_of_two_scale(largest);
+    for (std::size_t c = 0; c < m_; ++c) lu_[r * m_ + c] = matrix[r * m_ + c] * row_scale_[r];
+  }
+  if (!column_scales(lu_.data(), m_, m_, column_scale_.data())) return infinity;
+  for (std::size_t r = 0; r < m_; ++r)
+    for (std::size_t c = 0; c < m_; ++c) lu_[r * m_ + c] *= column_scale_[c];
+  const double norm = norm1(lu_.data(), m_, m_);
   gsl_matrix_view lu = gsl_matrix_view_array(lu_.data(), m_, m_);
   gsl_permutation permutation = {m_, permutation_.data()};
   int signum = 0;
@@ -46,7 +76,9 @@ double LocalSolver::invert(const double *matrix, double *inverse) {
   gsl_linalg_LU_invert(&lu.matrix, &permutation, &inv.matrix);
   const double cond = norm * norm1(inverse_.data(), m_, m_);
   if (!std::isfinite(cond)) return infinity;
-  std::copy(inverse_.begin(), inverse_.end(), inverse);
+  for (std::size_t r = 0; r < m_; ++r)  // A^-1 = C A'^-1 R
+    for (std::size_t c = 0; c < m_; ++c)
+      inverse[r * m_ + c] = column_scale_[r] * inverse_[r * m_ + c] * row_scale_[c];
   return cond;
 }
 
@@ -57,7 +89,14 @@ std::size_t LocalSolver::pseudo_inverse(const double *matrix, std::size_t rows, 
   if (rows < m_ || rows > max_rows_) return 0;
   for (std::size_t e = 0; e < rows * m_; ++e)
     if (!std::isfinite(matrix[e])) return 0;
-  std::copy(matrix, matrix + rows * m_, u_.begin());
+  // Columns that are all zero keep scale 1: they are simply rank the SVD drops.
+  for (std::size_t c = 0; c < m_; ++c) {
+    double largest = 0;
+    for (std::size_t r = 0; r < rows; ++r) largest = std::max(largest, std::fabs(matrix[r * m_ + c]));
+    column_scale_[c] = power_of_two_scale(largest);
+  }
+  for (std::size_t r = 0; r < rows; ++r)
+    for (std::size_t c = 0; c < m_; ++c) u_[r * m_ + c] = matrix[r * m_ + c] * column_scale_[c];
   gsl_matrix_view u = gsl_matrix_view_array(u_.data(), rows, m_);
   gsl_matrix_view v = gsl_matrix_view_array(v_.data(), m_, m_);
   gsl_vector_view s = gsl_vector_view_array(s_.data(), m_);
@@ -73,9 +112,9 @@ std::size_t LocalSolver::pseudo_inverse(const double *matrix, std::size_t rows, 
   for (std::size_t k = 0; k < m_; ++k) {
     if (!(s_[k] > cutoff)) break;
     ++rank;
-    // pinv += v_k (1/s_k) u_k^T
+    // pinv += C v_k (1/s_k) u_k^T
     for (std::size_t a = 0; a < m_; ++a) {
-      const double scale = v_[a * m_ + k] / s_[k];
+      const double scale = column_scale_[a] * v_[a * m_ + k] / s_[k];
       for (std::size_t r = 0; r < rows; ++r) pinv[a * rows + r] += scale * u_[r * m_ + k];
     }
   }

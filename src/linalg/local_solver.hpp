@@ -18,13 +18,16 @@ class LocalSolver {
   LocalSolver(std::size_t m, std::size_t max_rows);
 
   // Inverts the m x m row-major matrix into inverse (m x m, row-major) by LU with partial
-  // pivoting. Returns the 1-norm condition number ||A||_1 ||A^-1||_1, or +Inf (inverse not
-  // written) when a pivot vanishes to working precision.
+  // pivoting, after equilibrating rows and columns by powers of two (exact): A' = R A C,
+  // A^-1 = C A'^-1 R. Returns the 1-norm condition number of A', so that a system that is
+  // only badly scaled (spacing 1 in x and 1e-6 in y) is not mistaken for a degenerate one;
+  // +Inf (inverse not written) when a pivot vanishes to working precision.
   double invert(const double *matrix, double *inverse);
 
-  // Pseudo-inverse of the rows x m row-major matrix (rows >= m) by SVD, dropping singular values
-  // below s_max / cond_max. Writes pinv (m x rows, row-major) and returns the rank kept (0 when
-  // the matrix is zero, pinv then all zero).
+  // Pseudo-inverse of the rows x m row-major matrix (rows >= m) by SVD of the column-
+  // equilibrated matrix, dropping singular values below s_max / cond_max. Writes pinv
+  // (m x rows, row-major) and returns the rank kept (0 when the matrix is zero or not finite,
+  // pinv then all zero).
   std::size_t pseudo_inverse(const double *matrix, std::size_t rows, double cond_max, double *pinv);
 
   // The 2-norm condition number s_max/s_min from the SVD of the last pseudo_inverse() call
@@ -33,7 +36,7 @@ class LocalSolver {
 
  private:
   std::size_t m_, max_rows_;
-  std::vector<double> lu_, inverse_, u_, v_, s_, work_;
+  std::vector<double> lu_, inverse_, u_, v_, s_, work_, row_scale_, column_scale_;
   std::vector<std::size_t> permutation_;
   double last_svd_condition_ = 0;
 };

@@ -1,0 +1,360 @@
+/* Hard cases stay numerically stable. Each case asserts finite output everywhere, the flags it
+   expects, and accuracy on the particles that were not flagged. */
+#include "ifpm_test.h"
+
+typedef struct {
+  size_t dim, n;
+  double *x, *f, *value, *grad, *cond;
+  unsigned *flags;
+} run_result;
+
+static const double slope[3] = {2.0, -3.0, 0.5};
+
+/* f = 1.5 + slope . (x - origin): linear, evaluated exactly enough in the shifted frame. */
+static double linear_at(const double *x, size_t dim, const double *origin) {
+  double f = 1.5;
+  for (size_t d = 0; d < dim; ++d) f += slope[d] * (x[d] - (origin ? origin[d] : 0.0));
+  return f;
+}
+
+/* Runs method on the given positions (copied) with f linear; h <= 0 means ifpm's NULL kernel. */
+static run_result run_linear(const char *method, size_t dim, size_t n, const double *x, double h,
+                             double volume, const double *origin) {
+  run_result r = {dim, n, malloc(n * dim * sizeof(double)), malloc(n * sizeof(double)),
+                  malloc(n * sizeof(double)), malloc(n * dim * sizeof(double)),
+                  malloc(n * sizeof(double)), malloc(n * sizeof(unsigned))};
+  memcpy(r.x, x, n * dim * sizeof(double));
+  for (size_t i = 0; i < n; ++i) r.f[i] = linear_at(&x[i * dim], dim, origin);
+  ifpm_particles *p = test_particles(dim, n, x, volume);
+  ifpm_kernel *k = h > 0 ? ifpm_kernel_alloc(ifpm_kernel_cubic_spline, dim, h) : NULL;
+  ifpm_approx *a = test_approx(method, k, p);
+  IFPM_ASSERT_OK(ifpm_approx_apply(a, r.f, r.value, r.grad));
+  IFPM_ASSERT_OK(ifpm_approx_diagnostics(a, r.cond, r.flags));
+  size_t flagged = 0;
+  for (size_t i = 0; i < n; ++i) {
+    if (!isfinite(r.value[i])) fail_msg("%s: value[%zu] is not finite", method, i);
+    for (size_t d = 0; d < dim; ++d)
+      if (!isfinite(r.grad[i * dim + d])) fail_msg("%s: grad[%zu] is not finite", method, i);
+    flagged += r.flags[i] != IFPM_FLAG_OK;
+  }
+  assert_int_equal(flagged, ifpm_approx_count_flagged(a));
+  ifpm_approx_free(a);
+  ifpm_kernel_free(k);
+  ifpm_particles_free(p);
+  return r;
+}
+
+static void free_result(run_result *r) {
+  free(r->x); free(r->f); free(r->value); free(r->grad); free(r->cond); free(r->flags);
+}
+
+/* Value (relative) and gradient (absolute, slopes are O(1)) on particles whose flags allow it. */
+static void assert_linear(const run_result *r, unsigned allowed_flags, double value_tol, double grad_tol) {
+  for (size_t i = 0; i < r->n; ++i) {
+    if (r->flags[i] & ~allowed_flags) continue;
+    IFPM_ASSERT_REL(r->value[i], r->f[i], value_tol, 1.0);
+    for (size_t d = 0; d < r->dim; ++d) IFPM_ASSERT_NEAR(r->grad[i * r->dim + d], slope[d], grad_tol);
+  }
+}
+
+static void assert_linear_exact(const run_result *r, unsigned allowed_flags, double tol) {
+  assert_linear(r, allowed_flags, tol, 4 * tol);
+}
+
+static size_t count_with(const run_result *r, unsigned flag) {
+  size_t count = 0;
+  for (size_t i = 0; i < r->n; ++i) count += (r->flags[i] & flag) != 0;
+  return count;
+}
+
+/* A grid of side^dim points with spacing dx, point-major. */
+static double *grid(size_t dim, size_t side, double dx) {
+  size_t n = 1;
+  for (size_t d = 0; d < dim; ++d) n *= side;
+  double *x = malloc(n * dim * sizeof *x);
+  for (size_t i = 0; i < n; ++i) {
+    size_t rest = i;
+    for (size_t d = 0; d < dim; ++d) {
+      x[i * dim + d] = (double)(rest % side) * dx;
+      rest /= side;
+    }
+  }
+  return x;
+}
+
+/* Every fifth particle of a 2D grid duplicated: IFPM stencils with a coincident pair are
+   repaired, FPM is unaffected (its moment sums just count the pair twice). */
+static void test_coincident_particles(void **state) {
+  (void)state;
+  const size_t side = 12, base = side * side;
+  double *g = grid(2, side, 0.1);
+  const size_t n = base + base / 5;
+  double *x = malloc(n * 2 * sizeof *x);
+  memcpy(x, g, base * 2 * sizeof *x);
+  for (size_t c = 0; c < base / 5; ++c) memcpy(&x[(base + c) * 2], &g[5 * c * 2], 2 * sizeof *x);
+  run_result fpm = run_linear("fpm", 2, n, x, 0.12, 0.01, NULL);
+  assert_int_equal(count_with(&fpm, ~0u), 0);
+  assert_linear_exact(&fpm, 0, 1e-12);
+  run_result ifpm = run_linear("ifpm", 2, n, x, 0, 0, NULL);
+  assert_true(count_with(&ifpm, IFPM_FLAG_STENCIL_REPAIRED) > 0);
+  assert_int_equal(count_with(&ifpm, IFPM_FLAG_REDUCED_ORDER), 0);
+  assert_linear_exact(&ifpm, IFPM_FLAG_STENCIL_REPAIRED, 1e-12);
+  free_result(&fpm);
+  free_result(&ifpm);
+  free(g);
+  free(x);
+}
+
+/* Particle 0's three nearest neighbours lie on one line (x = 1, y = -0.1, 0, 0.1): the
+   paper's C is singular there; the repaired stencil reaches the off-line point. */
+static void test_nearest_three_collinear(void **state) {
+  (void)state;
+  const double x[] = {0, 0, 1, -0.1, 1, 0, 1, 0.1, 0.2, 3, 3, 0.2, -2.5, -2.5, 4, -3};
+  run_result r = run_linear("ifpm", 2, 8, x, 0, 0, NULL);
+  assert_true(isinf(r.cond[0]));
+  assert_int_equal(r.flags[0], IFPM_FLAG_STENCIL_REPAIRED);
+  assert_linear_exact(&r, IFPM_FLAG_STENCIL_REPAIRED, 1e-12);
+  free_result(&r);
+}
+
+/* All particles on one line in 2D, one plane in 3D: the gradient across is unknowable.
+   Every particle is flagged REDUCED_ORDER; value and the gradient along the set are exact, the
+   component across is 0 (minimum norm), never NaN. */
+static void test_particles_on_a_line_and_a_plane(void **state) {
+  (void)state;
+  const char *methods[] = {"fpm", "ifpm"};
+  for (int m = 0; m < 2; ++m) {
+    double line[2 * 40];
+    for (int i = 0; i < 40; ++i) {
+      line[2 * i] = 0.05 * i;
+      line[2 * i + 1] = 0.0;
+    }
+    const double no_origin[3] = {0, 0, 0};
+    run_result r2 = run_linear(methods[m], 2, 40, line, 0.06, 0.05, no_origin);
+    assert_int_equal(count_with(&r2, IFPM_FLAG_REDUCED_ORDER), 40);
+    for (size_t i = 0; i < 40; ++i) {
+      IFPM_ASSERT_REL(r2.value[i], r2.f[i], 1e-12, 1.0);
+      IFPM_ASSERT_NEAR(r2.grad[2 * i], slope[0], 1e-10);
+      IFPM_ASSERT_NEAR(r2.grad[2 * i + 1], 0.0, 1e-10);
+    }
+    free_result(&r2);
+    double *plane2 = grid(2, 8, 0.1), plane[3 * 64];
+    for (int i = 0; i < 64; ++i) {
+      plane[3 * i] = plane2[2 * i];
+      plane[3 * i + 1] = plane2[2 * i + 1];
+      plane[3 * i + 2] = 0.5;
+    }
+    run_result r3 = run_linear(methods[m], 3, 64, plane, 0.12, 0.01, no_origin);
+    assert_int_equal(count_with(&r3, IFPM_FLAG_REDUCED_ORDER), 64);
+    for (size_t i = 0; i < 64; ++i) {
+      /* f includes 0.5 * z at z = 0.5: along the plane it is 1.75 + 2x - 3y */
+      IFPM_ASSERT_REL(r3.value[i], r3.f[i], 1e-12, 1.0);
+      IFPM_ASSERT_NEAR(r3.grad[3 * i], slope[0], 1e-10);
+      IFPM_ASSERT_NEAR(r3.grad[3 * i + 1], slope[1], 1e-10);
+      IFPM_ASSERT_NEAR(r3.grad[3 * i + 2], 0.0, 1e-10);
+    }
+    free_result(&r3);
+    free(plane2);
+  }
+}
+
+/* A particle far from all others: FPM keeps f_i with gradient 0, flagged; the rest exact. */
+static void test_isolated_particle(void **state) {
+  (void)state;
+  double *x = grid(2, 10, 0.1);
+  x[2 * 99] = 50.0;
+  x[2 * 99 + 1] = 50.0;
+  run_result r = run_linear("fpm", 2, 100, x, 0.12, 0.01, NULL);
+  assert_int_equal(r.flags[99], IFPM_FLAG_ISOLATED | IFPM_FLAG_REDUCED_ORDER);
+  IFPM_ASSERT_NEAR(r.value[99], r.f[99], 0);
+  IFPM_ASSERT_NEAR(r.grad[2 * 99], 0, 0);
+  assert_int_equal(count_with(&r, ~0u), 1);
+  assert_linear_exact(&r, 0, 1e-12);
+  run_result s = run_linear("sph", 2, 100, x, 0.12, 0.01, NULL);
+  assert_int_equal(s.flags[99], IFPM_FLAG_ISOLATED);
+  free_result(&r);
+  free_result(&s);
+  /* IFPM has no support radius: only a set of one particle is isolated. */
+  run_result one = run_linear("ifpm", 2, 1, (double[]){0.3, 0.4}, 0, 0, NULL);
+  assert_int_equal(one.flags[0], IFPM_FLAG_ISOLATED | IFPM_FLAG_REDUCED_ORDER);
+  IFPM_ASSERT_NEAR(one.value[0], one.f[0], 0);
+  free_result(&one);
+  free(x);
+}
+
+/* 1000 particles within 1e-9 of a point beside a regular grid: nothing breaks, the grid and
+   the cluster both reproduce linear fields. */
+static void test_cluster_beside_a_grid(void **state) {
+  (void)state;
+  const size_t side = 20, base = side * side, cluster = 1000, n = base + cluster;
+  double *g = grid(2, side, 0.05);
+  double *x = malloc(n * 2 * sizeof *x);
+  memcpy(x, g, base * 2 * sizeof *x);
+  uint64_t seed = 4;
+  for (size_t c = 0; c < cluster; ++c) {
+    x[(base + c) * 2] = 0.5125 + 1e-9 * test_uniform(&seed);
+    x[(base + c) * 2 + 1] = 0.5125 + 1e-9 * test_uniform(&seed);
+  }
+  /* Inside the cluster f's own rounding, a few eps |f| ~ 1e-15, over offsets of 1e-9 bounds
+     the gradient's accuracy by ~1e-6 per stencil point times the stencil's condition number
+     (<= 100): 1e-3. Grid particles keep full accuracy. */
+  run_result fpm = run_linear("fpm", 2, n, x, 0.06, 0.0025, NULL);
+  assert_linear(&fpm, 0, 1e-12, 1e-3);
+  for (size_t i = 0; i < base; ++i) assert_int_equal(fpm.flags[i] & IFPM_FLAG_REDUCED_ORDER, 0);
+  run_result ifpm = run_linear("ifpm", 2, n, x, 0, 0, NULL);
+  assert_linear(&ifpm, IFPM_FLAG_STENCIL_REPAIRED, 1e-12, 1e-3);
+  assert_int_equal(count_with(&ifpm, IFPM_FLAG_REDUCED_ORDER), 0);
+  for (size_t i = 0; i < base; ++i) {
+    IFPM_ASSERT_REL(ifpm.value[i], ifpm.f[i], 1e-12, 1.0);
+    IFPM_ASSERT_NEAR(ifpm.grad[2 * i + 1], slope[1], 1e-9);
+    IFPM_ASSERT_NEAR(fpm.grad[2 * i + 1], slope[1], 1e-10);
+  }
+  free_result(&fpm);
+  free_result(&ifpm);
+  free(g);
+  free(x);
+}
+
+/* Spacing 1 in x and 1e-6 in y: equilibrated systems see no degeneracy in FPM; IFPM walks off
+   each particle's column to find an independent stencil. */
+static void test_spacing_ratio_1e6(void **state) {
+  (void)state;
+  const size_t nx = 6, ny = 30, n = nx * ny;
+  double *x = malloc(n * 2 * sizeof *x);
+  for (size_t i = 0; i < n; ++i) {
+    x[2 * i] = (double)(i % nx);
+    x[2 * i + 1] = 1e-6 * (double)(i / nx);
+  }
+  run_result ifpm = run_linear("ifpm", 2, n, x, 0, 0, NULL);
+  assert_int_equal(count_with(&ifpm, IFPM_FLAG_REDUCED_ORDER), 0);
+  assert_linear_exact(&ifpm, IFPM_FLAG_STENCIL_REPAIRED, 1e-9);
+  run_result fpm = run_linear("fpm", 2, n, x, 1.2, 1e-6, NULL);
+  assert_linear_exact(&fpm, 0, 1e-6);
+  assert_true(count_with(&fpm, ~0u) <= n);
+  free_result(&ifpm);
+  free_result(&fpm);
+  free(x);
+}
+
+/* Shifting every position by 1e8, or scaling by 1e-6, leaves the relative accuracy. */
+static void test_offset_and_scale_invariance(void **state) {
+  (void)state;
+  const size_t n = 600;
+  double *unit = test_random_points(n, 2, 1.0, 8);
+  const double shifts[2] = {1e8, 0}, scales[2] = {1, 1e-6};
+  for (int c = 0; c < 2; ++c) {
+    double *x = malloc(n * 2 * sizeof *x);
+    for (size_t e = 0; e < 2 * n; ++e) x[e] = shifts[c] + scales[c] * unit[e];
+    const double origin[2] = {shifts[c], shifts[c]};
+    const double spacing = scales[c] / sqrt((double)n);
+    /* gradient of 1.5 + slope.(x - origin) is slope whatever the scale */
+    run_result fpm = run_linear("fpm", 2, n, x, 1.5 * spacing, spacing * spacing, origin);
+    run_result ifpm = run_linear("ifpm", 2, n, x, 0, 0, origin);
+    for (size_t i = 0; i < n; ++i) {
+      if (fpm.flags[i] == IFPM_FLAG_OK) {
+        IFPM_ASSERT_REL(fpm.value[i], fpm.f[i], 1e-10, 1.0);
+        IFPM_ASSERT_NEAR(fpm.grad[2 * i], slope[0], 1e-6);
+      }
+      if (!(ifpm.flags[i] & IFPM_FLAG_REDUCED_ORDER)) {
+        IFPM_ASSERT_REL(ifpm.value[i], ifpm.f[i], 1e-10, 1.0);
+        IFPM_ASSERT_NEAR(ifpm.grad[2 * i + 1], slope[1], 1e-6);
+      }
+    }
+    assert_true(count_with(&fpm, ~0u) < n / 50);
+    free_result(&fpm);
+    free_result(&ifpm);
+    free(x);
+  }
+  free(unit);
+}
+
+/* Uniform grid: four nearest at the same distance. Ties go to the lower index, so an interior
+   stencil is (below, left, right), and the y-gradient of y^2 is the one-sided 2y - dy. */
+static void test_uniform_grid_ties(void **state) {
+  (void)state;
+  const size_t side = 9;
+  const double dy = 0.125;
+  double *x = grid(2, side, dy);
+  const size_t n = side * side;
+  double f[81], value[81], grad[162];
+  for (size_t i = 0; i < n; ++i) f[i] = x[2 * i + 1] * x[2 * i + 1];
+  ifpm_particles *p = test_particles(2, n, x, 0);
+  ifpm_approx *a = test_approx("ifpm", NULL, p);
+  IFPM_ASSERT_OK(ifpm_approx_apply(a, f, value, grad));
+  assert_int_equal(ifpm_approx_count_flagged(a), 0);
+  for (size_t row = 1; row + 1 < side; ++row)
+    for (size_t col = 1; col + 1 < side; ++col) {
+      const size_t i = row * side + col;
+      const double y = x[2 * i + 1];
+      IFPM_ASSERT_NEAR(value[i], y * y, 1e-14);
+      IFPM_ASSERT_NEAR(grad[2 * i + 1], 2 * y - dy, 1e-13);
+      IFPM_ASSERT_NEAR(grad[2 * i], 0, 1e-13);
+    }
+  ifpm_approx_free(a);
+  ifpm_particles_free(p);
+  free(x);
+}
+
+/* The corners of a square grid: the support holds a quarter disc; both methods stay exact. */
+static void test_corner_of_a_square(void **state) {
+  (void)state;
+  const size_t side = 15;
+  double *x = grid(2, side, 1.0 / (side - 1));
+  const size_t corners[4] = {0, side - 1, side * (side - 1), side * side - 1};
+  const char *methods[] = {"fpm", "ifpm"};
+  for (int m = 0; m < 2; ++m) {
+    run_result r = run_linear(methods[m], 2, side * side, x, 1.2 / (side - 1), 1.0 / 196, NULL);
+    for (int c = 0; c < 4; ++c) {
+      const size_t i = corners[c];
+      assert_int_equal(r.flags[i], IFPM_FLAG_OK);
+      IFPM_ASSERT_REL(r.value[i], r.f[i], 1e-13, 1.0);
+      IFPM_ASSERT_NEAR(r.grad[2 * i], slope[0], 1e-12);
+      IFPM_ASSERT_NEAR(r.grad[2 * i + 1], slope[1], 1e-12);
+    }
+    free_result(&r);
+  }
+  free(x);
+}
+
+/* COND_MAX decides what is degenerate: with COND_MAX = 1 every FPM system falls back (flagged,
+   finite, still exact for constants); strict mode then refuses the first particle. */
+static void test_cond_max_and_strict(void **state) {
+  (void)state;
+  double *x = test_random_points(200, 2, 1.0, 17);
+  ifpm_particles *p = test_particles(2, 200, x, 1.0 / 200);
+  ifpm_kernel *k = ifpm_kernel_alloc(ifpm_kernel_cubic_spline, 2, 0.12);
+  ifpm_approx *a = ifpm_approx_alloc(ifpm_approx_fpm, 2, k);
+  IFPM_ASSERT_OK(ifpm_approx_set_param(a, IFPM_PARAM_COND_MAX, 1.0));
+  IFPM_ASSERT_OK(ifpm_approx_init(a, p));
+  assert_int_equal(ifpm_approx_count_flagged(a), 200);
+  double f[200], value[200], grad[400];
+  for (int i = 0; i < 200; ++i) f[i] = 3.0;
+  IFPM_ASSERT_OK(ifpm_approx_apply(a, f, value, grad));
+  for (int i = 0; i < 200; ++i) {
+    IFPM_ASSERT_NEAR(value[i], 3.0, 1e-14);
+    assert_true(isfinite(grad[2 * i]) && isfinite(grad[2 * i + 1]));
+  }
+  IFPM_ASSERT_OK(ifpm_approx_set_param(a, IFPM_PARAM_STRICT, 1));
+  assert_int_equal(ifpm_approx_init(a, p), IFPM_ESING);
+  if (strstr(ifpm_last_error(), "particle 0 ") == NULL) fail_msg("%s", ifpm_last_error());
+  ifpm_approx_free(a);
+  ifpm_kernel_free(k);
+  ifpm_particles_free(p);
+  free(x);
+}
+
+int main(void) {
+  const struct CMUnitTest tests[] = {
+      cmocka_unit_test(test_coincident_particles),
+      cmocka_unit_test(test_nearest_three_collinear),
+      cmocka_unit_test(test_particles_on_a_line_and_a_plane),
+      cmocka_unit_test(test_isolated_particle),
+      cmocka_unit_test(test_cluster_beside_a_grid),
+      cmocka_unit_test(test_spacing_ratio_1e6),
+      cmocka_unit_test(test_offset_and_scale_invariance),
+      cmocka_unit_test(test_uniform_grid_ties),
+      cmocka_unit_test(test_corner_of_a_square),
+      cmocka_unit_test(test_cond_max_and_strict),
+  };
+  return cmocka_run_group_tests(tests, NULL, NULL);
+}

@@ -1,0 +1,50 @@
+/* 10^6 random 2D points with h = 1.2 dx: some particles have too few neighbours in their
+   support for FPM's moment matrix, and some IFPM stencils are nearly collinear. Every output
+   is finite, the special cases are flagged, and the rest reproduce linear fields. */
+#include "ifpm_test.h"
+
+static void test_million_random_points(void **state) {
+  (void)state;
+  const size_t n = 1000000;
+  double *x = test_random_points(n, 2, 1.0, 2024);
+  double *f = malloc(n * sizeof *f), *value = malloc(n * sizeof *value);
+  double *grad = malloc(2 * n * sizeof *grad), *cond = malloc(n * sizeof *cond);
+  unsigned *flags = malloc(n * sizeof *flags);
+  for (size_t i = 0; i < n; ++i) f[i] = 1.5 + 2.0 * x[2 * i] - 3.0 * x[2 * i + 1];
+  ifpm_particles *p = test_particles(2, n, x, 1.0 / (double)n);
+  ifpm_kernel *k = ifpm_kernel_alloc(ifpm_kernel_cubic_spline, 2, 1.2 / sqrt((double)n));
+  const char *methods[] = {"fpm", "ifpm"};
+  for (int m = 0; m < 2; ++m) {
+    ifpm_approx *a = test_approx(methods[m], k, p);
+    IFPM_ASSERT_OK(ifpm_approx_apply(a, f, value, grad));
+    IFPM_ASSERT_OK(ifpm_approx_diagnostics(a, cond, flags));
+    size_t reduced = 0, flagged = 0;
+    for (size_t i = 0; i < n; ++i) {
+      assert_true(isfinite(value[i]) && isfinite(grad[2 * i]) && isfinite(grad[2 * i + 1]));
+      flagged += flags[i] != IFPM_FLAG_OK;
+      if (flags[i] & IFPM_FLAG_REDUCED_ORDER) {
+        ++reduced;
+        continue;
+      }
+      IFPM_ASSERT_REL(value[i], f[i], 1e-12, 1.0);
+      IFPM_ASSERT_NEAR(grad[2 * i], 2.0, 1e-9);
+      IFPM_ASSERT_NEAR(grad[2 * i + 1], -3.0, 1e-9);
+    }
+    assert_int_equal(flagged, ifpm_approx_count_flagged(a));
+    printf("%s: %zu flagged, %zu reduced order\n", methods[m], flagged, reduced);
+    /* IFPM repairs a few percent of the stencils (nearly collinear nearest three). FPM's
+       support (2h = 2.4 dx) holds ~18 neighbours on average, so a singular moment matrix
+       (<= 1 neighbour, probability ~19 e^-18) is rare: test_stability.c builds that case. */
+    if (m == 1) assert_true(flagged > n / 100);
+    assert_true(reduced < n / 1000);
+    ifpm_approx_free(a);
+  }
+  ifpm_kernel_free(k);
+  ifpm_particles_free(p);
+  free(x); free(f); free(value); free(grad); free(cond); free(flags);
+}
+
+int main(void) {
+  const struct CMUnitTest tests[] = {cmocka_unit_test(test_million_random_points)};
+  return cmocka_run_group_tests(tests, NULL, NULL);
+}
