@@ -9,8 +9,8 @@ namespace {
 template <std::size_t DIM, bool DIFFERENCED>
 void apply_block(const StencilBlock &block, const double *f, double *value, double *grad) {
   constexpr std::size_t stride = DIM + 1;
-  for (std::size_t k = 0; k < block.end - block.begin; ++k) {
-    const std::size_t i = block.begin + k;
+  for (std::size_t k = 0; k < block.particles.size(); ++k) {
+    const std::size_t i = block.particles[k];
     const double reference = DIFFERENCED ? f[i] : 0.0;
     double sum[stride] = {};
     for (std::size_t e = block.offsets[k]; e < block.offsets[k + 1]; ++e) {

@@ -17,19 +17,20 @@
 
 namespace {
 
-void fpm_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
+template <std::size_t DIM>
+void fpm_build(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
   const ifpm_particles &p = input.particles;
   const ifpm_kernel &kernel = *input.kernel;
-  const std::size_t dim = p.dim, m = dim + 1;
-  const double h = kernel.h, cond_max = input.settings.cond_max;
-  block.start(dim);
+  constexpr std::size_t dim = DIM, m = DIM + 1;
+  const double inverse_h = kernel.inverse_h, cond_max = input.settings.cond_max;
+  block.start(dim, 20);
 
   ifpm::LocalSolver solver(m, m);
   std::vector<ifpm::index_t> stencil;
-  std::vector<double> basis;  // m per stencil entry: phi_k(x_j) V_j
+  std::vector<double> basis(64 * m);  // m per stencil entry: phi_k(x_j) V_j, grown as needed
   double moment[16], inverse[16];
 
-  for (std::size_t i = block.begin; i < block.end; ++i) {
+  for (const std::size_t i : block.particles) {
     const double *xi = &p.positions[i * dim];
     input.search.within(xi, kernel.support, stencil);
     if (stencil.size() <= 1) {  // empty stencil: value f_i, gradient 0
@@ -42,16 +43,17 @@ void fpm_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
     // stencil are left out of phi: every entry is then O(1), whatever h and the volumes.
     double largest_volume = 0;
     for (ifpm::index_t j : stencil) largest_volume = std::max(largest_volume, p.volumes[j]);
-    basis.resize(stencil.size() * m);
+    const double inverse_volume = 1.0 / largest_volume;
+    if (basis.size() < stencil.size() * m) basis.resize(2 * stencil.size() * m);
     for (std::size_t e = 0; e < m * m; ++e) moment[e] = 0.0;
     for (std::size_t s = 0; s < stencil.size(); ++s) {
       const double *xj = &p.positions[stencil[s] * dim];
       double r[3], grad[3], offset[3];
       for (std::size_t d = 0; d < dim; ++d) {
         r[d] = xj[d] - xi[d];
-        offset[d] = r[d] / h;
+        offset[d] = r[d] * inverse_h;
       }
-      const double volume = p.volumes[stencil[s]] / largest_volume;
+      const double volume = p.volumes[stencil[s]] * inverse_volume;
       double *phi = &basis[s * m];
       phi[0] = kernel.shape(r, grad) * volume;  // W / norm, and h dW/dx_d / norm
       for (std::size_t d = 0; d < dim; ++d) phi[1 + d] = grad[d] * volume;
@@ -69,17 +71,27 @@ void fpm_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
     }
     // Weights of f_j - f_i: c = A^-1 phi(x_j); the gradient rows carry the factor h back out.
     // The particle itself contributes f_i - f_i = 0 and is left out of the stencil.
-    for (std::size_t s = 0; s < stencil.size(); ++s) {
-      if (stencil[s] == i) continue;
-      const double *phi = &basis[s * m];
-      double *w = block.append(stencil[s]);
+    const auto self = std::find(stencil.begin(), stencil.end(), static_cast<ifpm::index_t>(i));
+    const std::size_t self_slot = static_cast<std::size_t>(self - stencil.begin());
+    if (self != stencil.end()) stencil.erase(self);
+    double *w = block.append(stencil.data(), stencil.size());
+    for (std::size_t s = 0; s < stencil.size(); ++s, w += m) {
+      const double *phi = &basis[(s < self_slot ? s : s + 1) * m];
       for (std::size_t c = 0; c < m; ++c) {
         double sum = 0;
         for (std::size_t k = 0; k < m; ++k) sum += inverse[c * m + k] * phi[k];
-        w[c] = c == 0 ? sum : sum / h;
+        w[c] = c == 0 ? sum : sum * inverse_h;
       }
     }
     block.finish_particle(cond, flags);
+  }
+}
+
+void fpm_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
+  switch (input.particles.dim) {
+    case 1: fpm_build<1>(input, block); break;
+    case 2: fpm_build<2>(input, block); break;
+    default: fpm_build<3>(input, block); break;
   }
 }
 

@@ -126,10 +126,10 @@ void ifpm_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) 
   const std::size_t dim = p.dim, m = dim + 1;
   const double cond_max = input.settings.cond_max;
   const double repair_above = std::min(input.settings.stencil_cond, cond_max);
-  block.start(dim);
+  block.start(dim, dim + 1);
   IfpmScratch scratch(m);
 
-  for (std::size_t i = block.begin; i < block.end; ++i) {
+  for (const std::size_t i : block.particles) {
     const double *xi = &p.positions[i * dim];
     input.search.nearest(xi, m, i, scratch.nearest, scratch.dist2);
     if (scratch.nearest.empty()) {  // a set of one particle: value f_i, gradient 0

@@ -40,7 +40,7 @@ struct ifpm_approx_type {
   // keeps constants exact and makes rounding scale with the field's variation, not its size.
   bool differenced;
   std::size_t min_particles;
-  // Fills block (whose begin/end are set) with the stencils, weights, cond and flags of its
+  // Fills block (whose particles are set) with the stencils, weights, cond and flags of its
   // particles. May throw std::bad_alloc; the front end catches it.
   void (*build_block)(const ifpm::BuildInput &input, ifpm::StencilBlock &block);
 };

@@ -14,6 +14,7 @@
 
 #include "approx/method.hpp"
 #include "core/error.hpp"
+#include "neighbours/spatial_order.hpp"
 
 namespace ifpm {
 namespace {
@@ -56,8 +57,21 @@ int build_plan(ifpm_approx &a, const ifpm_particles &p) {
   if (!extent_is_representable(p))
     return IFPM_RAISE(IFPM_EDOM, "%s: the particles span too large a range for squared distances", fn);
 
-  const auto search = make_neighbour_search(p.positions.data(), p.n, p.dim);
-  const BuildInput input{p, a.kernel ? &*a.kernel : nullptr, a.settings, *search};
+  // The methods run on a copy of the particles in a spatial order, so that neighbours are
+  // near in memory whatever the caller's order; the plan is translated back at the end.
+  const std::vector<index_t> order = spatial_order(p.positions.data(), p.n, p.dim);
+  ifpm_particles sorted{p.dim, p.n, std::vector<double>(p.n * p.dim), std::vector<double>(p.n)};
+  for (std::size_t s = 0; s < p.n; ++s) {
+    for (std::size_t d = 0; d < p.dim; ++d) sorted.positions[s * p.dim + d] = p.positions[order[s] * p.dim + d];
+    sorted.volumes[s] = p.volumes[order[s]];
+  }
+  // Kernel methods ask for everything within the support, IFPM for the nearest particles
+  // (ties by the caller's index).
+  const auto search =
+      a.type->needs_kernel
+          ? make_radius_search(sorted.positions.data(), p.n, p.dim, a.kernel->support)
+          : make_neighbour_search(sorted.positions.data(), p.n, p.dim, order.data());
+  const BuildInput input{sorted, a.kernel ? &*a.kernel : nullptr, a.settings, *search};
 
   Plan plan;
   plan.n = p.n;
@@ -70,16 +84,24 @@ int build_plan(ifpm_approx &a, const ifpm_particles &p) {
   for (std::size_t b = 0; b < block_count; ++b) {
     if (out_of_memory.load(std::memory_order_relaxed)) continue;
     StencilBlock &block = plan.blocks[b];
-    block.begin = b * particles_per_block;
-    block.end = std::min(p.n, block.begin + particles_per_block);
+    const std::size_t begin = b * particles_per_block;
+    const std::size_t end = std::min(p.n, begin + particles_per_block);
+    block.particles.resize(end - begin);
+    for (std::size_t k = 0; k < end - begin; ++k) block.particles[k] = static_cast<index_t>(begin + k);
     try {  // no exception may cross the OpenMP region
       a.type->build_block(input, block);
+      block.finish_block();
+      for (index_t &i : block.particles) i = order[i];  // back to the caller's indices
+      for (index_t &j : block.neighbours) j = order[j];
     } catch (...) {
       out_of_memory.store(true);
     }
   }
   if (out_of_memory.load()) return IFPM_RAISE(IFPM_ENOMEM, "%s: out of memory building the plan", fn);
 
+  std::size_t first_degenerate = p.n;  // strict mode names the lowest such index
+  const StencilBlock *degenerate_block = nullptr;
+  std::size_t degenerate_slot = 0;
   for (const StencilBlock &block : plan.blocks) {
     plan.entries += block.neighbours.size();
     const std::size_t stride = p.dim + 1;
@@ -90,8 +112,8 @@ int build_plan(ifpm_approx &a, const ifpm_particles &p) {
           sum += std::fabs(block.weights[e * stride + c]);
         if (!std::isfinite(sum))
           return IFPM_RAISE(IFPM_EDOM,
-                            "%s: the weights of particle %zu overflow (volumes %g and h out of range)",
-                            fn, block.begin + k, p.volumes[block.begin + k]);
+                            "%s: the weights of particle %u overflow (volumes %g and h out of range)",
+                            fn, block.particles[k], p.volumes[block.particles[k]]);
         plan.weight_bound = std::max(plan.weight_bound, sum);
       }
     for (std::size_t k = 0; k < block.flags.size(); ++k) {
@@ -100,13 +122,19 @@ int build_plan(ifpm_approx &a, const ifpm_particles &p) {
       // repaired for a condition number between STENCIL_COND and COND_MAX is not.
       const bool degenerate = !(block.cond[k] <= a.settings.cond_max) ||
                               (block.flags[k] & ~unsigned{IFPM_FLAG_STENCIL_REPAIRED}) != 0;
-      if (a.settings.strict && degenerate)
-        return IFPM_RAISE(IFPM_ESING,
-                          "%s: strict mode: particle %zu is degenerate for %s (flags 0x%x, cond %.3g)",
-                          fn, block.begin + k, a.type->name, block.flags[k], block.cond[k]);
+      if (degenerate && block.particles[k] < first_degenerate) {
+        first_degenerate = block.particles[k];
+        degenerate_block = &block;
+        degenerate_slot = k;
+      }
       ++plan.flagged;
     }
   }
+  if (a.settings.strict && degenerate_block)
+    return IFPM_RAISE(IFPM_ESING,
+                      "%s: strict mode: particle %zu is degenerate for %s (flags 0x%x, cond %.3g)",
+                      fn, first_degenerate, a.type->name, degenerate_block->flags[degenerate_slot],
+                      degenerate_block->cond[degenerate_slot]);
   a.plan = std::move(plan);
   a.initialised = true;
   return IFPM_SUCCESS;

@@ -1,7 +1,8 @@
 // The plan an approximator builds at init: for every particle a stencil of neighbour indices
 // with (dim+1) weights each, so that value_i = sum_j w_ij f_j and grad_i,d = sum_j g_ijd f_j.
-// Particles are grouped in blocks of consecutive indices; each block is built independently
-// (in parallel) and kept as built, so init never copies or merges the weights.
+// Particles are grouped in blocks of neighbouring particles (consecutive in a spatial order);
+// each block is built independently (in parallel) and kept as built, so init never copies or
+// merges the weights.
 #ifndef IFPM_APPROX_PLAN_HPP
 #define IFPM_APPROX_PLAN_HPP
 
@@ -13,34 +14,45 @@
 namespace ifpm {
 
 struct StencilBlock {
-  std::size_t begin = 0, end = 0;      // particles [begin, end)
-  std::vector<std::size_t> offsets;    // end-begin+1; stencil of particle begin+k is [offsets[k], offsets[k+1])
+  std::vector<index_t> particles;      // the block's particles, in the order they are built
+  std::vector<std::size_t> offsets;    // stencil of particles[k] is [offsets[k], offsets[k+1])
   std::vector<index_t> neighbours;     // stencil entries
   std::vector<double> weights;         // (dim+1) per entry: value weight, then dim gradient weights
   std::vector<double> cond;            // per particle
   std::vector<unsigned> flags;         // per particle, IFPM_FLAG_* bits
 
-  // Called once before the first particle of the block.
-  void start(std::size_t dim) {
+  // Called once before the first particle of the block, with the expected stencil size.
+  void start(std::size_t dim, std::size_t expected_stencil) {
     stride = dim + 1;
-    const std::size_t count = end - begin;
+    const std::size_t count = particles.size();
     offsets.assign(1, 0);
     offsets.reserve(count + 1);
     cond.reserve(count);
     flags.reserve(count);
+    neighbours.reserve(count * expected_stencil);
+    weights.reserve(count * expected_stencil * stride);
   }
   // Appends neighbour j to the current particle's stencil; returns its stride weight slots,
   // zeroed.
-  double *append(index_t j) {
-    neighbours.push_back(j);
-    weights.resize(weights.size() + stride, 0.0);
-    return &weights[weights.size() - stride];
+  double *append(index_t j) { return append(&j, 1); }
+  // Appends count neighbours at once; returns their count*stride weight slots, zeroed.
+  double *append(const index_t *j, std::size_t count) {
+    neighbours.insert(neighbours.end(), j, j + count);
+    weights.resize(weights.size() + count * stride);
+    return &weights[weights.size() - count * stride];
   }
   // Closes the current particle's stencil.
   void finish_particle(double particle_cond, unsigned particle_flags) {
     offsets.push_back(neighbours.size());
     cond.push_back(particle_cond);
     flags.push_back(particle_flags);
+  }
+  // Called once after the last particle: gives back a reservation that proved too generous.
+  void finish_block() {
+    if (weights.capacity() > weights.size() + weights.size() / 4) {
+      weights.shrink_to_fit();
+      neighbours.shrink_to_fit();
+    }
   }
   std::size_t stride = 0;
 };

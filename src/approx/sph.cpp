@@ -11,19 +11,20 @@ void sph_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
   const ifpm_particles &p = input.particles;
   const ifpm_kernel &kernel = *input.kernel;
   const std::size_t dim = p.dim;
-  block.start(dim);
+  block.start(dim, 20);
   std::vector<ifpm::index_t> stencil;
-  for (std::size_t i = block.begin; i < block.end; ++i) {
+  for (const std::size_t i : block.particles) {
     const double *xi = &p.positions[i * dim];
     input.search.within(xi, kernel.support, stencil);
+    double *w = block.append(stencil.data(), stencil.size());
     for (ifpm::index_t j : stencil) {
       const double *xj = &p.positions[j * dim];
       double r[3], grad[3];
       for (std::size_t d = 0; d < dim; ++d) r[d] = xi[d] - xj[d];
-      double *w = block.append(j);
       const double volume = p.volumes[j];
       w[0] = kernel.eval(r, grad) * volume;
       for (std::size_t d = 0; d < dim; ++d) w[1 + d] = grad[d] * volume;
+      w += dim + 1;
     }
     block.finish_particle(1.0, stencil.size() <= 1 ? IFPM_FLAG_ISOLATED : IFPM_FLAG_OK);
   }

@@ -140,10 +140,11 @@ IFPM_API int ifpm_approx_diagnostics(const ifpm_approx *a, double *cond, unsigne
   return guarded(fn, [&]() -> int {
     IFPM_REQUIRE_NONNULL(fn, a);
     if (!a->initialised) return IFPM_RAISE(IFPM_ESTATE, "%s: diagnostics before ifpm_approx_init", fn);
-    for (const ifpm::StencilBlock &block : a->plan.blocks) {
-      if (cond) std::copy(block.cond.begin(), block.cond.end(), cond + block.begin);
-      if (flags) std::copy(block.flags.begin(), block.flags.end(), flags + block.begin);
-    }
+    for (const ifpm::StencilBlock &block : a->plan.blocks)
+      for (size_t k = 0; k < block.particles.size(); ++k) {
+        if (cond) cond[block.particles[k]] = block.cond[k];
+        if (flags) flags[block.particles[k]] = block.flags[k];
+      }
     return IFPM_SUCCESS;
   });
 }

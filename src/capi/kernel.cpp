@@ -15,7 +15,7 @@ ifpm_kernel make_kernel(const ifpm_kernel_type *type, std::size_t dim, double h)
   // h^dim may underflow to 0 for a tiny h: the norm is then +Inf and ifpm_kernel_alloc refuses it.
   const double volume = std::pow(h, static_cast<double>(dim));
   const double norm = volume > 0 ? type->sigma(dim) / volume : HUGE_VAL;
-  return ifpm_kernel{type, dim, h, type->support_q * h, norm};
+  return ifpm_kernel{type, dim, h, type->support_q * h, norm, 1.0 / h, norm / h};
 }
 
 }  // namespace ifpm

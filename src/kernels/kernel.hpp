@@ -22,6 +22,8 @@ struct ifpm_kernel {
   double h;
   double support;  // support_q * h
   double norm;     // sigma(dim) / h^dim
+  double inverse_h;      // 1 / h
+  double gradient_norm;  // norm / h
 
   // The unnormalised shape w(|r|/h) and, if dshape is not null, h times its gradient,
   // dw/dq r/|r| (zero at r = 0, where every kernel here is flat). Both are O(1) whatever h,
@@ -30,11 +32,13 @@ struct ifpm_kernel {
     double r2 = 0;
     for (std::size_t d = 0; d < dim; ++d) r2 += r[d] * r[d];
     const double dist = std::sqrt(r2);
-    const double q = dist / h;
+    const double q = dist * inverse_h;
     double w = 0, dwdq = 0;
     if (q < type->support_q) type->shape(dim, q, &w, &dwdq);
-    if (dshape)
-      for (std::size_t d = 0; d < dim; ++d) dshape[d] = dist > 0 ? dwdq * (r[d] / dist) : 0.0;
+    if (dshape) {
+      const double radial = dist > 0 ? dwdq / dist : 0.0;
+      for (std::size_t d = 0; d < dim; ++d) dshape[d] = radial * r[d];
+    }
     return w;
   }
 
@@ -42,7 +46,7 @@ struct ifpm_kernel {
   double eval(const double *r, double *grad) const {
     const double w = shape(r, grad);
     if (grad)
-      for (std::size_t d = 0; d < dim; ++d) grad[d] *= norm / h;
+      for (std::size_t d = 0; d < dim; ++d) grad[d] *= gradient_norm;
     return norm * w;
   }
 };

@@ -67,13 +67,27 @@ double LocalSolver::invert(const double *matrix, double *inverse) {
   gsl_permutation permutation = {m_, permutation_.data()};
   int signum = 0;
   gsl_linalg_LU_decomp(&lu.matrix, &permutation, &signum);  // never errs on a square matrix
-  // A pivot below eps * ||A|| means the matrix is singular to working precision; LU_invert
-  // would err (and abort under GSL's default handler) on an exact zero, so stop here.
+  // A pivot below eps * ||A|| means the matrix is singular to working precision: stop before
+  // dividing by it.
   const double tiny = std::numeric_limits<double>::epsilon() * norm;
   for (std::size_t k = 0; k < m_; ++k)
     if (!(std::fabs(lu_[k * m_ + k]) > tiny)) return infinity;
-  gsl_matrix_view inv = gsl_matrix_view_array(inverse_.data(), m_, m_);
-  gsl_linalg_LU_invert(&lu.matrix, &permutation, &inv.matrix);
+  // The inverse from GSL's factors P A' = L U by substitution on each permuted unit vector:
+  // for m <= 4, gsl_linalg_LU_invert's BLAS calls cost several times the arithmetic.
+  for (std::size_t k = 0; k < m_; ++k) {
+    double x[4];
+    for (std::size_t r = 0; r < m_; ++r) {  // L y = P e_k, L unit lower triangular
+      double sum = permutation_[r] == k ? 1.0 : 0.0;
+      for (std::size_t c = 0; c < r; ++c) sum -= lu_[r * m_ + c] * x[c];
+      x[r] = sum;
+    }
+    for (std::size_t r = m_; r-- > 0;) {  // U x = y
+      double sum = x[r];
+      for (std::size_t c = r + 1; c < m_; ++c) sum -= lu_[r * m_ + c] * x[c];
+      x[r] = sum / lu_[r * m_ + r];
+    }
+    for (std::size_t r = 0; r < m_; ++r) inverse_[r * m_ + k] = x[r];
+  }
   const double cond = norm * norm1(inverse_.data(), m_, m_);
   if (!std::isfinite(cond)) return infinity;
   for (std::size_t r = 0; r < m_; ++r)  // A^-1 = C A'^-1 R

@@ -2,8 +2,9 @@
 // preallocated once per thread (no allocation per particle).
 //
 // GSL's error handler is global to the caller's program and aborts by default, so every GSL
-// call here is made only where it cannot err: LU_invert only after the pivots were checked,
-// SVD only on matrices with rows >= cols.
+// call here is made only where it cannot err: LU decomposition of a square matrix (which
+// completes even when singular; the pivots are checked before use), SVD only on finite
+// matrices with rows >= cols. Systems are at most 4 x 4 (dim + 1).
 #ifndef IFPM_LINALG_LOCAL_SOLVER_HPP
 #define IFPM_LINALG_LOCAL_SOLVER_HPP
 
@@ -15,7 +16,7 @@ namespace ifpm {
 class LocalSolver {
  public:
   // m: order of the square systems; max_rows: most rows a least-squares system may have.
-  LocalSolver(std::size_t m, std::size_t max_rows);
+  LocalSolver(std::size_t m, std::size_t max_rows);  // m <= 4
 
   // Inverts the m x m row-major matrix into inverse (m x m, row-major) by LU with partial
   // pivoting, after equilibrating rows and columns by powers of two (exact): A' = R A C,

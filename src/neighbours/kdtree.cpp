@@ -38,14 +38,14 @@ class WithinRadius {
   std::vector<index_t> &out_;
 };
 
-// Keeps the k smallest (dist2, index) pairs in lexicographic order, skipping `exclude`.
+// Keeps the k smallest (dist2, tie rank) pairs in lexicographic order, skipping `exclude`.
 // worstDist() is just above the current k-th distance so that tree leaves still offer points
 // at exactly that distance: a lower index among them must win the tie.
 class NearestK {
  public:
-  NearestK(std::size_t k, std::size_t exclude, std::vector<index_t> &index,
-           std::vector<double> &dist2)
-      : k_(k), exclude_(exclude), index_(index), dist2_(dist2) {
+  NearestK(std::size_t k, std::size_t exclude, const index_t *tie_rank,
+           std::vector<index_t> &index, std::vector<double> &dist2)
+      : k_(k), exclude_(exclude), tie_rank_(tie_rank), index_(index), dist2_(dist2) {
     index_.clear();
     dist2_.clear();
   }
@@ -61,19 +61,20 @@ class NearestK {
     }
     index_.insert(index_.begin() + static_cast<std::ptrdiff_t>(at), candidate);
     dist2_.insert(dist2_.begin() + static_cast<std::ptrdiff_t>(at), dist2);
+    if (index_.size() == k_) worst_ = std::nextafter(dist2_.back(), std::numeric_limits<double>::infinity());
     return true;
   }
-  double worstDist() const {
-    if (index_.size() < k_) return std::numeric_limits<double>::max();
-    return std::nextafter(dist2_.back(), std::numeric_limits<double>::infinity());
-  }
+  double worstDist() const { return worst_; }
   bool full() const { return index_.size() == k_; }
 
  private:
-  static bool less(double da, index_t ia, double db, index_t ib) {
-    return da < db || (da == db && ia < ib);
+  bool less(double da, index_t ia, double db, index_t ib) const {
+    return da < db || (da == db && rank(ia) < rank(ib));
   }
+  index_t rank(index_t i) const { return tie_rank_ ? tie_rank_[i] : i; }
   std::size_t k_, exclude_;
+  const index_t *tie_rank_;
+  double worst_ = std::numeric_limits<double>::max();
   std::vector<index_t> &index_;
   std::vector<double> &dist2_;
 };
@@ -84,35 +85,37 @@ class KdTreeSearch final : public NeighbourSearch {
                                                    PointCloud, DIM, std::size_t>;
 
  public:
-  KdTreeSearch(const double *points, std::size_t n)
-      : cloud_{points, n, DIM}, tree_(DIM, cloud_, nanoflann::KDTreeSingleIndexAdaptorParams(16)) {}
+  KdTreeSearch(const double *points, std::size_t n, const index_t *tie_rank)
+      : cloud_{points, n, DIM}, tree_(DIM, cloud_, nanoflann::KDTreeSingleIndexAdaptorParams(16)),
+        tie_rank_(tie_rank) {}
 
   void within(const double *query, double radius, std::vector<index_t> &out) const override {
     out.clear();
     WithinRadius result(radius * radius, out);
     tree_.findNeighbors(result, query, nanoflann::SearchParams(0, 0.0, false));
-    std::sort(out.begin(), out.end());
+    std::sort(out.begin(), out.end());  // the tree's visiting order is not part of the contract
   }
 
   void nearest(const double *query, std::size_t k, std::size_t exclude,
                std::vector<index_t> &out_index, std::vector<double> &out_dist2) const override {
-    NearestK result(k, exclude, out_index, out_dist2);
+    NearestK result(k, exclude, tie_rank_, out_index, out_dist2);
     if (k > 0) tree_.findNeighbors(result, query, nanoflann::SearchParams(0, 0.0, false));
   }
 
  private:
   PointCloud cloud_;
   Tree tree_;
+  const index_t *tie_rank_;
 };
 
 }  // namespace
 
 std::unique_ptr<NeighbourSearch> make_neighbour_search(const double *points, std::size_t n,
-                                                       std::size_t dim) {
+                                                       std::size_t dim, const index_t *tie_rank) {
   switch (dim) {
-    case 1: return std::make_unique<KdTreeSearch<1>>(points, n);
-    case 2: return std::make_unique<KdTreeSearch<2>>(points, n);
-    default: return std::make_unique<KdTreeSearch<3>>(points, n);
+    case 1: return std::make_unique<KdTreeSearch<1>>(points, n, tie_rank);
+    case 2: return std::make_unique<KdTreeSearch<2>>(points, n, tie_rank);
+    default: return std::make_unique<KdTreeSearch<3>>(points, n, tie_rank);
   }
 }
 

@@ -18,18 +18,25 @@ class NeighbourSearch {
  public:
   virtual ~NeighbourSearch() = default;
 
-  // Indices j with |x_j - query| < radius, in increasing index order (replaces out).
+  // Indices j with |x_j - query| < radius, in an order fixed by the point set (replaces out).
   virtual void within(const double *query, double radius, std::vector<index_t> &out) const = 0;
 
   // The k nearest points other than `exclude` (pass SIZE_MAX for none), ordered by
-  // (distance, index); fewer if the set is smaller. Replaces out_index and out_dist2.
+  // (distance, tie rank); fewer if the set is smaller. Replaces out_index and out_dist2.
   virtual void nearest(const double *query, std::size_t k, std::size_t exclude,
                        std::vector<index_t> &out_index, std::vector<double> &out_dist2) const = 0;
 };
 
-// The points are n*dim doubles, point-major; they must outlive the returned search.
+// The points are n*dim doubles, point-major; they must outlive the returned search. Ties in
+// nearest() go to the lower tie_rank[j] (the lower index j itself when tie_rank is null).
 std::unique_ptr<NeighbourSearch> make_neighbour_search(const double *points, std::size_t n,
-                                                       std::size_t dim);
+                                                       std::size_t dim,
+                                                       const index_t *tie_rank = nullptr);
+
+// For radius queries of at most `radius` only (nearest() returns nothing): a cell grid when
+// the points allow one, else the kd-tree.
+std::unique_ptr<NeighbourSearch> make_radius_search(const double *points, std::size_t n,
+                                                    std::size_t dim, double radius);
 
 }  // namespace ifpm
 

@@ -1,0 +1,131 @@
+// Fixed-radius search on a uniform grid of cells as wide as the radius: each query scans the
+// 3^dim cells around it, O(1) per neighbour for quasi-uniform particles, with the particles'
+// coordinates copied in cell order so a scan reads contiguous memory. nanoflann's kd-tree
+// answers the same queries but several times slower for this fixed radius; the grid is
+// refused (and the kd-tree used) when clustering would make its cells crowded or too many.
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "neighbours/search.hpp"
+
+namespace ifpm {
+namespace {
+
+template <int DIM>
+class CellGrid final : public NeighbourSearch {
+ public:
+  // Returns false (grid unusable) for crowded or overly many cells.
+  bool build(const double *points, std::size_t n, double radius) {
+    cell_ = radius;
+    std::size_t cells = 1;
+    for (int d = 0; d < DIM; ++d) {
+      double low = points[d], high = points[d];
+      for (std::size_t i = 1; i < n; ++i) {
+        low = std::min(low, points[i * DIM + d]);
+        high = std::max(high, points[i * DIM + d]);
+      }
+      lo_[d] = low;
+      const double count = std::floor((high - low) / cell_) + 1;
+      if (!(count <= static_cast<double>(4 * n + 8))) return false;
+      count_[d] = static_cast<std::size_t>(count);
+      cells *= count_[d];
+      if (cells > 4 * n + 64) return false;
+    }
+    cell_start_.assign(cells + 1, 0);
+    std::vector<std::size_t> cell_of(n);
+    for (std::size_t i = 0; i < n; ++i) {
+      cell_of[i] = cell_index(&points[i * DIM]);
+      ++cell_start_[cell_of[i] + 1];
+    }
+    std::size_t crowded = 0;
+    for (std::size_t c = 0; c < cells; ++c) crowded = std::max(crowded, cell_start_[c + 1]);
+    // A cell holding far more than a kernel's worth makes every query around it slow.
+    if (crowded > 256 && crowded > 64 * ((n + cells - 1) / cells)) return false;
+    for (std::size_t c = 0; c < cells; ++c) cell_start_[c + 1] += cell_start_[c];
+    std::vector<std::size_t> fill(cell_start_.begin(), cell_start_.end() - 1);
+    sorted_index_.resize(n);
+    sorted_points_.resize(n * DIM);
+    for (std::size_t i = 0; i < n; ++i) {  // counting sort, stable: by index within a cell
+      const std::size_t slot = fill[cell_of[i]]++;
+      sorted_index_[slot] = static_cast<index_t>(i);
+      for (int d = 0; d < DIM; ++d) sorted_points_[slot * DIM + d] = points[i * DIM + d];
+    }
+    return true;
+  }
+
+  void within(const double *query, double radius, std::vector<index_t> &out) const override {
+    out.clear();
+    const double radius2 = radius * radius;
+    long centre[3] = {0, 0, 0};
+    for (int d = 0; d < DIM; ++d) centre[d] = static_cast<long>(std::floor((query[d] - lo_[d]) / cell_));
+    long from[3] = {0, 0, 0}, to[3] = {0, 0, 0};
+    for (int d = 0; d < DIM; ++d) {
+      from[d] = std::max(0L, centre[d] - 1);
+      to[d] = std::min(static_cast<long>(count_[d]) - 1, centre[d] + 1);
+    }
+    for (long z = DIM > 2 ? from[2] : 0; z <= (DIM > 2 ? to[2] : 0); ++z)
+      for (long y = DIM > 1 ? from[1] : 0; y <= (DIM > 1 ? to[1] : 0); ++y) {
+        const std::size_t row = (static_cast<std::size_t>(z) * (DIM > 1 ? count_[1] : 1) +
+                                 static_cast<std::size_t>(y)) * count_[0];
+        // cells from[0]..to[0] of a row are contiguous in the sorted arrays
+        const std::size_t first = cell_start_[row + static_cast<std::size_t>(from[0])];
+        const std::size_t last = cell_start_[row + static_cast<std::size_t>(to[0]) + 1];
+        for (std::size_t s = first; s < last; ++s) {
+          double dist2 = 0;
+          for (int d = 0; d < DIM; ++d) {
+            const double r = sorted_points_[s * DIM + d] - query[d];
+            dist2 += r * r;
+          }
+          if (dist2 < radius2) out.push_back(sorted_index_[s]);
+        }
+      }
+  }
+
+  void nearest(const double *, std::size_t, std::size_t, std::vector<index_t> &out_index,
+               std::vector<double> &out_dist2) const override {
+    out_index.clear();  // not offered: make_radius_search() is only used for radius queries
+    out_dist2.clear();
+  }
+
+ private:
+  std::size_t cell_index(const double *x) const {
+    std::size_t index = 0;
+    for (int d = DIM - 1; d >= 0; --d) {
+      auto c = static_cast<std::size_t>(std::floor((x[d] - lo_[d]) / cell_));
+      c = std::min(c, count_[d] - 1);
+      index = index * count_[d] + c;
+    }
+    return index;
+  }
+
+  double cell_ = 0, lo_[3] = {0, 0, 0};
+  std::size_t count_[3] = {1, 1, 1};
+  std::vector<std::size_t> cell_start_;
+  std::vector<index_t> sorted_index_;
+  std::vector<double> sorted_points_;
+};
+
+template <int DIM>
+std::unique_ptr<NeighbourSearch> try_grid(const double *points, std::size_t n, double radius) {
+  auto grid = std::make_unique<CellGrid<DIM>>();
+  if (!grid->build(points, n, radius)) return nullptr;
+  return grid;
+}
+
+}  // namespace
+
+std::unique_ptr<NeighbourSearch> make_radius_search(const double *points, std::size_t n,
+                                                    std::size_t dim, double radius) {
+  std::unique_ptr<NeighbourSearch> grid;
+  if (radius > 0 && std::isfinite(radius)) {
+    switch (dim) {
+      case 1: grid = try_grid<1>(points, n, radius); break;
+      case 2: grid = try_grid<2>(points, n, radius); break;
+      default: grid = try_grid<3>(points, n, radius); break;
+    }
+  }
+  return grid ? std::move(grid) : make_neighbour_search(points, n, dim);
+}
+
+}  // namespace ifpm

@@ -1,0 +1,18 @@
+// A spatially coherent order of points (Morton / Z-order of a grid of about one point per
+// cell). Init walks particles in this order so that consecutive queries touch the same memory;
+// results are still reported in the caller's order.
+#ifndef IFPM_NEIGHBOURS_SPATIAL_ORDER_HPP
+#define IFPM_NEIGHBOURS_SPATIAL_ORDER_HPP
+
+#include <cstddef>
+#include <vector>
+
+#include "neighbours/search.hpp"
+
+namespace ifpm {
+
+std::vector<index_t> spatial_order(const double *points, std::size_t n, std::size_t dim);
+
+}  // namespace ifpm
+
+#endif
