@@ -18,6 +18,7 @@ foreach name, suites : unit_tests
   test(name, exe, suite : suites, timeout : 300)
 endforeach
 
+subdir('install')
 subdir('python')
 subdir('fortran')
 subdir('scene')

@@ -1,6 +1,7 @@
 /**
  * @file ifpm.h
- * @brief libifpm: meshfree particle approximation by SPH, FPM and IFPM. Includes every module.
+ * @brief libifpm: meshfree particle approximation by SPH, FPM and IFPM, and scenes that
+ *        simulate with them. Includes every module.
  */
 #ifndef IFPM_H
 #define IFPM_H
@@ -10,5 +11,6 @@
 #include <ifpm/ifpm_particles.h>
 #include <ifpm/ifpm_kernel.h>
 #include <ifpm/ifpm_approx.h>
+#include <ifpm/ifpm_scene.h>
 
 #endif /* IFPM_H */

@@ -67,6 +67,7 @@ typedef enum {
   IFPM_PARAM_THREADS = 3,  /**< OpenMP threads for init and apply; 0 = OpenMP default (the default) */
   IFPM_PARAM_STRICT = 4,   /**< 1: a degenerate particle makes init fail with IFPM_ESING instead of falling back; default 0 */
   IFPM_PARAM_STENCIL_COND = 5, /**< IFPM: condition number above which the nearest stencil is replaced by a better one (STENCIL_REPAIRED); default 100 (min with COND_MAX applies) */
+  IFPM_PARAM_MAX_ENUM = 2147483647, /**< not a parameter: makes every int a valid ifpm_param value, so an unknown key is an error, not undefined behaviour */
 } ifpm_param;
 
 /**

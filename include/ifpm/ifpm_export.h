@@ -13,11 +13,11 @@
 #endif
 
 #ifdef __cplusplus
-#define IFPM_BEGIN_DECLS extern "C" {
-#define IFPM_END_DECLS }
+#define IFPM_BEGIN_DECLS extern "C" { /**< opens C linkage in C++ */
+#define IFPM_END_DECLS }              /**< closes C linkage in C++ */
 #else
-#define IFPM_BEGIN_DECLS
-#define IFPM_END_DECLS
+#define IFPM_BEGIN_DECLS /**< opens C linkage in C++ */
+#define IFPM_END_DECLS   /**< closes C linkage in C++ */
 #endif
 
 #endif /* IFPM_EXPORT_H */

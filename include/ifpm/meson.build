@@ -7,5 +7,5 @@ version_header = configure_file(input : 'ifpm_version.h.in', output : 'ifpm_vers
                                 configuration : version_conf)
 
 public_headers = files('ifpm.h', 'ifpm_export.h', 'ifpm_errno.h', 'ifpm_particles.h',
-                       'ifpm_kernel.h', 'ifpm_approx.h')
+                       'ifpm_kernel.h', 'ifpm_approx.h', 'ifpm_scene.h')
 install_headers(public_headers, version_header, subdir : 'ifpm')

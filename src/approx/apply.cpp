@@ -27,7 +27,7 @@ void apply_block(const StencilBlock &block, const double *f, double *value, doub
 template <std::size_t DIM, bool DIFFERENCED>
 void apply_all(const ifpm_approx &a, const double *f, double *value, double *grad) {
   const std::vector<StencilBlock> &blocks = a.plan.blocks;
-#pragma omp parallel for schedule(static) num_threads(thread_count(a.settings))
+#pragma omp parallel for schedule(static) num_threads(thread_count(a.settings, blocks.size()))
   for (std::size_t b = 0; b < blocks.size(); ++b)
     apply_block<DIM, DIFFERENCED>(blocks[b], f, value, grad);
 }

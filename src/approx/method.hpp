@@ -63,8 +63,8 @@ int build_plan(ifpm_approx &a, const ifpm_particles &p);
 // Applies a's plan: value (n) and grad (n*dim) may be null. f is checked by the caller.
 void apply_plan(const ifpm_approx &a, const double *f, double *value, double *grad);
 
-// Threads to use for a parallel region under these settings.
-int thread_count(const Settings &settings);
+// Threads to use for a parallel region over `blocks` blocks under these settings.
+int thread_count(const Settings &settings, std::size_t blocks);
 
 }  // namespace ifpm
 

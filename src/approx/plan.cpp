@@ -37,11 +37,14 @@ bool extent_is_representable(const ifpm_particles &p) {
 
 }  // namespace
 
-int thread_count(const Settings &settings) {
+int thread_count(const Settings &settings, std::size_t blocks) {
 #ifdef _OPENMP
-  return settings.threads > 0 ? settings.threads : omp_get_max_threads();
+  const int wanted = settings.threads > 0 ? settings.threads : omp_get_max_threads();
+  // No more threads than blocks: a small plan runs on one thread without waking others.
+  return static_cast<int>(std::min<std::size_t>(static_cast<std::size_t>(wanted), std::max<std::size_t>(blocks, 1)));
 #else
   (void)settings;
+  (void)blocks;
   return 1;
 #endif
 }
@@ -80,7 +83,7 @@ int build_plan(ifpm_approx &a, const ifpm_particles &p) {
   plan.blocks.resize(block_count);
   std::atomic<bool> out_of_memory{false};
 
-#pragma omp parallel for schedule(dynamic, 1) num_threads(thread_count(a.settings))
+#pragma omp parallel for schedule(dynamic, 1) num_threads(thread_count(a.settings, block_count))
   for (std::size_t b = 0; b < block_count; ++b) {
     if (out_of_memory.load(std::memory_order_relaxed)) continue;
     StencilBlock &block = plan.blocks[b];

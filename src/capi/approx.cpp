@@ -85,6 +85,7 @@ IFPM_API int ifpm_approx_set_param(ifpm_approx *a, ifpm_param key, double value)
           return IFPM_RAISE(IFPM_EINVAL, "%s: STRICT = %g, must be 0 or 1", fn, value);
         a->settings.strict = value == 1.0;
         return IFPM_SUCCESS;
+      case IFPM_PARAM_MAX_ENUM: break;
     }
     return IFPM_RAISE(IFPM_EINVAL, "%s: unknown parameter key %d", fn, static_cast<int>(key));
   });
@@ -101,6 +102,7 @@ IFPM_API int ifpm_approx_get_param(const ifpm_approx *a, ifpm_param key, double 
       case IFPM_PARAM_STENCIL_COND: *value = a->settings.stencil_cond; return IFPM_SUCCESS;
       case IFPM_PARAM_THREADS: *value = a->settings.threads; return IFPM_SUCCESS;
       case IFPM_PARAM_STRICT: *value = a->settings.strict ? 1.0 : 0.0; return IFPM_SUCCESS;
+      case IFPM_PARAM_MAX_ENUM: break;
     }
     return IFPM_RAISE(IFPM_EINVAL, "%s: unknown parameter key %d", fn, static_cast<int>(key));
   });

@@ -1,1 +1,22 @@
-# tests of the fortran area
+# Tests of the Fortran module (suite 'fortran').
+
+# The module against the C headers: needs only Python, so it runs without a Fortran compiler.
+interface_checker_python = find_program(get_option('python_interpreter'), 'python3')
+test('fortran_interface', interface_checker_python,
+  args : [files('../../tools/check_fortran_interface.py'),
+          meson.project_source_root() / 'include' / 'ifpm',
+          files('../../bindings/fortran/ifpm.f90')],
+  suite : 'fortran')
+
+if fortran_ok
+  test_fortran = executable('test_fortran', 'test_fortran.f90',
+    dependencies : ifpm_fortran_dep,
+    override_options : ['fortran_std=f2008'])
+  # The argument is the version the library must report.
+  test('test_fortran', test_fortran, args : [meson.project_version()], suite : 'fortran')
+
+  quickstart_fortran = executable('quickstart_fortran', '../../examples/quickstart.f90',
+    dependencies : ifpm_fortran_dep,
+    override_options : ['fortran_std=f2008'])
+  test('quickstart_fortran', quickstart_fortran, suite : 'fortran')
+endif

@@ -1,0 +1,803 @@
+!> Fortran interface to libifpm (ISO_C_BINDING), module ifpm.
+!>
+!> The first part mirrors the C headers include/ifpm/*.h one to one: every constant, every type
+!> object and every function under its C name (tools/check_fortran_interface.py checks this
+!> against the headers). The second part adds procedures ending in _f that take Fortran arrays
+!> and strings.
+!>
+!> Conventions of the raw interfaces:
+!> - handles and type objects are type(c_ptr); c_null_ptr is C's NULL;
+!> - strings go in NUL-terminated ("fpm"//c_null_char); strings coming out are type(c_ptr),
+!>   turned into Fortran strings by ifpm_c_string();
+!> - input arrays are plain Fortran arrays; output arrays that C allows to be NULL are
+!>   type(c_ptr): pass c_loc(array) (the array needs the target attribute) or c_null_ptr;
+!> - positions and gradients are point-major, which is a Fortran array x(dim, n).
+!>
+!> .mod files are compiler-specific: compile this source with the compiler of the program that
+!> uses it, and link with -lifpm.
+module ifpm
+  use, intrinsic :: iso_c_binding, only: c_ptr, c_funptr, c_int, c_size_t, c_double, c_char, &
+    c_null_ptr, c_null_char, c_loc, c_f_pointer, c_associated
+  implicit none
+
+  ! Status codes (ifpm_errno.h).
+  integer(c_int), parameter :: IFPM_SUCCESS = 0
+  integer(c_int), parameter :: IFPM_EINVAL = 1
+  integer(c_int), parameter :: IFPM_EDOM = 2
+  integer(c_int), parameter :: IFPM_EBADLEN = 3
+  integer(c_int), parameter :: IFPM_ENOMEM = 4
+  integer(c_int), parameter :: IFPM_ESING = 5
+  integer(c_int), parameter :: IFPM_ESTATE = 6
+
+  ! Keys of ifpm_approx_set_param() and ifpm_approx_get_param() (ifpm_param, ifpm_approx.h).
+  integer(c_int), parameter :: IFPM_PARAM_ORDER = 1
+  integer(c_int), parameter :: IFPM_PARAM_COND_MAX = 2
+  integer(c_int), parameter :: IFPM_PARAM_THREADS = 3
+  integer(c_int), parameter :: IFPM_PARAM_STRICT = 4
+  integer(c_int), parameter :: IFPM_PARAM_STENCIL_COND = 5
+  !> Not a parameter: makes every C int a valid ifpm_param value.
+  integer(c_int), parameter :: IFPM_PARAM_MAX_ENUM = 2147483647
+
+  ! Per-particle diagnostic bits of ifpm_approx_diagnostics() (ifpm_approx.h); test them with
+  ! iand(flags(i), IFPM_FLAG_ISOLATED) /= 0.
+  integer(c_int), parameter :: IFPM_FLAG_OK = 0
+  integer(c_int), parameter :: IFPM_FLAG_ILL_CONDITIONED = 1
+  integer(c_int), parameter :: IFPM_FLAG_STENCIL_REPAIRED = 2
+  integer(c_int), parameter :: IFPM_FLAG_REDUCED_ORDER = 4
+  integer(c_int), parameter :: IFPM_FLAG_ISOLATED = 8
+
+  ! Scene effects (ifpm_scene_effect) and particle regions (ifpm_scene.h).
+  integer(c_int), parameter :: IFPM_SCENE_DIFFUSION = 0
+  integer(c_int), parameter :: IFPM_SCENE_ADVECTION = 1
+  integer(c_int), parameter :: IFPM_SCENE_REACTION = 2
+  integer(c_int), parameter :: IFPM_SCENE_SOURCE = 3
+  integer(c_int), parameter :: IFPM_SCENE_BOUNDARY = 4
+  integer(c_int), parameter :: IFPM_SCENE_EFFECT_COUNT = 5
+  integer(c_int), parameter :: IFPM_SCENE_REGION_INTERIOR = 0
+  integer(c_int), parameter :: IFPM_SCENE_REGION_BOUNDARY = 1
+  integer(c_int), parameter :: IFPM_SCENE_REGION_NEXT_TO_BOUNDARY = 2
+
+  ! Kernel and method type objects. In C each is a `const T *` variable, which is what a bind(C)
+  ! type(c_ptr) variable is; protected because the library owns their values.
+  type(c_ptr), protected, bind(C, name="ifpm_kernel_cubic_spline") :: ifpm_kernel_cubic_spline
+  type(c_ptr), protected, bind(C, name="ifpm_kernel_quintic_spline") :: ifpm_kernel_quintic_spline
+  type(c_ptr), protected, bind(C, name="ifpm_kernel_wendland_c2") :: ifpm_kernel_wendland_c2
+  type(c_ptr), protected, bind(C, name="ifpm_kernel_gaussian") :: ifpm_kernel_gaussian
+  type(c_ptr), protected, bind(C, name="ifpm_approx_sph") :: ifpm_approx_sph
+  type(c_ptr), protected, bind(C, name="ifpm_approx_fpm") :: ifpm_approx_fpm
+  type(c_ptr), protected, bind(C, name="ifpm_approx_ifpm") :: ifpm_approx_ifpm
+
+  !> Signature of an error handler; install one with
+  !> previous = ifpm_set_error_handler(c_funloc(my_handler)).
+  !> reason and file are NUL-terminated C strings (read them with ifpm_c_string()).
+  abstract interface
+    subroutine ifpm_error_handler_t(reason, file, line, ifpm_errno) bind(C)
+      import :: c_ptr, c_int
+      type(c_ptr), value :: reason
+      type(c_ptr), value :: file
+      integer(c_int), value :: line
+      integer(c_int), value :: ifpm_errno
+    end subroutine ifpm_error_handler_t
+
+    !> Progress callback of ifpm_scene_run(): pass c_funloc(my_progress) or c_null_funptr.
+    subroutine ifpm_scene_progress_t(step, total_steps, t, user) bind(C)
+      import :: c_size_t, c_double, c_ptr
+      integer(c_size_t), value :: step
+      integer(c_size_t), value :: total_steps
+      real(c_double), value :: t
+      type(c_ptr), value :: user
+    end subroutine ifpm_scene_progress_t
+  end interface
+
+  interface
+    ! ---- ifpm_errno.h
+    function ifpm_strerror(ifpm_errno) bind(C, name="ifpm_strerror") result(message)
+      import :: c_ptr, c_int
+      integer(c_int), value :: ifpm_errno
+      type(c_ptr) :: message
+    end function ifpm_strerror
+
+    function ifpm_last_error() bind(C, name="ifpm_last_error") result(message)
+      import :: c_ptr
+      type(c_ptr) :: message
+    end function ifpm_last_error
+
+    !> Code of the last error raised in this thread (IFPM_SUCCESS if none yet).
+    function ifpm_last_errno() bind(C, name="ifpm_last_errno") result(code)
+      import :: c_int
+      integer(c_int) :: code
+    end function ifpm_last_errno
+
+    function ifpm_set_error_handler(handler) bind(C, name="ifpm_set_error_handler") &
+        result(previous)
+      import :: c_funptr
+      type(c_funptr), value :: handler
+      type(c_funptr) :: previous
+    end function ifpm_set_error_handler
+
+    ! ---- ifpm_version.h
+    function ifpm_version() bind(C, name="ifpm_version") result(version)
+      import :: c_ptr
+      type(c_ptr) :: version
+    end function ifpm_version
+
+    ! ---- ifpm_particles.h
+    function ifpm_particles_alloc(dim, n) bind(C, name="ifpm_particles_alloc") result(p)
+      import :: c_ptr, c_size_t
+      integer(c_size_t), value :: dim
+      integer(c_size_t), value :: n
+      type(c_ptr) :: p
+    end function ifpm_particles_alloc
+
+    subroutine ifpm_particles_free(p) bind(C, name="ifpm_particles_free")
+      import :: c_ptr
+      type(c_ptr), value :: p
+    end subroutine ifpm_particles_free
+
+    function ifpm_particles_dim(p) bind(C, name="ifpm_particles_dim") result(dim)
+      import :: c_ptr, c_size_t
+      type(c_ptr), value :: p
+      integer(c_size_t) :: dim
+    end function ifpm_particles_dim
+
+    function ifpm_particles_size(p) bind(C, name="ifpm_particles_size") result(n)
+      import :: c_ptr, c_size_t
+      type(c_ptr), value :: p
+      integer(c_size_t) :: n
+    end function ifpm_particles_size
+
+    function ifpm_particles_set_positions(p, x) bind(C, name="ifpm_particles_set_positions") &
+        result(status)
+      import :: c_ptr, c_double, c_int
+      type(c_ptr), value :: p
+      real(c_double), intent(in) :: x(*)
+      integer(c_int) :: status
+    end function ifpm_particles_set_positions
+
+    function ifpm_particles_set_volumes(p, v) bind(C, name="ifpm_particles_set_volumes") &
+        result(status)
+      import :: c_ptr, c_double, c_int
+      type(c_ptr), value :: p
+      real(c_double), intent(in) :: v(*)
+      integer(c_int) :: status
+    end function ifpm_particles_set_volumes
+
+    function ifpm_particles_volumes_uniform(p, v) bind(C, name="ifpm_particles_volumes_uniform") &
+        result(status)
+      import :: c_ptr, c_double, c_int
+      type(c_ptr), value :: p
+      real(c_double), value :: v
+      integer(c_int) :: status
+    end function ifpm_particles_volumes_uniform
+
+    function ifpm_particles_volumes_voronoi1d(p, lo, hi) &
+        bind(C, name="ifpm_particles_volumes_voronoi1d") result(status)
+      import :: c_ptr, c_double, c_int
+      type(c_ptr), value :: p
+      real(c_double), value :: lo
+      real(c_double), value :: hi
+      integer(c_int) :: status
+    end function ifpm_particles_volumes_voronoi1d
+
+    !> The set's n*dim positions (owned by the set): c_f_pointer(ptr, x, [dim, n]).
+    function ifpm_particles_positions(p) bind(C, name="ifpm_particles_positions") result(x)
+      import :: c_ptr
+      type(c_ptr), value :: p
+      type(c_ptr) :: x
+    end function ifpm_particles_positions
+
+    !> The set's n volumes (owned by the set): c_f_pointer(ptr, v, [n]).
+    function ifpm_particles_volumes(p) bind(C, name="ifpm_particles_volumes") result(v)
+      import :: c_ptr
+      type(c_ptr), value :: p
+      type(c_ptr) :: v
+    end function ifpm_particles_volumes
+
+    ! ---- ifpm_kernel.h
+    !> c_null_ptr if name is unknown (IFPM_EINVAL in ifpm_last_error()).
+    function ifpm_kernel_type_by_name(name) bind(C, name="ifpm_kernel_type_by_name") result(T)
+      import :: c_ptr, c_char
+      character(kind=c_char), intent(in) :: name(*)
+      type(c_ptr) :: T
+    end function ifpm_kernel_type_by_name
+
+    function ifpm_kernel_alloc(T, dim, h) bind(C, name="ifpm_kernel_alloc") result(k)
+      import :: c_ptr, c_size_t, c_double
+      type(c_ptr), value :: T
+      integer(c_size_t), value :: dim
+      real(c_double), value :: h
+      type(c_ptr) :: k
+    end function ifpm_kernel_alloc
+
+    subroutine ifpm_kernel_free(k) bind(C, name="ifpm_kernel_free")
+      import :: c_ptr
+      type(c_ptr), value :: k
+    end subroutine ifpm_kernel_free
+
+    function ifpm_kernel_name(k) bind(C, name="ifpm_kernel_name") result(name)
+      import :: c_ptr
+      type(c_ptr), value :: k
+      type(c_ptr) :: name
+    end function ifpm_kernel_name
+
+    function ifpm_kernel_h(k) bind(C, name="ifpm_kernel_h") result(h)
+      import :: c_ptr, c_double
+      type(c_ptr), value :: k
+      real(c_double) :: h
+    end function ifpm_kernel_h
+
+    function ifpm_kernel_dim(k) bind(C, name="ifpm_kernel_dim") result(dim)
+      import :: c_ptr, c_size_t
+      type(c_ptr), value :: k
+      integer(c_size_t) :: dim
+    end function ifpm_kernel_dim
+
+    function ifpm_kernel_support(k) bind(C, name="ifpm_kernel_support") result(radius)
+      import :: c_ptr, c_double
+      type(c_ptr), value :: k
+      real(c_double) :: radius
+    end function ifpm_kernel_support
+
+    !> w = W(r); grad: c_loc of dim doubles for dW/dr, or c_null_ptr.
+    function ifpm_kernel_eval(k, r, w, grad) bind(C, name="ifpm_kernel_eval") result(status)
+      import :: c_ptr, c_double, c_int
+      type(c_ptr), value :: k
+      real(c_double), intent(in) :: r(*)
+      real(c_double), intent(out) :: w
+      type(c_ptr), value :: grad
+      integer(c_int) :: status
+    end function ifpm_kernel_eval
+
+    ! ---- ifpm_approx.h
+    !> c_null_ptr if name is unknown (IFPM_EINVAL in ifpm_last_error()).
+    function ifpm_approx_type_by_name(name) bind(C, name="ifpm_approx_type_by_name") result(T)
+      import :: c_ptr, c_char
+      character(kind=c_char), intent(in) :: name(*)
+      type(c_ptr) :: T
+    end function ifpm_approx_type_by_name
+
+    !> k may be c_null_ptr for ifpm_approx_ifpm.
+    function ifpm_approx_alloc(T, dim, k) bind(C, name="ifpm_approx_alloc") result(a)
+      import :: c_ptr, c_size_t
+      type(c_ptr), value :: T
+      integer(c_size_t), value :: dim
+      type(c_ptr), value :: k
+      type(c_ptr) :: a
+    end function ifpm_approx_alloc
+
+    subroutine ifpm_approx_free(a) bind(C, name="ifpm_approx_free")
+      import :: c_ptr
+      type(c_ptr), value :: a
+    end subroutine ifpm_approx_free
+
+    function ifpm_approx_name(a) bind(C, name="ifpm_approx_name") result(name)
+      import :: c_ptr
+      type(c_ptr), value :: a
+      type(c_ptr) :: name
+    end function ifpm_approx_name
+
+    !> Dimension of the approximator (0 if a is NULL).
+    function ifpm_approx_dim(a) bind(C, name="ifpm_approx_dim") result(dim)
+      import :: c_ptr, c_size_t
+      type(c_ptr), value :: a
+      integer(c_size_t) :: dim
+    end function ifpm_approx_dim
+
+    !> key: one of IFPM_PARAM_*.
+    function ifpm_approx_set_param(a, key, value) bind(C, name="ifpm_approx_set_param") &
+        result(status)
+      import :: c_ptr, c_int, c_double
+      type(c_ptr), value :: a
+      integer(c_int), value :: key
+      real(c_double), value :: value
+      integer(c_int) :: status
+    end function ifpm_approx_set_param
+
+    function ifpm_approx_get_param(a, key, value) bind(C, name="ifpm_approx_get_param") &
+        result(status)
+      import :: c_ptr, c_int, c_double
+      type(c_ptr), value :: a
+      integer(c_int), value :: key
+      real(c_double), intent(out) :: value
+      integer(c_int) :: status
+    end function ifpm_approx_get_param
+
+    function ifpm_approx_init(a, p) bind(C, name="ifpm_approx_init") result(status)
+      import :: c_ptr, c_int
+      type(c_ptr), value :: a
+      type(c_ptr), value :: p
+      integer(c_int) :: status
+    end function ifpm_approx_init
+
+    !> value: c_loc of n doubles or c_null_ptr; grad: c_loc of a (dim, n) array or c_null_ptr.
+    function ifpm_approx_apply(a, f, value, grad) bind(C, name="ifpm_approx_apply") &
+        result(status)
+      import :: c_ptr, c_double, c_int
+      type(c_ptr), value :: a
+      real(c_double), intent(in) :: f(*)
+      type(c_ptr), value :: value
+      type(c_ptr), value :: grad
+      integer(c_int) :: status
+    end function ifpm_approx_apply
+
+    !> cond: c_loc of n doubles or c_null_ptr; flags: c_loc of n integer(c_int) or c_null_ptr.
+    function ifpm_approx_diagnostics(a, cond, flags) bind(C, name="ifpm_approx_diagnostics") &
+        result(status)
+      import :: c_ptr, c_int
+      type(c_ptr), value :: a
+      type(c_ptr), value :: cond
+      type(c_ptr), value :: flags
+      integer(c_int) :: status
+    end function ifpm_approx_diagnostics
+
+    function ifpm_approx_count_flagged(a) bind(C, name="ifpm_approx_count_flagged") &
+        result(count)
+      import :: c_ptr, c_size_t
+      type(c_ptr), value :: a
+      integer(c_size_t) :: count
+    end function ifpm_approx_count_flagged
+
+    function ifpm_approx_size(a) bind(C, name="ifpm_approx_size") result(n)
+      import :: c_ptr, c_size_t
+      type(c_ptr), value :: a
+      integer(c_size_t) :: n
+    end function ifpm_approx_size
+
+    function ifpm_approx_stencil_entries(a) bind(C, name="ifpm_approx_stencil_entries") &
+        result(entries)
+      import :: c_ptr, c_size_t
+      type(c_ptr), value :: a
+      integer(c_size_t) :: entries
+    end function ifpm_approx_stencil_entries
+
+    ! ---- ifpm_scene.h
+    !> path: NUL-terminated. c_null_ptr on failure (the reason in ifpm_last_error()).
+    function ifpm_scene_load_file(path) bind(C, name="ifpm_scene_load_file") result(s)
+      import :: c_ptr, c_char
+      character(kind=c_char), intent(in) :: path(*)
+      type(c_ptr) :: s
+    end function ifpm_scene_load_file
+
+    !> text: NUL-terminated INI text; name: NUL-terminated, or c_null_ptr for "<string>".
+    function ifpm_scene_load_string(text, name) bind(C, name="ifpm_scene_load_string") result(s)
+      import :: c_ptr, c_char
+      character(kind=c_char), intent(in) :: text(*)
+      type(c_ptr), value :: name
+      type(c_ptr) :: s
+    end function ifpm_scene_load_string
+
+    subroutine ifpm_scene_free(s) bind(C, name="ifpm_scene_free")
+      import :: c_ptr
+      type(c_ptr), value :: s
+    end subroutine ifpm_scene_free
+
+    function ifpm_scene_set(s, key, value) bind(C, name="ifpm_scene_set") result(status)
+      import :: c_ptr, c_char, c_int
+      type(c_ptr), value :: s
+      character(kind=c_char), intent(in) :: key(*)
+      character(kind=c_char), intent(in) :: value(*)
+      integer(c_int) :: status
+    end function ifpm_scene_set
+
+    !> Several overrides at once: keys(count) and values(count) are arrays of c_loc() of
+    !> NUL-terminated strings.
+    function ifpm_scene_set_many(s, count, keys, values) bind(C, name="ifpm_scene_set_many") &
+        result(status)
+      import :: c_ptr, c_size_t, c_int
+      type(c_ptr), value :: s
+      integer(c_size_t), value :: count
+      type(c_ptr), intent(in) :: keys(*)
+      type(c_ptr), intent(in) :: values(*)
+      integer(c_int) :: status
+    end function ifpm_scene_set_many
+
+    function ifpm_scene_get(s, key) bind(C, name="ifpm_scene_get") result(value)
+      import :: c_ptr, c_char
+      type(c_ptr), value :: s
+      character(kind=c_char), intent(in) :: key(*)
+      type(c_ptr) :: value
+    end function ifpm_scene_get
+
+    function ifpm_scene_start(s) bind(C, name="ifpm_scene_start") result(status)
+      import :: c_ptr, c_int
+      type(c_ptr), value :: s
+      integer(c_int) :: status
+    end function ifpm_scene_start
+
+    function ifpm_scene_step(s) bind(C, name="ifpm_scene_step") result(status)
+      import :: c_ptr, c_int
+      type(c_ptr), value :: s
+      integer(c_int) :: status
+    end function ifpm_scene_step
+
+    !> progress: c_funloc of an ifpm_scene_progress_t procedure, or c_null_funptr.
+    function ifpm_scene_run(s, progress, user) bind(C, name="ifpm_scene_run") result(status)
+      import :: c_ptr, c_funptr, c_int
+      type(c_ptr), value :: s
+      type(c_funptr), value :: progress
+      type(c_ptr), value :: user
+      integer(c_int) :: status
+    end function ifpm_scene_run
+
+    function ifpm_scene_write_output(s) bind(C, name="ifpm_scene_write_output") result(status)
+      import :: c_ptr, c_int
+      type(c_ptr), value :: s
+      integer(c_int) :: status
+    end function ifpm_scene_write_output
+
+    function ifpm_scene_started(s) bind(C, name="ifpm_scene_started") result(started)
+      import :: c_ptr, c_int
+      type(c_ptr), value :: s
+      integer(c_int) :: started
+    end function ifpm_scene_started
+
+    function ifpm_scene_dim(s) bind(C, name="ifpm_scene_dim") result(dim)
+      import :: c_ptr, c_size_t
+      type(c_ptr), value :: s
+      integer(c_size_t) :: dim
+    end function ifpm_scene_dim
+
+    function ifpm_scene_size(s) bind(C, name="ifpm_scene_size") result(n)
+      import :: c_ptr, c_size_t
+      type(c_ptr), value :: s
+      integer(c_size_t) :: n
+    end function ifpm_scene_size
+
+    function ifpm_scene_time(s) bind(C, name="ifpm_scene_time") result(t)
+      import :: c_ptr, c_double
+      type(c_ptr), value :: s
+      real(c_double) :: t
+    end function ifpm_scene_time
+
+    function ifpm_scene_dt(s) bind(C, name="ifpm_scene_dt") result(dt)
+      import :: c_ptr, c_double
+      type(c_ptr), value :: s
+      real(c_double) :: dt
+    end function ifpm_scene_dt
+
+    function ifpm_scene_steps_taken(s) bind(C, name="ifpm_scene_steps_taken") result(steps)
+      import :: c_ptr, c_size_t
+      type(c_ptr), value :: s
+      integer(c_size_t) :: steps
+    end function ifpm_scene_steps_taken
+
+    function ifpm_scene_total_steps(s) bind(C, name="ifpm_scene_total_steps") result(steps)
+      import :: c_ptr, c_size_t
+      type(c_ptr), value :: s
+      integer(c_size_t) :: steps
+    end function ifpm_scene_total_steps
+
+    function ifpm_scene_get_field(s, u) bind(C, name="ifpm_scene_get_field") result(status)
+      import :: c_ptr, c_double, c_int
+      type(c_ptr), value :: s
+      real(c_double), intent(out) :: u(*)
+      integer(c_int) :: status
+    end function ifpm_scene_get_field
+
+    !> x: a (dim, n) array.
+    function ifpm_scene_get_positions(s, x) bind(C, name="ifpm_scene_get_positions") &
+        result(status)
+      import :: c_ptr, c_double, c_int
+      type(c_ptr), value :: s
+      real(c_double), intent(out) :: x(*)
+      integer(c_int) :: status
+    end function ifpm_scene_get_positions
+
+    !> region: n values IFPM_SCENE_REGION_*.
+    function ifpm_scene_get_regions(s, region) bind(C, name="ifpm_scene_get_regions") &
+        result(status)
+      import :: c_ptr, c_int
+      type(c_ptr), value :: s
+      integer(c_int), intent(out) :: region(*)
+      integer(c_int) :: status
+    end function ifpm_scene_get_regions
+
+    function ifpm_scene_rhs(s, dudt) bind(C, name="ifpm_scene_rhs") result(status)
+      import :: c_ptr, c_double, c_int
+      type(c_ptr), value :: s
+      real(c_double), intent(out) :: dudt(*)
+      integer(c_int) :: status
+    end function ifpm_scene_rhs
+
+    !> effect: one of IFPM_SCENE_DIFFUSION ... IFPM_SCENE_BOUNDARY.
+    function ifpm_scene_has_effect(s, effect) bind(C, name="ifpm_scene_has_effect") &
+        result(has_effect)
+      import :: c_ptr, c_int
+      type(c_ptr), value :: s
+      integer(c_int), value :: effect
+      integer(c_int) :: has_effect
+    end function ifpm_scene_has_effect
+
+    function ifpm_scene_effect_name(effect) bind(C, name="ifpm_scene_effect_name") result(name)
+      import :: c_ptr, c_int
+      integer(c_int), value :: effect
+      type(c_ptr) :: name
+    end function ifpm_scene_effect_name
+
+    !> Each output: c_loc of one integer(c_size_t) (or real(c_double) for seconds), or c_null_ptr.
+    function ifpm_scene_effect_stats(s, effect, gradient_applications, laplacian_applications, &
+        seconds) bind(C, name="ifpm_scene_effect_stats") result(status)
+      import :: c_ptr, c_int
+      type(c_ptr), value :: s
+      integer(c_int), value :: effect
+      type(c_ptr), value :: gradient_applications
+      type(c_ptr), value :: laplacian_applications
+      type(c_ptr), value :: seconds
+      integer(c_int) :: status
+    end function ifpm_scene_effect_stats
+
+    function ifpm_scene_step_seconds(s) bind(C, name="ifpm_scene_step_seconds") result(seconds)
+      import :: c_ptr, c_double
+      type(c_ptr), value :: s
+      real(c_double) :: seconds
+    end function ifpm_scene_step_seconds
+
+    function ifpm_scene_setup_seconds(s) bind(C, name="ifpm_scene_setup_seconds") &
+        result(seconds)
+      import :: c_ptr, c_double
+      type(c_ptr), value :: s
+      real(c_double) :: seconds
+    end function ifpm_scene_setup_seconds
+
+    function ifpm_scene_has_exact(s) bind(C, name="ifpm_scene_has_exact") result(has_exact)
+      import :: c_ptr, c_int
+      type(c_ptr), value :: s
+      integer(c_int) :: has_exact
+    end function ifpm_scene_has_exact
+
+    function ifpm_scene_get_exact(s, u_exact) bind(C, name="ifpm_scene_get_exact") &
+        result(status)
+      import :: c_ptr, c_double, c_int
+      type(c_ptr), value :: s
+      real(c_double), intent(out) :: u_exact(*)
+      integer(c_int) :: status
+    end function ifpm_scene_get_exact
+
+    !> Each output: c_loc of one real(c_double), or c_null_ptr.
+    function ifpm_scene_errors(s, l2, linf, boundary_linf) bind(C, name="ifpm_scene_errors") &
+        result(status)
+      import :: c_ptr, c_int
+      type(c_ptr), value :: s
+      type(c_ptr), value :: l2
+      type(c_ptr), value :: linf
+      type(c_ptr), value :: boundary_linf
+      integer(c_int) :: status
+    end function ifpm_scene_errors
+  end interface
+
+  !> p = ifpm_particles_from_f(x): a particle set at x(dim, n), or at x(n) in 1D; volumes 1.
+  !> c_null_ptr on failure, the reason in ifpm_last_error_f(). Free it with ifpm_particles_free.
+  interface ifpm_particles_from_f
+    module procedure particles_from_points, particles_from_line
+  end interface ifpm_particles_from_f
+
+
+  ! Size errors found by the wrappers below, which the library cannot know of. The message
+  ! stands as the last error until the library raises a newer one, which is told apart by its
+  ! text: library_message_then is the library's message when the wrapper failed.
+  ! Module state, so, unlike the library's own message, shared by all threads.
+  character(len=:), allocatable, private :: wrapper_message
+  character(len=:), allocatable, private :: library_message_then
+
+  private :: particles_from_points, particles_from_line, to_c_string, size_mismatch, &
+    wrapper_error, forget_wrapper_error
+
+contains
+
+  !> Fortran copy of a NUL-terminated C string, such as ifpm_last_error() returns; "" for NULL.
+  function ifpm_c_string(ptr) result(str)
+    type(c_ptr), intent(in) :: ptr
+    character(len=:), allocatable :: str
+    character(kind=c_char), pointer :: chars(:)
+    integer :: length, i
+
+    if (.not. c_associated(ptr)) then
+      str = ""
+      return
+    end if
+    ! The length is unknown until the NUL is found; only the characters before it are read.
+    call c_f_pointer(ptr, chars, [huge(0)])
+    do length = 0, huge(0) - 1
+      if (chars(length + 1) == c_null_char) exit
+    end do
+    allocate(character(len=length) :: str)
+    do i = 1, length
+      str(i:i) = chars(i)
+    end do
+  end function ifpm_c_string
+
+  !> Message of the last error: the library's (ifpm_last_error()) or a size error found by one
+  !> of the _f wrappers of this module, whichever came last. "" if there was none.
+  function ifpm_last_error_f() result(message)
+    character(len=:), allocatable :: message
+
+    message = ifpm_c_string(ifpm_last_error())
+    if (allocated(wrapper_message)) then
+      if (message == library_message_then) then
+        message = wrapper_message
+      else
+        call forget_wrapper_error()
+      end if
+    end if
+  end function ifpm_last_error_f
+
+  !> Description of a status code, e.g. ifpm_strerror_f(IFPM_EDOM).
+  function ifpm_strerror_f(status) result(message)
+    integer(c_int), intent(in) :: status
+    character(len=:), allocatable :: message
+
+    message = ifpm_c_string(ifpm_strerror(status))
+  end function ifpm_strerror_f
+
+  !> Version of the library actually linked, "MAJOR.MINOR.PATCH".
+  function ifpm_version_f() result(version)
+    character(len=:), allocatable :: version
+
+    version = ifpm_c_string(ifpm_version())
+  end function ifpm_version_f
+
+  !> A kernel by type name ("cubic_spline", "quintic_spline", "wendland_c2", "gaussian"),
+  !> or c_null_ptr with the reason in ifpm_last_error_f(). Free it with ifpm_kernel_free.
+  function ifpm_kernel_alloc_f(name, dim, h) result(k)
+    character(len=*), intent(in) :: name
+    integer, intent(in) :: dim
+    real(c_double), intent(in) :: h
+    type(c_ptr) :: k
+    type(c_ptr) :: kernel_type
+
+    k = c_null_ptr
+    kernel_type = ifpm_kernel_type_by_name(to_c_string(name))
+    if (.not. c_associated(kernel_type)) return
+    k = ifpm_kernel_alloc(kernel_type, int(dim, c_size_t), h)
+  end function ifpm_kernel_alloc_f
+
+  !> An approximator by method name ("sph", "fpm", "ifpm"); kernel: required for sph and fpm,
+  !> may be left out for ifpm. c_null_ptr on failure, the reason in ifpm_last_error_f().
+  !> Set parameters, then ifpm_approx_init(a, p); free it with ifpm_approx_free.
+  function ifpm_approx_alloc_f(method, dim, kernel) result(a)
+    character(len=*), intent(in) :: method
+    integer, intent(in) :: dim
+    type(c_ptr), intent(in), optional :: kernel
+    type(c_ptr) :: a
+    type(c_ptr) :: method_type, k
+
+    a = c_null_ptr
+    method_type = ifpm_approx_type_by_name(to_c_string(method))
+    if (.not. c_associated(method_type)) return
+    k = c_null_ptr
+    if (present(kernel)) k = kernel
+    a = ifpm_approx_alloc(method_type, int(dim, c_size_t), k)
+  end function ifpm_approx_alloc_f
+
+  !> Apply an initialised approximator a to the field f(n): value(n) and grad(dim, n), each
+  !> optional. rc: IFPM_SUCCESS or the library's code; IFPM_EBADLEN if size(f), size(value) or
+  !> size(grad, 2) is not n or size(grad, 1) is not the approximator's dim. Nothing is written
+  !> on failure.
+  subroutine ifpm_apply_f(a, f, value, grad, rc)
+    type(c_ptr), intent(in) :: a
+    real(c_double), intent(in) :: f(:)
+    real(c_double), intent(out), optional, target, contiguous :: value(:)
+    real(c_double), intent(out), optional, target, contiguous :: grad(:, :)
+    integer(c_int), intent(out) :: rc
+    type(c_ptr) :: value_ptr, grad_ptr
+    integer(c_size_t) :: n
+    character(len=128) :: message
+
+    n = ifpm_approx_size(a)
+    if (n == 0) then
+      ! NULL or not initialised: the library reports which, writing nothing.
+      rc = ifpm_approx_apply(a, f, c_null_ptr, c_null_ptr)
+      if (rc /= IFPM_SUCCESS) call forget_wrapper_error()
+      return
+    end if
+    rc = size_mismatch("ifpm_apply_f", "size(f)", size(f, kind=c_size_t), n)
+    if (rc /= IFPM_SUCCESS) return
+    value_ptr = c_null_ptr
+    if (present(value)) then
+      rc = size_mismatch("ifpm_apply_f", "size(value)", size(value, kind=c_size_t), n)
+      if (rc /= IFPM_SUCCESS) return
+      value_ptr = c_loc(value)
+    end if
+    grad_ptr = c_null_ptr
+    if (present(grad)) then
+      rc = size_mismatch("ifpm_apply_f", "size(grad, 2)", size(grad, 2, kind=c_size_t), n)
+      if (rc /= IFPM_SUCCESS) return
+      if (size(grad, 1, kind=c_size_t) /= ifpm_approx_dim(a)) then
+        write (message, '("ifpm_apply_f: size(grad, 1) is ", i0, ", must be the dimension ", &
+          &i0)') size(grad, 1), ifpm_approx_dim(a)
+        rc = wrapper_error(message)
+        return
+      end if
+      grad_ptr = c_loc(grad)
+    end if
+    rc = ifpm_approx_apply(a, f, value_ptr, grad_ptr)
+    if (rc /= IFPM_SUCCESS) call forget_wrapper_error()
+  end subroutine ifpm_apply_f
+
+  !> Diagnostics of the last init of a: cond(n) condition numbers and flags(n) IFPM_FLAG_* bits,
+  !> each optional. rc: IFPM_SUCCESS or the library's code; IFPM_EBADLEN if a size is not n.
+  subroutine ifpm_diagnostics_f(a, cond, flags, rc)
+    type(c_ptr), intent(in) :: a
+    real(c_double), intent(out), optional, target, contiguous :: cond(:)
+    integer(c_int), intent(out), optional, target, contiguous :: flags(:)
+    integer(c_int), intent(out) :: rc
+    type(c_ptr) :: cond_ptr, flags_ptr
+    integer(c_size_t) :: n
+
+    n = ifpm_approx_size(a)
+    cond_ptr = c_null_ptr
+    flags_ptr = c_null_ptr
+    ! With n = 0 (NULL or not initialised) the library reports which, writing nothing.
+    if (n > 0) then
+      if (present(cond)) then
+        rc = size_mismatch("ifpm_diagnostics_f", "size(cond)", size(cond, kind=c_size_t), n)
+        if (rc /= IFPM_SUCCESS) return
+        cond_ptr = c_loc(cond)
+      end if
+      if (present(flags)) then
+        rc = size_mismatch("ifpm_diagnostics_f", "size(flags)", size(flags, kind=c_size_t), n)
+        if (rc /= IFPM_SUCCESS) return
+        flags_ptr = c_loc(flags)
+      end if
+    end if
+    rc = ifpm_approx_diagnostics(a, cond_ptr, flags_ptr)
+    if (rc /= IFPM_SUCCESS) call forget_wrapper_error()
+  end subroutine ifpm_diagnostics_f
+
+  function particles_from_points(x) result(p)
+    real(c_double), intent(in) :: x(:, :)
+    type(c_ptr) :: p
+
+    p = ifpm_particles_alloc(int(size(x, 1), c_size_t), int(size(x, 2), c_size_t))
+    if (.not. c_associated(p)) return
+    if (ifpm_particles_set_positions(p, x) /= IFPM_SUCCESS) then
+      call ifpm_particles_free(p)
+      p = c_null_ptr
+    end if
+  end function particles_from_points
+
+  function particles_from_line(x) result(p)
+    real(c_double), intent(in) :: x(:)
+    type(c_ptr) :: p
+
+    p = particles_from_points(reshape(x, [1, size(x)]))
+  end function particles_from_line
+
+  ! name without trailing blanks, NUL-terminated, for a character(kind=c_char) :: name(*) dummy.
+  function to_c_string(name) result(c_name)
+    character(len=*), intent(in) :: name
+    character(kind=c_char, len=:), allocatable :: c_name
+
+    c_name = trim(name) // c_null_char
+  end function to_c_string
+
+  ! IFPM_SUCCESS if got == expected, else IFPM_EBADLEN with a message naming the argument.
+  function size_mismatch(function_name, argument, got, expected) result(rc)
+    character(len=*), intent(in) :: function_name, argument
+    integer(c_size_t), intent(in) :: got, expected
+    integer(c_int) :: rc
+    character(len=256) :: message
+
+    rc = IFPM_SUCCESS
+    if (got == expected) return
+    write (message, '(a, ": ", a, " is ", i0, ", must be ", i0, ", the number of particles")') &
+      function_name, argument, got, expected
+    rc = wrapper_error(message)
+  end function size_mismatch
+
+  ! Record a size error found here as the last error; returns IFPM_EBADLEN.
+  function wrapper_error(message) result(rc)
+    character(len=*), intent(in) :: message
+    integer(c_int) :: rc
+
+    wrapper_message = trim(message)
+    library_message_then = ifpm_c_string(ifpm_last_error())
+    rc = IFPM_EBADLEN
+  end function wrapper_error
+
+  ! The library has just failed: its message is the last error now.
+  subroutine forget_wrapper_error()
+    if (allocated(wrapper_message)) deallocate(wrapper_message)
+  end subroutine forget_wrapper_error
+
+end module ifpm

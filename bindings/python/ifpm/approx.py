@@ -1,0 +1,150 @@
+"""Approximators: value and gradient of a field sampled on particles, by SPH, FPM or IFPM
+(ifpm_approx.h)."""
+import ctypes
+import operator
+
+import numpy as np
+
+from ._handle import Handle, as_vector
+from ._library import APPROX_TYPE_OBJECTS, lib
+from .constants import (EBADLEN, EINVAL, PARAM_COND_MAX, PARAM_NAMES, PARAM_STENCIL_COND, PARAM_STRICT,
+                        PARAM_THREADS)
+from .errors import Error, check, error_from_null
+from .kernel import Kernel
+from .particles import Particles
+
+#: Names accepted by Approximator(), as ifpm_approx_type_by_name() knows them.
+APPROX_TYPES = tuple(APPROX_TYPE_OBJECTS)
+
+_PARAM_KEYS = {name: key for key, name in PARAM_NAMES.items()}
+
+
+class Approximator(Handle):
+    """A method planned for a particle set: ``Approximator("fpm", p, kernel=k)``.
+
+    Construction allocates, sets the parameters and runs init (neighbour search, local systems,
+    their factorisations); apply() is then cheap and may be called for as many fields as wanted.
+    ``kernel`` is required by "sph" and "fpm" and optional for "ifpm". ``strict=True`` makes a
+    degenerate particle an Error(ESING) instead of a flagged fallback; ``stencil_cond`` (IFPM)
+    is the condition number above which a nearest stencil is replaced (None: the library's).
+    """
+
+    _free = lib.ifpm_approx_free
+
+    def __init__(self, method, particles, kernel=None, cond_max=1e8, threads=0, strict=False,
+                 stencil_cond=None):
+        where = "Approximator"
+        if not isinstance(method, str):
+            names = ", ".join(APPROX_TYPES)
+            raise Error(EINVAL, f"{where}: method is {method!r}, must be one of {names}")
+        _require(particles, Particles, where, "particles")
+        if kernel is not None:
+            _require(kernel, Kernel, where, "kernel")
+            # Checked here: ifpm_approx_alloc reports it only as a NULL, without the code.
+            if kernel.dim != particles.dim:
+                raise Error(EBADLEN,
+                            f"{where}: kernel has dim {kernel.dim}, particles have dim {particles.dim}")
+        method_type = lib.ifpm_approx_type_by_name(method.encode())
+        if not method_type:
+            raise error_from_null()
+        self.dim = particles.dim
+        # The C side copies the kernel; keeping it here only ties the objects together for readers.
+        self.kernel = kernel
+        self.particles = None
+        kernel_handle = kernel.handle if kernel is not None else None
+        handle = lib.ifpm_approx_alloc(method_type, self.dim, kernel_handle)
+        if not handle:
+            raise error_from_null()
+        self._own(handle)
+        try:
+            self.set_param(PARAM_COND_MAX, cond_max)
+            self.set_param(PARAM_THREADS, threads)
+            self.set_param(PARAM_STRICT, strict)
+            if stencil_cond is not None:
+                self.set_param(PARAM_STENCIL_COND, stencil_cond)
+            self.init(particles)
+        except Error:
+            self.close()
+            raise
+
+    def init(self, particles):
+        """Plan again for particles (after they moved, or after set_param). On failure the
+        previous plan is kept."""
+        _require(particles, Particles, "Approximator.init", "particles")
+        check(lib.ifpm_approx_init(self.handle, particles.handle))
+        self.particles = particles
+
+    def apply(self, f):
+        """value (n,) and gradient (n, dim) of the field f, given as n values at the particles."""
+        n = self.n
+        field = as_vector(f, n, "Approximator.apply", "f")
+        value = np.empty(n)
+        grad = np.empty((n, self.dim))
+        check(lib.ifpm_approx_apply(self.handle, field, value, grad))
+        return value, grad
+
+    def diagnostics(self):
+        """Per particle of the last init: condition number (n,) float64 of the local system
+        first tried, and flags (n,) uint32 of FLAG_* bits."""
+        cond = np.empty(self.n)
+        flags = np.empty(self.n, dtype=np.uintc)
+        check(lib.ifpm_approx_diagnostics(self.handle, cond, flags))
+        return cond, flags.astype(np.uint32, copy=False)
+
+    def set_param(self, key, value):
+        """Set a parameter, by key (PARAM_COND_MAX, ...) or name ("cond_max", "threads",
+        "strict", "order", "stencil_cond"). It takes effect at the next init()."""
+        where = "Approximator.set_param"
+        try:
+            number = float(value)
+        except (TypeError, ValueError):
+            raise Error(EINVAL, f"{where}: value is {value!r}, must be a number") from None
+        check(lib.ifpm_approx_set_param(self.handle, _param_key(key, where), number))
+
+    def get_param(self, key):
+        """Current value of a parameter (a float), by key or name as in set_param()."""
+        value = ctypes.c_double()
+        check(lib.ifpm_approx_get_param(self.handle, _param_key(key, "Approximator.get_param"),
+                                        ctypes.byref(value)))
+        return value.value
+
+    @property
+    def name(self):
+        """The method: "sph", "fpm" or "ifpm"."""
+        return lib.ifpm_approx_name(self.handle).decode()
+
+    @property
+    def n(self):
+        """Number of particles of the last init."""
+        return lib.ifpm_approx_size(self.handle)
+
+    @property
+    def count_flagged(self):
+        """Number of particles with any flag set in the last init."""
+        return lib.ifpm_approx_count_flagged(self.handle)
+
+    @property
+    def stencil_entries(self):
+        """Total number of (particle, neighbour) weights in the plan."""
+        return lib.ifpm_approx_stencil_entries(self.handle)
+
+    def __repr__(self):
+        if self.closed:
+            return "<ifpm.Approximator closed>"
+        return f"<ifpm.Approximator {self.name} dim={self.dim} n={self.n} flagged={self.count_flagged}>"
+
+
+def _require(value, cls, where, name):
+    if not isinstance(value, cls):
+        raise Error(EINVAL, f"{where}: {name} is {type(value).__name__}, must be ifpm.{cls.__name__}")
+
+
+def _param_key(key, where):
+    if isinstance(key, str):
+        if key not in _PARAM_KEYS:
+            raise Error(EINVAL, f"{where}: unknown parameter {key!r} ({', '.join(_PARAM_KEYS)})")
+        return _PARAM_KEYS[key]
+    try:
+        return operator.index(key)
+    except TypeError:
+        raise Error(EINVAL, f"{where}: key is {key!r}, must be a PARAM_* constant or a name") from None

@@ -1,0 +1,57 @@
+"""The enum values of the C headers, each under its C name minus the prefix (EDOM) and under
+its C name (IFPM_EDOM)."""
+
+# ifpm_errno.h: status codes
+SUCCESS = 0
+EINVAL = 1   # invalid argument: NULL, size 0, dim not 1..3, h <= 0, bad name
+EDOM = 2     # NaN or Inf in input data, negative or zero volume
+EBADLEN = 3  # sizes do not match (particles vs approximator vs kernel, array lengths)
+ENOMEM = 4
+ESING = 5    # a local system is singular and no stable fallback was allowed
+ESTATE = 6   # call out of order, e.g. apply before init, or use of a closed object
+
+# ifpm_approx.h: per-particle diagnostic flags (bits)
+FLAG_OK = 0
+FLAG_ILL_CONDITIONED = 1 << 0   # condition number above COND_MAX: fallback used
+FLAG_STENCIL_REPAIRED = 1 << 1  # IFPM: nearest set was degenerate, another was chosen
+FLAG_REDUCED_ORDER = 1 << 2     # gradient could not be recovered: value only
+FLAG_ISOLATED = 1 << 3          # no neighbour besides itself
+
+# ifpm_approx.h: parameter keys
+PARAM_ORDER = 1
+PARAM_COND_MAX = 2
+PARAM_THREADS = 3
+PARAM_STRICT = 4
+PARAM_STENCIL_COND = 5
+PARAM_MAX_ENUM = 2147483647  # not a parameter: makes every C int a valid ifpm_param
+
+# ifpm_scene.h: effects and particle regions
+SCENE_DIFFUSION = 0
+SCENE_ADVECTION = 1
+SCENE_REACTION = 2
+SCENE_SOURCE = 3
+SCENE_BOUNDARY = 4
+SCENE_EFFECT_COUNT = 5
+SCENE_REGION_INTERIOR = 0
+SCENE_REGION_BOUNDARY = 1
+SCENE_REGION_NEXT_TO_BOUNDARY = 2
+
+ERROR_NAMES = {SUCCESS: "SUCCESS", EINVAL: "EINVAL", EDOM: "EDOM", EBADLEN: "EBADLEN",
+               ENOMEM: "ENOMEM", ESING: "ESING", ESTATE: "ESTATE"}
+FLAG_NAMES = {FLAG_ILL_CONDITIONED: "ILL_CONDITIONED", FLAG_STENCIL_REPAIRED: "STENCIL_REPAIRED",
+              FLAG_REDUCED_ORDER: "REDUCED_ORDER", FLAG_ISOLATED: "ISOLATED"}
+#: Names accepted by Approximator.set_param/get_param in place of the keys.
+PARAM_NAMES = {PARAM_ORDER: "order", PARAM_COND_MAX: "cond_max", PARAM_THREADS: "threads",
+               PARAM_STRICT: "strict", PARAM_STENCIL_COND: "stencil_cond"}
+
+#: Every constant above without its prefix; the package exports each also as IFPM_<name>.
+CONSTANT_NAMES = tuple(name for name, value in list(globals().items())
+                       if name.isupper() and isinstance(value, int))
+for _name in CONSTANT_NAMES:
+    globals()["IFPM_" + _name] = globals()[_name]
+del _name
+
+
+def flag_names(flags):
+    """Names of the bits set in one particle's flags, e.g. ["REDUCED_ORDER", "ISOLATED"]."""
+    return [name for bit, name in FLAG_NAMES.items() if int(flags) & bit]

@@ -1,0 +1,102 @@
+"""Particle sets: positions and volumes of n particles in 1, 2 or 3 dimensions (ifpm_particles.h)."""
+import numpy as np
+
+from ._handle import Handle, as_doubles, as_vector
+from ._library import lib
+from .constants import EBADLEN, EINVAL
+from .errors import Error, check, error_from_null
+
+
+def _as_positions(x, where, expected_shape=None):
+    """x as a C-contiguous (n, dim) float64 array; a 1-D x is n particles on a line."""
+    positions = as_doubles(x, where, "x")
+    if positions.ndim == 1:
+        positions = positions.reshape(-1, 1)
+    elif positions.ndim != 2:
+        raise Error(EINVAL, f"{where}: x has shape {positions.shape}, must be (n, dim) or (n,) in 1D")
+    if expected_shape is not None and positions.shape != expected_shape:
+        raise Error(EBADLEN, f"{where}: x has shape {positions.shape}, the set is {expected_shape}")
+    return positions
+
+
+class Particles(Handle):
+    """n particles in dim = 1, 2 or 3 dimensions, with a volume each (1 until set).
+
+    ``Particles(x)`` copies x, an (n, dim) array (or (n,) in 1D); optional ``volumes``, (n,).
+    The set never keeps the caller's arrays; ``positions`` and ``volumes`` return copies.
+    """
+
+    _free = lib.ifpm_particles_free
+
+    def __init__(self, x, volumes=None):
+        positions = _as_positions(x, "Particles")
+        n, dim = positions.shape
+        handle = lib.ifpm_particles_alloc(dim, n)
+        if not handle:
+            raise error_from_null()
+        self._own(handle)
+        try:
+            check(lib.ifpm_particles_set_positions(handle, positions))
+            if volumes is not None:
+                self.volumes = volumes
+        except Error:
+            self.close()
+            raise
+
+    @property
+    def dim(self):
+        return lib.ifpm_particles_dim(self.handle)
+
+    @property
+    def n(self):
+        return lib.ifpm_particles_size(self.handle)
+
+    def __len__(self):
+        return self.n
+
+    @property
+    def positions(self):
+        """Copy of the positions, shape (n, dim). Assign an array of that shape to move them
+        (then call Approximator.init again)."""
+        n, dim = self.n, self.dim
+        stored = np.ctypeslib.as_array(lib.ifpm_particles_positions(self.handle), shape=(n * dim,))
+        return stored.reshape(n, dim).copy()
+
+    @positions.setter
+    def positions(self, x):
+        positions = _as_positions(x, "Particles.positions", expected_shape=(self.n, self.dim))
+        check(lib.ifpm_particles_set_positions(self.handle, positions))
+
+    @property
+    def volumes(self):
+        """Copy of the volumes, shape (n,). Assign n finite values > 0 to set them."""
+        stored = np.ctypeslib.as_array(lib.ifpm_particles_volumes(self.handle), shape=(self.n,))
+        return stored.copy()
+
+    @volumes.setter
+    def volumes(self, v):
+        volumes = as_vector(v, self.n, "Particles.volumes", "v")
+        check(lib.ifpm_particles_set_volumes(self.handle, volumes))
+
+    def set_uniform_volume(self, v):
+        """Give every particle the volume v (finite, > 0)."""
+        volume = _as_scalar(v, "Particles.set_uniform_volume", "v")
+        check(lib.ifpm_particles_volumes_uniform(self.handle, volume))
+
+    def voronoi1d(self, lo, hi):
+        """1D only: volumes = Voronoi cell lengths clipped to [lo, hi] (the paper's Tables 1-2)."""
+        where = "Particles.voronoi1d"
+        check(lib.ifpm_particles_volumes_voronoi1d(self.handle, _as_scalar(lo, where, "lo"),
+                                                   _as_scalar(hi, where, "hi")))
+
+    def __repr__(self):
+        if self.closed:
+            return "<ifpm.Particles closed>"
+        return f"<ifpm.Particles n={self.n} dim={self.dim}>"
+
+
+def _as_scalar(value, where, name):
+    number = as_doubles(value, where, name)
+    if number.ndim != 0:
+        raise Error(EINVAL, f"{where}: {name} has shape {number.shape}, must be a number")
+    return float(number)

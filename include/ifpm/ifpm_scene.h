@@ -1,0 +1,270 @@
+/**
+ * @file ifpm_scene.h
+ * @brief Scenes: a scalar field on particles evolved by exactly the effects a scene file asks for.
+ *
+ * A scene file (INI, see doc/scenes.md) names the dimension, the method (sph, fpm, ifpm), the
+ * particle layout, the initial field, the effects (diffusion, advection, reaction, source), the
+ * boundary condition, the time stepping and the output. The scene solves
+ *
+ *     du/dt = D lap(u) - v . grad(u) - k u + q(x, y, z, t)
+ *
+ * keeping only the terms whose key is present in [effects]. Gradients come from one
+ * approximator of the chosen method (ifpm_approx.h); the Laplacian of FPM and IFPM is the
+ * first-order operator applied twice, that of SPH is Brookshaw's.
+ *
+ * The pattern: ifpm_scene_load_file() or ifpm_scene_load_string() (parse and check everything,
+ * run nothing) -> ifpm_scene_set() to override keys -> ifpm_scene_start() (particles,
+ * approximator, initial field; called by the first step if not called before) ->
+ * ifpm_scene_step() or ifpm_scene_run() -> read the field, errors and statistics ->
+ * ifpm_scene_free().
+ *
+ * A scene is not thread-safe: use one handle per thread. Errors are reported as everywhere in
+ * libifpm (ifpm_errno.h); scene file errors name the file, the line and the key, e.g.
+ * "heat.ini:7: [effects] diffusion: 'fast' is not a number".
+ */
+#ifndef IFPM_SCENE_H
+#define IFPM_SCENE_H
+
+#include <stddef.h>
+#include <ifpm/ifpm_export.h>
+
+IFPM_BEGIN_DECLS
+
+/** Opaque scene. */
+typedef struct ifpm_scene ifpm_scene;
+
+/** The terms of a scene, for ifpm_scene_has_effect() and ifpm_scene_effect_stats(). */
+typedef enum {
+  IFPM_SCENE_DIFFUSION = 0, /**< du/dt += D lap(u) */
+  IFPM_SCENE_ADVECTION = 1, /**< du/dt += -v . grad(u) */
+  IFPM_SCENE_REACTION = 2,  /**< du/dt += -k u */
+  IFPM_SCENE_SOURCE = 3,    /**< du/dt += q(x, y, z, t) */
+  IFPM_SCENE_BOUNDARY = 4,  /**< the Dirichlet or Neumann condition of [boundary] (not a term: imposed on values) */
+} ifpm_scene_effect;
+
+/** Number of ifpm_scene_effect values. */
+enum { IFPM_SCENE_EFFECT_COUNT = 5 };
+
+/** Where a particle lies, for ifpm_scene_get_regions(). */
+enum {
+  IFPM_SCENE_REGION_INTERIOR = 0,         /**< farther than two spacings from every box face */
+  IFPM_SCENE_REGION_BOUNDARY = 1,         /**< within one spacing of a face: [boundary] sets its value */
+  IFPM_SCENE_REGION_NEXT_TO_BOUNDARY = 2, /**< the layer inside it, between one and two spacings from a face */
+};
+
+/**
+ * @brief Load a scene file and check it completely; nothing is run.
+ * @param path the INI file. A relative particles.file inside it is relative to the file's directory.
+ * @return the scene, or NULL with the reason in ifpm_last_error() (IFPM_EINVAL): unknown
+ *         sections or keys, malformed numbers or expressions and missing keys name the file,
+ *         the line and the key.
+ */
+IFPM_API ifpm_scene *ifpm_scene_load_file(const char *path);
+
+/**
+ * @brief Load a scene from INI text; otherwise as ifpm_scene_load_file().
+ * @param text the INI text
+ * @param name the name used in error messages (NULL: "<string>"); a relative particles.file is
+ *        relative to the current directory
+ * @return as ifpm_scene_load_file()
+ */
+IFPM_API ifpm_scene *ifpm_scene_load_string(const char *text, const char *name);
+
+/** @brief Free a scene, closing its output files; NULL is a no-op. */
+IFPM_API void ifpm_scene_free(ifpm_scene *s);
+
+/**
+ * @brief Override one key before the scene starts, as if the file had said it.
+ *
+ * The whole scene is checked again; if the new value is refused the scene is left as it was.
+ * @param s the scene
+ * @param key "section.key", e.g. "effects.diffusion" or "scene.method"
+ * @param value the value as it would be written in the file, e.g. "0.5". An empty string
+ *        removes the key (e.g. an effect), which is refused for a required key.
+ * @return IFPM_SUCCESS; IFPM_EINVAL for NULL, an unknown key or a refused value (the message
+ *         names the key); IFPM_ESTATE after ifpm_scene_start().
+ */
+IFPM_API int ifpm_scene_set(ifpm_scene *s, const char *key, const char *value);
+
+/**
+ * @brief Override several keys at once: all are applied, then the scene is checked once.
+ *
+ * Use it when the keys only make sense together (e.g. "particles.layout" = "random" with
+ * "particles.n" = "1024"); one ifpm_scene_set() at a time would refuse the first.
+ * @param s the scene
+ * @param count number of keys
+ * @param keys count "section.key" strings
+ * @param values count values, as for ifpm_scene_set(); a later duplicate key wins
+ * @return as ifpm_scene_set(); on failure the scene is left as it was.
+ */
+IFPM_API int ifpm_scene_set_many(ifpm_scene *s, size_t count, const char *const *keys, const char *const *values);
+
+/**
+ * @brief The value of a key as the scene uses it (defaults included), e.g. "fpm" for "scene.method".
+ * @return a string owned by the scene, valid until the next ifpm_scene_set() or ifpm_scene_free();
+ *         NULL if s or key is NULL, the key is unknown, or it is optional and not given.
+ */
+IFPM_API const char *ifpm_scene_get(const ifpm_scene *s, const char *key);
+
+/**
+ * @brief Build the particles, the operators the effects need and the initial field (t = 0).
+ *
+ * Only what the effects present need is built: no approximator when no effect takes a
+ * derivative. Called by ifpm_scene_step() and ifpm_scene_run() if not called before; calling
+ * it again is a no-op.
+ * @return IFPM_SUCCESS; IFPM_EINVAL for NULL s or a particle set the method refuses;
+ *         IFPM_EDOM if the initial field or the boundary value is NaN or Inf at a particle;
+ *         IFPM_ENOMEM. The scene stays unstarted on failure.
+ */
+IFPM_API int ifpm_scene_start(ifpm_scene *s);
+
+/**
+ * @brief Advance one time step dt with the scene's integrator (starting the scene if needed).
+ * @return IFPM_SUCCESS; IFPM_EINVAL for NULL s; IFPM_EDOM if the field became NaN or Inf
+ *         (the step is too large for the method, or the method is unstable for this scene).
+ */
+IFPM_API int ifpm_scene_step(ifpm_scene *s);
+
+/**
+ * @brief Progress callback of ifpm_scene_run(), called after every step.
+ * @param step steps taken so far
+ * @param total_steps steps to t_end
+ * @param t the time reached
+ * @param user the pointer given to ifpm_scene_run()
+ */
+typedef void ifpm_scene_progress_t(size_t step, size_t total_steps, double t, void *user);
+
+/**
+ * @brief Step until t_end, writing the files of [output] (vtk, csv) at step 0 if starting
+ *        from it, every output.every steps and at the last step.
+ * @param s the scene
+ * @param progress called after every step (may be NULL)
+ * @param user passed to progress
+ * @return IFPM_SUCCESS, or the first failure of ifpm_scene_step() or ifpm_scene_write_output().
+ */
+IFPM_API int ifpm_scene_run(ifpm_scene *s, ifpm_scene_progress_t *progress, void *user);
+
+/**
+ * @brief Write the current state to the files of [output]: a .vtp frame (and the .pvd index)
+ *        if output.vtk is given, a CSV row if output.csv is given (the header first).
+ *
+ * Missing directories are created. Does nothing if [output] names no file.
+ * @return IFPM_SUCCESS; IFPM_EINVAL for NULL s or a file that cannot be written (the message
+ *         names it); IFPM_ESTATE before the scene started.
+ */
+IFPM_API int ifpm_scene_write_output(ifpm_scene *s);
+
+/** @brief 1 once the scene has started, else 0. */
+IFPM_API int ifpm_scene_started(const ifpm_scene *s);
+
+/** @brief Dimension of the scene (0 if s is NULL). */
+IFPM_API size_t ifpm_scene_dim(const ifpm_scene *s);
+
+/** @brief Number of particles (0 if s is NULL or not started). */
+IFPM_API size_t ifpm_scene_size(const ifpm_scene *s);
+
+/** @brief The time reached (0 before the first step or if s is NULL). */
+IFPM_API double ifpm_scene_time(const ifpm_scene *s);
+
+/** @brief The time step: time.dt, or the stable step of time.dt = auto, shortened so that equal steps reach t_end (0 if not started). */
+IFPM_API double ifpm_scene_dt(const ifpm_scene *s);
+
+/** @brief Steps taken so far (0 if s is NULL). */
+IFPM_API size_t ifpm_scene_steps_taken(const ifpm_scene *s);
+
+/** @brief Steps from 0 to t_end (0 if not started). */
+IFPM_API size_t ifpm_scene_total_steps(const ifpm_scene *s);
+
+/**
+ * @brief Copy the field.
+ * @param s a started scene
+ * @param u output, n values in particle order
+ * @return IFPM_SUCCESS; IFPM_EINVAL for NULL; IFPM_ESTATE before start.
+ */
+IFPM_API int ifpm_scene_get_field(const ifpm_scene *s, double *u);
+
+/**
+ * @brief Copy the positions.
+ * @param s a started scene
+ * @param x output, n*dim coordinates, point-major
+ * @return IFPM_SUCCESS; IFPM_EINVAL for NULL; IFPM_ESTATE before start.
+ */
+IFPM_API int ifpm_scene_get_positions(const ifpm_scene *s, double *x);
+
+/**
+ * @brief Copy each particle's region (IFPM_SCENE_REGION_*).
+ * @param s a started scene
+ * @param region output, n values
+ * @return IFPM_SUCCESS; IFPM_EINVAL for NULL; IFPM_ESTATE before start.
+ */
+IFPM_API int ifpm_scene_get_regions(const ifpm_scene *s, unsigned *region);
+
+/**
+ * @brief The right-hand side du/dt of the current field at the current time.
+ *
+ * The sum of the effects present; 0 at particles whose value [boundary] sets. Counts in the
+ * statistics like one stage of a step.
+ * @param s a started scene
+ * @param dudt output, n values
+ * @return IFPM_SUCCESS; IFPM_EINVAL for NULL; IFPM_ESTATE before start; IFPM_EDOM if the
+ *         source is NaN or Inf at a particle.
+ */
+IFPM_API int ifpm_scene_rhs(ifpm_scene *s, double *dudt);
+
+/** @brief 1 if the scene has effect (an ifpm_scene_effect; for IFPM_SCENE_BOUNDARY: a [boundary] condition), else 0. */
+IFPM_API int ifpm_scene_has_effect(const ifpm_scene *s, int effect);
+
+/** @brief Name of effect (an ifpm_scene_effect): "diffusion", "advection", "reaction", "source", "boundary"; NULL if unknown. */
+IFPM_API const char *ifpm_scene_effect_name(int effect);
+
+/**
+ * @brief Work done for one effect since the scene started.
+ *
+ * A gradient application is one application of the first-order operator to a whole field
+ * (one ifpm_approx_apply() with a gradient output); a Laplacian application is one Laplacian
+ * of a whole field. The FPM and IFPM Laplacian costs 1 + dim gradient applications, counted
+ * too; SPH's Brookshaw Laplacian costs none.
+ * @param s the scene
+ * @param effect an ifpm_scene_effect (an int, so that any value a caller passes can be checked)
+ * @param gradient_applications output (may be NULL)
+ * @param laplacian_applications output (may be NULL)
+ * @param seconds output (may be NULL): wall-clock time spent evaluating the effect
+ * @return IFPM_SUCCESS; IFPM_EINVAL for NULL s or an unknown effect.
+ */
+IFPM_API int ifpm_scene_effect_stats(const ifpm_scene *s, int effect, size_t *gradient_applications, size_t *laplacian_applications, double *seconds);
+
+/** @brief Wall-clock seconds spent in ifpm_scene_step() so far, output excluded (0 if s is NULL). */
+IFPM_API double ifpm_scene_step_seconds(const ifpm_scene *s);
+
+/** @brief Wall-clock seconds ifpm_scene_start() took: particles, neighbour search, plans (0 if not started). */
+IFPM_API double ifpm_scene_setup_seconds(const ifpm_scene *s);
+
+/** @brief 1 if the scene gives an exact solution (output.exact), else 0. */
+IFPM_API int ifpm_scene_has_exact(const ifpm_scene *s);
+
+/**
+ * @brief The exact solution output.exact at the particles at the current time.
+ * @param s a started scene with an exact solution
+ * @param u_exact output, n values
+ * @return IFPM_SUCCESS; IFPM_EINVAL for NULL or a scene without output.exact; IFPM_ESTATE
+ *         before start; IFPM_EDOM if the expression is NaN or Inf at a particle.
+ */
+IFPM_API int ifpm_scene_get_exact(ifpm_scene *s, double *u_exact);
+
+/**
+ * @brief Errors of the field against output.exact at the current time, relative to max |exact|.
+ *
+ * l2 = sqrt(mean (u - exact)^2) / max |exact|, linf = max |u - exact| / max |exact| over all
+ * particles; boundary_linf is linf over the IFPM_SCENE_REGION_NEXT_TO_BOUNDARY particles
+ * (0 if there are none). Where max |exact| is 0 the errors are absolute.
+ * @param s a started scene with an exact solution
+ * @param l2 output (may be NULL)
+ * @param linf output (may be NULL)
+ * @param boundary_linf output (may be NULL)
+ * @return as ifpm_scene_get_exact().
+ */
+IFPM_API int ifpm_scene_errors(ifpm_scene *s, double *l2, double *linf, double *boundary_linf);
+
+IFPM_END_DECLS
+
+#endif /* IFPM_SCENE_H */

@@ -1,0 +1,90 @@
+#include "scene/boundary.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+
+#include <ifpm/ifpm_scene.h>
+
+#include "neighbours/search.hpp"
+#include "scene/scene_error.hpp"
+
+namespace ifpm::scene {
+namespace {
+
+// Keeps the second grid row (exactly one step from the face, up to rounding) out of the band.
+constexpr double band_tolerance = 1e-9;
+
+}  // namespace
+
+Regions classify(const Config &config, const ParticleLayout &layout) {
+  const std::size_t dim = layout.dim;
+  Regions regions;
+  regions.region.assign(layout.n, IFPM_SCENE_REGION_INTERIOR);
+  for (std::size_t i = 0; i < layout.n; ++i) {
+    double steps_from_face = INFINITY;  // in units of the axis spacing
+    for (std::size_t d = 0; d < dim; ++d) {
+      const double x = layout.positions[i * dim + d];
+      const double distance = std::min(x - config.lo[d], config.hi[d] - x);
+      steps_from_face = std::min(steps_from_face, distance / layout.spacing[d]);
+    }
+    if (steps_from_face < 1 - band_tolerance) {
+      regions.region[i] = IFPM_SCENE_REGION_BOUNDARY;
+      regions.band.push_back(i);
+    } else if (steps_from_face < 2 - band_tolerance) {
+      regions.region[i] = IFPM_SCENE_REGION_NEXT_TO_BOUNDARY;
+      regions.next_to_band.push_back(i);
+    }
+  }
+  return regions;
+}
+
+BoundaryCondition::BoundaryCondition(const Config &config, const ParticleLayout &layout, const Regions &regions)
+    : kind_(config.boundary), band_(regions.band), points_(layout.positions, layout.dim, regions.band) {
+  if (kind_ == BoundaryKind::none || band_.empty()) return;
+  const char *key = kind_ == BoundaryKind::dirichlet ? "boundary.dirichlet" : "boundary.neumann";
+  value_ = std::make_unique<FieldExpression>(config.boundary_value, config.where(key), points_);
+  if (kind_ != BoundaryKind::neumann) return;
+
+  const std::size_t dim = layout.dim;
+  std::vector<std::size_t> inside;
+  std::vector<double> inside_positions;
+  for (std::size_t i = 0; i < layout.n; ++i)
+    if (regions.region[i] != IFPM_SCENE_REGION_BOUNDARY) {
+      inside.push_back(i);
+      inside_positions.insert(inside_positions.end(), &layout.positions[i * dim], &layout.positions[i * dim] + dim);
+    }
+  if (inside.empty())
+    throw SceneError(config.where("boundary.neumann") +
+                     ": every particle is within one spacing of a face; the condition needs particles inside");
+  const auto search = make_neighbour_search(inside_positions.data(), inside.size(), dim);
+  std::vector<index_t> nearest;
+  std::vector<double> distance2;
+  for (std::size_t b : band_) {
+    const double *xb = &layout.positions[b * dim];
+    search->nearest(xb, 1, SIZE_MAX, nearest, distance2);
+    const std::size_t p = inside[nearest[0]];
+    // The outward normal of the nearest face (the first axis on a tie, e.g. at a corner).
+    std::size_t axis = 0;
+    double sign = -1, closest = INFINITY;
+    for (std::size_t d = 0; d < dim; ++d) {
+      const double to_lo = xb[d] - config.lo[d], to_hi = config.hi[d] - xb[d];
+      if (to_lo < closest) closest = to_lo, axis = d, sign = -1;
+      if (to_hi < closest) closest = to_hi, axis = d, sign = 1;
+    }
+    partner_.push_back(p);
+    normal_offset_.push_back(sign * (xb[axis] - layout.positions[p * dim + axis]));
+  }
+}
+
+void BoundaryCondition::impose(double t, double *u) {
+  if (!value_) return;
+  const std::vector<double> &g = value_->evaluate(t);
+  if (kind_ == BoundaryKind::dirichlet) {
+    for (std::size_t k = 0; k < band_.size(); ++k) u[band_[k]] = g[k];
+  } else {
+    for (std::size_t k = 0; k < band_.size(); ++k) u[band_[k]] = u[partner_[k]] + g[k] * normal_offset_[k];
+  }
+}
+
+}  // namespace ifpm::scene

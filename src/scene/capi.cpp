@@ -1,0 +1,325 @@
+// C API of scenes: argument checks and state, then the parser, the engine and the writers.
+// Every SceneError becomes its status code with its message; guarded() catches the rest.
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <ifpm/ifpm_scene.h>
+
+#include "core/checks.hpp"
+#include "core/guard.hpp"
+#include "scene/config.hpp"
+#include "scene/engine.hpp"
+#include "scene/ini_source.hpp"
+#include "scene/output.hpp"
+#include "scene/scene_error.hpp"
+
+using ifpm::scene::SceneError;
+
+struct ifpm_scene {
+  ifpm::scene::IniText text;
+  std::vector<ifpm::scene::Override> overrides;
+  ifpm::scene::Config config;
+  std::unique_ptr<ifpm::scene::Engine> engine;
+  std::unique_ptr<ifpm::scene::OutputWriter> output;
+};
+
+namespace {
+
+template <class Body>
+int scene_guarded(const char *function, Body &&body) noexcept {
+  return ifpm::guarded(function, [&]() -> int {
+    try {
+      return body();
+    } catch (const SceneError &error) {
+      return IFPM_RAISE(error.code(), "%s", error.what());
+    }
+  });
+}
+
+// A handle for a freshly read scene, once it passes every check.
+ifpm_scene *make_scene(ifpm::scene::IniText text) {
+  auto scene = std::make_unique<ifpm_scene>();
+  scene->text = std::move(text);
+  scene->config = ifpm::scene::build_config(scene->text, scene->overrides);
+  return scene.release();
+}
+
+void ensure_started(ifpm_scene &s) {
+  if (s.engine) return;
+  auto engine = std::make_unique<ifpm::scene::Engine>(s.config);
+  s.output = std::make_unique<ifpm::scene::OutputWriter>(s.config.vtk, s.config.csv);
+  s.engine = std::move(engine);
+}
+
+bool valid_effect(int effect) { return effect >= 0 && effect < static_cast<int>(IFPM_SCENE_EFFECT_COUNT); }
+
+// Applies the overrides to a copy, checks the whole scene, and commits only if it passes.
+int set_many(const char *fn, ifpm_scene *s, std::size_t count, const char *const *keys, const char *const *values) {
+  IFPM_REQUIRE_NONNULL(fn, s);
+  if (s->engine) return IFPM_RAISE(IFPM_ESTATE, "%s: the scene has already started", fn);
+  std::vector<ifpm::scene::Override> overrides = s->overrides;
+  for (std::size_t k = 0; k < count; ++k) {
+    if (keys[k] == nullptr) return IFPM_RAISE(IFPM_EINVAL, "%s: keys[%zu] is NULL", fn, k);
+    if (values[k] == nullptr) return IFPM_RAISE(IFPM_EINVAL, "%s: values[%zu] is NULL", fn, k);
+    if (!ifpm::scene::is_known_key(keys[k]))
+      return IFPM_RAISE(IFPM_EINVAL, "%s: unknown key '%.100s' (expected section.key, e.g. effects.diffusion)",
+                        fn, keys[k]);
+    bool replaced = false;
+    for (ifpm::scene::Override &change : overrides)
+      if (change.key == keys[k]) change.value = values[k], replaced = true;
+    if (!replaced) overrides.push_back({keys[k], values[k]});
+  }
+  ifpm::scene::Config config = ifpm::scene::build_config(s->text, overrides);
+  s->config = std::move(config);
+  s->overrides = std::move(overrides);
+  return IFPM_SUCCESS;
+}
+
+#define REQUIRE_STARTED(function, s) \
+  do {                               \
+    if (!(s)->engine) return IFPM_RAISE(IFPM_ESTATE, "%s: the scene has not started (ifpm_scene_start)", function); \
+  } while (0)
+
+}  // namespace
+
+extern "C" {
+
+IFPM_API ifpm_scene *ifpm_scene_load_file(const char *path) {
+  static const char *fn = "ifpm_scene_load_file";
+  ifpm_scene *scene = nullptr;
+  scene_guarded(fn, [&]() -> int {
+    IFPM_REQUIRE_NONNULL(fn, path);
+    scene = make_scene(ifpm::scene::read_ini_file(path));
+    return IFPM_SUCCESS;
+  });
+  return scene;
+}
+
+IFPM_API ifpm_scene *ifpm_scene_load_string(const char *text, const char *name) {
+  static const char *fn = "ifpm_scene_load_string";
+  ifpm_scene *scene = nullptr;
+  scene_guarded(fn, [&]() -> int {
+    IFPM_REQUIRE_NONNULL(fn, text);
+    scene = make_scene(ifpm::scene::read_ini_string(text, name ? name : "<string>"));
+    return IFPM_SUCCESS;
+  });
+  return scene;
+}
+
+IFPM_API void ifpm_scene_free(ifpm_scene *s) { delete s; }
+
+IFPM_API int ifpm_scene_set(ifpm_scene *s, const char *key, const char *value) {
+  static const char *fn = "ifpm_scene_set";
+  return scene_guarded(fn, [&]() -> int {
+    IFPM_REQUIRE_NONNULL(fn, key);
+    IFPM_REQUIRE_NONNULL(fn, value);
+    return set_many(fn, s, 1, &key, &value);
+  });
+}
+
+IFPM_API int ifpm_scene_set_many(ifpm_scene *s, size_t count, const char *const *keys, const char *const *values) {
+  static const char *fn = "ifpm_scene_set_many";
+  return scene_guarded(fn, [&]() -> int {
+    if (count > 0) {
+      IFPM_REQUIRE_NONNULL(fn, keys);
+      IFPM_REQUIRE_NONNULL(fn, values);
+    }
+    return set_many(fn, s, count, keys, values);
+  });
+}
+
+IFPM_API const char *ifpm_scene_get(const ifpm_scene *s, const char *key) {
+  if (s == nullptr || key == nullptr) return nullptr;
+  return ifpm::guarded_alloc<const char>("ifpm_scene_get", [&]() -> const char * {
+    const auto found = s->config.values.find(key);  // builds a std::string: may throw bad_alloc
+    return found == s->config.values.end() ? nullptr : found->second.c_str();
+  });
+}
+
+IFPM_API int ifpm_scene_start(ifpm_scene *s) {
+  static const char *fn = "ifpm_scene_start";
+  return scene_guarded(fn, [&]() -> int {
+    IFPM_REQUIRE_NONNULL(fn, s);
+    ensure_started(*s);
+    return IFPM_SUCCESS;
+  });
+}
+
+IFPM_API int ifpm_scene_step(ifpm_scene *s) {
+  static const char *fn = "ifpm_scene_step";
+  return scene_guarded(fn, [&]() -> int {
+    IFPM_REQUIRE_NONNULL(fn, s);
+    ensure_started(*s);
+    s->engine->step();
+    return IFPM_SUCCESS;
+  });
+}
+
+IFPM_API int ifpm_scene_write_output(ifpm_scene *s) {
+  static const char *fn = "ifpm_scene_write_output";
+  return scene_guarded(fn, [&]() -> int {
+    IFPM_REQUIRE_NONNULL(fn, s);
+    REQUIRE_STARTED(fn, s);
+    s->output->write(*s->engine);
+    return IFPM_SUCCESS;
+  });
+}
+
+IFPM_API int ifpm_scene_run(ifpm_scene *s, ifpm_scene_progress_t *progress, void *user) {
+  static const char *fn = "ifpm_scene_run";
+  return scene_guarded(fn, [&]() -> int {
+    IFPM_REQUIRE_NONNULL(fn, s);
+    ensure_started(*s);
+    ifpm::scene::Engine &engine = *s->engine;
+    const std::size_t every = s->config.every;
+    if (engine.steps_taken() == 0) s->output->write(engine);
+    while (engine.steps_taken() < engine.total_steps()) {
+      engine.step();
+      const std::size_t step = engine.steps_taken();
+      if (step % every == 0 || step == engine.total_steps()) s->output->write(engine);
+      if (progress) progress(step, engine.total_steps(), engine.time(), user);
+    }
+    return IFPM_SUCCESS;
+  });
+}
+
+IFPM_API int ifpm_scene_started(const ifpm_scene *s) { return s && s->engine ? 1 : 0; }
+
+IFPM_API size_t ifpm_scene_dim(const ifpm_scene *s) { return s ? s->config.dim : 0; }
+
+IFPM_API size_t ifpm_scene_size(const ifpm_scene *s) { return s && s->engine ? s->engine->layout().n : 0; }
+
+IFPM_API double ifpm_scene_time(const ifpm_scene *s) { return s && s->engine ? s->engine->time() : 0.0; }
+
+IFPM_API double ifpm_scene_dt(const ifpm_scene *s) { return s && s->engine ? s->engine->dt() : 0.0; }
+
+IFPM_API size_t ifpm_scene_steps_taken(const ifpm_scene *s) { return s && s->engine ? s->engine->steps_taken() : 0; }
+
+IFPM_API size_t ifpm_scene_total_steps(const ifpm_scene *s) { return s && s->engine ? s->engine->total_steps() : 0; }
+
+IFPM_API int ifpm_scene_get_field(const ifpm_scene *s, double *u) {
+  static const char *fn = "ifpm_scene_get_field";
+  return scene_guarded(fn, [&]() -> int {
+    IFPM_REQUIRE_NONNULL(fn, s);
+    IFPM_REQUIRE_NONNULL(fn, u);
+    REQUIRE_STARTED(fn, s);
+    std::copy(s->engine->field().begin(), s->engine->field().end(), u);
+    return IFPM_SUCCESS;
+  });
+}
+
+IFPM_API int ifpm_scene_get_positions(const ifpm_scene *s, double *x) {
+  static const char *fn = "ifpm_scene_get_positions";
+  return scene_guarded(fn, [&]() -> int {
+    IFPM_REQUIRE_NONNULL(fn, s);
+    IFPM_REQUIRE_NONNULL(fn, x);
+    REQUIRE_STARTED(fn, s);
+    const std::vector<double> &positions = s->engine->layout().positions;
+    std::copy(positions.begin(), positions.end(), x);
+    return IFPM_SUCCESS;
+  });
+}
+
+IFPM_API int ifpm_scene_get_regions(const ifpm_scene *s, unsigned *region) {
+  static const char *fn = "ifpm_scene_get_regions";
+  return scene_guarded(fn, [&]() -> int {
+    IFPM_REQUIRE_NONNULL(fn, s);
+    IFPM_REQUIRE_NONNULL(fn, region);
+    REQUIRE_STARTED(fn, s);
+    const std::vector<unsigned> &regions = s->engine->regions().region;
+    std::copy(regions.begin(), regions.end(), region);
+    return IFPM_SUCCESS;
+  });
+}
+
+IFPM_API int ifpm_scene_rhs(ifpm_scene *s, double *dudt) {
+  static const char *fn = "ifpm_scene_rhs";
+  return scene_guarded(fn, [&]() -> int {
+    IFPM_REQUIRE_NONNULL(fn, s);
+    IFPM_REQUIRE_NONNULL(fn, dudt);
+    REQUIRE_STARTED(fn, s);
+    std::vector<double> result(s->engine->layout().n);
+    s->engine->rhs(s->engine->time(), s->engine->field().data(), result.data());
+    std::copy(result.begin(), result.end(), dudt);
+    return IFPM_SUCCESS;
+  });
+}
+
+IFPM_API int ifpm_scene_has_effect(const ifpm_scene *s, int effect) {
+  if (s == nullptr || !valid_effect(effect)) return 0;
+  switch (effect) {
+    case IFPM_SCENE_DIFFUSION: return s->config.diffusion ? 1 : 0;
+    case IFPM_SCENE_ADVECTION: return s->config.advection ? 1 : 0;
+    case IFPM_SCENE_REACTION: return s->config.reaction ? 1 : 0;
+    case IFPM_SCENE_SOURCE: return s->config.source ? 1 : 0;
+    case IFPM_SCENE_BOUNDARY: return s->config.boundary != ifpm::scene::BoundaryKind::none ? 1 : 0;
+  }
+  return 0;
+}
+
+IFPM_API const char *ifpm_scene_effect_name(int effect) {
+  if (!valid_effect(effect)) return nullptr;
+  switch (static_cast<ifpm_scene_effect>(effect)) {
+    case IFPM_SCENE_DIFFUSION: return "diffusion";
+    case IFPM_SCENE_ADVECTION: return "advection";
+    case IFPM_SCENE_REACTION: return "reaction";
+    case IFPM_SCENE_SOURCE: return "source";
+    case IFPM_SCENE_BOUNDARY: return "boundary";
+  }
+  return nullptr;
+}
+
+IFPM_API int ifpm_scene_effect_stats(const ifpm_scene *s, int effect, size_t *gradient_applications, size_t *laplacian_applications, double *seconds) {
+  static const char *fn = "ifpm_scene_effect_stats";
+  return scene_guarded(fn, [&]() -> int {
+    IFPM_REQUIRE_NONNULL(fn, s);
+    if (!valid_effect(effect))
+      return IFPM_RAISE(IFPM_EINVAL, "%s: unknown effect %d", fn, effect);
+    ifpm::scene::EffectStats stats;
+    if (s->engine) stats = s->engine->stats(static_cast<ifpm_scene_effect>(effect));
+    if (gradient_applications) *gradient_applications = stats.counts.gradient_applications;
+    if (laplacian_applications) *laplacian_applications = stats.counts.laplacian_applications;
+    if (seconds) *seconds = stats.seconds;
+    return IFPM_SUCCESS;
+  });
+}
+
+IFPM_API double ifpm_scene_step_seconds(const ifpm_scene *s) {
+  return s && s->engine ? s->engine->step_seconds() : 0.0;
+}
+
+IFPM_API double ifpm_scene_setup_seconds(const ifpm_scene *s) {
+  return s && s->engine ? s->engine->setup_seconds() : 0.0;
+}
+
+IFPM_API int ifpm_scene_has_exact(const ifpm_scene *s) { return s && s->config.exact ? 1 : 0; }
+
+IFPM_API int ifpm_scene_get_exact(ifpm_scene *s, double *u_exact) {
+  static const char *fn = "ifpm_scene_get_exact";
+  return scene_guarded(fn, [&]() -> int {
+    IFPM_REQUIRE_NONNULL(fn, s);
+    IFPM_REQUIRE_NONNULL(fn, u_exact);
+    if (!s->config.exact) return IFPM_RAISE(IFPM_EINVAL, "%s: %s gives no [output] exact", fn, s->config.name.c_str());
+    REQUIRE_STARTED(fn, s);
+    const std::vector<double> &exact = s->engine->exact();
+    std::copy(exact.begin(), exact.end(), u_exact);
+    return IFPM_SUCCESS;
+  });
+}
+
+IFPM_API int ifpm_scene_errors(ifpm_scene *s, double *l2, double *linf, double *boundary_linf) {
+  static const char *fn = "ifpm_scene_errors";
+  return scene_guarded(fn, [&]() -> int {
+    IFPM_REQUIRE_NONNULL(fn, s);
+    if (!s->config.exact) return IFPM_RAISE(IFPM_EINVAL, "%s: %s gives no [output] exact", fn, s->config.name.c_str());
+    REQUIRE_STARTED(fn, s);
+    const ifpm::scene::ErrorNorms norms = s->engine->errors();
+    if (l2) *l2 = norms.l2;
+    if (linf) *linf = norms.linf;
+    if (boundary_linf) *boundary_linf = norms.next_to_boundary_linf;
+    return IFPM_SUCCESS;
+  });
+}
+
+}  // extern "C"

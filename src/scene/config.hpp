@@ -1,0 +1,88 @@
+// The keys a scene file may have, and their checking: from the INI text (plus overrides) to a
+// Config every other part of the engine can trust. All of a scene's errors that do not depend
+// on running it are found here, each naming the file, the line and the key.
+#ifndef IFPM_SCENE_CONFIG_HPP
+#define IFPM_SCENE_CONFIG_HPP
+
+#include <array>
+#include <cstddef>
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <ifpm/ifpm_approx.h>
+#include <ifpm/ifpm_kernel.h>
+
+#include "scene/ini_source.hpp"
+
+namespace ifpm::scene {
+
+enum class Layout { grid, random, file };
+enum class BoundaryKind { none, dirichlet, neumann };
+enum class Integrator { euler, rk2, rk4 };
+
+struct Config {
+  std::string name;  // the scene's file name, for messages
+
+  // [scene]
+  std::size_t dim = 0;
+  const ifpm_approx_type *method = nullptr;
+  std::string method_name;  // "sph", "fpm" or "ifpm"
+  const ifpm_kernel_type *kernel = nullptr;
+  double h_factor = 1.2;
+
+  // [particles]
+  Layout layout = Layout::grid;
+  std::vector<std::size_t> grid_counts;  // grid: particles per axis
+  std::size_t particle_count = 0;        // every layout: total
+  std::array<double, 3> lo{}, hi{};      // the box
+  unsigned long seed = 1;
+  std::vector<double> file_positions;    // file: particle_count*dim
+  std::vector<double> file_volumes;      // file: particle_count, or empty when the file has none
+
+  // [field]
+  std::string initial;
+
+  // [effects]: an absent key is an effect not simulated
+  std::optional<double> diffusion;
+  std::optional<std::array<double, 3>> advection;
+  std::optional<double> reaction;
+  std::optional<std::string> source;
+
+  // [boundary]
+  BoundaryKind boundary = BoundaryKind::none;
+  std::string boundary_value;
+
+  // [time]
+  double t_end = 0;
+  std::optional<double> dt;  // nullopt: auto
+  Integrator integrator = Integrator::rk4;
+
+  // [output]
+  std::size_t every = 10;
+  std::string vtk, csv;
+  std::optional<std::string> exact;
+
+  // "section.key" -> the value as the scene uses it, defaults included, and where it was given
+  // ("heat.ini:12", "heat.ini (override)"), for messages at run time.
+  std::map<std::string, std::string> values, origins;
+
+  // "heat.ini:10: [field] initial": how run-time messages name a key.
+  std::string where(const std::string &full_key) const;
+};
+
+struct Override {
+  std::string key;    // "section.key"
+  std::string value;  // "" removes the key
+};
+
+// True for the "section.key" of a key that scene files may contain.
+bool is_known_key(const std::string &full_key);
+
+// Checks everything and returns the scene's configuration; throws SceneError at the first problem.
+Config build_config(const IniText &text, const std::vector<Override> &overrides);
+
+}  // namespace ifpm::scene
+
+#endif

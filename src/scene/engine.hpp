@@ -1,0 +1,83 @@
+// The scene engine: the field on the particles and its time stepping by the method of lines,
+//   du/dt = D lap(u) - v . grad(u) - k u + q(x, t),
+// with only the terms the scene has, explicit Euler, Heun (rk2) or classical RK4, and the
+// boundary condition imposed on the band after every stage. Counts and times every effect.
+#ifndef IFPM_SCENE_ENGINE_HPP
+#define IFPM_SCENE_ENGINE_HPP
+
+#include <array>
+#include <cstddef>
+#include <memory>
+#include <vector>
+
+#include <ifpm/ifpm_scene.h>
+
+#include "scene/boundary.hpp"
+#include "scene/config.hpp"
+#include "scene/expression.hpp"
+#include "scene/layout.hpp"
+#include "scene/operators.hpp"
+
+namespace ifpm::scene {
+
+struct EffectStats {
+  OperatorCounts counts;
+  double seconds = 0;
+};
+
+struct ErrorNorms {
+  double l2 = 0, linf = 0, next_to_boundary_linf = 0;  // relative to max |exact|
+};
+
+class Engine {
+ public:
+  // Builds everything the scene needs and sets the initial field; throws SceneError.
+  explicit Engine(const Config &config);
+
+  void step();
+  // du/dt of field u at time t into dudt (n values); 0 on the boundary band when a condition is given.
+  void rhs(double t, const double *u, double *dudt);
+
+  const EffectStats &stats(ifpm_scene_effect effect) const { return stats_[effect]; }
+  OperatorCounts total_counts() const;
+
+  const std::vector<double> &exact();  // at the current time; requires config.exact
+  ErrorNorms errors();                 // requires config.exact
+
+  const Config &config() const { return config_; }
+  const ParticleLayout &layout() const { return layout_; }
+  const Regions &regions() const { return regions_; }
+  const std::vector<double> &field() const { return u_; }
+  double time() const;
+  double dt() const { return dt_; }
+  std::size_t steps_taken() const { return steps_taken_; }
+  std::size_t total_steps() const { return total_steps_; }
+  double step_seconds() const { return step_seconds_; }
+  double setup_seconds() const { return setup_seconds_; }
+
+ private:
+  double stable_step() const;
+  void impose(double t, double *u);
+  void ensure_finite(const std::vector<double> &u, double t) const;
+  void integrate(double t, double t_next);
+  [[noreturn]] void diverged(double t, const std::string &reason) const;
+  void axpy(double a, const std::vector<double> &x, const std::vector<double> &y, std::vector<double> &out);
+
+  const Config config_;
+  ParticleLayout layout_;
+  Regions regions_;
+  Coordinates points_;  // every particle, for the source and the exact solution
+  std::unique_ptr<Operators> operators_;
+  std::unique_ptr<FieldExpression> source_, exact_;
+  std::unique_ptr<BoundaryCondition> boundary_;
+
+  std::vector<double> u_, stage_, k1_, k2_, k3_, k4_, gradient_, laplacian_;
+  double dt_ = 0;
+  std::size_t steps_taken_ = 0, total_steps_ = 0;
+  std::array<EffectStats, IFPM_SCENE_EFFECT_COUNT> stats_{};
+  double step_seconds_ = 0, setup_seconds_ = 0;
+};
+
+}  // namespace ifpm::scene
+
+#endif

@@ -1,0 +1,170 @@
+// Grid particles include both faces of every axis, so that the particles a Dirichlet condition
+// sets lie exactly on the boundary; each carries the volume of a lattice cell, prod_d dx_d (as
+// the paper's Table 4 does). Random and file particles without volumes share the box volume
+// equally: V = box volume / n.
+#include "scene/layout.hpp"
+
+#include <algorithm>
+#include <charconv>
+#include <cmath>
+#include <fstream>
+#include <memory>
+
+#include <gsl/gsl_rng.h>
+
+#include "scene/config.hpp"
+#include "scene/scene_error.hpp"
+
+namespace ifpm::scene {
+namespace {
+
+double box_volume(const Config &config) {
+  double volume = 1;
+  for (std::size_t d = 0; d < config.dim; ++d) volume *= config.hi[d] - config.lo[d];
+  return volume;
+}
+
+void make_grid(const Config &config, ParticleLayout &layout) {
+  const std::size_t dim = config.dim;
+  double cell_volume = 1;
+  for (std::size_t d = 0; d < dim; ++d) {
+    layout.spacing[d] = (config.hi[d] - config.lo[d]) / static_cast<double>(config.grid_counts[d] - 1);
+    cell_volume *= layout.spacing[d];
+  }
+  for (std::size_t i = 0; i < layout.n; ++i) {
+    std::size_t rest = i;  // x runs fastest
+    for (std::size_t d = 0; d < dim; ++d) {
+      const std::size_t count = config.grid_counts[d], k = rest % count;
+      rest /= count;
+      // The last index lands on hi exactly, so the face is where the condition says.
+      layout.positions[i * dim + d] =
+          k + 1 == count ? config.hi[d] : config.lo[d] + (config.hi[d] - config.lo[d]) * k / (count - 1);
+    }
+  }
+  std::fill(layout.volumes.begin(), layout.volumes.end(), cell_volume);
+}
+
+void make_random(const Config &config, ParticleLayout &layout) {
+  std::unique_ptr<gsl_rng, void (*)(gsl_rng *)> rng(gsl_rng_alloc(gsl_rng_mt19937), gsl_rng_free);
+  if (!rng) throw SceneError("out of memory allocating the random number generator", IFPM_ENOMEM);
+  gsl_rng_set(rng.get(), config.seed);
+  for (std::size_t i = 0; i < layout.n; ++i)
+    for (std::size_t d = 0; d < config.dim; ++d)
+      layout.positions[i * config.dim + d] =
+          config.lo[d] + (config.hi[d] - config.lo[d]) * gsl_rng_uniform(rng.get());
+  std::fill(layout.volumes.begin(), layout.volumes.end(), box_volume(config) / layout.n);
+}
+
+void make_from_file(const Config &config, ParticleLayout &layout) {
+  layout.positions = config.file_positions;
+  if (config.file_volumes.empty())
+    std::fill(layout.volumes.begin(), layout.volumes.end(), box_volume(config) / layout.n);
+  else
+    layout.volumes = config.file_volumes;
+}
+
+std::vector<std::string> fields_of(const std::string &line) {
+  std::vector<std::string> fields(1);
+  for (char c : line) {
+    if (c == ',')
+      fields.emplace_back();
+    else if (c != ' ' && c != '\t' && c != '\r')
+      fields.back() += c;
+  }
+  return fields;
+}
+
+bool parse_number(const std::string &text, double &value) {
+  const char *begin = text.data(), *end = begin + text.size();
+  if (begin != end && *begin == '+') ++begin;
+  const auto [stop, status] = std::from_chars(begin, end, value);
+  return status == std::errc() && stop == end && !text.empty();
+}
+
+}  // namespace
+
+ParticleLayout make_layout(const Config &config) {
+  ParticleLayout layout;
+  layout.dim = config.dim;
+  layout.n = config.particle_count;
+  layout.positions.assign(layout.n * layout.dim, 0.0);
+  layout.volumes.assign(layout.n, 0.0);
+  switch (config.layout) {
+    case Layout::grid: make_grid(config, layout); break;
+    case Layout::random: make_random(config, layout); break;
+    case Layout::file: make_from_file(config, layout); break;
+  }
+  double total_volume = 0;
+  for (double v : layout.volumes) total_volume += v;
+  layout.mean_spacing = std::pow(total_volume / layout.n, 1.0 / layout.dim);
+  if (config.layout != Layout::grid) layout.spacing.fill(layout.mean_spacing);
+  return layout;
+}
+
+void read_particle_file(const std::string &path, std::size_t dim, std::vector<double> &positions,
+                        std::vector<double> &volumes) {
+  std::ifstream file(path);
+  if (!file) throw SceneError("cannot open '" + path + "'");
+  positions.clear();
+  volumes.clear();
+  std::size_t columns = 0;
+  bool first_content = true;
+  std::string line;
+  for (int line_number = 1; std::getline(file, line); ++line_number) {
+    const std::size_t start = line.find_first_not_of(" \t\r");
+    if (start == std::string::npos || line[start] == '#') continue;
+    const std::vector<std::string> fields = fields_of(line);
+    std::vector<double> row(fields.size());
+    bool numeric = true;
+    for (std::size_t c = 0; c < fields.size(); ++c) numeric = numeric && parse_number(fields[c], row[c]);
+    const std::string where = path + ":" + std::to_string(line_number) + ": ";
+    if (first_content && !numeric) {  // a header line such as "x,y,volume"
+      first_content = false;
+      continue;
+    }
+    first_content = false;
+    if (!numeric) throw SceneError(where + "'" + line + "' is not a row of numbers");
+    if (columns == 0) {
+      if (row.size() != dim && row.size() != dim + 1)
+        throw SceneError(where + "expected " + std::to_string(dim) + " or " + std::to_string(dim + 1) +
+                         " columns (coordinates, then an optional volume), found " + std::to_string(row.size()));
+      columns = row.size();
+    } else if (row.size() != columns) {
+      throw SceneError(where + "expected " + std::to_string(columns) + " columns like the first row, found " +
+                       std::to_string(row.size()));
+    }
+    for (double value : row)
+      if (!std::isfinite(value)) throw SceneError(where + "a value is NaN or Inf");
+    positions.insert(positions.end(), row.begin(), row.begin() + dim);
+    if (columns == dim + 1) {
+      if (!(row[dim] > 0)) throw SceneError(where + "the volume must be > 0");
+      volumes.push_back(row[dim]);
+    }
+  }
+  if (positions.empty()) throw SceneError("'" + path + "' has no particles");
+}
+
+bool bounding_box(const std::vector<double> &positions, std::size_t dim, std::array<double, 3> &lo,
+                  std::array<double, 3> &hi) {
+  const std::size_t n = positions.size() / dim;
+  for (std::size_t d = 0; d < dim; ++d) {
+    lo[d] = hi[d] = positions[d];
+    for (std::size_t i = 1; i < n; ++i) {
+      lo[d] = std::min(lo[d], positions[i * dim + d]);
+      hi[d] = std::max(hi[d], positions[i * dim + d]);
+    }
+    if (!(hi[d] > lo[d])) return false;
+  }
+  return true;
+}
+
+std::size_t first_outside(const std::vector<double> &positions, std::size_t dim, const std::array<double, 3> &lo,
+                          const std::array<double, 3> &hi) {
+  const std::size_t n = positions.size() / dim;
+  for (std::size_t i = 0; i < n; ++i)
+    for (std::size_t d = 0; d < dim; ++d)
+      if (positions[i * dim + d] < lo[d] || positions[i * dim + d] > hi[d]) return i;
+  return n;
+}
+
+}  // namespace ifpm::scene

@@ -1,0 +1,538 @@
+! Tests of the Fortran module ifpm: the paper's 1D tables, a 2D field (which checks the
+! point-major (dim, n) gradient layout through c_loc), the type objects, the wrappers and every
+! error code. One line per case, "[       OK ] name" or "[  FAILED  ] name: why" (the cmocka
+! format tools/test_summary.py counts); stop 1 if any case failed.
+! Argument 1: the version the library must report.
+
+! Counts failures and records what the error handler saw.
+module test_support
+  use, intrinsic :: iso_c_binding, only: c_ptr, c_int, c_double
+  use ifpm, only: ifpm_c_string
+  implicit none
+  private
+  public :: check, check_near, check_text, case_done, failures, handler_calls, handler_code, &
+    handler_reason, record_error
+
+  integer :: failures = 0
+  logical :: case_ok = .true.
+  character(len=512) :: case_detail = ""
+  integer :: handler_calls = 0
+  integer(c_int) :: handler_code = -1
+  character(len=:), allocatable :: handler_reason
+
+contains
+
+  ! The error handler: remembers the last code and message the library raised.
+  subroutine record_error(reason, file, line, ifpm_errno) bind(C)
+    type(c_ptr), value :: reason
+    type(c_ptr), value :: file
+    integer(c_int), value :: line
+    integer(c_int), value :: ifpm_errno
+
+    handler_calls = handler_calls + 1
+    handler_code = ifpm_errno
+    handler_reason = ifpm_c_string(reason)
+    if (len(ifpm_c_string(file)) == 0 .or. line <= 0) handler_code = -2  ! must say where
+  end subroutine record_error
+
+  subroutine check(condition, what)
+    logical, intent(in) :: condition
+    character(len=*), intent(in) :: what
+
+    if (condition .or. .not. case_ok) return
+    case_ok = .false.
+    case_detail = what
+  end subroutine check
+
+  ! |got - expected| <= tolerance, elementwise; names the first failing index.
+  subroutine check_near(got, expected, tolerance, what)
+    real(c_double), intent(in) :: got(:), expected(:)
+    real(c_double), intent(in) :: tolerance
+    character(len=*), intent(in) :: what
+    character(len=256) :: detail
+    integer :: i
+
+    if (size(got) /= size(expected)) then
+      call check(.false., what // ": sizes differ")
+      return
+    end if
+    do i = 1, size(got)
+      if (.not. abs(got(i) - expected(i)) <= tolerance) then  ! NaN fails too
+        write (detail, '(a, "(", i0, ") = ", es24.16, ", expected ", es24.16, " +- ", es8.1)') &
+          what, i, got(i), expected(i), tolerance
+        call check(.false., trim(detail))
+        return
+      end if
+    end do
+  end subroutine check_near
+
+  subroutine check_text(text, part, what)
+    character(len=*), intent(in) :: text, part, what
+
+    call check(index(text, part) > 0, what // ": '" // text // "' lacks '" // part // "'")
+  end subroutine check_text
+
+  subroutine case_done(name)
+    character(len=*), intent(in) :: name
+
+    if (case_ok) then
+      print '("[       OK ] ", a)', name
+    else
+      print '("[  FAILED  ] ", a, ": ", a)', name, trim(case_detail)
+      failures = failures + 1
+    end if
+    case_ok = .true.
+    case_detail = ""
+  end subroutine case_done
+
+end module test_support
+
+program test_fortran
+  use, intrinsic :: iso_c_binding
+  use, intrinsic :: ieee_arithmetic, only: ieee_value, ieee_quiet_nan
+  use ifpm
+  use test_support
+  implicit none
+
+  ! The paper's Tables 1 and 2: ten particles of [0, 10], Voronoi volumes, cubic spline, h = 1.
+  real(c_double), parameter :: paper_x(10) = [0.3770_c_double, 2.3160_c_double, &
+    3.9550_c_double, 4.8890_c_double, 6.2410_c_double, 6.7910_c_double, 7.9620_c_double, &
+    8.8520_c_double, 9.1330_c_double, 9.8800_c_double]
+  real(c_double), parameter :: sph_of_one(10) = [0.8977_c_double, 1.2028_c_double, &
+    1.1022_c_double, 1.0648_c_double, 1.0745_c_double, 1.0971_c_double, 0.9539_c_double, &
+    1.0076_c_double, 0.9476_c_double, 0.5817_c_double]
+  real(c_double), parameter :: sph_of_x(10) = [0.3386_c_double, 2.8021_c_double, &
+    4.5517_c_double, 5.0218_c_double, 6.8541_c_double, 7.3309_c_double, 7.6692_c_double, &
+    8.8754_c_double, 8.5581_c_double, 5.5330_c_double]
+  ! Printed to 4 decimals: the computed value rounds to the printed one.
+  real(c_double), parameter :: four_decimals = 0.5e-4_c_double
+  ! FPM and IFPM reproduce linear fields up to rounding (|f| <= 10 here, and <= 4 in 2D).
+  real(c_double), parameter :: rounding_1d = 1e-13_c_double
+  real(c_double), parameter :: rounding_2d = 1e-12_c_double
+
+  type(c_funptr) :: previous_handler
+
+  previous_handler = ifpm_set_error_handler(c_funloc(record_error))
+  call check_handler_install(previous_handler)
+
+  call test_version()
+  call test_type_objects()
+  call test_kernel_eval()
+  call test_paper_sph()
+  call test_paper_exact("fpm")
+  call test_paper_exact("ifpm")
+  call test_random_2d_fpm()
+  call test_particle_accessors()
+  call test_params()
+  call test_einval_unknown_kernel()
+  call test_edom_nan_position()
+  call test_ebadlen_dim_mismatch()
+  call test_estate_apply_before_init()
+  call test_esing_strict()
+  call test_enomem()
+  call test_wrapper_size_errors()
+  call test_strerror()
+
+  previous_handler = ifpm_set_error_handler(previous_handler)
+  call check(c_associated(previous_handler, c_funloc(record_error)), &
+    "ifpm_set_error_handler returns the handler it replaces")
+  call case_done("error_handler_restore")
+
+  if (failures > 0) then
+    print '(i0, " case(s) failed")', failures
+    stop 1
+  end if
+
+contains
+
+  subroutine check_handler_install(previous)
+    type(c_funptr), intent(in) :: previous
+
+    call check(.not. c_associated(previous), "no error handler by default")
+    call case_done("error_handler_install")
+  end subroutine check_handler_install
+
+  ! A particle set of the paper's ten points with its Voronoi volumes.
+  function paper_particles() result(p)
+    type(c_ptr) :: p
+
+    p = ifpm_particles_from_f(paper_x)
+    call check(c_associated(p), "ifpm_particles_from_f: " // ifpm_last_error_f())
+    call check(ifpm_particles_volumes_voronoi1d(p, 0.0_c_double, 10.0_c_double) &
+      == IFPM_SUCCESS, "voronoi1d: " // ifpm_last_error_f())
+  end function paper_particles
+
+  ! An initialised approximator of the given method on p (cubic spline, h = 1 in dim D).
+  function planned(method, dim, h, p) result(a)
+    character(len=*), intent(in) :: method
+    integer, intent(in) :: dim
+    real(c_double), intent(in) :: h
+    type(c_ptr), intent(in) :: p
+    type(c_ptr) :: a, k
+
+    k = ifpm_kernel_alloc_f("cubic_spline", dim, h)
+    call check(c_associated(k), "ifpm_kernel_alloc_f: " // ifpm_last_error_f())
+    a = ifpm_approx_alloc_f(method, dim, k)
+    call ifpm_kernel_free(k)  ! the approximator keeps its own copy
+    call check(c_associated(a), "ifpm_approx_alloc_f: " // ifpm_last_error_f())
+    call check(ifpm_approx_init(a, p) == IFPM_SUCCESS, "init: " // ifpm_last_error_f())
+  end function planned
+
+  subroutine test_version()
+    character(len=64) :: expected
+    integer :: length, status
+
+    call get_command_argument(1, expected, length, status)
+    call check(status == 0 .and. length > 0, "the expected version is argument 1")
+    call check(ifpm_version_f() == trim(expected), &
+      "ifpm_version() is '" // ifpm_version_f() // "', expected '" // trim(expected) // "'")
+    call case_done("version")
+  end subroutine test_version
+
+  subroutine test_type_objects()
+    type(c_ptr) :: k, a
+
+    call check(c_associated(ifpm_kernel_cubic_spline, &
+      ifpm_kernel_type_by_name("cubic_spline" // c_null_char)), "cubic_spline")
+    call check(c_associated(ifpm_kernel_quintic_spline, &
+      ifpm_kernel_type_by_name("quintic_spline" // c_null_char)), "quintic_spline")
+    call check(c_associated(ifpm_kernel_wendland_c2, &
+      ifpm_kernel_type_by_name("wendland_c2" // c_null_char)), "wendland_c2")
+    call check(c_associated(ifpm_kernel_gaussian, &
+      ifpm_kernel_type_by_name("gaussian" // c_null_char)), "gaussian")
+    call check(c_associated(ifpm_approx_sph, ifpm_approx_type_by_name("sph" // c_null_char)), &
+      "sph")
+    call check(c_associated(ifpm_approx_fpm, ifpm_approx_type_by_name("fpm" // c_null_char)), &
+      "fpm")
+    call check(c_associated(ifpm_approx_ifpm, ifpm_approx_type_by_name("ifpm" // c_null_char)), &
+      "ifpm")
+    call check(.not. c_associated(ifpm_kernel_gaussian, ifpm_kernel_wendland_c2), &
+      "distinct kernel types")
+
+    k = ifpm_kernel_alloc(ifpm_kernel_quintic_spline, 2_c_size_t, 0.5_c_double)
+    call check(ifpm_c_string(ifpm_kernel_name(k)) == "quintic_spline", "ifpm_kernel_name")
+    a = ifpm_approx_alloc(ifpm_approx_fpm, 2_c_size_t, k)
+    call check(ifpm_c_string(ifpm_approx_name(a)) == "fpm", "ifpm_approx_name")
+    call check(ifpm_c_string(ifpm_approx_name(c_null_ptr)) == "", "ifpm_approx_name(NULL)")
+    call ifpm_approx_free(a)
+    call ifpm_kernel_free(k)
+    call case_done("type_objects")
+  end subroutine test_type_objects
+
+  ! Cubic spline in 1D, h = 2, at r = 1 (q = 0.5), against its formula (PAPER.md).
+  subroutine test_kernel_eval()
+    real(c_double), parameter :: h = 2, r(1) = [1.0_c_double], q = 0.5_c_double
+    real(c_double), parameter :: norm = 2 / (3 * h)
+    real(c_double) :: w, w_alone
+    real(c_double), target :: grad(1)
+    type(c_ptr) :: k
+
+    k = ifpm_kernel_alloc(ifpm_kernel_cubic_spline, 1_c_size_t, h)
+    call check(ifpm_kernel_dim(k) == 1, "ifpm_kernel_dim")
+    call check_near([ifpm_kernel_h(k), ifpm_kernel_support(k)], [h, 2 * h], 0.0_c_double, &
+      "h and support")
+    call check(ifpm_kernel_eval(k, r, w, c_loc(grad)) == IFPM_SUCCESS, "eval with gradient")
+    call check_near([w], [norm * (1 - 1.5_c_double * q**2 + 0.75_c_double * q**3)], &
+      1e-15_c_double, "W")
+    call check_near(grad, [norm * (-3 * q + 2.25_c_double * q**2) / h], 1e-15_c_double, "dW/dr")
+    call check(ifpm_kernel_eval(k, r, w_alone, c_null_ptr) == IFPM_SUCCESS, "eval, grad NULL")
+    call check_near([w_alone], [w], 0.0_c_double, "W without gradient")
+    call check(ifpm_kernel_eval(k, [ieee_value(h, ieee_quiet_nan)], w, c_null_ptr) &
+      == IFPM_EDOM, "eval at NaN is IFPM_EDOM")
+    call ifpm_kernel_free(k)
+    call case_done("kernel_eval")
+  end subroutine test_kernel_eval
+
+  subroutine test_paper_sph()
+    type(c_ptr) :: p, a
+    real(c_double) :: value(10), ones(10)
+    integer(c_int) :: rc
+
+    ones = 1
+    p = paper_particles()
+    a = planned("sph", 1, 1.0_c_double, p)
+    call ifpm_apply_f(a, ones, value=value, rc=rc)
+    call check(rc == IFPM_SUCCESS, "apply f = 1: " // ifpm_last_error_f())
+    call check_near(value, sph_of_one, four_decimals, "Table 1 SPH, f = 1")
+    call ifpm_apply_f(a, paper_x, value=value, rc=rc)
+    call check(rc == IFPM_SUCCESS, "apply f = x: " // ifpm_last_error_f())
+    call check_near(value, sph_of_x, four_decimals, "Table 2 SPH, f = x")
+    call ifpm_approx_free(a)
+    call ifpm_particles_free(p)
+    call case_done("paper_tables_sph")
+  end subroutine test_paper_sph
+
+  ! FPM and IFPM reproduce f = 1 (value 1, gradient 0) and f = x (value x, gradient 1).
+  subroutine test_paper_exact(method)
+    character(len=*), intent(in) :: method
+    type(c_ptr) :: p, a
+    real(c_double) :: value(10), grad(1, 10), ones(10)
+    integer(c_int) :: rc
+
+    ones = 1
+    p = paper_particles()
+    a = planned(method, 1, 1.0_c_double, p)
+    call ifpm_apply_f(a, ones, value, grad, rc)
+    call check(rc == IFPM_SUCCESS, "apply f = 1: " // ifpm_last_error_f())
+    call check_near(value, ones, rounding_1d, method // " f = 1, value")
+    call check_near(grad(1, :), 0 * ones, rounding_1d, method // " f = 1, gradient")
+    call ifpm_apply_f(a, paper_x, value, grad, rc)
+    call check(rc == IFPM_SUCCESS, "apply f = x: " // ifpm_last_error_f())
+    call check_near(value, paper_x, rounding_1d, method // " f = x, value")
+    call check_near(grad(1, :), ones, rounding_1d, method // " f = x, gradient")
+    call check(ifpm_approx_count_flagged(a) == 0, "no particle flagged")
+    call ifpm_approx_free(a)
+    call ifpm_particles_free(p)
+    call case_done("paper_tables_" // method)
+  end subroutine test_paper_exact
+
+  ! FPM on 300 seeded random points of [0, 1]^2 reproduces f = 1 + 2x - 3y. The raw call with
+  ! c_loc writes grad point-major, which is a Fortran (2, n) array: grad(1, i) = 2,
+  ! grad(2, i) = -3; the transposed layout would fail.
+  subroutine test_random_2d_fpm()
+    integer, parameter :: n = 300
+    real(c_double) :: x(2, n), f(n), cond(n)
+    real(c_double), target :: value(n), grad(2, n)
+    real(c_double) :: wrapped_value(n), wrapped_grad(2, n)
+    integer(c_int) :: flags(n), rc
+    integer(c_int64_t) :: seed
+    type(c_ptr) :: p, a
+    integer :: i
+
+    seed = 20240601
+    do i = 1, n
+      x(1, i) = next_uniform(seed)
+      x(2, i) = next_uniform(seed)
+    end do
+    f = 1 + 2 * x(1, :) - 3 * x(2, :)
+    p = ifpm_particles_from_f(x)
+    call check(ifpm_particles_size(p) == n, "ifpm_particles_size")
+    call check(ifpm_particles_dim(p) == 2, "ifpm_particles_dim")
+    call check(ifpm_particles_volumes_uniform(p, 1.0_c_double / n) == IFPM_SUCCESS, "volumes")
+    ! h = 2 mean spacings: about 40 neighbours each, so no local system is degenerate.
+    a = planned("fpm", 2, 2 / sqrt(real(n, c_double)), p)
+
+    call check(ifpm_approx_apply(a, f, c_loc(value), c_loc(grad)) == IFPM_SUCCESS, &
+      "raw apply: " // ifpm_last_error_f())
+    call check_near(value, f, rounding_2d, "value")
+    call check_near(grad(1, :), [(2.0_c_double, i = 1, n)], rounding_2d, "grad(1, :) = df/dx")
+    call check_near(grad(2, :), [(-3.0_c_double, i = 1, n)], rounding_2d, "grad(2, :) = df/dy")
+
+    call ifpm_apply_f(a, f, wrapped_value, wrapped_grad, rc)
+    call check(rc == IFPM_SUCCESS, "ifpm_apply_f: " // ifpm_last_error_f())
+    call check_near(wrapped_value, value, 0.0_c_double, "ifpm_apply_f value = raw value")
+    call check_near(reshape(wrapped_grad, [2 * n]), reshape(grad, [2 * n]), 0.0_c_double, &
+      "ifpm_apply_f grad = raw grad")
+
+    call ifpm_diagnostics_f(a, cond, flags, rc)
+    call check(rc == IFPM_SUCCESS, "ifpm_diagnostics_f: " // ifpm_last_error_f())
+    call check(all(flags == IFPM_FLAG_OK), "no particle flagged")
+    call check(ifpm_approx_count_flagged(a) == 0, "ifpm_approx_count_flagged")
+    call check(all(cond >= 1 .and. cond < 1e8_c_double), "1 <= cond < COND_MAX")
+    call check(ifpm_approx_size(a) == n, "ifpm_approx_size")
+    call check(ifpm_approx_stencil_entries(a) > n, "ifpm_approx_stencil_entries")
+    call ifpm_approx_free(a)
+    call ifpm_particles_free(p)
+    call case_done("random_2d_fpm_linear_field")
+  end subroutine test_random_2d_fpm
+
+  ! Park and Miller's minimal standard generator: the same points with every compiler.
+  function next_uniform(seed) result(u)
+    integer(c_int64_t), intent(inout) :: seed
+    real(c_double) :: u
+
+    seed = modulo(16807_c_int64_t * seed, 2147483647_c_int64_t)
+    u = real(seed, c_double) / 2147483647.0_c_double
+  end function next_uniform
+
+  ! The set's own arrays, read through c_f_pointer, are the positions given and the Voronoi
+  ! lengths of the paper (V_1 = (x_1 + x_2)/2, V_10 = 10 - (x_9 + x_10)/2).
+  subroutine test_particle_accessors()
+    type(c_ptr) :: p
+    real(c_double), pointer :: positions(:, :), volumes(:)
+
+    p = paper_particles()
+    call c_f_pointer(ifpm_particles_positions(p), positions, [1, 10])
+    call c_f_pointer(ifpm_particles_volumes(p), volumes, [10])
+    call check_near(positions(1, :), paper_x, 0.0_c_double, "positions")
+    call check_near([volumes(1), volumes(10)], [(paper_x(1) + paper_x(2)) / 2, &
+      10 - (paper_x(9) + paper_x(10)) / 2], 1e-15_c_double, "Voronoi volumes")
+    call ifpm_particles_free(p)
+    call check(.not. c_associated(ifpm_particles_positions(c_null_ptr)), "positions(NULL)")
+    call case_done("particle_accessors")
+  end subroutine test_particle_accessors
+
+  subroutine test_params()
+    type(c_ptr) :: a
+    real(c_double) :: value
+
+    a = ifpm_approx_alloc(ifpm_approx_ifpm, 1_c_size_t, c_null_ptr)
+    call check(ifpm_approx_get_param(a, IFPM_PARAM_COND_MAX, value) == IFPM_SUCCESS, "get")
+    call check_near([value], [1e8_c_double], 0.0_c_double, "default COND_MAX")
+    call check(ifpm_approx_set_param(a, IFPM_PARAM_COND_MAX, 1e6_c_double) == IFPM_SUCCESS, &
+      "set COND_MAX")
+    call check(ifpm_approx_get_param(a, IFPM_PARAM_COND_MAX, value) == IFPM_SUCCESS, "get")
+    call check_near([value], [1e6_c_double], 0.0_c_double, "COND_MAX set")
+    call check(ifpm_approx_set_param(a, IFPM_PARAM_STRICT, 2.0_c_double) == IFPM_EINVAL, &
+      "STRICT = 2 is IFPM_EINVAL")
+    call check_text(ifpm_last_error_f(), "STRICT", "the message names the parameter")
+    call check(ifpm_approx_set_param(a, 99_c_int, 1.0_c_double) == IFPM_EINVAL, &
+      "unknown key is IFPM_EINVAL")
+    call ifpm_approx_free(a)
+    call case_done("params")
+  end subroutine test_params
+
+  subroutine test_einval_unknown_kernel()
+    type(c_ptr) :: kernel_type
+
+    handler_code = -1
+    kernel_type = ifpm_kernel_type_by_name("no_such_kernel" // c_null_char)
+    call check(.not. c_associated(kernel_type), "unknown name gives c_null_ptr")
+    call check(handler_code == IFPM_EINVAL, "the handler saw IFPM_EINVAL")
+    call check_text(ifpm_last_error_f(), "no_such_kernel", "ifpm_last_error")
+    call check(handler_reason == ifpm_last_error_f(), "handler reason = ifpm_last_error")
+    call check(.not. c_associated(ifpm_kernel_alloc_f("no_such_kernel", 1, 1.0_c_double)), &
+      "ifpm_kernel_alloc_f with an unknown name gives c_null_ptr")
+    call check(.not. c_associated(ifpm_particles_alloc(4_c_size_t, 10_c_size_t)), "dim 4")
+    call check(handler_code == IFPM_EINVAL, "dim 4 is IFPM_EINVAL")
+    call check_text(ifpm_last_error_f(), "dim", "the message names dim")
+    call case_done("einval")
+  end subroutine test_einval_unknown_kernel
+
+  ! A NaN coordinate: particle 4 (index 3 from 0), coordinate y (1 from 0) of a 2D set.
+  subroutine test_edom_nan_position()
+    real(c_double) :: x(2, 5)
+    type(c_ptr) :: p
+
+    x = 1
+    x(2, 4) = ieee_value(1.0_c_double, ieee_quiet_nan)
+    p = ifpm_particles_alloc(2_c_size_t, 5_c_size_t)
+    call check(ifpm_particles_set_positions(p, x) == IFPM_EDOM, "NaN position is IFPM_EDOM")
+    ! The message names x and the entry as dim*i+d, x[2*3+1] (i and d from 0).
+    call check_text(ifpm_last_error_f(), "ifpm_particles_set_positions: x[2*3+1] is NaN", &
+      "the message names x and the index")
+    call check(ifpm_particles_volumes_uniform(p, -1.0_c_double) == IFPM_EDOM, &
+      "negative volume is IFPM_EDOM")
+    call ifpm_particles_free(p)
+    call check(.not. c_associated(ifpm_particles_from_f(x)), "ifpm_particles_from_f refuses NaN")
+    call case_done("edom")
+  end subroutine test_edom_nan_position
+
+  subroutine test_ebadlen_dim_mismatch()
+    type(c_ptr) :: k, a, p
+
+    handler_code = -1
+    k = ifpm_kernel_alloc(ifpm_kernel_cubic_spline, 1_c_size_t, 1.0_c_double)
+    a = ifpm_approx_alloc(ifpm_approx_fpm, 2_c_size_t, k)
+    call check(.not. c_associated(a), "1D kernel, 2D approximator gives c_null_ptr")
+    call check(handler_code == IFPM_EBADLEN, "the handler saw IFPM_EBADLEN")
+    call check_text(ifpm_last_error_f(), "kernel", "the message names the kernel")
+    a = ifpm_approx_alloc(ifpm_approx_fpm, 1_c_size_t, k)
+    p = ifpm_particles_alloc(2_c_size_t, 4_c_size_t)
+    call check(ifpm_approx_init(a, p) == IFPM_EBADLEN, "2D particles, 1D approximator")
+    call ifpm_particles_free(p)
+    call ifpm_approx_free(a)
+    call ifpm_kernel_free(k)
+    call case_done("ebadlen")
+  end subroutine test_ebadlen_dim_mismatch
+
+  subroutine test_estate_apply_before_init()
+    type(c_ptr) :: a
+    real(c_double), target :: value(3)
+    real(c_double) :: cond(3)
+    integer(c_int) :: rc
+
+    a = ifpm_approx_alloc(ifpm_approx_ifpm, 1_c_size_t, c_null_ptr)
+    call check(ifpm_approx_apply(a, [1.0_c_double, 2.0_c_double, 3.0_c_double], c_loc(value), &
+      c_null_ptr) == IFPM_ESTATE, "raw apply before init is IFPM_ESTATE")
+    call check_text(ifpm_last_error_f(), "before", "the message says why")
+    call ifpm_apply_f(a, [1.0_c_double, 2.0_c_double, 3.0_c_double], value=value, rc=rc)
+    call check(rc == IFPM_ESTATE, "ifpm_apply_f before init is IFPM_ESTATE")
+    call ifpm_diagnostics_f(a, cond=cond, rc=rc)
+    call check(rc == IFPM_ESTATE, "ifpm_diagnostics_f before init is IFPM_ESTATE")
+    call ifpm_approx_free(a)
+    call case_done("estate")
+  end subroutine test_estate_apply_before_init
+
+  ! Two particles 10 apart with h = 1: neither sees the other, FPM's moment matrix is singular.
+  subroutine test_esing_strict()
+    type(c_ptr) :: p, k, a
+    integer(c_int) :: flags(2), rc
+
+    p = ifpm_particles_from_f([0.0_c_double, 10.0_c_double])
+    k = ifpm_kernel_alloc(ifpm_kernel_cubic_spline, 1_c_size_t, 1.0_c_double)
+    a = ifpm_approx_alloc(ifpm_approx_fpm, 1_c_size_t, k)
+    call check(ifpm_approx_set_param(a, IFPM_PARAM_STRICT, 1.0_c_double) == IFPM_SUCCESS, &
+      "strict")
+    call check(ifpm_approx_init(a, p) == IFPM_ESING, "strict init is IFPM_ESING")
+    call check(len(ifpm_last_error_f()) > 0, "with a message")
+    ! Without strict mode the plan falls back, and says so.
+    call check(ifpm_approx_set_param(a, IFPM_PARAM_STRICT, 0.0_c_double) == IFPM_SUCCESS, &
+      "not strict")
+    call check(ifpm_approx_init(a, p) == IFPM_SUCCESS, "init falls back")
+    call ifpm_diagnostics_f(a, flags=flags, rc=rc)
+    call check(rc == IFPM_SUCCESS .and. all(iand(flags, IFPM_FLAG_ISOLATED) /= 0), &
+      "both particles flagged IFPM_FLAG_ISOLATED")
+    call check(ifpm_approx_count_flagged(a) == 2, "count_flagged")
+    call ifpm_approx_free(a)
+    call ifpm_kernel_free(k)
+    call ifpm_particles_free(p)
+    call case_done("esing")
+  end subroutine test_esing_strict
+
+  subroutine test_enomem()
+    handler_code = -1
+    call check(.not. c_associated(ifpm_particles_alloc(3_c_size_t, huge(0_c_size_t))), &
+      "a set too large gives c_null_ptr")
+    call check(handler_code == IFPM_ENOMEM, "the handler saw IFPM_ENOMEM")
+    call case_done("enomem")
+  end subroutine test_enomem
+
+  ! Sizes the library cannot see are checked by the wrappers; their message is the last error
+  ! until the library raises a newer one.
+  subroutine test_wrapper_size_errors()
+    type(c_ptr) :: p, a
+    real(c_double) :: short(9), value(10), grad(4, 10), cond(10)
+    integer(c_int) :: rc, flags(11)
+    integer :: i
+
+    p = paper_particles()
+    a = planned("ifpm", 1, 1.0_c_double, p)
+    value = -7
+    call ifpm_apply_f(a, paper_x, value=short, rc=rc)
+    call check(rc == IFPM_EBADLEN, "size(value) = 9 is IFPM_EBADLEN")
+    call check_text(ifpm_last_error_f(), "ifpm_apply_f: size(value) is 9, must be 10", &
+      "ifpm_last_error_f names the argument")
+    call ifpm_apply_f(a, short, value=value, rc=rc)
+    call check(rc == IFPM_EBADLEN, "size(f) = 9 is IFPM_EBADLEN")
+    call check_near(value, [(-7.0_c_double, i = 1, 10)], 0.0_c_double, &
+      "nothing written on failure")
+    call ifpm_apply_f(a, paper_x, grad=grad, rc=rc)
+    call check(rc == IFPM_EBADLEN, "size(grad, 1) = 4 is IFPM_EBADLEN")
+    call check_text(ifpm_last_error_f(), "size(grad, 1) is 4", "names grad")
+    call ifpm_diagnostics_f(a, cond, flags, rc)
+    call check(rc == IFPM_EBADLEN, "size(flags) = 11 is IFPM_EBADLEN")
+    call check_text(ifpm_last_error_f(), "size(flags) is 11", "names flags")
+    ! A success leaves the last error as it was; a newer library error replaces it.
+    call ifpm_apply_f(a, paper_x, value=value, rc=rc)
+    call check(rc == IFPM_SUCCESS, "valid sizes")
+    call check_text(ifpm_last_error_f(), "size(flags) is 11", "still the last error")
+    call check(ifpm_approx_set_param(a, IFPM_PARAM_ORDER, 2.0_c_double) == IFPM_EINVAL, "ORDER 2")
+    call check_text(ifpm_last_error_f(), "ORDER", "the library's newer message")
+    call ifpm_approx_free(a)
+    call ifpm_particles_free(p)
+    call case_done("wrapper_size_errors")
+  end subroutine test_wrapper_size_errors
+
+  subroutine test_strerror()
+    integer(c_int) :: code
+
+    do code = IFPM_EINVAL, IFPM_ESTATE
+      call check(ifpm_strerror_f(code) /= "unknown error", "every code has its own message")
+    end do
+    call check(ifpm_strerror_f(IFPM_SUCCESS) == "success", "IFPM_SUCCESS")
+    call check(ifpm_strerror_f(99_c_int) == "unknown error", "unknown code")
+    call case_done("strerror")
+  end subroutine test_strerror
+
+end program test_fortran

@@ -1,0 +1,44 @@
+#!/bin/sh
+# Installs the build into a temporary prefix and builds and runs one C, one Fortran and one
+# Python program against the installed copy only (pkg-config, the installed module source,
+# the installed package).
+set -eu
+build=$1 source=$2 python=$3
+stage=$(mktemp -d)
+trap 'rm -rf "$stage"' EXIT
+prefix=/opt/ifpm-install-test
+meson install -C "$build" --destdir "$stage" --no-rebuild --quiet
+root="$stage$prefix"
+pcdir=$(dirname "$(find "$root" -name ifpm.pc | head -n 1)")
+libdir=$(dirname "$(find "$root" -name 'libifpm.so.0' | head -n 1)")
+[ -f "$pcdir/ifpm.pc" ] && [ -f "$libdir/libifpm.so.0" ] || { echo "test_install: nothing installed"; exit 1; }
+export PKG_CONFIG_PATH="$pcdir" LD_LIBRARY_PATH="$libdir"
+
+echo "== C against the installed headers and ifpm.pc"
+cc -std=c11 -Wall -Werror "$source/examples/quickstart.c" -o "$stage/quickstart_c" \
+  $(pkg-config --define-prefix --cflags --libs ifpm)
+"$stage/quickstart_c" > "$stage/c.out"
+grep -q "0.3770   0.8977   1.0000" "$stage/c.out" || { cat "$stage/c.out"; exit 1; }
+
+if command -v gfortran >/dev/null 2>&1 && [ -f "$root/include/ifpm/fortran/ifpm.f90" ]; then
+  echo "== Fortran against the installed module source"
+  (cd "$stage" && gfortran -std=f2008 "$root/include/ifpm/fortran/ifpm.f90" "$source/examples/quickstart.f90" \
+    -L"$libdir" -lifpm -o quickstart_f)
+  "$stage/quickstart_f" > "$stage/f.out"
+  grep -q "0.8977" "$stage/f.out" || { cat "$stage/f.out"; exit 1; }
+else
+  echo "== Fortran skipped (no gfortran or no installed module)"
+fi
+
+package=$(find "$root" -type d -name ifpm -path '*python3*' | head -n 1)
+if [ -n "$package" ] && "$python" -c "import numpy" 2>/dev/null; then
+  echo "== Python against the installed package"
+  env -u IFPM_LIBRARY -u IFPM_BUILD_DIR PYTHONPATH="$(dirname "$package")" \
+    "$python" "$source/examples/quickstart.py" > "$stage/py.out"
+  grep -q "0.8977" "$stage/py.out" || { cat "$stage/py.out"; exit 1; }
+  env -u IFPM_LIBRARY PYTHONPATH="$(dirname "$package")" "$python" -c \
+    "import ifpm, sys; sys.exit(0 if ifpm.library_path.startswith('$stage') else 'loaded ' + ifpm.library_path)"
+else
+  echo "== Python skipped (package not installed or numpy missing)"
+fi
+echo "test_install: C, Fortran and Python programs ran against the installed copy"

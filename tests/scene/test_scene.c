@@ -1,0 +1,726 @@
+/* Scenes: the engine simulates only what the scene calls for (operator counts, time per step),
+ * the shipped scenes meet their measured errors, the operators converge at the orders
+ * doc/scenes.md states, malformed scenes are refused with file, line and key, overrides work.
+ *
+ * Every error bound below is at most about twice the value measured when the bound was set
+ * (release build, gcc 12, x86-64); the measured value is written next to it. */
+#define _POSIX_C_SOURCE 200809L
+
+#include <dirent.h>
+#include <math.h>
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+#include <cmocka.h>
+
+#include <ifpm/ifpm_errno.h>
+#include <ifpm/ifpm_scene.h>
+
+static const double pi = 3.14159265358979323846;
+
+#ifndef IFPM_SCENES_DIR
+#error "IFPM_SCENES_DIR must name examples/scenes"
+#endif
+
+/* cmocka 1.1.5 has no assert_double_equal. */
+#define IFPM_ASSERT_NEAR(a, b, tol) assert_near_impl((a), (b), (tol), #a, __FILE__, __LINE__)
+#define ASSERT_BELOW(value, bound) assert_below_impl((value), (bound), #value, __FILE__, __LINE__)
+#define ASSERT_ABOVE(value, bound) assert_above_impl((value), (bound), #value, __FILE__, __LINE__)
+#define ASSERT_OK(call) assert_ok_impl((call), #call, __FILE__, __LINE__)
+
+static void assert_near_impl(double a, double b, double tol, const char *what, const char *file, int line) {
+  if (!(fabs(a - b) <= tol)) {
+    print_error("%s = %.17g, expected %.17g within %.3g\n", what, a, b, tol);
+    _fail(file, line);
+  }
+}
+
+static void assert_below_impl(double value, double bound, const char *what, const char *file, int line) {
+  if (!(value < bound)) {
+    print_error("%s = %.6g, must be below %.6g\n", what, value, bound);
+    _fail(file, line);
+  }
+}
+
+static void assert_above_impl(double value, double bound, const char *what, const char *file, int line) {
+  if (!(value > bound)) {
+    print_error("%s = %.6g, must be above %.6g\n", what, value, bound);
+    _fail(file, line);
+  }
+}
+
+static void assert_ok_impl(int status, const char *what, const char *file, int line) {
+  if (status != IFPM_SUCCESS) {
+    print_error("%s returned %d: %s\n", what, status, ifpm_last_error());
+    _fail(file, line);
+  }
+}
+
+/* ---- helpers ---------------------------------------------------------------------------- */
+
+/* A shipped scene with its output files switched off, plus (key, value) overrides ending in NULL. */
+static ifpm_scene *shipped(const char *name, ...) {
+  char path[512];
+  snprintf(path, sizeof path, "%s/%s", IFPM_SCENES_DIR, name);
+  ifpm_scene *scene = ifpm_scene_load_file(path);
+  if (!scene) fail_msg("loading %s: %s", path, ifpm_last_error());
+  const char *keys[16] = {"output.vtk", "output.csv"}, *values[16] = {"", ""};
+  size_t count = 2;
+  va_list args;
+  va_start(args, name);
+  for (const char *key; count < 16 && (key = va_arg(args, const char *)) != NULL; ++count) {
+    keys[count] = key;
+    values[count] = va_arg(args, const char *);
+  }
+  va_end(args);
+  ASSERT_OK(ifpm_scene_set_many(scene, count, keys, values));
+  return scene;
+}
+
+struct errors {
+  double l2, linf, next_to_boundary;
+};
+
+static struct errors run_to_end(ifpm_scene *scene) {
+  struct errors e;
+  ASSERT_OK(ifpm_scene_run(scene, NULL, NULL));
+  ASSERT_OK(ifpm_scene_errors(scene, &e.l2, &e.linf, &e.next_to_boundary));
+  return e;
+}
+
+static size_t gradients(const ifpm_scene *scene, int effect) {
+  size_t count = 0;
+  ASSERT_OK(ifpm_scene_effect_stats(scene, effect, &count, NULL, NULL));
+  return count;
+}
+
+static size_t laplacians(const ifpm_scene *scene, int effect) {
+  size_t count = 0;
+  ASSERT_OK(ifpm_scene_effect_stats(scene, effect, NULL, &count, NULL));
+  return count;
+}
+
+static size_t total_gradients(const ifpm_scene *scene) {
+  size_t total = 0;
+  for (int e = 0; e < IFPM_SCENE_EFFECT_COUNT; ++e) total += gradients(scene, e);
+  return total;
+}
+
+static size_t total_laplacians(const ifpm_scene *scene) {
+  size_t total = 0;
+  for (int e = 0; e < IFPM_SCENE_EFFECT_COUNT; ++e) total += laplacians(scene, e);
+  return total;
+}
+
+/* A small 2D scene on a 33 x 33 grid with the given [effects] lines. */
+static ifpm_scene *grid_scene(const char *method, const char *effects, const char *integrator) {
+  char text[1024];
+  snprintf(text, sizeof text,
+           "[scene]\ndim = 2\nmethod = %s\n"
+           "[particles]\nlayout = grid\nn = 33 33\nlo = 0 0\nhi = 1 1\n"
+           "[field]\ninitial = sin(pi*x) * sin(pi*y)\n"
+           "[effects]\n%s\n"
+           "[time]\nt_end = 0.01\ndt = 0.0001\nintegrator = %s\n",
+           method, effects, integrator);
+  ifpm_scene *scene = ifpm_scene_load_string(text, "counts.ini");
+  if (!scene) fail_msg("%s", ifpm_last_error());
+  return scene;
+}
+
+static void step_times(ifpm_scene *scene, size_t steps) {
+  for (size_t k = 0; k < steps; ++k) ASSERT_OK(ifpm_scene_step(scene));
+}
+
+/* ---- only the effects the scene calls for ----------------------------------------------- */
+
+static void advection_only_computes_no_laplacian(void **state) {
+  (void)state;
+  ifpm_scene *scene = grid_scene("fpm", "advection = 1 0.5", "rk4");
+  step_times(scene, 5);
+  assert_int_equal(ifpm_scene_has_effect(scene, IFPM_SCENE_DIFFUSION), 0);
+  assert_int_equal(total_laplacians(scene), 0);
+  assert_int_equal(gradients(scene, IFPM_SCENE_ADVECTION), 5 * 4); /* one per RK4 stage */
+  assert_int_equal(total_gradients(scene), 5 * 4);
+  double diffusion_seconds = -1;
+  ASSERT_OK(ifpm_scene_effect_stats(scene, IFPM_SCENE_DIFFUSION, NULL, NULL, &diffusion_seconds));
+  IFPM_ASSERT_NEAR(diffusion_seconds, 0.0, 0.0);
+  ifpm_scene_free(scene);
+}
+
+static void reaction_and_source_compute_no_derivative(void **state) {
+  (void)state;
+  ifpm_scene *scene = grid_scene("fpm", "reaction = 2\nsource = x*y*t", "rk2");
+  step_times(scene, 7);
+  assert_int_equal(total_gradients(scene), 0);
+  assert_int_equal(total_laplacians(scene), 0);
+  double reaction_seconds = 0;
+  ASSERT_OK(ifpm_scene_effect_stats(scene, IFPM_SCENE_REACTION, NULL, NULL, &reaction_seconds));
+  ASSERT_ABOVE(reaction_seconds, 0.0);
+  ifpm_scene_free(scene);
+}
+
+/* FPM/IFPM: a Laplacian is 1 + dim gradient applications; SPH's Brookshaw Laplacian is none. */
+static void laplacian_counts_per_method_and_integrator(void **state) {
+  (void)state;
+  const struct {
+    const char *method, *integrator;
+    size_t stages;
+  } cases[] = {{"fpm", "euler", 1}, {"fpm", "rk2", 2}, {"ifpm", "rk4", 4}, {"sph", "rk4", 4}};
+  for (size_t c = 0; c < sizeof cases / sizeof cases[0]; ++c) {
+    ifpm_scene *scene = grid_scene(cases[c].method, "diffusion = 0.1", cases[c].integrator);
+    step_times(scene, 3);
+    const size_t laplacian_count = 3 * cases[c].stages;
+    const size_t per_laplacian = strcmp(cases[c].method, "sph") == 0 ? 0 : 1 + 2;
+    assert_int_equal(laplacians(scene, IFPM_SCENE_DIFFUSION), laplacian_count);
+    assert_int_equal(gradients(scene, IFPM_SCENE_DIFFUSION), laplacian_count * per_laplacian);
+    assert_int_equal(gradients(scene, IFPM_SCENE_ADVECTION), 0);
+    ifpm_scene_free(scene);
+  }
+}
+
+static double seconds_per_step(const char *effects) {
+  double best = INFINITY;
+  for (int repeat = 0; repeat < 3; ++repeat) { /* the fastest of three: the least disturbed */
+    ifpm_scene *scene = grid_scene("fpm", effects, "rk4");
+    ASSERT_OK(ifpm_scene_start(scene));
+    step_times(scene, 20);
+    const double per_step = ifpm_scene_step_seconds(scene) / 20;
+    if (per_step < best) best = per_step;
+    ifpm_scene_free(scene);
+  }
+  return best;
+}
+
+/* Measured (33 x 33 FPM, RK4, one thread, release): diffusion + advection 0.27 ms, advection
+ * only 0.070 ms, reaction only 0.0036 ms per step (4x and 20x less). Asserted: each drop is at
+ * least 1.5x, which also holds under the sanitizers (measured 8x and 24x there). */
+static void step_time_drops_with_the_effects_removed(void **state) {
+  (void)state;
+  const double both = seconds_per_step("diffusion = 0.1\nadvection = 1 0.5");
+  const double advection_only = seconds_per_step("advection = 1 0.5");
+  const double reaction_only = seconds_per_step("reaction = 2");
+  print_message("seconds per step: diffusion+advection %.3g, advection %.3g, reaction %.3g\n", both,
+                advection_only, reaction_only);
+  ASSERT_BELOW(1.5 * advection_only, both);
+  ASSERT_BELOW(1.5 * reaction_only, advection_only);
+}
+
+/* ---- the shipped scenes ----------------------------------------------------------------- */
+
+/* heat2d.ini run to its end with a method and n x n particles; each combination runs once. */
+static struct errors heat2d(const char *method, int n) {
+  static struct {
+    const char *method;
+    int n;
+    struct errors errors;
+  } done[8];
+  static size_t done_count;
+  for (size_t k = 0; k < done_count; ++k)
+    if (strcmp(done[k].method, method) == 0 && done[k].n == n) return done[k].errors;
+  char counts[32];
+  snprintf(counts, sizeof counts, "%d %d", n, n);
+  ifpm_scene *scene = shipped("heat2d.ini", "scene.method", method, "particles.n", counts, NULL);
+  const struct errors e = run_to_end(scene);
+  IFPM_ASSERT_NEAR(ifpm_scene_time(scene), 0.05, 1e-15);
+  ifpm_scene_free(scene);
+  assert_true(done_count < 8);
+  done[done_count].method = method, done[done_count].n = n, done[done_count].errors = e;
+  ++done_count;
+  return e;
+}
+
+static void shipped_heat2d_fpm_error(void **state) {
+  (void)state;
+  ifpm_scene *scene = shipped("heat2d.ini", NULL);
+  assert_string_equal(ifpm_scene_get(scene, "scene.method"), "fpm");
+  assert_string_equal(ifpm_scene_get(scene, "particles.n"), "33 33");
+  ifpm_scene_free(scene);
+  const struct errors e = heat2d("fpm", 33);
+  ASSERT_BELOW(e.l2, 8e-3);                 /* measured 4.018e-3 */
+  ASSERT_BELOW(e.linf, 1.6e-2);             /* measured 8.400e-3 */
+  ASSERT_BELOW(e.next_to_boundary, 1.1e-3); /* measured 5.681e-4 */
+}
+
+/* FPM beats SPH next to the boundary (measured 5.68e-4 against 7.30e-3, 12.8x). IFPM's
+ * div(grad) has growing modes (doc/scenes.md): the run blows up whatever dt. */
+static void shipped_heat2d_methods_compared(void **state) {
+  (void)state;
+  const struct errors e_sph = heat2d("sph", 33), e_fpm = heat2d("fpm", 33), e_ifpm = heat2d("ifpm", 33);
+  ASSERT_BELOW(e_sph.l2, 1.9e-2);                 /* measured 9.424e-3 */
+  ASSERT_BELOW(e_sph.next_to_boundary, 1.5e-2);   /* measured 7.297e-3 */
+  ASSERT_BELOW(6 * e_fpm.next_to_boundary, e_sph.next_to_boundary);
+  ASSERT_BELOW(e_fpm.l2, e_sph.l2);
+  ASSERT_ABOVE(e_ifpm.l2, 1e3);                   /* measured 1.1e33 */
+}
+
+static void shipped_advection1d_error(void **state) {
+  (void)state;
+  ifpm_scene *scene = shipped("advection1d.ini", NULL);
+  const struct errors e = run_to_end(scene);
+  ASSERT_BELOW(e.l2, 8.4e-3);   /* measured 4.197e-3 */
+  ASSERT_BELOW(e.linf, 4.4e-2); /* measured 2.228e-2 */
+  assert_int_equal(total_laplacians(scene), 0);
+  assert_int_equal(total_gradients(scene), 4 * ifpm_scene_total_steps(scene));
+  ifpm_scene_free(scene);
+
+  scene = shipped("advection1d.ini", "scene.method", "ifpm", NULL);
+  const struct errors e_ifpm = run_to_end(scene);
+  ASSERT_BELOW(e_ifpm.l2, 5.8e-3); /* measured 2.893e-3: central differences on the grid */
+  ifpm_scene_free(scene);
+}
+
+static void shipped_reaction_diffusion2d_error(void **state) {
+  (void)state;
+  ifpm_scene *scene = shipped("reaction_diffusion2d.ini", NULL);
+  const struct errors e = run_to_end(scene);
+  ASSERT_BELOW(e.l2, 3.3e-3);               /* measured 1.635e-3 */
+  ASSERT_BELOW(e.linf, 6.8e-3);             /* measured 3.413e-3 */
+  ASSERT_BELOW(e.next_to_boundary, 3.3e-4); /* measured 1.641e-4 */
+  assert_int_equal(ifpm_scene_has_effect(scene, IFPM_SCENE_ADVECTION), 0);
+  assert_int_equal(gradients(scene, IFPM_SCENE_ADVECTION), 0);
+  for (int effect = IFPM_SCENE_REACTION; effect <= IFPM_SCENE_BOUNDARY; ++effect)
+    assert_int_equal(ifpm_scene_has_effect(scene, effect), 1);
+  ifpm_scene_free(scene);
+}
+
+static void shipped_heat2d_random_error(void **state) {
+  (void)state;
+  ifpm_scene *scene = shipped("heat2d_random.ini", NULL);
+  const struct errors e = run_to_end(scene);
+  ASSERT_BELOW(e.l2, 7e-2);   /* measured 3.574e-2 */
+  ASSERT_BELOW(e.linf, 0.35); /* measured 0.1777 */
+  ifpm_scene_free(scene);
+}
+
+/* ---- convergence orders ----------------------------------------------------------------- */
+
+/* Max relative error of the scene's du/dt = lap(u) against the exact Laplacian of
+ * u = sin(pi x) sin(2 pi y) over the interior particles of an n x n grid. */
+static double interior_laplacian_error(const char *method, int n) {
+  char text[600];
+  snprintf(text, sizeof text,
+           "[scene]\ndim = 2\nmethod = %s\n[particles]\nlayout = grid\nn = %d %d\nlo = 0 0\nhi = 1 1\n"
+           "[field]\ninitial = sin(pi*x) * sin(2*pi*y)\n[effects]\ndiffusion = 1\n[time]\nt_end = 1\n",
+           method, n, n);
+  ifpm_scene *scene = ifpm_scene_load_string(text, "order.ini");
+  assert_non_null(scene);
+  ASSERT_OK(ifpm_scene_start(scene));
+  const size_t count = ifpm_scene_size(scene);
+  double *x = malloc(2 * count * sizeof *x), *dudt = malloc(count * sizeof *dudt);
+  unsigned *region = malloc(count * sizeof *region);
+  assert_non_null(x), assert_non_null(dudt), assert_non_null(region);
+  ASSERT_OK(ifpm_scene_get_positions(scene, x));
+  ASSERT_OK(ifpm_scene_rhs(scene, dudt));
+  ASSERT_OK(ifpm_scene_get_regions(scene, region));
+  const double scale = 5 * pi * pi; /* max |lap u| */
+  double worst = 0;
+  for (size_t i = 0; i < count; ++i) {
+    if (region[i] != IFPM_SCENE_REGION_INTERIOR) continue;
+    const double exact = -scale * sin(pi * x[2 * i]) * sin(2 * pi * x[2 * i + 1]);
+    worst = fmax(worst, fabs(dudt[i] - exact) / scale);
+  }
+  assert_int_equal(laplacians(scene, IFPM_SCENE_DIFFUSION), 1);
+  free(x), free(dudt), free(region);
+  ifpm_scene_free(scene);
+  return worst;
+}
+
+/* Interior order of the Laplacian between dx = 1/32 and 1/64: FPM 1.99 (2.116e-2 -> 5.332e-3),
+ * IFPM 1.00 (0.1173 -> 0.0588, its one-sided axis), SPH 0.46 (1.449e-2 -> 1.053e-2: Brookshaw
+ * with h = 1.2 dx does not converge). */
+static void laplacian_orders(void **state) {
+  (void)state;
+  const char *methods[] = {"fpm", "ifpm", "sph"};
+  const double low[] = {1.8, 0.85, 0.2}, high[] = {2.2, 1.15, 0.7};
+  for (int m = 0; m < 3; ++m) {
+    const double coarse = interior_laplacian_error(methods[m], 33), fine = interior_laplacian_error(methods[m], 65);
+    const double order = log2(coarse / fine);
+    print_message("%s: interior Laplacian error %.4g -> %.4g, order %.2f\n", methods[m], coarse, fine, order);
+    ASSERT_ABOVE(order, low[m]);
+    ASSERT_BELOW(order, high[m]);
+  }
+}
+
+/* heat2d's solution from dx = 1/16 to 1/32: FPM l2 1.543e-2 -> 4.018e-3, order 1.94;
+ * SPH 1.590e-2 -> 9.424e-3, order 0.75. */
+static void shipped_heat2d_solution_orders(void **state) {
+  (void)state;
+  const double fpm_order = log2(heat2d("fpm", 17).l2 / heat2d("fpm", 33).l2);
+  const double sph_order = log2(heat2d("sph", 17).l2 / heat2d("sph", 33).l2);
+  print_message("heat2d solution order: fpm %.2f, sph %.2f\n", fpm_order, sph_order);
+  ASSERT_ABOVE(fpm_order, 1.75);
+  ASSERT_BELOW(fpm_order, 2.15);
+  ASSERT_ABOVE(sph_order, 0.4);
+  ASSERT_BELOW(sph_order, 1.1);
+}
+
+/* Zero flux at both ends: u = exp(-pi^2 t) cos(pi x). The one-sided imposition is first order:
+ * FPM l2 4.197e-2 (dx = 1/16) -> 2.024e-2 (dx = 1/32), order 1.05. */
+static void neumann_first_order(void **state) {
+  (void)state;
+  const char *text =
+      "[scene]\ndim = 1\nmethod = fpm\n[particles]\nlayout = grid\nn = 17\nlo = 0\nhi = 1\n"
+      "[field]\ninitial = cos(pi*x)\n[effects]\ndiffusion = 1\n[boundary]\nneumann = 0\n"
+      "[time]\nt_end = 0.1\n[output]\nexact = exp(-pi^2*t) * cos(pi*x)\n";
+  ifpm_scene *coarse = ifpm_scene_load_string(text, "neumann.ini");
+  ifpm_scene *fine = ifpm_scene_load_string(text, "neumann.ini");
+  assert_non_null(coarse), assert_non_null(fine);
+  ASSERT_OK(ifpm_scene_set(fine, "particles.n", "33"));
+  const double e_coarse = run_to_end(coarse).l2, e_fine = run_to_end(fine).l2;
+  ASSERT_BELOW(e_fine, 4e-2); /* measured 2.024e-2 */
+  const double order = log2(e_coarse / e_fine);
+  ASSERT_ABOVE(order, 0.85);
+  ASSERT_BELOW(order, 1.3);
+  ifpm_scene_free(coarse), ifpm_scene_free(fine);
+}
+
+/* ---- malformed scenes ------------------------------------------------------------------- */
+
+static const char *valid_scene =
+    "[scene]\n"                 /* 1 */
+    "dim = 2\n"                 /* 2 */
+    "method = fpm\n"            /* 3 */
+    "[particles]\n"             /* 4 */
+    "layout = grid\n"           /* 5 */
+    "n = 9 9\n"                 /* 6 */
+    "lo = 0 0\n"                /* 7 */
+    "hi = 1 1\n"                /* 8 */
+    "[field]\n"                 /* 9 */
+    "initial = sin(pi*x)\n"     /* 10 */
+    "[effects]\n"               /* 11 */
+    "diffusion = 1\n"           /* 12 */
+    "[time]\n"                  /* 13 */
+    "t_end = 0.01\n";           /* 14 */
+
+/* The valid scene with line `line` replaced by `replacement` ("" deletes it, a text ending
+ * in '\n' may add lines). */
+static ifpm_scene *load_edited(int line, const char *replacement) {
+  char text[2048] = "";
+  const char *cursor = valid_scene;
+  for (int number = 1; *cursor; ++number) {
+    const char *end = strchr(cursor, '\n');
+    if (number == line)
+      strcat(text, replacement);
+    else
+      strncat(text, cursor, (size_t)(end - cursor + 1));
+    cursor = end + 1;
+  }
+  return ifpm_scene_load_string(text, "bad.ini");
+}
+
+static void assert_refused(int line, const char *replacement, const char *expected) {
+  ifpm_scene *scene = load_edited(line, replacement);
+  if (scene) {
+    ifpm_scene_free(scene);
+    fail_msg("line %d = '%s' was accepted", line, replacement);
+  }
+  if (strstr(ifpm_last_error(), expected) == NULL)
+    fail_msg("message '%s' does not contain '%s'", ifpm_last_error(), expected);
+}
+
+static void malformed_scenes_are_refused(void **state) {
+  (void)state;
+  ifpm_scene *scene = load_edited(0, "");
+  assert_non_null(scene); /* the unedited scene is valid */
+  ifpm_scene_free(scene);
+
+  assert_refused(12, "difusion = 1\n", "bad.ini:12: [effects] difusion: unknown key");
+  assert_refused(11, "[efects]\n", "bad.ini:11: [efects]: unknown section");
+  assert_refused(12, "diffusion = 1.0.5\n", "bad.ini:12: [effects] diffusion: '1.0.5' is not a number");
+  assert_refused(14, "t_end = fast\n", "bad.ini:14: [time] t_end: 'fast' is not a number");
+  assert_refused(10, "initial = sin(pi*x\n", "bad.ini:10: [field] initial: bad expression 'sin(pi*x'");
+  assert_refused(10, "initial = w*x\n", "bad.ini:10: [field] initial: bad expression 'w*x'");
+  assert_refused(14, "\n", "bad.ini:13: [time] t_end: required key is missing");
+  assert_refused(3, "\n", "bad.ini:1: [scene] method: required key is missing");
+  const char *no_time_section = strstr(valid_scene, "[time]");
+  char truncated[1024];
+  snprintf(truncated, sizeof truncated, "%.*s", (int)(no_time_section - valid_scene), valid_scene);
+  assert_null(ifpm_scene_load_string(truncated, "bad.ini"));
+  assert_non_null(
+      strstr(ifpm_last_error(), "bad.ini:12: [time] t_end: required key is missing (there is no [time] section)"));
+  assert_refused(6, "n = 9\n", "bad.ini:6: [particles] n: expected 2 whole numbers");
+  assert_refused(6, "n = 9 9.5\n", "bad.ini:6: [particles] n: '9.5' is not a whole number");
+  assert_refused(2, "dim = 4\n", "bad.ini:2: [scene] dim: must be 1, 2 or 3");
+  assert_refused(3, "method = fem\n", "bad.ini:3: [scene] method: unknown method 'fem' (sph, fpm, ifpm)");
+  assert_refused(12, "diffusion = 1\ndiffusion = 2\n",
+                 "bad.ini:13: [effects] diffusion: given twice (first on line 12)");
+  assert_refused(12, "\n", "bad.ini:11: [effects]: no effect given");
+  assert_refused(12, "diffusion 1\n", "bad.ini:12: syntax error");
+  assert_refused(8, "hi = 1 0\n", "bad.ini:8: [particles] hi: hi[1] = 0 is not above lo[1] = 0");
+  assert_refused(12, "diffusion = -1\n", "bad.ini:12: [effects] diffusion: must be >= 0");
+  assert_refused(12, "advection = 1\n", "bad.ini:12: [effects] advection: expected 2 numbers");
+  assert_refused(12, "diffusion = 1\n[boundary]\ndirichlet = 0\nneumann = 0\n",
+                 "bad.ini:15: [boundary] neumann: give either dirichlet or neumann, not both");
+  assert_refused(10, "initial = sin(pi*z)\n",
+                 "bad.ini:10: [field] initial: 'sin(pi*z)' uses z, but the scene has dim = 2");
+  assert_refused(1, "dim = 2\n[scene]\n", "bad.ini:1: dim: key outside any [section]");
+
+  assert_null(ifpm_scene_load_file(IFPM_SCENES_DIR "/no_such_scene.ini"));
+  assert_non_null(strstr(ifpm_last_error(), "no_such_scene.ini"));
+}
+
+/* ---- overrides -------------------------------------------------------------------------- */
+
+static void overrides(void **state) {
+  (void)state;
+  ifpm_scene *scene = load_edited(0, "");
+  assert_non_null(scene);
+  ASSERT_OK(ifpm_scene_set(scene, "effects.diffusion", "0.5"));
+  assert_string_equal(ifpm_scene_get(scene, "effects.diffusion"), "0.5");
+  assert_string_equal(ifpm_scene_get(scene, "time.integrator"), "rk4"); /* a default */
+  assert_null(ifpm_scene_get(scene, "effects.advection"));
+
+  /* refused values name the key and leave the scene as it was */
+  assert_int_equal(ifpm_scene_set(scene, "effects.diffusion", "much"), IFPM_EINVAL);
+  assert_non_null(strstr(ifpm_last_error(), "bad.ini (override): [effects] diffusion: 'much' is not a number"));
+  assert_string_equal(ifpm_scene_get(scene, "effects.diffusion"), "0.5");
+  assert_int_equal(ifpm_scene_set(scene, "effects.difusion", "1"), IFPM_EINVAL);
+  assert_non_null(strstr(ifpm_last_error(), "unknown key 'effects.difusion'"));
+  assert_int_equal(ifpm_scene_set(scene, "scene.method", ""), IFPM_EINVAL); /* required */
+
+  /* an empty value removes an effect; keys that only make sense together go in one call */
+  ASSERT_OK(ifpm_scene_set(scene, "effects.advection", "1 0"));
+  ASSERT_OK(ifpm_scene_set(scene, "effects.diffusion", ""));
+  assert_int_equal(ifpm_scene_has_effect(scene, IFPM_SCENE_DIFFUSION), 0);
+  assert_int_equal(ifpm_scene_has_effect(scene, IFPM_SCENE_ADVECTION), 1);
+  assert_int_equal(ifpm_scene_set(scene, "particles.layout", "random"), IFPM_EINVAL); /* n = 9 9 */
+  const char *keys[] = {"particles.layout", "particles.n"}, *values[] = {"random", "100"};
+  ASSERT_OK(ifpm_scene_set_many(scene, 2, keys, values));
+  const char *bad_values[] = {"grid", "100"}; /* a grid needs two counts: nothing changes */
+  assert_int_equal(ifpm_scene_set_many(scene, 2, keys, bad_values), IFPM_EINVAL);
+  assert_string_equal(ifpm_scene_get(scene, "particles.layout"), "random");
+
+  ASSERT_OK(ifpm_scene_start(scene));
+  assert_int_equal(ifpm_scene_size(scene), 100);
+  assert_int_equal(ifpm_scene_set(scene, "effects.reaction", "1"), IFPM_ESTATE);
+  step_times(scene, 2);
+  assert_int_equal(total_laplacians(scene), 0);
+  ifpm_scene_free(scene);
+}
+
+/* ---- layouts, time step, API misuse ----------------------------------------------------- */
+
+static void random_layout_is_reproducible(void **state) {
+  (void)state;
+  const char *text = "[scene]\ndim = 2\nmethod = sph\n[particles]\nlayout = random\nn = 50\nlo = -1 2\nhi = 3 2.5\n"
+                     "seed = 7\n[field]\ninitial = 1\n[effects]\nreaction = 1\n[time]\nt_end = 1\n";
+  ifpm_scene *a = ifpm_scene_load_string(text, "r.ini"), *b = ifpm_scene_load_string(text, "r.ini");
+  ifpm_scene *c = ifpm_scene_load_string(text, "r.ini");
+  ASSERT_OK(ifpm_scene_set(c, "particles.seed", "8"));
+  ASSERT_OK(ifpm_scene_start(a)), ASSERT_OK(ifpm_scene_start(b)), ASSERT_OK(ifpm_scene_start(c));
+  double xa[100], xb[100], xc[100];
+  ASSERT_OK(ifpm_scene_get_positions(a, xa));
+  ASSERT_OK(ifpm_scene_get_positions(b, xb));
+  ASSERT_OK(ifpm_scene_get_positions(c, xc));
+  assert_memory_equal(xa, xb, sizeof xa);
+  assert_memory_not_equal(xa, xc, sizeof xa);
+  for (int i = 0; i < 50; ++i) {
+    assert_true(xa[2 * i] >= -1 && xa[2 * i] < 3);
+    assert_true(xa[2 * i + 1] >= 2 && xa[2 * i + 1] < 2.5);
+  }
+  ifpm_scene_free(a), ifpm_scene_free(b), ifpm_scene_free(c);
+}
+
+static void file_layout(void **state) {
+  (void)state;
+  char directory[] = "/tmp/ifpm-scene-test-XXXXXX";
+  assert_non_null(mkdtemp(directory));
+  char csv[600], bad_csv[600], text[1400];
+  snprintf(csv, sizeof csv, "%s/points.csv", directory);
+  snprintf(bad_csv, sizeof bad_csv, "%s/bad.csv", directory);
+  FILE *out = fopen(csv, "w");
+  assert_non_null(out);
+  fprintf(out, "x,y,volume\n0,0,0.25\n1,0,0.25\n# a comment\n0,1,0.25\n1,1,0.25\n0.5,0.5,0.5\n");
+  fclose(out);
+  out = fopen(bad_csv, "w");
+  assert_non_null(out);
+  fprintf(out, "x,y\n0,0\n1,zero\n");
+  fclose(out);
+  snprintf(text, sizeof text,
+           "[scene]\ndim = 2\nmethod = sph\n[particles]\nlayout = file\nfile = %s\n[field]\ninitial = x + y\n"
+           "[effects]\nreaction = 1\n[time]\nt_end = 1\n", csv);
+  ifpm_scene *scene = ifpm_scene_load_string(text, "file.ini");
+  if (!scene) fail_msg("%s", ifpm_last_error());
+  ASSERT_OK(ifpm_scene_start(scene));
+  assert_int_equal(ifpm_scene_size(scene), 5);
+  double x[10], u[5];
+  unsigned region[5];
+  ASSERT_OK(ifpm_scene_get_positions(scene, x));
+  ASSERT_OK(ifpm_scene_get_field(scene, u));
+  ASSERT_OK(ifpm_scene_get_regions(scene, region));
+  IFPM_ASSERT_NEAR(x[8], 0.5, 0.0);
+  IFPM_ASSERT_NEAR(u[4], 1.0, 1e-15);
+  assert_int_equal(region[0], IFPM_SCENE_REGION_BOUNDARY); /* a corner of the bounding box */
+  ifpm_scene_free(scene);
+
+  snprintf(text, sizeof text,
+           "[scene]\ndim = 2\nmethod = sph\n[particles]\nlayout = file\nfile = %s\n[field]\ninitial = 1\n"
+           "[effects]\nreaction = 1\n[time]\nt_end = 1\n", bad_csv);
+  assert_null(ifpm_scene_load_string(text, "file.ini"));
+  char expected[700];
+  snprintf(expected, sizeof expected, "file.ini:6: [particles] file: %s:3: '1,zero' is not a row of numbers", bad_csv);
+  if (!strstr(ifpm_last_error(), expected)) fail_msg("message '%s'", ifpm_last_error());
+  remove(csv), remove(bad_csv), rmdir(directory);
+}
+
+/* dt = auto on heat2d: 0.25 / (D (1/dx^2 + 1/dy^2)) = 1.2207e-4 with dx = 1/32, shortened to
+ * 410 equal steps of 0.05/410. An explicit dt is shortened the same way. */
+static void time_step(void **state) {
+  (void)state;
+  ifpm_scene *scene = shipped("heat2d.ini", NULL);
+  ASSERT_OK(ifpm_scene_start(scene));
+  assert_int_equal(ifpm_scene_total_steps(scene), 410);
+  IFPM_ASSERT_NEAR(ifpm_scene_dt(scene), 0.05 / 410, 1e-18);
+  ifpm_scene_free(scene);
+  scene = shipped("heat2d.ini", "time.dt", "0.01", NULL);
+  ASSERT_OK(ifpm_scene_start(scene));
+  assert_int_equal(ifpm_scene_total_steps(scene), 5);
+  ifpm_scene_free(scene);
+  scene = shipped("heat2d.ini", "time.dt", "0.003", NULL);
+  ASSERT_OK(ifpm_scene_start(scene));
+  assert_int_equal(ifpm_scene_total_steps(scene), 17);
+  IFPM_ASSERT_NEAR(ifpm_scene_dt(scene), 0.05 / 17, 1e-18);
+  ifpm_scene_free(scene);
+}
+
+/* An explicit step 80x the stable one: Euler amplifies the stiffest mode every step. */
+static void divergence_is_reported(void **state) {
+  (void)state;
+  ifpm_scene *scene = shipped("heat2d.ini", "time.dt", "0.01", "time.integrator", "euler", "time.t_end", "10",
+                              "scene.method", "sph", NULL);
+  const int status = ifpm_scene_run(scene, NULL, NULL);
+  assert_int_equal(status, IFPM_EDOM);
+  assert_non_null(strstr(ifpm_last_error(), "the time stepping diverged at t = "));
+  ifpm_scene_free(scene);
+}
+
+static int progress_calls;
+static void count_progress(size_t step, size_t total_steps, double t, void *user) {
+  (void)t;
+  assert_ptr_equal(user, &progress_calls);
+  assert_true(step >= 1 && step <= total_steps);
+  ++progress_calls;
+}
+
+static void api_misuse(void **state) {
+  (void)state;
+  double value[4];
+  assert_null(ifpm_scene_load_file(NULL));
+  assert_null(ifpm_scene_load_string(NULL, "x"));
+  ifpm_scene_free(NULL);
+  assert_int_equal(ifpm_scene_set(NULL, "effects.diffusion", "1"), IFPM_EINVAL);
+  assert_int_equal(ifpm_scene_step(NULL), IFPM_EINVAL);
+  assert_int_equal(ifpm_scene_size(NULL), 0);
+  assert_null(ifpm_scene_get(NULL, "scene.dim"));
+  assert_null(ifpm_scene_effect_name(17));
+
+  ifpm_scene *scene = load_edited(0, "");
+  assert_int_equal(ifpm_scene_get_field(scene, value), IFPM_ESTATE);
+  assert_int_equal(ifpm_scene_write_output(scene), IFPM_ESTATE);
+  assert_int_equal(ifpm_scene_errors(scene, value, NULL, NULL), IFPM_EINVAL); /* no exact */
+  assert_int_equal(ifpm_scene_effect_stats(scene, -1, NULL, NULL, NULL), IFPM_EINVAL);
+  assert_int_equal(ifpm_scene_set(scene, "scene.method", NULL), IFPM_EINVAL);
+  ASSERT_OK(ifpm_scene_set(scene, "time.dt", "0.001"));
+  progress_calls = 0;
+  ASSERT_OK(ifpm_scene_run(scene, count_progress, &progress_calls));
+  assert_int_equal(progress_calls, 10);
+  assert_int_equal(ifpm_scene_steps_taken(scene), 10);
+  IFPM_ASSERT_NEAR(ifpm_scene_time(scene), 0.01, 0.0);
+  assert_int_equal(ifpm_scene_get_field(scene, NULL), IFPM_EINVAL);
+  ifpm_scene_free(scene);
+}
+
+/* ---- output files ----------------------------------------------------------------------- */
+
+static int count_lines(const char *path) {
+  FILE *file = fopen(path, "r");
+  if (!file) return -1;
+  int lines = 0;
+  for (int c; (c = fgetc(file)) != EOF;) lines += c == '\n';
+  fclose(file);
+  return lines;
+}
+
+static void remove_tree(const char *path) {
+  DIR *directory = opendir(path);
+  if (!directory) {
+    remove(path);
+    return;
+  }
+  for (struct dirent *entry; (entry = readdir(directory)) != NULL;) {
+    if (strcmp(entry->d_name, ".") == 0 || strcmp(entry->d_name, "..") == 0) continue;
+    char child[1024];
+    snprintf(child, sizeof child, "%s/%s", path, entry->d_name);
+    remove_tree(child);
+  }
+  closedir(directory);
+  rmdir(path);
+}
+
+static void output_files(void **state) {
+  (void)state;
+  char directory[] = "/tmp/ifpm-scene-test-XXXXXX";
+  assert_non_null(mkdtemp(directory));
+  char vtk[600], csv[600], frame[700], index[700];
+  snprintf(vtk, sizeof vtk, "%s/frames/heat", directory); /* frames/ does not exist yet */
+  snprintf(csv, sizeof csv, "%s/tables/heat.csv", directory);
+  ifpm_scene *scene = shipped("heat2d.ini", "particles.n", "9 9", "time.dt", "0.005", "output.every", "4", NULL);
+  ASSERT_OK(ifpm_scene_set(scene, "output.vtk", vtk));
+  ASSERT_OK(ifpm_scene_set(scene, "output.csv", csv));
+  ASSERT_OK(ifpm_scene_run(scene, NULL, NULL)); /* 10 steps: rows at 0, 4, 8, 10 */
+  assert_int_equal(count_lines(csv), 1 + 4);
+  FILE *file = fopen(csv, "r");
+  char header[512];
+  assert_non_null(fgets(header, sizeof header, file));
+  fclose(file);
+  const char *required = "step,t,l2_error,linf_error,gradient_applications,laplacian_applications";
+  assert_true(strncmp(header, required, strlen(required)) == 0);
+  snprintf(frame, sizeof frame, "%s_000008.vtp", vtk);
+  snprintf(index, sizeof index, "%s.pvd", vtk);
+  assert_true(count_lines(frame) > 81);
+  assert_int_equal(count_lines(index), 4 + 5); /* four frames */
+  ifpm_scene_free(scene);
+  remove_tree(directory);
+}
+
+/* test_scene [--only PATTERN | --skip PATTERN]: the shipped scenes' full runs (shipped_*) are
+ * registered apart, so that the sanitizer run can leave them out. */
+int main(int argc, char **argv) {
+  if (argc == 3 && strcmp(argv[1], "--only") == 0)
+    cmocka_set_test_filter(argv[2]);
+  else if (argc == 3 && strcmp(argv[1], "--skip") == 0)
+    cmocka_set_skip_filter(argv[2]);
+  else if (argc != 1) {
+    fprintf(stderr, "usage: %s [--only PATTERN | --skip PATTERN]\n", argv[0]);
+    return 2;
+  }
+  const struct CMUnitTest tests[] = {
+      cmocka_unit_test(advection_only_computes_no_laplacian),
+      cmocka_unit_test(reaction_and_source_compute_no_derivative),
+      cmocka_unit_test(laplacian_counts_per_method_and_integrator),
+      cmocka_unit_test(step_time_drops_with_the_effects_removed),
+      cmocka_unit_test(shipped_heat2d_fpm_error),
+      cmocka_unit_test(shipped_heat2d_methods_compared),
+      cmocka_unit_test(shipped_advection1d_error),
+      cmocka_unit_test(shipped_reaction_diffusion2d_error),
+      cmocka_unit_test(shipped_heat2d_random_error),
+      cmocka_unit_test(laplacian_orders),
+      cmocka_unit_test(shipped_heat2d_solution_orders),
+      cmocka_unit_test(neumann_first_order),
+      cmocka_unit_test(malformed_scenes_are_refused),
+      cmocka_unit_test(overrides),
+      cmocka_unit_test(random_layout_is_reproducible),
+      cmocka_unit_test(file_layout),
+      cmocka_unit_test(time_step),
+      cmocka_unit_test(divergence_is_reported),
+      cmocka_unit_test(api_misuse),
+      cmocka_unit_test(output_files),
+  };
+  return cmocka_run_group_tests(tests, NULL, NULL);
+}
