@@ -6,9 +6,10 @@ set -eu
 build=$1 source=$2 python=$3
 stage=$(mktemp -d)
 trap 'rm -rf "$stage"' EXIT
-prefix=/opt/ifpm-install-test
 meson install -C "$build" --destdir "$stage" --no-rebuild --quiet
-root="$stage$prefix"
+header=$(find "$stage" -path '*/include/ifpm/ifpm.h' | head -n 1)
+[ -n "$header" ] || { echo "test_install: no header installed under $stage"; exit 1; }
+root=$(dirname "$(dirname "$(dirname "$header")")")  # the staged prefix
 pcdir=$(dirname "$(find "$root" -name ifpm.pc | head -n 1)")
 libdir=$(dirname "$(find "$root" -name 'libifpm.so.0' | head -n 1)")
 [ -f "$pcdir/ifpm.pc" ] && [ -f "$libdir/libifpm.so.0" ] || { echo "test_install: nothing installed"; exit 1; }
@@ -16,7 +17,7 @@ export PKG_CONFIG_PATH="$pcdir" LD_LIBRARY_PATH="$libdir"
 
 echo "== C against the installed headers and ifpm.pc"
 cc -std=c11 -Wall -Werror "$source/examples/quickstart.c" -o "$stage/quickstart_c" \
-  $(pkg-config --define-prefix --cflags --libs ifpm)
+  $(pkg-config --define-variable=prefix="$root" --cflags --libs ifpm)
 "$stage/quickstart_c" > "$stage/c.out"
 grep -q "0.3770   0.8977   1.0000" "$stage/c.out" || { cat "$stage/c.out"; exit 1; }
 
