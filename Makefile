@@ -70,6 +70,12 @@ doc: $(BUILD)/build.ninja
 install: all
 	meson configure $(BUILD) --prefix=$(PREFIX)
 	meson install -C $(BUILD) $(if $(DESTDIR),--destdir $(DESTDIR))
+	@if command -v doxygen >/dev/null 2>&1; then \
+	  meson compile -C $(BUILD) doc && \
+	  mkdir -p "$(DESTDIR)$(PREFIX)/share/doc/libifpm" "$(DESTDIR)$(PREFIX)/share/man" && \
+	  cp -r $(BUILD)/doc/html "$(DESTDIR)$(PREFIX)/share/doc/libifpm/" && \
+	  cp -r $(BUILD)/doc/man/man3 "$(DESTDIR)$(PREFIX)/share/man/"; \
+	else echo "libifpm: doxygen not installed, documentation not installed (make doc installs it)"; fi
 
 clean:
 	rm -rf $(BUILD) $(ASAN_BUILD) $(FUZZ_BUILD) out
