@@ -57,6 +57,7 @@ check:
 demo: all
 	@sh tools/install-deps.sh $(DEMO_PACKAGES)
 	./$(BUILD)/examples/paper_tables
+	./$(BUILD)/examples/accuracy_cost --quick --out out
 	./$(BUILD)/src/cli/ifpm-scene examples/scenes/heat2d.ini --compare
 
 bench: all

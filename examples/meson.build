@@ -1,3 +1,19 @@
 # Short programs a user copies from; built with the library, run by make demo / make check.
 quickstart_c = executable('quickstart', 'quickstart.c', dependencies : ifpm_dep)
 paper_tables = executable('paper_tables', 'paper_tables.c', dependencies : [ifpm_dep, m_dep])
+# accuracy_cost: the accuracy/cost report (doc/accuracy_cost.md) and the speed targets
+# (doc/benchmarks.md, --targets). Public C API only, plus GSL's random numbers.
+# The gnuplot script is found through its absolute source path, so `make bench` works from any
+# directory; --plot-script overrides it.
+accuracy_cost_plot_script = meson.project_source_root() / 'tools' / 'plot_accuracy_cost.gp'
+accuracy_cost = executable('accuracy_cost',
+  files('accuracy_cost/main.cpp', 'accuracy_cost/common.cpp', 'accuracy_cost/sweep.cpp',
+        'accuracy_cost/targets.cpp'),
+  dependencies : [ifpm_dep, gsl, dependency('threads')],
+  cpp_args : ['-DACCURACY_COST_PLOT_SCRIPT="@0@"'.format(accuracy_cost_plot_script)])
+# The short version (about a second): the paper's 1D rows must match its Table 4 (--check).
+if get_option('tests')
+  test('accuracy_cost_quick', accuracy_cost,
+    args : ['--quick', '--check', '--no-plots', '--out', meson.current_build_dir() / 'accuracy_cost_quick'],
+    suite : ['examples'], timeout : 60)
+endif

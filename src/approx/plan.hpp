@@ -6,18 +6,42 @@
 #ifndef IFPM_APPROX_PLAN_HPP
 #define IFPM_APPROX_PLAN_HPP
 
+#include <algorithm>
 #include <cstddef>
+#include <memory>
+#include <utility>
 #include <vector>
 
 #include "neighbours/search.hpp"
 
 namespace ifpm {
 
+// An allocator whose value-less construct() leaves doubles uninitialised: growing the weights
+// then costs no zero-fill pass over memory that is written right after.
+template <class T>
+struct uninitialised_allocator : std::allocator<T> {
+  template <class U>
+  struct rebind {
+    using other = uninitialised_allocator<U>;
+  };
+  uninitialised_allocator() = default;
+  template <class U>
+  uninitialised_allocator(const uninitialised_allocator<U> &) noexcept {}
+  template <class U>
+  void construct(U *p) noexcept {
+    ::new (static_cast<void *>(p)) U;
+  }
+  template <class U, class... Args>
+  void construct(U *p, Args &&...args) {
+    ::new (static_cast<void *>(p)) U(std::forward<Args>(args)...);
+  }
+};
+
 struct StencilBlock {
   std::vector<index_t> particles;      // the block's particles, in the order they are built
   std::vector<std::size_t> offsets;    // stencil of particles[k] is [offsets[k], offsets[k+1])
   std::vector<index_t> neighbours;     // stencil entries
-  std::vector<double> weights;         // (dim+1) per entry: value weight, then dim gradient weights
+  std::vector<double, uninitialised_allocator<double>> weights;  // (dim+1) per entry: value, then gradient weights
   std::vector<double> cond;            // per particle
   std::vector<unsigned> flags;         // per particle, IFPM_FLAG_* bits
 
@@ -33,9 +57,9 @@ struct StencilBlock {
     weights.reserve(count * expected_stencil * stride);
   }
   // Appends neighbour j to the current particle's stencil; returns its stride weight slots,
-  // zeroed.
+  // which the caller must all write.
   double *append(index_t j) { return append(&j, 1); }
-  // Appends count neighbours at once; returns their count*stride weight slots, zeroed.
+  // Appends count neighbours at once; returns their count*stride weight slots, all to be written.
   double *append(const index_t *j, std::size_t count) {
     neighbours.insert(neighbours.end(), j, j + count);
     weights.resize(weights.size() + count * stride);

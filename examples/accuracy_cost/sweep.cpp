@@ -1,0 +1,543 @@
+// The accuracy/cost sweep: every method on every layout, size and test function, with the
+// error of value and gradient against the exact ones and the time and memory it cost.
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <new>
+#include <string>
+#include <vector>
+
+#include "options.hpp"
+
+extern char **environ;
+
+namespace accuracy_cost {
+namespace {
+
+// paper_1d: the paper's Table 4 / Fig. 3-4 setting on [0,100]; unit_box: [0,1]^dim.
+enum class Series { paper_1d, unit_box };
+const char *series_name(Series series) { return series == Series::paper_1d ? "paper_1d" : "unit_box"; }
+
+// One particle set; every selected method runs on it.
+struct Configuration {
+  Series series;
+  std::size_t dim;
+  std::size_t size;  // particle count asked for (a uniform grid rounds it to m^dim)
+  Layout layout;
+  std::vector<const TestFunction *> functions;
+};
+
+// One line of the table and the CSV: one method on one particle set and one test function.
+struct Row {
+  Series series = Series::unit_box;
+  std::size_t dim = 0, n = 0;
+  Layout layout = Layout::uniform;
+  std::string method, function;
+  double h = 0;
+  int threads = 0, runs = 0;  // timed runs per median
+  Errors errors;
+  double init_seconds = 0, apply_seconds = 0, plan_bytes = 0, maxrss_bytes = 0;
+  std::size_t flagged = 0;
+  double total_seconds() const { return init_seconds + apply_seconds; }
+};
+
+bool contains(const std::vector<std::size_t> &list, std::size_t value) {
+  for (std::size_t item : list)
+    if (item == value) return true;
+  return false;
+}
+bool contains(const std::vector<Layout> &list, Layout value) {
+  for (Layout item : list)
+    if (item == value) return true;
+  return false;
+}
+
+// Powers of ten from 10^first_exponent up to max_n; the 1D series add one point (the paper's
+// 11, 101, 1001, 10001, ...: dx = L/10^k) and count as 10^k against max_n.
+std::vector<std::size_t> sizes(std::size_t dim, std::size_t max_n) {
+  const int first_exponent = dim == 1 ? 1 : static_cast<int>(dim);
+  std::vector<std::size_t> list;
+  for (std::size_t decade = 1, k = 0; decade <= max_n; decade *= 10, ++k) {
+    if (static_cast<int>(k) < first_exponent) continue;
+    list.push_back(dim == 1 ? decade + 1 : decade);
+    if (decade > max_n / 10) break;
+  }
+  return list;
+}
+
+std::vector<const TestFunction *> pick(const std::vector<TestFunction> &all,
+                                       const std::vector<std::string> &ids) {
+  std::vector<const TestFunction *> chosen;
+  for (const TestFunction &function : all)
+    for (const std::string &id : ids)
+      if (id == function.id) chosen.push_back(&function);
+  return chosen;
+}
+
+std::vector<const TestFunction *> every(const std::vector<TestFunction> &all) {
+  std::vector<const TestFunction *> chosen;
+  for (const TestFunction &function : all) chosen.push_back(&function);
+  return chosen;
+}
+
+// --quick keeps what the three figures need at small sizes: the paper's 1D series (f = x for
+// time, x^2 for the MSE) and 2D random particles with the smooth field.
+std::vector<Configuration> plan_configurations(const Options &options) {
+  const std::size_t max_n = options.quick && !options.max_n_given ? 10000 : options.max_n;
+  std::vector<Configuration> configurations;
+  if (contains(options.dims, 1) && contains(options.layouts, Layout::uniform)) {
+    const auto functions = options.quick ? pick(paper_functions(), {"x", "x2"}) : every(paper_functions());
+    for (std::size_t size : sizes(1, max_n))
+      configurations.push_back({Series::paper_1d, 1, size, Layout::uniform, functions});
+  }
+  for (std::size_t dim : options.dims) {
+    if (options.quick && dim != 2) continue;
+    for (std::size_t size : sizes(dim, max_n))
+      for (Layout layout : options.layouts) {
+        if (options.quick && layout != Layout::random) continue;
+        const auto functions =
+            options.quick ? pick(unit_box_functions(), {"smooth"}) : every(unit_box_functions());
+        configurations.push_back({Series::unit_box, dim, size, layout, functions});
+      }
+  }
+  return configurations;
+}
+
+// One line per configuration on stderr, or a counter rewritten in place when it is a terminal.
+class Progress {
+ public:
+  explicit Progress(std::size_t total) : total_(total), tty_(isatty(STDERR_FILENO) != 0) {}
+  void start(const std::string &label) {
+    ++done_;
+    label_ = label;
+    started_ = Clock::now();
+    show();
+  }
+  void finish() {
+    if (tty_) return;
+    const double elapsed = std::chrono::duration<double>(Clock::now() - started_).count();
+    std::fprintf(stderr, "[%zu/%zu] %s: %.2f s\n", done_, total_, label_.c_str(), elapsed);
+  }
+  // Other output is about to be written: take the counter off the line first.
+  void hide() const {
+    if (tty_) std::fputs("\r\033[K", stderr);
+  }
+  void show() const {
+    if (tty_) std::fprintf(stderr, "\r\033[K[%zu/%zu] %s", done_, total_, label_.c_str());
+  }
+  void close() const {
+    hide();
+    std::fflush(stderr);
+  }
+
+ private:
+  std::size_t total_, done_ = 0;
+  bool tty_;
+  std::string label_;
+  Clock::time_point started_;
+};
+
+const char *csv_header =
+    "series,dim,layout,n,method,function,h,threads,runs,mse_value,max_err_value,mse_grad,"
+    "max_err_grad,init_s,apply_s,total_s,ns_per_particle,plan_bytes,maxrss_bytes,flagged";
+
+void write_csv_row(std::FILE *csv, const Row &row) {
+  std::fprintf(csv, "%s,%zu,%s,%zu,%s,%s,%.6e,%d,%d,%.6e,%.6e,%.6e,%.6e,%.6e,%.6e,%.6e,%.1f,%.0f,%.0f,%zu\n",
+               series_name(row.series), row.dim, layout_name(row.layout), row.n, row.method.c_str(),
+               row.function.c_str(), row.h, row.threads, row.runs, row.errors.mse_value, row.errors.max_value,
+               row.errors.mse_grad, row.errors.max_grad, row.init_seconds, row.apply_seconds,
+               row.total_seconds(), row.total_seconds() / static_cast<double>(row.n) * 1e9, row.plan_bytes,
+               row.maxrss_bytes, row.flagged);
+  std::fflush(csv);
+}
+
+void print_table_header() {
+  std::printf("%-8s %3s %-7s %8s %-4s %-9s %10s %10s %10s %10s %9s %9s %8s %8s %7s\n", "series", "dim",
+              "layout", "n", "meth", "function", "mse_value", "max_value", "mse_grad", "max_grad", "init_ms",
+              "apply_ms", "ns/part", "plan_MB", "flagged");
+}
+
+void print_table_row(const Row &row) {
+  std::printf("%-8s %3zu %-7s %8zu %-4s %-9s %10.3e %10.3e %10.3e %10.3e %9.3f %9.3f %8.1f %8.1f %7zu\n",
+              row.series == Series::paper_1d ? "paper1d" : "unitbox", row.dim, layout_name(row.layout), row.n,
+              row.method.c_str(), row.function.c_str(), row.errors.mse_value, row.errors.max_value,
+              row.errors.mse_grad, row.errors.max_grad, row.init_seconds * 1e3, row.apply_seconds * 1e3,
+              row.total_seconds() / static_cast<double>(row.n) * 1e9, row.plan_bytes / 1e6, row.flagged);
+  std::fflush(stdout);
+}
+
+std::string configuration_label(const Configuration &configuration, const ParticleSetup &setup,
+                                const std::string &method) {
+  char label[160];
+  std::snprintf(label, sizeof label, "%s %zuD %s n=%zu %s", series_name(configuration.series),
+                configuration.dim, layout_name(configuration.layout), setup.n, method.c_str());
+  return label;
+}
+
+// Runs every method on one particle set; appends the rows; returns the number of failures.
+int run_configuration(const Configuration &configuration, const Options &options, Progress &progress,
+                      std::FILE *csv, std::vector<Row> &rows) {
+  const ParticleSetup setup =
+      configuration.series == Series::paper_1d
+          ? make_paper_1d_set(configuration.size)
+          : make_unit_box_set(configuration.dim, configuration.size, configuration.layout);
+  const Repeats repeats = repeats_for(setup.n, options.repeats);
+  int failures = 0;
+  ParticlesPtr particles(nullptr, ifpm_particles_free);
+  std::vector<Field> exact;
+  for (const std::string &method : options.methods) {
+    const std::string label = configuration_label(configuration, setup, method);
+    progress.start(label);
+    try {
+      if (!particles) {
+        particles = make_particles(setup);
+        for (const TestFunction *function : configuration.functions)
+          exact.push_back(sample(*function, setup));
+      }
+      TimedPlan plan = time_init(method, setup, *particles, options.threads, repeats);
+      Field approximation{std::vector<double>(setup.n), std::vector<double>(setup.n * setup.dim)};
+      for (std::size_t f = 0; f < configuration.functions.size(); ++f) {
+        Row row;
+        row.series = configuration.series;
+        row.dim = setup.dim;
+        row.n = setup.n;
+        row.layout = setup.layout;
+        row.method = method;
+        row.function = configuration.functions[f]->id;
+        row.h = setup.h;
+        row.threads = options.threads;
+        row.runs = repeats.runs;
+        row.init_seconds = plan.init_seconds;
+        row.apply_seconds = time_apply(*plan.approx, exact[f].values, approximation, repeats);
+        row.errors = compare(approximation, exact[f], setup.dim);
+        row.plan_bytes = plan_bytes(*plan.approx, setup.dim);
+        row.maxrss_bytes = peak_rss_bytes();
+        row.flagged = ifpm_approx_count_flagged(plan.approx.get());
+        rows.push_back(row);
+        write_csv_row(csv, row);
+        progress.hide();
+        print_table_row(row);
+        progress.show();
+      }
+    } catch (const IfpmError &error) {
+      progress.hide();
+      std::fprintf(stderr, "accuracy_cost: %s: %s\n", label.c_str(), error.what());
+      ++failures;
+    } catch (const std::bad_alloc &) {
+      progress.hide();
+      std::fprintf(stderr, "accuracy_cost: %s: out of memory in the benchmark itself\n", label.c_str());
+      ++failures;
+    }
+    progress.finish();
+  }
+  return failures;
+}
+
+// Least-squares line through (log10 n, log10 mse).
+struct LogLogFit {
+  double slope = 0, intercept = 0;
+  bool valid = false;
+};
+LogLogFit fit_log_log(const std::vector<std::pair<double, double>> &points) {
+  LogLogFit fit;
+  if (points.size() < 2) return fit;
+  double sx = 0, sy = 0, sxx = 0, sxy = 0;
+  for (const auto &[n, mse] : points) {
+    const double x = std::log10(n), y = std::log10(mse);
+    sx += x;
+    sy += y;
+    sxx += x * x;
+    sxy += x * y;
+  }
+  const double count = static_cast<double>(points.size());
+  const double denominator = count * sxx - sx * sx;
+  if (!(denominator > 0)) return fit;
+  fit.slope = (count * sxy - sx * sy) / denominator;
+  fit.intercept = (sy - fit.slope * sx) / count;
+  fit.valid = std::isfinite(fit.slope) && std::isfinite(fit.intercept);
+  return fit;
+}
+
+bool is_fig3_row(const Row &row) { return row.series == Series::paper_1d && row.function == "x"; }
+bool is_fig4_row(const Row &row) {
+  return row.series == Series::paper_1d && row.method == "ifpm" && row.function == "x2" &&
+         row.errors.mse_value > 0;
+}
+bool is_front_row(const Row &row) {
+  return row.series == Series::unit_box && row.dim == 2 && row.layout == Layout::random &&
+         row.function == "smooth";
+}
+
+void print_summaries(const std::vector<Row> &rows, const Options &options, const LogLogFit &fig4) {
+  std::map<std::size_t, std::map<std::string, double>> fig3;
+  for (const Row &row : rows)
+    if (is_fig3_row(row)) fig3[row.n][row.method] = row.total_seconds();
+  if (!fig3.empty()) {
+    std::printf("\nFig. 3 re-measured: 1D, f = x on [0,100], init + apply [ms], %d thread(s)\n",
+                options.threads);
+    std::printf("%9s", "n");
+    for (const std::string &method : options.methods) std::printf(" %10s", method.c_str());
+    std::printf("\n");
+    for (const auto &[n, times] : fig3) {
+      std::printf("%9zu", n);
+      for (const std::string &method : options.methods) {
+        const auto found = times.find(method);
+        if (found == times.end())
+          std::printf(" %10s", "-");
+        else
+          std::printf(" %10.4f", found->second * 1e3);
+      }
+      std::printf("\n");
+    }
+  }
+  if (fig4.valid)
+    std::printf(
+        "\nFig. 4 re-measured: IFPM, f = x^2 on [0,100]: MSE ~ n^%.3f (least squares in log-log; "
+        "the paper: n^-4)\n",
+        fig4.slope);
+}
+
+// The paper's Table 4 as the paper_1d settings reproduce it, to the printed
+// digits: the tolerance is half a unit of the last printed digit.
+struct PrintedMse {
+  std::size_t n;
+  const char *method, *function;
+  double mse, half_unit;
+};
+const PrintedMse table4[] = {
+    {11, "sph", "one", 0.0089, 0.00005},
+    {11, "sph", "x", 54.6845, 0.00005},
+    {11, "sph", "x2", 6.3848e5, 5.0},
+    {11, "fpm", "x2", 1.8257e3, 0.05},
+    {11, "ifpm", "x2", 1.5455e4, 0.5},
+    {10001, "sph", "one", 1.3038e-5, 5e-10},
+    {10001, "sph", "x", 0.0598, 0.00005},
+    {10001, "sph", "x2", 554.8744, 0.00005},
+    {10001, "fpm", "x2", 2.2677e-9, 5e-14},
+    // The paper prints 1.0068e-8; these settings give 1.0006e-8: interior error dx^2, the two
+    // end particles -2 dx^2, so MSE = dx^4 (n + 6)/n.
+    {10001, "ifpm", "x2", 1.0006e-8, 5e-13},
+};
+
+// --check: the paper's 1D rows against Table 4, FPM and IFPM exact for 1 and x up to rounding
+// (MSE <= 1e-24, as the paper's ~1e-28 entries are noise), and the Fig. 4 slope within 0.15 of -4.
+int check_against_paper(const std::vector<Row> &rows, const LogLogFit &fig4) {
+  int compared = 0, failed = 0;
+  auto verdict = [&](bool agrees) {
+    ++compared;
+    if (!agrees) ++failed;
+    return agrees ? "ok" : "DIFFERS";
+  };
+  std::printf("\n");
+  for (const PrintedMse &expected : table4)
+    for (const Row &row : rows)
+      if (row.series == Series::paper_1d && row.n == expected.n && row.method == expected.method &&
+          row.function == expected.function)
+        std::printf("check: n = %zu, %s, f = %s: MSE %.6g, Table 4 %.6g: %s\n", row.n, row.method.c_str(),
+                    row.function.c_str(), row.errors.mse_value, expected.mse,
+                    verdict(std::fabs(row.errors.mse_value - expected.mse) <= expected.half_unit));
+  for (const Row &row : rows)
+    if (row.series == Series::paper_1d && row.n <= 10001 && row.method != "sph" &&
+        (row.function == "one" || row.function == "x"))
+      std::printf("check: n = %zu, %s, f = %s: MSE %.3g, rounding noise (<= 1e-24): %s\n", row.n,
+                  row.method.c_str(), row.function.c_str(), row.errors.mse_value,
+                  verdict(row.errors.mse_value <= 1e-24));
+  if (fig4.valid)
+    std::printf("check: Fig. 4 slope %.3f, the paper's -4 within 0.15: %s\n", fig4.slope,
+                verdict(std::fabs(fig4.slope + 4.0) <= 0.15));
+  if (compared == 0) {
+    std::printf("check: nothing to compare: the paper's 1D series was not part of this run\n");
+    return 1;
+  }
+  std::printf("check: %d of %d agree\n", compared - failed, compared);
+  return failed ? 1 : 0;
+}
+
+// Writes the small whitespace-separated files the gnuplot script reads; returns, per figure,
+// the methods that have data.
+std::map<std::string, std::string> write_plot_data(const std::vector<Row> &rows, const Options &options,
+                                                   const std::filesystem::path &data_dir) {
+  std::map<std::string, std::string> methods_by_figure;
+  std::filesystem::create_directories(data_dir);
+  for (const std::string &method : options.methods) {
+    std::vector<const Row *> fig3, front;
+    for (const Row &row : rows) {
+      if (row.method != method) continue;
+      if (is_fig3_row(row)) fig3.push_back(&row);
+      if (is_front_row(row)) front.push_back(&row);
+    }
+    if (!fig3.empty()) {
+      std::ofstream file(data_dir / ("fig3_" + method + ".dat"));
+      file << "# n  init+apply_s  init_s  apply_s   (1D, f = x on [0,100], " << method << ")\n";
+      for (const Row *row : fig3)
+        file << row->n << ' ' << row->total_seconds() << ' ' << row->init_seconds << ' ' << row->apply_seconds
+             << '\n';
+      methods_by_figure["fig3"] += (methods_by_figure["fig3"].empty() ? "" : " ") + method;
+    }
+    if (!front.empty()) {
+      std::ofstream file(data_dir / ("front_" + method + ".dat"));
+      file << "# init+apply_s  mse_value  mse_grad  n   (2D random, smooth, " << method << ")\n";
+      for (const Row *row : front)
+        file << row->total_seconds() << ' ' << row->errors.mse_value << ' ' << row->errors.mse_grad << ' '
+             << row->n << '\n';
+      methods_by_figure["front"] += (methods_by_figure["front"].empty() ? "" : " ") + method;
+    }
+  }
+  std::vector<const Row *> fig4;
+  for (const Row &row : rows)
+    if (is_fig4_row(row)) fig4.push_back(&row);
+  if (fig4.size() >= 2) {
+    std::ofstream file(data_dir / "fig4_ifpm_x2.dat");
+    file << "# n  mse_value   (IFPM, f = x^2 on [0,100])\n";
+    for (const Row *row : fig4) file << row->n << ' ' << row->errors.mse_value << '\n';
+    methods_by_figure["fig4"] = "ifpm";
+  }
+  return methods_by_figure;
+}
+
+// A string as a gnuplot single-quoted literal (a quote is written twice).
+std::string gnuplot_string(const std::string &text) {
+  std::string quoted = "'";
+  for (char c : text) quoted += c == '\'' ? std::string("''") : std::string(1, c);
+  return quoted + "'";
+}
+
+std::string find_plot_script(const Options &options) {
+  if (!options.plot_script.empty()) return options.plot_script;
+#ifdef ACCURACY_COST_PLOT_SCRIPT
+  if (std::filesystem::exists(ACCURACY_COST_PLOT_SCRIPT)) return ACCURACY_COST_PLOT_SCRIPT;
+#endif
+  const char *relative = "tools/plot_accuracy_cost.gp";
+  return std::filesystem::exists(relative) ? relative : "";
+}
+
+// Runs gnuplot without a shell; returns false (with the reason on stderr) if it could not.
+bool run_gnuplot(const std::string &script, const std::string &settings) {
+  std::vector<std::string> arguments = {"gnuplot", "-e", settings, script};
+  std::vector<char *> argv;
+  for (std::string &argument : arguments) argv.push_back(argument.data());
+  argv.push_back(nullptr);
+  pid_t pid = 0;
+  const int spawned = posix_spawnp(&pid, "gnuplot", nullptr, nullptr, argv.data(), environ);
+  if (spawned != 0) {
+    std::fprintf(stderr,
+                 "accuracy_cost: gnuplot could not be started (%s): install Debian's gnuplot-nox; "
+                 "no plots written\n",
+                 std::strerror(spawned));
+    return false;
+  }
+  int status = 0;
+  while (waitpid(pid, &status, 0) < 0)
+    if (errno != EINTR) return false;
+  if (WIFEXITED(status) && WEXITSTATUS(status) == 127) {
+    std::fprintf(stderr,
+                 "accuracy_cost: gnuplot not found: install Debian's gnuplot-nox; no plots written\n");
+    return false;
+  }
+  if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
+    std::fprintf(stderr, "accuracy_cost: gnuplot failed (status %d)\n", status);
+    return false;
+  }
+  return true;
+}
+
+void draw_plots(const std::map<std::string, std::string> &methods_by_figure, const LogLogFit &fig4,
+                const std::filesystem::path &out_dir, const std::filesystem::path &data_dir,
+                const Options &options) {
+  const std::map<std::string, std::string> png_by_figure = {
+      {"fig3", "fig3_time_vs_n.png"}, {"fig4", "fig4_ifpm_mse_vs_n.png"}, {"front", "accuracy_vs_time.png"}};
+  std::string figures;
+  for (const auto &[figure, methods] : methods_by_figure) figures += (figures.empty() ? "" : " ") + figure;
+  if (figures.empty()) {
+    std::fprintf(stderr, "accuracy_cost: the selection has no data for any figure: no plots\n");
+    return;
+  }
+  const std::string script = find_plot_script(options);
+  if (script.empty()) {
+    std::fprintf(stderr,
+                 "accuracy_cost: tools/plot_accuracy_cost.gp not found (use --plot-script): no plots\n");
+    return;
+  }
+  std::string settings =
+      "outdir=" + gnuplot_string(out_dir.string()) + "; datadir=" + gnuplot_string(data_dir.string()) +
+      "; figures=" + gnuplot_string(figures) + "; threads=" + std::to_string(options.threads);
+  for (const auto &[figure, methods] : methods_by_figure)
+    settings += "; " + figure + "_methods=" + gnuplot_string(methods);
+  if (fig4.valid) {
+    char fit[96];
+    std::snprintf(fit, sizeof fit, "; fig4_slope=%.17g; fig4_intercept=%.17g", fig4.slope, fig4.intercept);
+    settings += fit;
+  }
+  if (!run_gnuplot(script, settings)) return;
+  for (const auto &[figure, methods] : methods_by_figure) {
+    const std::filesystem::path png = out_dir / png_by_figure.at(figure);
+    if (std::filesystem::exists(png))
+      std::fprintf(stderr, "accuracy_cost: wrote %s\n", png.string().c_str());
+    else
+      std::fprintf(stderr, "accuracy_cost: gnuplot did not write %s\n", png.string().c_str());
+  }
+}
+
+}  // namespace
+
+int run_sweep(const Options &options) {
+  const std::vector<Configuration> configurations = plan_configurations(options);
+  if (configurations.empty()) {
+    std::fprintf(stderr,
+                 "accuracy_cost: nothing to run for this selection (check --dim, --layout, --max-n)\n");
+    return 2;
+  }
+  const std::filesystem::path out_dir(options.out_dir);
+  std::error_code made;
+  std::filesystem::create_directories(out_dir, made);
+  const std::filesystem::path csv_path = out_dir / "accuracy_cost.csv";
+  std::unique_ptr<std::FILE, int (*)(std::FILE *)> csv(std::fopen(csv_path.string().c_str(), "w"),
+                                                       std::fclose);
+  if (!csv) {
+    std::fprintf(stderr, "accuracy_cost: cannot write %s: %s\n", csv_path.string().c_str(),
+                 std::strerror(errno));
+    return 1;
+  }
+  std::fprintf(csv.get(), "%s\n", csv_header);
+
+  std::printf(
+      "libifpm %s accuracy/cost: cubic spline, h = %.1f * mean spacing, V = box volume / n, "
+      "%d thread(s); times are medians\n",
+      ifpm_version(), h_over_spacing, options.threads);
+  print_table_header();
+  Progress progress(configurations.size() * options.methods.size());
+  std::vector<Row> rows;
+  int failures = 0;
+  const double elapsed = seconds([&] {
+    for (const Configuration &configuration : configurations)
+      failures += run_configuration(configuration, options, progress, csv.get(), rows);
+  });
+  progress.close();
+  csv.reset();
+  std::fprintf(stderr, "accuracy_cost: %zu rows in %.1f s, written to %s\n", rows.size(), elapsed,
+               csv_path.string().c_str());
+  if (failures) std::fprintf(stderr, "accuracy_cost: %d configuration(s) failed (see above)\n", failures);
+
+  std::vector<std::pair<double, double>> fig4_points;
+  for (const Row &row : rows)
+    if (is_fig4_row(row)) fig4_points.emplace_back(static_cast<double>(row.n), row.errors.mse_value);
+  const LogLogFit fig4 = fit_log_log(fig4_points);
+  print_summaries(rows, options, fig4);
+  const int check_status = options.check ? check_against_paper(rows, fig4) : 0;
+
+  if (options.plots) {
+    const std::filesystem::path data_dir = out_dir / "plot_data";
+    draw_plots(write_plot_data(rows, options, data_dir), fig4, out_dir, data_dir, options);
+  }
+  return failures || check_status ? 1 : 0;
+}
+
+}  // namespace accuracy_cost
