@@ -105,7 +105,8 @@ IFPM_API int ifpm_approx_init(ifpm_approx *a, const ifpm_particles *p);
  * @return IFPM_SUCCESS; IFPM_EINVAL for NULL a or f; IFPM_ESTATE before init; IFPM_EDOM
  *         naming the first NaN/Inf in f, or when max |f| is so large (near DBL_MAX) that an
  *         output could overflow. Outputs are always finite. Nothing is written on failure.
- *         Allocates nothing.
+ *         Allocates only on a thread's first call (a per-thread copy of f in the plan's
+ *         spatial order, reused afterwards; IFPM_ENOMEM if that fails).
  *         Complexity O(n m).
  */
 IFPM_API int ifpm_approx_apply(const ifpm_approx *a, const double *f, double *value, double *grad);

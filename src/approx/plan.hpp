@@ -38,9 +38,10 @@ struct uninitialised_allocator : std::allocator<T> {
 };
 
 struct StencilBlock {
-  std::vector<index_t> particles;      // the block's particles, in the order they are built
+  std::vector<index_t> particles;      // the block's particles (caller's indices), as built
+  std::size_t first_slot = 0;          // particles[k] is slot first_slot + k of the spatial order
   std::vector<std::size_t> offsets;    // stencil of particles[k] is [offsets[k], offsets[k+1])
-  std::vector<index_t> neighbours;     // stencil entries
+  std::vector<index_t> neighbours;     // stencil entries, as slots of the spatial order
   std::vector<double, uninitialised_allocator<double>> weights;  // (dim+1) per entry: value, then gradient weights
   std::vector<double> cond;            // per particle
   std::vector<unsigned> flags;         // per particle, IFPM_FLAG_* bits
@@ -83,6 +84,7 @@ struct StencilBlock {
 
 struct Plan {
   std::size_t n = 0, dim = 0;
+  std::vector<index_t> order;  // slot -> caller's index: apply gathers f in this order
   std::vector<StencilBlock> blocks;
   std::size_t flagged = 0;  // particles with any flag set
   // Largest sum of |weights| of one particle and component: apply's outputs are bounded by
