@@ -182,6 +182,23 @@ static void test_isolated_particle(void **state) {
   free(x);
 }
 
+/* FPM on a particle with one neighbour: the data fix only the derivative along the pair, and
+   the fallback returns exactly that component (the minimum-norm gradient, isotropic), not one
+   bent towards an axis by the scaling of the system. */
+static void test_single_neighbour_gives_the_directional_derivative(void **state) {
+  (void)state;
+  const double h = 0.1, r[2] = {-0.1018, -0.0113}; /* |r| ~ 1.02 h, mostly along -x */
+  const double x[] = {0, 0, r[0], r[1], 5, 5, 5.05, 5, 5, 5.05};
+  run_result fpm = run_linear("fpm", 2, 5, x, h, 0.01, NULL);
+  assert_int_equal(fpm.flags[0], IFPM_FLAG_ILL_CONDITIONED | IFPM_FLAG_REDUCED_ORDER);
+  const double length = hypot(r[0], r[1]), unit[2] = {r[0] / length, r[1] / length};
+  const double along = slope[0] * unit[0] + slope[1] * unit[1];
+  IFPM_ASSERT_REL(fpm.value[0], fpm.f[0], 1e-12, 1.0);
+  IFPM_ASSERT_NEAR(fpm.grad[0], along * unit[0], 1e-9);
+  IFPM_ASSERT_NEAR(fpm.grad[1], along * unit[1], 1e-9);
+  free_result(&fpm);
+}
+
 /* 1000 particles within 1e-9 of a point beside a regular grid: nothing breaks, the grid and
    the cluster both reproduce linear fields. */
 static void test_cluster_beside_a_grid(void **state) {
@@ -349,6 +366,7 @@ int main(void) {
       cmocka_unit_test(test_nearest_three_collinear),
       cmocka_unit_test(test_particles_on_a_line_and_a_plane),
       cmocka_unit_test(test_isolated_particle),
+      cmocka_unit_test(test_single_neighbour_gives_the_directional_derivative),
       cmocka_unit_test(test_cluster_beside_a_grid),
       cmocka_unit_test(test_spacing_ratio_1e6),
       cmocka_unit_test(test_offset_and_scale_invariance),

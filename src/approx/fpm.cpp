@@ -67,7 +67,8 @@ void fpm_build(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
     const double cond = solver.invert(moment, inverse);
     if (!(cond <= cond_max)) {
       flags |= IFPM_FLAG_ILL_CONDITIONED;
-      if (solver.pseudo_inverse(moment, m, cond_max, inverse) < m) flags |= IFPM_FLAG_REDUCED_ORDER;
+      if (solver.pseudo_inverse(moment, m, input.settings.fallback_cond(), inverse) < m)
+        flags |= IFPM_FLAG_REDUCED_ORDER;
     }
     // Weights of f_j - f_i: c = A^-1 phi(x_j); the gradient rows carry the factor h back out.
     // The particle itself contributes f_i - f_i = 0 and is left out of the stencil.

@@ -154,7 +154,8 @@ void ifpm_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) 
     const std::size_t rows = std::max(scratch.nearest.size(), m);
     const double scale = fill_system(p, i, scratch.nearest, rows, scratch.system.data());
     const std::size_t rank =
-        scratch.solver.pseudo_inverse(scratch.system.data(), rows, cond_max, scratch.inverse.data());
+        scratch.solver.pseudo_inverse(scratch.system.data(), rows, input.settings.fallback_cond(),
+                                      scratch.inverse.data());
     if (rank == m) {
       append_weights(block, scratch.nearest, scratch.inverse.data(), rows, m, scale);
       block.finish_particle(cond, IFPM_FLAG_STENCIL_REPAIRED);
@@ -186,7 +187,8 @@ void ifpm_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) 
     // be no value for x_i. Keep f_i with gradient 0 (an empty differenced stencil).
     if (rank > 1) {
       fill_system(p, i, scratch.nearest, rows, scratch.system.data());
-      scratch.solver.pseudo_inverse(scratch.system.data(), rows, cond_max, scratch.inverse.data());
+      scratch.solver.pseudo_inverse(scratch.system.data(), rows, input.settings.fallback_cond(),
+                                    scratch.inverse.data());
       append_weights(block, scratch.nearest, scratch.inverse.data(), rows, m, scale);
     }
     block.finish_particle(cond, flags);

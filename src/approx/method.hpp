@@ -2,6 +2,7 @@
 #ifndef IFPM_APPROX_METHOD_HPP
 #define IFPM_APPROX_METHOD_HPP
 
+#include <cmath>
 #include <cstddef>
 #include <optional>
 
@@ -16,6 +17,9 @@ namespace ifpm {
 
 struct Settings {
   double cond_max = 1e8;
+  // Fallback solves keep singular values above s_max / sqrt(cond_max): a system already known
+  // to be ill-conditioned gets an answer that amplifies rounding by at most sqrt(COND_MAX).
+  double fallback_cond() const { return std::sqrt(cond_max); }
   double stencil_cond = 100;  // IFPM repairs stencils above min(stencil_cond, cond_max)
   int threads = 0;
   bool strict = false;

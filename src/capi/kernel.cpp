@@ -61,6 +61,7 @@ IFPM_API ifpm_kernel *ifpm_kernel_alloc(const ifpm_kernel_type *T, size_t dim, d
       slope_max = std::max(slope_max, std::fabs(dwdq));
     }
     if (!(std::isfinite(kernel.norm) && kernel.norm > 0 && std::isfinite(kernel.support) &&
+          std::isfinite(kernel.inverse_h) && std::isfinite(kernel.gradient_norm) &&
           std::isfinite(2 * kernel.norm * shape_max) && std::isfinite(2 * kernel.norm * slope_max / h))) {
       IFPM_RAISE(IFPM_EINVAL, "%s: h = %g overflows the kernel's normalisation in %zu D", fn, h, dim);
       return nullptr;

@@ -103,14 +103,28 @@ std::size_t LocalSolver::pseudo_inverse(const double *matrix, std::size_t rows, 
   if (rows < m_ || rows > max_rows_) return 0;
   for (std::size_t e = 0; e < rows * m_; ++e)
     if (!std::isfinite(matrix[e])) return 0;
-  // Columns that are all zero keep scale 1: they are simply rank the SVD drops.
-  for (std::size_t c = 0; c < m_; ++c) {
+  // Rows, then columns, scaled by powers of two: a row of small but exact equations (FPM's
+  // derivative rows far out in the kernel) must not pass for a small singular value. Rows or
+  // columns that are all zero keep scale 1: they are simply rank the SVD drops.
+  row_scale_.resize(std::max(row_scale_.size(), rows));
+  for (std::size_t r = 0; r < rows; ++r) {
     double largest = 0;
-    for (std::size_t r = 0; r < rows; ++r) largest = std::max(largest, std::fabs(matrix[r * m_ + c]));
-    column_scale_[c] = power_of_two_scale(largest);
+    for (std::size_t c = 0; c < m_; ++c) largest = std::max(largest, std::fabs(matrix[r * m_ + c]));
+    row_scale_[r] = power_of_two_scale(largest);
+    for (std::size_t c = 0; c < m_; ++c) u_[r * m_ + c] = matrix[r * m_ + c] * row_scale_[r];
   }
+  // Column 0 (the value) gets its own scale, the gradient columns one common scale: where the
+  // system is rank-deficient the minimum-norm answer is then the physically isotropic one (no
+  // gradient across a line of particles), not one favouring a direction.
+  double largest_value = 0, largest_gradient = 0;
+  for (std::size_t r = 0; r < rows; ++r) {
+    largest_value = std::max(largest_value, std::fabs(u_[r * m_]));
+    for (std::size_t c = 1; c < m_; ++c) largest_gradient = std::max(largest_gradient, std::fabs(u_[r * m_ + c]));
+  }
+  column_scale_[0] = power_of_two_scale(largest_value);
+  for (std::size_t c = 1; c < m_; ++c) column_scale_[c] = power_of_two_scale(largest_gradient);
   for (std::size_t r = 0; r < rows; ++r)
-    for (std::size_t c = 0; c < m_; ++c) u_[r * m_ + c] = matrix[r * m_ + c] * column_scale_[c];
+    for (std::size_t c = 0; c < m_; ++c) u_[r * m_ + c] *= column_scale_[c];
   gsl_matrix_view u = gsl_matrix_view_array(u_.data(), rows, m_);
   gsl_matrix_view v = gsl_matrix_view_array(v_.data(), m_, m_);
   gsl_vector_view s = gsl_vector_view_array(s_.data(), m_);
@@ -126,10 +140,10 @@ std::size_t LocalSolver::pseudo_inverse(const double *matrix, std::size_t rows, 
   for (std::size_t k = 0; k < m_; ++k) {
     if (!(s_[k] > cutoff)) break;
     ++rank;
-    // pinv += C v_k (1/s_k) u_k^T
+    // pinv += C v_k (1/s_k) u_k^T R
     for (std::size_t a = 0; a < m_; ++a) {
       const double scale = column_scale_[a] * v_[a * m_ + k] / s_[k];
-      for (std::size_t r = 0; r < rows; ++r) pinv[a * rows + r] += scale * u_[r * m_ + k];
+      for (std::size_t r = 0; r < rows; ++r) pinv[a * rows + r] += scale * u_[r * m_ + k] * row_scale_[r];
     }
   }
   return rank;

@@ -25,8 +25,10 @@ class LocalSolver {
   // +Inf (inverse not written) when a pivot vanishes to working precision.
   double invert(const double *matrix, double *inverse);
 
-  // Pseudo-inverse of the rows x m row-major matrix (rows >= m) by SVD of the column-
-  // equilibrated matrix, dropping singular values below s_max / cond_max. Writes pinv
+  // Pseudo-inverse of the rows x m row-major matrix (rows >= m) by SVD of the row- and column-
+  // equilibrated matrix (for least squares: rows weighted by their largest entry; columns
+  // 1..m-1 are gradient components and share one scale, so that the minimum-norm answer of
+  // a rank-deficient system sets the unseen gradient direction to 0), dropping singular values below s_max / cond_max. Writes pinv
   // (m x rows, row-major) and returns the rank kept (0 when the matrix is zero or not finite,
   // pinv then all zero).
   std::size_t pseudo_inverse(const double *matrix, std::size_t rows, double cond_max, double *pinv);
