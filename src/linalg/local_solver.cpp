@@ -7,7 +7,6 @@
 #include <gsl/gsl_linalg.h>
 #include <gsl/gsl_matrix.h>
 #include <gsl/gsl_permutation.h>
-#include <gsl/gsl_vector.h>
 
 namespace ifpm {
 namespace {
@@ -43,9 +42,68 @@ bool column_scales(const double *a, std::size_t rows, std::size_t cols, double *
 
 }  // namespace
 
+// One-sided (Hestenes) Jacobi SVD of the rows x m matrix in u_: on return u_ holds U (columns
+// of unit length, or zero), v_ the m x m V and s_ the singular values in decreasing order.
+// Written here rather than taken from GSL because gsl_linalg_SV_decomp and _jacobi call GSL's
+// error handler (abort, by default, in the caller's program) when they do not converge, which
+// the fuzzer provoked with finite input; with at most 4 columns a bounded number of sweeps
+// always ends, and after them the result is used as it is.
+void LocalSolver::jacobi_svd(std::size_t rows) {
+  std::fill(v_.begin(), v_.end(), 0.0);
+  for (std::size_t k = 0; k < m_; ++k) v_[k * m_ + k] = 1.0;
+  const double eps = std::numeric_limits<double>::epsilon();
+  for (int sweep = 0; sweep < 64; ++sweep) {
+    bool rotated = false;
+    for (std::size_t p = 0; p + 1 < m_; ++p)
+      for (std::size_t q = p + 1; q < m_; ++q) {
+        double alpha = 0, beta = 0, gamma = 0;
+        for (std::size_t r = 0; r < rows; ++r) {
+          const double up = u_[r * m_ + p], uq = u_[r * m_ + q];
+          alpha += up * up;
+          beta += uq * uq;
+          gamma += up * uq;
+        }
+        if (!(std::fabs(gamma) > eps * std::sqrt(alpha) * std::sqrt(beta))) continue;
+        rotated = true;
+        const double zeta = (beta - alpha) / (2.0 * gamma);
+        const double t = (zeta >= 0 ? 1.0 : -1.0) /
+                         (std::fabs(zeta) + (std::fabs(zeta) < 1e150 ? std::sqrt(1.0 + zeta * zeta) : std::fabs(zeta)));
+        const double c = 1.0 / std::sqrt(1.0 + t * t), s = c * t;
+        for (std::size_t r = 0; r < rows; ++r) {
+          const double up = u_[r * m_ + p], uq = u_[r * m_ + q];
+          u_[r * m_ + p] = c * up - s * uq;
+          u_[r * m_ + q] = s * up + c * uq;
+        }
+        for (std::size_t r = 0; r < m_; ++r) {
+          const double vp = v_[r * m_ + p], vq = v_[r * m_ + q];
+          v_[r * m_ + p] = c * vp - s * vq;
+          v_[r * m_ + q] = s * vp + c * vq;
+        }
+      }
+    if (!rotated) break;
+  }
+  for (std::size_t k = 0; k < m_; ++k) {
+    double norm = 0;
+    for (std::size_t r = 0; r < rows; ++r) norm += u_[r * m_ + k] * u_[r * m_ + k];
+    s_[k] = std::sqrt(norm);
+    if (s_[k] > 0)
+      for (std::size_t r = 0; r < rows; ++r) u_[r * m_ + k] /= s_[k];
+  }
+  // Sort by decreasing singular value (selection sort: m <= 4), permuting U's and V's columns.
+  for (std::size_t k = 0; k < m_; ++k) {
+    std::size_t largest = k;
+    for (std::size_t j = k + 1; j < m_; ++j)
+      if (s_[j] > s_[largest]) largest = j;
+    if (largest == k) continue;
+    std::swap(s_[k], s_[largest]);
+    for (std::size_t r = 0; r < rows; ++r) std::swap(u_[r * m_ + k], u_[r * m_ + largest]);
+    for (std::size_t r = 0; r < m_; ++r) std::swap(v_[r * m_ + k], v_[r * m_ + largest]);
+  }
+}
+
 LocalSolver::LocalSolver(std::size_t m, std::size_t max_rows)
     : m_(m), max_rows_(std::max(m, max_rows)), lu_(m * m), inverse_(m * m),
-      u_(max_rows_ * m), v_(m * m), s_(m), work_(m), row_scale_(m),
+      u_(max_rows_ * m), v_(m * m), s_(m), row_scale_(m),
       column_scale_(m), permutation_(m) {}
 
 double LocalSolver::invert(const double *matrix, double *inverse) {
@@ -125,13 +183,7 @@ std::size_t LocalSolver::pseudo_inverse(const double *matrix, std::size_t rows, 
   for (std::size_t c = 1; c < m_; ++c) column_scale_[c] = power_of_two_scale(largest_gradient);
   for (std::size_t r = 0; r < rows; ++r)
     for (std::size_t c = 0; c < m_; ++c) u_[r * m_ + c] *= column_scale_[c];
-  gsl_matrix_view u = gsl_matrix_view_array(u_.data(), rows, m_);
-  gsl_matrix_view v = gsl_matrix_view_array(v_.data(), m_, m_);
-  gsl_vector_view s = gsl_vector_view_array(s_.data(), m_);
-  gsl_vector_view work = gsl_vector_view_array(work_.data(), m_);
-  // Golub-Kahan SVD: errs only for rows < cols (excluded above) or on failing to converge, which
-  // needs non-finite entries; the callers pass finite, O(1)-scaled matrices.
-  gsl_linalg_SV_decomp(&u.matrix, &v.matrix, &s.vector, &work.vector);
+  jacobi_svd(rows);
   const double s_max = s_[0];  // singular values come sorted, largest first
   if (!(s_max > 0) || !std::isfinite(s_max)) return 0;
   if (s_[m_ - 1] > 0) last_svd_condition_ = s_max / s_[m_ - 1];

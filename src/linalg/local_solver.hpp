@@ -3,8 +3,8 @@
 //
 // GSL's error handler is global to the caller's program and aborts by default, so every GSL
 // call here is made only where it cannot err: LU decomposition of a square matrix (which
-// completes even when singular; the pivots are checked before use), SVD only on finite
-// matrices with rows >= cols. Systems are at most 4 x 4 (dim + 1).
+// completes even when singular; the pivots are checked before use). GSL's SVDs can err (no
+// convergence), so the SVD of these at most 4-column systems is a small Jacobi one of our own.
 #ifndef IFPM_LINALG_LOCAL_SOLVER_HPP
 #define IFPM_LINALG_LOCAL_SOLVER_HPP
 
@@ -38,8 +38,10 @@ class LocalSolver {
   double last_svd_condition() const { return last_svd_condition_; }
 
  private:
+  void jacobi_svd(std::size_t rows);
+
   std::size_t m_, max_rows_;
-  std::vector<double> lu_, inverse_, u_, v_, s_, work_, row_scale_, column_scale_;
+  std::vector<double> lu_, inverse_, u_, v_, s_, row_scale_, column_scale_;
   std::vector<std::size_t> permutation_;
   double last_svd_condition_ = 0;
 };
