@@ -12,10 +12,11 @@ namespace ifpm {
 namespace {
 
 template <std::size_t DIM, bool DIFFERENCED>
-void apply_block(const StencilBlock &block, const double *sorted_f, double *value, double *grad) {
+void apply_block(const StencilBlock &block, const index_t *order, const double *sorted_f,
+                 double *value, double *grad) {
   constexpr std::size_t stride = DIM + 1;
-  for (std::size_t k = 0; k < block.particles.size(); ++k) {
-    const std::size_t i = block.particles[k];
+  for (std::size_t k = 0; k < block.count; ++k) {
+    const std::size_t i = order[block.first_slot + k];  // the caller's index
     const double reference = DIFFERENCED ? sorted_f[block.first_slot + k] : 0.0;
     double sum[stride] = {};
     for (std::size_t e = block.offsets[k]; e < block.offsets[k + 1]; ++e) {
@@ -42,7 +43,7 @@ void apply_all(const ifpm_approx &a, const double *f, double *value, double *gra
     for (std::size_t s = 0; s < order.size(); ++s) sorted_f[s] = f[order[s]];
 #pragma omp for schedule(static)
     for (std::size_t b = 0; b < blocks.size(); ++b)
-      apply_block<DIM, DIFFERENCED>(blocks[b], sorted_f, value, grad);
+      apply_block<DIM, DIFFERENCED>(blocks[b], order.data(), sorted_f, value, grad);
   }
 }
 

@@ -30,7 +30,7 @@ void fpm_build(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
   std::vector<double> basis(64 * m);  // m per stencil entry: phi_k(x_j) V_j, grown as needed
   double moment[16], inverse[16];
 
-  for (const std::size_t i : block.particles) {
+  for (std::size_t i = block.first_slot; i < block.first_slot + block.count; ++i) {
     const double *xi = &p.positions[i * dim];
     input.search.within(xi, kernel.support, stencil);
     if (stencil.size() <= 1) {  // empty stencil: value f_i, gradient 0
@@ -96,7 +96,7 @@ void fpm_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
   }
 }
 
-const ifpm_approx_type fpm_type = {"fpm", true, true, 1, fpm_build_block};
+const ifpm_approx_type fpm_type = {"fpm", true, true, fpm_build_block};
 
 }  // namespace
 

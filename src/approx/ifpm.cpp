@@ -41,10 +41,12 @@ constexpr std::size_t max_candidates = 1024;
 struct IfpmScratch {
   explicit IfpmScratch(std::size_t m)
       : solver(m, std::max(candidate_count(m), m)), system(std::max(candidate_count(m), m) * m),
-        inverse(std::max(candidate_count(m), m) * m) {}
+        inverse(std::max(candidate_count(m), m) * m), chosen_system(m * m), chosen_inverse(m * m) {}
   ifpm::LocalSolver solver;
   std::vector<index_t> nearest, chosen_from, chosen;
-  std::vector<double> dist2, system, inverse;
+  // system/inverse hold the least-squares fit of repair 1, which repair 2 must not overwrite:
+  // it is the last resort when repair 2 finds nothing.
+  std::vector<double> dist2, system, inverse, chosen_system, chosen_inverse;
 };
 
 // Rows [1, (x_j - x_i)/scale] for the stencil points; returns the scale (largest distance, 1 if
@@ -129,7 +131,7 @@ void ifpm_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) 
   block.start(dim, dim + 1);
   IfpmScratch scratch(m);
 
-  for (const std::size_t i : block.particles) {
+  for (std::size_t i = block.first_slot; i < block.first_slot + block.count; ++i) {
     const double *xi = &p.positions[i * dim];
     input.search.nearest(xi, m, i, scratch.nearest, scratch.dist2);
     if (scratch.nearest.empty()) {  // a set of one particle: value f_i, gradient 0
@@ -172,9 +174,9 @@ void ifpm_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) 
       if (independent || scratch.chosen_from.size() < count || count >= max_candidates * m) break;
     }
     if (independent) {
-      const double chosen_scale = fill_system(p, i, scratch.chosen, m, scratch.system.data());
-      if (scratch.solver.invert(scratch.system.data(), scratch.inverse.data()) <= cond_max) {
-        append_weights(block, scratch.chosen, scratch.inverse.data(), m, m, chosen_scale);
+      const double chosen_scale = fill_system(p, i, scratch.chosen, m, scratch.chosen_system.data());
+      if (scratch.solver.invert(scratch.chosen_system.data(), scratch.chosen_inverse.data()) <= cond_max) {
+        append_weights(block, scratch.chosen, scratch.chosen_inverse.data(), m, m, chosen_scale);
         block.finish_particle(cond, IFPM_FLAG_STENCIL_REPAIRED);
         continue;
       }
@@ -185,16 +187,11 @@ void ifpm_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) 
     unsigned flags = IFPM_FLAG_STENCIL_REPAIRED | IFPM_FLAG_ILL_CONDITIONED | IFPM_FLAG_REDUCED_ORDER;
     // Rank 1: the candidates are one point as far as the fit can tell, and their mean would
     // be no value for x_i. Keep f_i with gradient 0 (an empty differenced stencil).
-    if (rank > 1) {
-      fill_system(p, i, scratch.nearest, rows, scratch.system.data());
-      scratch.solver.pseudo_inverse(scratch.system.data(), rows, input.settings.fallback_cond(),
-                                    scratch.inverse.data());
-      append_weights(block, scratch.nearest, scratch.inverse.data(), rows, m, scale);
-    }
+    if (rank > 1) append_weights(block, scratch.nearest, scratch.inverse.data(), rows, m, scale);
     block.finish_particle(cond, flags);
   }
 }
-const ifpm_approx_type ifpm_type = {"ifpm", false, true, 1, ifpm_build_block};
+const ifpm_approx_type ifpm_type = {"ifpm", false, true, ifpm_build_block};
 
 }  // namespace
 

@@ -43,8 +43,7 @@ struct ifpm_approx_type {
   // then stores them relative to f_i and apply computes f_i + sum_j w_j (f_j - f_i), which
   // keeps constants exact and makes rounding scale with the field's variation, not its size.
   bool differenced;
-  std::size_t min_particles;
-  // Fills block (whose particles are set) with the stencils, weights, cond and flags of its
+  // Fills block (whose slots are set) with the stencils, weights, cond and flags of its
   // particles. May throw std::bad_alloc; the front end catches it.
   void (*build_block)(const ifpm::BuildInput &input, ifpm::StencilBlock &block);
 };

@@ -14,6 +14,7 @@
 
 #include "approx/method.hpp"
 #include "core/error.hpp"
+#include "neighbours/bounding_box.hpp"
 #include "neighbours/spatial_order.hpp"
 
 namespace ifpm {
@@ -23,13 +24,9 @@ constexpr std::size_t particles_per_block = 2048;
 
 // The largest coordinate span must have a finite square, or distances overflow.
 bool extent_is_representable(const ifpm_particles &p) {
+  const BoundingBox box = bounding_box(p.positions.data(), p.n, p.dim);
   for (std::size_t d = 0; d < p.dim; ++d) {
-    double lo = std::numeric_limits<double>::infinity(), hi = -lo;
-    for (std::size_t i = 0; i < p.n; ++i) {
-      lo = std::min(lo, p.positions[i * p.dim + d]);
-      hi = std::max(hi, p.positions[i * p.dim + d]);
-    }
-    const double span = hi - lo;
+    const double span = box.hi[d] - box.lo[d];
     if (!std::isfinite(span * span * 3.0)) return false;
   }
   return true;
@@ -51,9 +48,6 @@ int thread_count(const Settings &settings, std::size_t blocks) {
 
 int build_plan(ifpm_approx &a, const ifpm_particles &p) {
   static const char *fn = "ifpm_approx_init";
-  if (p.n < a.type->min_particles)
-    return IFPM_RAISE(IFPM_EINVAL, "%s: %s needs at least %zu particles, p has %zu", fn,
-                      a.type->name, a.type->min_particles, p.n);
   if (p.n >= std::numeric_limits<index_t>::max())
     return IFPM_RAISE(IFPM_EINVAL, "%s: p has %zu particles, at most %zu are supported", fn, p.n,
                       static_cast<std::size_t>(std::numeric_limits<index_t>::max()) - 1);
@@ -90,15 +84,13 @@ int build_plan(ifpm_approx &a, const ifpm_particles &p) {
     const std::size_t begin = b * particles_per_block;
     const std::size_t end = std::min(p.n, begin + particles_per_block);
     block.first_slot = begin;
-    block.particles.resize(end - begin);
-    for (std::size_t k = 0; k < end - begin; ++k) block.particles[k] = static_cast<index_t>(begin + k);
+    block.count = end - begin;
+    // Neighbours stay slots of the spatial order, so that apply reads a gathered copy of f
+    // in that order (2.6x faster than reading f where the caller's order scatters
+    // neighbours, measured at 10^6 random 2D points).
     try {  // no exception may cross the OpenMP region
       a.type->build_block(input, block);
       block.finish_block();
-      // Particles back to the caller's indices; neighbours stay slots, so that apply reads a
-      // gathered copy of f in spatial order (2.6x faster than reading f where the caller's
-      // order scatters neighbours, measured at 10^6 random 2D points).
-      for (index_t &i : block.particles) i = order[i];
     } catch (...) {
       out_of_memory.store(true);
     }
@@ -110,26 +102,20 @@ int build_plan(ifpm_approx &a, const ifpm_particles &p) {
   std::size_t degenerate_slot = 0;
   for (const StencilBlock &block : plan.blocks) {
     plan.entries += block.neighbours.size();
-    const std::size_t stride = p.dim + 1;
-    for (std::size_t k = 0; k + 1 < block.offsets.size(); ++k)
-      for (std::size_t c = 0; c < stride; ++c) {
-        double sum = 0;
-        for (std::size_t e = block.offsets[k]; e < block.offsets[k + 1]; ++e)
-          sum += std::fabs(block.weights[e * stride + c]);
-        if (!std::isfinite(sum))
-          return IFPM_RAISE(IFPM_EDOM,
-                            "%s: the weights of particle %u overflow (volumes %g and h out of range)",
-                            fn, block.particles[k], p.volumes[block.particles[k]]);
-        plan.weight_bound = std::max(plan.weight_bound, sum);
-      }
-    for (std::size_t k = 0; k < block.flags.size(); ++k) {
+    if (!std::isfinite(block.weight_bound))
+      return IFPM_RAISE(IFPM_EDOM,
+                        "%s: the weights of particle %u overflow (volumes %g and h out of range)",
+                        fn, order[block.first_slot + block.overflowed],
+                        p.volumes[order[block.first_slot + block.overflowed]]);
+    plan.weight_bound = std::max(plan.weight_bound, block.weight_bound);
+    for (std::size_t k = 0; k < block.count; ++k) {
       if (block.flags[k] == IFPM_FLAG_OK) continue;
       // Degenerate: the method's own system was singular or above COND_MAX. An IFPM stencil
       // repaired for a condition number between STENCIL_COND and COND_MAX is not.
       const bool degenerate = !(block.cond[k] <= a.settings.cond_max) ||
                               (block.flags[k] & ~unsigned{IFPM_FLAG_STENCIL_REPAIRED}) != 0;
-      if (degenerate && block.particles[k] < first_degenerate) {
-        first_degenerate = block.particles[k];
+      if (degenerate && order[block.first_slot + k] < first_degenerate) {
+        first_degenerate = order[block.first_slot + k];
         degenerate_block = &block;
         degenerate_slot = k;
       }

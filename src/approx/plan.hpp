@@ -7,6 +7,7 @@
 #define IFPM_APPROX_PLAN_HPP
 
 #include <algorithm>
+#include <cmath>
 #include <cstddef>
 #include <memory>
 #include <utility>
@@ -38,18 +39,20 @@ struct uninitialised_allocator : std::allocator<T> {
 };
 
 struct StencilBlock {
-  std::vector<index_t> particles;      // the block's particles (caller's indices), as built
-  std::size_t first_slot = 0;          // particles[k] is slot first_slot + k of the spatial order
-  std::vector<std::size_t> offsets;    // stencil of particles[k] is [offsets[k], offsets[k+1])
+  std::size_t first_slot = 0, count = 0;  // slots [first_slot, first_slot + count) of the spatial order
+  std::vector<std::size_t> offsets;    // stencil of slot first_slot + k is [offsets[k], offsets[k+1])
   std::vector<index_t> neighbours;     // stencil entries, as slots of the spatial order
   std::vector<double, uninitialised_allocator<double>> weights;  // (dim+1) per entry: value, then gradient weights
   std::vector<double> cond;            // per particle
   std::vector<unsigned> flags;         // per particle, IFPM_FLAG_* bits
+  // Largest sum of |weights| of one particle and component; +Inf if a weight overflowed, the
+  // first such particle being slot first_slot + overflowed.
+  double weight_bound = 0;
+  std::size_t overflowed = 0;
 
   // Called once before the first particle of the block, with the expected stencil size.
   void start(std::size_t dim, std::size_t expected_stencil) {
     stride = dim + 1;
-    const std::size_t count = particles.size();
     offsets.assign(1, 0);
     offsets.reserve(count + 1);
     cond.reserve(count);
@@ -72,8 +75,20 @@ struct StencilBlock {
     cond.push_back(particle_cond);
     flags.push_back(particle_flags);
   }
-  // Called once after the last particle: gives back a reservation that proved too generous.
+  // Called once after the last particle, while the weights are still in cache: their bound,
+  // and back a reservation that proved too generous.
   void finish_block() {
+    for (std::size_t k = 0; k < count; ++k)
+      for (std::size_t c = 0; c < stride; ++c) {
+        double sum = 0;
+        for (std::size_t e = offsets[k]; e < offsets[k + 1]; ++e) sum += std::fabs(weights[e * stride + c]);
+        if (!std::isfinite(sum)) {
+          weight_bound = sum;
+          overflowed = k;
+          return;
+        }
+        weight_bound = std::max(weight_bound, sum);
+      }
     if (weights.capacity() > weights.size() + weights.size() / 4) {
       weights.shrink_to_fit();
       neighbours.shrink_to_fit();

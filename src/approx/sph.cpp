@@ -13,7 +13,7 @@ void sph_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
   const std::size_t dim = p.dim;
   block.start(dim, 20);
   std::vector<ifpm::index_t> stencil;
-  for (const std::size_t i : block.particles) {
+  for (std::size_t i = block.first_slot; i < block.first_slot + block.count; ++i) {
     const double *xi = &p.positions[i * dim];
     input.search.within(xi, kernel.support, stencil);
     double *w = block.append(stencil.data(), stencil.size());
@@ -30,7 +30,7 @@ void sph_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
   }
 }
 
-const ifpm_approx_type sph_type = {"sph", true, false, 1, sph_build_block};
+const ifpm_approx_type sph_type = {"sph", true, false, sph_build_block};
 
 }  // namespace
 

@@ -143,9 +143,10 @@ IFPM_API int ifpm_approx_diagnostics(const ifpm_approx *a, double *cond, unsigne
     IFPM_REQUIRE_NONNULL(fn, a);
     if (!a->initialised) return IFPM_RAISE(IFPM_ESTATE, "%s: diagnostics before ifpm_approx_init", fn);
     for (const ifpm::StencilBlock &block : a->plan.blocks)
-      for (size_t k = 0; k < block.particles.size(); ++k) {
-        if (cond) cond[block.particles[k]] = block.cond[k];
-        if (flags) flags[block.particles[k]] = block.flags[k];
+      for (size_t k = 0; k < block.count; ++k) {
+        const size_t i = a->plan.order[block.first_slot + k];
+        if (cond) cond[i] = block.cond[k];
+        if (flags) flags[i] = block.flags[k];
       }
     return IFPM_SUCCESS;
   });

@@ -157,7 +157,6 @@ double LocalSolver::invert(const double *matrix, double *inverse) {
 std::size_t LocalSolver::pseudo_inverse(const double *matrix, std::size_t rows, double cond_max,
                                         double *pinv) {
   std::fill(pinv, pinv + m_ * rows, 0.0);
-  last_svd_condition_ = std::numeric_limits<double>::infinity();
   if (rows < m_ || rows > max_rows_) return 0;
   for (std::size_t e = 0; e < rows * m_; ++e)
     if (!std::isfinite(matrix[e])) return 0;
@@ -186,7 +185,6 @@ std::size_t LocalSolver::pseudo_inverse(const double *matrix, std::size_t rows, 
   jacobi_svd(rows);
   const double s_max = s_[0];  // singular values come sorted, largest first
   if (!(s_max > 0) || !std::isfinite(s_max)) return 0;
-  if (s_[m_ - 1] > 0) last_svd_condition_ = s_max / s_[m_ - 1];
   const double cutoff = s_max / cond_max;
   std::size_t rank = 0;
   for (std::size_t k = 0; k < m_; ++k) {

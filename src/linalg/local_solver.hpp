@@ -33,17 +33,12 @@ class LocalSolver {
   // pinv then all zero).
   std::size_t pseudo_inverse(const double *matrix, std::size_t rows, double cond_max, double *pinv);
 
-  // The 2-norm condition number s_max/s_min from the SVD of the last pseudo_inverse() call
-  // (+Inf if s_min is 0).
-  double last_svd_condition() const { return last_svd_condition_; }
-
  private:
   void jacobi_svd(std::size_t rows);
 
   std::size_t m_, max_rows_;
   std::vector<double> lu_, inverse_, u_, v_, s_, row_scale_, column_scale_;
   std::vector<std::size_t> permutation_;
-  double last_svd_condition_ = 0;
 };
 
 }  // namespace ifpm

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <limits>
 
+#include "neighbours/bounding_box.hpp"
 #include "neighbours/search.hpp"
 
 namespace ifpm {
@@ -19,14 +20,10 @@ class CellGrid final : public NeighbourSearch {
   bool build(const double *points, std::size_t n, double radius) {
     cell_ = radius;
     std::size_t cells = 1;
+    const BoundingBox box = bounding_box(points, n, DIM);
     for (int d = 0; d < DIM; ++d) {
-      double low = points[d], high = points[d];
-      for (std::size_t i = 1; i < n; ++i) {
-        low = std::min(low, points[i * DIM + d]);
-        high = std::max(high, points[i * DIM + d]);
-      }
-      lo_[d] = low;
-      const double count = std::floor((high - low) / cell_) + 1;
+      lo_[d] = box.lo[d];
+      const double count = std::floor((box.hi[d] - box.lo[d]) / cell_) + 1;
       if (!(count <= static_cast<double>(4 * n + 8))) return false;
       count_[d] = static_cast<std::size_t>(count);
       cells *= count_[d];

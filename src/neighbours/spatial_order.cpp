@@ -1,5 +1,7 @@
 #include "neighbours/spatial_order.hpp"
 
+#include "neighbours/bounding_box.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -18,16 +20,10 @@ std::uint64_t spread_bits(std::uint64_t v, std::size_t stride, std::size_t bits)
 }  // namespace
 
 std::vector<index_t> spatial_order(const double *points, std::size_t n, std::size_t dim) {
-  double lo[3], extent[3];
-  for (std::size_t d = 0; d < dim; ++d) {
-    double low = points[d], high = points[d];
-    for (std::size_t i = 1; i < n; ++i) {
-      low = std::min(low, points[i * dim + d]);
-      high = std::max(high, points[i * dim + d]);
-    }
-    lo[d] = low;
-    extent[d] = high - low;
-  }
+  const BoundingBox box = bounding_box(points, n, dim);
+  const double *lo = box.lo;
+  double extent[3];
+  for (std::size_t d = 0; d < dim; ++d) extent[d] = box.hi[d] - box.lo[d];
   // About one point per cell, at most 2^(63/dim) cells per axis.
   const double per_axis = std::min(std::ldexp(1.0, static_cast<int>(63 / dim)) - 1,
                                    std::ceil(std::pow(static_cast<double>(n), 1.0 / dim)));
