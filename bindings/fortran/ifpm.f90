@@ -526,6 +526,19 @@ module ifpm
       integer(c_int) :: status
     end function ifpm_scene_effect_stats
 
+    function ifpm_scene_laplacian(s) bind(C, name="ifpm_scene_laplacian") result(name)
+      import :: c_ptr
+      type(c_ptr), value :: s
+      type(c_ptr) :: name
+    end function ifpm_scene_laplacian
+
+    function ifpm_scene_laplacian_inconsistent(s) bind(C, name="ifpm_scene_laplacian_inconsistent") &
+        result(count)
+      import :: c_ptr, c_size_t
+      type(c_ptr), value :: s
+      integer(c_size_t) :: count
+    end function ifpm_scene_laplacian_inconsistent
+
     function ifpm_scene_step_seconds(s) bind(C, name="ifpm_scene_step_seconds") result(seconds)
       import :: c_ptr, c_double
       type(c_ptr), value :: s

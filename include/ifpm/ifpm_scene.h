@@ -222,8 +222,8 @@ IFPM_API const char *ifpm_scene_effect_name(int effect);
  *
  * A gradient application is one application of the first-order operator to a whole field
  * (one ifpm_approx_apply() with a gradient output); a Laplacian application is one Laplacian
- * of a whole field. The FPM and IFPM Laplacian costs 1 + dim gradient applications, counted
- * too; SPH's Brookshaw Laplacian costs none.
+ * of a whole field. A div_grad Laplacian costs 1 + dim gradient applications, counted too;
+ * the positive-stencil and Brookshaw Laplacians cost none (see ifpm_scene_laplacian()).
  * @param s the scene
  * @param effect an ifpm_scene_effect (an int, so that any value a caller passes can be checked)
  * @param gradient_applications output (may be NULL)
@@ -232,6 +232,22 @@ IFPM_API const char *ifpm_scene_effect_name(int effect);
  * @return IFPM_SUCCESS; IFPM_EINVAL for NULL s or an unknown effect.
  */
 IFPM_API int ifpm_scene_effect_stats(const ifpm_scene *s, int effect, size_t *gradient_applications, size_t *laplacian_applications, double *seconds);
+
+/**
+ * @brief How diffusion's Laplacian is formed: "positive" (a positive stencil exact for
+ * quadratics, and for cubics where the neighbours allow; the default of FPM and IFPM),
+ * "brookshaw" (SPH's; its default) or "div_grad" (the first-order operator applied twice),
+ * as scene.laplacian chose; "" for a scene without diffusion, NULL if s is NULL.
+ */
+IFPM_API const char *ifpm_scene_laplacian(const ifpm_scene *s);
+
+/**
+ * @brief Particles whose positive-stencil Laplacian is not exact for quadratics, because no
+ * positive stencil among their candidates is (their neighbours all lie on one side, or in a
+ * disc through them): their weights are the positive ones closest to it. 0 before
+ * ifpm_scene_start(), for other Laplacians, and if s is NULL.
+ */
+IFPM_API size_t ifpm_scene_laplacian_inconsistent(const ifpm_scene *s);
 
 /** @brief Wall-clock seconds spent in ifpm_scene_step() so far, output excluded (0 if s is NULL). */
 IFPM_API double ifpm_scene_step_seconds(const ifpm_scene *s);

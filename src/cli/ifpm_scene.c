@@ -166,6 +166,14 @@ static void print_summary(ifpm_scene *scene, const char *file) {
     if (ifpm_scene_has_effect(scene, e))
       printf(" %s = %s;", ifpm_scene_effect_name(e), ifpm_scene_get(scene, effect_keys[e]));
   printf("\n");
+  if (ifpm_scene_has_effect(scene, IFPM_SCENE_DIFFUSION)) {
+    const char *laplacian = ifpm_scene_laplacian(scene);
+    printf("laplacian  %s", laplacian);
+    if (strcmp(laplacian, "positive") == 0)
+      printf(" stencils, %zu particles without one exact for quadratics",
+             ifpm_scene_laplacian_inconsistent(scene));
+    printf("\n");
+  }
   if (ifpm_scene_has_effect(scene, IFPM_SCENE_BOUNDARY)) {
     const char *dirichlet = ifpm_scene_get(scene, "boundary.dirichlet");
     printf("boundary   %s = %s\n", dirichlet ? "dirichlet" : "neumann",

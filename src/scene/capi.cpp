@@ -1,10 +1,10 @@
 // C API of scenes: argument checks and state, then the parser, the engine and the writers.
 // Every SceneError becomes its status code with its message; guarded() catches the rest.
+#include <ifpm/ifpm_scene.h>
+
 #include <memory>
 #include <string>
 #include <vector>
-
-#include <ifpm/ifpm_scene.h>
 
 #include "core/checks.hpp"
 #include "core/guard.hpp"
@@ -52,10 +52,13 @@ void ensure_started(ifpm_scene &s) {
   s.engine = std::move(engine);
 }
 
-bool valid_effect(int effect) { return effect >= 0 && effect < static_cast<int>(IFPM_SCENE_EFFECT_COUNT); }
+bool valid_effect(int effect) {
+  return effect >= 0 && effect < static_cast<int>(IFPM_SCENE_EFFECT_COUNT);
+}
 
 // Applies the overrides to a copy, checks the whole scene, and commits only if it passes.
-int set_many(const char *fn, ifpm_scene *s, std::size_t count, const char *const *keys, const char *const *values) {
+int set_many(const char *fn, ifpm_scene *s, std::size_t count, const char *const *keys,
+             const char *const *values) {
   IFPM_REQUIRE_NONNULL(fn, s);
   if (s->engine) return IFPM_RAISE(IFPM_ESTATE, "%s: the scene has already started", fn);
   std::vector<ifpm::scene::Override> overrides = s->overrides;
@@ -63,8 +66,9 @@ int set_many(const char *fn, ifpm_scene *s, std::size_t count, const char *const
     if (keys[k] == nullptr) return IFPM_RAISE(IFPM_EINVAL, "%s: keys[%zu] is NULL", fn, k);
     if (values[k] == nullptr) return IFPM_RAISE(IFPM_EINVAL, "%s: values[%zu] is NULL", fn, k);
     if (!ifpm::scene::is_known_key(keys[k]))
-      return IFPM_RAISE(IFPM_EINVAL, "%s: unknown key '%.100s' (expected section.key, e.g. effects.diffusion)",
-                        fn, keys[k]);
+      return IFPM_RAISE(IFPM_EINVAL,
+                        "%s: unknown key '%.100s' (expected section.key, e.g. effects.diffusion)", fn,
+                        keys[k]);
     bool replaced = false;
     for (ifpm::scene::Override &change : overrides)
       if (change.key == keys[k]) change.value = values[k], replaced = true;
@@ -76,9 +80,10 @@ int set_many(const char *fn, ifpm_scene *s, std::size_t count, const char *const
   return IFPM_SUCCESS;
 }
 
-#define REQUIRE_STARTED(function, s) \
-  do {                               \
-    if (!(s)->engine) return IFPM_RAISE(IFPM_ESTATE, "%s: the scene has not started (ifpm_scene_start)", function); \
+#define REQUIRE_STARTED(function, s)                                                                \
+  do {                                                                                              \
+    if (!(s)->engine)                                                                               \
+      return IFPM_RAISE(IFPM_ESTATE, "%s: the scene has not started (ifpm_scene_start)", function); \
   } while (0)
 
 }  // namespace
@@ -107,7 +112,9 @@ IFPM_API ifpm_scene *ifpm_scene_load_string(const char *text, const char *name) 
   return scene;
 }
 
-IFPM_API void ifpm_scene_free(ifpm_scene *s) { delete s; }
+IFPM_API void ifpm_scene_free(ifpm_scene *s) {
+  delete s;
+}
 
 IFPM_API int ifpm_scene_set(ifpm_scene *s, const char *key, const char *value) {
   static const char *fn = "ifpm_scene_set";
@@ -118,7 +125,8 @@ IFPM_API int ifpm_scene_set(ifpm_scene *s, const char *key, const char *value) {
   });
 }
 
-IFPM_API int ifpm_scene_set_many(ifpm_scene *s, size_t count, const char *const *keys, const char *const *values) {
+IFPM_API int ifpm_scene_set_many(ifpm_scene *s, size_t count, const char *const *keys,
+                                 const char *const *values) {
   static const char *fn = "ifpm_scene_set_many";
   return scene_guarded(fn, [&]() -> int {
     if (count > 0) {
@@ -184,19 +192,33 @@ IFPM_API int ifpm_scene_run(ifpm_scene *s, ifpm_scene_progress_t *progress, void
   });
 }
 
-IFPM_API int ifpm_scene_started(const ifpm_scene *s) { return s && s->engine ? 1 : 0; }
+IFPM_API int ifpm_scene_started(const ifpm_scene *s) {
+  return s && s->engine ? 1 : 0;
+}
 
-IFPM_API size_t ifpm_scene_dim(const ifpm_scene *s) { return s ? s->config.dim : 0; }
+IFPM_API size_t ifpm_scene_dim(const ifpm_scene *s) {
+  return s ? s->config.dim : 0;
+}
 
-IFPM_API size_t ifpm_scene_size(const ifpm_scene *s) { return s && s->engine ? s->engine->layout().n : 0; }
+IFPM_API size_t ifpm_scene_size(const ifpm_scene *s) {
+  return s && s->engine ? s->engine->layout().n : 0;
+}
 
-IFPM_API double ifpm_scene_time(const ifpm_scene *s) { return s && s->engine ? s->engine->time() : 0.0; }
+IFPM_API double ifpm_scene_time(const ifpm_scene *s) {
+  return s && s->engine ? s->engine->time() : 0.0;
+}
 
-IFPM_API double ifpm_scene_dt(const ifpm_scene *s) { return s && s->engine ? s->engine->dt() : 0.0; }
+IFPM_API double ifpm_scene_dt(const ifpm_scene *s) {
+  return s && s->engine ? s->engine->dt() : 0.0;
+}
 
-IFPM_API size_t ifpm_scene_steps_taken(const ifpm_scene *s) { return s && s->engine ? s->engine->steps_taken() : 0; }
+IFPM_API size_t ifpm_scene_steps_taken(const ifpm_scene *s) {
+  return s && s->engine ? s->engine->steps_taken() : 0;
+}
 
-IFPM_API size_t ifpm_scene_total_steps(const ifpm_scene *s) { return s && s->engine ? s->engine->total_steps() : 0; }
+IFPM_API size_t ifpm_scene_total_steps(const ifpm_scene *s) {
+  return s && s->engine ? s->engine->total_steps() : 0;
+}
 
 IFPM_API int ifpm_scene_get_field(const ifpm_scene *s, double *u) {
   static const char *fn = "ifpm_scene_get_field";
@@ -270,12 +292,12 @@ IFPM_API const char *ifpm_scene_effect_name(int effect) {
   return nullptr;
 }
 
-IFPM_API int ifpm_scene_effect_stats(const ifpm_scene *s, int effect, size_t *gradient_applications, size_t *laplacian_applications, double *seconds) {
+IFPM_API int ifpm_scene_effect_stats(const ifpm_scene *s, int effect, size_t *gradient_applications,
+                                     size_t *laplacian_applications, double *seconds) {
   static const char *fn = "ifpm_scene_effect_stats";
   return scene_guarded(fn, [&]() -> int {
     IFPM_REQUIRE_NONNULL(fn, s);
-    if (!valid_effect(effect))
-      return IFPM_RAISE(IFPM_EINVAL, "%s: unknown effect %d", fn, effect);
+    if (!valid_effect(effect)) return IFPM_RAISE(IFPM_EINVAL, "%s: unknown effect %d", fn, effect);
     ifpm::scene::EffectStats stats;
     if (s->engine) stats = s->engine->stats(static_cast<ifpm_scene_effect>(effect));
     if (gradient_applications) *gradient_applications = stats.counts.gradient_applications;
@@ -283,6 +305,17 @@ IFPM_API int ifpm_scene_effect_stats(const ifpm_scene *s, int effect, size_t *gr
     if (seconds) *seconds = stats.seconds;
     return IFPM_SUCCESS;
   });
+}
+
+IFPM_API const char *ifpm_scene_laplacian(const ifpm_scene *s) {
+  if (!s) return nullptr;
+  return s->config.diffusion ? s->config.laplacian_name.c_str() : "";
+}
+
+IFPM_API size_t ifpm_scene_laplacian_inconsistent(const ifpm_scene *s) {
+  if (!s || !s->engine || s->config.laplacian != ifpm::scene::LaplacianKind::positive) return 0;
+  const ifpm::scene::PairLaplacian *pairs = s->engine->pair_laplacian();
+  return pairs ? pairs->inconsistent : 0;
 }
 
 IFPM_API double ifpm_scene_step_seconds(const ifpm_scene *s) {
@@ -293,14 +326,17 @@ IFPM_API double ifpm_scene_setup_seconds(const ifpm_scene *s) {
   return s && s->engine ? s->engine->setup_seconds() : 0.0;
 }
 
-IFPM_API int ifpm_scene_has_exact(const ifpm_scene *s) { return s && s->config.exact ? 1 : 0; }
+IFPM_API int ifpm_scene_has_exact(const ifpm_scene *s) {
+  return s && s->config.exact ? 1 : 0;
+}
 
 IFPM_API int ifpm_scene_get_exact(ifpm_scene *s, double *u_exact) {
   static const char *fn = "ifpm_scene_get_exact";
   return scene_guarded(fn, [&]() -> int {
     IFPM_REQUIRE_NONNULL(fn, s);
     IFPM_REQUIRE_NONNULL(fn, u_exact);
-    if (!s->config.exact) return IFPM_RAISE(IFPM_EINVAL, "%s: %s gives no [output] exact", fn, s->config.name.c_str());
+    if (!s->config.exact)
+      return IFPM_RAISE(IFPM_EINVAL, "%s: %s gives no [output] exact", fn, s->config.name.c_str());
     REQUIRE_STARTED(fn, s);
     const std::vector<double> &exact = s->engine->exact();
     std::copy(exact.begin(), exact.end(), u_exact);
@@ -312,7 +348,8 @@ IFPM_API int ifpm_scene_errors(ifpm_scene *s, double *l2, double *linf, double *
   static const char *fn = "ifpm_scene_errors";
   return scene_guarded(fn, [&]() -> int {
     IFPM_REQUIRE_NONNULL(fn, s);
-    if (!s->config.exact) return IFPM_RAISE(IFPM_EINVAL, "%s: %s gives no [output] exact", fn, s->config.name.c_str());
+    if (!s->config.exact)
+      return IFPM_RAISE(IFPM_EINVAL, "%s: %s gives no [output] exact", fn, s->config.name.c_str());
     REQUIRE_STARTED(fn, s);
     const ifpm::scene::ErrorNorms norms = s->engine->errors();
     if (l2) *l2 = norms.l2;

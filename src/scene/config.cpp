@@ -20,19 +20,19 @@ struct KeySpec {
 };
 
 const KeySpec schema[] = {
-    {"scene", "dim", nullptr},          {"scene", "method", nullptr},
+    {"scene", "dim", nullptr},           {"scene", "method", nullptr},
     {"scene", "kernel", "cubic_spline"}, {"scene", "h_factor", "1.2"},
-    {"particles", "layout", nullptr},   {"particles", "n", nullptr},
-    {"particles", "lo", nullptr},       {"particles", "hi", nullptr},
-    {"particles", "seed", "1"},         {"particles", "file", nullptr},
-    {"field", "initial", nullptr},
-    {"effects", "diffusion", nullptr},  {"effects", "advection", nullptr},
-    {"effects", "reaction", nullptr},   {"effects", "source", nullptr},
-    {"boundary", "dirichlet", nullptr}, {"boundary", "neumann", nullptr},
-    {"time", "t_end", nullptr},         {"time", "dt", "auto"},
-    {"time", "integrator", "rk4"},
-    {"output", "every", "10"},          {"output", "vtk", nullptr},
-    {"output", "csv", nullptr},         {"output", "exact", nullptr},
+    {"scene", "laplacian", "auto"},      {"particles", "layout", nullptr},
+    {"particles", "n", nullptr},         {"particles", "lo", nullptr},
+    {"particles", "hi", nullptr},        {"particles", "seed", "1"},
+    {"particles", "file", nullptr},      {"field", "initial", nullptr},
+    {"effects", "diffusion", nullptr},   {"effects", "advection", nullptr},
+    {"effects", "reaction", nullptr},    {"effects", "source", nullptr},
+    {"boundary", "dirichlet", nullptr},  {"boundary", "neumann", nullptr},
+    {"time", "t_end", nullptr},          {"time", "dt", "auto"},
+    {"time", "integrator", "rk4"},       {"output", "every", "10"},
+    {"output", "vtk", nullptr},          {"output", "csv", nullptr},
+    {"output", "exact", nullptr},
 };
 
 const char *const section_names[] = {"scene", "particles", "field", "effects", "boundary", "time", "output"};
@@ -123,8 +123,8 @@ class Settings {
   Settings(const IniText &text, const std::vector<Override> &overrides) : text_(text) {
     for (const IniSection &section : text.sections)
       if (!is_section(section.name))
-        throw SceneError(at(section.line) + ": [" + section.name + "]: unknown section (sections: " +
-                         sections_list() + ")");
+        throw SceneError(at(section.line) + ": [" + section.name +
+                         "]: unknown section (sections: " + sections_list() + ")");
     std::map<std::string, int> first_line;
     for (const IniEntry &entry : text.entries) {
       const Setting setting{entry.section, entry.key, entry.value, at(entry.line)};
@@ -161,9 +161,10 @@ class Settings {
 
   const Setting &require(const char *section, const char *key, const std::string &why = "") const {
     if (const Setting *setting = find(section, key)) return *setting;
-    const std::string note = has_section(section) ? "" : std::string(" (there is no [") + section + "] section)";
-    throw SceneError(section_origin(section) + ": [" + section + "] " + key + ": required key is missing" + why +
-                     note);
+    const std::string note =
+        has_section(section) ? "" : std::string(" (there is no [") + section + "] section)";
+    throw SceneError(section_origin(section) + ": [" + section + "] " + key + ": required key is missing" +
+                     why + note);
   }
 
   bool has_section(const char *section) const {
@@ -234,7 +235,8 @@ std::string one_of(const Setting &setting, std::initializer_list<const char *> c
 void read_scene_section(const Settings &settings, Config &config) {
   const Setting &dim = settings.require("scene", "dim");
   const std::vector<std::string> dim_words = words(dim.value);
-  if (dim_words.size() != 1) fail(dim, "expected one whole number, found " + std::to_string(dim_words.size()));
+  if (dim_words.size() != 1)
+    fail(dim, "expected one whole number, found " + std::to_string(dim_words.size()));
   const unsigned long long dim_value = whole_of(dim, dim_words[0]);
   if (dim_value < 1 || dim_value > 3) fail(dim, "must be 1, 2 or 3");
   config.dim = static_cast<std::size_t>(dim_value);
@@ -257,6 +259,21 @@ void read_scene_section(const Settings &settings, Config &config) {
   if (!config.kernel) fail(kernel, "unknown kernel '" + kernel.value + "' (" + kernels + ")");
 
   config.h_factor = positive_number(settings.require("scene", "h_factor"));
+
+  // auto: SPH's own Brookshaw form; the positive stencil for FPM and IFPM (div(grad), the
+  // first-order operator applied twice, is unstable for IFPM and on disordered FPM particles).
+  const Setting &laplacian = settings.require("scene", "laplacian");
+  if (laplacian.value == "auto")
+    config.laplacian = config.method == ifpm_approx_sph ? LaplacianKind::brookshaw : LaplacianKind::positive;
+  else if (laplacian.value == "positive")
+    config.laplacian = LaplacianKind::positive;
+  else if (laplacian.value == "div_grad")
+    config.laplacian = LaplacianKind::div_grad;
+  else if (laplacian.value == "brookshaw")
+    config.laplacian = LaplacianKind::brookshaw;
+  else
+    fail(laplacian, "unknown Laplacian '" + laplacian.value + "' (auto, positive, div_grad, brookshaw)");
+  config.laplacian_name = laplacian_names[static_cast<int>(config.laplacian)];
 }
 
 void read_box(const Settings &settings, Config &config, bool required) {
@@ -299,8 +316,9 @@ void read_particles_section(const Settings &settings, const IniText &text, Confi
   } else if (config.layout == Layout::random) {
     const Setting &n = settings.require("particles", "n", " (total number of particles)");
     const std::vector<std::string> list = words(n.value);
-    if (list.size() != 1) fail(n, "expected one whole number (the total for layout = random), found " +
-                                      std::to_string(list.size()));
+    if (list.size() != 1)
+      fail(n,
+           "expected one whole number (the total for layout = random), found " + std::to_string(list.size()));
     const unsigned long long count = whole_of(n, list[0]);
     if (count < 2) fail(n, "must be at least 2");
     if (count > max_particles) fail(n, "more than " + std::to_string(max_particles) + " particles");
@@ -315,7 +333,8 @@ void read_particles_section(const Settings &settings, const IniText &text, Confi
       fail(file, error.what());
     }
     config.particle_count = config.file_positions.size() / config.dim;
-    if (config.particle_count > max_particles) fail(file, "more than " + std::to_string(max_particles) + " particles");
+    if (config.particle_count > max_particles)
+      fail(file, "more than " + std::to_string(max_particles) + " particles");
     read_box(settings, config, false);
     if (!settings.find("particles", "lo")) {
       if (!bounding_box(config.file_positions, config.dim, config.lo, config.hi))
@@ -328,7 +347,8 @@ void read_particles_section(const Settings &settings, const IniText &text, Confi
   }
   const Setting &seed = settings.require("particles", "seed");
   const std::vector<std::string> seed_words = words(seed.value);
-  if (seed_words.size() != 1) fail(seed, "expected one whole number, found " + std::to_string(seed_words.size()));
+  if (seed_words.size() != 1)
+    fail(seed, "expected one whole number, found " + std::to_string(seed_words.size()));
   config.seed = static_cast<unsigned long>(whole_of(seed, seed_words[0]));
 }
 
@@ -340,7 +360,8 @@ void read_effects_section(const Settings &settings, Config &config) {
   if (const Setting *advection = settings.find("effects", "advection"))
     config.advection = axis_numbers(*advection, config.dim);
   if (const Setting *reaction = settings.find("effects", "reaction")) config.reaction = any_number(*reaction);
-  if (const Setting *source = settings.find("effects", "source")) config.source = expression(*source, config.dim);
+  if (const Setting *source = settings.find("effects", "source"))
+    config.source = expression(*source, config.dim);
   if (!config.diffusion && !config.advection && !config.reaction && !config.source)
     throw SceneError(settings.section_origin("effects") +
                      ": [effects]: no effect given (diffusion, advection, reaction or source)");
@@ -364,7 +385,8 @@ void read_time_section(const Settings &settings, Config &config) {
   const Setting &dt = settings.require("time", "dt");
   if (dt.value != "auto") {
     const std::vector<std::string> list = words(dt.value);
-    if (list.size() != 1) fail(dt, "expected 'auto' or one number, found " + std::to_string(list.size()) + " words");
+    if (list.size() != 1)
+      fail(dt, "expected 'auto' or one number, found " + std::to_string(list.size()) + " words");
     const double value = number_of(dt, list[0]);
     if (!(value > 0)) fail(dt, "must be 'auto' or > 0");
     if (config.t_end / value > 1e9) fail(dt, "t_end / dt is more than 10^9 steps");

@@ -21,6 +21,9 @@ namespace ifpm::scene {
 enum class Layout { grid, random, file };
 enum class BoundaryKind { none, dirichlet, neumann };
 enum class Integrator { euler, rk2, rk4 };
+// How diffusion's Laplacian is formed (operators.hpp).
+enum class LaplacianKind { positive, div_grad, brookshaw };
+inline constexpr const char *laplacian_names[] = {"positive", "div_grad", "brookshaw"};
 
 struct Config {
   std::string name;  // the scene's file name, for messages
@@ -31,6 +34,8 @@ struct Config {
   std::string method_name;  // "sph", "fpm" or "ifpm"
   const ifpm_kernel_type *kernel = nullptr;
   double h_factor = 1.2;
+  LaplacianKind laplacian = LaplacianKind::positive;  // "auto" resolved by the method
+  std::string laplacian_name;
 
   // [particles]
   Layout layout = Layout::grid;

@@ -52,15 +52,15 @@ Engine::Engine(const Config &config)
     operators_ = std::make_unique<Operators>(config_, layout_, need_gradient, need_laplacian);
   if (config_.source)
     source_ = std::make_unique<FieldExpression>(*config_.source, config_.where("effects.source"), points_);
-  if (config_.exact) exact_ = std::make_unique<FieldExpression>(*config_.exact, config_.where("output.exact"), points_);
+  if (config_.exact)
+    exact_ = std::make_unique<FieldExpression>(*config_.exact, config_.where("output.exact"), points_);
   if (config_.boundary != BoundaryKind::none)
     boundary_ = std::make_unique<BoundaryCondition>(config_, layout_, regions_);
 
   const double dt_target = config_.dt ? *config_.dt : stable_step();
   // Equal steps that land on t_end: dt is shortened, never lengthened.
   const double ratio = config_.t_end / dt_target;
-  if (!(ratio <= 1e9))
-    throw SceneError(config_.where("time.dt") + ": t_end / dt is more than 10^9 steps");
+  if (!(ratio <= 1e9)) throw SceneError(config_.where("time.dt") + ": t_end / dt is more than 10^9 steps");
   total_steps_ = std::max<std::size_t>(1, static_cast<std::size_t>(std::ceil(ratio * (1 - 1e-12))));
   dt_ = config_.t_end / static_cast<double>(total_steps_);
 
@@ -78,12 +78,24 @@ double Engine::stable_step() const {
   double limit = config_.t_end / min_auto_steps;
   if (config_.diffusion && *config_.diffusion > 0) {
     double inverse_squares = 0;
-    for (std::size_t d = 0; d < layout_.dim; ++d) inverse_squares += 1.0 / (layout_.spacing[d] * layout_.spacing[d]);
+    for (std::size_t d = 0; d < layout_.dim; ++d)
+      inverse_squares += 1.0 / (layout_.spacing[d] * layout_.spacing[d]);
     limit = std::min(limit, diffusion_safety / (*config_.diffusion * inverse_squares));
+    // A pair-form Laplacian has nonnegative weights: with D dt max_i sum_j w_ij <= 1 explicit
+    // Euler keeps the maximum principle (pair_laplacian.hpp), whatever the particles' disorder.
+    // The band a boundary condition sets does not evolve, so its rows do not count.
+    if (const PairLaplacian *pairs = operators_->pair_laplacian()) {
+      std::vector<bool> fixed(layout_.n, false);
+      if (config_.boundary != BoundaryKind::none)
+        for (std::size_t b : regions_.band) fixed[b] = true;
+      const double diagonal = pairs->largest_diagonal(&fixed);
+      if (diagonal > 0) limit = std::min(limit, 1.0 / (*config_.diffusion * diagonal));
+    }
   }
   if (config_.advection) {
     double rate = 0;
-    for (std::size_t d = 0; d < layout_.dim; ++d) rate += std::fabs((*config_.advection)[d]) / layout_.spacing[d];
+    for (std::size_t d = 0; d < layout_.dim; ++d)
+      rate += std::fabs((*config_.advection)[d]) / layout_.spacing[d];
     if (rate > 0) limit = std::min(limit, advection_courant / rate);
   }
   if (config_.reaction && *config_.reaction != 0)
@@ -157,7 +169,8 @@ void Engine::ensure_finite(const std::vector<double> &u, double t) const {
       diverged(t, "u[" + std::to_string(i) + "] is " + (std::isnan(u[i]) ? "NaN" : "Inf"));
 }
 
-void Engine::axpy(double a, const std::vector<double> &x, const std::vector<double> &y, std::vector<double> &out) {
+void Engine::axpy(double a, const std::vector<double> &x, const std::vector<double> &y,
+                  std::vector<double> &out) {
   for (std::size_t i = 0; i < out.size(); ++i) out[i] = y[i] + a * x[i];
 }
 
@@ -212,7 +225,9 @@ void Engine::integrate(double t, double t_next) {
   ensure_finite(u_, t_next);
 }
 
-const std::vector<double> &Engine::exact() { return exact_->evaluate(time()); }
+const std::vector<double> &Engine::exact() {
+  return exact_->evaluate(time());
+}
 
 ErrorNorms Engine::errors() {
   const std::vector<double> &e = exact();

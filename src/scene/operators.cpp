@@ -1,16 +1,21 @@
 #include "scene/operators.hpp"
 
-#include <algorithm>
-
 #include <ifpm/ifpm_errno.h>
 #include <ifpm/ifpm_kernel.h>
 #include <ifpm/ifpm_particles.h>
 
-#include "kernels/kernel.hpp"
+#include <algorithm>
+#include <memory>
+
 #include "scene/scene_error.hpp"
 
 namespace ifpm::scene {
 namespace {
+
+// IFPM's positive-stencil Laplacian looks for its weights among this many nearest particles
+// per dimension: enough to surround a particle of a disordered set (measured in
+// doc/scenes.md), few enough to stay local like IFPM's gradient.
+constexpr std::size_t ifpm_laplacian_candidates[] = {6, 30, 60};
 
 void check(int status, const std::string &what) {
   if (status != IFPM_SUCCESS) throw SceneError(what + ": " + ifpm_last_error(), status);
@@ -34,19 +39,32 @@ struct BuildHandles {
 
 }  // namespace
 
-Operators::Operators(const Config &config, const ParticleLayout &layout, bool need_gradient, bool need_laplacian)
+Operators::Operators(const Config &config, const ParticleLayout &layout, bool need_gradient,
+                     bool need_laplacian)
     : n_(layout.n), dim_(layout.dim) {
-  const bool is_sph = config.method == ifpm_approx_sph;
-  brookshaw_ = need_laplacian && is_sph;
-  const bool need_approximator = need_gradient || (need_laplacian && !is_sph);
-  const bool need_kernel = brookshaw_ || (need_approximator && config.method != ifpm_approx_ifpm);
-  if (!need_approximator && !brookshaw_) return;
+  const LaplacianKind kind = config.laplacian;
+  div_grad_ = need_laplacian && kind == LaplacianKind::div_grad;
+  const bool need_pairs = need_laplacian && !div_grad_;
+  const bool pairs_need_kernel =
+      need_pairs && (kind == LaplacianKind::brookshaw || config.method != ifpm_approx_ifpm);
+  const bool need_approximator = need_gradient || div_grad_;
+  const bool need_kernel = pairs_need_kernel || (need_approximator && config.method != ifpm_approx_ifpm);
+  if (!need_approximator && !need_pairs) return;
 
   const std::string where = config.where("scene.method") + " = " + config.method_name;
   BuildHandles handles;
   if (need_kernel)
-    handles.kernel = check_alloc(ifpm_kernel_alloc(config.kernel, dim_, config.h_factor * layout.mean_spacing), where);
-  if (brookshaw_) build_brookshaw(layout, handles.kernel);
+    handles.kernel =
+        check_alloc(ifpm_kernel_alloc(config.kernel, dim_, config.h_factor * layout.mean_spacing), where);
+  if (need_pairs) {
+    pairs_ = std::make_unique<PairLaplacian>();
+    if (kind == LaplacianKind::brookshaw)
+      *pairs_ = brookshaw_laplacian(layout, handles.kernel);
+    else if (config.method == ifpm_approx_ifpm)
+      *pairs_ = positive_laplacian(layout, nearest_candidates(layout, ifpm_laplacian_candidates[dim_ - 1]));
+    else
+      *pairs_ = positive_laplacian(layout, brookshaw_laplacian(layout, handles.kernel));
+  }
   if (!need_approximator) return;
 
   handles.particles = check_alloc(ifpm_particles_alloc(dim_, n_), where);
@@ -60,37 +78,15 @@ Operators::Operators(const Config &config, const ParticleLayout &layout, bool ne
     approx_ = nullptr;
     throw SceneError(where + ": " + reason, status);
   }
-  if (need_laplacian && !is_sph) {
+  if (div_grad_) {
     first_gradient_.assign(n_ * dim_, 0.0);
     component_.assign(n_, 0.0);
     second_gradient_.assign(n_ * dim_, 0.0);
   }
 }
 
-Operators::~Operators() { ifpm_approx_free(approx_); }
-
-void Operators::build_brookshaw(const ParticleLayout &layout, const ifpm_kernel *kernel) {
-  const auto search = make_neighbour_search(layout.positions.data(), n_, dim_);
-  std::vector<index_t> neighbours;
-  pair_offsets_.assign(1, 0);
-  for (std::size_t i = 0; i < n_; ++i) {
-    const double *xi = &layout.positions[i * dim_];
-    search->within(xi, kernel->support, neighbours);
-    for (index_t j : neighbours) {
-      if (j == i) continue;
-      double r[3], grad[3], r2 = 0, r_dot_grad = 0;
-      for (std::size_t d = 0; d < dim_; ++d) {
-        r[d] = xi[d] - layout.positions[j * dim_ + d];
-        r2 += r[d] * r[d];
-      }
-      if (!(r2 > 0)) continue;  // a coincident particle carries no difference
-      kernel->eval(r, grad);
-      for (std::size_t d = 0; d < dim_; ++d) r_dot_grad += r[d] * grad[d];
-      pair_neighbours_.push_back(j);
-      pair_weights_.push_back(2.0 * layout.volumes[j] * r_dot_grad / r2);
-    }
-    pair_offsets_.push_back(pair_neighbours_.size());
-  }
+Operators::~Operators() {
+  ifpm_approx_free(approx_);
 }
 
 void Operators::apply(const double *f, double *grad) {
@@ -106,13 +102,8 @@ void Operators::gradient(const double *u, double *grad, OperatorCounts &counts) 
 
 void Operators::laplacian(const double *u, double *lap, OperatorCounts &counts) {
   ++counts.laplacian_applications;
-  if (brookshaw_) {
-    for (std::size_t i = 0; i < n_; ++i) {
-      double sum = 0;
-      for (std::size_t e = pair_offsets_[i]; e < pair_offsets_[i + 1]; ++e)
-        sum += pair_weights_[e] * (u[i] - u[pair_neighbours_[e]]);
-      lap[i] = sum;
-    }
+  if (pairs_) {
+    pairs_->apply(u, lap);
     return;
   }
   apply(u, first_gradient_.data());

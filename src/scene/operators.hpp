@@ -1,22 +1,28 @@
 // The derivatives a scene takes, built from ONE approximator of the scene's method:
 //   gradient   - the approximator's first-order operator (one ifpm_approx_apply);
-//   Laplacian  - FPM, IFPM: div(grad u), the first-order operator applied to u and then to each
-//                gradient component, summing the diagonal derivatives (1 + dim applications);
-//                SPH: Brookshaw's lap u_i = sum_j 2 V_j (u_i - u_j) (r_ij . grad W_ij) / |r_ij|^2.
-// Only what is asked for is built: no approximator without a derivative, no Brookshaw plan
-// without a Laplacian.
+//   Laplacian  - as config.laplacian says:
+//                positive  - a positive, second-order stencil (positive_stencil.cpp) found
+//                            among the kernel's neighbours (SPH, FPM) or the nearest particles
+//                            (IFPM); the default for FPM and IFPM;
+//                brookshaw - SPH's lap u_i = sum_j 2 V_j (u_i - u_j) (r_ij . grad W_ij) / |r_ij|^2,
+//                            the default for SPH;
+//                div_grad  - the first-order operator applied to u and then to each gradient
+//                            component, summing the diagonal derivatives (1 + dim applications).
+// Only what is asked for is built: no approximator without a gradient or div_grad, no pair
+// list without a Laplacian.
 #ifndef IFPM_SCENE_OPERATORS_HPP
 #define IFPM_SCENE_OPERATORS_HPP
+
+#include <ifpm/ifpm_approx.h>
 
 #include <cstddef>
 #include <memory>
 #include <vector>
 
-#include <ifpm/ifpm_approx.h>
-
 #include "neighbours/search.hpp"
 #include "scene/config.hpp"
 #include "scene/layout.hpp"
+#include "scene/pair_laplacian.hpp"
 
 namespace ifpm::scene {
 
@@ -36,18 +42,16 @@ class Operators {
   void gradient(const double *u, double *grad, OperatorCounts &counts);
   // lap: n. Requires need_laplacian.
   void laplacian(const double *u, double *lap, OperatorCounts &counts);
+  // The pair-form Laplacian (positive, brookshaw), or null (div_grad, or no diffusion).
+  const PairLaplacian *pair_laplacian() const { return pairs_.get(); }
 
  private:
   void apply(const double *f, double *grad);
-  void build_brookshaw(const ParticleLayout &layout, const ifpm_kernel *kernel);
 
   std::size_t n_, dim_;
-  bool brookshaw_ = false;
+  bool div_grad_ = false;
   ifpm_approx *approx_ = nullptr;
-  // Brookshaw's Laplacian: per particle i, pairs [offsets[i], offsets[i+1]) of (neighbour, weight).
-  std::vector<std::size_t> pair_offsets_;
-  std::vector<index_t> pair_neighbours_;
-  std::vector<double> pair_weights_;
+  std::unique_ptr<PairLaplacian> pairs_;
   // div(grad u) scratch
   std::vector<double> first_gradient_, component_, second_gradient_;
 };

@@ -59,15 +59,24 @@ class ScenesCommand(unittest.TestCase):
         self.assertLess(float(column["l2_error"][0]), 1e-15)  # the initial field is the exact one
         for name in ("l2_error", "linf_error"):
             self.assertTrue(all(0 <= float(v) < 0.2 for v in column[name]), column[name])
-        # cumulative counts: 4 RK4 stages per step, a Laplacian each, 1 + dim gradients each (FPM)
+        # cumulative counts: 4 RK4 stages per step, a Laplacian each; FPM's positive-stencil
+        # Laplacian applies no gradient
         self.assertEqual([int(v) for v in column["laplacian_applications"]], [0, 16, 32, 40])
-        self.assertEqual([int(v) for v in column["gradient_applications"]], [0, 48, 96, 120])
+        self.assertEqual([int(v) for v in column["gradient_applications"]], [0, 0, 0, 0])
 
         index = ET.parse(os.path.join(self.out, "frames", "heat.pvd")).getroot()
         datasets = index.findall("./Collection/DataSet")
         self.assertEqual(len(datasets), 4)
         for dataset in datasets:
             self.check_vtp(os.path.join(self.out, "frames", dataset.get("file")), 81)
+
+    def test_div_grad_laplacian_counts_its_gradients(self):
+        result = self.small_heat("--set", "scene.laplacian=div_grad")
+        self.assertEqual(result.returncode, 0, result.stderr)
+        with open(os.path.join(self.out, "heat.csv"), newline="") as table:
+            rows = list(csv.DictReader(table))
+        # 1 + dim gradient applications per Laplacian
+        self.assertEqual([int(row["gradient_applications"]) for row in rows], [0, 48, 96, 120])
 
     def check_vtp(self, path, n):
         root = ET.parse(path).getroot()
@@ -128,7 +137,7 @@ class ScenesCommand(unittest.TestCase):
         for method in ("sph", "fpm"):  # l2, linf, linf next to the boundary: small on this short run
             self.assertTrue(all(0 <= float(value) < 0.2 for value in rows[method][1:4]), rows[method])
         self.assertEqual(int(rows["sph"][4]), 0)  # Brookshaw's Laplacian takes no gradient
-        self.assertEqual(int(rows["fpm"][4]), 3 * int(rows["fpm"][5]))
+        self.assertEqual(int(rows["fpm"][4]), 0)  # nor does FPM's positive stencil
         self.assertFalse(os.path.exists(os.path.join(self.directory.name, "out")))  # --compare writes no files
 
 

@@ -165,18 +165,25 @@ static void reaction_and_source_compute_no_derivative(void **state) {
   ifpm_scene_free(scene);
 }
 
-/* FPM/IFPM: a Laplacian is 1 + dim gradient applications; SPH's Brookshaw Laplacian is none. */
+/* A Laplacian of pair form (positive, brookshaw) applies no gradient; div_grad applies 1 + dim. */
 static void laplacian_counts_per_method_and_integrator(void **state) {
   (void)state;
   const struct {
-    const char *method, *integrator;
-    size_t stages;
-  } cases[] = {{"fpm", "euler", 1}, {"fpm", "rk2", 2}, {"ifpm", "rk4", 4}, {"sph", "rk4", 4}};
+    const char *method, *laplacian, *integrator;
+    size_t stages, per_laplacian;
+  } cases[] = {{"fpm", "auto", "euler", 1, 0},     {"fpm", "div_grad", "rk2", 2, 1 + 2},
+               {"ifpm", "div_grad", "rk4", 4, 1 + 2}, {"ifpm", "positive", "rk4", 4, 0},
+               {"sph", "auto", "rk4", 4, 0},       {"sph", "positive", "euler", 1, 0}};
   for (size_t c = 0; c < sizeof cases / sizeof cases[0]; ++c) {
     ifpm_scene *scene = grid_scene(cases[c].method, "diffusion = 0.1", cases[c].integrator);
+    ASSERT_OK(ifpm_scene_set(scene, "scene.laplacian", cases[c].laplacian));
     step_times(scene, 3);
     const size_t laplacian_count = 3 * cases[c].stages;
-    const size_t per_laplacian = strcmp(cases[c].method, "sph") == 0 ? 0 : 1 + 2;
+    const size_t per_laplacian = cases[c].per_laplacian;
+    const char *expected = strcmp(cases[c].laplacian, "auto") != 0 ? cases[c].laplacian
+                           : strcmp(cases[c].method, "sph") == 0   ? "brookshaw"
+                                                                   : "positive";
+    assert_string_equal(ifpm_scene_laplacian(scene), expected);
     assert_int_equal(laplacians(scene, IFPM_SCENE_DIFFUSION), laplacian_count);
     assert_int_equal(gradients(scene, IFPM_SCENE_DIFFUSION), laplacian_count * per_laplacian);
     assert_int_equal(gradients(scene, IFPM_SCENE_ADVECTION), 0);
@@ -197,9 +204,9 @@ static double seconds_per_step(const char *effects) {
   return best;
 }
 
-/* Measured (33 x 33 FPM, RK4, one thread, release): diffusion + advection 0.27 ms, advection
- * only 0.070 ms, reaction only 0.0036 ms per step (4x and 20x less). Asserted: each drop is at
- * least 1.5x, which also holds under the sanitizers (measured 8x and 24x there). */
+/* Measured (33 x 33 FPM, RK4, one thread, release): diffusion + advection 0.19 ms, advection
+ * only 0.13 ms, reaction only 0.006 ms per step (1.5x and 21x less; the positive-stencil
+ * Laplacian costs less than a gradient). Asserted: drops of at least 1.15x and 1.5x. */
 static void step_time_drops_with_the_effects_removed(void **state) {
   (void)state;
   const double both = seconds_per_step("diffusion = 0.1\nadvection = 1 0.5");
@@ -207,7 +214,7 @@ static void step_time_drops_with_the_effects_removed(void **state) {
   const double reaction_only = seconds_per_step("reaction = 2");
   print_message("seconds per step: diffusion+advection %.3g, advection %.3g, reaction %.3g\n", both,
                 advection_only, reaction_only);
-  ASSERT_BELOW(1.5 * advection_only, both);
+  ASSERT_BELOW(1.15 * advection_only, both);
   ASSERT_BELOW(1.5 * reaction_only, advection_only);
 }
 
@@ -242,21 +249,24 @@ static void shipped_heat2d_fpm_error(void **state) {
   assert_string_equal(ifpm_scene_get(scene, "particles.n"), "33 33");
   ifpm_scene_free(scene);
   const struct errors e = heat2d("fpm", 33);
-  ASSERT_BELOW(e.l2, 8e-3);                 /* measured 4.018e-3 */
-  ASSERT_BELOW(e.linf, 1.6e-2);             /* measured 8.400e-3 */
-  ASSERT_BELOW(e.next_to_boundary, 1.1e-3); /* measured 5.681e-4 */
+  ASSERT_BELOW(e.l2, 2.8e-3);               /* measured 1.365e-3 */
+  ASSERT_BELOW(e.linf, 5.7e-3);             /* measured 2.816e-3 */
+  ASSERT_BELOW(e.next_to_boundary, 5.6e-4); /* measured 2.755e-4 */
 }
 
-/* FPM beats SPH next to the boundary (measured 5.68e-4 against 7.30e-3, 12.8x). IFPM's
- * div(grad) has growing modes (doc/scenes.md): the run blows up whatever dt. */
+/* FPM and IFPM beat SPH next to the boundary: measured 2.75e-4 (FPM) and 7.44e-4 (IFPM)
+ * against 7.30e-3, 26x and 9.8x. Both use the positive-stencil Laplacian. */
 static void shipped_heat2d_methods_compared(void **state) {
   (void)state;
   const struct errors e_sph = heat2d("sph", 33), e_fpm = heat2d("fpm", 33), e_ifpm = heat2d("ifpm", 33);
   ASSERT_BELOW(e_sph.l2, 1.9e-2);                 /* measured 9.424e-3 */
   ASSERT_BELOW(e_sph.next_to_boundary, 1.5e-2);   /* measured 7.297e-3 */
-  ASSERT_BELOW(6 * e_fpm.next_to_boundary, e_sph.next_to_boundary);
+  ASSERT_BELOW(e_ifpm.l2, 7.4e-3);                /* measured 3.691e-3 */
+  ASSERT_BELOW(e_ifpm.next_to_boundary, 1.5e-3);  /* measured 7.436e-4 */
+  ASSERT_BELOW(10 * e_fpm.next_to_boundary, e_sph.next_to_boundary);
+  ASSERT_BELOW(4 * e_ifpm.next_to_boundary, e_sph.next_to_boundary);
   ASSERT_BELOW(e_fpm.l2, e_sph.l2);
-  ASSERT_ABOVE(e_ifpm.l2, 1e3);                   /* measured 1.1e33 */
+  ASSERT_BELOW(e_ifpm.l2, e_sph.l2);
 }
 
 static void shipped_advection1d_error(void **state) {
@@ -279,9 +289,9 @@ static void shipped_reaction_diffusion2d_error(void **state) {
   (void)state;
   ifpm_scene *scene = shipped("reaction_diffusion2d.ini", NULL);
   const struct errors e = run_to_end(scene);
-  ASSERT_BELOW(e.l2, 3.3e-3);               /* measured 1.635e-3 */
-  ASSERT_BELOW(e.linf, 6.8e-3);             /* measured 3.413e-3 */
-  ASSERT_BELOW(e.next_to_boundary, 3.3e-4); /* measured 1.641e-4 */
+  ASSERT_BELOW(e.l2, 1.1e-3);               /* measured 5.556e-4 */
+  ASSERT_BELOW(e.linf, 2.3e-3);             /* measured 1.146e-3 */
+  ASSERT_BELOW(e.next_to_boundary, 2.3e-4); /* measured 1.120e-4 */
   assert_int_equal(ifpm_scene_has_effect(scene, IFPM_SCENE_ADVECTION), 0);
   assert_int_equal(gradients(scene, IFPM_SCENE_ADVECTION), 0);
   for (int effect = IFPM_SCENE_REACTION; effect <= IFPM_SCENE_BOUNDARY; ++effect)
@@ -289,12 +299,60 @@ static void shipped_reaction_diffusion2d_error(void **state) {
   ifpm_scene_free(scene);
 }
 
+/* Random particles: FPM l2 6.39e-3, IFPM 5.88e-3, SPH 0.187 (its Brookshaw sums are
+ * inconsistent on disordered particles). */
 static void shipped_heat2d_random_error(void **state) {
   (void)state;
   ifpm_scene *scene = shipped("heat2d_random.ini", NULL);
   const struct errors e = run_to_end(scene);
-  ASSERT_BELOW(e.l2, 7e-2);   /* measured 3.574e-2 */
-  ASSERT_BELOW(e.linf, 0.35); /* measured 0.1777 */
+  ASSERT_BELOW(e.l2, 1.3e-2);   /* measured 6.393e-3 */
+  ASSERT_BELOW(e.linf, 9.4e-2); /* measured 4.663e-2 */
+  ifpm_scene_free(scene);
+  scene = shipped("heat2d_random.ini", "scene.method", "ifpm", NULL);
+  const struct errors e_ifpm = run_to_end(scene);
+  ASSERT_BELOW(e_ifpm.l2, 1.2e-2); /* measured 5.880e-3 */
+  ifpm_scene_free(scene);
+  scene = shipped("heat2d_random.ini", "scene.method", "sph", NULL);
+  const struct errors e_sph = run_to_end(scene);
+  ASSERT_BELOW(10 * e.l2, e_sph.l2);
+  ASSERT_BELOW(10 * e_ifpm.l2, e_sph.l2);
+  ifpm_scene_free(scene);
+}
+
+/* The hard case for a Laplacian: random particles with a small kernel (h = 1.2 spacings, ~18
+ * neighbours). With explicit Euler at dt = auto the positive stencils keep every value a convex
+ * combination of old ones, so u = sin(pi x) sin(pi y) decaying stays within [0, 1] at every step,
+ * for FPM and IFPM; FPM's div(grad) has growing modes there (l2 error 1e34 at t_end). */
+static void shipped_random_particles_keep_the_maximum_principle(void **state) {
+  (void)state;
+  const char *methods[] = {"fpm", "ifpm"};
+  for (int m = 0; m < 2; ++m) {
+    ifpm_scene *scene = shipped("heat2d_random.ini", "scene.method", methods[m], "scene.h_factor", "1.2",
+                                "time.integrator", "euler", "particles.n", "2048", NULL);
+    ASSERT_OK(ifpm_scene_start(scene));
+    const size_t n = ifpm_scene_size(scene), steps = ifpm_scene_total_steps(scene);
+    double *u = malloc(n * sizeof *u);
+    assert_non_null(u);
+    double lowest = INFINITY, highest = -INFINITY;
+    for (size_t step = 0; step < steps; ++step) {
+      ASSERT_OK(ifpm_scene_step(scene));
+      ASSERT_OK(ifpm_scene_get_field(scene, u));
+      for (size_t i = 0; i < n; ++i) lowest = fmin(lowest, u[i]), highest = fmax(highest, u[i]);
+    }
+    print_message("%s, Euler, %zu steps: u in [%.3g, %.6g], %zu particles without a consistent stencil\n",
+                  methods[m], steps, lowest, highest, ifpm_scene_laplacian_inconsistent(scene));
+    assert_true(ifpm_scene_laplacian_inconsistent(scene) < n / 4);
+    ASSERT_ABOVE(lowest, -1e-14);
+    ASSERT_BELOW(highest, 1 + 1e-14);
+    double l2 = 0;
+    ASSERT_OK(ifpm_scene_errors(scene, &l2, NULL, NULL));
+    ASSERT_BELOW(l2, 0.05);
+    free(u);
+    ifpm_scene_free(scene);
+  }
+  ifpm_scene *scene = shipped("heat2d_random.ini", "scene.h_factor", "1.2", "scene.laplacian", "div_grad",
+                              "particles.n", "2048", NULL);
+  ASSERT_ABOVE(run_to_end(scene).l2, 1e3); /* measured 1.4e34 */
   ifpm_scene_free(scene);
 }
 
@@ -302,12 +360,12 @@ static void shipped_heat2d_random_error(void **state) {
 
 /* Max relative error of the scene's du/dt = lap(u) against the exact Laplacian of
  * u = sin(pi x) sin(2 pi y) over the interior particles of an n x n grid. */
-static double interior_laplacian_error(const char *method, int n) {
+static double interior_laplacian_error(const char *method, const char *laplacian, int n) {
   char text[600];
   snprintf(text, sizeof text,
-           "[scene]\ndim = 2\nmethod = %s\n[particles]\nlayout = grid\nn = %d %d\nlo = 0 0\nhi = 1 1\n"
+           "[scene]\ndim = 2\nmethod = %s\nlaplacian = %s\n[particles]\nlayout = grid\nn = %d %d\nlo = 0 0\nhi = 1 1\n"
            "[field]\ninitial = sin(pi*x) * sin(2*pi*y)\n[effects]\ndiffusion = 1\n[time]\nt_end = 1\n",
-           method, n, n);
+           method, laplacian, n, n);
   ifpm_scene *scene = ifpm_scene_load_string(text, "order.ini");
   assert_non_null(scene);
   ASSERT_OK(ifpm_scene_start(scene));
@@ -331,17 +389,21 @@ static double interior_laplacian_error(const char *method, int n) {
   return worst;
 }
 
-/* Interior order of the Laplacian between dx = 1/32 and 1/64: FPM 1.99 (2.116e-2 -> 5.332e-3),
- * IFPM 1.00 (0.1173 -> 0.0588, its one-sided axis), SPH 0.46 (1.449e-2 -> 1.053e-2: Brookshaw
- * with h = 1.2 dx does not converge). */
+/* Interior order of the Laplacian between dx = 1/32 and 1/64: the positive stencils FPM 2.00
+ * (7.170e-3 -> 1.798e-3) and IFPM 1.99 (2.002e-2 -> 5.045e-3); FPM div(grad) 1.99 (2.116e-2 ->
+ * 5.332e-3); IFPM div(grad) 1.00 (0.1173 -> 0.0588, its one-sided axis); SPH 0.46 (1.449e-2 ->
+ * 1.053e-2: Brookshaw with h = 1.2 dx does not converge). */
 static void laplacian_orders(void **state) {
   (void)state;
-  const char *methods[] = {"fpm", "ifpm", "sph"};
-  const double low[] = {1.8, 0.85, 0.2}, high[] = {2.2, 1.15, 0.7};
-  for (int m = 0; m < 3; ++m) {
-    const double coarse = interior_laplacian_error(methods[m], 33), fine = interior_laplacian_error(methods[m], 65);
+  const char *methods[] = {"fpm", "ifpm", "fpm", "ifpm", "sph"};
+  const char *laplacians[] = {"auto", "auto", "div_grad", "div_grad", "auto"};
+  const double low[] = {1.8, 1.8, 1.8, 0.85, 0.2}, high[] = {2.2, 2.2, 2.2, 1.15, 0.7};
+  for (int m = 0; m < 5; ++m) {
+    const double coarse = interior_laplacian_error(methods[m], laplacians[m], 33);
+    const double fine = interior_laplacian_error(methods[m], laplacians[m], 65);
     const double order = log2(coarse / fine);
-    print_message("%s: interior Laplacian error %.4g -> %.4g, order %.2f\n", methods[m], coarse, fine, order);
+    print_message("%s (%s): interior Laplacian error %.4g -> %.4g, order %.2f\n", methods[m], laplacians[m], coarse,
+                  fine, order);
     ASSERT_ABOVE(order, low[m]);
     ASSERT_BELOW(order, high[m]);
   }
@@ -361,7 +423,8 @@ static void shipped_heat2d_solution_orders(void **state) {
 }
 
 /* Zero flux at both ends: u = exp(-pi^2 t) cos(pi x). The one-sided imposition is first order:
- * FPM l2 4.197e-2 (dx = 1/16) -> 2.024e-2 (dx = 1/32), order 1.05. */
+ * FPM l2 9.446e-2 (dx = 1/16) -> 4.563e-2 (dx = 1/32), order 1.05 (div_grad: 4.197e-2 ->
+ * 2.024e-2, the same order). */
 static void neumann_first_order(void **state) {
   (void)state;
   const char *text =
@@ -373,7 +436,7 @@ static void neumann_first_order(void **state) {
   assert_non_null(coarse), assert_non_null(fine);
   ASSERT_OK(ifpm_scene_set(fine, "particles.n", "33"));
   const double e_coarse = run_to_end(coarse).l2, e_fine = run_to_end(fine).l2;
-  ASSERT_BELOW(e_fine, 4e-2); /* measured 2.024e-2 */
+  ASSERT_BELOW(e_fine, 9e-2); /* measured 4.563e-2 */
   const double order = log2(e_coarse / e_fine);
   ASSERT_ABOVE(order, 0.85);
   ASSERT_BELOW(order, 1.3);
@@ -710,6 +773,7 @@ int main(int argc, char **argv) {
       cmocka_unit_test(shipped_advection1d_error),
       cmocka_unit_test(shipped_reaction_diffusion2d_error),
       cmocka_unit_test(shipped_heat2d_random_error),
+      cmocka_unit_test(shipped_random_particles_keep_the_maximum_principle),
       cmocka_unit_test(laplacian_orders),
       cmocka_unit_test(shipped_heat2d_solution_orders),
       cmocka_unit_test(neumann_first_order),
