@@ -9,15 +9,14 @@
  * Exit status: 0 success, 1 the scene failed, 2 bad command line. */
 #define _POSIX_C_SOURCE 200809L
 
+#include <ifpm/ifpm_errno.h>
+#include <ifpm/ifpm_scene.h>
+#include <ifpm/ifpm_version.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <unistd.h>
-
-#include <ifpm/ifpm_errno.h>
-#include <ifpm/ifpm_scene.h>
-#include <ifpm/ifpm_version.h>
 
 enum { MAX_SETS = 64, KEY_SIZE = 128 };
 
@@ -124,7 +123,7 @@ struct progress_bar {
 static void draw_progress(size_t step, size_t total_steps, double t, void *user) {
   struct progress_bar *bar = user;
   const int percent = (int)(100.0 * (double)step / (double)total_steps);
-  if (percent == bar->last_percent) return;  /* redraw only when the bar moves */
+  if (percent == bar->last_percent) return; /* redraw only when the bar moves */
   bar->last_percent = percent;
   enum { WIDTH = 40 };
   char cells[WIDTH + 1];
@@ -158,7 +157,8 @@ static void print_summary(ifpm_scene *scene, const char *file) {
          ifpm_scene_get(scene, "particles.layout"), ifpm_scene_dim(scene),
          count_region(scene, IFPM_SCENE_REGION_BOUNDARY));
   printf("time       t = %.6g, dt = %.4g (%s), %zu steps, %s\n", ifpm_scene_time(scene), ifpm_scene_dt(scene),
-         ifpm_scene_get(scene, "time.dt"), ifpm_scene_steps_taken(scene), ifpm_scene_get(scene, "time.integrator"));
+         ifpm_scene_get(scene, "time.dt"), ifpm_scene_steps_taken(scene),
+         ifpm_scene_get(scene, "time.integrator"));
   printf("effects   ");
   static const char *const effect_keys[] = {"effects.diffusion", "effects.advection", "effects.reaction",
                                             "effects.source"};
@@ -199,9 +199,10 @@ static void print_summary(ifpm_scene *scene, const char *file) {
   if (ifpm_scene_has_exact(scene)) {
     double l2, linf, boundary_linf;
     if (ifpm_scene_errors(scene, &l2, &linf, &boundary_linf) == IFPM_SUCCESS)
-      printf("\nerrors against exact at t = %.6g, relative to max |exact|:\n"
-             "  l2 = %.4e   linf = %.4e   linf next to the boundary = %.4e\n",
-             ifpm_scene_time(scene), l2, linf, boundary_linf);
+      printf(
+          "\nerrors against exact at t = %.6g, relative to max |exact|:\n"
+          "  l2 = %.4e   linf = %.4e   linf next to the boundary = %.4e\n",
+          ifpm_scene_time(scene), l2, linf, boundary_linf);
     else
       printf("\nerrors: %s\n", ifpm_last_error());
   }
@@ -242,7 +243,8 @@ static int compare_methods(const struct options *options) {
     ifpm_scene *scene = load_scene(options, extra);
     if (!scene) return 1;
     if (!ifpm_scene_has_exact(scene)) {
-      fprintf(stderr, "ifpm-scene: --compare needs an exact solution ([output] exact) in %s\n", options->file);
+      fprintf(stderr, "ifpm-scene: --compare needs an exact solution ([output] exact) in %s\n",
+              options->file);
       ifpm_scene_free(scene);
       return 1;
     }
@@ -250,8 +252,8 @@ static int compare_methods(const struct options *options) {
     if (!printed_header) {
       printf("%s: errors against exact at t = %s, relative to max |exact|\n", options->file,
              value_or(scene, "time.t_end", "?"));
-      printf("%-6s %11s %11s %21s %10s %10s %9s\n", "method", "l2", "linf", "linf_next_to_boundary",
-             "gradients", "laplacians", "seconds");
+      printf("%-6s %11s %11s %21s %10s %10s %9s  %s\n", "method", "l2", "linf", "linf_next_to_boundary",
+             "gradients", "laplacians", "seconds", "laplacian");
       printed_header = 1;
     }
     if (status != IFPM_SUCCESS) {
@@ -265,8 +267,10 @@ static int compare_methods(const struct options *options) {
         gradient += g, laplacian += l;
       }
       ifpm_scene_errors(scene, &l2, &linf, &boundary_linf);
-      printf("%-6s %11.4e %11.4e %21.4e %10zu %10zu %9.3f%s\n", methods[m], l2, linf, boundary_linf, gradient,
-             laplacian, ifpm_scene_step_seconds(scene), linf > 1 ? "  unstable: error above 100%" : "");
+      printf("%-6s %11.4e %11.4e %21.4e %10zu %10zu %9.3f  %s%s\n", methods[m], l2, linf, boundary_linf,
+             gradient, laplacian, ifpm_scene_step_seconds(scene),
+             *ifpm_scene_laplacian(scene) ? ifpm_scene_laplacian(scene) : "-",
+             linf > 1 ? "  unstable: error above 100%" : "");
     }
     ifpm_scene_free(scene);
   }
