@@ -48,8 +48,11 @@ Engine::Engine(const Config &config)
   const std::size_t n = layout_.n;
   const bool need_gradient = config_.advection.has_value();
   const bool need_laplacian = config_.diffusion.has_value();
+  fixed_.assign(n, false);
+  if (config_.boundary != BoundaryKind::none)
+    for (std::size_t b : regions_.band) fixed_[b] = true;
   if (need_gradient || need_laplacian)
-    operators_ = std::make_unique<Operators>(config_, layout_, need_gradient, need_laplacian);
+    operators_ = std::make_unique<Operators>(config_, layout_, fixed_, need_gradient, need_laplacian);
   if (config_.source)
     source_ = std::make_unique<FieldExpression>(*config_.source, config_.where("effects.source"), points_);
   if (config_.exact)
@@ -85,10 +88,7 @@ double Engine::stable_step() const {
     // Euler keeps the maximum principle (pair_laplacian.hpp), whatever the particles' disorder.
     // The band a boundary condition sets does not evolve, so its rows do not count.
     if (const PairLaplacian *pairs = operators_->pair_laplacian()) {
-      std::vector<bool> fixed(layout_.n, false);
-      if (config_.boundary != BoundaryKind::none)
-        for (std::size_t b : regions_.band) fixed[b] = true;
-      const double diagonal = pairs->largest_diagonal(&fixed);
+      const double diagonal = pairs->largest_diagonal(&fixed_);
       if (diagonal > 0) limit = std::min(limit, 1.0 / (*config_.diffusion * diagonal));
     }
   }

@@ -5,12 +5,12 @@
 #ifndef IFPM_SCENE_ENGINE_HPP
 #define IFPM_SCENE_ENGINE_HPP
 
+#include <ifpm/ifpm_scene.h>
+
 #include <array>
 #include <cstddef>
 #include <memory>
 #include <vector>
-
-#include <ifpm/ifpm_scene.h>
 
 #include "scene/boundary.hpp"
 #include "scene/config.hpp"
@@ -68,7 +68,8 @@ class Engine {
   const Config config_;
   ParticleLayout layout_;
   Regions regions_;
-  Coordinates points_;  // every particle, for the source and the exact solution
+  std::vector<bool> fixed_;  // the band, when a boundary condition sets it
+  Coordinates points_;       // every particle, for the source and the exact solution
   std::unique_ptr<Operators> operators_;
   std::unique_ptr<FieldExpression> source_, exact_;
   std::unique_ptr<BoundaryCondition> boundary_;

@@ -13,9 +13,10 @@ namespace ifpm::scene {
 namespace {
 
 // IFPM's positive-stencil Laplacian looks for its weights among this many nearest particles
-// per dimension: enough to surround a particle of a disordered set (measured in
-// doc/scenes.md), few enough to stay local like IFPM's gradient.
-constexpr std::size_t ifpm_laplacian_candidates[] = {6, 30, 60};
+// per dimension (1D, 2D, 3D): enough to surround a particle of a disordered set (measured in
+// doc/scenes.md), few enough to stay local like IFPM's gradient. Particles without a
+// consistent stencil widen from this count, whatever the method.
+constexpr std::size_t laplacian_candidates[] = {6, 30, 60};
 
 void check(int status, const std::string &what) {
   if (status != IFPM_SUCCESS) throw SceneError(what + ": " + ifpm_last_error(), status);
@@ -39,8 +40,8 @@ struct BuildHandles {
 
 }  // namespace
 
-Operators::Operators(const Config &config, const ParticleLayout &layout, bool need_gradient,
-                     bool need_laplacian)
+Operators::Operators(const Config &config, const ParticleLayout &layout, const std::vector<bool> &fixed,
+                     bool need_gradient, bool need_laplacian)
     : n_(layout.n), dim_(layout.dim) {
   const LaplacianKind kind = config.laplacian;
   div_grad_ = need_laplacian && kind == LaplacianKind::div_grad;
@@ -61,9 +62,11 @@ Operators::Operators(const Config &config, const ParticleLayout &layout, bool ne
     if (kind == LaplacianKind::brookshaw)
       *pairs_ = brookshaw_laplacian(layout, handles.kernel);
     else if (config.method == ifpm_approx_ifpm)
-      *pairs_ = positive_laplacian(layout, nearest_candidates(layout, ifpm_laplacian_candidates[dim_ - 1]));
+      *pairs_ = positive_laplacian(layout, nearest_candidates(layout, laplacian_candidates[dim_ - 1]), fixed,
+                                   laplacian_candidates[dim_ - 1]);
     else
-      *pairs_ = positive_laplacian(layout, brookshaw_laplacian(layout, handles.kernel));
+      *pairs_ = positive_laplacian(layout, brookshaw_laplacian(layout, handles.kernel), fixed,
+                                   laplacian_candidates[dim_ - 1]);
   }
   if (!need_approximator) return;
 

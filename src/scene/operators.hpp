@@ -33,7 +33,9 @@ struct OperatorCounts {
 
 class Operators {
  public:
-  Operators(const Config &config, const ParticleLayout &layout, bool need_gradient, bool need_laplacian);
+  // fixed[i]: particle i's value is set by a boundary condition (its Laplacian is not needed).
+  Operators(const Config &config, const ParticleLayout &layout, const std::vector<bool> &fixed,
+            bool need_gradient, bool need_laplacian);
   ~Operators();
   Operators(const Operators &) = delete;
   Operators &operator=(const Operators &) = delete;

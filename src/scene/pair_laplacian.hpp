@@ -26,7 +26,7 @@ struct PairLaplacian {
   std::vector<std::size_t> offsets{0};
   std::vector<index_t> neighbours;
   std::vector<double> weights;
-  std::size_t inconsistent = 0;  // particles whose weights reproduce only lap |x|^2 (positive_laplacian)
+  std::size_t inconsistent = 0;  // positive_laplacian: evolving particles without a consistent stencil
 
   void apply(const double *u, double *lap) const;
   // max_i sum_j w_ij over the particles that evolve (fixed[i] false; all if fixed is null):
@@ -38,13 +38,18 @@ struct PairLaplacian {
 // and are left out, and so are neighbours at the edge of the support (weight 0).
 PairLaplacian brookshaw_laplacian(const ParticleLayout &layout, const ifpm_kernel *kernel);
 
-// Candidate pairs for IFPM's Laplacian: the `count` nearest other particles at a positive
-// distance, weighted (r_1 / r_j)^2 (r_1 the nearest distance), favouring the closest as IFPM does.
-PairLaplacian nearest_candidates(const ParticleLayout &layout, std::size_t count);
+// Candidate pairs for IFPM's Laplacian (and the wider sets of positive_laplacian): the `count`
+// nearest other particles at a positive distance, weighted (1 - r_j^2 / (1.1 r_count)^2)^2,
+// which favours the closest as IFPM does; only for the particles with (*only)[i] if given.
+PairLaplacian nearest_candidates(const ParticleLayout &layout, std::size_t count,
+                                 const std::vector<bool> *only = nullptr);
 
-// The positive stencil closest to the candidates' weights that is exact for the Laplacian of
-// every quadratic; see positive_stencil.cpp.
-PairLaplacian positive_laplacian(const ParticleLayout &layout, const PairLaplacian &candidates);
+// The positive stencil of every particle not fixed (fixed rows stay empty), closest to the
+// candidates' weights and exact for the Laplacian of every quadratic (positive_stencil.cpp).
+// A particle whose candidates admit none tries the 4 widen_from and then 16 widen_from
+// nearest particles; `inconsistent` counts those still without one.
+PairLaplacian positive_laplacian(const ParticleLayout &layout, const PairLaplacian &candidates,
+                                 const std::vector<bool> &fixed, std::size_t widen_from);
 
 }  // namespace ifpm::scene
 

@@ -37,6 +37,9 @@ constexpr double moment_tolerance = 1e-8;
 constexpr double relative_ridge = 1e-12;
 constexpr double converged_gradient = 1e-12;
 constexpr int max_newton_steps = 30;
+// A particle without a consistent stencil among its candidates tries again among its
+// widening_factor times, then widening_factor^2 times more nearest particles.
+constexpr std::size_t widening_rounds = 2, widening_factor = 4;
 
 // The moment conditions of one degree (2: exact for quadratics; 3: also for cubics) over the
 // scaled offsets s = r / R: monomials s_a, s_a s_b (a <= b), s_a s_b s_c (a <= b <= c), and the
@@ -216,7 +219,8 @@ bool positive_weights(MomentSystem &system, const std::vector<double> &offsets, 
 
 }  // namespace
 
-PairLaplacian nearest_candidates(const ParticleLayout &layout, std::size_t count) {
+PairLaplacian nearest_candidates(const ParticleLayout &layout, std::size_t count,
+                                 const std::vector<bool> *only) {
   const std::size_t n = layout.n, dim = layout.dim;
   const auto search = make_neighbour_search(layout.positions.data(), n, dim);
   PairLaplacian candidates;
@@ -224,25 +228,35 @@ PairLaplacian nearest_candidates(const ParticleLayout &layout, std::size_t count
   std::vector<index_t> nearest;
   std::vector<double> distance2;
   for (std::size_t i = 0; i < n; ++i) {
+    if (only && !(*only)[i]) {
+      candidates.offsets.push_back(candidates.neighbours.size());
+      continue;
+    }
     search->nearest(&layout.positions[i * dim], count, i, nearest, distance2);
-    double nearest_distance2 = 0;
+    // (1 - r^2 / (1.1 r_count)^2)^2: bounded as r -> 0, so a close pair gets no outsized weight
+    // (its offset's monomials are small) and does not stiffen the Laplacian.
+    const double reach2 = nearest.empty() ? 0 : 1.21 * distance2.back();
     for (std::size_t k = 0; k < nearest.size(); ++k) {
       if (!(distance2[k] > 0)) continue;  // coincident: no difference to take
-      if (nearest_distance2 == 0) nearest_distance2 = distance2[k];
+      const double taper = 1 - distance2[k] / reach2;
       candidates.neighbours.push_back(nearest[k]);
-      candidates.weights.push_back(nearest_distance2 / distance2[k]);
+      candidates.weights.push_back(taper * taper);
     }
     candidates.offsets.push_back(candidates.neighbours.size());
   }
   return candidates;
 }
 
-PairLaplacian positive_laplacian(const ParticleLayout &layout, const PairLaplacian &candidates) {
+namespace {
+
+// The stencils of the particles with want[i], from their candidates: weights in candidate
+// order (0 where unused) and whether each is consistent. Particles are independent (parallel).
+void solve_rows(const ParticleLayout &layout, const PairLaplacian &candidates, const std::vector<bool> &want,
+                std::vector<double> &all_weights, std::vector<char> &consistent) {
   const std::size_t n = layout.n, dim = layout.dim;
-  // Each particle's weights over its candidates, found independently (in parallel), then compacted.
-  std::vector<double> all_weights(candidates.weights.size(), 0.0);
-  std::size_t inconsistent = 0;
-#pragma omp parallel reduction(+ : inconsistent)
+  all_weights.assign(candidates.weights.size(), 0.0);
+  consistent.assign(n, 0);
+#pragma omp parallel
   {
     MomentSystem cubic(dim, 3), quadratic(dim, 2);
     std::vector<double> offsets, omega, weights, s2;
@@ -250,11 +264,8 @@ PairLaplacian positive_laplacian(const ParticleLayout &layout, const PairLaplaci
 #pragma omp for schedule(dynamic, 64)
     for (std::size_t i = 0; i < n; ++i) {
       const std::size_t first = candidates.offsets[i], m = candidates.offsets[i + 1] - first;
+      if (!want[i] || m == 0) continue;  // an isolated particle has no Laplacian
       const double *xi = &layout.positions[i * dim];
-      if (m == 0) {  // an isolated particle has no Laplacian
-        ++inconsistent;
-        continue;
-      }
       // Offsets scaled by the farthest candidate, so the monomials are O(1) at every spacing.
       double radius2 = 0;
       offsets.assign(m * dim, 0.0), s2.assign(m, 0.0);
@@ -274,9 +285,8 @@ PairLaplacian positive_laplacian(const ParticleLayout &layout, const PairLaplaci
 
       // Exact for cubics where the neighbours allow it, else for quadratics, else the positive
       // weights closest to that.
-      const bool consistent = positive_weights(cubic, offsets, dim, omega, scratch, weights) ||
-                              positive_weights(quadratic, offsets, dim, omega, scratch, weights);
-      if (!consistent) ++inconsistent;
+      consistent[i] = positive_weights(cubic, offsets, dim, omega, scratch, weights) ||
+                      positive_weights(quadratic, offsets, dim, omega, scratch, weights);
       double weight_sum = 0;
       for (double w : weights) weight_sum += w;
       if (!(weight_sum > 0)) {  // fewer candidates than moments: lap |s|^2 = 2 dim only
@@ -288,15 +298,52 @@ PairLaplacian positive_laplacian(const ParticleLayout &layout, const PairLaplaci
       for (std::size_t k = 0; k < m; ++k) all_weights[first + k] = weights[k] / radius2;  // s to x units
     }
   }
+}
+
+}  // namespace
+
+PairLaplacian positive_laplacian(const ParticleLayout &layout, const PairLaplacian &candidates,
+                                 const std::vector<bool> &fixed, std::size_t widen_from) {
+  const std::size_t n = layout.n;
+  std::vector<bool> want(n);
+  for (std::size_t i = 0; i < n; ++i) want[i] = !fixed[i];
+  std::vector<double> weights;
+  std::vector<char> consistent;
+  solve_rows(layout, candidates, want, weights, consistent);
+
+  // Each particle's row: (candidate set, weights) of the first round that made it consistent.
+  std::vector<const PairLaplacian *> row_set(n, &candidates);
+  std::vector<const std::vector<double> *> row_weights(n, &weights);
+  std::vector<PairLaplacian> wider_sets;
+  std::vector<std::vector<double>> wider_weights;
+  wider_sets.reserve(widening_rounds), wider_weights.reserve(widening_rounds);
+  std::size_t count = widen_from;
+  for (std::size_t round = 0; round < widening_rounds && n > 1; ++round) {
+    for (std::size_t i = 0; i < n; ++i) want[i] = !fixed[i] && !consistent[i];
+    if (std::find(want.begin(), want.end(), true) == want.end()) break;
+    count = std::min(count * widening_factor, n - 1);
+    wider_sets.push_back(nearest_candidates(layout, count, &want));
+    wider_weights.emplace_back();
+    std::vector<char> wider_consistent;
+    solve_rows(layout, wider_sets.back(), want, wider_weights.back(), wider_consistent);
+    for (std::size_t i = 0; i < n; ++i)
+      if (want[i] && wider_consistent[i]) {
+        consistent[i] = 1;
+        row_set[i] = &wider_sets.back();
+        row_weights[i] = &wider_weights.back();
+      }
+    if (count == n - 1) break;
+  }
 
   PairLaplacian stencil;
-  stencil.inconsistent = inconsistent;
   stencil.offsets.reserve(n + 1);
   for (std::size_t i = 0; i < n; ++i) {
-    for (std::size_t e = candidates.offsets[i]; e < candidates.offsets[i + 1]; ++e) {
-      if (!(all_weights[e] > 0)) continue;
-      stencil.neighbours.push_back(candidates.neighbours[e]);
-      stencil.weights.push_back(all_weights[e]);
+    if (!fixed[i] && !consistent[i]) ++stencil.inconsistent;
+    const PairLaplacian &set = *row_set[i];
+    for (std::size_t e = set.offsets[i]; e < set.offsets[i + 1]; ++e) {
+      if (!((*row_weights[i])[e] > 0)) continue;
+      stencil.neighbours.push_back(set.neighbours[e]);
+      stencil.weights.push_back((*row_weights[i])[e]);
     }
     stencil.offsets.push_back(stencil.neighbours.size());
   }

@@ -254,15 +254,15 @@ static void shipped_heat2d_fpm_error(void **state) {
   ASSERT_BELOW(e.next_to_boundary, 5.6e-4); /* measured 2.755e-4 */
 }
 
-/* FPM and IFPM beat SPH next to the boundary: measured 2.75e-4 (FPM) and 7.44e-4 (IFPM)
- * against 7.30e-3, 26x and 9.8x. Both use the positive-stencil Laplacian. */
+/* FPM and IFPM beat SPH next to the boundary: measured 2.75e-4 (FPM) and 6.70e-4 (IFPM)
+ * against 7.30e-3, 26x and 10.9x. Both use the positive-stencil Laplacian. */
 static void shipped_heat2d_methods_compared(void **state) {
   (void)state;
   const struct errors e_sph = heat2d("sph", 33), e_fpm = heat2d("fpm", 33), e_ifpm = heat2d("ifpm", 33);
   ASSERT_BELOW(e_sph.l2, 1.9e-2);                 /* measured 9.424e-3 */
   ASSERT_BELOW(e_sph.next_to_boundary, 1.5e-2);   /* measured 7.297e-3 */
-  ASSERT_BELOW(e_ifpm.l2, 7.4e-3);                /* measured 3.691e-3 */
-  ASSERT_BELOW(e_ifpm.next_to_boundary, 1.5e-3);  /* measured 7.436e-4 */
+  ASSERT_BELOW(e_ifpm.l2, 6.7e-3);                /* measured 3.332e-3 */
+  ASSERT_BELOW(e_ifpm.next_to_boundary, 1.4e-3);  /* measured 6.702e-4 */
   ASSERT_BELOW(10 * e_fpm.next_to_boundary, e_sph.next_to_boundary);
   ASSERT_BELOW(4 * e_ifpm.next_to_boundary, e_sph.next_to_boundary);
   ASSERT_BELOW(e_fpm.l2, e_sph.l2);
@@ -299,18 +299,19 @@ static void shipped_reaction_diffusion2d_error(void **state) {
   ifpm_scene_free(scene);
 }
 
-/* Random particles: FPM l2 6.39e-3, IFPM 5.88e-3, SPH 0.187 (its Brookshaw sums are
+/* Random particles: FPM l2 3.75e-3, IFPM 3.09e-3, SPH 0.187 (its Brookshaw sums are
  * inconsistent on disordered particles). */
 static void shipped_heat2d_random_error(void **state) {
   (void)state;
   ifpm_scene *scene = shipped("heat2d_random.ini", NULL);
   const struct errors e = run_to_end(scene);
-  ASSERT_BELOW(e.l2, 1.3e-2);   /* measured 6.393e-3 */
-  ASSERT_BELOW(e.linf, 9.4e-2); /* measured 4.663e-2 */
+  ASSERT_BELOW(e.l2, 7.5e-3);   /* measured 3.747e-3 */
+  ASSERT_BELOW(e.linf, 4.6e-2); /* measured 2.291e-2 */
+  assert_int_equal(ifpm_scene_laplacian_inconsistent(scene), 0);
   ifpm_scene_free(scene);
   scene = shipped("heat2d_random.ini", "scene.method", "ifpm", NULL);
   const struct errors e_ifpm = run_to_end(scene);
-  ASSERT_BELOW(e_ifpm.l2, 1.2e-2); /* measured 5.880e-3 */
+  ASSERT_BELOW(e_ifpm.l2, 6.2e-3); /* measured 3.086e-3 */
   ifpm_scene_free(scene);
   scene = shipped("heat2d_random.ini", "scene.method", "sph", NULL);
   const struct errors e_sph = run_to_end(scene);
@@ -341,7 +342,7 @@ static void shipped_random_particles_keep_the_maximum_principle(void **state) {
     }
     print_message("%s, Euler, %zu steps: u in [%.3g, %.6g], %zu particles without a consistent stencil\n",
                   methods[m], steps, lowest, highest, ifpm_scene_laplacian_inconsistent(scene));
-    assert_true(ifpm_scene_laplacian_inconsistent(scene) < n / 4);
+    assert_true(ifpm_scene_laplacian_inconsistent(scene) < 8); /* measured 1 of 2048 */
     ASSERT_ABOVE(lowest, -1e-14);
     ASSERT_BELOW(highest, 1 + 1e-14);
     double l2 = 0;
@@ -354,6 +355,61 @@ static void shipped_random_particles_keep_the_maximum_principle(void **state) {
                               "particles.n", "2048", NULL);
   ASSERT_ABOVE(run_to_end(scene).l2, 1e3); /* measured 1.4e34 */
   ifpm_scene_free(scene);
+}
+
+/* Hard particle sets for the positive stencils: a 17 x 17 grid plus 4 copies of its centre,
+ * 10 particles within 1e-9 of (0.25, 0.25) and 60 on a segment at y = 0.75 spaced 1e-5 (the 30
+ * nearest of those are collinear: their stencils come from the widened sets). Close pairs get
+ * small weights, so dt = auto stays t_end/100 and Euler keeps u within [0, 1]. Measured l2:
+ * FPM 7.28e-4, IFPM 2.91e-3. */
+static void hard_particle_sets_stay_stable(void **state) {
+  (void)state;
+  char directory[] = "/tmp/ifpm-scene-test-XXXXXX";
+  assert_non_null(mkdtemp(directory));
+  char csv[600], text[1400];
+  snprintf(csv, sizeof csv, "%s/hard.csv", directory);
+  FILE *out = fopen(csv, "w");
+  assert_non_null(out);
+  fprintf(out, "x,y\n");
+  for (int i = 0; i <= 16; ++i)
+    for (int j = 0; j <= 16; ++j) fprintf(out, "%.17g,%.17g\n", i / 16.0, j / 16.0);
+  for (int k = 0; k < 4; ++k) fprintf(out, "0.5,0.5\n");
+  for (int k = 0; k < 10; ++k) fprintf(out, "%.17g,%.17g\n", 0.25 + 1e-9 * cos(k), 0.25 + 1e-9 * sin(k));
+  for (int k = 0; k < 60; ++k) fprintf(out, "%.17g,0.75\n", 0.5 + 1e-5 * k);
+  fclose(out);
+  const char *methods[] = {"fpm", "ifpm"};
+  const double bound[] = {1.5e-3, 6.3e-3};
+  for (int m = 0; m < 2; ++m) {
+    snprintf(text, sizeof text,
+             "[scene]\ndim = 2\nmethod = %s\n[particles]\nlayout = file\nfile = %s\n"
+             "[field]\ninitial = sin(pi*x) * sin(pi*y)\n[effects]\ndiffusion = 1\n[boundary]\ndirichlet = 0\n"
+             "[time]\nt_end = 0.01\nintegrator = euler\n[output]\nexact = exp(-2*pi^2*t) * sin(pi*x) * sin(pi*y)\n",
+             methods[m], csv);
+    ifpm_scene *scene = ifpm_scene_load_string(text, "hard.ini");
+    if (!scene) fail_msg("%s", ifpm_last_error());
+    ASSERT_OK(ifpm_scene_start(scene));
+    IFPM_ASSERT_NEAR(ifpm_scene_dt(scene), 1e-4, 1e-18);
+    assert_int_equal(ifpm_scene_laplacian_inconsistent(scene), 0);
+    const size_t n = ifpm_scene_size(scene);
+    assert_int_equal(n, 17 * 17 + 4 + 10 + 60);
+    double *u = malloc(n * sizeof *u);
+    assert_non_null(u);
+    double lowest = INFINITY, highest = -INFINITY;
+    while (ifpm_scene_steps_taken(scene) < ifpm_scene_total_steps(scene)) {
+      ASSERT_OK(ifpm_scene_step(scene));
+      ASSERT_OK(ifpm_scene_get_field(scene, u));
+      for (size_t i = 0; i < n; ++i) lowest = fmin(lowest, u[i]), highest = fmax(highest, u[i]);
+    }
+    ASSERT_ABOVE(lowest, -1e-14);
+    ASSERT_BELOW(highest, 1 + 1e-14);
+    double l2 = 0;
+    ASSERT_OK(ifpm_scene_errors(scene, &l2, NULL, NULL));
+    print_message("%s on the hard set: l2 %.4g\n", methods[m], l2);
+    ASSERT_BELOW(l2, bound[m]);
+    free(u);
+    ifpm_scene_free(scene);
+  }
+  remove(csv), rmdir(directory);
 }
 
 /* ---- convergence orders ----------------------------------------------------------------- */
@@ -390,7 +446,7 @@ static double interior_laplacian_error(const char *method, const char *laplacian
 }
 
 /* Interior order of the Laplacian between dx = 1/32 and 1/64: the positive stencils FPM 2.00
- * (7.170e-3 -> 1.798e-3) and IFPM 1.99 (2.002e-2 -> 5.045e-3); FPM div(grad) 1.99 (2.116e-2 ->
+ * (7.170e-3 -> 1.798e-3) and IFPM 1.99 (1.736e-2 -> 4.369e-3); FPM div(grad) 1.99 (2.116e-2 ->
  * 5.332e-3); IFPM div(grad) 1.00 (0.1173 -> 0.0588, its one-sided axis); SPH 0.46 (1.449e-2 ->
  * 1.053e-2: Brookshaw with h = 1.2 dx does not converge). */
 static void laplacian_orders(void **state) {
@@ -774,6 +830,7 @@ int main(int argc, char **argv) {
       cmocka_unit_test(shipped_reaction_diffusion2d_error),
       cmocka_unit_test(shipped_heat2d_random_error),
       cmocka_unit_test(shipped_random_particles_keep_the_maximum_principle),
+      cmocka_unit_test(hard_particle_sets_stay_stable),
       cmocka_unit_test(laplacian_orders),
       cmocka_unit_test(shipped_heat2d_solution_orders),
       cmocka_unit_test(neumann_first_order),
