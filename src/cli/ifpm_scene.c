@@ -9,14 +9,15 @@
  * Exit status: 0 success, 1 the scene failed, 2 bad command line. */
 #define _POSIX_C_SOURCE 200809L
 
-#include <ifpm/ifpm_errno.h>
-#include <ifpm/ifpm_scene.h>
-#include <ifpm/ifpm_version.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <unistd.h>
+
+#include <ifpm/ifpm_errno.h>
+#include <ifpm/ifpm_scene.h>
+#include <ifpm/ifpm_version.h>
 
 enum { MAX_SETS = 64, KEY_SIZE = 128 };
 

@@ -1,10 +1,10 @@
 // C API of scenes: argument checks and state, then the parser, the engine and the writers.
 // Every SceneError becomes its status code with its message; guarded() catches the rest.
-#include <ifpm/ifpm_scene.h>
-
 #include <memory>
 #include <string>
 #include <vector>
+
+#include <ifpm/ifpm_scene.h>
 
 #include "core/checks.hpp"
 #include "core/guard.hpp"

@@ -5,12 +5,12 @@
 #ifndef IFPM_SCENE_ENGINE_HPP
 #define IFPM_SCENE_ENGINE_HPP
 
-#include <ifpm/ifpm_scene.h>
-
 #include <array>
 #include <cstddef>
 #include <memory>
 #include <vector>
+
+#include <ifpm/ifpm_scene.h>
 
 #include "scene/boundary.hpp"
 #include "scene/config.hpp"

@@ -1,11 +1,11 @@
 #include "scene/operators.hpp"
 
+#include <algorithm>
+#include <memory>
+
 #include <ifpm/ifpm_errno.h>
 #include <ifpm/ifpm_kernel.h>
 #include <ifpm/ifpm_particles.h>
-
-#include <algorithm>
-#include <memory>
 
 #include "scene/scene_error.hpp"
 

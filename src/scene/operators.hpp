@@ -13,11 +13,11 @@
 #ifndef IFPM_SCENE_OPERATORS_HPP
 #define IFPM_SCENE_OPERATORS_HPP
 
-#include <ifpm/ifpm_approx.h>
-
 #include <cstddef>
 #include <memory>
 #include <vector>
+
+#include <ifpm/ifpm_approx.h>
 
 #include "neighbours/search.hpp"
 #include "scene/config.hpp"

@@ -11,10 +11,10 @@
 #ifndef IFPM_SCENE_PAIR_LAPLACIAN_HPP
 #define IFPM_SCENE_PAIR_LAPLACIAN_HPP
 
-#include <ifpm/ifpm_kernel.h>
-
 #include <cstddef>
 #include <vector>
+
+#include <ifpm/ifpm_kernel.h>
 
 #include "neighbours/search.hpp"
 #include "scene/layout.hpp"

@@ -19,10 +19,10 @@
 // neighbours on one side of the particle, or within a disc through it, as next to a face with
 // few particles): the weights are then the positive ones closest to meeting the moments, still
 // stable but not consistent there; such particles are counted.
-#include <gsl/gsl_linalg.h>
-
 #include <algorithm>
 #include <cmath>
+
+#include <gsl/gsl_linalg.h>
 
 #include "scene/pair_laplacian.hpp"
 
