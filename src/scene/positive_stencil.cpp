@@ -20,7 +20,10 @@
 // few particles): the weights are then the positive ones closest to meeting the moments, still
 // stable but not consistent there; such particles are counted.
 #include <algorithm>
+#include <atomic>
 #include <cmath>
+#include <memory>
+#include <new>
 
 #include <gsl/gsl_linalg.h>
 
@@ -43,36 +46,27 @@ constexpr std::size_t widening_rounds = 2, widening_factor = 4;
 
 // The moment conditions of one degree (2: exact for quadratics; 3: also for cubics) over the
 // scaled offsets s = r / R: monomials s_a, s_a s_b (a <= b), s_a s_b s_c (a <= b <= c), and the
-// Newton step of the dual. Solves by GSL's LU, which completes on any square matrix; the
-// pivots are checked before gsl_linalg_LU_solve, which would call GSL's aborting error handler
-// on a zero one.
+// Newton step of the dual. Solves by GSL's LU on views of its own storage (GSL allocates
+// nothing, so cannot fail to), which completes on any square matrix; the pivots are checked
+// before gsl_linalg_LU_solve, which would call GSL's aborting error handler on a zero one.
 class MomentSystem {
  public:
   MomentSystem(std::size_t dim, std::size_t degree)
       : dim_(dim),
         degree_(degree),
         q_(dim + dim * (dim + 1) / 2 + (degree == 3 ? dim * (dim + 1) * (dim + 2) / 6 : 0)),
-        gram_(gsl_matrix_alloc(q_, q_)),
-        permutation_(gsl_permutation_alloc(q_)),
-        rhs_(gsl_vector_alloc(q_)),
-        step_(gsl_vector_alloc(q_)),
         scale_(q_),
         target_(q_, 0.0),
-        upper_(q_ * q_) {
+        upper_(q_ * q_),
+        lu_(q_ * q_),
+        rhs_(q_),
+        solution_(q_),
+        permutation_(q_) {
     // b: 2 for the s_a^2 monomials, 0 for every other one.
     std::size_t k = dim_;
     for (std::size_t a = 0; a < dim_; ++a)
       for (std::size_t b = a; b < dim_; ++b, ++k) target_[k] = a == b ? 2.0 : 0.0;
   }
-  ~MomentSystem() {
-    gsl_vector_free(step_);
-    gsl_vector_free(rhs_);
-    gsl_permutation_free(permutation_);
-    gsl_matrix_free(gram_);
-  }
-  MomentSystem(const MomentSystem &) = delete;
-  MomentSystem &operator=(const MomentSystem &) = delete;
-
   std::size_t unknowns() const { return q_; }
   const std::vector<double> &target() const { return target_; }
 
@@ -110,29 +104,29 @@ class MomentSystem {
       scale_[a] = 1.0 / std::sqrt(diagonal);
     }
     for (std::size_t a = 0; a < q_; ++a) {
-      for (std::size_t b = a; b < q_; ++b) {
-        const double scaled = upper_[a * q_ + b] * scale_[a] * scale_[b];
-        gsl_matrix_set(gram_, a, b, scaled);
-        gsl_matrix_set(gram_, b, a, scaled);
-      }
-      gsl_vector_set(rhs_, a, gradient[a] * scale_[a]);
+      for (std::size_t b = a; b < q_; ++b)
+        lu_[a * q_ + b] = lu_[b * q_ + a] = upper_[a * q_ + b] * scale_[a] * scale_[b];
+      rhs_[a] = gradient[a] * scale_[a];
     }
+    gsl_matrix_view lu = gsl_matrix_view_array(lu_.data(), q_, q_);
+    gsl_vector_view rhs = gsl_vector_view_array(rhs_.data(), q_);
+    gsl_vector_view solution = gsl_vector_view_array(solution_.data(), q_);
+    gsl_permutation permutation = {q_, permutation_.data()};
     int sign = 0;
-    gsl_linalg_LU_decomp(gram_, permutation_, &sign);
+    gsl_linalg_LU_decomp(&lu.matrix, &permutation, &sign);
     for (std::size_t a = 0; a < q_; ++a)
-      if (!(std::fabs(gsl_matrix_get(gram_, a, a)) > pivot_floor)) return false;
-    gsl_linalg_LU_solve(gram_, permutation_, rhs_, step_);
-    for (std::size_t a = 0; a < q_; ++a) step[a] = gsl_vector_get(step_, a) * scale_[a];
+      if (!(std::fabs(lu_[a * q_ + a]) > pivot_floor)) return false;
+    gsl_linalg_LU_solve(&lu.matrix, &permutation, &rhs.vector, &solution.vector);
+    for (std::size_t a = 0; a < q_; ++a) step[a] = solution_[a] * scale_[a];
     return true;
   }
 
  private:
   std::size_t dim_, degree_, q_;
-  gsl_matrix *gram_;
-  gsl_permutation *permutation_;
-  gsl_vector *rhs_, *step_;
   std::vector<double> scale_, target_;
   std::vector<double> upper_;  // the Hessian's upper triangle, row-major, before scaling
+  std::vector<double> lu_, rhs_, solution_;
+  std::vector<std::size_t> permutation_;
 };
 
 // Scratch of one particle's solve, reused from particle to particle.
@@ -249,55 +243,83 @@ PairLaplacian nearest_candidates(const ParticleLayout &layout, std::size_t count
 
 namespace {
 
+// One thread's solvers and scratch, reused from particle to particle.
+struct RowSolver {
+  explicit RowSolver(std::size_t dim) : dim(dim), cubic(dim, 3), quadratic(dim, 2) {}
+
+  // Particle i's weights over its candidates into all_weights (x units); true if consistent.
+  bool solve(const ParticleLayout &layout, const PairLaplacian &candidates, std::size_t i,
+             std::vector<double> &all_weights) {
+    const std::size_t first = candidates.offsets[i], m = candidates.offsets[i + 1] - first;
+    const double *xi = &layout.positions[i * dim];
+    // Offsets scaled by the farthest candidate, so the monomials are O(1) at every spacing.
+    double radius2 = 0;
+    offsets.assign(m * dim, 0.0), s2.assign(m, 0.0);
+    for (std::size_t k = 0; k < m; ++k) {
+      const double *xj = &layout.positions[candidates.neighbours[first + k] * dim];
+      for (std::size_t d = 0; d < dim; ++d) {
+        offsets[k * dim + d] = xj[d] - xi[d];
+        s2[k] += offsets[k * dim + d] * offsets[k * dim + d];
+      }
+      radius2 = std::max(radius2, s2[k]);
+    }
+    for (std::size_t k = 0; k < m; ++k) {
+      s2[k] /= radius2;
+      for (std::size_t d = 0; d < dim; ++d) offsets[k * dim + d] /= std::sqrt(radius2);
+    }
+    omega.assign(candidates.weights.begin() + first, candidates.weights.begin() + first + m);
+
+    // Exact for cubics where the neighbours allow it, else for quadratics, else the positive
+    // weights closest to that.
+    const bool consistent = positive_weights(cubic, offsets, dim, omega, scratch, weights) ||
+                            positive_weights(quadratic, offsets, dim, omega, scratch, weights);
+    double weight_sum = 0;
+    for (double w : weights) weight_sum += w;
+    if (!(weight_sum > 0)) {  // fewer candidates than moments: lap |s|^2 = 2 dim only
+      double moment = 0;
+      for (std::size_t k = 0; k < m; ++k) moment += omega[k] * s2[k];
+      for (std::size_t k = 0; k < m; ++k)
+        weights[k] = moment > 0 ? 2.0 * static_cast<double>(dim) * omega[k] / moment : 0;
+    }
+    for (std::size_t k = 0; k < m; ++k) all_weights[first + k] = weights[k] / radius2;  // s to x units
+    return consistent;
+  }
+
+  std::size_t dim;
+  MomentSystem cubic, quadratic;
+  std::vector<double> offsets, omega, weights, s2;
+  DualScratch scratch;
+};
+
 // The stencils of the particles with want[i], from their candidates: weights in candidate
 // order (0 where unused) and whether each is consistent. Particles are independent (parallel).
 void solve_rows(const ParticleLayout &layout, const PairLaplacian &candidates, const std::vector<bool> &want,
                 std::vector<double> &all_weights, std::vector<char> &consistent) {
-  const std::size_t n = layout.n, dim = layout.dim;
+  const std::size_t n = layout.n;
   all_weights.assign(candidates.weights.size(), 0.0);
   consistent.assign(n, 0);
+  std::atomic<bool> out_of_memory{false};
 #pragma omp parallel
   {
-    MomentSystem cubic(dim, 3), quadratic(dim, 2);
-    std::vector<double> offsets, omega, weights, s2;
-    DualScratch scratch;
+    // No exception may cross the OpenMP region, nor skip the loop's barrier.
+    std::unique_ptr<RowSolver> solver;
+    try {
+      solver = std::make_unique<RowSolver>(layout.dim);
+    } catch (...) {
+      out_of_memory.store(true);
+    }
 #pragma omp for schedule(dynamic, 64)
     for (std::size_t i = 0; i < n; ++i) {
-      const std::size_t first = candidates.offsets[i], m = candidates.offsets[i + 1] - first;
-      if (!want[i] || m == 0) continue;  // an isolated particle has no Laplacian
-      const double *xi = &layout.positions[i * dim];
-      // Offsets scaled by the farthest candidate, so the monomials are O(1) at every spacing.
-      double radius2 = 0;
-      offsets.assign(m * dim, 0.0), s2.assign(m, 0.0);
-      for (std::size_t k = 0; k < m; ++k) {
-        const double *xj = &layout.positions[candidates.neighbours[first + k] * dim];
-        for (std::size_t d = 0; d < dim; ++d) {
-          offsets[k * dim + d] = xj[d] - xi[d];
-          s2[k] += offsets[k * dim + d] * offsets[k * dim + d];
-        }
-        radius2 = std::max(radius2, s2[k]);
+      if (!solver || out_of_memory.load(std::memory_order_relaxed)) continue;
+      if (!want[i] || candidates.offsets[i + 1] == candidates.offsets[i]) continue;  // isolated: no Laplacian
+      try {
+        consistent[i] = solver->solve(layout, candidates, i, all_weights);
+      } catch (...) {
+        out_of_memory.store(true);
       }
-      for (std::size_t k = 0; k < m; ++k) {
-        s2[k] /= radius2;
-        for (std::size_t d = 0; d < dim; ++d) offsets[k * dim + d] /= std::sqrt(radius2);
-      }
-      omega.assign(candidates.weights.begin() + first, candidates.weights.begin() + first + m);
-
-      // Exact for cubics where the neighbours allow it, else for quadratics, else the positive
-      // weights closest to that.
-      consistent[i] = positive_weights(cubic, offsets, dim, omega, scratch, weights) ||
-                      positive_weights(quadratic, offsets, dim, omega, scratch, weights);
-      double weight_sum = 0;
-      for (double w : weights) weight_sum += w;
-      if (!(weight_sum > 0)) {  // fewer candidates than moments: lap |s|^2 = 2 dim only
-        double moment = 0;
-        for (std::size_t k = 0; k < m; ++k) moment += omega[k] * s2[k];
-        for (std::size_t k = 0; k < m; ++k)
-          weights[k] = moment > 0 ? 2.0 * static_cast<double>(dim) * omega[k] / moment : 0;
-      }
-      for (std::size_t k = 0; k < m; ++k) all_weights[first + k] = weights[k] / radius2;  // s to x units
     }
   }
+  if (out_of_memory.load()) throw std::bad_alloc();
 }
 
 }  // namespace
