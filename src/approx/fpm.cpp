@@ -32,7 +32,7 @@ void fpm_build(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
 
   for (std::size_t i = block.first_slot; i < block.first_slot + block.count; ++i) {
     const double *xi = &p.positions[i * dim];
-    input.search.within(xi, kernel.support, stencil);
+    input.radius_search->within(xi, kernel.support, stencil);
     if (stencil.size() <= 1) {  // empty stencil: value f_i, gradient 0
       block.finish_particle(std::numeric_limits<double>::infinity(),
                             IFPM_FLAG_ISOLATED | IFPM_FLAG_REDUCED_ORDER);

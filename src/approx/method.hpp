@@ -31,7 +31,8 @@ struct BuildInput {
   const ifpm_particles &particles;
   const ifpm_kernel *kernel;  // null for ifpm without a kernel
   const Settings &settings;
-  const NeighbourSearch &search;
+  const RadiusSearch *radius_search;     // kernel methods: everything within the support
+  const NeighbourSearch *nearest_search;  // IFPM: the nearest particles
 };
 
 }  // namespace ifpm

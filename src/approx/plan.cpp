@@ -6,6 +6,7 @@
 #include <atomic>
 #include <cmath>
 #include <limits>
+#include <memory>
 #include <new>
 
 #ifdef _OPENMP
@@ -64,11 +65,14 @@ int build_plan(ifpm_approx &a, const ifpm_particles &p) {
   }
   // Kernel methods ask for everything within the support, IFPM for the nearest particles
   // (ties by the caller's index).
-  const auto search =
-      a.type->needs_kernel
-          ? make_radius_search(sorted.positions.data(), p.n, p.dim, a.kernel->support)
-          : make_neighbour_search(sorted.positions.data(), p.n, p.dim, order.data());
-  const BuildInput input{sorted, a.kernel ? &*a.kernel : nullptr, a.settings, *search};
+  std::unique_ptr<RadiusSearch> radius_search;
+  std::unique_ptr<NeighbourSearch> nearest_search;
+  if (a.type->needs_kernel)
+    radius_search = make_radius_search(sorted.positions.data(), p.n, p.dim, a.kernel->support);
+  else
+    nearest_search = make_neighbour_search(sorted.positions.data(), p.n, p.dim, order.data());
+  const BuildInput input{sorted, a.kernel ? &*a.kernel : nullptr, a.settings, radius_search.get(),
+                         nearest_search.get()};
 
   Plan plan;
   plan.n = p.n;

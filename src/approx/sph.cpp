@@ -15,7 +15,7 @@ void sph_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
   std::vector<ifpm::index_t> stencil;
   for (std::size_t i = block.first_slot; i < block.first_slot + block.count; ++i) {
     const double *xi = &p.positions[i * dim];
-    input.search.within(xi, kernel.support, stencil);
+    input.radius_search->within(xi, kernel.support, stencil);
     double *w = block.append(stencil.data(), stencil.size());
     for (ifpm::index_t j : stencil) {
       const double *xj = &p.positions[j * dim];

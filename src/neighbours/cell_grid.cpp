@@ -14,7 +14,7 @@ namespace ifpm {
 namespace {
 
 template <int DIM>
-class CellGrid final : public NeighbourSearch {
+class CellGrid final : public RadiusSearch {
  public:
   // Returns false (grid unusable) for crowded or overly many cells.
   bool build(const double *points, std::size_t n, double radius) {
@@ -79,12 +79,6 @@ class CellGrid final : public NeighbourSearch {
       }
   }
 
-  void nearest(const double *, std::size_t, std::size_t, std::vector<index_t> &out_index,
-               std::vector<double> &out_dist2) const override {
-    out_index.clear();  // not offered: make_radius_search() is only used for radius queries
-    out_dist2.clear();
-  }
-
  private:
   std::size_t cell_index(const double *x) const {
     std::size_t index = 0;
@@ -104,7 +98,7 @@ class CellGrid final : public NeighbourSearch {
 };
 
 template <int DIM>
-std::unique_ptr<NeighbourSearch> try_grid(const double *points, std::size_t n, double radius) {
+std::unique_ptr<RadiusSearch> try_grid(const double *points, std::size_t n, double radius) {
   auto grid = std::make_unique<CellGrid<DIM>>();
   if (!grid->build(points, n, radius)) return nullptr;
   return grid;
@@ -112,9 +106,9 @@ std::unique_ptr<NeighbourSearch> try_grid(const double *points, std::size_t n, d
 
 }  // namespace
 
-std::unique_ptr<NeighbourSearch> make_radius_search(const double *points, std::size_t n,
-                                                    std::size_t dim, double radius) {
-  std::unique_ptr<NeighbourSearch> grid;
+std::unique_ptr<RadiusSearch> make_radius_search(const double *points, std::size_t n, std::size_t dim,
+                                                 double radius) {
+  std::unique_ptr<RadiusSearch> grid;
   if (radius > 0 && std::isfinite(radius)) {
     switch (dim) {
       case 1: grid = try_grid<1>(points, n, radius); break;
@@ -122,7 +116,8 @@ std::unique_ptr<NeighbourSearch> make_radius_search(const double *points, std::s
       default: grid = try_grid<3>(points, n, radius); break;
     }
   }
-  return grid ? std::move(grid) : make_neighbour_search(points, n, dim);
+  if (grid) return grid;
+  return make_neighbour_search(points, n, dim);
 }
 
 }  // namespace ifpm

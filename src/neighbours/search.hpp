@@ -14,13 +14,18 @@ namespace ifpm {
 
 using index_t = std::uint32_t;  // particle index inside a plan; init refuses n >= 2^32
 
-class NeighbourSearch {
+// All points within a radius.
+class RadiusSearch {
  public:
-  virtual ~NeighbourSearch() = default;
+  virtual ~RadiusSearch() = default;
 
   // Indices j with |x_j - query| < radius, in an order fixed by the point set (replaces out).
   virtual void within(const double *query, double radius, std::vector<index_t> &out) const = 0;
+};
 
+// Radius queries and the k nearest points.
+class NeighbourSearch : public RadiusSearch {
+ public:
   // The k nearest points other than `exclude` (pass SIZE_MAX for none), ordered by
   // (distance, tie rank); fewer if the set is smaller. Replaces out_index and out_dist2.
   virtual void nearest(const double *query, std::size_t k, std::size_t exclude,
@@ -33,9 +38,9 @@ std::unique_ptr<NeighbourSearch> make_neighbour_search(const double *points, std
                                                        std::size_t dim,
                                                        const index_t *tie_rank = nullptr);
 
-// For radius queries of at most `radius` only (nearest() returns nothing): a cell grid when
-// the points allow one, else the kd-tree.
-std::unique_ptr<NeighbourSearch> make_radius_search(const double *points, std::size_t n,
+// For radius queries of at most `radius` only: a cell grid when the points allow one, else
+// the kd-tree.
+std::unique_ptr<RadiusSearch> make_radius_search(const double *points, std::size_t n,
                                                     std::size_t dim, double radius);
 
 }  // namespace ifpm
