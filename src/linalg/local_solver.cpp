@@ -4,9 +4,8 @@
 #include <cmath>
 #include <limits>
 
-#include <gsl/gsl_linalg.h>
-#include <gsl/gsl_matrix.h>
-#include <gsl/gsl_permutation.h>
+#include "linalg/small_lu.hpp"
+
 
 namespace ifpm {
 namespace {
@@ -121,17 +120,11 @@ double LocalSolver::invert(const double *matrix, double *inverse) {
   for (std::size_t r = 0; r < m_; ++r)
     for (std::size_t c = 0; c < m_; ++c) lu_[r * m_ + c] *= column_scale_[c];
   const double norm = norm1(lu_.data(), m_, m_);
-  gsl_matrix_view lu = gsl_matrix_view_array(lu_.data(), m_, m_);
-  gsl_permutation permutation = {m_, permutation_.data()};
-  int signum = 0;
-  gsl_linalg_LU_decomp(&lu.matrix, &permutation, &signum);  // never errs on a square matrix
   // A pivot below eps * ||A|| means the matrix is singular to working precision: stop before
   // dividing by it.
   const double tiny = std::numeric_limits<double>::epsilon() * norm;
-  for (std::size_t k = 0; k < m_; ++k)
-    if (!(std::fabs(lu_[k * m_ + k]) > tiny)) return infinity;
-  // The inverse from GSL's factors P A' = L U by substitution on each permuted unit vector:
-  // for m <= 4, gsl_linalg_LU_invert's BLAS calls cost several times the arithmetic.
+  if (!lu_factorise(lu_.data(), m_, permutation_.data(), tiny)) return infinity;
+  // The inverse from the factors P A' = L U by substitution on each permuted unit vector.
   for (std::size_t k = 0; k < m_; ++k) {
     double x[4];
     for (std::size_t r = 0; r < m_; ++r) {  // L y = P e_k, L unit lower triangular

@@ -1,10 +1,10 @@
-// Small dense solves for the per-particle systems of FPM and IFPM, on GSL views of storage
-// preallocated once per thread (no allocation per particle).
+// Small dense solves for the per-particle systems of FPM and IFPM, on storage preallocated
+// once per thread (no allocation per particle).
 //
-// GSL's error handler is global to the caller's program and aborts by default, so every GSL
-// call here is made only where it cannot err: LU decomposition of a square matrix (which
-// completes even when singular; the pivots are checked before use). GSL's SVDs can err (no
-// convergence), so the SVD of these at most 4-column systems is a small Jacobi one of our own.
+// GSL's error handler is global to the caller's program and aborts by default, and GSL's
+// routines for these solves can reach it: gsl_linalg_LU_decomp (GSL 2.7) allocates on every
+// call and reports a failed allocation there; the SVDs can fail to converge. So the LU
+// (small_lu.hpp) and the SVD of these at most 4-column systems are small ones of our own.
 #ifndef IFPM_LINALG_LOCAL_SOLVER_HPP
 #define IFPM_LINALG_LOCAL_SOLVER_HPP
 

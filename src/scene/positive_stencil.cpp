@@ -25,8 +25,7 @@
 #include <memory>
 #include <new>
 
-#include <gsl/gsl_linalg.h>
-
+#include "linalg/small_lu.hpp"
 #include "scene/pair_laplacian.hpp"
 
 namespace ifpm::scene {
@@ -46,9 +45,8 @@ constexpr std::size_t widening_rounds = 2, widening_factor = 4;
 
 // The moment conditions of one degree (2: exact for quadratics; 3: also for cubics) over the
 // scaled offsets s = r / R: monomials s_a, s_a s_b (a <= b), s_a s_b s_c (a <= b <= c), and the
-// Newton step of the dual. Solves by GSL's LU on views of its own storage (GSL allocates
-// nothing, so cannot fail to), which completes on any square matrix; the pivots are checked
-// before gsl_linalg_LU_solve, which would call GSL's aborting error handler on a zero one.
+// Newton step of the dual, solved by LU with partial pivoting (small_lu.hpp: GSL's LU
+// allocates on every call and reports failure through its aborting error handler).
 class MomentSystem {
  public:
   MomentSystem(std::size_t dim, std::size_t degree)
@@ -108,15 +106,8 @@ class MomentSystem {
         lu_[a * q_ + b] = lu_[b * q_ + a] = upper_[a * q_ + b] * scale_[a] * scale_[b];
       rhs_[a] = gradient[a] * scale_[a];
     }
-    gsl_matrix_view lu = gsl_matrix_view_array(lu_.data(), q_, q_);
-    gsl_vector_view rhs = gsl_vector_view_array(rhs_.data(), q_);
-    gsl_vector_view solution = gsl_vector_view_array(solution_.data(), q_);
-    gsl_permutation permutation = {q_, permutation_.data()};
-    int sign = 0;
-    gsl_linalg_LU_decomp(&lu.matrix, &permutation, &sign);
-    for (std::size_t a = 0; a < q_; ++a)
-      if (!(std::fabs(lu_[a * q_ + a]) > pivot_floor)) return false;
-    gsl_linalg_LU_solve(&lu.matrix, &permutation, &rhs.vector, &solution.vector);
+    if (!lu_factorise(lu_.data(), q_, permutation_.data(), pivot_floor)) return false;
+    lu_solve(lu_.data(), q_, permutation_.data(), rhs_.data(), solution_.data());
     for (std::size_t a = 0; a < q_; ++a) step[a] = solution_[a] * scale_[a];
     return true;
   }
