@@ -45,13 +45,14 @@ void make_grid(const Config &config, ParticleLayout &layout) {
 }
 
 void make_random(const Config &config, ParticleLayout &layout) {
-  std::unique_ptr<gsl_rng, void (*)(gsl_rng *)> rng(gsl_rng_alloc(gsl_rng_mt19937), gsl_rng_free);
-  if (!rng) throw SceneError("out of memory allocating the random number generator", IFPM_ENOMEM);
-  gsl_rng_set(rng.get(), config.seed);
+  // The generator on state storage of our own (gsl_rng's fields are public): gsl_rng_alloc
+  // reports a failed allocation through GSL's global error handler, which aborts by default.
+  std::vector<unsigned char> state(gsl_rng_mt19937->size);
+  gsl_rng rng{gsl_rng_mt19937, state.data()};
+  gsl_rng_set(&rng, config.seed);
   for (std::size_t i = 0; i < layout.n; ++i)
     for (std::size_t d = 0; d < config.dim; ++d)
-      layout.positions[i * config.dim + d] =
-          config.lo[d] + (config.hi[d] - config.lo[d]) * gsl_rng_uniform(rng.get());
+      layout.positions[i * config.dim + d] = config.lo[d] + (config.hi[d] - config.lo[d]) * gsl_rng_uniform(&rng);
   std::fill(layout.volumes.begin(), layout.volumes.end(), box_volume(config) / layout.n);
 }
 
