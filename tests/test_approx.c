@@ -254,8 +254,55 @@ static void test_diagnostics_of_a_regular_set(void **state) {
   ifpm_particles_free(p);
 }
 
+/* 1D IFPM takes the two nearest other particles, ties in distance to the lower index: checked
+ * against a brute-force choice on 3000 points rounded to multiples of 2^-16 (so that exact
+ * duplicates and exact ties in distance occur), through the gradient of a random field,
+ * g_i = (f_j1 - f_j2) / (x_j1 - x_j2), at every particle whose stencil was not repaired. */
+static void test_ifpm_1d_nearest_two_with_ties(void **state) {
+  (void)state;
+  const size_t n = 3000;
+  uint64_t seed = 7;
+  double *x = malloc(n * sizeof *x), *f = malloc(n * sizeof *f), *grad = malloc(n * sizeof *grad);
+  unsigned *flags = malloc(n * sizeof *flags);
+  assert_non_null(x), assert_non_null(f), assert_non_null(grad), assert_non_null(flags);
+  for (size_t i = 0; i < n; ++i) x[i] = floor(65536.0 * test_uniform(&seed)) / 65536.0, f[i] = test_uniform(&seed);
+  ifpm_particles *p = test_particles(1, n, x, 0);
+  ifpm_approx *a = test_approx("ifpm", NULL, p);
+  IFPM_ASSERT_OK(ifpm_approx_apply(a, f, NULL, grad));
+  IFPM_ASSERT_OK(ifpm_approx_diagnostics(a, NULL, flags));
+  size_t checked = 0, decided_by_index = 0;
+  for (size_t i = 0; i < n; ++i) {
+    size_t best[3] = {n, n, n}; /* the three nearest by (distance^2, index) */
+    for (size_t j = 0; j < n; ++j) {
+      if (j == i) continue;
+      const double d2 = (x[j] - x[i]) * (x[j] - x[i]);
+      for (int r = 0; r < 3; ++r) {
+        const double b2 = best[r] == n ? INFINITY : (x[best[r]] - x[i]) * (x[best[r]] - x[i]);
+        if (d2 < b2 || (d2 == b2 && j < best[r])) {
+          for (int s = 2; s > r; --s) best[s] = best[s - 1];
+          best[r] = j;
+          break;
+        }
+      }
+    }
+    if (fabs(x[best[1]] - x[i]) == fabs(x[best[2]] - x[i])) ++decided_by_index;
+    if (flags[i] != IFPM_FLAG_OK) continue;
+    const double expected = (f[best[0]] - f[best[1]]) / (x[best[0]] - x[best[1]]);
+    IFPM_ASSERT_REL(grad[i], expected, 1e-9, 1e-9);
+    ++checked;
+  }
+  print_message("%zu of %zu stencils checked, %zu with the second and third nearest at one distance\n", checked, n,
+                decided_by_index);
+  assert_true(checked > n / 2);
+  assert_true(decided_by_index > 10);
+  free(x), free(f), free(grad), free(flags);
+  ifpm_approx_free(a);
+  ifpm_particles_free(p);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
+      cmocka_unit_test(test_ifpm_1d_nearest_two_with_ties),
       cmocka_unit_test(test_fpm_ifpm_reproduce_linear_fields),
       cmocka_unit_test(test_sph_does_not_reproduce_linear_fields),
       cmocka_unit_test(test_ifpm_quadratic_error_is_dx_squared),

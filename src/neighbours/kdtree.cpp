@@ -113,7 +113,7 @@ class KdTreeSearch final : public NeighbourSearch {
 std::unique_ptr<NeighbourSearch> make_neighbour_search(const double *points, std::size_t n,
                                                        std::size_t dim, const index_t *tie_rank) {
   switch (dim) {
-    case 1: return std::make_unique<KdTreeSearch<1>>(points, n, tie_rank);
+    case 1: return make_line_search(points, n, tie_rank);
     case 2: return std::make_unique<KdTreeSearch<2>>(points, n, tie_rank);
     default: return std::make_unique<KdTreeSearch<3>>(points, n, tie_rank);
   }
