@@ -2,10 +2,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <limits>
 
 #include "linalg/small_lu.hpp"
-
 
 namespace ifpm {
 namespace {
@@ -20,12 +21,24 @@ double norm1(const double *a, std::size_t rows, std::size_t cols) {
   return largest;
 }
 
-// 2^-e with 2^e the binade of value: multiplying by it is exact. 1 for a zero value.
+// 2^-e with value = m 2^e, m in [0.5, 1) (frexp's e): multiplying by it is exact. 1 for a zero
+// value. Read from the exponent bits for normal numbers (frexp and ldexp were a tenth of a 1D
+// plan's instructions), through frexp/ldexp otherwise.
 double power_of_two_scale(double value) {
   if (!(value > 0)) return 1.0;
-  int exponent = 0;
-  std::frexp(value, &exponent);
-  return std::ldexp(1.0, -exponent);
+  std::uint64_t bits = 0;
+  std::memcpy(&bits, &value, sizeof bits);
+  const int biased = static_cast<int>(bits >> 52) & 0x7ff;  // value > 0: no sign bit
+  const int scale_biased = 2045 - biased;                   // 1023 - (biased - 1022)
+  if (biased == 0 || biased == 0x7ff || scale_biased <= 0 || scale_biased >= 0x7ff) {
+    int exponent = 0;
+    std::frexp(value, &exponent);
+    return std::ldexp(1.0, -exponent);
+  }
+  bits = static_cast<std::uint64_t>(scale_biased) << 52;
+  double scale = 0;
+  std::memcpy(&scale, &bits, sizeof scale);
+  return scale;
 }
 
 // Column scales of a rows x cols row-major matrix; false if a column is all zero.
@@ -65,8 +78,9 @@ void LocalSolver::jacobi_svd(std::size_t rows) {
         if (!(std::fabs(gamma) > eps * std::sqrt(alpha) * std::sqrt(beta))) continue;
         rotated = true;
         const double zeta = (beta - alpha) / (2.0 * gamma);
-        const double t = (zeta >= 0 ? 1.0 : -1.0) /
-                         (std::fabs(zeta) + (std::fabs(zeta) < 1e150 ? std::sqrt(1.0 + zeta * zeta) : std::fabs(zeta)));
+        const double t =
+            (zeta >= 0 ? 1.0 : -1.0) /
+            (std::fabs(zeta) + (std::fabs(zeta) < 1e150 ? std::sqrt(1.0 + zeta * zeta) : std::fabs(zeta)));
         const double c = 1.0 / std::sqrt(1.0 + t * t), s = c * t;
         for (std::size_t r = 0; r < rows; ++r) {
           const double up = u_[r * m_ + p], uq = u_[r * m_ + q];
@@ -101,11 +115,24 @@ void LocalSolver::jacobi_svd(std::size_t rows) {
 }
 
 LocalSolver::LocalSolver(std::size_t m, std::size_t max_rows)
-    : m_(m), max_rows_(std::max(m, max_rows)), lu_(m * m), inverse_(m * m),
-      u_(max_rows_ * m), v_(m * m), s_(m), row_scale_(m),
-      column_scale_(m), permutation_(m) {}
+    : m_(m),
+      max_rows_(std::max(m, max_rows)),
+      lu_(m * m),
+      inverse_(m * m),
+      u_(max_rows_ * m),
+      v_(m * m),
+      s_(m),
+      row_scale_(m),
+      column_scale_(m),
+      permutation_(m) {}
 
-double LocalSolver::invert(const double *matrix, double *inverse) {
+namespace {
+
+// LocalSolver::invert for a fixed order M, so that the compiler unrolls these tiny loops.
+template <std::size_t M>
+double invert_fixed(const double *matrix, double *inverse, double *lu_, double *inverse_, double *row_scale_,
+                    double *column_scale_, std::size_t *permutation_) {
+  constexpr std::size_t m_ = M;
   const double infinity = std::numeric_limits<double>::infinity();
   for (std::size_t e = 0; e < m_ * m_; ++e)
     if (!std::isfinite(matrix[e])) return infinity;
@@ -116,14 +143,14 @@ double LocalSolver::invert(const double *matrix, double *inverse) {
     row_scale_[r] = power_of_two_scale(largest);
     for (std::size_t c = 0; c < m_; ++c) lu_[r * m_ + c] = matrix[r * m_ + c] * row_scale_[r];
   }
-  if (!column_scales(lu_.data(), m_, m_, column_scale_.data())) return infinity;
+  if (!column_scales(lu_, m_, m_, column_scale_)) return infinity;
   for (std::size_t r = 0; r < m_; ++r)
     for (std::size_t c = 0; c < m_; ++c) lu_[r * m_ + c] *= column_scale_[c];
-  const double norm = norm1(lu_.data(), m_, m_);
+  const double norm = norm1(lu_, m_, m_);
   // A pivot below eps * ||A|| means the matrix is singular to working precision: stop before
   // dividing by it.
   const double tiny = std::numeric_limits<double>::epsilon() * norm;
-  if (!lu_factorise(lu_.data(), m_, permutation_.data(), tiny)) return infinity;
+  if (!lu_factorise(lu_, m_, permutation_, tiny)) return infinity;
   // The inverse from the factors P A' = L U by substitution on each permuted unit vector.
   for (std::size_t k = 0; k < m_; ++k) {
     double x[4];
@@ -139,12 +166,24 @@ double LocalSolver::invert(const double *matrix, double *inverse) {
     }
     for (std::size_t r = 0; r < m_; ++r) inverse_[r * m_ + k] = x[r];
   }
-  const double cond = norm * norm1(inverse_.data(), m_, m_);
+  const double cond = norm * norm1(inverse_, m_, m_);
   if (!std::isfinite(cond)) return infinity;
   for (std::size_t r = 0; r < m_; ++r)  // A^-1 = C A'^-1 R
     for (std::size_t c = 0; c < m_; ++c)
       inverse[r * m_ + c] = column_scale_[r] * inverse_[r * m_ + c] * row_scale_[c];
   return cond;
+}
+
+}  // namespace
+
+double LocalSolver::invert(const double *matrix, double *inverse) {
+  double *work[] = {lu_.data(), inverse_.data(), row_scale_.data(), column_scale_.data()};
+  switch (m_) {  // 1 <= m <= 4
+    case 1: return invert_fixed<1>(matrix, inverse, work[0], work[1], work[2], work[3], permutation_.data());
+    case 2: return invert_fixed<2>(matrix, inverse, work[0], work[1], work[2], work[3], permutation_.data());
+    case 3: return invert_fixed<3>(matrix, inverse, work[0], work[1], work[2], work[3], permutation_.data());
+    default: return invert_fixed<4>(matrix, inverse, work[0], work[1], work[2], work[3], permutation_.data());
+  }
 }
 
 std::size_t LocalSolver::pseudo_inverse(const double *matrix, std::size_t rows, double cond_max,
@@ -169,7 +208,8 @@ std::size_t LocalSolver::pseudo_inverse(const double *matrix, std::size_t rows, 
   double largest_value = 0, largest_gradient = 0;
   for (std::size_t r = 0; r < rows; ++r) {
     largest_value = std::max(largest_value, std::fabs(u_[r * m_]));
-    for (std::size_t c = 1; c < m_; ++c) largest_gradient = std::max(largest_gradient, std::fabs(u_[r * m_ + c]));
+    for (std::size_t c = 1; c < m_; ++c)
+      largest_gradient = std::max(largest_gradient, std::fabs(u_[r * m_ + c]));
   }
   column_scale_[0] = power_of_two_scale(largest_value);
   for (std::size_t c = 1; c < m_; ++c) column_scale_[c] = power_of_two_scale(largest_gradient);

@@ -1,17 +1,18 @@
 #include "neighbours/spatial_order.hpp"
 
-#include "neighbours/bounding_box.hpp"
-
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <utility>
+
+#include "neighbours/bounding_box.hpp"
 
 namespace ifpm {
 namespace {
 
 // Spreads the low bits of v so that `stride - 1` zero bits separate consecutive ones.
 std::uint64_t spread_bits(std::uint64_t v, std::size_t stride, std::size_t bits) {
+  if (stride == 1) return bits >= 64 ? v : v & ((std::uint64_t{1} << bits) - 1);
   std::uint64_t out = 0;
   for (std::size_t b = 0; b < bits; ++b) out |= ((v >> b) & 1u) << (b * stride);
   return out;
@@ -39,7 +40,9 @@ std::vector<index_t> spatial_order(const double *points, std::size_t n, std::siz
     }
     keyed[i] = {key, static_cast<index_t>(i)};
   }
-  std::sort(keyed.begin(), keyed.end());  // ties by index: deterministic
+  // Ties by index: deterministic. Points already in order (a 1D line from left to right)
+  // skip the sort: it was a third of a sorted 1D set's ordering cost.
+  if (!std::is_sorted(keyed.begin(), keyed.end())) std::sort(keyed.begin(), keyed.end());
   std::vector<index_t> order(n);
   for (std::size_t i = 0; i < n; ++i) order[i] = keyed[i].second;
   return order;
