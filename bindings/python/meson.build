@@ -19,7 +19,8 @@ endif
 if python_ok
   python_package_dir = get_option('prefix') / 'lib' / 'python3' / 'dist-packages' / 'ifpm'
   install_data(files('ifpm/__init__.py', 'ifpm/_handle.py', 'ifpm/_library.py', 'ifpm/approx.py',
-                     'ifpm/constants.py', 'ifpm/errors.py', 'ifpm/kernel.py', 'ifpm/particles.py'),
+                     'ifpm/constants.py', 'ifpm/errors.py', 'ifpm/kernel.py', 'ifpm/particles.py',
+                     'ifpm/scene.py'),
                install_dir : python_package_dir, install_tag : 'python-runtime')
   # Tells the installed package where the library itself went (ifpm/_library.py reads it).
   configure_file(input : '_installed.py.in', output : '_installed.py',

@@ -15,6 +15,7 @@ import sys
 import sysconfig
 import tempfile
 import unittest
+import unittest.mock
 
 import numpy as np
 
@@ -515,6 +516,295 @@ class MatchesTheHeaders(unittest.TestCase):
         self.assertIsNone(ifpm.lib.ifpm_scene_effect_name(ifpm.SCENE_EFFECT_COUNT))
         self.assertFalse(ifpm.lib.ifpm_scene_load_string(b"[scene]\nno_such_key = 1\n", b"bad.ini"))
         self.assertIn("bad.ini", ifpm.last_error())
+
+
+SCENES_DIR = SOURCE_ROOT / "examples" / "scenes"
+
+# A field that only decays, u' = -2 u from u = 1: explicit Euler gives (1 - 2 dt)^steps exactly.
+REACTION_1D = """\
+[scene]
+dim = 1
+method = fpm
+[particles]
+layout = grid
+n = 5
+lo = 0
+hi = 1
+[field]
+initial = 1
+[effects]
+reaction = 2
+[time]
+t_end = 0.1
+dt = 0.01
+integrator = euler
+"""
+
+
+def heat2d(overrides=None):
+    """examples/scenes/heat2d.ini writing no files, with further overrides applied together."""
+    scene = ifpm.Scene.from_file(SCENES_DIR / "heat2d.ini")
+    scene.set_many({"output.vtk": "", "output.csv": "", **(overrides or {})})
+    return scene
+
+
+@unittest.skipUnless(ifpm.HAS_SCENE, "this libifpm has no scene engine")
+class SceneTests(unittest.TestCase):
+    """ifpm.Scene against doc/scenes.md and the values tests/scene/test_scene.c asserts."""
+
+    assertError = Errors.assertError
+
+    def test_heat2d_fpm_to_t_end(self):
+        with heat2d() as scene:
+            self.assertEqual((scene.dim, scene.started, scene.size), (2, False, 0))
+            self.assertIsNone(scene.get("output.vtk"))  # "" removed the key: nothing is written
+            scene.run()
+            self.assertTrue(scene.started)
+            self.assertEqual((scene.total_steps, scene.steps_taken), (410, 410))  # dt = auto
+            self.assertAlmostEqual(scene.time, 0.05, delta=1e-15)
+            self.assertAlmostEqual(scene.dt, 0.05 / 410, delta=1e-18)
+            l2, linf, next_to_boundary = scene.errors()
+            self.assertLess(l2, 2.8e-3)  # doc/scenes.md: 1.37e-3
+            self.assertLess(linf, 5.6e-3)  # 2.82e-3
+            self.assertLess(next_to_boundary, 5.5e-4)  # 2.75e-4
+            self.assertEqual(scene.laplacian, "positive")
+            self.assertEqual(scene.laplacian_inconsistent, 0)
+            gradients, laplacians, seconds = scene.effect_stats("diffusion")
+            self.assertEqual((gradients, laplacians), (0, 4 * scene.total_steps))  # RK4: 4 stages
+            self.assertEqual(scene.effect_stats(ifpm.SCENE_DIFFUSION)[:2], (0, 4 * 410))
+            self.assertGreater(seconds, 0.0)
+            self.assertGreater(scene.step_seconds, 0.0)
+            self.assertGreater(scene.setup_seconds, 0.0)
+            self.assertEqual(scene.effect_stats("advection"), (0, 0, 0.0))
+            self.assertTrue(scene.has_effect("diffusion") and scene.has_effect("boundary"))
+            self.assertFalse(scene.has_effect("advection") or scene.has_effect(ifpm.SCENE_SOURCE))
+
+            u, x, region = scene.field(), scene.positions(), scene.regions()
+            self.assertEqual((u.shape, u.dtype), ((1089,), np.float64))
+            self.assertEqual((x.shape, x.dtype), ((1089, 2), np.float64))
+            self.assertEqual((region.shape, region.dtype), ((1089,), np.uint32))
+            self.assertTrue(set(np.unique(region).tolist()) <= {0, 1, 2})
+            # The grid of 33 x 33 includes both faces, and [boundary] holds 0 on them.
+            self.assertEqual((x.min(), x.max()), (0.0, 1.0))
+            on_a_face = np.any((x == 0.0) | (x == 1.0), axis=1)
+            np.testing.assert_array_equal(region[on_a_face], ifpm.SCENE_REGION_BOUNDARY)
+            np.testing.assert_array_equal(u[on_a_face], 0.0)
+            self.assertTrue(scene.has_exact)
+            exact = scene.exact()
+            np.testing.assert_allclose(exact, np.exp(-2 * np.pi**2 * 0.05) * np.sin(np.pi * x[:, 0])
+                                       * np.sin(np.pi * x[:, 1]), rtol=0, atol=1e-15)
+            np.testing.assert_allclose(u, exact, rtol=0, atol=1e-2)
+
+            final = u.copy()
+            u[:] = 7.0  # a copy: the scene's field is unchanged
+            np.testing.assert_array_equal(scene.field(), final)
+
+    def test_reaction_only_1d_from_string(self):
+        with ifpm.Scene.from_string(REACTION_1D, "reaction.ini") as scene:
+            self.assertFalse(scene.has_effect("diffusion"))
+            self.assertTrue(scene.has_effect("reaction"))
+            self.assertEqual(scene.laplacian, "")
+            self.assertEqual(scene.get("scene.method"), "fpm")
+            self.assertEqual(scene.get("time.integrator"), "euler")
+            self.assertEqual(scene.get("scene.kernel"), "cubic_spline")  # a default
+            self.assertIsNone(scene.get("effects.diffusion"))  # optional and not given
+            self.assertIsNone(scene.get("effects.no_such_key"))
+            scene.start()
+            self.assertEqual((scene.size, scene.total_steps, scene.dt), (5, 10, 0.01))
+            np.testing.assert_array_equal(scene.positions(), [[0.0], [0.25], [0.5], [0.75], [1.0]])
+            np.testing.assert_array_equal(scene.field(), 1.0)
+            np.testing.assert_array_equal(scene.rhs(), -2.0)  # no [boundary]: every particle evolves
+            scene.run()
+            self.assertEqual(scene.steps_taken, 10)
+            np.testing.assert_allclose(scene.field(), (1 - 0.02) ** 10, rtol=0, atol=1e-14)
+            self.assertEqual(scene.effect_stats("reaction")[:2], (0, 0))  # no derivative
+            self.assertFalse(scene.has_exact)
+            self.assertError(ifpm.EINVAL, ["ifpm_scene_get_exact"], scene.exact)
+
+    def test_step_by_step(self):
+        with ifpm.Scene.from_string(REACTION_1D) as scene:
+            scene.step()  # starts the scene
+            self.assertTrue(scene.started)
+            self.assertEqual(scene.steps_taken, 1)
+            self.assertAlmostEqual(scene.time, 0.01, delta=1e-17)
+            np.testing.assert_allclose(scene.field(), 0.98, rtol=0, atol=1e-15)
+            scene.run()  # from step 1 to the end
+            self.assertEqual(scene.steps_taken, 10)
+            np.testing.assert_allclose(scene.field(), 0.98**10, rtol=0, atol=1e-14)
+
+    def test_progress_callback(self):
+        calls = []
+        with ifpm.Scene.from_string(REACTION_1D) as scene:
+            scene.run(lambda step, total_steps, t: calls.append((step, total_steps, t)))
+        self.assertEqual([step for step, _, _ in calls], list(range(1, 11)))
+        self.assertTrue(all(total_steps == 10 for _, total_steps, _ in calls))
+        times = [t for _, _, t in calls]
+        self.assertEqual(times, sorted(times))
+        self.assertAlmostEqual(times[-1], 0.1, delta=1e-15)
+        self.assertEqual(calls[-1][0], calls[-1][1])
+
+    def test_exception_in_progress_callback_is_raised_after_the_run(self):
+        class Stop(Exception):
+            pass
+
+        calls = []
+
+        def stop_at_three(step, total_steps, t):
+            calls.append(step)
+            if step == 3:
+                raise Stop(f"stop at {step}")
+
+        with ifpm.Scene.from_string(REACTION_1D) as scene:
+            with self.assertRaises(Stop) as caught:
+                scene.run(stop_at_three)
+            self.assertEqual(str(caught.exception), "stop at 3")
+            # The C loop cannot be interrupted: it ran to t_end without calling back again.
+            self.assertEqual(calls, [1, 2, 3])
+            self.assertEqual(scene.steps_taken, 10)
+        with ifpm.Scene.from_string(REACTION_1D) as scene:
+            self.assertError(ifpm.EINVAL, ["Scene.run: progress is 5"], scene.run, 5)
+            self.assertFalse(scene.started)
+
+    def test_malformed_scene_names_file_line_and_key(self):
+        bad_method = REACTION_1D.replace("method = fpm", "method = fem")
+        self.assertError(ifpm.EINVAL, ["bad.ini:3: [scene] method: unknown method 'fem'"],
+                         ifpm.Scene.from_string, bad_method, "bad.ini")
+        bad_number = REACTION_1D.replace("reaction = 2", "reaction = fast")
+        self.assertError(ifpm.EINVAL, ["bad.ini:12: [effects] reaction: 'fast' is not a number"],
+                         ifpm.Scene.from_string, bad_number, "bad.ini")
+        self.assertError(ifpm.EINVAL, ["<string>:"], ifpm.Scene.from_string, bad_method, None)
+        self.assertError(ifpm.EINVAL, ["no_such_scene.ini"], ifpm.Scene.from_file,
+                         SCENES_DIR / "no_such_scene.ini")
+
+    def test_overrides(self):
+        with ifpm.Scene.from_string(REACTION_1D, "r.ini") as scene:
+            self.assertError(ifpm.EINVAL, ["unknown key 'effects.difusion'"], scene.set, "effects.difusion",
+                             "1")
+            self.assertError(ifpm.EINVAL, ["r.ini (override): [effects] reaction: 'much' is not a number"],
+                             scene.set, "effects.reaction", "much")
+            self.assertEqual(scene.get("effects.reaction"), "2")  # a refused value changes nothing
+            self.assertError(ifpm.EINVAL, ["[scene] method: required key is missing"], scene.set,
+                             "scene.method", "")
+            scene.set("effects.diffusion", "0.5")
+            self.assertTrue(scene.has_effect("diffusion"))
+            self.assertEqual(scene.laplacian, "positive")
+            scene.set("effects.diffusion", None)  # None removes an optional key, like ""
+            self.assertFalse(scene.has_effect("diffusion"))
+            scene.set("effects.reaction", "1")
+            scene.start()
+            self.assertError(ifpm.ESTATE, ["ifpm_scene_set"], scene.set, "effects.reaction", "3")
+            self.assertError(ifpm.ESTATE, [], scene.set_many, {"effects.reaction": "3"})
+            scene.run()
+            np.testing.assert_allclose(scene.field(), 0.99**10, rtol=0, atol=1e-14)
+
+    def test_set_many_applies_keys_together(self):
+        with heat2d({"scene.method": "sph", "particles.n": "17 17"}) as scene:
+            self.assertEqual(scene.get("scene.method"), "sph")
+            self.assertEqual(scene.laplacian, "brookshaw")
+            scene.run()
+            self.assertEqual(scene.size, 17 * 17)
+            self.assertEqual(scene.laplacian, "brookshaw")
+            self.assertEqual(scene.effect_stats("diffusion")[:2], (0, 4 * scene.total_steps))
+            self.assertLess(scene.errors()[0], 0.05)  # SPH at dx = 1/16: doc/scenes.md gives 1.59e-2
+        with ifpm.Scene.from_string(REACTION_1D) as scene:
+            # A grid needs dim counts: the whole set is refused and nothing changes.
+            self.assertError(ifpm.EINVAL, ["[particles] n"], scene.set_many,
+                             {"particles.layout": "grid", "particles.n": "5 5"})
+            self.assertEqual(scene.get("particles.n"), "5")
+            scene.set_many({})  # nothing to change
+            scene.set_many({"particles.layout": "random", "particles.n": "30", "effects.reaction": None,
+                            "effects.source": "1"})
+            self.assertEqual(scene.get("particles.layout"), "random")
+            self.assertFalse(scene.has_effect("reaction"))
+            scene.run()
+            self.assertEqual(scene.size, 30)
+            np.testing.assert_allclose(scene.field(), 1.1, rtol=0, atol=1e-14)  # u' = 1 to t = 0.1
+
+    def test_results_before_start_are_estate(self):
+        with heat2d() as scene:
+            for method in (scene.field, scene.positions, scene.regions, scene.exact, scene.rhs,
+                           scene.errors, scene.write_output):
+                with self.subTest(method=method.__name__):
+                    self.assertError(ifpm.ESTATE, [], method)
+            self.assertEqual((scene.size, scene.total_steps, scene.dt, scene.time), (0, 0, 0.0, 0.0))
+            self.assertEqual(scene.setup_seconds, 0.0)
+            self.assertFalse(scene.started)
+
+    def test_rhs_is_the_diffusion_of_the_initial_field(self):
+        # u = sin(pi x) sin(pi y): du/dt = D lap(u) = -2 pi^2 u in the interior, 0 on the faces.
+        with heat2d() as scene:
+            scene.start()
+            x, dudt = scene.positions(), scene.rhs()
+            interior = scene.regions() == ifpm.SCENE_REGION_INTERIOR
+            expected = -2 * np.pi**2 * np.sin(np.pi * x[:, 0]) * np.sin(np.pi * x[:, 1])
+            # The positive stencil is exact for quadratics: second order, dx = 1/32.
+            np.testing.assert_allclose(dudt[interior], expected[interior], rtol=0, atol=2e-2 * 2 * np.pi**2)
+            np.testing.assert_array_equal(dudt[scene.regions() == ifpm.SCENE_REGION_BOUNDARY], 0.0)
+            self.assertEqual(scene.effect_stats("diffusion")[1], 1)  # counts like one stage
+
+    def test_write_output(self):
+        with tempfile.TemporaryDirectory() as tmp:
+            csv = pathlib.Path(tmp, "sub", "r.csv")
+            with ifpm.Scene.from_string(REACTION_1D) as scene:
+                scene.set("output.csv", str(csv))
+                scene.set("output.every", "5")
+                scene.run()  # steps 0, 5 and 10
+                scene.write_output()  # one more row
+            lines = csv.read_text().splitlines()
+        self.assertTrue(lines[0].startswith("step,t,l2_error,linf_error"))
+        self.assertEqual([line.split(",")[0] for line in lines[1:]], ["0", "5", "10", "10"])
+
+    def test_python_argument_checks(self):
+        self.assertError(ifpm.EINVAL, ["Scene: create one with Scene.from_file"], ifpm.Scene)
+        self.assertError(ifpm.EINVAL, ["Scene.from_file: path is 42"], ifpm.Scene.from_file, 42)
+        self.assertError(ifpm.EINVAL, ["Scene.from_file: path is b'x.ini'"], ifpm.Scene.from_file, b"x.ini")
+        self.assertError(ifpm.EINVAL, ["Scene.from_file: path contains a NUL"], ifpm.Scene.from_file, "a\0b")
+        self.assertError(ifpm.EINVAL, ["Scene.from_string: text is b'[scene]'"], ifpm.Scene.from_string,
+                         b"[scene]")
+        self.assertError(ifpm.EINVAL, ["Scene.from_string: name is 3"], ifpm.Scene.from_string,
+                         REACTION_1D, 3)
+        with ifpm.Scene.from_file(str(SCENES_DIR / "heat2d.ini")) as scene:  # a str path too
+            self.assertError(ifpm.EINVAL, ["Scene.set: key is 1"], scene.set, 1, "x")
+            self.assertError(ifpm.EINVAL, ["Scene.set: value of 'effects.diffusion' is 0.5, must be a str"],
+                             scene.set, "effects.diffusion", 0.5)
+            self.assertError(ifpm.EINVAL, ["contains a NUL"], scene.set, "effects.diffusion", "1\0 2")
+            self.assertError(ifpm.EINVAL, ["Scene.set_many: overrides is list, must be a mapping"],
+                             scene.set_many, [("scene.method", "sph")])
+            self.assertError(ifpm.EINVAL, ["Scene.set_many: value of 'particles.n' is 17"], scene.set_many,
+                             {"scene.method": "sph", "particles.n": 17})
+            self.assertEqual(scene.get("scene.method"), "fpm")  # nothing was applied
+            self.assertError(ifpm.EINVAL, ["Scene.get: key is None"], scene.get, None)
+            self.assertError(ifpm.EINVAL, ["unknown effect 'viscosity' (diffusion, advection, reaction, "
+                                           "source, boundary)"], scene.has_effect, "viscosity")
+            self.assertError(ifpm.EINVAL, ["unknown effect 5"], scene.effect_stats, ifpm.SCENE_EFFECT_COUNT)
+            self.assertError(ifpm.EINVAL, ["unknown effect -1"], scene.has_effect, -1)
+            self.assertError(ifpm.EINVAL, ["unknown effect 4294967296"], scene.has_effect, 2**32)
+            self.assertError(ifpm.EINVAL, ["effect is 1.0"], scene.effect_stats, 1.0)
+
+    def test_effect_names_match_the_constants(self):
+        self.assertEqual(ifpm.SCENE_EFFECTS, ("diffusion", "advection", "reaction", "source", "boundary"))
+        for name in ifpm.SCENE_EFFECTS:
+            self.assertEqual(ifpm.SCENE_EFFECTS.index(name), getattr(ifpm, "SCENE_" + name.upper()))
+
+    def test_with_closes(self):
+        with ifpm.Scene.from_string(REACTION_1D) as scene:
+            self.assertFalse(scene.closed)
+            self.assertIn("method=fpm", repr(scene))
+        self.assertTrue(scene.closed)
+        self.assertEqual(repr(scene), "<ifpm.Scene closed>")
+        scene.close()  # a second close is harmless
+        self.assertError(ifpm.ESTATE, ["Scene: used after close()"], scene.run)
+        self.assertError(ifpm.ESTATE, ["Scene: used after close()"], lambda: scene.time)
+
+
+class SceneWithoutEngine(unittest.TestCase):
+    def test_loading_is_an_error_without_the_scene_engine(self):
+        with unittest.mock.patch.object(ifpm.scene, "HAS_SCENE", False):
+            for load in (ifpm.Scene.from_file, ifpm.Scene.from_string):
+                with self.assertRaises(ifpm.Error) as caught:
+                    load("heat2d.ini")
+                self.assertEqual(caught.exception.code, ifpm.EINVAL)
+                self.assertIn("this libifpm has no scene engine", caught.exception.message)
 
 
 class CaseLinesResult(unittest.TextTestResult):

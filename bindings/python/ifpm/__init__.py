@@ -7,6 +7,10 @@
     a = ifpm.Approximator("ifpm", p, kernel=k)
     value, grad = a.apply(np.sin(x))          # (n,), (n, dim)
     cond, flags = a.diagnostics()             # (n,) float64, (n,) uint32
+    s = ifpm.Scene.from_file("heat2d.ini")    # a scene file (doc/scenes.md)
+    s.set("scene.method", "sph")              # override keys before it starts
+    s.run()                                   # to t_end; s.step() for one step
+    u, (l2, linf, _) = s.field(), s.errors()  # (n,) float64, errors against output.exact
 
 Every failure raises ifpm.Error, with .code (ifpm.EDOM, ...) and .message (which names the
 argument). The shared library is found as described in ifpm._library; ``ifpm.lib`` is the
@@ -20,6 +24,7 @@ from .constants import CONSTANT_NAMES, flag_names
 from .errors import Error, check, last_error, strerror
 from .kernel import KERNEL_TYPES, Kernel
 from .particles import Particles
+from .scene import SCENE_EFFECTS, Scene
 
 
 def version():
@@ -32,6 +37,7 @@ __version__ = version()
 globals().update({name: getattr(_constants, name) for name in CONSTANT_NAMES})
 globals().update({"IFPM_" + name: getattr(_constants, name) for name in CONSTANT_NAMES})
 
-__all__ = ["Particles", "Kernel", "Approximator", "Error", "version", "strerror", "last_error",
-           "check", "flag_names", "lib", "library_path", "HAS_SCENE", "KERNEL_TYPES", "APPROX_TYPES",
+__all__ = ["Particles", "Kernel", "Approximator", "Scene", "Error", "version", "strerror",
+           "last_error", "check", "flag_names", "lib", "library_path", "HAS_SCENE", "KERNEL_TYPES",
+           "APPROX_TYPES", "SCENE_EFFECTS",
            *CONSTANT_NAMES, *("IFPM_" + name for name in CONSTANT_NAMES)]
