@@ -26,20 +26,26 @@ fuzz_result=skipped
 if command -v clang >/dev/null 2>&1; then
   echo "== fuzzing for ${fuzz_seconds}s ($fuzz_build)"
   [ -f "$fuzz_build/build.ninja" ] || make --no-print-directory "$fuzz_build/build.ninja" || status=1
-  if meson compile -C "$fuzz_build" fuzz_api; then
-    corpus="$fuzz_build/corpus"
-    mkdir -p "$corpus"
-    cp tests/fuzz/corpus/* "$corpus"/ 2>/dev/null || true
-    if ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=halt_on_error=1 \
-       "$fuzz_build/tests/fuzz/fuzz_api" -max_total_time="$fuzz_seconds" -timeout=10 -rss_limit_mb=4096 \
-       -print_final_stats=1 -artifact_prefix="$fuzz_build/" "$corpus" > "$fuzz_build/fuzz.log" 2>&1; then
-      fuzz_result=passed
-      grep -E "stat::number_of_executed_units|Done" "$fuzz_build/fuzz.log" | tail -2
-    else
-      fuzz_result=failed
-      status=1
-      tail -40 "$fuzz_build/fuzz.log"
-    fi
+  if meson compile -C "$fuzz_build" fuzz_api fuzz_scene; then
+    fuzz_result=passed
+    # Two thirds of the time for the approximation API, one third for scenes.
+    api_seconds=$((fuzz_seconds * 2 / 3))
+    for harness in "fuzz_api tests/fuzz/corpus $api_seconds" \
+                   "fuzz_scene tests/fuzz/scene_corpus $((fuzz_seconds - api_seconds))"; do
+      set -- $harness
+      corpus="$fuzz_build/corpus_$1"
+      mkdir -p "$corpus"
+      cp "$2"/* "$corpus"/ 2>/dev/null || true
+      if ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=halt_on_error=1 \
+         "$fuzz_build/tests/fuzz/$1" -max_total_time="$3" -timeout=10 -rss_limit_mb=4096 \
+         -print_final_stats=1 -artifact_prefix="$fuzz_build/$1-" "$corpus" > "$fuzz_build/$1.log" 2>&1; then
+        echo "$1: $(grep -E "stat::number_of_executed_units" "$fuzz_build/$1.log" | tail -1)"
+      else
+        fuzz_result=failed
+        status=1
+        tail -40 "$fuzz_build/$1.log"
+      fi
+    done
   else
     fuzz_result=failed
     status=1
