@@ -526,6 +526,12 @@ module ifpm
       integer(c_int) :: status
     end function ifpm_scene_effect_stats
 
+    function ifpm_scene_stop(s) bind(C, name="ifpm_scene_stop") result(status)
+      import :: c_ptr, c_int
+      type(c_ptr), value :: s
+      integer(c_int) :: status
+    end function ifpm_scene_stop
+
     function ifpm_scene_laplacian(s) bind(C, name="ifpm_scene_laplacian") result(name)
       import :: c_ptr
       type(c_ptr), value :: s

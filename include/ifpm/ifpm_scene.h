@@ -141,8 +141,19 @@ typedef void ifpm_scene_progress_t(size_t step, size_t total_steps, double t, vo
  * @param progress called after every step (may be NULL)
  * @param user passed to progress
  * @return IFPM_SUCCESS, or the first failure of ifpm_scene_step() or ifpm_scene_write_output().
+ *         Also IFPM_SUCCESS when the progress callback called ifpm_scene_stop(): then
+ *         ifpm_scene_time() is below t_end, and a later ifpm_scene_run() goes on from there.
  */
 IFPM_API int ifpm_scene_run(ifpm_scene *s, ifpm_scene_progress_t *progress, void *user);
+
+/**
+ * @brief Ask a running ifpm_scene_run() to return after the current step (call it from the
+ *        progress callback, e.g. when the user interrupts): that step's output is written,
+ *        whatever output.every says. A request made outside a run is forgotten when the next
+ *        run begins.
+ * @return IFPM_SUCCESS; IFPM_EINVAL for NULL s.
+ */
+IFPM_API int ifpm_scene_stop(ifpm_scene *s);
 
 /**
  * @brief Write the current state to the files of [output]: a .vtp frame (and the .pvd index)

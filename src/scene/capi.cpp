@@ -22,6 +22,7 @@ struct ifpm_scene {
   ifpm::scene::Config config;
   std::unique_ptr<ifpm::scene::Engine> engine;
   std::unique_ptr<ifpm::scene::OutputWriter> output;
+  bool stop_requested = false;  // by ifpm_scene_stop(), during ifpm_scene_run()
 };
 
 namespace {
@@ -181,13 +182,29 @@ IFPM_API int ifpm_scene_run(ifpm_scene *s, ifpm_scene_progress_t *progress, void
     ensure_started(*s);
     ifpm::scene::Engine &engine = *s->engine;
     const std::size_t every = s->config.every;
+    s->stop_requested = false;
     if (engine.steps_taken() == 0) s->output->write(engine);
     while (engine.steps_taken() < engine.total_steps()) {
       engine.step();
       const std::size_t step = engine.steps_taken();
-      if (step % every == 0 || step == engine.total_steps()) s->output->write(engine);
+      const bool written = step % every == 0 || step == engine.total_steps();
+      if (written) s->output->write(engine);
       if (progress) progress(step, engine.total_steps(), engine.time(), user);
+      if (s->stop_requested) {  // the state it stops at is on file, for a later run to go on from
+        s->stop_requested = false;
+        if (!written) s->output->write(engine);
+        break;
+      }
     }
+    return IFPM_SUCCESS;
+  });
+}
+
+IFPM_API int ifpm_scene_stop(ifpm_scene *s) {
+  static const char *fn = "ifpm_scene_stop";
+  return scene_guarded(fn, [&]() -> int {
+    IFPM_REQUIRE_NONNULL(fn, s);
+    s->stop_requested = true;
     return IFPM_SUCCESS;
   });
 }

@@ -643,7 +643,7 @@ class SceneTests(unittest.TestCase):
         self.assertAlmostEqual(times[-1], 0.1, delta=1e-15)
         self.assertEqual(calls[-1][0], calls[-1][1])
 
-    def test_exception_in_progress_callback_is_raised_after_the_run(self):
+    def test_exception_in_progress_callback_stops_the_run(self):
         class Stop(Exception):
             pass
 
@@ -658,9 +658,13 @@ class SceneTests(unittest.TestCase):
             with self.assertRaises(Stop) as caught:
                 scene.run(stop_at_three)
             self.assertEqual(str(caught.exception), "stop at 3")
-            # The C loop cannot be interrupted: it ran to t_end without calling back again.
+            # ifpm_scene_stop ended the C loop after that step; a later run goes on to t_end.
             self.assertEqual(calls, [1, 2, 3])
+            self.assertEqual(scene.steps_taken, 3)
+            self.assertAlmostEqual(scene.time, 0.03, places=15)
+            scene.run(lambda step, total_steps, t: calls.append(step))
             self.assertEqual(scene.steps_taken, 10)
+            np.testing.assert_allclose(scene.field(), (1 - 0.02) ** 10, rtol=0, atol=1e-14)
         with ifpm.Scene.from_string(REACTION_1D) as scene:
             self.assertError(ifpm.EINVAL, ["Scene.run: progress is 5"], scene.run, 5)
             self.assertFalse(scene.started)

@@ -808,6 +808,35 @@ static void output_files(void **state) {
   remove_tree(directory);
 }
 
+/* A progress callback that asks the run to stop at step 5. */
+static void stop_at_five(size_t step, size_t total_steps, double t, void *user) {
+  (void)total_steps, (void)t;
+  if (step == 5) ASSERT_OK(ifpm_scene_stop(user));
+}
+
+/* ifpm_scene_stop() from the callback: the run returns after step 5 with that step's CSV row
+ * written (output.every = 4 would not), and a second run goes on to t_end. */
+static void run_stops_when_asked(void **state) {
+  (void)state;
+  char directory[] = "/tmp/ifpm-scene-test-XXXXXX";
+  assert_non_null(mkdtemp(directory));
+  char csv[600];
+  snprintf(csv, sizeof csv, "%s/heat.csv", directory);
+  ifpm_scene *scene = shipped("heat2d.ini", "particles.n", "9 9", "time.dt", "0.005", "output.every", "4", NULL);
+  ASSERT_OK(ifpm_scene_set(scene, "output.csv", csv));
+  ASSERT_OK(ifpm_scene_stop(scene)); /* outside a run: forgotten when the run begins */
+  ASSERT_OK(ifpm_scene_run(scene, stop_at_five, scene));
+  assert_int_equal(ifpm_scene_steps_taken(scene), 5);
+  IFPM_ASSERT_NEAR(ifpm_scene_time(scene), 0.025, 1e-15);
+  assert_int_equal(count_lines(csv), 1 + 3); /* rows at 0, 4 and 5 */
+  ASSERT_OK(ifpm_scene_run(scene, NULL, NULL));
+  assert_int_equal(ifpm_scene_steps_taken(scene), 10);
+  assert_int_equal(count_lines(csv), 1 + 5); /* then 8 and 10 */
+  assert_int_equal(ifpm_scene_stop(NULL), IFPM_EINVAL);
+  ifpm_scene_free(scene);
+  remove_tree(directory);
+}
+
 /* test_scene [--only PATTERN | --skip PATTERN]: the shipped scenes' full runs (shipped_*) are
  * registered apart, so that the sanitizer run can leave them out. */
 int main(int argc, char **argv) {
@@ -842,6 +871,7 @@ int main(int argc, char **argv) {
       cmocka_unit_test(divergence_is_reported),
       cmocka_unit_test(api_misuse),
       cmocka_unit_test(output_files),
+      cmocka_unit_test(run_stops_when_asked),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

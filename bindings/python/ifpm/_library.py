@@ -233,6 +233,7 @@ SCENE_PROTOTYPES = {
     "ifpm_scene_has_effect": (_c_int, [scene_p, _c_int]),
     "ifpm_scene_effect_name": (_c_char_p, [_c_int]),
     "ifpm_scene_effect_stats": (_c_int, [scene_p, _c_int, _size_t_p, _size_t_p, _double_p]),
+    "ifpm_scene_stop": (_c_int, [scene_p]),
     "ifpm_scene_laplacian": (_c_char_p, [scene_p]),
     "ifpm_scene_laplacian_inconsistent": (_c_size_t, [scene_p]),
     "ifpm_scene_step_seconds": (_c_double, [scene_p]),

@@ -104,8 +104,8 @@ class Scene(Handle):
 
     def run(self, progress=None):
         """Step to t_end, writing the files of [output]. ``progress(step, total_steps, t)`` is
-        called after every step. An exception it raises cannot stop the C loop: the run goes on
-        to its end without further calls, then the exception is raised here."""
+        called after every step. An exception it raises (KeyboardInterrupt included) stops the
+        run after that step (ifpm_scene_stop) and is raised here; a later run() goes on."""
         where = "Scene.run"
         handle = self.handle
         if progress is None:
@@ -115,14 +115,13 @@ class Scene(Handle):
             raise Error(EINVAL, f"{where}: progress is {progress!r}, must be callable or None")
         raised = []
 
-        # A Python exception must not unwind through C: keep it and raise it after the run.
+        # A Python exception must not unwind through C: keep it, stop the run, raise it after.
         def report(step, total_steps, t, _user):
-            if raised:
-                return
             try:
                 progress(step, total_steps, t)
-            except BaseException as error:  # KeyboardInterrupt too: it is raised after the run
+            except BaseException as error:  # KeyboardInterrupt too
                 raised.append(error)
+                lib.ifpm_scene_stop(handle)
 
         callback = scene_progress_t(report)  # this local keeps it alive while C may call it
         status = lib.ifpm_scene_run(handle, callback, None)
