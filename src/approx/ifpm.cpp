@@ -132,8 +132,7 @@ void ifpm_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) 
   IfpmScratch scratch(m);
 
   for (std::size_t i = block.first_slot; i < block.first_slot + block.count; ++i) {
-    const double *xi = &p.positions[i * dim];
-    input.nearest_search->nearest(xi, m, i, scratch.nearest, scratch.dist2);
+    input.nearest_search->nearest_of(static_cast<index_t>(i), m, scratch.nearest, scratch.dist2);
     if (scratch.nearest.empty()) {  // a set of one particle: value f_i, gradient 0
       block.finish_particle(std::numeric_limits<double>::infinity(),
                             IFPM_FLAG_ISOLATED | IFPM_FLAG_REDUCED_ORDER);
@@ -152,7 +151,7 @@ void ifpm_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) 
     }
 
     // Repair 1: a least-squares fit over the nearest candidates, when they span the space.
-    input.nearest_search->nearest(xi, candidate_count(m), i, scratch.nearest, scratch.dist2);
+    input.nearest_search->nearest_of(static_cast<index_t>(i), candidate_count(m), scratch.nearest, scratch.dist2);
     const std::size_t rows = std::max(scratch.nearest.size(), m);
     const double scale = fill_system(p, i, scratch.nearest, rows, scratch.system.data());
     const std::size_t rank =
@@ -169,7 +168,7 @@ void ifpm_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) 
     // 4x wider each time, for the nearest affinely independent set.
     bool independent = false;
     for (std::size_t count = 4 * candidate_count(m);; count *= 4) {
-      input.nearest_search->nearest(xi, count, i, scratch.chosen_from, scratch.dist2);
+      input.nearest_search->nearest_of(static_cast<index_t>(i), count, scratch.chosen_from, scratch.dist2);
       independent = choose_independent(p, i, scratch.chosen_from, m, scratch.chosen);
       if (independent || scratch.chosen_from.size() < count || count >= max_candidates * m) break;
     }

@@ -102,6 +102,11 @@ class KdTreeSearch final : public NeighbourSearch {
     if (k > 0) tree_.findNeighbors(result, query, nanoflann::SearchParams(0, 0.0, false));
   }
 
+  void nearest_of(index_t i, std::size_t k, std::vector<index_t> &out_index,
+                  std::vector<double> &out_dist2) const override {
+    nearest(&cloud_.points[std::size_t{i} * DIM], k, i, out_index, out_dist2);
+  }
+
  private:
   PointCloud cloud_;
   Tree tree_;

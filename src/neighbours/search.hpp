@@ -31,6 +31,11 @@ class NeighbourSearch : public RadiusSearch {
   // (distance, tie rank); fewer if the set is smaller. Replaces out_index and out_dist2.
   virtual void nearest(const double *query, std::size_t k, std::size_t exclude,
                        std::vector<index_t> &out_index, std::vector<double> &out_dist2) const = 0;
+
+  // nearest() at point i of the set, excluding i: the same answer, and a search that knows
+  // where i is may skip finding it.
+  virtual void nearest_of(index_t i, std::size_t k, std::vector<index_t> &out_index,
+                          std::vector<double> &out_dist2) const = 0;
 };
 
 // The points are n*dim doubles, point-major; they must outlive the returned search. Ties in

@@ -15,11 +15,12 @@ namespace {
 class SortedLine final : public NeighbourSearch {
  public:
   SortedLine(const double *points, std::size_t n, const index_t *tie_rank)
-      : tie_rank_(tie_rank), order_(n), x_(n) {
+      : tie_rank_(tie_rank), order_(n), slot_of_(n), x_(n) {
     std::iota(order_.begin(), order_.end(), index_t{0});
     const auto by_x = [points](index_t a, index_t b) { return points[a] < points[b]; };
     if (!std::is_sorted(order_.begin(), order_.end(), by_x)) std::sort(order_.begin(), order_.end(), by_x);
-    for (std::size_t s = 0; s < n; ++s) x_[s] = points[order_[s]];
+    for (std::size_t s = 0; s < n; ++s)
+      x_[s] = points[order_[s]], slot_of_[order_[s]] = static_cast<index_t>(s);
   }
 
   void within(const double *query, double radius, std::vector<index_t> &out) const override {
@@ -34,16 +35,29 @@ class SortedLine final : public NeighbourSearch {
 
   void nearest(const double *query, std::size_t k, std::size_t exclude, std::vector<index_t> &out_index,
                std::vector<double> &out_dist2) const override {
+    const std::size_t start = first_not_below(query[0]);
+    walk_outward(query[0], start, start, k, exclude, out_index, out_dist2);
+  }
+
+  void nearest_of(index_t i, std::size_t k, std::vector<index_t> &out_index,
+                  std::vector<double> &out_dist2) const override {
+    const std::size_t slot = slot_of_[i];  // no binary search: i's place is known
+    walk_outward(x_[slot], slot, slot + 1, k, i, out_index, out_dist2);
+  }
+
+ private:
+  // The k nearest of q by (distance, tie rank), other than `exclude`: merges the two sides
+  // outward from slots left - 1 and right (every slot below left is <= q, every slot from
+  // right on is >= q); past the k-th point it keeps taking points at exactly its distance, so
+  // that the tie rank, not the walk, decides among them.
+  void walk_outward(double q, std::size_t left, std::size_t right, std::size_t k, std::size_t exclude,
+                    std::vector<index_t> &out_index, std::vector<double> &out_dist2) const {
     out_index.clear();
     out_dist2.clear();
     if (k == 0) return;
-    const double q = query[0];
-    // Merge the two sides in order of distance; past the k-th point keep taking points at
-    // exactly its distance, so that the tie rank, not the walk, decides among them.
-    std::size_t left = first_not_below(q), right = left;
     while (left > 0 || right < x_.size()) {
-      const double to_left = left > 0 ? squared(x_[left - 1] - q) : 0,
-                   to_right = right < x_.size() ? squared(x_[right] - q) : 0;
+      const double to_left = left > 0 ? squared(x_[left - 1] - q) : 0;
+      const double to_right = right < x_.size() ? squared(x_[right] - q) : 0;
       const bool take_left = right == x_.size() || (left > 0 && to_left <= to_right);
       const double dist2 = take_left ? to_left : to_right;
       if (out_index.size() >= k && dist2 > out_dist2.back()) break;
@@ -61,7 +75,6 @@ class SortedLine final : public NeighbourSearch {
     if (out_index.size() > k) out_index.resize(k), out_dist2.resize(k);
   }
 
- private:
   static double squared(double d) { return d * d; }
   index_t rank(index_t j) const { return tie_rank_ ? tie_rank_[j] : j; }
   std::size_t first_not_below(double q) const {
@@ -69,8 +82,9 @@ class SortedLine final : public NeighbourSearch {
   }
 
   const index_t *tie_rank_;
-  std::vector<index_t> order_;  // point indices by coordinate
-  std::vector<double> x_;       // their coordinates
+  std::vector<index_t> order_;    // point indices by coordinate
+  std::vector<index_t> slot_of_;  // each point's place in order_
+  std::vector<double> x_;         // their coordinates
 };
 
 }  // namespace
