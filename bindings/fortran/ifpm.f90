@@ -666,8 +666,8 @@ contains
 
     k = c_null_ptr
     kernel_type = ifpm_kernel_type_by_name(to_c_string(name))
-    if (.not. c_associated(kernel_type)) return
-    k = ifpm_kernel_alloc(kernel_type, int(dim, c_size_t), h)
+    if (c_associated(kernel_type)) k = ifpm_kernel_alloc(kernel_type, int(dim, c_size_t), h)
+    if (.not. c_associated(k)) call forget_wrapper_error()  ! the library's message is the newest
   end function ifpm_kernel_alloc_f
 
   !> An approximator by method name ("sph", "fpm", "ifpm"); kernel: required for sph and fpm,
@@ -682,10 +682,12 @@ contains
 
     a = c_null_ptr
     method_type = ifpm_approx_type_by_name(to_c_string(method))
-    if (.not. c_associated(method_type)) return
-    k = c_null_ptr
-    if (present(kernel)) k = kernel
-    a = ifpm_approx_alloc(method_type, int(dim, c_size_t), k)
+    if (c_associated(method_type)) then
+      k = c_null_ptr
+      if (present(kernel)) k = kernel
+      a = ifpm_approx_alloc(method_type, int(dim, c_size_t), k)
+    end if
+    if (.not. c_associated(a)) call forget_wrapper_error()  ! the library's message is the newest
   end function ifpm_approx_alloc_f
 
   !> Apply an initialised approximator a to the field f(n): value(n) and grad(dim, n), each
@@ -695,8 +697,8 @@ contains
   subroutine ifpm_apply_f(a, f, value, grad, rc)
     type(c_ptr), intent(in) :: a
     real(c_double), intent(in) :: f(:)
-    real(c_double), intent(out), optional, target, contiguous :: value(:)
-    real(c_double), intent(out), optional, target, contiguous :: grad(:, :)
+    real(c_double), intent(inout), optional, target, contiguous :: value(:)
+    real(c_double), intent(inout), optional, target, contiguous :: grad(:, :)
     integer(c_int), intent(out) :: rc
     type(c_ptr) :: value_ptr, grad_ptr
     integer(c_size_t) :: n
@@ -737,8 +739,8 @@ contains
   !> each optional. rc: IFPM_SUCCESS or the library's code; IFPM_EBADLEN if a size is not n.
   subroutine ifpm_diagnostics_f(a, cond, flags, rc)
     type(c_ptr), intent(in) :: a
-    real(c_double), intent(out), optional, target, contiguous :: cond(:)
-    integer(c_int), intent(out), optional, target, contiguous :: flags(:)
+    real(c_double), intent(inout), optional, target, contiguous :: cond(:)
+    integer(c_int), intent(inout), optional, target, contiguous :: flags(:)
     integer(c_int), intent(out) :: rc
     type(c_ptr) :: cond_ptr, flags_ptr
     integer(c_size_t) :: n
@@ -762,6 +764,167 @@ contains
     rc = ifpm_approx_diagnostics(a, cond_ptr, flags_ptr)
     if (rc /= IFPM_SUCCESS) call forget_wrapper_error()
   end subroutine ifpm_diagnostics_f
+
+  !> A scene from INI text, its lines separated by new_line('a'), checked completely; nothing is
+  !> run. name: the name in error messages ("<string>" if left out). c_null_ptr on failure, the
+  !> reason in ifpm_last_error_f(). Free it with ifpm_scene_free.
+  function ifpm_scene_load_string_f(text, name) result(s)
+    character(len=*), intent(in) :: text
+    character(len=*), intent(in), optional :: name
+    type(c_ptr) :: s
+    ! A variable, so that c_loc can point at it: C takes a pointer here, NULL for no name.
+    character(kind=c_char, len=:), allocatable, target :: c_name
+    type(c_ptr) :: name_ptr
+
+    name_ptr = c_null_ptr
+    if (present(name)) then
+      c_name = to_c_string(name)
+      name_ptr = c_loc(c_name)
+    end if
+    s = ifpm_scene_load_string(to_c_string(text), name_ptr)
+    if (.not. c_associated(s)) call forget_wrapper_error()
+  end function ifpm_scene_load_string_f
+
+  !> A scene from an INI file (doc/scenes.md), checked completely; nothing is run. c_null_ptr on
+  !> failure, the reason (file, line and key) in ifpm_last_error_f(). Free it with
+  !> ifpm_scene_free.
+  function ifpm_scene_load_file_f(path) result(s)
+    character(len=*), intent(in) :: path
+    type(c_ptr) :: s
+
+    s = ifpm_scene_load_file(to_c_string(path))
+    if (.not. c_associated(s)) call forget_wrapper_error()
+  end function ifpm_scene_load_file_f
+
+  !> Override the key "section.key" (e.g. "effects.diffusion") before the scene starts, as if
+  !> the file had said value; "" removes an optional key. IFPM_SUCCESS or the library's code:
+  !> IFPM_EINVAL for an unknown key or a refused value (the scene is left as it was),
+  !> IFPM_ESTATE once the scene has started.
+  function ifpm_scene_set_f(s, key, value) result(rc)
+    type(c_ptr), intent(in) :: s
+    character(len=*), intent(in) :: key, value
+    integer(c_int) :: rc
+
+    rc = ifpm_scene_set(s, to_c_string(key), to_c_string(value))
+    if (rc /= IFPM_SUCCESS) call forget_wrapper_error()
+  end function ifpm_scene_set_f
+
+  !> The value of "section.key" as the scene uses it, defaults included (e.g. "fpm" for
+  !> "scene.method"); "" for an unknown key or an optional key not given.
+  function ifpm_scene_get_f(s, key) result(value)
+    type(c_ptr), intent(in) :: s
+    character(len=*), intent(in) :: key
+    character(len=:), allocatable :: value
+
+    value = ifpm_c_string(ifpm_scene_get(s, to_c_string(key)))
+  end function ifpm_scene_get_f
+
+  !> How diffusion's Laplacian is formed: "positive", "brookshaw" or "div_grad"; "" for a scene
+  !> without diffusion (or c_null_ptr).
+  function ifpm_scene_laplacian_f(s) result(name)
+    type(c_ptr), intent(in) :: s
+    character(len=:), allocatable :: name
+
+    name = ifpm_c_string(ifpm_scene_laplacian(s))
+  end function ifpm_scene_laplacian_f
+
+  !> Copy the field of a started scene into u(n), n = ifpm_scene_size(s), in particle order.
+  !> rc: IFPM_SUCCESS or the library's code (IFPM_ESTATE before the scene started);
+  !> IFPM_EBADLEN if size(u) is not n. Nothing is written on failure.
+  subroutine ifpm_scene_get_field_f(s, u, rc)
+    type(c_ptr), intent(in) :: s
+    real(c_double), intent(inout) :: u(:)  ! inout, not out: u keeps its values on failure
+    integer(c_int), intent(out) :: rc
+    integer(c_size_t) :: n
+    real(c_double) :: never_written(1)
+
+    n = ifpm_scene_size(s)
+    if (n == 0) then
+      ! NULL or not started: the library reports which, writing nothing. (u itself could be
+      ! empty, which C may see as NULL and report as that instead.)
+      rc = ifpm_scene_get_field(s, never_written)
+      if (rc /= IFPM_SUCCESS) call forget_wrapper_error()
+      return
+    end if
+    rc = size_mismatch("ifpm_scene_get_field_f", "size(u)", size(u, kind=c_size_t), n)
+    if (rc /= IFPM_SUCCESS) return
+    rc = ifpm_scene_get_field(s, u)
+    if (rc /= IFPM_SUCCESS) call forget_wrapper_error()
+  end subroutine ifpm_scene_get_field_f
+
+  !> Copy the positions of a started scene into x(dim, n) (point-major, as C lays them out).
+  !> rc: IFPM_SUCCESS or the library's code (IFPM_ESTATE before the scene started);
+  !> IFPM_EBADLEN if size(x, 2) is not n or size(x, 1) is not ifpm_scene_dim(s). Nothing is
+  !> written on failure.
+  subroutine ifpm_scene_get_positions_f(s, x, rc)
+    type(c_ptr), intent(in) :: s
+    real(c_double), intent(inout) :: x(:, :)  ! inout, not out: x keeps its values on failure
+    integer(c_int), intent(out) :: rc
+    integer(c_size_t) :: n
+    real(c_double) :: never_written(1)
+    character(len=128) :: message
+
+    n = ifpm_scene_size(s)
+    if (n == 0) then
+      ! NULL or not started: the library reports which, writing nothing.
+      rc = ifpm_scene_get_positions(s, never_written)
+      if (rc /= IFPM_SUCCESS) call forget_wrapper_error()
+      return
+    end if
+    rc = size_mismatch("ifpm_scene_get_positions_f", "size(x, 2)", size(x, 2, kind=c_size_t), n)
+    if (rc /= IFPM_SUCCESS) return
+    if (size(x, 1, kind=c_size_t) /= ifpm_scene_dim(s)) then
+      write (message, '("ifpm_scene_get_positions_f: size(x, 1) is ", i0, &
+        &", must be the dimension ", i0)') size(x, 1), ifpm_scene_dim(s)
+      rc = wrapper_error(message)
+      return
+    end if
+    rc = ifpm_scene_get_positions(s, x)
+    if (rc /= IFPM_SUCCESS) call forget_wrapper_error()
+  end subroutine ifpm_scene_get_positions_f
+
+  !> Copy the exact solution (output.exact) at the particles at the current time into u(n).
+  !> rc: IFPM_SUCCESS or the library's code (IFPM_EINVAL for a scene without output.exact,
+  !> IFPM_ESTATE before it started, IFPM_EDOM for NaN or Inf); IFPM_EBADLEN if size(u) is not
+  !> n. Nothing is written on failure.
+  subroutine ifpm_scene_get_exact_f(s, u, rc)
+    type(c_ptr), intent(in) :: s
+    real(c_double), intent(inout) :: u(:)  ! inout, not out: u keeps its values on failure
+    integer(c_int), intent(out) :: rc
+    integer(c_size_t) :: n
+    real(c_double) :: never_written(1)
+
+    n = ifpm_scene_size(s)
+    if (n == 0) then
+      ! NULL or not started: the library reports which, writing nothing.
+      rc = ifpm_scene_get_exact(s, never_written)
+      if (rc /= IFPM_SUCCESS) call forget_wrapper_error()
+      return
+    end if
+    rc = size_mismatch("ifpm_scene_get_exact_f", "size(u)", size(u, kind=c_size_t), n)
+    if (rc /= IFPM_SUCCESS) return
+    rc = ifpm_scene_get_exact(s, u)
+    if (rc /= IFPM_SUCCESS) call forget_wrapper_error()
+  end subroutine ifpm_scene_get_exact_f
+
+  !> Errors of the field against output.exact at the current time, relative to max |exact|:
+  !> l2 (RMS), linf (max) and near_boundary (linf over the particles next to the boundary band),
+  !> each optional. rc: IFPM_SUCCESS or the library's code, as for ifpm_scene_get_exact_f.
+  subroutine ifpm_scene_errors_f(s, l2, linf, near_boundary, rc)
+    type(c_ptr), intent(in) :: s
+    real(c_double), intent(out), optional, target :: l2, linf, near_boundary
+    integer(c_int), intent(out) :: rc
+    type(c_ptr) :: l2_ptr, linf_ptr, near_boundary_ptr
+
+    l2_ptr = c_null_ptr
+    if (present(l2)) l2_ptr = c_loc(l2)
+    linf_ptr = c_null_ptr
+    if (present(linf)) linf_ptr = c_loc(linf)
+    near_boundary_ptr = c_null_ptr
+    if (present(near_boundary)) near_boundary_ptr = c_loc(near_boundary)
+    rc = ifpm_scene_errors(s, l2_ptr, linf_ptr, near_boundary_ptr)
+    if (rc /= IFPM_SUCCESS) call forget_wrapper_error()
+  end subroutine ifpm_scene_errors_f
 
   function particles_from_points(x) result(p)
     real(c_double), intent(in) :: x(:, :)

@@ -1,17 +1,19 @@
 ! Tests of the Fortran module ifpm: the paper's 1D tables, a 2D field (which checks the
-! point-major (dim, n) gradient layout through c_loc), the type objects, the wrappers and every
-! error code. One line per case, "[       OK ] name" or "[  FAILED  ] name: why" (the cmocka
-! format tools/test_summary.py counts); stop 1 if any case failed.
+! point-major (dim, n) gradient layout through c_loc), the type objects, the wrappers, every
+! error code and scenes (from INI text and from a file, stopped by a progress callback). One
+! line per case, "[       OK ] name" or "[  FAILED  ] name: why" (the cmocka format
+! tools/test_summary.py counts); stop 1 if any case failed.
 ! Argument 1: the version the library must report.
 
 ! Counts failures and records what the error handler saw.
 module test_support
-  use, intrinsic :: iso_c_binding, only: c_ptr, c_int, c_double
-  use ifpm, only: ifpm_c_string
+  use, intrinsic :: iso_c_binding, only: c_ptr, c_int, c_double, c_size_t
+  use ifpm, only: ifpm_c_string, ifpm_scene_stop
   implicit none
   private
   public :: check, check_near, check_text, case_done, failures, handler_calls, handler_code, &
-    handler_reason, record_error
+    handler_reason, record_error, stop_scene_at_step, stop_step, stop_status, progress_calls, &
+    progress_step, progress_total_steps, progress_t
 
   integer :: failures = 0
   logical :: case_ok = .true.
@@ -19,6 +21,13 @@ module test_support
   integer :: handler_calls = 0
   integer(c_int) :: handler_code = -1
   character(len=:), allocatable :: handler_reason
+
+  ! What stop_scene_at_step saw, and the step after which it stops the scene.
+  integer(c_size_t) :: stop_step = 0
+  integer(c_int) :: stop_status = -1
+  integer :: progress_calls = 0
+  integer(c_size_t) :: progress_step = 0, progress_total_steps = 0
+  real(c_double) :: progress_t = -1
 
 contains
 
@@ -34,6 +43,21 @@ contains
     handler_reason = ifpm_c_string(reason)
     if (len(ifpm_c_string(file)) == 0 .or. line <= 0) handler_code = -2  ! must say where
   end subroutine record_error
+
+  ! A progress callback of ifpm_scene_run (ifpm_scene_progress_t) given the scene itself as user:
+  ! asks it to stop after step stop_step, and records every call.
+  subroutine stop_scene_at_step(step, total_steps, t, user) bind(C)
+    integer(c_size_t), value :: step
+    integer(c_size_t), value :: total_steps
+    real(c_double), value :: t
+    type(c_ptr), value :: user
+
+    progress_calls = progress_calls + 1
+    progress_step = step
+    progress_total_steps = total_steps
+    progress_t = t
+    if (step == stop_step) stop_status = ifpm_scene_stop(user)
+  end subroutine stop_scene_at_step
 
   subroutine check(condition, what)
     logical, intent(in) :: condition
@@ -109,6 +133,8 @@ program test_fortran
   ! FPM and IFPM reproduce linear fields up to rounding (|f| <= 10 here, and <= 4 in 2D).
   real(c_double), parameter :: rounding_1d = 1e-13_c_double
   real(c_double), parameter :: rounding_2d = 1e-12_c_double
+  ! Line separator of the scene texts.
+  character(len=*), parameter :: nl = new_line('a')
 
   type(c_funptr) :: previous_handler
 
@@ -132,6 +158,11 @@ program test_fortran
   call test_enomem()
   call test_wrapper_size_errors()
   call test_strerror()
+  call test_scene_reaction_1d()
+  call test_scene_heat_2d()
+  call test_scene_load_file()
+  call test_scene_errors()
+  call test_scene_stop()
 
   previous_handler = ifpm_set_error_handler(previous_handler)
   call check(c_associated(previous_handler, c_funloc(record_error)), &
@@ -534,5 +565,309 @@ contains
     call check(ifpm_strerror_f(99_c_int) == "unknown error", "unknown code")
     call case_done("strerror")
   end subroutine test_strerror
+
+
+  ! du/dt = -2 u from u = 1 on 11 particles of [0, 1], no derivative taken, explicit Euler with
+  ! dt = 0.01 to t = 0.1: u = (1 - 2 dt)^steps at every particle.
+  function reaction_scene_text() result(text)
+    character(len=:), allocatable :: text
+
+    text = "[scene]" // nl // "dim = 1" // nl // "method = fpm" // nl // &
+      "[particles]" // nl // "layout = grid" // nl // "n = 11" // nl // "lo = 0" // nl // &
+      "hi = 1" // nl // &
+      "[field]" // nl // "initial = 1" // nl // &
+      "[effects]" // nl // "reaction = 2" // nl // &
+      "[time]" // nl // "t_end = 0.1" // nl // "dt = 0.01" // nl // "integrator = euler" // nl
+  end function reaction_scene_text
+
+  ! heat2d.ini on a 17 x 17 grid to t = 0.02: the slowest mode decaying,
+  ! u = exp(-2 pi^2 t) sin(pi x) sin(pi y), with dt = auto and RK4.
+  function heat_scene_text() result(text)
+    character(len=:), allocatable :: text
+
+    text = "[scene]" // nl // "dim = 2" // nl // "method = fpm" // nl // &
+      "[particles]" // nl // "layout = grid" // nl // "n = 17 17" // nl // "lo = 0 0" // nl // &
+      "hi = 1 1" // nl // &
+      "[field]" // nl // "initial = sin(pi*x) * sin(pi*y)" // nl // &
+      "[effects]" // nl // "diffusion = 1" // nl // &
+      "[boundary]" // nl // "dirichlet = 0" // nl // &
+      "[time]" // nl // "t_end = 0.02" // nl // &
+      "[output]" // nl // "exact = exp(-2*pi^2*t) * sin(pi*x) * sin(pi*y)" // nl
+  end function heat_scene_text
+
+  subroutine test_scene_reaction_1d()
+    type(c_ptr) :: s
+    real(c_double) :: u(11), x(1, 11)
+    integer(c_int) :: rc
+    integer :: i
+
+    s = ifpm_scene_load_string_f(reaction_scene_text(), "reaction.ini")
+    call check(c_associated(s), "ifpm_scene_load_string_f: " // ifpm_last_error_f())
+    call check(ifpm_scene_get_f(s, "scene.method") == "fpm", "scene.method")
+    call check(ifpm_scene_get_f(s, "time.integrator") == "euler", "time.integrator")
+    call check(ifpm_scene_get_f(s, "effects.diffusion") == "", "effects.diffusion not given")
+    call check(ifpm_scene_laplacian_f(s) == "", "no diffusion, no Laplacian")
+    call check(ifpm_scene_has_effect(s, IFPM_SCENE_REACTION) == 1, "has reaction")
+    call check(ifpm_scene_has_effect(s, IFPM_SCENE_DIFFUSION) == 0, "has no diffusion")
+    call check(ifpm_scene_dim(s) == 1, "ifpm_scene_dim")
+    call check(ifpm_scene_started(s) == 0, "not started by loading")
+
+    rc = ifpm_scene_run(s, c_null_funptr, c_null_ptr)
+    call check(rc == IFPM_SUCCESS, "ifpm_scene_run: " // ifpm_last_error_f())
+    call check(ifpm_scene_steps_taken(s) == 10, "10 steps taken")
+    call check(ifpm_scene_total_steps(s) == 10, "10 steps to t_end")
+    call check(ifpm_scene_size(s) == 11, "ifpm_scene_size")
+    call check_near([ifpm_scene_time(s), ifpm_scene_dt(s)], [0.1_c_double, 0.01_c_double], &
+      1e-17_c_double, "time and dt")
+    call ifpm_scene_get_field_f(s, u, rc)
+    call check(rc == IFPM_SUCCESS, "ifpm_scene_get_field_f: " // ifpm_last_error_f())
+    call check_near(u, [((1 - 0.02_c_double)**10, i = 1, 11)], 1e-14_c_double, &
+      "u = (1 - 2 dt)^10")
+    ! Both faces included, x_k = k/10.
+    call ifpm_scene_get_positions_f(s, x, rc)
+    call check(rc == IFPM_SUCCESS, "ifpm_scene_get_positions_f: " // ifpm_last_error_f())
+    call check_near(x(1, :), [(real(i, c_double) / 10, i = 0, 10)], 0.0_c_double, "x")
+    call ifpm_scene_free(s)
+    call case_done("scene_reaction_1d")
+  end subroutine test_scene_reaction_1d
+
+  subroutine test_scene_heat_2d()
+    integer, parameter :: n = 17 * 17
+    type(c_ptr) :: s
+    real(c_double) :: u(n), exact(n), x(2, n), l2, linf, near_boundary
+    logical :: on_face(n)
+    integer(c_int) :: rc
+    integer :: i, kx, ky
+
+    s = ifpm_scene_load_string_f(heat_scene_text(), "heat.ini")
+    call check(c_associated(s), "ifpm_scene_load_string_f: " // ifpm_last_error_f())
+    call check(ifpm_scene_laplacian_f(s) == "positive", &
+      "FPM's default Laplacian: '" // ifpm_scene_laplacian_f(s) // "'")
+    call check(ifpm_scene_has_exact(s) == 1, "ifpm_scene_has_exact")
+    rc = ifpm_scene_run(s, c_null_funptr, c_null_ptr)
+    call check(rc == IFPM_SUCCESS, "ifpm_scene_run: " // ifpm_last_error_f())
+    call check(ifpm_scene_size(s) == n, "17 x 17 particles")
+    call check_near([ifpm_scene_time(s)], [0.02_c_double], 0.0_c_double, "t_end reached")
+
+    ! Measured (release build, gcc 12, x86-64; 100 steps of dt = t_end/100): l2 2.108e-3,
+    ! linf 4.487e-3, next to the boundary 8.614e-4. Asserted at about twice that.
+    call ifpm_scene_errors_f(s, l2, linf, near_boundary, rc)
+    call check(rc == IFPM_SUCCESS, "ifpm_scene_errors_f: " // ifpm_last_error_f())
+    call check(l2 < 4.2e-3_c_double, "l2 error")
+    call check(linf < 9.0e-3_c_double, "linf error")
+    call check(near_boundary < 1.7e-3_c_double, "linf error next to the boundary")
+    call check(ifpm_scene_total_steps(s) == 100, "dt = auto: t_end/100")
+    call check(ifpm_scene_laplacian_inconsistent(s) == 0, "every stencil exact for quadratics")
+
+    ! x runs fastest; both faces included, and with dx = 1/16 every coordinate is exact.
+    call ifpm_scene_get_positions_f(s, x, rc)
+    call check(rc == IFPM_SUCCESS, "ifpm_scene_get_positions_f: " // ifpm_last_error_f())
+    call check_near([minval(x(1, :)), maxval(x(1, :)), minval(x(2, :)), maxval(x(2, :))], &
+      [0.0_c_double, 1.0_c_double, 0.0_c_double, 1.0_c_double], 0.0_c_double, "the box")
+    call check_near(x(1, :), [((real(kx, c_double) / 16, kx = 0, 16), ky = 0, 16)], &
+      0.0_c_double, "x(1, :)")
+    call check_near(x(2, :), [((real(ky, c_double) / 16, kx = 0, 16), ky = 0, 16)], &
+      0.0_c_double, "x(2, :)")
+
+    ! The Dirichlet value holds on the faces; the errors are those of the field and exact read.
+    call ifpm_scene_get_field_f(s, u, rc)
+    call check(rc == IFPM_SUCCESS, "ifpm_scene_get_field_f: " // ifpm_last_error_f())
+    call ifpm_scene_get_exact_f(s, exact, rc)
+    call check(rc == IFPM_SUCCESS, "ifpm_scene_get_exact_f: " // ifpm_last_error_f())
+    on_face = [((kx == 0 .or. kx == 16 .or. ky == 0 .or. ky == 16, kx = 0, 16), ky = 0, 16)]
+    call check(count(on_face) == 4 * 16, "64 particles on the faces")
+    call check_near(pack(u, on_face), [(0.0_c_double, i = 1, 4 * 16)], 0.0_c_double, &
+      "u on the faces")
+    call check_near(exact, exp(-2 * acos(-1.0_c_double)**2 * 0.02_c_double) &
+      * sin(acos(-1.0_c_double) * x(1, :)) * sin(acos(-1.0_c_double) * x(2, :)), &
+      1e-15_c_double, "exact")
+    call check_near([linf, l2], [maxval(abs(u - exact)), sqrt(sum((u - exact)**2) / n)] &
+      / maxval(abs(exact)), 1e-15_c_double, "linf and l2 of the field and exact read")
+    call ifpm_scene_free(s)
+    call case_done("scene_heat_2d")
+  end subroutine test_scene_heat_2d
+
+  ! A scene file written here: loaded, run, and its errors named by the file's path and line.
+  subroutine test_scene_load_file()
+    character(len=*), parameter :: path = "test_fortran_scene.ini"
+    type(c_ptr) :: s
+    real(c_double) :: u(11)
+    integer(c_int) :: rc
+    integer :: i
+    character(len=:), allocatable :: text
+
+    call write_text_file(path, reaction_scene_text())
+    s = ifpm_scene_load_file_f(path)
+    call check(c_associated(s), "ifpm_scene_load_file_f: " // ifpm_last_error_f())
+    call check(ifpm_scene_run(s, c_null_funptr, c_null_ptr) == IFPM_SUCCESS, &
+      "ifpm_scene_run: " // ifpm_last_error_f())
+    call ifpm_scene_get_field_f(s, u, rc)
+    call check(rc == IFPM_SUCCESS, "ifpm_scene_get_field_f: " // ifpm_last_error_f())
+    call check_near(u, [((1 - 0.02_c_double)**10, i = 1, 11)], 1e-14_c_double, "u")
+    call ifpm_scene_free(s)
+
+    ! "dim = 1" -> "dim = 4" on line 2.
+    text = reaction_scene_text()
+    i = index(text, "dim = 1")
+    call write_text_file(path, text(:i + 5) // "4" // text(i + 7:))
+    handler_code = -1
+    s = ifpm_scene_load_file_f(path)
+    call check(.not. c_associated(s), "dim = 4 gives c_null_ptr")
+    call check(handler_code == IFPM_EINVAL, "the handler saw IFPM_EINVAL")
+    call check_text(ifpm_last_error_f(), path // ":2: [scene] dim", "file, line and key")
+    call delete_file(path)
+
+    s = ifpm_scene_load_file_f("no_such_directory/scene.ini")
+    call check(.not. c_associated(s), "a missing file gives c_null_ptr")
+    call check_text(ifpm_last_error_f(), "no_such_directory/scene.ini", "names the path")
+    call case_done("scene_load_file")
+  end subroutine test_scene_load_file
+
+  subroutine write_text_file(path, text)
+    character(len=*), intent(in) :: path, text
+    integer :: unit, status
+
+    open (newunit=unit, file=path, status="replace", action="write", iostat=status)
+    call check(status == 0, "cannot write " // path)
+    if (status /= 0) return
+    write (unit, '(a)', advance="no") text  ! text ends with its newline
+    close (unit)
+  end subroutine write_text_file
+
+  subroutine delete_file(path)
+    character(len=*), intent(in) :: path
+    integer :: unit, status
+
+    open (newunit=unit, file=path, status="old", iostat=status)
+    if (status == 0) close (unit, status="delete")
+  end subroutine delete_file
+
+  subroutine test_scene_errors()
+    type(c_ptr) :: s
+    real(c_double) :: u(11), short(10), x(2, 11), l2
+    integer(c_int) :: rc
+    integer :: i
+    character(len=:), allocatable :: text, bad_text
+
+    ! A refused value: nothing loaded, the message names the scene, the line and the key.
+    text = reaction_scene_text()
+    i = index(text, "method = fpm")
+    bad_text = text(:i - 1) // "method = fem" // text(i + len("method = fpm"):)
+    handler_code = -1
+    s = ifpm_scene_load_string_f(bad_text, "bad_method.ini")
+    call check(.not. c_associated(s), "method = fem gives c_null_ptr")
+    call check(handler_code == IFPM_EINVAL, "the handler saw IFPM_EINVAL")
+    call check_text(ifpm_last_error_f(), "bad_method.ini:3: [scene] method", "name, line, key")
+    call check_text(ifpm_last_error_f(), "fem", "the message quotes the value")
+    s = ifpm_scene_load_string_f(bad_text)
+    call check(.not. c_associated(s), "without a name")
+    call check_text(ifpm_last_error_f(), "<string>:3: [scene] method", "the default name")
+
+    s = ifpm_scene_load_string_f(text, "reaction.ini")
+    call check(c_associated(s), "ifpm_scene_load_string_f: " // ifpm_last_error_f())
+    ! Overrides the scene refuses leave it as it was.
+    call check(ifpm_scene_set_f(s, "effects.difusion", "1") == IFPM_EINVAL, &
+      "an unknown key is IFPM_EINVAL")
+    call check_text(ifpm_last_error_f(), "effects.difusion", "the message names the key")
+    call check(ifpm_scene_set_f(s, "effects.reaction", "fast") == IFPM_EINVAL, &
+      "a value that is not a number is IFPM_EINVAL")
+    call check_text(ifpm_last_error_f(), "[effects] reaction", "the message names the key")
+    call check(ifpm_scene_set_f(s, "effects.reaction", "") == IFPM_EINVAL, &
+      "removing the only effect is IFPM_EINVAL")
+    call check(ifpm_scene_get_f(s, "effects.reaction") == "2", "reaction still 2")
+    call check(ifpm_scene_set_f(s, "effects.reaction", "4") == IFPM_SUCCESS, "reaction = 4")
+    call check(ifpm_scene_get_f(s, "effects.reaction") == "4", "reaction now 4")
+    call check(ifpm_scene_get_f(s, "no.such_key") == "", "an unknown key reads as ''")
+
+    ! Before the start there is nothing to copy; u keeps its values.
+    u = -7
+    call ifpm_scene_get_field_f(s, u, rc)
+    call check(rc == IFPM_ESTATE, "ifpm_scene_get_field_f before start is IFPM_ESTATE")
+    call check_text(ifpm_last_error_f(), "not started", "the message says why")
+    call check_near(u, [(-7.0_c_double, i = 1, 11)], 0.0_c_double, "u not written")
+    call ifpm_scene_get_positions_f(s, x(1:1, :), rc)
+    call check(rc == IFPM_ESTATE, "ifpm_scene_get_positions_f before start is IFPM_ESTATE")
+    call ifpm_scene_get_exact_f(s, u, rc)
+    call check(rc == IFPM_EINVAL, "ifpm_scene_get_exact_f without output.exact is IFPM_EINVAL")
+    call ifpm_scene_errors_f(s, l2, rc=rc)
+    call check(rc == IFPM_EINVAL, "ifpm_scene_errors_f without output.exact is IFPM_EINVAL")
+    call check_text(ifpm_last_error_f(), "exact", "the message names output.exact")
+
+    ! Started: the sizes are checked against the scene's; nothing is written on failure.
+    call check(ifpm_scene_start(s) == IFPM_SUCCESS, "ifpm_scene_start: " // ifpm_last_error_f())
+    short = -7
+    call ifpm_scene_get_field_f(s, short, rc)
+    call check(rc == IFPM_EBADLEN, "size(u) = 10 is IFPM_EBADLEN")
+    call check_text(ifpm_last_error_f(), "ifpm_scene_get_field_f: size(u) is 10, must be 11", &
+      "ifpm_last_error_f names the argument")
+    call check_near(short, [(-7.0_c_double, i = 1, 10)], 0.0_c_double, "u not written")
+    x = -7
+    call ifpm_scene_get_positions_f(s, x, rc)
+    call check(rc == IFPM_EBADLEN, "size(x, 1) = 2 in 1D is IFPM_EBADLEN")
+    call check_text(ifpm_last_error_f(), "size(x, 1) is 2, must be the dimension 1", "names x")
+    call check_near(reshape(x, [22]), [(-7.0_c_double, i = 1, 22)], 0.0_c_double, &
+      "x not written")
+    call ifpm_scene_get_positions_f(s, x(1:1, 1:10), rc)
+    call check(rc == IFPM_EBADLEN, "size(x, 2) = 10 is IFPM_EBADLEN")
+    call check_text(ifpm_last_error_f(), "size(x, 2) is 10, must be 11", "names x")
+    call ifpm_scene_get_field_f(s, u, rc)
+    call check(rc == IFPM_SUCCESS, "the right size")
+    call check_near(u, [(1.0_c_double, i = 1, 11)], 0.0_c_double, "u = 1 at t = 0")
+    call check(ifpm_scene_set_f(s, "effects.reaction", "1") == IFPM_ESTATE, &
+      "ifpm_scene_set_f after start is IFPM_ESTATE")
+    call check_text(ifpm_last_error_f(), "started", "the library's newer message")
+    call ifpm_scene_free(s)
+
+    ! c_null_ptr as the scene: IFPM_EINVAL, and "" from the string getters.
+    call ifpm_scene_get_field_f(c_null_ptr, u, rc)
+    call check(rc == IFPM_EINVAL, "ifpm_scene_get_field_f(c_null_ptr) is IFPM_EINVAL")
+    call check(ifpm_scene_set_f(c_null_ptr, "effects.reaction", "1") == IFPM_EINVAL, &
+      "ifpm_scene_set_f(c_null_ptr) is IFPM_EINVAL")
+    call check(ifpm_scene_get_f(c_null_ptr, "scene.dim") == "", "ifpm_scene_get_f(c_null_ptr)")
+    call check(ifpm_scene_laplacian_f(c_null_ptr) == "", "ifpm_scene_laplacian_f(c_null_ptr)")
+    call check(ifpm_scene_stop(c_null_ptr) == IFPM_EINVAL, "ifpm_scene_stop(c_null_ptr)")
+    call ifpm_scene_free(c_null_ptr)
+    call case_done("scene_errors")
+  end subroutine test_scene_errors
+
+  ! A progress callback given the scene as user stops the run after step 3; the next run goes
+  ! on from there to t_end.
+  subroutine test_scene_stop()
+    type(c_ptr) :: s
+    real(c_double) :: u(11)
+    integer(c_int) :: rc
+    integer :: i
+
+    s = ifpm_scene_load_string_f(reaction_scene_text(), "reaction.ini")
+    call check(c_associated(s), "ifpm_scene_load_string_f: " // ifpm_last_error_f())
+    stop_step = 3
+    stop_status = -1
+    progress_calls = 0
+    rc = ifpm_scene_run(s, c_funloc(stop_scene_at_step), s)
+    call check(rc == IFPM_SUCCESS, "a stopped run succeeds: " // ifpm_last_error_f())
+    call check(stop_status == IFPM_SUCCESS, "ifpm_scene_stop from the callback")
+    call check(ifpm_scene_steps_taken(s) == 3, "stopped after step 3")
+    call check(progress_calls == 3 .and. progress_step == 3 .and. progress_total_steps == 10, &
+      "called after steps 1, 2, 3 of 10")
+    call check_near([progress_t, ifpm_scene_time(s)], [0.03_c_double, 0.03_c_double], &
+      1e-17_c_double, "t after step 3")
+    call ifpm_scene_get_field_f(s, u, rc)
+    call check(rc == IFPM_SUCCESS, "ifpm_scene_get_field_f: " // ifpm_last_error_f())
+    call check_near(u, [((1 - 0.02_c_double)**3, i = 1, 11)], 1e-15_c_double, "u after 3 steps")
+
+    ! A stop requested outside a run is forgotten when the next run begins.
+    call check(ifpm_scene_stop(s) == IFPM_SUCCESS, "ifpm_scene_stop outside a run")
+    rc = ifpm_scene_run(s, c_funloc(stop_scene_at_step), s)
+    call check(rc == IFPM_SUCCESS, "the second run: " // ifpm_last_error_f())
+    call check(ifpm_scene_steps_taken(s) == 10, "the second run reaches step 10")
+    call check(progress_calls == 10 .and. progress_step == 10, "called after steps 4 to 10")
+    call check_near([progress_t], [0.1_c_double], 0.0_c_double, "t_end at the last step")
+    call ifpm_scene_get_field_f(s, u, rc)
+    call check(rc == IFPM_SUCCESS, "ifpm_scene_get_field_f: " // ifpm_last_error_f())
+    call check_near(u, [((1 - 0.02_c_double)**10, i = 1, 11)], 1e-14_c_double, &
+      "u after 10 steps")
+    call ifpm_scene_free(s)
+    call case_done("scene_stop")
+  end subroutine test_scene_stop
 
 end program test_fortran
