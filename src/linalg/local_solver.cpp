@@ -151,19 +151,11 @@ double invert_fixed(const double *matrix, double *inverse, double *lu_, double *
   // dividing by it.
   const double tiny = std::numeric_limits<double>::epsilon() * norm;
   if (!lu_factorise(lu_, m_, permutation_, tiny)) return infinity;
-  // The inverse from the factors P A' = L U by substitution on each permuted unit vector.
+  // The inverse from the factors P A' = L U, column by column from the unit vectors.
   for (std::size_t k = 0; k < m_; ++k) {
-    double x[4];
-    for (std::size_t r = 0; r < m_; ++r) {  // L y = P e_k, L unit lower triangular
-      double sum = permutation_[r] == k ? 1.0 : 0.0;
-      for (std::size_t c = 0; c < r; ++c) sum -= lu_[r * m_ + c] * x[c];
-      x[r] = sum;
-    }
-    for (std::size_t r = m_; r-- > 0;) {  // U x = y
-      double sum = x[r];
-      for (std::size_t c = r + 1; c < m_; ++c) sum -= lu_[r * m_ + c] * x[c];
-      x[r] = sum / lu_[r * m_ + r];
-    }
+    double unit[M] = {}, x[M];
+    unit[k] = 1.0;
+    lu_solve(lu_, m_, permutation_, unit, x);
     for (std::size_t r = 0; r < m_; ++r) inverse_[r * m_ + k] = x[r];
   }
   const double cond = norm * norm1(inverse_, m_, m_);
