@@ -39,7 +39,8 @@ Regions classify(const Config &config, const ParticleLayout &layout) {
   return regions;
 }
 
-BoundaryCondition::BoundaryCondition(const Config &config, const ParticleLayout &layout, const Regions &regions)
+BoundaryCondition::BoundaryCondition(const Config &config, const ParticleLayout &layout,
+                                     const Regions &regions)
     : kind_(config.boundary), band_(regions.band), points_(layout.positions, layout.dim, regions.band) {
   if (kind_ == BoundaryKind::none || band_.empty()) return;
   const char *key = kind_ == BoundaryKind::dirichlet ? "boundary.dirichlet" : "boundary.neumann";
@@ -52,11 +53,13 @@ BoundaryCondition::BoundaryCondition(const Config &config, const ParticleLayout 
   for (std::size_t i = 0; i < layout.n; ++i)
     if (regions.region[i] != IFPM_SCENE_REGION_BOUNDARY) {
       inside.push_back(i);
-      inside_positions.insert(inside_positions.end(), &layout.positions[i * dim], &layout.positions[i * dim] + dim);
+      inside_positions.insert(inside_positions.end(), &layout.positions[i * dim],
+                              &layout.positions[i * dim] + dim);
     }
   if (inside.empty())
-    throw SceneError(config.where("boundary.neumann") +
-                     ": every particle is within one spacing of a face; the condition needs particles inside");
+    throw SceneError(
+        config.where("boundary.neumann") +
+        ": every particle is within one spacing of a face; the condition needs particles inside");
   const auto search = make_neighbour_search(inside_positions.data(), inside.size(), dim);
   std::vector<index_t> nearest;
   std::vector<double> distance2;
@@ -72,8 +75,47 @@ BoundaryCondition::BoundaryCondition(const Config &config, const ParticleLayout 
       if (to_lo < closest) closest = to_lo, axis = d, sign = -1;
       if (to_hi < closest) closest = to_hi, axis = d, sign = 1;
     }
+    // Normal coordinates t = (x - face) . n (<= 0 inside) of b, of p and of q, the particle
+    // nearest to twice p's depth.
+    const double face = sign < 0 ? config.lo[axis] : config.hi[axis];
+    const auto depth = [&](std::size_t i) { return sign * (layout.positions[i * dim + axis] - face); };
+    const double tb = sign * (xb[axis] - face), tp = depth(p);
+    double deeper[3];
+    for (std::size_t d = 0; d < dim; ++d) deeper[d] = xb[d];
+    deeper[axis] = face + 2 * sign * tp;
+    search->nearest(deeper, 1, SIZE_MAX, nearest, distance2);
+    const std::size_t q = inside[nearest[0]];
+    const double tq = depth(q);
+    // Off b's normal line by more than a tenth of p's depth the tangential variation spoils the
+    // quadratic (measured on 1024 and 4096 random particles: l2 0.14 and 0.34 against 0.075
+    // at first order), so it is used on that line only (grids, away from corners).
+    const auto off_line2 = [&](std::size_t i) {
+      double sum = 0;
+      for (std::size_t d = 0; d < dim; ++d)
+        if (d != axis)
+          sum += (layout.positions[i * dim + d] - xb[d]) * (layout.positions[i * dim + d] - xb[d]);
+      return sum;
+    };
+    const bool on_line = off_line2(p) <= 0.01 * tp * tp && off_line2(q) <= 0.01 * tp * tp;
     partner_.push_back(p);
-    normal_offset_.push_back(sign * (xb[axis] - layout.positions[p * dim + axis]));
+    // div(grad) next to the band uses the gradient AT the band, one-sided there; the first-order
+    // value makes that gradient the condition's own g, the quadratic one does not (measured: 5x
+    // worse, still first order), so div_grad keeps the first-order imposition.
+    const bool second_order = config.laplacian != LaplacianKind::div_grad;
+    // t < 0 inside: q 1.5 to 2.5 times as deep as p
+    if (second_order && on_line && q != p && tq <= 1.5 * tp && tq >= 2.5 * tp) {
+      // u(t) = u_face + g t + c t^2 through (tp, u_p) and (tq, u_q), evaluated at tb.
+      const double e = (tb * tb - tp * tp) / (tp * tp - tq * tq);
+      second_partner_.push_back(q);
+      partner_weight_.push_back(1 + e);
+      second_partner_weight_.push_back(-e);
+      value_weight_.push_back((tb - tp) - e * (tp - tq));
+    } else {  // u_b = u_p + g (tb - tp)
+      second_partner_.push_back(p);
+      partner_weight_.push_back(1.0);
+      second_partner_weight_.push_back(0.0);
+      value_weight_.push_back(tb - tp);
+    }
   }
 }
 
@@ -83,7 +125,9 @@ void BoundaryCondition::impose(double t, double *u) {
   if (kind_ == BoundaryKind::dirichlet) {
     for (std::size_t k = 0; k < band_.size(); ++k) u[band_[k]] = g[k];
   } else {
-    for (std::size_t k = 0; k < band_.size(); ++k) u[band_[k]] = u[partner_[k]] + g[k] * normal_offset_[k];
+    for (std::size_t k = 0; k < band_.size(); ++k)
+      u[band_[k]] = partner_weight_[k] * u[partner_[k]] + second_partner_weight_[k] * u[second_partner_[k]] +
+                    value_weight_[k] * g[k];
   }
 }
 

@@ -478,25 +478,36 @@ static void shipped_heat2d_solution_orders(void **state) {
   ASSERT_BELOW(sph_order, 1.1);
 }
 
-/* Zero flux at both ends: u = exp(-pi^2 t) cos(pi x). The one-sided imposition is first order:
- * FPM l2 9.446e-2 (dx = 1/16) -> 4.563e-2 (dx = 1/32), order 1.05 (div_grad: 4.197e-2 ->
- * 2.024e-2, the same order). */
-static void neumann_first_order(void **state) {
+/* Zero flux at both ends: u = exp(-pi^2 t) cos(pi x). On a grid the band takes the quadratic
+ * along the normal through the next two particles: FPM l2 9.398e-4 (dx = 1/32) -> 2.754e-4
+ * (dx = 1/64), order 1.77 (2.451e-3 at dx = 1/16). With div_grad the imposition is the
+ * first-order one: 4.197e-2 -> 2.024e-2 (dx = 1/16 -> 1/32), order 1.05. */
+static void neumann_orders(void **state) {
   (void)state;
   const char *text =
       "[scene]\ndim = 1\nmethod = fpm\n[particles]\nlayout = grid\nn = 17\nlo = 0\nhi = 1\n"
       "[field]\ninitial = cos(pi*x)\n[effects]\ndiffusion = 1\n[boundary]\nneumann = 0\n"
       "[time]\nt_end = 0.1\n[output]\nexact = exp(-pi^2*t) * cos(pi*x)\n";
-  ifpm_scene *coarse = ifpm_scene_load_string(text, "neumann.ini");
-  ifpm_scene *fine = ifpm_scene_load_string(text, "neumann.ini");
-  assert_non_null(coarse), assert_non_null(fine);
-  ASSERT_OK(ifpm_scene_set(fine, "particles.n", "33"));
-  const double e_coarse = run_to_end(coarse).l2, e_fine = run_to_end(fine).l2;
-  ASSERT_BELOW(e_fine, 9e-2); /* measured 4.563e-2 */
-  const double order = log2(e_coarse / e_fine);
-  ASSERT_ABOVE(order, 0.85);
-  ASSERT_BELOW(order, 1.3);
-  ifpm_scene_free(coarse), ifpm_scene_free(fine);
+  const struct {
+    const char *laplacian, *coarse_n, *fine_n;
+    double fine_bound, low, high;
+  } cases[] = {{"auto", "33", "65", 5.5e-4, 1.5, 2.2}, {"div_grad", "17", "33", 4e-2, 0.85, 1.3}};
+  for (int c = 0; c < 2; ++c) {
+    ifpm_scene *coarse = ifpm_scene_load_string(text, "neumann.ini");
+    ifpm_scene *fine = ifpm_scene_load_string(text, "neumann.ini");
+    assert_non_null(coarse), assert_non_null(fine);
+    ASSERT_OK(ifpm_scene_set(coarse, "scene.laplacian", cases[c].laplacian));
+    ASSERT_OK(ifpm_scene_set(fine, "scene.laplacian", cases[c].laplacian));
+    ASSERT_OK(ifpm_scene_set(coarse, "particles.n", cases[c].coarse_n));
+    ASSERT_OK(ifpm_scene_set(fine, "particles.n", cases[c].fine_n));
+    const double e_coarse = run_to_end(coarse).l2, e_fine = run_to_end(fine).l2;
+    const double order = log2(e_coarse / e_fine);
+    print_message("neumann, %s: l2 %.4g -> %.4g, order %.2f\n", cases[c].laplacian, e_coarse, e_fine, order);
+    ASSERT_BELOW(e_fine, cases[c].fine_bound);
+    ASSERT_ABOVE(order, cases[c].low);
+    ASSERT_BELOW(order, cases[c].high);
+    ifpm_scene_free(coarse), ifpm_scene_free(fine);
+  }
 }
 
 /* ---- malformed scenes ------------------------------------------------------------------- */
@@ -862,7 +873,7 @@ int main(int argc, char **argv) {
       cmocka_unit_test(hard_particle_sets_stay_stable),
       cmocka_unit_test(laplacian_orders),
       cmocka_unit_test(shipped_heat2d_solution_orders),
-      cmocka_unit_test(neumann_first_order),
+      cmocka_unit_test(neumann_orders),
       cmocka_unit_test(malformed_scenes_are_refused),
       cmocka_unit_test(overrides),
       cmocka_unit_test(random_layout_is_reproducible),
