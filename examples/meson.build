@@ -1,6 +1,8 @@
 # Short programs a user copies from; built with the library, run by make demo / make check.
 quickstart_c = executable('quickstart', 'quickstart.c', dependencies : ifpm_dep)
 paper_tables = executable('paper_tables', 'paper_tables.c', dependencies : [ifpm_dep, m_dep])
+# stencil_cond: IFPM's accuracy against its cost as IFPM_PARAM_STENCIL_COND varies (doc/stability.md).
+stencil_cond = executable('stencil_cond', 'stencil_cond.c', dependencies : [ifpm_dep, m_dep])
 # accuracy_cost: the accuracy/cost report (doc/accuracy_cost.md) and the speed targets
 # (doc/benchmarks.md, --targets). Public C API only, plus GSL's random numbers.
 # The gnuplot script is found through its absolute source path, so `make bench` works from any
@@ -13,6 +15,7 @@ accuracy_cost = executable('accuracy_cost',
   cpp_args : ['-DACCURACY_COST_PLOT_SCRIPT="@0@"'.format(accuracy_cost_plot_script)])
 # The short version (about a second): the paper's 1D rows must match its Table 4 (--check).
 if get_option('tests')
+  test('stencil_cond_quick', stencil_cond, args : ['2', '2000', '1'], suite : ['examples'], timeout : 60)
   test('accuracy_cost_quick', accuracy_cost,
     args : ['--quick', '--check', '--no-plots', '--out', meson.current_build_dir() / 'accuracy_cost_quick'],
     suite : ['examples'], timeout : 60)
