@@ -55,7 +55,7 @@ void fpm_build(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
       }
       const double volume = p.volumes[stencil[s]] * inverse_volume;
       double *phi = &basis[s * m];
-      phi[0] = kernel.shape(r, grad) * volume;  // W / norm, and h dW/dx_d / norm
+      phi[0] = kernel.shape_in<DIM>(r, grad) * volume;  // W / norm, and h dW/dx_d / norm
       for (std::size_t d = 0; d < dim; ++d) phi[1 + d] = grad[d] * volume;
       for (std::size_t k = 0; k < m; ++k) {
         moment[k * m] += phi[k];

@@ -7,10 +7,11 @@
 
 namespace {
 
-void sph_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
+template <std::size_t DIM>
+void sph_build(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
   const ifpm_particles &p = input.particles;
   const ifpm_kernel &kernel = *input.kernel;
-  const std::size_t dim = p.dim;
+  constexpr std::size_t dim = DIM;
   block.start(dim, 20);
   std::vector<ifpm::index_t> stencil;
   for (std::size_t i = block.first_slot; i < block.first_slot + block.count; ++i) {
@@ -22,11 +23,19 @@ void sph_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
       double r[3], grad[3];
       for (std::size_t d = 0; d < dim; ++d) r[d] = xi[d] - xj[d];
       const double volume = p.volumes[j];
-      w[0] = kernel.eval(r, grad) * volume;
+      w[0] = kernel.eval_in<DIM>(r, grad) * volume;
       for (std::size_t d = 0; d < dim; ++d) w[1 + d] = grad[d] * volume;
       w += dim + 1;
     }
     block.finish_particle(1.0, stencil.size() <= 1 ? IFPM_FLAG_ISOLATED : IFPM_FLAG_OK);
+  }
+}
+
+void sph_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
+  switch (input.particles.dim) {
+    case 1: return sph_build<1>(input, block);
+    case 2: return sph_build<2>(input, block);
+    default: return sph_build<3>(input, block);
   }
 }
 

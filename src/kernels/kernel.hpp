@@ -29,24 +29,43 @@ struct ifpm_kernel {
   // dw/dq r/|r| (zero at r = 0, where every kernel here is flat). Both are O(1) whatever h,
   // which is what the moment systems use. r has dim finite entries.
   double shape(const double *r, double *dshape) const {
-    double r2 = 0;
-    for (std::size_t d = 0; d < dim; ++d) r2 += r[d] * r[d];
-    const double dist = std::sqrt(r2);
-    const double q = dist * inverse_h;
-    double w = 0, dwdq = 0;
-    if (q < type->support_q) type->shape(dim, q, &w, &dwdq);
-    if (dshape) {
-      const double radial = dist > 0 ? dwdq / dist : 0.0;
-      for (std::size_t d = 0; d < dim; ++d) dshape[d] = radial * r[d];
+    switch (dim) {
+      case 1: return shape_in<1>(r, dshape);
+      case 2: return shape_in<2>(r, dshape);
+      default: return shape_in<3>(r, dshape);
     }
-    return w;
   }
 
   // W(r) and, if grad is not null, dW/dr = (norm / h) dw/dq r/|r|.
   double eval(const double *r, double *grad) const {
-    const double w = shape(r, grad);
+    switch (dim) {
+      case 1: return eval_in<1>(r, grad);
+      case 2: return eval_in<2>(r, grad);
+      default: return eval_in<3>(r, grad);
+    }
+  }
+
+  // shape() and eval() for a dimension DIM == dim known at compile time, so that the plan
+  // builders' inner loops unroll (the same arithmetic, so the same results).
+  template <std::size_t DIM>
+  double shape_in(const double *r, double *dshape) const {
+    double r2 = 0;
+    for (std::size_t d = 0; d < DIM; ++d) r2 += r[d] * r[d];
+    const double dist = std::sqrt(r2);
+    const double q = dist * inverse_h;
+    double w = 0, dwdq = 0;
+    if (q < type->support_q) type->shape(DIM, q, &w, &dwdq);
+    if (dshape) {
+      const double radial = dist > 0 ? dwdq / dist : 0.0;
+      for (std::size_t d = 0; d < DIM; ++d) dshape[d] = radial * r[d];
+    }
+    return w;
+  }
+  template <std::size_t DIM>
+  double eval_in(const double *r, double *grad) const {
+    const double w = shape_in<DIM>(r, grad);
     if (grad)
-      for (std::size_t d = 0; d < dim; ++d) grad[d] *= gradient_norm;
+      for (std::size_t d = 0; d < DIM; ++d) grad[d] *= gradient_norm;
     return norm * w;
   }
 };
