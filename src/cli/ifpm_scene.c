@@ -6,7 +6,9 @@
  * Runs the scene to t_end, writing the files its [output] section names, with a progress bar
  * on stderr when stderr is a terminal and a summary on stdout at the end. --compare runs it
  * once per method (sph, fpm, ifpm) without writing files and prints their errors side by side.
- * Exit status: 0 success, 1 the scene failed, 2 bad command line. */
+ * Ctrl-C (SIGINT) stops a run after the current step, with that step's output written and
+ * the summary printed.
+ * Exit status: 0 success, 1 the scene failed, 2 bad command line, 130 interrupted. */
 #define _POSIX_C_SOURCE 200809L
 
 #include <math.h>
@@ -18,6 +20,7 @@
 #include <ifpm/ifpm_errno.h>
 #include <ifpm/ifpm_scene.h>
 #include <ifpm/ifpm_version.h>
+#include <signal.h>
 
 enum { MAX_SETS = 64, KEY_SIZE = 128 };
 
@@ -117,12 +120,27 @@ static ifpm_scene *load_scene(const struct options *options, const char *const *
   return scene;
 }
 
+/* Set by SIGINT; the progress callback, outside the signal handler, asks the run to stop. */
+static volatile sig_atomic_t interrupted = 0;
+
+static void on_interrupt(int signal_number) {
+  (void)signal_number;
+  interrupted = 1;
+}
+
 struct progress_bar {
-  int last_percent;
+  ifpm_scene *scene;
+  int show, last_percent;
 };
 
 static void draw_progress(size_t step, size_t total_steps, double t, void *user) {
   struct progress_bar *bar = user;
+  if (interrupted) {
+    ifpm_scene_stop(bar->scene);
+    if (bar->show) fputc('\n', stderr);
+    return;
+  }
+  if (!bar->show) return;
   const int percent = (int)(100.0 * (double)step / (double)total_steps);
   if (percent == bar->last_percent) return; /* redraw only when the bar moves */
   bar->last_percent = percent;
@@ -219,21 +237,31 @@ static void print_summary(ifpm_scene *scene, const char *file) {
 static int run_once(const struct options *options) {
   ifpm_scene *scene = load_scene(options, NULL);
   if (!scene) return 1;
+  /* From here Ctrl-C is a request: during the set-up it stops the run after its first step. */
+  struct sigaction action, previous;
+  memset(&action, 0, sizeof action);
+  action.sa_handler = on_interrupt;
+  sigemptyset(&action.sa_mask);
+  sigaction(SIGINT, &action, &previous);
   int status = ifpm_scene_start(scene);
   if (status == IFPM_SUCCESS) {
-    struct progress_bar bar = {-1};
-    const int show_bar = !options->quiet && isatty(fileno(stderr));
-    status = ifpm_scene_run(scene, show_bar ? draw_progress : NULL, &bar);
-    if (show_bar && status != IFPM_SUCCESS) fputc('\n', stderr);
+    struct progress_bar bar = {scene, !options->quiet && isatty(fileno(stderr)), -1};
+    status = ifpm_scene_run(scene, draw_progress, &bar);
+    if (bar.show && status != IFPM_SUCCESS) fputc('\n', stderr);
   }
+  sigaction(SIGINT, &previous, NULL);
   if (status != IFPM_SUCCESS) {
     fprintf(stderr, "ifpm-scene: %s\n", ifpm_last_error());
     ifpm_scene_free(scene);
     return 1;
   }
+  if (interrupted)
+    fprintf(stderr,
+            "ifpm-scene: interrupted at t = %.6g (step %zu of %zu); the output of that step is written\n",
+            ifpm_scene_time(scene), ifpm_scene_steps_taken(scene), ifpm_scene_total_steps(scene));
   if (!options->quiet) print_summary(scene, options->file);
   ifpm_scene_free(scene);
-  return 0;
+  return interrupted ? 130 : 0;
 }
 
 static int compare_methods(const struct options *options) {

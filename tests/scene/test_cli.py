@@ -9,6 +9,7 @@ a bad command line; and --compare.
 """
 import csv
 import os
+import signal
 import subprocess
 import sys
 import tempfile
@@ -69,6 +70,31 @@ class ScenesCommand(unittest.TestCase):
         self.assertEqual(len(datasets), 4)
         for dataset in datasets:
             self.check_vtp(os.path.join(self.out, "frames", dataset.get("file")), 81)
+
+    def test_ctrl_c_stops_after_the_step_with_its_output(self):
+        # A run of thousands of steps, interrupted once it has written its step-0 row.
+        table = os.path.join(self.out, "long.csv")
+        process = subprocess.Popen(
+            [EXE, os.path.join(SCENES, "heat2d.ini"), "--set", "particles.n=65 65", "--set", "time.dt=1e-6",
+             "--set", "output.every=1000000", "--set", "output.vtk=", "--set", "output.csv=" + table],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        for _ in range(6000):  # up to 60 s (the sanitizer build is slow to set up)
+            if os.path.exists(table) and os.path.getsize(table) > 0:
+                break
+            if process.poll() is not None:
+                break
+            subprocess.run(["sleep", "0.01"])
+        process.send_signal(signal.SIGINT)
+        stdout, stderr = process.communicate(timeout=120)
+        self.assertEqual(process.returncode, 130, stderr)
+        self.assertIn("interrupted at t = ", stderr)
+        self.assertIn("laplacian  positive", stdout)  # the summary is printed
+        with open(table, newline="") as handle:
+            rows = list(csv.DictReader(handle))
+        steps = [int(row["step"]) for row in rows]
+        self.assertEqual(steps[0], 0)
+        self.assertEqual(len(steps), 2)  # step 0 and the step it stopped at
+        self.assertTrue(0 < steps[1] < 50000, steps)
 
     def test_div_grad_laplacian_counts_its_gradients(self):
         result = self.small_heat("--set", "scene.laplacian=div_grad")
