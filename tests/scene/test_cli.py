@@ -5,7 +5,7 @@ usage: test_cli.py IFPM_SCENE_EXECUTABLE EXAMPLES_SCENES_DIR
 Runs a small heat scene and checks the summary, the CSV (header, one row per output step,
 cumulative counts, errors) and the VTK files (each .vtp parses as PolyData with Points, Verts
 and PointData "u"; the .pvd lists them); then the refusals: a malformed scene, a bad --set,
-a bad command line; and --compare.
+a bad command line; --compare; Ctrl-C (exit 130, the step reached written).
 """
 import csv
 import os
