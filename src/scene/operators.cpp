@@ -69,6 +69,11 @@ Operators::Operators(const Config &config, const ParticleLayout &layout, const s
                                    laplacian_candidates[dim_ - 1]);
   }
   if (!need_approximator) return;
+  if (div_grad_) {  // before the approximator: nothing may throw once approx_ is owned
+    first_gradient_.assign(n_ * dim_, 0.0);
+    component_.assign(n_, 0.0);
+    second_gradient_.assign(n_ * dim_, 0.0);
+  }
 
   handles.particles = check_alloc(ifpm_particles_alloc(dim_, n_), where);
   check(ifpm_particles_set_positions(handles.particles, layout.positions.data()), where);
@@ -80,11 +85,6 @@ Operators::Operators(const Config &config, const ParticleLayout &layout, const s
     ifpm_approx_free(approx_);
     approx_ = nullptr;
     throw SceneError(where + ": " + reason, status);
-  }
-  if (div_grad_) {
-    first_gradient_.assign(n_ * dim_, 0.0);
-    component_.assign(n_, 0.0);
-    second_gradient_.assign(n_ * dim_, 0.0);
   }
 }
 
