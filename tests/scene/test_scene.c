@@ -465,8 +465,8 @@ static void laplacian_orders(void **state) {
   }
 }
 
-/* heat2d's solution from dx = 1/16 to 1/32: FPM l2 1.543e-2 -> 4.018e-3, order 1.94;
- * SPH 1.590e-2 -> 9.424e-3, order 0.75. */
+/* heat2d's solution from dx = 1/16 to 1/32: FPM (positive stencils) l2 5.289e-3 -> 1.365e-3,
+ * order 1.95; SPH 1.590e-2 -> 9.424e-3, order 0.75. */
 static void shipped_heat2d_solution_orders(void **state) {
   (void)state;
   const double fpm_order = log2(heat2d("fpm", 17).l2 / heat2d("fpm", 33).l2);
