@@ -11,6 +11,8 @@ namespace ifpm::scene {
 
 void PairLaplacian::apply(const double *u, double *lap) const {
   const std::size_t n = offsets.size() - 1;
+  // Rows are independent: any thread count gives the same sums. Small sets stay serial.
+#pragma omp parallel for schedule(static) if (n >= 4096)
   for (std::size_t i = 0; i < n; ++i) {
     double sum = 0;
     for (std::size_t e = offsets[i]; e < offsets[i + 1]; ++e) sum += weights[e] * (u[neighbours[e]] - u[i]);
