@@ -330,8 +330,8 @@ IFPM_API const char *ifpm_scene_laplacian(const ifpm_scene *s) {
 }
 
 IFPM_API size_t ifpm_scene_laplacian_inconsistent(const ifpm_scene *s) {
-  if (!s || !s->engine || s->config.laplacian != ifpm::scene::LaplacianKind::positive) return 0;
-  const ifpm::scene::PairLaplacian *pairs = s->engine->pair_laplacian();
+  if (!s || !s->engine) return 0;
+  const ifpm::scene::PairLaplacian *pairs = s->engine->pair_laplacian();  // Brookshaw's counts none
   return pairs ? pairs->inconsistent : 0;
 }
 

@@ -61,10 +61,12 @@ Operators::Operators(const Config &config, const ParticleLayout &layout, const s
     pairs_ = std::make_unique<PairLaplacian>();
     if (kind == LaplacianKind::brookshaw)
       *pairs_ = brookshaw_laplacian(layout, handles.kernel);
-    else if (config.method == ifpm_approx_ifpm)
-      *pairs_ = positive_laplacian(layout, nearest_candidates(layout, laplacian_candidates[dim_ - 1]), fixed,
-                                   laplacian_candidates[dim_ - 1]);
-    else
+    else if (config.method == ifpm_approx_ifpm) {
+      const auto search = make_neighbour_search(layout.positions.data(), n_, dim_);
+      *pairs_ =
+          positive_laplacian(layout, nearest_candidates(layout, *search, laplacian_candidates[dim_ - 1]),
+                             fixed, laplacian_candidates[dim_ - 1], search.get());
+    } else
       *pairs_ = positive_laplacian(layout, brookshaw_laplacian(layout, handles.kernel), fixed,
                                    laplacian_candidates[dim_ - 1]);
   }

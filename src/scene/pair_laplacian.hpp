@@ -41,15 +41,18 @@ PairLaplacian brookshaw_laplacian(const ParticleLayout &layout, const ifpm_kerne
 // Candidate pairs for IFPM's Laplacian (and the wider sets of positive_laplacian): the `count`
 // nearest other particles at a positive distance, weighted (1 - r_j^2 / (1.1 r_count)^2)^2,
 // which favours the closest as IFPM does; only for the particles with (*only)[i] if given.
-PairLaplacian nearest_candidates(const ParticleLayout &layout, std::size_t count,
-                                 const std::vector<bool> *only = nullptr);
+// `search` is over the layout's own points.
+PairLaplacian nearest_candidates(const ParticleLayout &layout, const NeighbourSearch &search,
+                                 std::size_t count, const std::vector<bool> *only = nullptr);
 
 // The positive stencil of every particle not fixed (fixed rows stay empty), closest to the
 // candidates' weights and exact for the Laplacian of every quadratic (positive_stencil.cpp).
 // A particle whose candidates admit none tries the 4 widen_from and then 16 widen_from
-// nearest particles; `inconsistent` counts those still without one.
+// nearest particles (from `search` over the layout's points; built here, once, if null and
+// needed); `inconsistent` counts those still without one.
 PairLaplacian positive_laplacian(const ParticleLayout &layout, const PairLaplacian &candidates,
-                                 const std::vector<bool> &fixed, std::size_t widen_from);
+                                 const std::vector<bool> &fixed, std::size_t widen_from,
+                                 const NeighbourSearch *search = nullptr);
 
 }  // namespace ifpm::scene
 

@@ -204,10 +204,9 @@ bool positive_weights(MomentSystem &system, const std::vector<double> &offsets, 
 
 }  // namespace
 
-PairLaplacian nearest_candidates(const ParticleLayout &layout, std::size_t count,
-                                 const std::vector<bool> *only) {
-  const std::size_t n = layout.n, dim = layout.dim;
-  const auto search = make_neighbour_search(layout.positions.data(), n, dim);
+PairLaplacian nearest_candidates(const ParticleLayout &layout, const NeighbourSearch &search,
+                                 std::size_t count, const std::vector<bool> *only) {
+  const std::size_t n = layout.n;
   PairLaplacian candidates;
   candidates.offsets.reserve(n + 1);
   std::vector<index_t> nearest;
@@ -217,7 +216,7 @@ PairLaplacian nearest_candidates(const ParticleLayout &layout, std::size_t count
       candidates.offsets.push_back(candidates.neighbours.size());
       continue;
     }
-    search->nearest(&layout.positions[i * dim], count, i, nearest, distance2);
+    search.nearest_of(static_cast<index_t>(i), count, nearest, distance2);
     // (1 - r^2 / (1.1 r_count)^2)^2: bounded as r -> 0, so a close pair gets no outsized weight
     // (its offset's monomials are small) and does not stiffen the Laplacian.
     const double reach2 = nearest.empty() ? 0 : 1.21 * distance2.back();
@@ -316,7 +315,8 @@ void solve_rows(const ParticleLayout &layout, const PairLaplacian &candidates, c
 }  // namespace
 
 PairLaplacian positive_laplacian(const ParticleLayout &layout, const PairLaplacian &candidates,
-                                 const std::vector<bool> &fixed, std::size_t widen_from) {
+                                 const std::vector<bool> &fixed, std::size_t widen_from,
+                                 const NeighbourSearch *search) {
   const std::size_t n = layout.n;
   std::vector<bool> want(n);
   for (std::size_t i = 0; i < n; ++i) want[i] = !fixed[i];
@@ -331,11 +331,16 @@ PairLaplacian positive_laplacian(const ParticleLayout &layout, const PairLaplaci
   std::vector<std::vector<double>> wider_weights;
   wider_sets.reserve(widening_rounds), wider_weights.reserve(widening_rounds);
   std::size_t count = widen_from;
+  std::unique_ptr<NeighbourSearch> own_search;
   for (std::size_t round = 0; round < widening_rounds && n > 1; ++round) {
     for (std::size_t i = 0; i < n; ++i) want[i] = !fixed[i] && !consistent[i];
     if (std::find(want.begin(), want.end(), true) == want.end()) break;
+    if (!search) {  // built once, and only when some particle needs a wider set
+      own_search = make_neighbour_search(layout.positions.data(), n, layout.dim);
+      search = own_search.get();
+    }
     count = std::min(count * widening_factor, n - 1);
-    wider_sets.push_back(nearest_candidates(layout, count, &want));
+    wider_sets.push_back(nearest_candidates(layout, *search, count, &want));
     wider_weights.emplace_back();
     std::vector<char> wider_consistent;
     solve_rows(layout, wider_sets.back(), want, wider_weights.back(), wider_consistent);
