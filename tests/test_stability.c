@@ -360,6 +360,39 @@ static void test_cond_max_and_strict(void **state) {
   free(x);
 }
 
+/* Strict mode rejects what could not be repaired to full order, nothing else. Particle 0's
+   nearest triple is collinear (cond +Inf) and is repaired to a full-order stencil: strict init
+   succeeds, the flag is STENCIL_REPAIRED alone and the linear field is exact there. Particles
+   all on one line get REDUCED_ORDER: strict init fails, naming particle 0. */
+static void test_strict_accepts_full_order_repairs(void **state) {
+  (void)state;
+  const double x[] = {0, 0, 1, -0.1, 1, 0, 1, 0.1, 0.2, 3, 3, 0.2, -2.5, -2.5, 4, -3};
+  ifpm_particles *p = test_particles(2, 8, x, 0);
+  ifpm_approx *a = ifpm_approx_alloc(ifpm_approx_ifpm, 2, NULL);
+  IFPM_ASSERT_OK(ifpm_approx_set_param(a, IFPM_PARAM_STRICT, 1));
+  IFPM_ASSERT_OK(ifpm_approx_init(a, p));
+  double cond[8], f[8], value[8], grad[16];
+  unsigned flags[8];
+  IFPM_ASSERT_OK(ifpm_approx_diagnostics(a, cond, flags));
+  assert_true(isinf(cond[0]));
+  assert_int_equal(flags[0], IFPM_FLAG_STENCIL_REPAIRED);
+  for (size_t i = 0; i < 8; ++i) f[i] = linear_at(&x[2 * i], 2, NULL);
+  IFPM_ASSERT_OK(ifpm_approx_apply(a, f, value, grad));
+  IFPM_ASSERT_REL(value[0], f[0], 1e-12, 1.0);
+  IFPM_ASSERT_NEAR(grad[0], slope[0], 4e-12);
+  IFPM_ASSERT_NEAR(grad[1], slope[1], 4e-12);
+  ifpm_particles_free(p);
+
+  double line[2 * 10];
+  for (int i = 0; i < 10; ++i) line[2 * i] = 0.1 * i, line[2 * i + 1] = 0.0;
+  p = test_particles(2, 10, line, 0);
+  assert_int_equal(ifpm_approx_init(a, p), IFPM_ESING);
+  if (strstr(ifpm_last_error(), "particle 0 ") == NULL) fail_msg("%s", ifpm_last_error());
+  assert_int_equal(ifpm_approx_size(a), 8); /* the previous plan is kept */
+  ifpm_approx_free(a);
+  ifpm_particles_free(p);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_coincident_particles),
@@ -373,6 +406,7 @@ int main(void) {
       cmocka_unit_test(test_uniform_grid_ties),
       cmocka_unit_test(test_corner_of_a_square),
       cmocka_unit_test(test_cond_max_and_strict),
+      cmocka_unit_test(test_strict_accepts_full_order_repairs),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

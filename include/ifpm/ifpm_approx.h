@@ -46,7 +46,9 @@ typedef struct ifpm_approx ifpm_approx;
  * @param T a method type
  * @param dim 1, 2 or 3
  * @param k kernel: required for sph and fpm (same dim), may be NULL for ifpm. The approximator
- *          keeps its own copy; the caller may free k at once.
+ *          keeps its own copy; the caller may free k at once. IFPM uses neither a kernel nor
+ *          the particles' volumes (they cancel, the paper's eq. 8-11): a kernel given to ifpm
+ *          is checked and kept but changes nothing.
  * @return the approximator, or NULL with the reason in ifpm_last_error(). Complexity O(1).
  */
 IFPM_API ifpm_approx *ifpm_approx_alloc(const ifpm_approx_type *T, size_t dim, const ifpm_kernel *k);
@@ -64,8 +66,8 @@ IFPM_API size_t ifpm_approx_dim(const ifpm_approx *a);
 typedef enum {
   IFPM_PARAM_ORDER = 1,    /**< Taylor order: 1 (value and gradient), the only one supported; 2 is reserved */
   IFPM_PARAM_COND_MAX = 2, /**< condition number (1-norm, scaled system) above which a particle's system is degenerate; default 1e8 */
-  IFPM_PARAM_THREADS = 3,  /**< OpenMP threads for init and apply; 0 = OpenMP default (the default) */
-  IFPM_PARAM_STRICT = 4,   /**< 1: a degenerate particle makes init fail with IFPM_ESING instead of falling back; default 0 */
+  IFPM_PARAM_THREADS = 3,  /**< OpenMP threads for init and apply; 0 = OpenMP default (the default). Accepted but ignored by a library built without OpenMP (meson -Dopenmp=disabled), which runs on the calling thread */
+  IFPM_PARAM_STRICT = 4,   /**< 1: init fails with IFPM_ESING when a particle could not be given a full-order answer (a flag other than STENCIL_REPAIRED: ILL_CONDITIONED, REDUCED_ORDER, ISOLATED) instead of falling back; an IFPM stencil repaired to full order passes, even from a singular nearest set; default 0 */
   IFPM_PARAM_STENCIL_COND = 5, /**< IFPM: condition number above which the nearest stencil is replaced by a better one (STENCIL_REPAIRED); default 100 (min with COND_MAX applies) */
   IFPM_PARAM_MAX_ENUM = 2147483647, /**< not a parameter: makes every int a valid ifpm_param value, so an unknown key is an error, not undefined behaviour */
 } ifpm_param;
@@ -90,7 +92,8 @@ IFPM_API int ifpm_approx_get_param(const ifpm_approx *a, ifpm_param key, double 
  * Complexity O(n log n) for the neighbour search plus O(n m dim^2) for n particles with m
  * neighbours each. A previous plan is kept if init fails.
  * @return IFPM_SUCCESS; IFPM_EINVAL for NULL; IFPM_EBADLEN if p's dim differs from a's;
- *         IFPM_ESING in strict mode when a particle's system is degenerate (the message names it);
+ *         IFPM_ESING in strict mode when a particle could not be given a full-order answer
+ *         (the message names the lowest such index);
  *         IFPM_EDOM if the positions span too large a range to square, or volumes and h are
  *         so extreme that a weight overflows; IFPM_ENOMEM.
  */
@@ -115,7 +118,7 @@ IFPM_API int ifpm_approx_apply(const ifpm_approx *a, const double *f, double *va
 enum {
   IFPM_FLAG_OK = 0,                    /**< the method's own system was solved as such */
   IFPM_FLAG_ILL_CONDITIONED = 1u << 0, /**< condition number above COND_MAX: fallback used */
-  IFPM_FLAG_STENCIL_REPAIRED = 1u << 1,/**< IFPM: nearest set was degenerate, another was chosen */
+  IFPM_FLAG_STENCIL_REPAIRED = 1u << 1,/**< IFPM: the nearest set was above STENCIL_COND or singular, another was chosen; alone, the answer is still of full order (strict mode accepts it) */
   IFPM_FLAG_REDUCED_ORDER = 1u << 2,   /**< gradient could not be recovered: value only */
   IFPM_FLAG_ISOLATED = 1u << 3,        /**< no neighbour besides itself */
 };

@@ -4,6 +4,7 @@
  *
  * Positions are interleaved point-major: particle i, coordinate d is at x[i*dim + d].
  * The set copies what it is given; it never keeps a caller's pointer. Volumes default to 1.
+ * SPH and FPM weight neighbours by their volumes; IFPM does not use them.
  */
 #ifndef IFPM_PARTICLES_H
 #define IFPM_PARTICLES_H

@@ -23,6 +23,9 @@ namespace {
 
 constexpr std::size_t particles_per_block = 2048;
 
+// The flags that strict mode rejects: the answer is not of the method's full order.
+constexpr unsigned not_full_order = IFPM_FLAG_ILL_CONDITIONED | IFPM_FLAG_REDUCED_ORDER | IFPM_FLAG_ISOLATED;
+
 // The largest coordinate span must have a finite square, or distances overflow.
 bool extent_is_representable(const ifpm_particles &p) {
   const BoundingBox box = bounding_box(p.positions.data(), p.n, p.dim);
@@ -114,10 +117,11 @@ int build_plan(ifpm_approx &a, const ifpm_particles &p) {
     plan.weight_bound = std::max(plan.weight_bound, block.weight_bound);
     for (std::size_t k = 0; k < block.count; ++k) {
       if (block.flags[k] == IFPM_FLAG_OK) continue;
-      // Degenerate: the method's own system was singular or above COND_MAX. An IFPM stencil
-      // repaired for a condition number between STENCIL_COND and COND_MAX is not.
-      const bool degenerate = !(block.cond[k] <= a.settings.cond_max) ||
-                              (block.flags[k] & ~unsigned{IFPM_FLAG_STENCIL_REPAIRED}) != 0;
+      // Degenerate: the particle could not be given a full-order answer by any means (a
+      // fallback solve, a dropped gradient direction, no neighbour). A stencil that IFPM
+      // repaired to full order is not, whatever the condition number of the nearest set it
+      // replaced (+Inf for coincident or collinear neighbours).
+      const bool degenerate = (block.flags[k] & not_full_order) != 0;
       if (degenerate && order[block.first_slot + k] < first_degenerate) {
         first_degenerate = order[block.first_slot + k];
         degenerate_block = &block;
