@@ -38,6 +38,8 @@ IFPM_API const char *ifpm_strerror(int ifpm_errno);
  * It names the function, the argument and, for data errors, the first offending index, e.g.
  * "ifpm_particles_set_positions: x[2*7+1] is NaN". Empty string if no error has occurred.
  * @return a thread-local string owned by the library, valid until the next failing call.
+ *         At most 1023 characters: a longer message (one quoting a long caller string) is
+ *         cut and ends in "...".
  */
 IFPM_API const char *ifpm_last_error(void);
 

@@ -3,10 +3,14 @@
 #include <atomic>
 #include <cstdarg>
 #include <cstdio>
+#include <cstring>
 
 namespace {
 
-thread_local char last_message[512] = "";
+// Long enough for every message the library composes; one that names a caller's long string
+// (a scene value, a file name) is cut and ends in "..." so that the cut shows.
+constexpr std::size_t message_capacity = 1024;
+thread_local char last_message[message_capacity] = "";
 thread_local int last_code = IFPM_SUCCESS;
 std::atomic<ifpm_error_handler_t *> user_handler{nullptr};
 
@@ -17,8 +21,10 @@ namespace ifpm {
 int raise(int code, const char *file, int line, const char *fmt, ...) {
   va_list args;
   va_start(args, fmt);
-  std::vsnprintf(last_message, sizeof last_message, fmt, args);
+  const int length = std::vsnprintf(last_message, sizeof last_message, fmt, args);
   va_end(args);
+  if (length >= static_cast<int>(sizeof last_message))
+    std::memcpy(last_message + sizeof last_message - 4, "...", 4);
   last_code = code;
   if (ifpm_error_handler_t *handler = user_handler.load()) handler(last_message, file, line, code);
   return code;
