@@ -46,13 +46,21 @@ plot '$work/sph.csv' every ::1 using 2:3 with lines lw 2 title 'SPH (Brookshaw)'
      '$work/ifpm.csv' every ::1 using 2:7 with lines dt 2 lc 3 title 'IFPM, next to the boundary (linf)'
 set output 'doc/images/heat2d_field.png'
 set datafile separator whitespace
+# The error plot's y range must not carry over: the field is drawn on the unit square.
+set terminal pngcairo size 700,640
 unset logscale
-set format y '%g'
+set xrange [0:1]
+set yrange [0:1]
+set format x '%.1f'
+set format y '%.1f'
+set xtics 0.2
+set ytics 0.2
 set title 'heat2d.ini, FPM: u at t = 0.05 (exact: exp(-2 pi^2 t) sin(pi x) sin(pi y))'
 set xlabel 'x'
 set ylabel 'y'
+set cblabel 'u'
+set format cb '%.2f'
 set size ratio -1
-set view map
 set palette rgb 33,13,10
 plot '$work/field.dat' using 1:2:3 with points pt 5 ps 1.4 palette notitle
 GP
