@@ -9,6 +9,7 @@ unit_tests = {
   'test_particles' : ['unit'],
   'test_errors' : ['unit'],
   'test_threads' : ['unit'],
+  'test_apply_many' : ['unit'],
   'test_stability' : ['stability'],
   'test_stability_large' : ['stability', 'slow'],
 }

@@ -320,6 +320,19 @@ module ifpm
       integer(c_int) :: status
     end function ifpm_approx_apply
 
+    !> f: n*k values, f(k, n) in Fortran; value: c_loc of n*k doubles or c_null_ptr; grad: c_loc
+    !> of n*k*dim doubles, grad(dim, k, n), or c_null_ptr.
+    function ifpm_approx_apply_many(a, k, f, value, grad) bind(C, name="ifpm_approx_apply_many") &
+        result(status)
+      import :: c_ptr, c_size_t, c_double, c_int
+      type(c_ptr), value :: a
+      integer(c_size_t), value :: k
+      real(c_double), intent(in) :: f(*)
+      type(c_ptr), value :: value
+      type(c_ptr), value :: grad
+      integer(c_int) :: status
+    end function ifpm_approx_apply_many
+
     !> cond: c_loc of n doubles or c_null_ptr; flags: c_loc of n integer(c_int) or c_null_ptr.
     function ifpm_approx_diagnostics(a, cond, flags) bind(C, name="ifpm_approx_diagnostics") &
         result(status)
@@ -734,6 +747,55 @@ contains
     rc = ifpm_approx_apply(a, f, value_ptr, grad_ptr)
     if (rc /= IFPM_SUCCESS) call forget_wrapper_error()
   end subroutine ifpm_apply_f
+
+  !> Apply a to k fields at once, f(k, n) (a velocity v(dim, n) is k = dim): value(k, n) and
+  !> grad(dim, k, n), each optional; grad(d, c, i) is the derivative of field c along x_d.
+  !> Equal, bit for bit, to k calls of ifpm_apply_f. rc: IFPM_SUCCESS or the library's code;
+  !> IFPM_EBADLEN if a shape does not match. Nothing is written on failure.
+  subroutine ifpm_apply_many_f(a, f, value, grad, rc)
+    type(c_ptr), intent(in) :: a
+    real(c_double), intent(in), contiguous :: f(:, :)
+    real(c_double), intent(inout), optional, target, contiguous :: value(:, :)
+    real(c_double), intent(inout), optional, target, contiguous :: grad(:, :, :)
+    integer(c_int), intent(out) :: rc
+    type(c_ptr) :: value_ptr, grad_ptr
+    integer(c_size_t) :: n, k
+    character(len=160) :: message
+
+    n = ifpm_approx_size(a)
+    k = size(f, 1, kind=c_size_t)
+    if (n == 0) then
+      ! NULL or not initialised: the library reports which, writing nothing.
+      rc = ifpm_approx_apply_many(a, k, f, c_null_ptr, c_null_ptr)
+      if (rc /= IFPM_SUCCESS) call forget_wrapper_error()
+      return
+    end if
+    rc = size_mismatch("ifpm_apply_many_f", "size(f, 2)", size(f, 2, kind=c_size_t), n)
+    if (rc /= IFPM_SUCCESS) return
+    value_ptr = c_null_ptr
+    if (present(value)) then
+      if (any(shape(value, kind=c_size_t) /= [k, n])) then
+        write (message, '("ifpm_apply_many_f: value has shape (", i0, ", ", i0, "), must be (", i0, &
+          &", ", i0, ")")') size(value, 1), size(value, 2), k, n
+        rc = wrapper_error(message)
+        return
+      end if
+      value_ptr = c_loc(value)
+    end if
+    grad_ptr = c_null_ptr
+    if (present(grad)) then
+      if (any(shape(grad, kind=c_size_t) /= [ifpm_approx_dim(a), k, n])) then
+        write (message, '("ifpm_apply_many_f: grad has shape (", i0, ", ", i0, ", ", i0, &
+          &"), must be (", i0, ", ", i0, ", ", i0, ")")') size(grad, 1), size(grad, 2), size(grad, 3), &
+          ifpm_approx_dim(a), k, n
+        rc = wrapper_error(message)
+        return
+      end if
+      grad_ptr = c_loc(grad)
+    end if
+    rc = ifpm_approx_apply_many(a, k, f, value_ptr, grad_ptr)
+    if (rc /= IFPM_SUCCESS) call forget_wrapper_error()
+  end subroutine ifpm_apply_many_f
 
   !> Diagnostics of the last init of a: cond(n) condition numbers and flags(n) IFPM_FLAG_* bits,
   !> each optional. rc: IFPM_SUCCESS or the library's code; IFPM_EBADLEN if a size is not n.

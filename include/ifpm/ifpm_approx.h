@@ -114,6 +114,27 @@ IFPM_API int ifpm_approx_init(ifpm_approx *a, const ifpm_particles *p);
  */
 IFPM_API int ifpm_approx_apply(const ifpm_approx *a, const double *f, double *value, double *grad);
 
+/**
+ * @brief Apply the plan to k fields in one pass over the weights (a velocity, several species).
+ *
+ * Fields are particle-major: field c at particle i is f[i*k + c]; a vector field stored as
+ * v[i*dim + d] is applied with k = dim and gives its gradient tensor,
+ * grad[(i*dim + c)*dim + d] = d v_c / d x_d. The results equal, bit for bit, k calls of
+ * ifpm_approx_apply() on the separated fields; the weights are read once for up to 4 fields
+ * (then once per 4).
+ * @param a an initialised approximator
+ * @param k number of fields, >= 1
+ * @param f n*k finite values
+ * @param value output, n*k values, value[i*k + c] (may be NULL)
+ * @param grad output, n*k*dim components, grad[(i*k + c)*dim + d] (may be NULL)
+ * @return IFPM_SUCCESS; IFPM_EINVAL for NULL a or f, k = 0, or n*k*(dim+1) beyond size_t;
+ *         IFPM_ESTATE before init; IFPM_EDOM naming the first NaN/Inf as f[i*k + c] (its flat
+ *         index), or a max |f| that could overflow. Nothing is written on failure.
+ *         Allocates only when a thread's buffer must grow (n*min(k, 4) doubles).
+ *         Complexity O(n m k).
+ */
+IFPM_API int ifpm_approx_apply_many(const ifpm_approx *a, size_t k, const double *f, double *value, double *grad);
+
 /** Per-particle diagnostic flags of the last init (bits, see ifpm_approx_diagnostics()). */
 enum {
   IFPM_FLAG_OK = 0,                    /**< the method's own system was solved as such */

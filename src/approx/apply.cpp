@@ -4,6 +4,11 @@
 // f_j - f_i. The gathered copy lives in a per-thread buffer that grows once and is then
 // reused, so apply allocates nothing after its first call in a thread, and concurrent calls
 // on one const approximator never share it.
+//
+// Several fields (apply_many) are taken in chunks of up to max_chunk fields: one pass over the
+// weights per chunk, each field summed in the same order as a single apply, so that the
+// results equal k separate applies bit for bit.
+#include <algorithm>
 #include <vector>
 
 #include "approx/method.hpp"
@@ -11,58 +16,90 @@
 namespace ifpm {
 namespace {
 
-template <std::size_t DIM, bool DIFFERENCED>
-void apply_block(const StencilBlock &block, const index_t *order, const double *sorted_f,
-                 double *value, double *grad) {
+// Fields summed together in one pass: 4 covers a 3D velocity plus a scalar, and keeps the
+// sums (4 x 4 doubles) in registers.
+constexpr std::size_t max_chunk = 4;
+
+// The calling thread's gathered copy of f, one buffer whatever the chunk size.
+double *gather_buffer(std::size_t size) {
+  thread_local std::vector<double> gathered;
+  if (gathered.size() < size) gathered.resize(size);
+  return gathered.data();
+}
+
+// One pass over a block for FIELDS fields gathered as sorted_f[slot * FIELDS + c]; writes
+// fields [first_field, first_field + FIELDS) of the k-field outputs.
+template <std::size_t DIM, bool DIFFERENCED, std::size_t FIELDS>
+void apply_block(const StencilBlock &block, const index_t *order, const double *sorted_f, std::size_t k,
+                 std::size_t first_field, double *value, double *grad) {
   constexpr std::size_t stride = DIM + 1;
-  for (std::size_t k = 0; k < block.count; ++k) {
-    const std::size_t i = order[block.first_slot + k];  // the caller's index
-    const double reference = DIFFERENCED ? sorted_f[block.first_slot + k] : 0.0;
-    double sum[stride] = {};
-    for (std::size_t e = block.offsets[k]; e < block.offsets[k + 1]; ++e) {
-      const double fj = sorted_f[block.neighbours[e]] - reference;
+  for (std::size_t p = 0; p < block.count; ++p) {
+    const std::size_t slot = block.first_slot + p;
+    const std::size_t i = order[slot];  // the caller's index
+    double reference[FIELDS], sum[FIELDS][stride] = {};
+    for (std::size_t c = 0; c < FIELDS; ++c) reference[c] = DIFFERENCED ? sorted_f[slot * FIELDS + c] : 0.0;
+    for (std::size_t e = block.offsets[p]; e < block.offsets[p + 1]; ++e) {
+      const double *fj = &sorted_f[block.neighbours[e] * FIELDS];
       const double *w = &block.weights[e * stride];
-      for (std::size_t c = 0; c < stride; ++c) sum[c] += w[c] * fj;
+      for (std::size_t c = 0; c < FIELDS; ++c) {
+        const double difference = fj[c] - reference[c];
+        for (std::size_t s = 0; s < stride; ++s) sum[c][s] += w[s] * difference;
+      }
     }
-    if (value) value[i] = reference + sum[0];
-    if (grad)
-      for (std::size_t d = 0; d < DIM; ++d) grad[i * DIM + d] = sum[1 + d];
+    for (std::size_t c = 0; c < FIELDS; ++c) {
+      const std::size_t row = i * k + first_field + c;
+      if (value) value[row] = reference[c] + sum[c][0];
+      if (grad)
+        for (std::size_t d = 0; d < DIM; ++d) grad[row * DIM + d] = sum[c][1 + d];
+    }
+  }
+}
+
+template <std::size_t DIM, bool DIFFERENCED, std::size_t FIELDS>
+void apply_chunk(const ifpm_approx &a, std::size_t k, std::size_t first_field, const double *f, double *value,
+                 double *grad) {
+  const std::vector<StencilBlock> &blocks = a.plan.blocks;
+  const std::vector<index_t> &order = a.plan.order;
+  double *sorted_f = gather_buffer(order.size() * FIELDS);
+#pragma omp parallel num_threads(thread_count(a.settings, blocks.size()))
+  {
+#pragma omp for schedule(static)
+    for (std::size_t s = 0; s < order.size(); ++s)
+      for (std::size_t c = 0; c < FIELDS; ++c) sorted_f[s * FIELDS + c] = f[order[s] * k + first_field + c];
+#pragma omp for schedule(static)
+    for (std::size_t b = 0; b < blocks.size(); ++b)
+      apply_block<DIM, DIFFERENCED, FIELDS>(blocks[b], order.data(), sorted_f, k, first_field, value, grad);
   }
 }
 
 template <std::size_t DIM, bool DIFFERENCED>
-void apply_all(const ifpm_approx &a, const double *f, double *value, double *grad) {
-  const std::vector<StencilBlock> &blocks = a.plan.blocks;
-  const std::vector<index_t> &order = a.plan.order;
-  thread_local std::vector<double> gathered;
-  if (gathered.size() < order.size()) gathered.resize(order.size());
-  double *sorted_f = gathered.data();
-#pragma omp parallel num_threads(thread_count(a.settings, blocks.size()))
-  {
-#pragma omp for schedule(static)
-    for (std::size_t s = 0; s < order.size(); ++s) sorted_f[s] = f[order[s]];
-#pragma omp for schedule(static)
-    for (std::size_t b = 0; b < blocks.size(); ++b)
-      apply_block<DIM, DIFFERENCED>(blocks[b], order.data(), sorted_f, value, grad);
+void apply_fields(const ifpm_approx &a, std::size_t k, const double *f, double *value, double *grad) {
+  for (std::size_t first = 0; first < k; first += max_chunk) {
+    switch (std::min(max_chunk, k - first)) {
+      case 1: apply_chunk<DIM, DIFFERENCED, 1>(a, k, first, f, value, grad); break;
+      case 2: apply_chunk<DIM, DIFFERENCED, 2>(a, k, first, f, value, grad); break;
+      case 3: apply_chunk<DIM, DIFFERENCED, 3>(a, k, first, f, value, grad); break;
+      default: apply_chunk<DIM, DIFFERENCED, 4>(a, k, first, f, value, grad); break;
+    }
   }
 }
 
 template <bool DIFFERENCED>
-void apply_dim(const ifpm_approx &a, const double *f, double *value, double *grad) {
+void apply_dim(const ifpm_approx &a, std::size_t k, const double *f, double *value, double *grad) {
   switch (a.plan.dim) {
-    case 1: apply_all<1, DIFFERENCED>(a, f, value, grad); break;
-    case 2: apply_all<2, DIFFERENCED>(a, f, value, grad); break;
-    default: apply_all<3, DIFFERENCED>(a, f, value, grad); break;
+    case 1: apply_fields<1, DIFFERENCED>(a, k, f, value, grad); break;
+    case 2: apply_fields<2, DIFFERENCED>(a, k, f, value, grad); break;
+    default: apply_fields<3, DIFFERENCED>(a, k, f, value, grad); break;
   }
 }
 
 }  // namespace
 
-void apply_plan(const ifpm_approx &a, const double *f, double *value, double *grad) {
+void apply_plan(const ifpm_approx &a, std::size_t k, const double *f, double *value, double *grad) {
   if (a.type->differenced)
-    apply_dim<true>(a, f, value, grad);
+    apply_dim<true>(a, k, f, value, grad);
   else
-    apply_dim<false>(a, f, value, grad);
+    apply_dim<false>(a, k, f, value, grad);
 }
 
 }  // namespace ifpm

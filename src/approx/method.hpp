@@ -64,8 +64,9 @@ namespace ifpm {
 // status; on failure the approximator's previous plan is left as it was.
 int build_plan(ifpm_approx &a, const ifpm_particles &p);
 
-// Applies a's plan: value (n) and grad (n*dim) may be null. f is checked by the caller.
-void apply_plan(const ifpm_approx &a, const double *f, double *value, double *grad);
+// Applies a's plan to k fields stored particle-major (f[i*k + c]): value (n*k) and grad
+// (n*k*dim) may be null. f is checked by the caller.
+void apply_plan(const ifpm_approx &a, std::size_t k, const double *f, double *value, double *grad);
 
 // Threads to use for a parallel region over `blocks` blocks under these settings.
 int thread_count(const Settings &settings, std::size_t blocks);

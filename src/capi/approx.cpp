@@ -119,20 +119,44 @@ IFPM_API int ifpm_approx_init(ifpm_approx *a, const ifpm_particles *p) {
   });
 }
 
+namespace {
+
+// The checks of every apply: an initialised plan, k * n finite values small enough that no
+// output can overflow (outputs are bounded by max|f| (1 + 2 weight_bound)).
+int check_apply(const char *fn, const ifpm_approx *a, size_t k, const double *f) {
+  IFPM_REQUIRE_NONNULL(fn, a);
+  IFPM_REQUIRE_NONNULL(fn, f);
+  if (!a->initialised) return IFPM_RAISE(IFPM_ESTATE, "%s: apply before ifpm_approx_init", fn);
+  const size_t most = std::numeric_limits<size_t>::max() / (a->plan.dim + 1);
+  if (k > most || a->plan.n > most / k)
+    return IFPM_RAISE(IFPM_EINVAL, "%s: k = %zu fields of %zu particles overflow size_t", fn, k, a->plan.n);
+  if (int rc = ifpm::check_finite(fn, "f", f, a->plan.n * k)) return rc;
+  double largest = 0;
+  for (size_t i = 0; i < a->plan.n * k; ++i) largest = std::max(largest, std::fabs(f[i]));
+  if (largest > std::numeric_limits<double>::max() / (4.0 * (1.0 + a->plan.weight_bound)))
+    return IFPM_RAISE(IFPM_EDOM, "%s: max |f| = %g would overflow with this plan (weights sum to %g)",
+                      fn, largest, a->plan.weight_bound);
+  return IFPM_SUCCESS;
+}
+
+}  // namespace
+
 IFPM_API int ifpm_approx_apply(const ifpm_approx *a, const double *f, double *value, double *grad) {
   static const char *fn = "ifpm_approx_apply";
   return guarded(fn, [&]() -> int {
-    IFPM_REQUIRE_NONNULL(fn, a);
-    IFPM_REQUIRE_NONNULL(fn, f);
-    if (!a->initialised) return IFPM_RAISE(IFPM_ESTATE, "%s: apply before ifpm_approx_init", fn);
-    if (int rc = ifpm::check_finite(fn, "f", f, a->plan.n)) return rc;
-    double largest = 0;
-    for (size_t i = 0; i < a->plan.n; ++i) largest = std::max(largest, std::fabs(f[i]));
-    // Outputs are bounded by largest * (1 + 2 weight_bound); refuse what could overflow.
-    if (largest > std::numeric_limits<double>::max() / (4.0 * (1.0 + a->plan.weight_bound)))
-      return IFPM_RAISE(IFPM_EDOM, "%s: max |f| = %g would overflow with this plan (weights sum to %g)",
-                        fn, largest, a->plan.weight_bound);
-    ifpm::apply_plan(*a, f, value, grad);
+    if (int rc = check_apply(fn, a, 1, f)) return rc;
+    ifpm::apply_plan(*a, 1, f, value, grad);
+    return IFPM_SUCCESS;
+  });
+}
+
+IFPM_API int ifpm_approx_apply_many(const ifpm_approx *a, size_t k, const double *f, double *value,
+                                    double *grad) {
+  static const char *fn = "ifpm_approx_apply_many";
+  return guarded(fn, [&]() -> int {
+    if (k == 0) return IFPM_RAISE(IFPM_EINVAL, "%s: k is 0, at least one field is needed", fn);
+    if (int rc = check_apply(fn, a, k, f)) return rc;
+    ifpm::apply_plan(*a, k, f, value, grad);
     return IFPM_SUCCESS;
   });
 }

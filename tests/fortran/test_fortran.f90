@@ -148,6 +148,7 @@ program test_fortran
   call test_paper_exact("fpm")
   call test_paper_exact("ifpm")
   call test_random_2d_fpm()
+  call test_apply_many_velocity()
   call test_particle_accessors()
   call test_params()
   call test_einval_unknown_kernel()
@@ -366,6 +367,53 @@ contains
     call ifpm_particles_free(p)
     call case_done("random_2d_fpm_linear_field")
   end subroutine test_random_2d_fpm
+
+  ! A 2D velocity v(2, n) = (1 + 2x - 3y, 0.5 - x + 4y) through ifpm_apply_many_f: grad(d, c, i)
+  ! is dv_c/dx_d (FPM is exact for linear fields), each field equals ifpm_apply_f's to the bit,
+  ! and a grad of the wrong shape is refused with nothing written.
+  subroutine test_apply_many_velocity()
+    integer, parameter :: n = 300
+    real(c_double) :: x(2, n), v(2, n), value(2, n), grad(2, 2, n), one_value(n), one_grad(2, n)
+    real(c_double) :: wrong_grad(2, 3, n)
+    real(c_double), parameter :: slopes(2, 2) = reshape([2.0_c_double, -3.0_c_double, &
+      -1.0_c_double, 4.0_c_double], [2, 2])   ! slopes(d, c) = dv_c/dx_d
+    integer(c_int) :: rc
+    integer(c_int64_t) :: seed
+    type(c_ptr) :: p, a
+    integer :: i, c
+
+    seed = 20240602
+    do i = 1, n
+      x(1, i) = next_uniform(seed)
+      x(2, i) = next_uniform(seed)
+    end do
+    v(1, :) = 1 + 2 * x(1, :) - 3 * x(2, :)
+    v(2, :) = 0.5_c_double - x(1, :) + 4 * x(2, :)
+    p = ifpm_particles_from_f(x)
+    call check(ifpm_particles_volumes_uniform(p, 1.0_c_double / n) == IFPM_SUCCESS, "volumes")
+    a = planned("fpm", 2, 2 / sqrt(real(n, c_double)), p)
+    call ifpm_apply_many_f(a, v, value, grad, rc)
+    call check(rc == IFPM_SUCCESS, "ifpm_apply_many_f: " // ifpm_last_error_f())
+    do c = 1, 2
+      call check_near(value(c, :), v(c, :), rounding_2d, "value of field c")
+      call check_near(grad(1, c, :), [(slopes(1, c), i = 1, n)], rounding_2d, "dv_c/dx")
+      call check_near(grad(2, c, :), [(slopes(2, c), i = 1, n)], rounding_2d, "dv_c/dy")
+      call ifpm_apply_f(a, v(c, :), one_value, one_grad, rc)
+      call check(rc == IFPM_SUCCESS, "ifpm_apply_f: " // ifpm_last_error_f())
+      call check_near(one_value, value(c, :), 0.0_c_double, "field c equals a single apply (value)")
+      call check_near(reshape(one_grad, [2 * n]), reshape(grad(:, c, :), [2 * n]), 0.0_c_double, &
+        "field c equals a single apply (grad)")
+    end do
+    wrong_grad = 7
+    call ifpm_apply_many_f(a, v, grad=wrong_grad, rc=rc)
+    call check(rc == IFPM_EBADLEN, "grad of shape (2, 3, n) refused")
+    call check_text(ifpm_last_error_f(), "grad has shape (2, 3, 300)", "the message names the shape")
+    call check_near(reshape(wrong_grad, [6 * n]), [(7.0_c_double, i = 1, 6 * n)], 0.0_c_double, &
+      "nothing written on failure")
+    call ifpm_approx_free(a)
+    call ifpm_particles_free(p)
+    call case_done("apply_many_velocity_gradient")
+  end subroutine test_apply_many_velocity
 
   ! Park and Miller's minimal standard generator: the same points with every compiler.
   function next_uniform(seed) result(u)

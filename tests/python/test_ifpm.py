@@ -188,7 +188,7 @@ class Errors(unittest.TestCase):
         self.assertError(ifpm.EINVAL, ["unknown parameter key 99"], approx.get_param, 99)
         self.assertError(ifpm.EINVAL, ["unknown parameter 'colour'"], approx.get_param, "colour")
         self.assertError(ifpm.EINVAL, ["p has dim 2, must be 1"], ifpm.Particles(np.eye(2)).voronoi1d, 0, 1)
-        self.assertError(ifpm.EINVAL, ["f has shape (10, 1)"], approx.apply, np.ones((10, 1)))
+        self.assertError(ifpm.EINVAL, ["f has shape (10, 1, 1)"], approx.apply, np.ones((10, 1, 1)))
 
     def test_edom(self):
         x = np.zeros((5, 3))
@@ -516,6 +516,45 @@ class MatchesTheHeaders(unittest.TestCase):
         self.assertIsNone(ifpm.lib.ifpm_scene_effect_name(ifpm.SCENE_EFFECT_COUNT))
         self.assertFalse(ifpm.lib.ifpm_scene_load_string(b"[scene]\nno_such_key = 1\n", b"bad.ini"))
         self.assertIn("bad.ini", ifpm.last_error())
+
+
+class ManyFields(unittest.TestCase):
+    """apply() of an (n, k) array: k fields in one pass, as k single applies to the bit."""
+
+    def setUp(self):
+        rng = np.random.default_rng(7)
+        self.x = rng.random((400, 2))
+        particles = ifpm.Particles(self.x)
+        particles.set_uniform_volume(1 / 400)
+        self.approx = ifpm.Approximator("fpm", particles, kernel=ifpm.Kernel("cubic_spline", 2, 0.1))
+
+    def test_velocity_gives_its_gradient_tensor(self):
+        slopes = np.array([[2.0, -3.0], [-1.0, 4.0]])  # slopes[c, d] = dv_c/dx_d
+        v = self.x @ slopes.T + np.array([1.0, 0.5])
+        value, grad = self.approx.apply(v)
+        self.assertEqual(value.shape, (400, 2))
+        self.assertEqual(grad.shape, (400, 2, 2))
+        np.testing.assert_allclose(value, v, rtol=0, atol=EXACT_TOL * 10)
+        np.testing.assert_allclose(grad, np.broadcast_to(slopes, (400, 2, 2)), rtol=0, atol=1e-11)
+        for c in range(2):
+            one_value, one_grad = self.approx.apply(v[:, c])
+            self.assertTrue(np.array_equal(one_value, value[:, c]))
+            self.assertTrue(np.array_equal(one_grad, grad[:, c, :]))
+
+    def test_non_contiguous_columns_and_bad_shapes(self):
+        f = np.asfortranarray(np.column_stack([np.sin(3 * self.x[:, 0]), self.x[:, 1] ** 2, self.x[:, 0]]))
+        value, grad = self.approx.apply(f)
+        self.assertTrue(np.array_equal(value[:, 1], self.approx.apply(f[:, 1].copy())[0]))
+        with self.assertRaises(ifpm.Error) as raised:
+            self.approx.apply(np.zeros((399, 2)))
+        self.assertEqual(raised.exception.code, ifpm.EBADLEN)
+        with self.assertRaises(ifpm.Error) as raised:
+            self.approx.apply(np.zeros((400, 0)))
+        self.assertEqual(raised.exception.code, ifpm.EINVAL)
+        self.assertIn("k is 0", raised.exception.message)
+        with self.assertRaises(ifpm.Error) as raised:
+            self.approx.apply(np.zeros((400, 2, 2)))
+        self.assertEqual(raised.exception.code, ifpm.EINVAL)
 
 
 SCENES_DIR = SOURCE_ROOT / "examples" / "scenes"

@@ -202,6 +202,7 @@ PROTOTYPES = {
     "ifpm_approx_get_param": (_c_int, [approx_p, _c_int, _double_p]),
     "ifpm_approx_init": (_c_int, [approx_p, particles_p]),
     "ifpm_approx_apply": (_c_int, [approx_p, doubles_in, doubles_out, doubles_out]),
+    "ifpm_approx_apply_many": (_c_int, [approx_p, _c_size_t, doubles_in, doubles_out, doubles_out]),
     "ifpm_approx_diagnostics": (_c_int, [approx_p, doubles_out, unsigneds_out]),
     "ifpm_approx_count_flagged": (_c_size_t, [approx_p]),
     "ifpm_approx_size": (_c_size_t, [approx_p]),

@@ -5,7 +5,7 @@ import operator
 
 import numpy as np
 
-from ._handle import Handle, as_vector
+from ._handle import Handle, as_doubles, as_vector
 from ._library import APPROX_TYPE_OBJECTS, lib
 from .constants import (EBADLEN, EINVAL, PARAM_COND_MAX, PARAM_NAMES, PARAM_STENCIL_COND, PARAM_STRICT,
                         PARAM_THREADS)
@@ -75,12 +75,29 @@ class Approximator(Handle):
         self.particles = particles
 
     def apply(self, f):
-        """value (n,) and gradient (n, dim) of the field f, given as n values at the particles."""
+        """value and gradient of the field f at the particles.
+
+        f (n,): one field; returns value (n,) and gradient (n, dim).
+        f (n, k): k fields in one pass (a velocity is (n, dim)); returns value (n, k) and
+        gradient (n, k, dim), grad[i, c, d] = d f_c / d x_d, equal to k single applies."""
         n = self.n
-        field = as_vector(f, n, "Approximator.apply", "f")
-        value = np.empty(n)
-        grad = np.empty((n, self.dim))
-        check(lib.ifpm_approx_apply(self.handle, field, value, grad))
+        where = "Approximator.apply"
+        field = as_doubles(f, where, "f")
+        if field.ndim == 1:
+            field = as_vector(field, n, where, "f")
+            value = np.empty(n)
+            grad = np.empty((n, self.dim))
+            check(lib.ifpm_approx_apply(self.handle, field, value, grad))
+            return value, grad
+        if field.ndim != 2:
+            raise Error(EINVAL, f"{where}: f has shape {field.shape}, must be ({n},) or ({n}, k)")
+        if field.shape[0] != n:
+            raise Error(EBADLEN, f"{where}: f has {field.shape[0]} rows, expected {n}")
+        k = field.shape[1]
+        field = np.ascontiguousarray(field)
+        value = np.empty((n, k))
+        grad = np.empty((n, k, self.dim))
+        check(lib.ifpm_approx_apply_many(self.handle, k, field, value, grad))
         return value, grad
 
     def diagnostics(self):
