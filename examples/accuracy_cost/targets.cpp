@@ -232,6 +232,7 @@ double largest_difference(const Field &a, const Field &b) {
 struct ApplyAlone {
   double reference_seconds = 0;
   std::map<std::string, double> library_seconds;
+  double fpm_three_fields_seconds = 0;  // ifpm_approx_apply_many, k = 3, on the FPM plan
   double agreement = 0;        // hand-written against the library's SPH, relative
   double kernel_mismatch = 0;  // hand-written kernel against ifpm_kernel_eval
   std::size_t entries = 0;     // of the neighbour lists
@@ -244,7 +245,11 @@ ApplyAlone time_apply_alone(const ParticleSetup &set, const std::map<std::string
   Field reference_out{std::vector<double>(set.n), std::vector<double>(set.n * 2)};
   Field sph_out = reference_out, other_out = reference_out;
   std::map<std::string, std::vector<double>> library_samples;
-  std::vector<double> reference_samples;
+  std::vector<double> reference_samples, three_field_samples;
+  // Three fields interleaved particle-major (g, 2g, g + 1), for apply_many against one apply.
+  std::vector<double> three_fields(3 * set.n), three_values(3 * set.n), three_gradients(3 * set.n * 2);
+  for (std::size_t i = 0; i < set.n; ++i)
+    three_fields[3 * i] = g[i], three_fields[3 * i + 1] = 2 * g[i], three_fields[3 * i + 2] = g[i] + 1;
   for (int run = 0; run <= repeats; ++run) {
     const double elapsed =
         seconds([&] { sph_kernel_sum_2d(lists, set.positions, volumes, kernel, g, reference_out); });
@@ -258,11 +263,19 @@ ApplyAlone time_apply_alone(const ParticleSetup &set, const std::map<std::string
       check(status, "ifpm_approx_apply");
       if (run > 0) library_samples[method].push_back(apply_seconds);
     }
+    int status = IFPM_SUCCESS;
+    const double many_seconds = seconds([&] {
+      status = ifpm_approx_apply_many(plans.at("fpm").get(), 3, three_fields.data(), three_values.data(),
+                                      three_gradients.data());
+    });
+    check(status, "ifpm_approx_apply_many");
+    if (run > 0) three_field_samples.push_back(many_seconds);
   }
   ApplyAlone result;
   result.reference_seconds = median(reference_samples);
   for (const std::string &method : all_methods)
     result.library_seconds[method] = median(library_samples[method]);
+  result.fpm_three_fields_seconds = median(three_field_samples);
   result.agreement = largest_difference(reference_out, sph_out);
   result.kernel_mismatch = kernel_mismatch(kernel, set.h);
   result.entries = lists.indices.size();
@@ -409,6 +422,12 @@ int run_targets(const Options &options) {
         {method + " apply (plan reused) vs hand-written SPH kernel sum, n = " + std::to_string(set.n),
          ms(apply_alone.at(method)), ms(alone.reference_seconds), format("%.2f", ratio), "<= 1.3x",
          verdict(ratio <= 1.3)});
+  }
+  {
+    const double ratio = alone.fpm_three_fields_seconds / apply_alone.at("fpm");
+    rows.push_back({"fpm apply_many, k = 3 fields, vs one apply, n = " + std::to_string(set.n),
+                    ms(alone.fpm_three_fields_seconds), ms(apply_alone.at("fpm")), format("%.2f", ratio),
+                    "<= 1.6x", verdict(ratio <= 1.6)});
   }
   {
     std::string text =
