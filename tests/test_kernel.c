@@ -1,5 +1,5 @@
-/* Kernels: names, values, normalisation (integral 1 in 1D, 2D, 3D), gradient against finite
-   differences, compact support. */
+/* Kernels: names, values and gradients against their closed forms from the literature,
+   normalisation (integral 1 in 1D, 2D, 3D), gradient against finite differences, compact support. */
 #include "ifpm_test.h"
 
 static const char *kernel_names[] = {"cubic_spline", "quintic_spline", "wendland_c2", "gaussian"};
@@ -39,6 +39,146 @@ static void test_cubic_spline_values(void **state) {
                                  : q < 2 ? 0.25 * pow(2 - q, 3) : 0.0;
       IFPM_ASSERT_NEAR(w, norms[dim - 1] * shape, 1e-14 * norms[dim - 1]);
     }
+    ifpm_kernel_free(k);
+  }
+}
+
+/* Each kernel against its closed form, written out here from the literature rather than from
+   the library: W(r) = norm_dim * w(q) with q = |r|/h, and dW/dr = norm_dim / h * dw/dq * r/|r|.
+   Points are taken along a direction off the axes (so a gradient with the wrong direction or a
+   swapped component fails) at q on both sides of every break point of the piecewise shapes. */
+typedef struct {
+  const char *name;
+  double support_q;
+  double (*norm)(size_t dim, double h);
+  void (*shape)(size_t dim, double q, double *w, double *dw_dq); /* 0 beyond the support */
+} closed_form;
+
+/* Monaghan (1992) cubic B-spline, the paper's kernel: sigma = 2/3, 10/(7 pi), 1/pi. */
+static double cubic_norm(size_t dim, double h) {
+  return dim == 1 ? 2.0 / (3.0 * h) : dim == 2 ? 10.0 / (7.0 * M_PI * h * h) : 1.0 / (M_PI * h * h * h);
+}
+static void cubic_formula(size_t dim, double q, double *w, double *dw_dq) {
+  (void)dim;
+  *w = q < 1 ? 1 - 1.5 * q * q + 0.75 * q * q * q : q < 2 ? 0.25 * pow(2 - q, 3) : 0.0;
+  *dw_dq = q < 1 ? -3 * q + 2.25 * q * q : q < 2 ? -0.75 * pow(2 - q, 2) : 0.0;
+}
+
+/* Morris (1996) quintic B-spline, (3-q)^5 - 6 (2-q)^5 + 15 (1-q)^5 with each term dropped beyond
+   its knot; sigma = 1/120, 7/(478 pi), 1/(120 pi) (Price 2012, Table 1; Liu & Liu 2003 print
+   3/(359 pi) in 3D, which does not integrate to 1: 0.28% too large). */
+static double quintic_norm(size_t dim, double h) {
+  return dim == 1 ? 1.0 / (120.0 * h) : dim == 2 ? 7.0 / (478.0 * M_PI * h * h) : 1.0 / (120.0 * M_PI * h * h * h);
+}
+static void quintic_formula(size_t dim, double q, double *w, double *dw_dq) {
+  (void)dim;
+  static const double knot[3] = {3, 2, 1}, coefficient[3] = {1, -6, 15};
+  *w = 0;
+  *dw_dq = 0;
+  for (int t = 0; t < 3; ++t)
+    if (q < knot[t]) {
+      *w += coefficient[t] * pow(knot[t] - q, 5);
+      *dw_dq -= 5 * coefficient[t] * pow(knot[t] - q, 4);
+    }
+}
+
+/* Wendland C2 in the notation of Dehnen & Aly (2012), Table 1: support H = 2h, nu = |r|/H;
+   1D (1-nu)^3 (1+3nu) with norm 5/(4H); 2D and 3D (1-nu)^4 (1+4nu) with norms 7/(pi H^2) and
+   21/(2 pi H^3). Derivatives with respect to q = 2 nu. */
+static double wendland_norm(size_t dim, double h) {
+  const double support = 2 * h;
+  return dim == 1 ? 5.0 / (4.0 * support)
+         : dim == 2 ? 7.0 / (M_PI * support * support)
+                    : 21.0 / (2.0 * M_PI * support * support * support);
+}
+static void wendland_formula(size_t dim, double q, double *w, double *dw_dq) {
+  const double nu = q / 2;
+  if (nu >= 1) {
+    *w = *dw_dq = 0;
+  } else if (dim == 1) {
+    *w = pow(1 - nu, 3) * (1 + 3 * nu);
+    *dw_dq = 0.5 * (-3 * pow(1 - nu, 2) * (1 + 3 * nu) + 3 * pow(1 - nu, 3)); /* = -12 nu (1-nu)^2 / 2 */
+  } else {
+    *w = pow(1 - nu, 4) * (1 + 4 * nu);
+    *dw_dq = 0.5 * (-4 * pow(1 - nu, 3) * (1 + 4 * nu) + 4 * pow(1 - nu, 4)); /* = -20 nu (1-nu)^3 / 2 */
+  }
+}
+
+/* Gaussian exp(-q^2) cut at q = 3. ifpm_kernel.h documents it as renormalised over the truncated
+   ball: the untruncated norm 1/(pi^(d/2) h^d) divided by the mass inside q < 3, which is the
+   regularised incomplete gamma P(d/2, 9): erf(3), 1 - e^-9, erf(3) - 6 e^-9 / sqrt(pi). */
+static double gaussian_inner_mass(size_t dim) {
+  return dim == 1 ? erf(3.0) : dim == 2 ? 1.0 - exp(-9.0) : erf(3.0) - 6.0 * exp(-9.0) / sqrt(M_PI);
+}
+static double gaussian_norm(size_t dim, double h) {
+  return 1.0 / (pow(M_PI, 0.5 * (double)dim) * pow(h, (double)dim) * gaussian_inner_mass(dim));
+}
+static void gaussian_formula(size_t dim, double q, double *w, double *dw_dq) {
+  (void)dim;
+  *w = q < 3 ? exp(-q * q) : 0.0;
+  *dw_dq = q < 3 ? -2 * q * exp(-q * q) : 0.0;
+}
+
+static const closed_form closed_forms[4] = {
+    {"cubic_spline", 2.0, cubic_norm, cubic_formula},
+    {"quintic_spline", 3.0, quintic_norm, quintic_formula},
+    {"wendland_c2", 2.0, wendland_norm, wendland_formula},
+    {"gaussian", 3.0, gaussian_norm, gaussian_formula},
+};
+
+static void test_every_kernel_matches_its_closed_form(void **state) {
+  (void)state;
+  /* q on both sides of the knots 1, 2, 3 and at them; unit directions off the axes */
+  const double qs[] = {0.0, 0.2, 0.5, 0.8, 0.999, 1.0, 1.001, 1.4, 1.75, 1.999, 2.0, 2.001, 2.5, 2.999, 3.0, 3.7};
+  const double directions[3][3] = {{-1, 0, 0}, {0.6, -0.8, 0}, {1.0 / 3, -2.0 / 3, 2.0 / 3}};
+  const double hs[2] = {0.37, 2.5};
+  for (int t = 0; t < 4; ++t)
+    for (size_t dim = 1; dim <= 3; ++dim)
+      for (int hh = 0; hh < 2; ++hh) {
+        const closed_form *c = &closed_forms[t];
+        const double h = hs[hh], norm = c->norm(dim, h);
+        ifpm_kernel *k = ifpm_kernel_alloc(ifpm_kernel_type_by_name(c->name), dim, h);
+        assert_non_null(k);
+        IFPM_ASSERT_REL(ifpm_kernel_support(k), c->support_q * h, 1e-15, 0);
+        double peak, dummy;
+        c->shape(dim, 0.0, &peak, &dummy);
+        for (size_t s = 0; s < sizeof qs / sizeof *qs; ++s) {
+          const double q = qs[s];
+          /* The Gaussian jumps by e^-9 at q = 3, where the rounding of |r|/h picks the side
+             (test_compact_support_and_symmetry checks W = 0 at the support itself). */
+          if (q == 3.0 && t == 3) continue;
+          double r[3] = {0, 0, 0}, w, grad[3], shape, dshape;
+          for (size_t d = 0; d < dim; ++d) r[d] = q * h * directions[dim - 1][d];
+          IFPM_ASSERT_OK(ifpm_kernel_eval(k, r, &w, grad));
+          c->shape(dim, q, &shape, &dshape);
+          /* a few eps of W(0) and of the largest slope, the scales the values are made of */
+          const double value_tol = 1e-14 * norm * peak, grad_tol = 1e-13 * norm * peak / h;
+          if (!(fabs(w - norm * shape) <= value_tol))
+            fail_msg("%s %zuD h=%g q=%g: W = %.17g, formula %.17g", c->name, dim, h, q, w, norm * shape);
+          for (size_t d = 0; d < dim; ++d) {
+            const double expected = norm / h * dshape * directions[dim - 1][d];
+            if (!(fabs(grad[d] - expected) <= grad_tol))
+              fail_msg("%s %zuD h=%g q=%g: dW/dr_%zu = %.17g, formula %.17g", c->name, dim, h, q, d,
+                       grad[d], expected);
+          }
+        }
+        ifpm_kernel_free(k);
+      }
+}
+
+/* The Gaussian's documented renormalisation is a choice a regression could undo: its centre
+   value differs from the untruncated 1/(pi^(d/2) h^d) by the lost tail, 2.2e-5 relative in 1D
+   (erfc 3), 1.2e-4 in 2D (e^-9) and 3D -- well above the 1e-14 the closed form is held to. */
+static void test_gaussian_is_renormalised_for_the_truncation(void **state) {
+  (void)state;
+  const double tails[3] = {erfc(3.0), exp(-9.0), erfc(3.0) + 6.0 * exp(-9.0) / sqrt(M_PI)};
+  for (size_t dim = 1; dim <= 3; ++dim) {
+    ifpm_kernel *k = ifpm_kernel_alloc(ifpm_kernel_gaussian, dim, 1.0);
+    double w;
+    IFPM_ASSERT_OK(ifpm_kernel_eval(k, (double[3]){0, 0, 0}, &w, NULL));
+    const double untruncated = 1.0 / pow(M_PI, 0.5 * (double)dim);
+    IFPM_ASSERT_REL(w / untruncated - 1.0, tails[dim - 1] / (1.0 - tails[dim - 1]), 1e-9, 0);
+    assert_true(w / untruncated - 1.0 > 2e-5);
     ifpm_kernel_free(k);
   }
 }
@@ -131,6 +271,8 @@ int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_lookup_and_properties),
       cmocka_unit_test(test_cubic_spline_values),
+      cmocka_unit_test(test_every_kernel_matches_its_closed_form),
+      cmocka_unit_test(test_gaussian_is_renormalised_for_the_truncation),
       cmocka_unit_test(test_normalisation),
       cmocka_unit_test(test_gradient_matches_finite_differences),
       cmocka_unit_test(test_compact_support_and_symmetry),
