@@ -34,6 +34,14 @@
 #define IFPM_ASSERT_REL(a, b, rel, floor_) \
   IFPM_ASSERT_NEAR((a), (b), (rel) * fmax(fabs((double)(b)), (floor_)))
 
+/* A count within a bound, both printed on failure: bounds on how many particles are flagged
+   are stated with the count measured when the bound was set (see the caller's comment). */
+#define IFPM_ASSERT_AT_MOST(count, bound)                                                     \
+  do {                                                                                        \
+    const size_t ifpm_count_ = (count), ifpm_bound_ = (bound);                                \
+    if (!(ifpm_count_ <= ifpm_bound_)) fail_msg("%s = %zu > %zu", #count, ifpm_count_, ifpm_bound_); \
+  } while (0)
+
 #define IFPM_ASSERT_OK(call)                                                            \
   do {                                                                                  \
     int ifpm_rc_ = (call);                                                              \

@@ -1,5 +1,7 @@
 /* Hard cases stay numerically stable. Each case asserts finite output everywhere, the flags it
-   expects, and accuracy on the particles that were not flagged. */
+   expects with bounds on how many particles carry them (set from the counts measured, which
+   the comments quote), and accuracy on every particle, a flagged one held to what its flag
+   promises (see assert_linear). */
 #include "ifpm_test.h"
 
 typedef struct {
@@ -48,22 +50,40 @@ static void free_result(run_result *r) {
   free(r->x); free(r->f); free(r->value); free(r->grad); free(r->cond); free(r->flags);
 }
 
-/* Value (relative) and gradient (absolute, slopes are O(1)) on particles whose flags allow it. */
-static void assert_linear(const run_result *r, unsigned allowed_flags, double value_tol, double grad_tol) {
+/* Value (relative) and gradient (absolute, slopes are O(1)) of the linear field on EVERY
+   particle, each held to what its flags promise:
+   - ISOLATED: f_i itself and gradient 0, exactly;
+   - REDUCED_ORDER: the value (a linear field is affine along the directions the stencil spans,
+     which the fit keeps); its gradient is right only along those directions, which the cases
+     that build such sets check themselves;
+   - anything else (OK, STENCIL_REPAIRED, ILL_CONDITIONED alone): full first order, the value
+     and the whole gradient. */
+static void assert_linear(const run_result *r, double value_tol, double grad_tol) {
   for (size_t i = 0; i < r->n; ++i) {
-    if (r->flags[i] & ~allowed_flags) continue;
+    const double *grad = &r->grad[i * r->dim];
+    if (r->flags[i] & IFPM_FLAG_ISOLATED) {
+      IFPM_ASSERT_NEAR(r->value[i], r->f[i], 0);
+      for (size_t d = 0; d < r->dim; ++d) IFPM_ASSERT_NEAR(grad[d], 0, 0);
+      continue;
+    }
     IFPM_ASSERT_REL(r->value[i], r->f[i], value_tol, 1.0);
-    for (size_t d = 0; d < r->dim; ++d) IFPM_ASSERT_NEAR(r->grad[i * r->dim + d], slope[d], grad_tol);
+    if (r->flags[i] & IFPM_FLAG_REDUCED_ORDER) continue;
+    for (size_t d = 0; d < r->dim; ++d) IFPM_ASSERT_NEAR(grad[d], slope[d], grad_tol);
   }
 }
 
-static void assert_linear_exact(const run_result *r, unsigned allowed_flags, double tol) {
-  assert_linear(r, allowed_flags, tol, 4 * tol);
-}
+static void assert_linear_exact(const run_result *r, double tol) { assert_linear(r, tol, 4 * tol); }
 
 static size_t count_with(const run_result *r, unsigned flag) {
   size_t count = 0;
   for (size_t i = 0; i < r->n; ++i) count += (r->flags[i] & flag) != 0;
+  return count;
+}
+
+/* Particles whose flags are exactly `flags`. */
+static size_t count_equal(const run_result *r, unsigned flags) {
+  size_t count = 0;
+  for (size_t i = 0; i < r->n; ++i) count += r->flags[i] == flags;
   return count;
 }
 
@@ -94,11 +114,14 @@ static void test_coincident_particles(void **state) {
   for (size_t c = 0; c < base / 5; ++c) memcpy(&x[(base + c) * 2], &g[5 * c * 2], 2 * sizeof *x);
   run_result fpm = run_linear("fpm", 2, n, x, 0.12, 0.01, NULL);
   assert_int_equal(count_with(&fpm, ~0u), 0);
-  assert_linear_exact(&fpm, 0, 1e-12);
+  assert_linear_exact(&fpm, 1e-12);
+  /* Repaired: stencils holding both copies of a pair, 50 of 172 measured; nothing else. A repair
+     rule that fired everywhere (172) or a coincident pair left unrepaired (0, or a NaN) fails. */
   run_result ifpm = run_linear("ifpm", 2, n, x, 0, 0, NULL);
-  assert_true(count_with(&ifpm, IFPM_FLAG_STENCIL_REPAIRED) > 0);
-  assert_int_equal(count_with(&ifpm, IFPM_FLAG_REDUCED_ORDER), 0);
-  assert_linear_exact(&ifpm, IFPM_FLAG_STENCIL_REPAIRED, 1e-12);
+  assert_true(count_with(&ifpm, IFPM_FLAG_STENCIL_REPAIRED) >= 28);
+  IFPM_ASSERT_AT_MOST(count_with(&ifpm, IFPM_FLAG_STENCIL_REPAIRED), 60);
+  assert_int_equal(count_equal(&ifpm, IFPM_FLAG_OK) + count_equal(&ifpm, IFPM_FLAG_STENCIL_REPAIRED), n);
+  assert_linear_exact(&ifpm, 1e-12); /* repaired to full order: exact like the rest */
   free_result(&fpm);
   free_result(&ifpm);
   free(g);
@@ -113,7 +136,10 @@ static void test_nearest_three_collinear(void **state) {
   run_result r = run_linear("ifpm", 2, 8, x, 0, 0, NULL);
   assert_true(isinf(r.cond[0]));
   assert_int_equal(r.flags[0], IFPM_FLAG_STENCIL_REPAIRED);
-  assert_linear_exact(&r, IFPM_FLAG_STENCIL_REPAIRED, 1e-12);
+  /* 5 of the 8 measured repaired (the outliers' nearest sets are long thin triangles), none
+     degraded beyond that: every particle, repaired or not, reproduces the linear field. */
+  assert_int_equal(count_equal(&r, IFPM_FLAG_OK) + count_equal(&r, IFPM_FLAG_STENCIL_REPAIRED), 8);
+  assert_linear_exact(&r, 1e-12);
   free_result(&r);
 }
 
@@ -169,7 +195,7 @@ static void test_isolated_particle(void **state) {
   IFPM_ASSERT_NEAR(r.value[99], r.f[99], 0);
   IFPM_ASSERT_NEAR(r.grad[2 * 99], 0, 0);
   assert_int_equal(count_with(&r, ~0u), 1);
-  assert_linear_exact(&r, 0, 1e-12);
+  assert_linear_exact(&r, 1e-12);
   run_result s = run_linear("sph", 2, 100, x, 0.12, 0.01, NULL);
   assert_int_equal(s.flags[99], IFPM_FLAG_ISOLATED);
   free_result(&r);
@@ -196,6 +222,12 @@ static void test_single_neighbour_gives_the_directional_derivative(void **state)
   IFPM_ASSERT_REL(fpm.value[0], fpm.f[0], 1e-12, 1.0);
   IFPM_ASSERT_NEAR(fpm.grad[0], along * unit[0], 1e-9);
   IFPM_ASSERT_NEAR(fpm.grad[1], along * unit[1], 1e-9);
+  /* its partner sees the same pair from the other side; the far three are a proper triangle */
+  assert_int_equal(fpm.flags[1], IFPM_FLAG_ILL_CONDITIONED | IFPM_FLAG_REDUCED_ORDER);
+  IFPM_ASSERT_NEAR(fpm.grad[2], along * unit[0], 1e-9);
+  IFPM_ASSERT_NEAR(fpm.grad[3], along * unit[1], 1e-9);
+  assert_int_equal(count_with(&fpm, ~0u), 2);
+  assert_linear(&fpm, 1e-12, 1e-12);
   free_result(&fpm);
 }
 
@@ -212,15 +244,26 @@ static void test_cluster_beside_a_grid(void **state) {
     x[(base + c) * 2] = 0.5125 + 1e-9 * test_uniform(&seed);
     x[(base + c) * 2 + 1] = 0.5125 + 1e-9 * test_uniform(&seed);
   }
-  /* Inside the cluster f's own rounding, a few eps |f| ~ 1e-15, over offsets of 1e-9 bounds
-     the gradient's accuracy by ~1e-6 per stencil point times the stencil's condition number
-     (<= 100): 1e-3. Grid particles keep full accuracy. */
+  /* FPM: nothing flagged (measured): a cluster particle's support, 2h = 0.12, also holds
+     about 16 grid particles, which keep its moment matrix well conditioned and its gradient
+     error at 3e-13 (measured). */
   run_result fpm = run_linear("fpm", 2, n, x, 0.06, 0.0025, NULL);
-  assert_linear(&fpm, 0, 1e-12, 1e-3);
-  for (size_t i = 0; i < base; ++i) assert_int_equal(fpm.flags[i] & IFPM_FLAG_REDUCED_ORDER, 0);
+  assert_int_equal(count_with(&fpm, ~0u), 0);
+  assert_linear(&fpm, 1e-12, 1e-10);
+  /* IFPM: the cluster's nearest triangles are random, a few of them thin: 52 of its 1000
+     measured repaired, and the three grid particles nearer to the cluster (at 0.5125, 0.5125)
+     than to their grid neighbours (0.05): (0.5, 0.5), (0.55, 0.5), (0.5, 0.55). All repaired to
+     full order. Inside the cluster f's own rounding, a few eps |f| ~ 1e-15, over offsets of
+     1e-9 bounds the gradient's accuracy by ~1e-6 per stencil point times the stencil's
+     condition number (<= 100): 1e-3 (measured 5e-4; 5e-6 on the repaired ones). Grid
+     particles keep full accuracy. */
   run_result ifpm = run_linear("ifpm", 2, n, x, 0, 0, NULL);
-  assert_linear(&ifpm, IFPM_FLAG_STENCIL_REPAIRED, 1e-12, 1e-3);
-  assert_int_equal(count_with(&ifpm, IFPM_FLAG_REDUCED_ORDER), 0);
+  assert_linear(&ifpm, 1e-12, 1e-3);
+  assert_int_equal(count_equal(&ifpm, IFPM_FLAG_OK) + count_equal(&ifpm, IFPM_FLAG_STENCIL_REPAIRED), n);
+  size_t grid_repaired = 0;
+  for (size_t i = 0; i < base; ++i) grid_repaired += ifpm.flags[i] != IFPM_FLAG_OK;
+  assert_int_equal(grid_repaired, 3);
+  IFPM_ASSERT_AT_MOST(count_with(&ifpm, IFPM_FLAG_STENCIL_REPAIRED) - grid_repaired, 80);
   for (size_t i = 0; i < base; ++i) {
     IFPM_ASSERT_REL(ifpm.value[i], ifpm.f[i], 1e-12, 1.0);
     IFPM_ASSERT_NEAR(ifpm.grad[2 * i + 1], slope[1], 1e-9);
@@ -242,46 +285,66 @@ static void test_spacing_ratio_1e6(void **state) {
     x[2 * i] = (double)(i % nx);
     x[2 * i + 1] = 1e-6 * (double)(i / nx);
   }
+  /* Every particle's nearest three lie in its own column (1e-6 apart): all 180 are repaired,
+     all to full order (measured gradient error 1.3e-9: f's rounding over offsets of 1e-6). */
   run_result ifpm = run_linear("ifpm", 2, n, x, 0, 0, NULL);
-  assert_int_equal(count_with(&ifpm, IFPM_FLAG_REDUCED_ORDER), 0);
-  assert_linear_exact(&ifpm, IFPM_FLAG_STENCIL_REPAIRED, 1e-9);
+  assert_int_equal(count_equal(&ifpm, IFPM_FLAG_STENCIL_REPAIRED), n);
+  assert_linear_exact(&ifpm, 1e-9);
+  /* FPM scales its moments by h (1.2) in both directions and still sees a regular set: nothing
+     flagged (measured), gradient error 1.3e-10 measured. */
   run_result fpm = run_linear("fpm", 2, n, x, 1.2, 1e-6, NULL);
-  assert_linear_exact(&fpm, 0, 1e-6);
-  assert_true(count_with(&fpm, ~0u) <= n);
+  assert_int_equal(count_with(&fpm, ~0u), 0);
+  assert_linear(&fpm, 1e-12, 1e-8);
   free_result(&ifpm);
   free_result(&fpm);
   free(x);
 }
 
-/* Shifting every position by 1e8, or scaling by 1e-6, leaves the relative accuracy. */
+/* Shifting every position by 1e8, or scaling by 1e-6, leaves the relative accuracy and the
+   flags: both methods work in offsets scaled by h (FPM) or the stencil's size (IFPM), so an
+   absolute tolerance or an unscaled system anywhere would flag (or break) these sets. */
 static void test_offset_and_scale_invariance(void **state) {
   (void)state;
   const size_t n = 600;
   double *unit = test_random_points(n, 2, 1.0, 8);
-  const double shifts[2] = {1e8, 0}, scales[2] = {1, 1e-6};
-  for (int c = 0; c < 2; ++c) {
+  const double shifts[3] = {0, 1e8, 0}, scales[3] = {1, 1, 1e-6};
+  /* Gradient tolerances: f's rounding, a few eps |f| (|f| ~ 1.5), over offsets of a spacing
+     (0.04 scale) times IFPM's stencil condition (<= 100). At scale 1e-6 that is 1e-8 * 100;
+     measured 3.3e-7 (IFPM) and 3.2e-9 (FPM). At scale 1 it is eps-sized: measured 1.4e-14. */
+  const double grad_tol[3] = {1e-12, 1e-12, 1e-6};
+  unsigned *unit_flags[2] = {NULL, NULL};
+  for (int c = 0; c < 3; ++c) {
     double *x = malloc(n * 2 * sizeof *x);
     for (size_t e = 0; e < 2 * n; ++e) x[e] = shifts[c] + scales[c] * unit[e];
     const double origin[2] = {shifts[c], shifts[c]};
     const double spacing = scales[c] / sqrt((double)n);
     /* gradient of 1.5 + slope.(x - origin) is slope whatever the scale */
-    run_result fpm = run_linear("fpm", 2, n, x, 1.5 * spacing, spacing * spacing, origin);
-    run_result ifpm = run_linear("ifpm", 2, n, x, 0, 0, origin);
-    for (size_t i = 0; i < n; ++i) {
-      if (fpm.flags[i] == IFPM_FLAG_OK) {
-        IFPM_ASSERT_REL(fpm.value[i], fpm.f[i], 1e-10, 1.0);
-        IFPM_ASSERT_NEAR(fpm.grad[2 * i], slope[0], 1e-6);
-      }
-      if (!(ifpm.flags[i] & IFPM_FLAG_REDUCED_ORDER)) {
-        IFPM_ASSERT_REL(ifpm.value[i], ifpm.f[i], 1e-10, 1.0);
-        IFPM_ASSERT_NEAR(ifpm.grad[2 * i + 1], slope[1], 1e-6);
+    run_result runs[2] = {run_linear("fpm", 2, n, x, 1.5 * spacing, spacing * spacing, origin),
+                          run_linear("ifpm", 2, n, x, 0, 0, origin)};
+    /* FPM: nothing flagged (each support holds ~28 particles); IFPM: 28 of 600 thin nearest
+       triangles repaired to full order (measured, the same in all three frames). */
+    assert_int_equal(count_with(&runs[0], ~0u), 0);
+    assert_int_equal(count_equal(&runs[1], IFPM_FLAG_OK) + count_equal(&runs[1], IFPM_FLAG_STENCIL_REPAIRED), n);
+    IFPM_ASSERT_AT_MOST(count_with(&runs[1], IFPM_FLAG_STENCIL_REPAIRED), 40);
+    for (int m = 0; m < 2; ++m) {
+      assert_linear(&runs[m], 1e-12, grad_tol[c]);
+      if (c == 0) {
+        unit_flags[m] = malloc(n * sizeof(unsigned));
+        memcpy(unit_flags[m], runs[m].flags, n * sizeof(unsigned));
+      } else {
+        size_t changed = 0;
+        for (size_t i = 0; i < n; ++i) changed += runs[m].flags[i] != unit_flags[m][i];
+        /* Shifting by 1e8 rounds positions by 1e-8, a relative 4e-7 of the spacing: that could
+           move a condition number across STENCIL_COND for a particle or two, and did for none. */
+        IFPM_ASSERT_AT_MOST(changed, c == 1 ? 2 : 0);
       }
     }
-    assert_true(count_with(&fpm, ~0u) < n / 50);
-    free_result(&fpm);
-    free_result(&ifpm);
+    free_result(&runs[0]);
+    free_result(&runs[1]);
     free(x);
   }
+  free(unit_flags[0]);
+  free(unit_flags[1]);
   free(unit);
 }
 
