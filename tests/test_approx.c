@@ -1,6 +1,8 @@
 /* Approximators: FPM and IFPM reproduce constants and linear fields (value and gradient) in
    1D, 2D and 3D on random and uniform sets; SPH does not; the plan/apply life cycle and the
    parameter interface. */
+#include <stdbool.h>
+
 #include "ifpm_test.h"
 
 typedef enum { LAYOUT_UNIFORM, LAYOUT_RANDOM } layout_t;
@@ -43,10 +45,17 @@ static double linear_field(const double *x, size_t dim) {
   return f;
 }
 
-/* Largest relative error of value and gradient for f = const and f linear over the particles
-   that were not flagged; returns how many were flagged (random 1D sets have gaps wider than
-   the support, where FPM keeps f_i and flags the particle isolated). */
-static size_t reproduction_errors(const char *method, size_t dim, layout_t layout, double *worst) {
+/* What a reproduction run found: the largest relative error of value and gradient for f = const
+   and f linear over every particle (an ISOLATED one is checked here instead, exactly: FPM and
+   IFPM keep f_i with gradient 0 there), and how the particles were flagged. */
+typedef struct {
+  double worst;
+  size_t repaired; /* flags exactly STENCIL_REPAIRED: a full-order stencil, held to the same error */
+  size_t isolated; /* flags exactly ISOLATED | REDUCED_ORDER */
+  size_t other;    /* any other flags */
+} reproduction;
+
+static reproduction reproduction_errors(const char *method, size_t dim, layout_t layout) {
   point_set s = make_set(dim, dim == 1 ? 200 : dim == 2 ? 900 : 1000, layout, 11 + dim);
   double volume = 1.0 / (double)s.n;
   ifpm_particles *p = test_particles(dim, s.n, s.x, volume);
@@ -56,18 +65,30 @@ static size_t reproduction_errors(const char *method, size_t dim, layout_t layou
   double *grad = malloc(s.n * dim * sizeof *grad);
   unsigned *flags = malloc(s.n * sizeof *flags);
   IFPM_ASSERT_OK(ifpm_approx_diagnostics(a, NULL, flags));
-  *worst = 0;
+  /* SPH's isolated particle is f_i W(0) V_i, no promise: it counts in SPH's error like the rest. */
+  const bool corrected = strcmp(method, "sph") != 0;
+  reproduction result = {0, 0, 0, 0};
+  for (size_t i = 0; i < s.n; ++i) {
+    result.repaired += flags[i] == IFPM_FLAG_STENCIL_REPAIRED;
+    result.isolated += flags[i] == (IFPM_FLAG_ISOLATED | IFPM_FLAG_REDUCED_ORDER);
+    result.other += flags[i] != IFPM_FLAG_OK && flags[i] != IFPM_FLAG_STENCIL_REPAIRED &&
+                    flags[i] != (IFPM_FLAG_ISOLATED | IFPM_FLAG_REDUCED_ORDER);
+  }
+  assert_int_equal(result.repaired + result.isolated + result.other, ifpm_approx_count_flagged(a));
   for (int linear = 0; linear < 2; ++linear) {
     for (size_t i = 0; i < s.n; ++i) f[i] = linear ? linear_field(&s.x[i * dim], dim) : 4.0;
     IFPM_ASSERT_OK(ifpm_approx_apply(a, f, value, grad));
     for (size_t i = 0; i < s.n; ++i) {
-      if (flags[i] != IFPM_FLAG_OK && flags[i] != IFPM_FLAG_STENCIL_REPAIRED) continue;
-      *worst = fmax(*worst, fabs(value[i] - f[i]) / fmax(fabs(f[i]), 1.0));
+      if (corrected && (flags[i] & IFPM_FLAG_ISOLATED)) {
+        IFPM_ASSERT_NEAR(value[i], f[i], 0);
+        for (size_t d = 0; d < dim; ++d) IFPM_ASSERT_NEAR(grad[i * dim + d], 0, 0);
+        continue;
+      }
+      result.worst = fmax(result.worst, fabs(value[i] - f[i]) / fmax(fabs(f[i]), 1.0));
       for (size_t d = 0; d < dim; ++d)
-        *worst = fmax(*worst, fabs(grad[i * dim + d] - (linear ? slope[d] : 0.0)) / 3.0);
+        result.worst = fmax(result.worst, fabs(grad[i * dim + d] - (linear ? slope[d] : 0.0)) / 3.0);
     }
   }
-  const size_t flagged = ifpm_approx_count_flagged(a);
   free(f);
   free(value);
   free(grad);
@@ -76,32 +97,42 @@ static size_t reproduction_errors(const char *method, size_t dim, layout_t layou
   ifpm_approx_free(a);
   ifpm_kernel_free(k);
   ifpm_particles_free(p);
-  return flagged;
+  return result;
 }
 
 static void test_fpm_ifpm_reproduce_linear_fields(void **state) {
   (void)state;
   const char *methods[] = {"fpm", "ifpm"};
+  /* Bounds on the flagged particles, [method][dim - 1][uniform, random], with the counts
+     measured when they were set:
+     - FPM isolates only particles of the random 1D set whose gaps on both sides exceed the
+       support 2.4 dx (expected 200 e^-4.8 = 1.6; measured 3); it flags nothing else.
+     - IFPM repairs thin nearest simplices of the random sets (1D 7 of 200, 2D 62 of 900, 3D
+       83 of 1000 measured) and, on the 3D grid, face particles whose four nearest -- five at
+       one distance up to the rounding of k/9 -- lie in the face (58 measured). A repair firing
+       on well-conditioned stencils, or a degenerate one left unrepaired, breaks these. */
+  const size_t max_isolated[2][3][2] = {{{0, 6}, {0, 0}, {0, 0}}, {{0, 0}, {0, 0}, {0, 0}}};
+  const size_t max_repaired[2][3][2] = {{{0, 0}, {0, 0}, {0, 0}}, {{0, 12}, {0, 80}, {75, 110}}};
   for (int m = 0; m < 2; ++m)
     for (size_t dim = 1; dim <= 3; ++dim)
       for (int layout = 0; layout < 2; ++layout) {
-        double worst;
-        const size_t flagged = reproduction_errors(methods[m], dim, (layout_t)layout, &worst);
-        /* FPM: only random 1D gaps wider than the support; IFPM: repaired stencils only. */
-        if (strcmp(methods[m], "fpm") == 0) assert_true(flagged <= (dim == 1 && layout ? 10u : 0u));
-        if (!(worst <= 1e-12))
-          fail_msg("%s %zuD %s: relative error %.3g > 1e-12", methods[m], dim,
-                   layout ? "random" : "uniform", worst);
+        const reproduction r = reproduction_errors(methods[m], dim, (layout_t)layout);
+        const char *layout_name = layout ? "random" : "uniform";
+        if (r.isolated > max_isolated[m][dim - 1][layout] || r.repaired > max_repaired[m][dim - 1][layout] ||
+            r.other != 0)
+          fail_msg("%s %zuD %s: %zu isolated (at most %zu), %zu repaired (at most %zu), %zu flagged otherwise",
+                   methods[m], dim, layout_name, r.isolated, max_isolated[m][dim - 1][layout],
+                   r.repaired, max_repaired[m][dim - 1][layout], r.other);
+        /* every particle but the isolated ones, repaired or not: full first order */
+        if (!(r.worst <= 1e-12))
+          fail_msg("%s %zuD %s: relative error %.3g > 1e-12", methods[m], dim, layout_name, r.worst);
       }
 }
 
 static void test_sph_does_not_reproduce_linear_fields(void **state) {
   (void)state;
-  for (size_t dim = 1; dim <= 3; ++dim) {
-    double worst;
-    reproduction_errors("sph", dim, LAYOUT_RANDOM, &worst);
-    assert_true(worst > 1e-2); /* boundary particles see half a kernel */
-  }
+  for (size_t dim = 1; dim <= 3; ++dim) /* boundary particles see half a kernel */
+    assert_true(reproduction_errors("sph", dim, LAYOUT_RANDOM).worst > 1e-2);
 }
 
 /* IFPM interior particles of a uniform 1D set: central difference, value error dx^2 for x^2. */

@@ -68,7 +68,9 @@ static void cubic_formula(size_t dim, double q, double *w, double *dw_dq) {
    its knot; sigma = 1/120, 7/(478 pi), 1/(120 pi) (Price 2012, Table 1; Liu & Liu 2003 print
    3/(359 pi) in 3D, which does not integrate to 1: 0.28% too large). */
 static double quintic_norm(size_t dim, double h) {
-  return dim == 1 ? 1.0 / (120.0 * h) : dim == 2 ? 7.0 / (478.0 * M_PI * h * h) : 1.0 / (120.0 * M_PI * h * h * h);
+  return dim == 1   ? 1.0 / (120.0 * h)
+         : dim == 2 ? 7.0 / (478.0 * M_PI * h * h)
+                    : 1.0 / (120.0 * M_PI * h * h * h);
 }
 static void quintic_formula(size_t dim, double q, double *w, double *dw_dq) {
   (void)dim;
@@ -87,7 +89,7 @@ static void quintic_formula(size_t dim, double q, double *w, double *dw_dq) {
    21/(2 pi H^3). Derivatives with respect to q = 2 nu. */
 static double wendland_norm(size_t dim, double h) {
   const double support = 2 * h;
-  return dim == 1 ? 5.0 / (4.0 * support)
+  return dim == 1   ? 5.0 / (4.0 * support)
          : dim == 2 ? 7.0 / (M_PI * support * support)
                     : 21.0 / (2.0 * M_PI * support * support * support);
 }
@@ -129,7 +131,8 @@ static const closed_form closed_forms[4] = {
 static void test_every_kernel_matches_its_closed_form(void **state) {
   (void)state;
   /* q on both sides of the knots 1, 2, 3 and at them; unit directions off the axes */
-  const double qs[] = {0.0, 0.2, 0.5, 0.8, 0.999, 1.0, 1.001, 1.4, 1.75, 1.999, 2.0, 2.001, 2.5, 2.999, 3.0, 3.7};
+  const double qs[] = {0.0,  0.2,   0.5, 0.8,   0.999, 1.0,   1.001, 1.4,
+                       1.75, 1.999, 2.0, 2.001, 2.5,   2.999, 3.0,   3.7};
   const double directions[3][3] = {{-1, 0, 0}, {0.6, -0.8, 0}, {1.0 / 3, -2.0 / 3, 2.0 / 3}};
   const double hs[2] = {0.37, 2.5};
   for (int t = 0; t < 4; ++t)

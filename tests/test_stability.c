@@ -324,7 +324,8 @@ static void test_offset_and_scale_invariance(void **state) {
     /* FPM: nothing flagged (each support holds ~28 particles); IFPM: 28 of 600 thin nearest
        triangles repaired to full order (measured, the same in all three frames). */
     assert_int_equal(count_with(&runs[0], ~0u), 0);
-    assert_int_equal(count_equal(&runs[1], IFPM_FLAG_OK) + count_equal(&runs[1], IFPM_FLAG_STENCIL_REPAIRED), n);
+    assert_int_equal(count_equal(&runs[1], IFPM_FLAG_OK) + count_equal(&runs[1], IFPM_FLAG_STENCIL_REPAIRED),
+                     n);
     IFPM_ASSERT_AT_MOST(count_with(&runs[1], IFPM_FLAG_STENCIL_REPAIRED), 40);
     for (int m = 0; m < 2; ++m) {
       assert_linear(&runs[m], 1e-12, grad_tol[c]);
