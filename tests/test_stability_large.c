@@ -1,6 +1,7 @@
 /* 10^6 random 2D points with h = 1.2 dx: some particles have too few neighbours in their
    support for FPM's moment matrix, and some IFPM stencils are nearly collinear. Every output
-   is finite, the special cases are flagged, and the rest reproduce linear fields. */
+   is finite, the special cases are flagged (counts bounded by what was measured), and every
+   particle reproduces the linear field as far as its flags promise. */
 #include "ifpm_test.h"
 
 static void test_million_random_points(void **state) {
@@ -18,25 +19,43 @@ static void test_million_random_points(void **state) {
     ifpm_approx *a = test_approx(methods[m], k, p);
     IFPM_ASSERT_OK(ifpm_approx_apply(a, f, value, grad));
     IFPM_ASSERT_OK(ifpm_approx_diagnostics(a, cond, flags));
-    size_t reduced = 0, flagged = 0;
+    size_t reduced = 0, flagged = 0, repaired = 0;
     for (size_t i = 0; i < n; ++i) {
       assert_true(isfinite(value[i]) && isfinite(grad[2 * i]) && isfinite(grad[2 * i + 1]));
       flagged += flags[i] != IFPM_FLAG_OK;
+      repaired += flags[i] == IFPM_FLAG_STENCIL_REPAIRED;
+      if (flags[i] & IFPM_FLAG_ISOLATED) { /* f_i and gradient 0 */
+        ++reduced;
+        IFPM_ASSERT_NEAR(value[i], f[i], 0);
+        IFPM_ASSERT_NEAR(grad[2 * i], 0, 0);
+        IFPM_ASSERT_NEAR(grad[2 * i + 1], 0, 0);
+        continue;
+      }
+      IFPM_ASSERT_REL(value[i], f[i], 1e-12, 1.0); /* every other particle keeps the value */
       if (flags[i] & IFPM_FLAG_REDUCED_ORDER) {
         ++reduced;
         continue;
       }
-      IFPM_ASSERT_REL(value[i], f[i], 1e-12, 1.0);
       IFPM_ASSERT_NEAR(grad[2 * i], 2.0, 1e-9);
       IFPM_ASSERT_NEAR(grad[2 * i + 1], -3.0, 1e-9);
     }
     assert_int_equal(flagged, ifpm_approx_count_flagged(a));
     printf("%s: %zu flagged, %zu reduced order\n", methods[m], flagged, reduced);
-    /* IFPM repairs a few percent of the stencils (nearly collinear nearest three). FPM's
-       support (2h = 2.4 dx) holds ~18 neighbours on average, so a singular moment matrix
-       (<= 1 neighbour, probability ~19 e^-18) is rare: test_stability.c builds that case. */
-    if (m == 1) assert_true(flagged > n / 100);
-    assert_true(reduced < n / 1000);
+    /* FPM's support (2h = 2.4 dx) holds pi 2.4^2 = 18.1 neighbours on average, so a singular
+       moment matrix (<= 1 neighbour, probability 19.1 e^-18.1 = 2.6e-7) is expected for 0.3
+       of the 10^6 particles: measured 0 flagged. At most 5 allows for a few nearly collinear
+       pairs above COND_MAX; an FPM that flagged systems it can solve breaks it (test_stability.c
+       builds the singular cases). */
+    if (m == 0) IFPM_ASSERT_AT_MOST(flagged, 5);
+    /* IFPM repairs the nearly collinear nearest three: 51361 (5.1%) measured, every one of them
+       to full order (a random 2D set always has a spanning set nearby). */
+    if (m == 1) {
+      assert_true(flagged > n / 100);
+      IFPM_ASSERT_AT_MOST(flagged, 60000);
+      assert_int_equal(repaired, flagged);
+      assert_int_equal(reduced, 0);
+    }
+    IFPM_ASSERT_AT_MOST(reduced, 5);
     ifpm_approx_free(a);
   }
   ifpm_kernel_free(k);
