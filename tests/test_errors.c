@@ -4,6 +4,27 @@
 
 #define SENTINEL 12345.0
 
+/* Output arrays are filled with SENTINEL before a call that must fail, and compared byte for
+   byte after it: "nothing is written on failure" covers every output, not only the first. */
+static void fill_sentinel(double *out, size_t count) {
+  for (size_t e = 0; e < count; ++e) out[e] = SENTINEL;
+}
+
+static void assert_untouched_(const double *out, size_t count, const char *name) {
+  const double sentinel = SENTINEL;
+  for (size_t e = 0; e < count; ++e)
+    if (memcmp(&out[e], &sentinel, sizeof sentinel) != 0)
+      fail_msg("%s[%zu] = %.17g was written by a failing call", name, e, out[e]);
+}
+#define assert_untouched(out, count) assert_untouched_((out), (count), #out)
+
+/* The same for the flags output (unsigned). */
+#define FLAG_SENTINEL 0xA5A5A5A5u
+static void assert_flags_untouched(const unsigned *flags, size_t count) {
+  for (size_t e = 0; e < count; ++e)
+    if (flags[e] != FLAG_SENTINEL) fail_msg("flags[%zu] = 0x%x was written by a failing call", e, flags[e]);
+}
+
 static void assert_message_contains(const char *needle) {
   if (strstr(ifpm_last_error(), needle) == NULL)
     fail_msg("last error \"%s\" does not contain \"%s\"", ifpm_last_error(), needle);
@@ -112,12 +133,15 @@ static void test_kernel_errors(void **state) {
   double w = SENTINEL, grad[2] = {SENTINEL, SENTINEL};
   assert_int_equal(ifpm_kernel_eval(k, (double[]){0.1, NAN}, &w, grad), IFPM_EDOM);
   assert_message_contains("r[1] is NaN");
-  IFPM_ASSERT_NEAR(w, SENTINEL, 0);
-  IFPM_ASSERT_NEAR(grad[0], SENTINEL, 0);
+  assert_int_equal(ifpm_kernel_eval(k, (double[]){INFINITY, 0.1}, &w, grad), IFPM_EDOM);
+  assert_message_contains("r[0] is Inf");
   assert_int_equal(ifpm_kernel_eval(NULL, (double[]){0, 0}, &w, grad), IFPM_EINVAL);
   assert_int_equal(ifpm_kernel_eval(k, NULL, &w, grad), IFPM_EINVAL);
+  assert_untouched(&w, 1);
+  assert_untouched(grad, 2);
   assert_int_equal(ifpm_kernel_eval(k, (double[]){0, 0}, NULL, grad), IFPM_EINVAL);
   assert_message_contains("w is NULL");
+  assert_untouched(grad, 2);
   assert_null(ifpm_kernel_name(NULL));
   IFPM_ASSERT_NEAR(ifpm_kernel_h(NULL), 0, 0);
   ifpm_kernel_free(k);
@@ -160,7 +184,8 @@ static void test_param_errors(void **state) {
   assert_message_contains("unknown parameter key 99");
   double value = SENTINEL;
   assert_int_equal(ifpm_approx_get_param(a, (ifpm_param)0, &value), IFPM_EINVAL);
-  IFPM_ASSERT_NEAR(value, SENTINEL, 0);
+  assert_int_equal(ifpm_approx_get_param(NULL, IFPM_PARAM_ORDER, &value), IFPM_EINVAL);
+  assert_untouched(&value, 1);
   assert_int_equal(ifpm_approx_get_param(a, IFPM_PARAM_ORDER, NULL), IFPM_EINVAL);
   assert_int_equal(ifpm_approx_set_param(NULL, IFPM_PARAM_ORDER, 1), IFPM_EINVAL);
   IFPM_ASSERT_OK(ifpm_approx_get_param(a, IFPM_PARAM_COND_MAX, &value));
@@ -176,37 +201,114 @@ static void test_init_and_apply_errors(void **state) {
   ifpm_approx *a = ifpm_approx_alloc(ifpm_approx_ifpm, 2, NULL);
   double f[8] = {1, 2, 3, 4, 5, 6, 7, 8}, value[8], grad[16], cond[8];
   unsigned flags[8];
-  for (int i = 0; i < 8; ++i) value[i] = SENTINEL;
+  fill_sentinel(value, 8);
+  fill_sentinel(grad, 16);
+  fill_sentinel(cond, 8);
+  for (int i = 0; i < 8; ++i) flags[i] = FLAG_SENTINEL;
   /* apply and diagnostics before init */
   assert_int_equal(ifpm_approx_apply(a, f, value, grad), IFPM_ESTATE);
   assert_message_contains("before ifpm_approx_init");
+  assert_int_equal(ifpm_approx_apply(a, f, NULL, grad), IFPM_ESTATE);
   assert_int_equal(ifpm_approx_diagnostics(a, cond, flags), IFPM_ESTATE);
+  assert_message_contains("diagnostics before ifpm_approx_init");
   /* dimension mismatch */
   assert_int_equal(ifpm_approx_init(a, p1), IFPM_EBADLEN);
   assert_message_contains("particles have dim 1, approximator 2");
   assert_int_equal(ifpm_approx_init(NULL, p2), IFPM_EINVAL);
   assert_int_equal(ifpm_approx_init(a, NULL), IFPM_EINVAL);
   assert_int_equal(ifpm_approx_apply(a, f, value, grad), IFPM_ESTATE); /* still not initialised */
+  assert_int_equal(ifpm_approx_diagnostics(a, cond, flags), IFPM_ESTATE);
   IFPM_ASSERT_OK(ifpm_approx_init(a, p2));
-  /* NaN / Inf in the field */
+  /* NaN / Inf in the field, the last entry included */
   f[2] = NAN;
   assert_int_equal(ifpm_approx_apply(a, f, value, grad), IFPM_EDOM);
   assert_string_equal(ifpm_last_error(), "ifpm_approx_apply: f[2] is NaN");
   f[2] = INFINITY;
   assert_int_equal(ifpm_approx_apply(a, f, value, grad), IFPM_EDOM);
   assert_message_contains("f[2] is Inf");
-  for (int i = 0; i < 8; ++i) IFPM_ASSERT_NEAR(value[i], SENTINEL, 0);
+  f[2] = 3;
+  f[3] = -INFINITY;
+  assert_int_equal(ifpm_approx_apply(a, f, NULL, grad), IFPM_EDOM);
+  assert_message_contains("f[3] is Inf");
+  f[3] = 4;
   assert_int_equal(ifpm_approx_apply(a, NULL, value, grad), IFPM_EINVAL);
   assert_int_equal(ifpm_approx_apply(NULL, f, value, grad), IFPM_EINVAL);
   assert_int_equal(ifpm_approx_diagnostics(NULL, cond, flags), IFPM_EINVAL);
+  assert_untouched(value, 8);
+  assert_untouched(grad, 16);
+  assert_untouched(cond, 8);
+  assert_flags_untouched(flags, 8);
   /* a failed init keeps the previous plan */
   assert_int_equal(ifpm_approx_init(a, p1), IFPM_EBADLEN);
-  f[2] = 3;
   IFPM_ASSERT_OK(ifpm_approx_apply(a, f, value, grad));
   assert_int_equal(ifpm_approx_size(a), 4);
+  IFPM_ASSERT_NEAR(value[3], 4.0, 1e-14);
   ifpm_approx_free(a);
   ifpm_particles_free(p1);
   ifpm_particles_free(p2);
+}
+
+/* apply refuses a field whose max |f| could overflow an output (outputs are bounded by
+   max|f| (1 + 2 sum|w|)), whatever its sign, and writes nothing; a field of 1e300 on the same
+   plan is accepted with finite outputs. Without the check, f = +-DBL_MAX gives differences
+   f_j - f_i of Inf in IFPM's differenced sums. */
+static void test_apply_refuses_a_field_that_could_overflow(void **state) {
+  (void)state;
+  const double x[8] = {0, 0, 1, 0, 0, 1, 1, 1};
+  ifpm_particles *p = test_particles(2, 4, x, 0);
+  ifpm_approx *a = ifpm_approx_alloc(ifpm_approx_ifpm, 2, NULL);
+  IFPM_ASSERT_OK(ifpm_approx_init(a, p));
+  double value[4], grad[8];
+  const double huge[3][4] = {{DBL_MAX, -DBL_MAX, 1, 2}, {1, 2, 3, -DBL_MAX / 2}, {DBL_MAX / 4, 0, 0, 0}};
+  for (int c = 0; c < 3; ++c) {
+    fill_sentinel(value, 4);
+    fill_sentinel(grad, 8);
+    assert_int_equal(ifpm_approx_apply(a, huge[c], value, grad), IFPM_EDOM);
+    assert_message_contains("ifpm_approx_apply: max |f| = ");
+    assert_message_contains("would overflow");
+    assert_untouched(value, 4);
+    assert_untouched(grad, 8);
+  }
+  const double large[4] = {1e300, -1e300, 1e300, -1e300};
+  IFPM_ASSERT_OK(ifpm_approx_apply(a, large, value, grad));
+  for (int i = 0; i < 4; ++i) {
+    IFPM_ASSERT_REL(value[i], large[i], 1e-14, 0); /* the affine fit through three corners */
+    assert_true(isfinite(grad[2 * i]) && isfinite(grad[2 * i + 1]));
+  }
+  ifpm_approx_free(a);
+  ifpm_particles_free(p);
+}
+
+/* SPH's weights are W V_j: with h = 1e-3 in 1D (W(0) = 667) and a volume of 1e306 they overflow.
+   init refuses, naming the particle whose stencil overflowed (the others are far apart, each
+   alone in its support), and keeps the previous plan. */
+static void test_init_refuses_overflowing_weights(void **state) {
+  (void)state;
+  ifpm_particles *p = test_particles(1, 3, (double[]){0.0, 10.0, 20.0}, 0);
+  ifpm_kernel *k = ifpm_kernel_alloc(ifpm_kernel_cubic_spline, 1, 1e-3);
+  ifpm_approx *a = ifpm_approx_alloc(ifpm_approx_sph, 1, k);
+  IFPM_ASSERT_OK(ifpm_approx_init(a, p));
+  IFPM_ASSERT_OK(ifpm_particles_set_volumes(p, (double[]){1.0, 1.0, 1e306}));
+  assert_int_equal(ifpm_approx_init(a, p), IFPM_EDOM);
+  assert_message_contains("ifpm_approx_init: the weights of particle 2 overflow");
+  /* the previous plan (volumes 1) is intact: value_i = f_i W(0) */
+  double f[3] = {1, 2, 3}, value[3], grad[3];
+  IFPM_ASSERT_OK(ifpm_approx_apply(a, f, value, grad));
+  assert_int_equal(ifpm_approx_size(a), 3);
+  IFPM_ASSERT_REL(value[2], 3.0 * 2.0 / 3.0 / 1e-3, 1e-15, 0);
+  /* a volume that keeps W(0) V below DBL_MAX is accepted, and apply still refuses a field that
+     would overflow its outputs */
+  IFPM_ASSERT_OK(ifpm_particles_set_volumes(p, (double[]){1.0, 1.0, 1e305}));
+  IFPM_ASSERT_OK(ifpm_approx_init(a, p));
+  fill_sentinel(value, 3);
+  fill_sentinel(grad, 3);
+  assert_int_equal(ifpm_approx_apply(a, f, value, grad), IFPM_EDOM);
+  assert_message_contains("would overflow");
+  assert_untouched(value, 3);
+  assert_untouched(grad, 3);
+  ifpm_approx_free(a);
+  ifpm_kernel_free(k);
+  ifpm_particles_free(p);
 }
 
 /* Positions whose span squares to Inf cannot be searched: refused, not NaN. */
@@ -274,6 +376,8 @@ int main(void) {
       cmocka_unit_test(test_param_errors),
       cmocka_unit_test(test_init_and_apply_errors),
       cmocka_unit_test(test_init_refuses_unsquarable_span),
+      cmocka_unit_test(test_apply_refuses_a_field_that_could_overflow),
+      cmocka_unit_test(test_init_refuses_overflowing_weights),
       cmocka_unit_test(test_strict_mode_singular),
       cmocka_unit_test(test_error_handler),
   };
