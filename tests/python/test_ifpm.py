@@ -1,4 +1,5 @@
-"""Tests of the Python package ifpm against the paper's tables and the C library itself.
+"""Tests of the Python package ifpm against the paper's tables, the methods recomputed in numpy,
+and the C library itself (reference.c, which checks the binding).
 
 Run by meson (suite 'python'), which sets IFPM_LIBRARY, PYTHONPATH, IFPM_REFERENCE (the C
 reference program) and IFPM_EXPECTED_VERSION. Besides unittest's summary, each case prints a
@@ -144,6 +145,143 @@ def run_reference(program, x, volumes, f, h):
         rows = [[float(word) for word in line.split()] for line in lines[start + 1 : start + 1 + n]]
         results[lines[start]] = np.array(rows)
     return results
+
+
+# The cubic spline's norms per dimension (PAPER.md), and what a float64 rounding is worth.
+CUBIC_NORM = {1: 2.0 / 3.0, 2: 10.0 / (7.0 * math.pi), 3: 1.0 / math.pi}
+EPS = np.finfo(float).eps
+
+
+def cubic_spline(r, h):
+    """W(r) and dW/dr of Monaghan's cubic spline, for an array of offsets r (..., dim), from the
+    formula (independently of the library): W = a w(q), dW/dr = a/h dw/dq r/|r|, 0 at r = 0."""
+    dim = r.shape[-1]
+    dist = np.linalg.norm(r, axis=-1)
+    q = dist / h
+    w = np.where(q < 1, 1 - 1.5 * q**2 + 0.75 * q**3, np.where(q < 2, 0.25 * (2 - q) ** 3, 0.0))
+    dw_dq = np.where(q < 1, -3 * q + 2.25 * q**2, np.where(q < 2, -0.75 * (2 - q) ** 2, 0.0))
+    a = CUBIC_NORM[dim] / h**dim
+    safe = np.where(dist > 0, dist, 1.0)[..., None]
+    unit = np.where(dist[..., None] > 0, r / safe, 0.0)
+    return a * w, (a / h * dw_dq)[..., None] * unit
+
+
+def nearest_others(x, i):
+    """Indices of all particles but i, nearest to x_i first, ties in distance to the lower index."""
+    d2 = ((x - x[i]) ** 2).sum(axis=1)
+    d2[i] = np.inf
+    return np.lexsort((np.arange(len(x)), d2))[:-1]
+
+
+def random_set(dim, n, seed):
+    """n random particles in the unit box with volumes around 1/n, a smooth nonlinear field on
+    them, and h = 1.3 mean spacings."""
+    rng = np.random.default_rng(seed)
+    x = rng.random((n, dim))
+    volumes = (0.5 + rng.random(n)) / n
+    f = np.sin(3 * x[:, 0]) + np.cos(2 * x.sum(axis=1)) + x[:, 0] * x[:, -1]
+    return x, volumes, f, 1.3 * n ** (-1.0 / dim)
+
+
+class AgainstNumpy(unittest.TestCase):
+    """The three methods recomputed here in numpy from their definitions (PAPER.md): SPH sums of
+    the cubic spline, FPM's moment system solved by numpy.linalg.solve, IFPM's affine fit through
+    the dim+1 nearest others (and the documented least-squares repair over the 4(dim+1), at least
+    12, nearest). Tolerances: 20 roundings of SPH's sums, 100 roundings of f (over h for a
+    gradient) for the solves; the differences measured are 1/5 to 1/50 of them. A library that changed a method's definition (a basis, the stencil, the tie rule, a sign)
+    fails here even if it still agrees with reference.c, which calls the same library."""
+
+    SETS = ((1, 40, 3), (2, 150, 4), (3, 300, 5))  # dim, n, seed
+
+    def library(self, method, x, volumes, f, h):
+        particles = ifpm.Particles(x, volumes=volumes)
+        kernel = ifpm.Kernel("cubic_spline", x.shape[1], h)
+        with ifpm.Approximator(method, particles, kernel=kernel) as approx:
+            value, grad = approx.apply(f)
+            cond, flags = approx.diagnostics()
+        return value, grad, flags
+
+    def test_sph_is_the_kernel_sum(self):
+        for dim, n, seed in self.SETS:
+            with self.subTest(dim=dim):
+                x, volumes, f, h = random_set(dim, n, seed)
+                w, grad_w = cubic_spline(x[:, None, :] - x[None, :, :], h)  # W(x_i - x_j)
+                terms = w * volumes * f
+                grad_terms = grad_w * (volumes * f)[None, :, None]
+                value, grad, flags = self.library("sph", x, volumes, f, h)
+                # 20 roundings of the sum of |terms|, per particle (measured <= 4 eps)
+                np.testing.assert_allclose(value, terms.sum(axis=1), rtol=0,
+                                           atol=20 * EPS * np.abs(terms).sum(axis=1).max())
+                np.testing.assert_allclose(grad, grad_terms.sum(axis=1), rtol=0,
+                                           atol=20 * EPS * np.abs(grad_terms).sum(axis=1).max())
+                np.testing.assert_array_equal(flags, ifpm.FLAG_OK)
+
+    def test_fpm_solves_its_moment_system(self):
+        for dim, n, seed in self.SETS:
+            with self.subTest(dim=dim):
+                x, volumes, f, h = random_set(dim, n, seed)
+                value, grad, flags = self.library("fpm", x, volumes, f, h)
+                # 1.3 spacings give every particle a well-conditioned system: nothing flagged.
+                np.testing.assert_array_equal(flags, ifpm.FLAG_OK)
+                for i in range(n):
+                    offsets = x - x[i]
+                    w, grad_w = cubic_spline(offsets, h)  # phi_1 = W, phi_(1+d) = dW/dx_d at x_j - x_i
+                    phi = np.column_stack([w, grad_w]) * volumes[:, None]
+                    moments = phi.T @ np.column_stack([np.ones(n), offsets])  # A_kl = sum_j phi_k P_l V_j
+                    c = np.linalg.solve(moments, phi.T @ f)  # c = [f_i, grad f_i]
+                    # 100 roundings of f for the value, and over a spacing for the gradient
+                    # (measured 6 eps and 4e-14 = 0.02 of this)
+                    self.assertLessEqual(abs(value[i] - c[0]), 100 * EPS * np.abs(f).max(), f"particle {i}")
+                    np.testing.assert_allclose(grad[i], c[1:], rtol=0,
+                                               atol=100 * EPS * np.abs(f).max() / h, err_msg=f"particle {i}")
+
+    def test_ifpm_is_the_fit_through_the_nearest(self):
+        # Repaired (cond > 100: thin simplices) particles measured: 1 of 40 in 1D, 4 of 150 in
+        # 2D, 24 of 300 in 3D; nothing else is flagged.
+        max_repaired = {1: 3, 2: 10, 3: 35}
+        for dim, n, seed in self.SETS:
+            with self.subTest(dim=dim):
+                x, volumes, f, h = random_set(dim, n, seed)
+                value, grad, flags = self.library("ifpm", x, volumes, f, h)
+                self.assertTrue(set(flags.tolist()) <= {ifpm.FLAG_OK, ifpm.FLAG_STENCIL_REPAIRED})
+                self.assertLessEqual(np.count_nonzero(flags), max_repaired[dim])
+                for i in range(n):
+                    nearest = nearest_others(x, i)
+                    # eq. (11): [1, x_j - x_i] c = f_j over the dim+1 nearest others; repaired:
+                    # least squares over the 4(dim+1), at least 12, nearest (ifpm.cpp).
+                    count = dim + 1 if flags[i] == ifpm.FLAG_OK else max(4 * (dim + 1), 12)
+                    stencil = nearest[:count]
+                    system = np.column_stack([np.ones(count), x[stencil] - x[i]])
+                    if count == dim + 1:
+                        c = np.linalg.solve(system, f[stencil])
+                    else:
+                        c = np.linalg.lstsq(system, f[stencil], rcond=None)[0]
+                    # as for FPM; measured 14 eps (value) and 2e-14 (gradient)
+                    self.assertLessEqual(abs(value[i] - c[0]), 100 * EPS * np.abs(f).max(), f"particle {i}")
+                    np.testing.assert_allclose(grad[i], c[1:], rtol=0,
+                                               atol=100 * EPS * np.abs(f).max() / h, err_msg=f"particle {i}")
+
+    def test_paper_tables_1_and_2(self):
+        # The SPH columns recomputed in numpy give the printed digits; the library agrees with
+        # numpy to rounding, and FPM and IFPM (2 nearest others, solved here) are exact.
+        x = PAPER_X
+        volumes = np.concatenate([[(x[0] + x[1]) / 2], (x[2:] - x[:-2]) / 2, [10 - (x[-2] + x[-1]) / 2]])
+        w, _ = cubic_spline(x[:, None, None] - x[None, :, None], 1.0)
+        for f, table in ((np.ones(10), TABLE1_SPH), (x, TABLE2_SPH)):
+            sph = (w * volumes * f).sum(axis=1)
+            np.testing.assert_array_equal(np.round(sph, 4), table)
+            value, _, _ = self.library("sph", x[:, None], volumes, f, 1.0)
+            np.testing.assert_allclose(value, sph, rtol=0, atol=20 * EPS * 10)
+            value, grad, _ = self.library("ifpm", x[:, None], volumes, f, 1.0)
+            for i in range(10):
+                stencil = nearest_others(x[:, None], i)[:2]
+                c = np.linalg.solve(np.column_stack([np.ones(2), x[stencil] - x[i]]), f[stencil])
+                self.assertLessEqual(abs(value[i] - c[0]), 100 * EPS * 10)
+                self.assertLessEqual(abs(grad[i, 0] - c[1]), 100 * EPS * 10)
+            # Table 1/2's FPM and IFPM columns: errors of rounding size (PAPER.md: <= ~2e-15)
+            for method in ("fpm", "ifpm"):
+                value, _, _ = self.library(method, x[:, None], volumes, f, 1.0)
+                np.testing.assert_allclose(value, f, rtol=0, atol=10 * EPS * 10)
 
 
 class Errors(unittest.TestCase):
