@@ -98,7 +98,8 @@ class PaperTables(unittest.TestCase):
 
 
 class AgainstCReference(unittest.TestCase):
-    """A seeded random 2D set through Python and through the C program reference.c."""
+    """A seeded random 2D set through Python and through the C program reference.c: a binding
+    test (same arrays in, same numbers out); AgainstNumpy checks the numbers themselves."""
 
     def test_random_2d_set_matches_c(self):
         reference = os.environ.get("IFPM_REFERENCE")
