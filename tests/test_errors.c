@@ -22,7 +22,8 @@ static void assert_untouched_(const double *out, size_t count, const char *name)
 #define FLAG_SENTINEL 0xA5A5A5A5u
 static void assert_flags_untouched(const unsigned *flags, size_t count) {
   for (size_t e = 0; e < count; ++e)
-    if (flags[e] != FLAG_SENTINEL) fail_msg("flags[%zu] = 0x%x was written by a failing call", e, flags[e]);
+    if (flags[e] != FLAG_SENTINEL)
+      fail_msg("flags[%zu] = 0x%x was written by a failing call", e, flags[e]);
 }
 
 static void assert_message_contains(const char *needle) {
