@@ -1,7 +1,8 @@
 /* libFuzzer harness: builds particle sets, kernels, parameters and fields from the input bytes
    (NaN, Inf, huge, tiny, duplicated points included) and drives the whole C API. It aborts
-   when the library breaks a promise: a non-finite output after a successful apply, an output
-   written by a failed call, or a diagnostic array out of range. ASan/UBSan catch the rest. */
+   when the library breaks a promise: a non-finite output after a successful call, an output
+   (value, grad, cond, flags, w, the kernel's gradient) written by a failed call, or a diagnostic
+   out of range. Parameters include THREADS 0..4. ASan/UBSan catch the rest. */
 #include <math.h>
 #include <stdint.h>
 #include <stdlib.h>
@@ -74,8 +75,16 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
     default: ifpm_particles_volumes_voronoi1d(p, take_double(&in, 1.0) - 0.5, take_double(&in, 2.0)); break;
   }
   ifpm_kernel *k = ifpm_kernel_alloc(ifpm_kernel_type_by_name(kernel_name), dim, h);
-  double r[3] = {x[0], n > 1 ? x[1] : 0, 0}, w = SENTINEL, kgrad[3];
-  if (k && ifpm_kernel_eval(k, r, &w, kgrad) == IFPM_SUCCESS && !isfinite(w)) abort();
+  double r[3] = {x[0], n > 1 ? x[1] : 0, 0}, w = SENTINEL, kgrad[3] = {SENTINEL, SENTINEL, SENTINEL};
+  if (k) {
+    if (ifpm_kernel_eval(k, r, &w, kgrad) == IFPM_SUCCESS) {
+      if (!isfinite(w)) abort();
+      for (size_t d = 0; d < dim; ++d)
+        if (!isfinite(kgrad[d])) abort();
+    } else if (w != SENTINEL || kgrad[0] != SENTINEL || kgrad[1] != SENTINEL || kgrad[2] != SENTINEL) {
+      abort(); /* a failed eval wrote an output */
+    }
+  }
 
   const ifpm_approx_type *type = ifpm_approx_type_by_name(method);
   ifpm_approx *a = ifpm_approx_alloc(type, dim, take_byte(&in) & 1 ? k : NULL);
@@ -83,10 +92,14 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
     ifpm_approx_set_param(a, IFPM_PARAM_COND_MAX, take_double(&in, 1e9));
     ifpm_approx_set_param(a, IFPM_PARAM_STENCIL_COND, take_double(&in, 1e3));
     ifpm_approx_set_param(a, IFPM_PARAM_STRICT, take_byte(&in) % 3);
-    ifpm_approx_set_param(a, IFPM_PARAM_THREADS, 1);
+    /* 0 (OpenMP's default) to 4 threads: results must not depend on it. A build without
+       OpenMP accepts the parameter and runs on one thread. */
+    ifpm_approx_set_param(a, IFPM_PARAM_THREADS, take_byte(&in) % 5);
     const int init_status = ifpm_approx_init(a, p);
     for (size_t i = 0; i < n; ++i) value[i] = SENTINEL;
     for (size_t e = 0; e < n * dim; ++e) grad[e] = SENTINEL;
+    for (size_t i = 0; i < n; ++i) cond[i] = SENTINEL;
+    for (size_t i = 0; i < n; ++i) flags[i] = 0xA5A5A5A5u;
     const int status = ifpm_approx_apply(a, f, value, grad);
     if (status == IFPM_SUCCESS) {
       if (init_status != IFPM_SUCCESS && ifpm_approx_size(a) == 0) abort();
@@ -95,13 +108,21 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
       for (size_t e = 0; e < n * dim; ++e)
         if (!isfinite(grad[e])) abort();
     } else {
+      /* nothing written on failure: value and grad, compared with the sentinel's bytes */
+      const double sentinel = SENTINEL;
       for (size_t i = 0; i < n; ++i)
-        if (value[i] != SENTINEL) abort();
+        if (memcmp(&value[i], &sentinel, sizeof sentinel) != 0) abort();
+      for (size_t e = 0; e < n * dim; ++e)
+        if (memcmp(&grad[e], &sentinel, sizeof sentinel) != 0) abort();
       if (ifpm_last_error()[0] == '\0') abort();
     }
     if (ifpm_approx_diagnostics(a, cond, flags) == IFPM_SUCCESS) {
       for (size_t i = 0; i < n; ++i)
         if (isnan(cond[i]) || cond[i] < 0 || flags[i] > 15u) abort();
+      if (ifpm_approx_count_flagged(a) > n) abort();
+    } else {
+      for (size_t i = 0; i < n; ++i)
+        if (cond[i] != SENTINEL || flags[i] != 0xA5A5A5A5u) abort();
     }
     ifpm_approx_free(a);
   }
