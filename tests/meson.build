@@ -10,6 +10,7 @@ unit_tests = {
   'test_errors' : ['unit'],
   'test_threads' : ['unit'],
   'test_apply_many' : ['unit'],
+  'test_targets' : ['unit'],
   'test_stability' : ['stability'],
   'test_stability_large' : ['stability', 'slow'],
 }

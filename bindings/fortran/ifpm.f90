@@ -45,6 +45,7 @@ module ifpm
   integer(c_int), parameter :: IFPM_FLAG_STENCIL_REPAIRED = 2
   integer(c_int), parameter :: IFPM_FLAG_REDUCED_ORDER = 4
   integer(c_int), parameter :: IFPM_FLAG_ISOLATED = 8
+  integer(c_int), parameter :: IFPM_FLAG_EXTRAPOLATED = 16
 
   ! Scene effects (ifpm_scene_effect) and particle regions (ifpm_scene.h).
   integer(c_int), parameter :: IFPM_SCENE_DIFFUSION = 0
@@ -320,6 +321,18 @@ module ifpm
       integer(c_int) :: status
     end function ifpm_approx_apply
 
+    !> targets: c_loc of m*dim doubles, a (dim, m) array, or c_null_ptr for the first m particles
+    !> of sources (owned particles first).
+    function ifpm_approx_init_targets(a, sources, targets, m) bind(C, name="ifpm_approx_init_targets") &
+        result(status)
+      import :: c_ptr, c_size_t, c_int
+      type(c_ptr), value :: a
+      type(c_ptr), value :: sources
+      type(c_ptr), value :: targets
+      integer(c_size_t), value :: m
+      integer(c_int) :: status
+    end function ifpm_approx_init_targets
+
     !> f: n*k values, f(k, n) in Fortran; value: c_loc of n*k doubles or c_null_ptr; grad: c_loc
     !> of n*k*dim doubles, grad(dim, k, n), or c_null_ptr.
     function ifpm_approx_apply_many(a, k, f, value, grad) bind(C, name="ifpm_approx_apply_many") &
@@ -355,6 +368,12 @@ module ifpm
       type(c_ptr), value :: a
       integer(c_size_t) :: n
     end function ifpm_approx_size
+
+    function ifpm_approx_sources(a) bind(C, name="ifpm_approx_sources") result(n)
+      import :: c_ptr, c_size_t
+      type(c_ptr), value :: a
+      integer(c_size_t) :: n
+    end function ifpm_approx_sources
 
     function ifpm_approx_stencil_entries(a) bind(C, name="ifpm_approx_stencil_entries") &
         result(entries)
@@ -704,7 +723,7 @@ contains
   end function ifpm_approx_alloc_f
 
   !> Apply an initialised approximator a to the field f(n): value(n) and grad(dim, n), each
-  !> optional. rc: IFPM_SUCCESS or the library's code; IFPM_EBADLEN if size(f), size(value) or
+  !> optional (after ifpm_init_targets_f: f at the n sources, value(m) and grad(dim, m)). rc: IFPM_SUCCESS or the library's code; IFPM_EBADLEN if size(f), size(value) or
   !> size(grad, 2) is not n or size(grad, 1) is not the approximator's dim. Nothing is written
   !> on failure.
   subroutine ifpm_apply_f(a, f, value, grad, rc)
@@ -724,7 +743,7 @@ contains
       if (rc /= IFPM_SUCCESS) call forget_wrapper_error()
       return
     end if
-    rc = size_mismatch("ifpm_apply_f", "size(f)", size(f, kind=c_size_t), n)
+    rc = size_mismatch("ifpm_apply_f", "size(f)", size(f, kind=c_size_t), ifpm_approx_sources(a))
     if (rc /= IFPM_SUCCESS) return
     value_ptr = c_null_ptr
     if (present(value)) then
@@ -748,6 +767,38 @@ contains
     if (rc /= IFPM_SUCCESS) call forget_wrapper_error()
   end subroutine ifpm_apply_f
 
+  !> Plan a to evaluate from the particles of sources at targets(dim, m), or, with owned = m
+  !> instead, at the first m particles (owned first; rows equal to a full init's). apply then
+  !> reads n source values and writes m rows. rc: IFPM_SUCCESS or the library's code;
+  !> IFPM_EBADLEN if size(targets, 1) is not the dimension; IFPM_EINVAL if neither or both of
+  !> targets and owned are given.
+  subroutine ifpm_init_targets_f(a, sources, rc, targets, owned)
+    type(c_ptr), intent(in) :: a, sources
+    integer(c_int), intent(out) :: rc
+    real(c_double), intent(in), optional, target, contiguous :: targets(:, :)
+    integer, intent(in), optional :: owned
+    character(len=160) :: message
+
+    if (present(targets) .eqv. present(owned)) then
+      wrapper_message = "ifpm_init_targets_f: give targets or owned, not both or neither"
+      library_message_then = ifpm_c_string(ifpm_last_error())
+      rc = IFPM_EINVAL
+      return
+    end if
+    if (present(owned)) then
+      rc = ifpm_approx_init_targets(a, sources, c_null_ptr, int(owned, c_size_t))
+    else
+      if (size(targets, 1, kind=c_size_t) /= ifpm_approx_dim(a)) then
+        write (message, '("ifpm_init_targets_f: size(targets, 1) is ", i0, ", must be the dimension ", &
+          &i0)') size(targets, 1), ifpm_approx_dim(a)
+        rc = wrapper_error(message)
+        return
+      end if
+      rc = ifpm_approx_init_targets(a, sources, c_loc(targets), size(targets, 2, kind=c_size_t))
+    end if
+    if (rc /= IFPM_SUCCESS) call forget_wrapper_error()
+  end subroutine ifpm_init_targets_f
+
   !> Apply a to k fields at once, f(k, n) (a velocity v(dim, n) is k = dim): value(k, n) and
   !> grad(dim, k, n), each optional; grad(d, c, i) is the derivative of field c along x_d.
   !> Equal, bit for bit, to k calls of ifpm_apply_f. rc: IFPM_SUCCESS or the library's code;
@@ -770,7 +821,7 @@ contains
       if (rc /= IFPM_SUCCESS) call forget_wrapper_error()
       return
     end if
-    rc = size_mismatch("ifpm_apply_many_f", "size(f, 2)", size(f, 2, kind=c_size_t), n)
+    rc = size_mismatch("ifpm_apply_many_f", "size(f, 2)", size(f, 2, kind=c_size_t), ifpm_approx_sources(a))
     if (rc /= IFPM_SUCCESS) return
     value_ptr = c_null_ptr
     if (present(value)) then

@@ -100,11 +100,34 @@ IFPM_API int ifpm_approx_get_param(const ifpm_approx *a, ifpm_param key, double 
 IFPM_API int ifpm_approx_init(ifpm_approx *a, const ifpm_particles *p);
 
 /**
+ * @brief Build the plan to evaluate at m targets from the n particles of sources.
+ *
+ * targets: m*dim finite positions, point-major (copied), anywhere: SPH sums the sources in the
+ * target's support, FPM solves its moment system at the target, IFPM fits value and gradient
+ * through the dim+1 nearest sources (there is no f at a point that is no particle), each with
+ * the same fallbacks and flags as at a particle; a target outside the sources' bounding box is
+ * flagged IFPM_FLAG_EXTRAPOLATED, and its outputs are finite. Or targets NULL: the first m
+ * particles of sources (owned particles first, ghosts after them), whose rows then equal a
+ * full init's bit for bit, at the cost of the m targets only (plus the search over all n).
+ * ifpm_approx_init(a, p) is ifpm_approx_init_targets(a, p, NULL, n).
+ *
+ * Afterwards apply functions read n source values and write m rows; ifpm_approx_size(),
+ * ifpm_approx_diagnostics() and ifpm_approx_count_flagged() count targets.
+ * @return IFPM_SUCCESS; IFPM_EINVAL for NULL a or sources, m = 0, m > n with NULL targets;
+ *         IFPM_EBADLEN if the dims differ; IFPM_EDOM naming the first NaN/Inf target
+ *         coordinate, or as ifpm_approx_init(); IFPM_ESING in strict mode (naming the target);
+ *         IFPM_ENOMEM. A previous plan is kept if init fails.
+ *         Complexity O((n + m) log n) for the search plus O(m s dim^2), s neighbours per target.
+ */
+IFPM_API int ifpm_approx_init_targets(ifpm_approx *a, const ifpm_particles *sources, const double *targets, size_t m);
+
+/**
  * @brief Apply the plan to a field.
  * @param a an initialised approximator
- * @param f n finite values at the particles (in the order of the particle set)
- * @param value output, n values (may be NULL)
- * @param grad output, n*dim gradient components, point-major (may be NULL)
+ * @param f n finite values at the particles (in the order of the particle set; the sources
+ *        after ifpm_approx_init_targets())
+ * @param value output, one value per row (n, or m targets; may be NULL)
+ * @param grad output, dim gradient components per row, point-major (may be NULL)
  * @return IFPM_SUCCESS; IFPM_EINVAL for NULL a or f; IFPM_ESTATE before init; IFPM_EDOM
  *         naming the first NaN/Inf in f, or when max |f| is so large (near DBL_MAX) that an
  *         output could overflow. Outputs are always finite. Nothing is written on failure.
@@ -142,6 +165,7 @@ enum {
   IFPM_FLAG_STENCIL_REPAIRED = 1u << 1,/**< IFPM: the nearest set was above STENCIL_COND or singular, another was chosen; alone, the answer is still of full order (strict mode accepts it) */
   IFPM_FLAG_REDUCED_ORDER = 1u << 2,   /**< gradient could not be recovered: value only */
   IFPM_FLAG_ISOLATED = 1u << 3,        /**< no neighbour besides itself */
+  IFPM_FLAG_EXTRAPOLATED = 1u << 4,    /**< a target outside the sources' bounding box (ifpm_approx_init_targets()); alone, still of full order */
 };
 
 /**
@@ -157,8 +181,11 @@ IFPM_API int ifpm_approx_diagnostics(const ifpm_approx *a, double *cond, unsigne
 /** @brief Number of particles with any flag set in the last init (0 if a is NULL or not initialised). */
 IFPM_API size_t ifpm_approx_count_flagged(const ifpm_approx *a);
 
-/** @brief Number of particles of the last init (0 if a is NULL or not initialised). */
+/** @brief Number of rows of the last init: its targets, the particles after ifpm_approx_init() (0 if a is NULL or not initialised). */
 IFPM_API size_t ifpm_approx_size(const ifpm_approx *a);
+
+/** @brief Number of source values apply reads: the particles of the last init (0 if a is NULL or not initialised). */
+IFPM_API size_t ifpm_approx_sources(const ifpm_approx *a);
 
 /** @brief Total number of (particle, neighbour) weights in the plan (0 before init). */
 IFPM_API size_t ifpm_approx_stencil_entries(const ifpm_approx *a);

@@ -1,7 +1,7 @@
-// Apply for every method: f is gathered into the plan's spatial order, then one pass over the
-// stencils reads the weights once and sums each particle's stencil in a fixed order
+// Apply for every method: f (at the sources) is gathered into the plan's spatial order, then one
+// pass over the target stencils reads the weights once and sums each stencil in a fixed order
 // (deterministic for any thread count). Differenced plans (FPM, IFPM) hold weights for
-// f_j - f_i. The gathered copy lives in a per-thread buffer that grows once and is then
+// f_j - f_ref, ref being the target itself or, at a point that is no particle, its nearest source. The gathered copy lives in a per-thread buffer that grows once and is then
 // reused, so apply allocates nothing after its first call in a thread, and concurrent calls
 // on one const approximator never share it.
 //
@@ -30,14 +30,17 @@ double *gather_buffer(std::size_t size) {
 // One pass over a block for FIELDS fields gathered as sorted_f[slot * FIELDS + c]; writes
 // fields [first_field, first_field + FIELDS) of the k-field outputs.
 template <std::size_t DIM, bool DIFFERENCED, std::size_t FIELDS>
-void apply_block(const StencilBlock &block, const index_t *order, const double *sorted_f, std::size_t k,
+void apply_block(const StencilBlock &block, const index_t *target_order, const double *sorted_f, std::size_t k,
                  std::size_t first_field, double *value, double *grad) {
   constexpr std::size_t stride = DIM + 1;
   for (std::size_t p = 0; p < block.count; ++p) {
     const std::size_t slot = block.first_slot + p;
-    const std::size_t i = order[slot];  // the caller's index
+    const std::size_t i = target_order[slot];  // the caller's index
+    // The source the weights are relative to: the target itself in a full init.
+    const std::size_t reference_slot = block.reference.empty() ? slot : block.reference[p];
     double reference[FIELDS], sum[FIELDS][stride] = {};
-    for (std::size_t c = 0; c < FIELDS; ++c) reference[c] = DIFFERENCED ? sorted_f[slot * FIELDS + c] : 0.0;
+    for (std::size_t c = 0; c < FIELDS; ++c)
+      reference[c] = DIFFERENCED ? sorted_f[reference_slot * FIELDS + c] : 0.0;
     for (std::size_t e = block.offsets[p]; e < block.offsets[p + 1]; ++e) {
       const double *fj = &sorted_f[block.neighbours[e] * FIELDS];
       const double *w = &block.weights[e * stride];
@@ -68,7 +71,8 @@ void apply_chunk(const ifpm_approx &a, std::size_t k, std::size_t first_field, c
       for (std::size_t c = 0; c < FIELDS; ++c) sorted_f[s * FIELDS + c] = f[order[s] * k + first_field + c];
 #pragma omp for schedule(static)
     for (std::size_t b = 0; b < blocks.size(); ++b)
-      apply_block<DIM, DIFFERENCED, FIELDS>(blocks[b], order.data(), sorted_f, k, first_field, value, grad);
+      apply_block<DIM, DIFFERENCED, FIELDS>(blocks[b], a.plan.targets_order(), sorted_f, k, first_field, value,
+                                            grad);
   }
 }
 

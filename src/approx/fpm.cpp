@@ -7,6 +7,8 @@
 // (ILL_CONDITIONED, and REDUCED_ORDER when a direction of the gradient was dropped). A particle
 // alone in its support keeps f_i with gradient 0 (ISOLATED | REDUCED_ORDER).
 // The weights reproduce constants, so the plan stores them for f_j - f_i (see method.hpp).
+// At a target y that is no particle the same system is formed at y over the sources within the
+// support of y, and the weights are stored for f_j - f_ref, ref the nearest of those sources.
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -16,6 +18,21 @@
 #include "linalg/local_solver.hpp"
 
 namespace {
+
+// The entry of the stencil nearest to y (the lowest slot among equals).
+ifpm::index_t nearest_of(const ifpm_particles &p, const double *y, const std::vector<ifpm::index_t> &stencil) {
+  ifpm::index_t best = stencil[0];
+  double best_dist2 = std::numeric_limits<double>::infinity();
+  for (ifpm::index_t j : stencil) {
+    double dist2 = 0;
+    for (std::size_t d = 0; d < p.dim; ++d) {
+      const double r = p.positions[j * p.dim + d] - y[d];
+      dist2 += r * r;
+    }
+    if (dist2 < best_dist2 || (dist2 == best_dist2 && j < best)) best = j, best_dist2 = dist2;
+  }
+  return best;
+}
 
 template <std::size_t DIM>
 void fpm_build(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
@@ -30,12 +47,19 @@ void fpm_build(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
   std::vector<double> basis(64 * m);  // m per stencil entry: phi_k(x_j) V_j, grown as needed
   double moment[16], inverse[16];
 
-  for (std::size_t i = block.first_slot; i < block.first_slot + block.count; ++i) {
-    const double *xi = &p.positions[i * dim];
+  std::vector<double> nearest_dist2;
+  for (std::size_t t = block.first_slot; t < block.first_slot + block.count; ++t) {
+    const double *xi = input.target(t);
+    const ifpm::index_t self = input.self_of(t);
     input.radius_search->within(xi, kernel.support, stencil);
-    if (stencil.size() <= 1) {  // empty stencil: value f_i, gradient 0
-      block.finish_particle(std::numeric_limits<double>::infinity(),
-                            IFPM_FLAG_ISOLATED | IFPM_FLAG_REDUCED_ORDER);
+    if (stencil.size() <= (self == ifpm::no_source ? 0 : 1)) {  // empty stencil: value f_i, gradient 0
+      ifpm::index_t reference = self;
+      if (self == ifpm::no_source) {  // a point that is no particle: the nearest source's value
+        input.nearest_search->nearest(xi, 1, SIZE_MAX, stencil, nearest_dist2);
+        reference = stencil[0];
+      }
+      ifpm::finish_target(input, block, std::numeric_limits<double>::infinity(),
+                          IFPM_FLAG_ISOLATED | IFPM_FLAG_REDUCED_ORDER, reference);
       continue;
     }
 
@@ -70,21 +94,23 @@ void fpm_build(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
       if (solver.pseudo_inverse(moment, m, input.settings.fallback_cond(), inverse) < m)
         flags |= IFPM_FLAG_REDUCED_ORDER;
     }
-    // Weights of f_j - f_i: c = A^-1 phi(x_j); the gradient rows carry the factor h back out.
-    // The particle itself contributes f_i - f_i = 0 and is left out of the stencil.
-    const auto self = std::find(stencil.begin(), stencil.end(), static_cast<ifpm::index_t>(i));
-    const std::size_t self_slot = static_cast<std::size_t>(self - stencil.begin());
-    if (self != stencil.end()) stencil.erase(self);
+    // Weights of f_j - f_ref: c = A^-1 phi(x_j); the gradient rows carry the factor h back out.
+    // The reference is the particle itself, or at a point that is no particle the nearest
+    // source of the stencil; it contributes f_ref - f_ref = 0 and is left out of the stencil.
+    const ifpm::index_t reference = self != ifpm::no_source ? self : nearest_of(p, xi, stencil);
+    const auto reference_entry = std::find(stencil.begin(), stencil.end(), reference);
+    const std::size_t reference_slot = static_cast<std::size_t>(reference_entry - stencil.begin());
+    if (reference_entry != stencil.end()) stencil.erase(reference_entry);
     double *w = block.append(stencil.data(), stencil.size());
     for (std::size_t s = 0; s < stencil.size(); ++s, w += m) {
-      const double *phi = &basis[(s < self_slot ? s : s + 1) * m];
+      const double *phi = &basis[(s < reference_slot ? s : s + 1) * m];
       for (std::size_t c = 0; c < m; ++c) {
         double sum = 0;
         for (std::size_t k = 0; k < m; ++k) sum += inverse[c * m + k] * phi[k];
         w[c] = c == 0 ? sum : sum * inverse_h;
       }
     }
-    block.finish_particle(cond, flags);
+    ifpm::finish_target(input, block, cond, flags, reference);
   }
 }
 

@@ -14,6 +14,10 @@
 //  3. otherwise the truncated least-squares fit of 1 (ILL_CONDITIONED | REDUCED_ORDER: only the
 //     gradient along the particles is recovered; with no direction at all, f_i and gradient 0).
 // The weights reproduce constants, so apply uses them on f_j - f_i (see method.hpp).
+//
+// At a target y that is no particle there is no f(y) to take out of the fit: C = [1, x_j - y]
+// over the dim+1 nearest sources determines value and gradient, with the same repairs, and the
+// weights are stored for f_j - f_ref, ref the nearest source.
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -51,10 +55,9 @@ struct IfpmScratch {
 
 // Rows [1, (x_j - x_i)/scale] for the stencil points; returns the scale (largest distance, 1 if
 // all coincide with x_i).
-double fill_system(const ifpm_particles &p, std::size_t i, const std::vector<index_t> &stencil,
+double fill_system(const ifpm_particles &p, const double *xi, const std::vector<index_t> &stencil,
                    std::size_t rows, double *system) {
   const std::size_t dim = p.dim, m = dim + 1;
-  const double *xi = &p.positions[i * dim];
   double scale = 0;
   for (index_t j : stencil) {
     double r2 = 0;
@@ -86,10 +89,9 @@ void append_weights(ifpm::StencilBlock &block, const std::vector<index_t> &stenc
 
 // Greedy affinely independent subset of the candidates, nearest first (Gram-Schmidt on the
 // directions from the first point taken). Returns true when m points were found.
-bool choose_independent(const ifpm_particles &p, std::size_t i, const std::vector<index_t> &candidates,
+bool choose_independent(const ifpm_particles &p, const double *xi, const std::vector<index_t> &candidates,
                         std::size_t m, std::vector<index_t> &chosen) {
   const std::size_t dim = p.dim;
-  const double *xi = &p.positions[i * dim];
   double basis[3][3];
   std::size_t rank = 0;
   chosen.clear();
@@ -131,35 +133,47 @@ void ifpm_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) 
   block.start(dim, dim + 1);
   IfpmScratch scratch(m);
 
-  for (std::size_t i = block.first_slot; i < block.first_slot + block.count; ++i) {
-    input.nearest_search->nearest_of(static_cast<index_t>(i), m, scratch.nearest, scratch.dist2);
+  for (std::size_t t = block.first_slot; t < block.first_slot + block.count; ++t) {
+    const double *xi = input.target(t);
+    const index_t self = input.self_of(t);
+    // The k nearest sources other than the target's own particle.
+    auto nearest = [&](std::size_t k, std::vector<index_t> &out) {
+      if (self != ifpm::no_source)
+        input.nearest_search->nearest_of(self, k, out, scratch.dist2);
+      else
+        input.nearest_search->nearest(xi, k, SIZE_MAX, out, scratch.dist2);
+    };
+    nearest(m, scratch.nearest);
     if (scratch.nearest.empty()) {  // a set of one particle: value f_i, gradient 0
-      block.finish_particle(std::numeric_limits<double>::infinity(),
-                            IFPM_FLAG_ISOLATED | IFPM_FLAG_REDUCED_ORDER);
+      ifpm::finish_target(input, block, std::numeric_limits<double>::infinity(),
+                          IFPM_FLAG_ISOLATED | IFPM_FLAG_REDUCED_ORDER, self);
       continue;
     }
+    // Weights are for f_j - f_ref: the particle itself, or at a point that is no particle its
+    // nearest source (whose own term is then f_ref - f_ref = 0).
+    const index_t reference = self != ifpm::no_source ? self : scratch.nearest[0];
 
     double cond = std::numeric_limits<double>::infinity();
     if (scratch.nearest.size() == m) {
-      const double scale = fill_system(p, i, scratch.nearest, m, scratch.system.data());
+      const double scale = fill_system(p, xi, scratch.nearest, m, scratch.system.data());
       cond = scratch.solver.invert(scratch.system.data(), scratch.inverse.data());
       if (cond <= repair_above) {
         append_weights(block, scratch.nearest, scratch.inverse.data(), m, m, scale);
-        block.finish_particle(cond, IFPM_FLAG_OK);
+        ifpm::finish_target(input, block, cond, IFPM_FLAG_OK, reference);
         continue;
       }
     }
 
     // Repair 1: a least-squares fit over the nearest candidates, when they span the space.
-    input.nearest_search->nearest_of(static_cast<index_t>(i), candidate_count(m), scratch.nearest, scratch.dist2);
+    nearest(candidate_count(m), scratch.nearest);
     const std::size_t rows = std::max(scratch.nearest.size(), m);
-    const double scale = fill_system(p, i, scratch.nearest, rows, scratch.system.data());
+    const double scale = fill_system(p, xi, scratch.nearest, rows, scratch.system.data());
     const std::size_t rank =
         scratch.solver.pseudo_inverse(scratch.system.data(), rows, input.settings.fallback_cond(),
                                       scratch.inverse.data());
     if (rank == m) {
       append_weights(block, scratch.nearest, scratch.inverse.data(), rows, m, scale);
-      block.finish_particle(cond, IFPM_FLAG_STENCIL_REPAIRED);
+      ifpm::finish_target(input, block, cond, IFPM_FLAG_STENCIL_REPAIRED, reference);
       continue;
     }
 
@@ -168,15 +182,15 @@ void ifpm_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) 
     // 4x wider each time, for the nearest affinely independent set.
     bool independent = false;
     for (std::size_t count = 4 * candidate_count(m);; count *= 4) {
-      input.nearest_search->nearest_of(static_cast<index_t>(i), count, scratch.chosen_from, scratch.dist2);
-      independent = choose_independent(p, i, scratch.chosen_from, m, scratch.chosen);
+      nearest(count, scratch.chosen_from);
+      independent = choose_independent(p, xi, scratch.chosen_from, m, scratch.chosen);
       if (independent || scratch.chosen_from.size() < count || count >= max_candidates * m) break;
     }
     if (independent) {
-      const double chosen_scale = fill_system(p, i, scratch.chosen, m, scratch.chosen_system.data());
+      const double chosen_scale = fill_system(p, xi, scratch.chosen, m, scratch.chosen_system.data());
       if (scratch.solver.invert(scratch.chosen_system.data(), scratch.chosen_inverse.data()) <= cond_max) {
         append_weights(block, scratch.chosen, scratch.chosen_inverse.data(), m, m, chosen_scale);
-        block.finish_particle(cond, IFPM_FLAG_STENCIL_REPAIRED);
+        ifpm::finish_target(input, block, cond, IFPM_FLAG_STENCIL_REPAIRED, reference);
         continue;
       }
     }
@@ -187,7 +201,7 @@ void ifpm_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) 
     // Rank 1: the candidates are one point as far as the fit can tell, and their mean would
     // be no value for x_i. Keep f_i with gradient 0 (an empty differenced stencil).
     if (rank > 1) append_weights(block, scratch.nearest, scratch.inverse.data(), rows, m, scale);
-    block.finish_particle(cond, flags);
+    ifpm::finish_target(input, block, cond, flags, reference);
   }
 }
 const ifpm_approx_type ifpm_type = {"ifpm", false, true, ifpm_build_block};

@@ -25,15 +25,36 @@ struct Settings {
   bool strict = false;
 };
 
-// Everything a method needs to build the stencils of a block of particles. The front end has
+// A target without a source of its own (a point that is not a particle).
+constexpr index_t no_source = static_cast<index_t>(-1);
+
+// Everything a method needs to build the stencils of a block of targets. The front end has
 // checked it all: dims agree, positions are finite, the kernel is present when required.
+// Sources are the particles, in the plan's spatial order (slots); targets are where the plan
+// evaluates, in target slots. A target that is a source (a full init, or owned particles
+// first) has that source as its `self`: it is then built exactly as in a full init.
 struct BuildInput {
-  const ifpm_particles &particles;
-  const ifpm_kernel *kernel;  // null for ifpm without a kernel
+  const ifpm_particles &particles;  // the sources, in spatial order
+  const ifpm_kernel *kernel;        // null for ifpm without a kernel
   const Settings &settings;
-  const RadiusSearch *radius_search;     // kernel methods: everything within the support
-  const NeighbourSearch *nearest_search;  // IFPM: the nearest particles
+  const RadiusSearch *radius_search;      // kernel methods: everything within the support
+  const NeighbourSearch *nearest_search;  // IFPM, and kernel methods at arbitrary targets
+  const double *target_positions;         // m*dim, by target slot
+  const index_t *target_self;             // source slot of each target slot; null: target t is slot t
+
+  const double *target(std::size_t t) const { return &target_positions[t * particles.dim]; }
+  index_t self_of(std::size_t t) const { return target_self ? target_self[t] : static_cast<index_t>(t); }
 };
+
+// Closes target t's stencil in block: weights relative to source slot `ref` (differenced plans;
+// the target's own slot in a full init, where it need not be stored).
+inline void finish_target(const BuildInput &input, StencilBlock &block, double cond, unsigned flags,
+                          index_t ref) {
+  if (input.target_self)
+    block.finish_target(cond, flags, ref);
+  else
+    block.finish_particle(cond, flags);
+}
 
 }  // namespace ifpm
 
@@ -60,9 +81,11 @@ struct ifpm_approx {
 
 namespace ifpm {
 
-// Builds the plan of method `a` for particles p (front end: search, blocks, threads). Returns a
-// status; on failure the approximator's previous plan is left as it was.
-int build_plan(ifpm_approx &a, const ifpm_particles &p);
+// Builds the plan of method `a` from the sources p (front end: search, blocks, threads) at m
+// targets: the m*dim positions `targets`, or (targets null) the first m particles of p.
+// Returns a status (messages name the function fn); on failure the approximator's previous plan
+// is left as it was.
+int build_plan(ifpm_approx &a, const ifpm_particles &p, const double *targets, std::size_t m, const char *fn);
 
 // Applies a's plan to k fields stored particle-major (f[i*k + c]): value (n*k) and grad
 // (n*k*dim) may be null. f is checked by the caller.

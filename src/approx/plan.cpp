@@ -24,11 +24,20 @@ namespace {
 constexpr std::size_t particles_per_block = 2048;
 
 // The flags that strict mode rejects: the answer is not of the method's full order.
+// (EXTRAPOLATED alone is a full-order answer, outside the cloud.)
 constexpr unsigned not_full_order = IFPM_FLAG_ILL_CONDITIONED | IFPM_FLAG_REDUCED_ORDER | IFPM_FLAG_ISOLATED;
 
-// The largest coordinate span must have a finite square, or distances overflow.
-bool extent_is_representable(const ifpm_particles &p) {
-  const BoundingBox box = bounding_box(p.positions.data(), p.n, p.dim);
+// The largest coordinate span of the particles and the targets must have a finite square, or
+// distances overflow.
+bool extent_is_representable(const ifpm_particles &p, const double *targets, std::size_t m) {
+  BoundingBox box = bounding_box(p.positions.data(), p.n, p.dim);
+  if (targets) {
+    const BoundingBox target_box = bounding_box(targets, m, p.dim);
+    for (std::size_t d = 0; d < p.dim; ++d) {
+      box.lo[d] = std::min(box.lo[d], target_box.lo[d]);
+      box.hi[d] = std::max(box.hi[d], target_box.hi[d]);
+    }
+  }
   for (std::size_t d = 0; d < p.dim; ++d) {
     const double span = box.hi[d] - box.lo[d];
     if (!std::isfinite(span * span * 3.0)) return false;
@@ -50,12 +59,11 @@ int thread_count(const Settings &settings, std::size_t blocks) {
 #endif
 }
 
-int build_plan(ifpm_approx &a, const ifpm_particles &p) {
-  static const char *fn = "ifpm_approx_init";
-  if (p.n >= std::numeric_limits<index_t>::max())
-    return IFPM_RAISE(IFPM_EINVAL, "%s: p has %zu particles, at most %zu are supported", fn, p.n,
-                      static_cast<std::size_t>(std::numeric_limits<index_t>::max()) - 1);
-  if (!extent_is_representable(p))
+int build_plan(ifpm_approx &a, const ifpm_particles &p, const double *targets, std::size_t m, const char *fn) {
+  if (p.n >= std::numeric_limits<index_t>::max() || m >= std::numeric_limits<index_t>::max())
+    return IFPM_RAISE(IFPM_EINVAL, "%s: %zu sources and %zu targets, at most %zu of each are supported", fn, p.n,
+                      m, static_cast<std::size_t>(std::numeric_limits<index_t>::max()) - 1);
+  if (!extent_is_representable(p, targets, m))
     return IFPM_RAISE(IFPM_EDOM, "%s: the particles span too large a range for squared distances", fn);
 
   // The methods run on a copy of the particles in a spatial order, so that neighbours are
@@ -66,21 +74,51 @@ int build_plan(ifpm_approx &a, const ifpm_particles &p) {
     for (std::size_t d = 0; d < p.dim; ++d) sorted.positions[s * p.dim + d] = p.positions[order[s] * p.dim + d];
     sorted.volumes[s] = p.volumes[order[s]];
   }
+
+  // Targets, in a spatial order of their own. A full init's targets are the sorted sources
+  // themselves; owned particles first take the slots of the first m particles, in the same
+  // order, and are built from the same searches, so their rows are a full init's bit for bit.
+  std::vector<index_t> target_order, target_self;  // empty in a full init
+  std::vector<double> target_positions;
+  const double *target_xs = sorted.positions.data();
+  if (targets == nullptr && m < p.n) {
+    target_order.reserve(m);
+    target_self.reserve(m);
+    for (std::size_t s = 0; s < p.n; ++s)
+      if (order[s] < m) target_order.push_back(order[s]), target_self.push_back(static_cast<index_t>(s));
+  } else if (targets != nullptr) {
+    target_order = spatial_order(targets, m, p.dim);
+    target_self.assign(m, no_source);
+  }
+  if (!target_order.empty()) {
+    target_positions.resize(m * p.dim);
+    for (std::size_t t = 0; t < m; ++t)
+      for (std::size_t d = 0; d < p.dim; ++d)
+        target_positions[t * p.dim + d] = targets ? targets[target_order[t] * p.dim + d]
+                                                  : sorted.positions[target_self[t] * p.dim + d];
+    target_xs = target_positions.data();
+  }
+
   // Kernel methods ask for everything within the support, IFPM for the nearest particles
-  // (ties by the caller's index).
+  // (ties by the caller's index); kernel methods at points that are no particles also for the
+  // nearest source of a point whose support holds none.
   std::unique_ptr<RadiusSearch> radius_search;
   std::unique_ptr<NeighbourSearch> nearest_search;
-  if (a.type->needs_kernel)
-    radius_search = make_radius_search(sorted.positions.data(), p.n, p.dim, a.kernel->support);
-  else
+  if (!a.type->needs_kernel || targets != nullptr)
     nearest_search = make_neighbour_search(sorted.positions.data(), p.n, p.dim, order.data());
-  const BuildInput input{sorted, a.kernel ? &*a.kernel : nullptr, a.settings, radius_search.get(),
-                         nearest_search.get()};
+  if (a.type->needs_kernel && targets == nullptr)
+    radius_search = make_radius_search(sorted.positions.data(), p.n, p.dim, a.kernel->support);
+  const RadiusSearch *radius = radius_search ? radius_search.get() : nearest_search.get();
+  const BuildInput input{sorted,   a.kernel ? &*a.kernel : nullptr,
+                         a.settings, radius,
+                         nearest_search.get(), target_xs,
+                         target_self.empty() ? nullptr : target_self.data()};
 
   Plan plan;
-  plan.n = p.n;
+  plan.n = m;
+  plan.sources = p.n;
   plan.dim = p.dim;
-  const std::size_t block_count = (p.n + particles_per_block - 1) / particles_per_block;
+  const std::size_t block_count = (m + particles_per_block - 1) / particles_per_block;
   plan.blocks.resize(block_count);
   std::atomic<bool> out_of_memory{false};
 
@@ -89,7 +127,7 @@ int build_plan(ifpm_approx &a, const ifpm_particles &p) {
     if (out_of_memory.load(std::memory_order_relaxed)) continue;
     StencilBlock &block = plan.blocks[b];
     const std::size_t begin = b * particles_per_block;
-    const std::size_t end = std::min(p.n, begin + particles_per_block);
+    const std::size_t end = std::min(m, begin + particles_per_block);
     block.first_slot = begin;
     block.count = end - begin;
     // Neighbours stay slots of the spatial order, so that apply reads a gathered copy of f
@@ -104,26 +142,35 @@ int build_plan(ifpm_approx &a, const ifpm_particles &p) {
   }
   if (out_of_memory.load()) return IFPM_RAISE(IFPM_ENOMEM, "%s: out of memory building the plan", fn);
 
-  std::size_t first_degenerate = p.n;  // strict mode names the lowest such index
+  // Points that are no particles, outside the sources' bounding box, are extrapolated.
+  const BoundingBox source_box = bounding_box(sorted.positions.data(), p.n, p.dim);
+  auto outside_sources = [&](std::size_t t) {
+    for (std::size_t d = 0; d < p.dim; ++d)
+      if (target_xs[t * p.dim + d] < source_box.lo[d] || target_xs[t * p.dim + d] > source_box.hi[d]) return true;
+    return false;
+  };
+  const index_t *targets_order = target_order.empty() ? order.data() : target_order.data();
+  const char *row_name = targets ? "target" : "particle";
+  std::size_t first_degenerate = m;  // strict mode names the lowest such index
   const StencilBlock *degenerate_block = nullptr;
   std::size_t degenerate_slot = 0;
-  for (const StencilBlock &block : plan.blocks) {
+  for (StencilBlock &block : plan.blocks) {
     plan.entries += block.neighbours.size();
     if (!std::isfinite(block.weight_bound))
-      return IFPM_RAISE(IFPM_EDOM,
-                        "%s: the weights of particle %u overflow (volumes %g and h out of range)",
-                        fn, order[block.first_slot + block.overflowed],
-                        p.volumes[order[block.first_slot + block.overflowed]]);
+      return IFPM_RAISE(IFPM_EDOM, "%s: the weights of %s %u overflow (volumes and h out of range)", fn,
+                        row_name, targets_order[block.first_slot + block.overflowed]);
     plan.weight_bound = std::max(plan.weight_bound, block.weight_bound);
     for (std::size_t k = 0; k < block.count; ++k) {
+      if (targets && outside_sources(block.first_slot + k)) block.flags[k] |= IFPM_FLAG_EXTRAPOLATED;
       if (block.flags[k] == IFPM_FLAG_OK) continue;
       // Degenerate: the particle could not be given a full-order answer by any means (a
       // fallback solve, a dropped gradient direction, no neighbour). A stencil that IFPM
       // repaired to full order is not, whatever the condition number of the nearest set it
       // replaced (+Inf for coincident or collinear neighbours).
       const bool degenerate = (block.flags[k] & not_full_order) != 0;
-      if (degenerate && order[block.first_slot + k] < first_degenerate) {
-        first_degenerate = order[block.first_slot + k];
+      const std::size_t row = targets_order[block.first_slot + k];
+      if (degenerate && row < first_degenerate) {
+        first_degenerate = row;
         degenerate_block = &block;
         degenerate_slot = k;
       }
@@ -131,11 +178,11 @@ int build_plan(ifpm_approx &a, const ifpm_particles &p) {
     }
   }
   if (a.settings.strict && degenerate_block)
-    return IFPM_RAISE(IFPM_ESING,
-                      "%s: strict mode: particle %zu is degenerate for %s (flags 0x%x, cond %.3g)",
-                      fn, first_degenerate, a.type->name, degenerate_block->flags[degenerate_slot],
+    return IFPM_RAISE(IFPM_ESING, "%s: strict mode: %s %zu is degenerate for %s (flags 0x%x, cond %.3g)", fn,
+                      row_name, first_degenerate, a.type->name, degenerate_block->flags[degenerate_slot],
                       degenerate_block->cond[degenerate_slot]);
   plan.order = std::move(order);
+  plan.target_order = std::move(target_order);
   a.plan = std::move(plan);
   a.initialised = true;
   return IFPM_SUCCESS;

@@ -39,9 +39,12 @@ struct uninitialised_allocator : std::allocator<T> {
 };
 
 struct StencilBlock {
-  std::size_t first_slot = 0, count = 0;  // slots [first_slot, first_slot + count) of the spatial order
-  std::vector<std::size_t> offsets;    // stencil of slot first_slot + k is [offsets[k], offsets[k+1])
-  std::vector<index_t> neighbours;     // stencil entries, as slots of the spatial order
+  std::size_t first_slot = 0, count = 0;  // target slots [first_slot, first_slot + count)
+  std::vector<std::size_t> offsets;    // stencil of target slot first_slot + k is [offsets[k], offsets[k+1])
+  std::vector<index_t> neighbours;     // stencil entries, as source slots of the spatial order
+  // Differenced plans at targets that are not sources: the source slot whose value the weights
+  // are relative to (the nearest). Empty when every target is its own reference.
+  std::vector<index_t> reference;
   std::vector<double, uninitialised_allocator<double>> weights;  // (dim+1) per entry: value, then gradient weights
   std::vector<double> cond;            // per particle
   std::vector<unsigned> flags;         // per particle, IFPM_FLAG_* bits
@@ -68,6 +71,12 @@ struct StencilBlock {
     neighbours.insert(neighbours.end(), j, j + count);
     weights.resize(weights.size() + count * stride);
     return &weights[weights.size() - count * stride];
+  }
+  // Closes the current target's stencil, whose weights are relative to source slot `ref`.
+  void finish_target(double particle_cond, unsigned particle_flags, index_t ref) {
+    if (reference.empty()) reference.reserve(count);
+    reference.push_back(ref);
+    finish_particle(particle_cond, particle_flags);
   }
   // Closes the current particle's stencil.
   void finish_particle(double particle_cond, unsigned particle_flags) {
@@ -98,8 +107,12 @@ struct StencilBlock {
 };
 
 struct Plan {
-  std::size_t n = 0, dim = 0;
-  std::vector<index_t> order;  // slot -> caller's index: apply gathers f in this order
+  std::size_t n = 0, dim = 0;  // n targets (the rows apply writes)
+  std::size_t sources = 0;     // the values apply reads
+  std::vector<index_t> order;  // source slot -> caller's index: apply gathers f in this order
+  // target slot -> caller's target index; empty when the targets are the sources in `order`
+  std::vector<index_t> target_order;
+  const index_t *targets_order() const { return target_order.empty() ? order.data() : target_order.data(); }
   std::vector<StencilBlock> blocks;
   std::size_t flagged = 0;  // particles with any flag set
   // Largest sum of |weights| of one particle and component: apply's outputs are bounded by

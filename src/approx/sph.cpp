@@ -1,6 +1,7 @@
 // Plain SPH, the paper's baseline: f_i = sum_j f_j W(x_i - x_j) V_j and
 // grad f_i = sum_j f_j gradW(x_i - x_j) V_j over all particles in the support, i itself
 // included. No correction: it reproduces neither constants nor linear fields near boundaries.
+// At a target that is no particle, the same sums over the sources in the support of the target.
 #include <vector>
 
 #include "approx/method.hpp"
@@ -14,8 +15,8 @@ void sph_build(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
   constexpr std::size_t dim = DIM;
   block.start(dim, 20);
   std::vector<ifpm::index_t> stencil;
-  for (std::size_t i = block.first_slot; i < block.first_slot + block.count; ++i) {
-    const double *xi = &p.positions[i * dim];
+  for (std::size_t t = block.first_slot; t < block.first_slot + block.count; ++t) {
+    const double *xi = input.target(t);
     input.radius_search->within(xi, kernel.support, stencil);
     double *w = block.append(stencil.data(), stencil.size());
     for (ifpm::index_t j : stencil) {
@@ -27,7 +28,9 @@ void sph_build(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
       for (std::size_t d = 0; d < dim; ++d) w[1 + d] = grad[d] * volume;
       w += dim + 1;
     }
-    block.finish_particle(1.0, stencil.size() <= 1 ? IFPM_FLAG_ISOLATED : IFPM_FLAG_OK);
+    // Alone: only the target's own particle, or (a point that is no particle) nothing.
+    const std::size_t alone = input.self_of(t) == ifpm::no_source ? 0 : 1;
+    block.finish_particle(1.0, stencil.size() <= alone ? IFPM_FLAG_ISOLATED : IFPM_FLAG_OK);
   }
 }
 

@@ -115,7 +115,28 @@ IFPM_API int ifpm_approx_init(ifpm_approx *a, const ifpm_particles *p) {
     IFPM_REQUIRE_NONNULL(fn, p);
     if (p->dim != a->dim)
       return IFPM_RAISE(IFPM_EBADLEN, "%s: particles have dim %zu, approximator %zu", fn, p->dim, a->dim);
-    return ifpm::build_plan(*a, *p);
+    return ifpm::build_plan(*a, *p, nullptr, p->n, fn);
+  });
+}
+
+IFPM_API int ifpm_approx_init_targets(ifpm_approx *a, const ifpm_particles *sources, const double *targets,
+                                      size_t m) {
+  static const char *fn = "ifpm_approx_init_targets";
+  return guarded(fn, [&]() -> int {
+    IFPM_REQUIRE_NONNULL(fn, a);
+    IFPM_REQUIRE_NONNULL(fn, sources);
+    if (sources->dim != a->dim)
+      return IFPM_RAISE(IFPM_EBADLEN, "%s: sources have dim %zu, approximator %zu", fn, sources->dim, a->dim);
+    if (m == 0) return IFPM_RAISE(IFPM_EINVAL, "%s: m is 0, at least one target is needed", fn);
+    if (targets == nullptr && m > sources->n)
+      return IFPM_RAISE(IFPM_EINVAL, "%s: targets is NULL and m = %zu exceeds the %zu sources", fn, m,
+                        sources->n);
+    if (targets != nullptr) {
+      if (m > std::numeric_limits<size_t>::max() / a->dim)
+        return IFPM_RAISE(IFPM_EINVAL, "%s: m = %zu targets overflow size_t", fn, m);
+      if (int rc = ifpm::check_finite_points(fn, "targets", targets, m, a->dim)) return rc;
+    }
+    return ifpm::build_plan(*a, *sources, targets, m, fn);
   });
 }
 
@@ -128,11 +149,13 @@ int check_apply(const char *fn, const ifpm_approx *a, size_t k, const double *f)
   IFPM_REQUIRE_NONNULL(fn, f);
   if (!a->initialised) return IFPM_RAISE(IFPM_ESTATE, "%s: apply before ifpm_approx_init", fn);
   const size_t most = std::numeric_limits<size_t>::max() / (a->plan.dim + 1);
-  if (k > most || a->plan.n > most / k)
-    return IFPM_RAISE(IFPM_EINVAL, "%s: k = %zu fields of %zu particles overflow size_t", fn, k, a->plan.n);
-  if (int rc = ifpm::check_finite(fn, "f", f, a->plan.n * k)) return rc;
+  const size_t rows = std::max(a->plan.n, a->plan.sources);
+  if (k > most || rows > most / k)
+    return IFPM_RAISE(IFPM_EINVAL, "%s: k = %zu fields of %zu particles overflow size_t", fn, k, rows);
+  const size_t values = a->plan.sources * k;  // f is given at the sources
+  if (int rc = ifpm::check_finite(fn, "f", f, values)) return rc;
   double largest = 0;
-  for (size_t i = 0; i < a->plan.n * k; ++i) largest = std::max(largest, std::fabs(f[i]));
+  for (size_t i = 0; i < values; ++i) largest = std::max(largest, std::fabs(f[i]));
   if (largest > std::numeric_limits<double>::max() / (4.0 * (1.0 + a->plan.weight_bound)))
     return IFPM_RAISE(IFPM_EDOM, "%s: max |f| = %g would overflow with this plan (weights sum to %g)",
                       fn, largest, a->plan.weight_bound);
@@ -168,7 +191,7 @@ IFPM_API int ifpm_approx_diagnostics(const ifpm_approx *a, double *cond, unsigne
     if (!a->initialised) return IFPM_RAISE(IFPM_ESTATE, "%s: diagnostics before ifpm_approx_init", fn);
     for (const ifpm::StencilBlock &block : a->plan.blocks)
       for (size_t k = 0; k < block.count; ++k) {
-        const size_t i = a->plan.order[block.first_slot + k];
+        const size_t i = a->plan.targets_order()[block.first_slot + k];
         if (cond) cond[i] = block.cond[k];
         if (flags) flags[i] = block.flags[k];
       }
@@ -181,6 +204,8 @@ IFPM_API size_t ifpm_approx_count_flagged(const ifpm_approx *a) {
 }
 
 IFPM_API size_t ifpm_approx_size(const ifpm_approx *a) { return a && a->initialised ? a->plan.n : 0; }
+
+IFPM_API size_t ifpm_approx_sources(const ifpm_approx *a) { return a && a->initialised ? a->plan.sources : 0; }
 
 IFPM_API size_t ifpm_approx_stencil_entries(const ifpm_approx *a) {
   return a && a->initialised ? a->plan.entries : 0;

@@ -149,6 +149,7 @@ program test_fortran
   call test_paper_exact("ifpm")
   call test_random_2d_fpm()
   call test_apply_many_velocity()
+  call test_targets()
   call test_particle_accessors()
   call test_params()
   call test_einval_unknown_kernel()
@@ -414,6 +415,54 @@ contains
     call ifpm_particles_free(p)
     call case_done("apply_many_velocity_gradient")
   end subroutine test_apply_many_velocity
+
+  ! FPM from 300 random particles at 3 targets (one outside the cloud, flagged EXTRAPOLATED):
+  ! the linear field f = 1 + 2x - 3y there; and owned = 100 gives the first 100 rows of a full
+  ! init to the bit.
+  subroutine test_targets()
+    integer, parameter :: n = 300
+    real(c_double) :: x(2, n), f(n), value(3), grad(2, 3), full_value(n), owned_value(100)
+    integer(c_size_t) :: rows, sources
+    real(c_double), parameter :: y(2, 3) = reshape([0.5_c_double, 0.5_c_double, 0.25_c_double, &
+      0.75_c_double, 1.01_c_double, 0.5_c_double], [2, 3])
+    integer(c_int) :: rc, flags(3), wrong_flags(n)
+    integer(c_int64_t) :: seed
+    type(c_ptr) :: p, a
+    integer :: i
+
+    seed = 20240603
+    do i = 1, n
+      x(1, i) = next_uniform(seed)
+      x(2, i) = next_uniform(seed)
+    end do
+    f = 1 + 2 * x(1, :) - 3 * x(2, :)
+    p = ifpm_particles_from_f(x)
+    call check(ifpm_particles_volumes_uniform(p, 1.0_c_double / n) == IFPM_SUCCESS, "volumes")
+    a = planned("fpm", 2, 2 / sqrt(real(n, c_double)), p)
+    call ifpm_apply_f(a, f, full_value, rc=rc)
+    call ifpm_init_targets_f(a, p, rc, targets=y)
+    call check(rc == IFPM_SUCCESS, "ifpm_init_targets_f: " // ifpm_last_error_f())
+    rows = ifpm_approx_size(a)
+    sources = ifpm_approx_sources(a)
+    call check(rows == 3 .and. sources == n, "size 3, sources n")
+    call ifpm_apply_f(a, f, value, grad, rc)
+    call check(rc == IFPM_SUCCESS, "ifpm_apply_f at targets: " // ifpm_last_error_f())
+    call check_near(value, 1 + 2 * y(1, :) - 3 * y(2, :), rounding_2d, "linear field at the targets")
+    call check_near(grad(1, :), [2.0_c_double, 2.0_c_double, 2.0_c_double], rounding_2d, "df/dx at the targets")
+    call ifpm_diagnostics_f(a, flags=wrong_flags, rc=rc)
+    call check(rc == IFPM_EBADLEN, "ifpm_diagnostics_f sizes are checked against the rows (3), not n")
+    call ifpm_diagnostics_f(a, flags=flags, rc=rc)
+    call check(all(flags == [0, 0, IFPM_FLAG_EXTRAPOLATED]), "only the outside target is EXTRAPOLATED")
+    call ifpm_init_targets_f(a, p, rc, owned=100)
+    call check(rc == IFPM_SUCCESS, "owned = 100: " // ifpm_last_error_f())
+    call ifpm_apply_f(a, f, owned_value, rc=rc)
+    call check_near(owned_value, full_value(1:100), 0.0_c_double, "owned rows = a full init's")
+    call ifpm_init_targets_f(a, p, rc)
+    call check(rc == IFPM_EINVAL, "neither targets nor owned is an error")
+    call ifpm_approx_free(a)
+    call ifpm_particles_free(p)
+    call case_done("targets_and_owned_first")
+  end subroutine test_targets
 
   ! Park and Miller's minimal standard generator: the same points with every compiler.
   function next_uniform(seed) result(u)

@@ -696,6 +696,54 @@ class ManyFields(unittest.TestCase):
         self.assertEqual(raised.exception.code, ifpm.EINVAL)
 
 
+class Targets(unittest.TestCase):
+    """Approximator(..., targets=y) evaluates at points that are no particles; owned=m at the
+    first m particles, rows equal to a full init's."""
+
+    def setUp(self):
+        rng = np.random.default_rng(11)
+        self.x = rng.random((500, 2))
+        self.particles = ifpm.Particles(self.x)
+        self.particles.set_uniform_volume(1 / 500)
+        self.kernel = ifpm.Kernel("cubic_spline", 2, 0.09)
+        self.f = 1.5 + 2 * self.x[:, 0] - 3 * self.x[:, 1]
+
+    def test_linear_field_at_targets(self):
+        y = np.array([[0.5, 0.5], [0.2, 0.8], [1.02, 0.5]])
+        for method in ("fpm", "ifpm"):
+            with self.subTest(method=method):
+                approx = ifpm.Approximator(method, self.particles, kernel=self.kernel, targets=y)
+                self.assertEqual((approx.n, approx.sources), (3, 500))
+                value, grad = approx.apply(self.f)
+                np.testing.assert_allclose(value, 1.5 + 2 * y[:, 0] - 3 * y[:, 1], rtol=0, atol=1e-12)
+                np.testing.assert_allclose(grad, np.tile([2.0, -3.0], (3, 1)), rtol=0, atol=1e-9)
+                _, flags = approx.diagnostics()
+                self.assertEqual(list(flags & ifpm.FLAG_EXTRAPOLATED), [0, 0, ifpm.FLAG_EXTRAPOLATED])
+                self.assertEqual(ifpm.flag_names(int(flags[2])), ["EXTRAPOLATED"])
+
+    def test_owned_rows_equal_a_full_init(self):
+        full = ifpm.Approximator("fpm", self.particles, kernel=self.kernel)
+        owned = ifpm.Approximator("fpm", self.particles, kernel=self.kernel, owned=200)
+        f = np.sin(4 * self.x[:, 0])
+        self.assertTrue(np.array_equal(owned.apply(f)[0], full.apply(f)[0][:200]))
+        self.assertTrue(np.array_equal(owned.apply(f)[1], full.apply(f)[1][:200]))
+
+    def test_bad_targets(self):
+        with self.assertRaises(ifpm.Error) as raised:
+            ifpm.Approximator("fpm", self.particles, kernel=self.kernel, targets=np.zeros((3, 3)))
+        self.assertEqual(raised.exception.code, ifpm.EBADLEN)
+        with self.assertRaises(ifpm.Error) as raised:
+            ifpm.Approximator("fpm", self.particles, kernel=self.kernel, targets=[[np.nan, 0.0]])
+        self.assertEqual(raised.exception.code, ifpm.EDOM)
+        self.assertIn("targets[2*0+0] is NaN", raised.exception.message)
+        with self.assertRaises(ifpm.Error) as raised:
+            ifpm.Approximator("fpm", self.particles, kernel=self.kernel, owned=501)
+        self.assertEqual(raised.exception.code, ifpm.EINVAL)
+        with self.assertRaises(ifpm.Error) as raised:
+            ifpm.Approximator("fpm", self.particles, kernel=self.kernel, owned=0)
+        self.assertEqual(raised.exception.code, ifpm.EINVAL)
+
+
 SCENES_DIR = SOURCE_ROOT / "examples" / "scenes"
 
 # A field that only decays, u' = -2 u from u = 1: explicit Euler gives (1 - 2 dt)^steps exactly.

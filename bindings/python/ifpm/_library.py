@@ -139,14 +139,16 @@ doubles_in = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
 class _OptionalArray:
     """An ndpointer argument that also accepts None (C NULL), for the outputs C allows to omit."""
 
-    def __init__(self, dtype):
-        self._pointer = np.ctypeslib.ndpointer(dtype=dtype, flags=("C_CONTIGUOUS", "WRITEABLE"))
+    def __init__(self, dtype, writeable=True):
+        flags = ("C_CONTIGUOUS", "WRITEABLE") if writeable else ("C_CONTIGUOUS",)
+        self._pointer = np.ctypeslib.ndpointer(dtype=dtype, flags=flags)
 
     def from_param(self, array):
         return None if array is None else self._pointer.from_param(array)
 
 
 doubles_out = _OptionalArray(np.float64)
+doubles_in_or_null = _OptionalArray(np.float64, writeable=False)  # an input C allows to be NULL
 unsigneds_out = _OptionalArray(np.uintc)
 
 
@@ -201,11 +203,13 @@ PROTOTYPES = {
     "ifpm_approx_set_param": (_c_int, [approx_p, _c_int, _c_double]),
     "ifpm_approx_get_param": (_c_int, [approx_p, _c_int, _double_p]),
     "ifpm_approx_init": (_c_int, [approx_p, particles_p]),
+    "ifpm_approx_init_targets": (_c_int, [approx_p, particles_p, doubles_in_or_null, _c_size_t]),
     "ifpm_approx_apply": (_c_int, [approx_p, doubles_in, doubles_out, doubles_out]),
     "ifpm_approx_apply_many": (_c_int, [approx_p, _c_size_t, doubles_in, doubles_out, doubles_out]),
     "ifpm_approx_diagnostics": (_c_int, [approx_p, doubles_out, unsigneds_out]),
     "ifpm_approx_count_flagged": (_c_size_t, [approx_p]),
     "ifpm_approx_size": (_c_size_t, [approx_p]),
+    "ifpm_approx_sources": (_c_size_t, [approx_p]),
     "ifpm_approx_stencil_entries": (_c_size_t, [approx_p]),
 }
 

@@ -5,7 +5,7 @@ import operator
 
 import numpy as np
 
-from ._handle import Handle, as_doubles, as_vector
+from ._handle import Handle, as_doubles, as_index, as_vector
 from ._library import APPROX_TYPE_OBJECTS, lib
 from .constants import (EBADLEN, EINVAL, PARAM_COND_MAX, PARAM_NAMES, PARAM_STENCIL_COND, PARAM_STRICT,
                         PARAM_THREADS)
@@ -32,7 +32,7 @@ class Approximator(Handle):
     _free = lib.ifpm_approx_free
 
     def __init__(self, method, particles, kernel=None, cond_max=1e8, threads=0, strict=False,
-                 stencil_cond=None):
+                 stencil_cond=None, targets=None, owned=None):
         where = "Approximator"
         if not isinstance(method, str):
             names = ", ".join(APPROX_TYPES)
@@ -62,16 +62,35 @@ class Approximator(Handle):
             self.set_param(PARAM_STRICT, strict)
             if stencil_cond is not None:
                 self.set_param(PARAM_STENCIL_COND, stencil_cond)
-            self.init(particles)
+            self.init(particles, targets=targets, owned=owned)
         except Error:
             self.close()
             raise
 
-    def init(self, particles):
+    def init(self, particles, targets=None, owned=None):
         """Plan again for particles (after they moved, or after set_param). On failure the
-        previous plan is kept."""
-        _require(particles, Particles, "Approximator.init", "particles")
-        check(lib.ifpm_approx_init(self.handle, particles.handle))
+        previous plan is kept.
+
+        targets (m, dim) (or (m,) in 1D): evaluate there instead, from the particles as sources;
+        owned=m: at the first m particles only (owned first, ghosts after), rows equal to a full
+        init's. apply() then takes n source values and returns m rows."""
+        where = "Approximator.init"
+        _require(particles, Particles, where, "particles")
+        if targets is not None and owned is not None:
+            raise Error(EINVAL, f"{where}: give targets or owned, not both")
+        if targets is not None:
+            points = as_doubles(targets, where, "targets")
+            if points.ndim == 1 and self.dim == 1:
+                points = points.reshape(-1, 1)
+            if points.ndim != 2 or points.shape[1] != self.dim:
+                raise Error(EBADLEN, f"{where}: targets has shape {points.shape}, must be (m, {self.dim})")
+            check(lib.ifpm_approx_init_targets(self.handle, particles.handle, np.ascontiguousarray(points),
+                                               points.shape[0]))
+        elif owned is not None:
+            check(lib.ifpm_approx_init_targets(self.handle, particles.handle, None,
+                                               as_index(owned, where, "owned")))
+        else:
+            check(lib.ifpm_approx_init(self.handle, particles.handle))
         self.particles = particles
 
     def apply(self, f):
@@ -80,13 +99,13 @@ class Approximator(Handle):
         f (n,): one field; returns value (n,) and gradient (n, dim).
         f (n, k): k fields in one pass (a velocity is (n, dim)); returns value (n, k) and
         gradient (n, k, dim), grad[i, c, d] = d f_c / d x_d, equal to k single applies."""
-        n = self.n
+        n, rows = self.sources, self.n
         where = "Approximator.apply"
         field = as_doubles(f, where, "f")
         if field.ndim == 1:
             field = as_vector(field, n, where, "f")
-            value = np.empty(n)
-            grad = np.empty((n, self.dim))
+            value = np.empty(rows)
+            grad = np.empty((rows, self.dim))
             check(lib.ifpm_approx_apply(self.handle, field, value, grad))
             return value, grad
         if field.ndim != 2:
@@ -95,8 +114,8 @@ class Approximator(Handle):
             raise Error(EBADLEN, f"{where}: f has {field.shape[0]} rows, expected {n}")
         k = field.shape[1]
         field = np.ascontiguousarray(field)
-        value = np.empty((n, k))
-        grad = np.empty((n, k, self.dim))
+        value = np.empty((rows, k))
+        grad = np.empty((rows, k, self.dim))
         check(lib.ifpm_approx_apply_many(self.handle, k, field, value, grad))
         return value, grad
 
@@ -132,8 +151,14 @@ class Approximator(Handle):
 
     @property
     def n(self):
-        """Number of particles of the last init."""
+        """Number of rows of the last init: its targets (the particles, unless targets or owned
+        were given)."""
         return lib.ifpm_approx_size(self.handle)
+
+    @property
+    def sources(self):
+        """Number of values apply() takes: the particles of the last init (0 before it)."""
+        return lib.ifpm_approx_sources(self.handle)
 
     @property
     def count_flagged(self):

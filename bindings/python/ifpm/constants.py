@@ -16,6 +16,7 @@ FLAG_ILL_CONDITIONED = 1 << 0   # condition number above COND_MAX: fallback used
 FLAG_STENCIL_REPAIRED = 1 << 1  # IFPM: nearest set was degenerate, another was chosen
 FLAG_REDUCED_ORDER = 1 << 2     # gradient could not be recovered: value only
 FLAG_ISOLATED = 1 << 3          # no neighbour besides itself
+FLAG_EXTRAPOLATED = 1 << 4      # a target outside the sources' bounding box
 
 # ifpm_approx.h: parameter keys
 PARAM_ORDER = 1
@@ -39,7 +40,8 @@ SCENE_REGION_NEXT_TO_BOUNDARY = 2
 ERROR_NAMES = {SUCCESS: "SUCCESS", EINVAL: "EINVAL", EDOM: "EDOM", EBADLEN: "EBADLEN",
                ENOMEM: "ENOMEM", ESING: "ESING", ESTATE: "ESTATE"}
 FLAG_NAMES = {FLAG_ILL_CONDITIONED: "ILL_CONDITIONED", FLAG_STENCIL_REPAIRED: "STENCIL_REPAIRED",
-              FLAG_REDUCED_ORDER: "REDUCED_ORDER", FLAG_ISOLATED: "ISOLATED"}
+              FLAG_REDUCED_ORDER: "REDUCED_ORDER", FLAG_ISOLATED: "ISOLATED",
+              FLAG_EXTRAPOLATED: "EXTRAPOLATED"}
 #: Names accepted by Approximator.set_param/get_param in place of the keys.
 PARAM_NAMES = {PARAM_ORDER: "order", PARAM_COND_MAX: "cond_max", PARAM_THREADS: "threads",
                PARAM_STRICT: "strict", PARAM_STENCIL_COND: "stencil_cond"}
