@@ -9,8 +9,10 @@
  *     du/dt = D lap(u) - v . grad(u) - k u + q(x, y, z, t)
  *
  * keeping only the terms whose key is present in [effects]. Gradients come from one
- * approximator of the chosen method (ifpm_approx.h); the Laplacian of FPM and IFPM is the
- * first-order operator applied twice, that of SPH is Brookshaw's.
+ * approximator of the chosen method (ifpm_approx.h), built only for advection or a div_grad
+ * Laplacian. The Laplacian (scene.laplacian, ifpm_scene_laplacian()) of FPM and IFPM is by
+ * default a positive stencil exact for quadratics, that of SPH Brookshaw's; div_grad, the
+ * first-order operator applied twice, is available to every method.
  *
  * The pattern: ifpm_scene_load_file() or ifpm_scene_load_string() (parse and check everything,
  * run nothing) -> ifpm_scene_set() to override keys -> ifpm_scene_start() (particles,
@@ -47,9 +49,9 @@ enum { IFPM_SCENE_EFFECT_COUNT = 5 };
 
 /** Where a particle lies, for ifpm_scene_get_regions(). */
 enum {
-  IFPM_SCENE_REGION_INTERIOR = 0,         /**< farther than two spacings from every box face */
-  IFPM_SCENE_REGION_BOUNDARY = 1,         /**< within one spacing of a face: [boundary] sets its value */
-  IFPM_SCENE_REGION_NEXT_TO_BOUNDARY = 2, /**< the layer inside it, between one and two spacings from a face */
+  IFPM_SCENE_REGION_INTERIOR = 0,         /**< two spacings or more from every box face */
+  IFPM_SCENE_REGION_BOUNDARY = 1,         /**< less than one spacing from a face: a [boundary] condition sets its value */
+  IFPM_SCENE_REGION_NEXT_TO_BOUNDARY = 2, /**< the layer inside it, from one to two spacings from a face */
 };
 
 /**
@@ -109,8 +111,9 @@ IFPM_API const char *ifpm_scene_get(const ifpm_scene *s, const char *key);
 /**
  * @brief Build the particles, the operators the effects need and the initial field (t = 0).
  *
- * Only what the effects present need is built: no approximator when no effect takes a
- * derivative. Called by ifpm_scene_step() and ifpm_scene_run() if not called before; calling
+ * Only what the effects present need is built: no approximator without advection or a
+ * div_grad Laplacian, no Laplacian stencil without diffusion (ifpm_scene_operation_counts()).
+ * Called by ifpm_scene_step() and ifpm_scene_run() if not called before; calling
  * it again is a no-op.
  * @return IFPM_SUCCESS; IFPM_EINVAL for NULL s or a particle set the method refuses;
  *         IFPM_EDOM if the initial field or the boundary value is NaN or Inf at a particle;
@@ -120,8 +123,13 @@ IFPM_API int ifpm_scene_start(ifpm_scene *s);
 
 /**
  * @brief Advance one time step dt with the scene's integrator (starting the scene if needed).
- * @return IFPM_SUCCESS; IFPM_EINVAL for NULL s; IFPM_EDOM if the field became NaN or Inf
- *         (the step is too large for the method, or the method is unstable for this scene).
+ *
+ * The new field is computed aside and replaces the old one only once it is finite: a step that
+ * fails leaves the field, the time, the steps taken and the statistics as they were, so that
+ * calling it again fails the same way.
+ * @return IFPM_SUCCESS; IFPM_EINVAL for NULL s; the failures of ifpm_scene_start(); IFPM_EDOM
+ *         if the field became NaN or Inf (the step is too large for the method, or the method is
+ *         unstable for this scene) or the source is NaN or Inf at a particle.
  */
 IFPM_API int ifpm_scene_step(ifpm_scene *s);
 
@@ -140,7 +148,8 @@ typedef void ifpm_scene_progress_t(size_t step, size_t total_steps, double t, vo
  * @param s the scene
  * @param progress called after every step (may be NULL)
  * @param user passed to progress
- * @return IFPM_SUCCESS, or the first failure of ifpm_scene_step() or ifpm_scene_write_output().
+ * @return IFPM_SUCCESS, or the first failure of ifpm_scene_step() or ifpm_scene_write_output();
+ *         after a failed step the scene and its files are as the last good step left them.
  *         Also IFPM_SUCCESS when the progress callback called ifpm_scene_stop(): then
  *         ifpm_scene_time() is below t_end, and a later ifpm_scene_run() goes on from there.
  */
@@ -259,6 +268,39 @@ IFPM_API const char *ifpm_scene_laplacian(const ifpm_scene *s);
  * ifpm_scene_start(), for other Laplacians, and if s is NULL.
  */
 IFPM_API size_t ifpm_scene_laplacian_inconsistent(const ifpm_scene *s);
+
+/**
+ * @brief The work a scene has done since it started, counted exactly: what the effects present
+ * cost, independent of the machine and its load (ifpm_scene_operation_counts()).
+ *
+ * A whole-field operation applies to every particle's value at once. Counts only grow; a step
+ * or ifpm_scene_rhs() that fails leaves them as they were. Per step, with s stages (euler 1,
+ * rk2 2, rk4 4): s right-hand sides, each one gradient application with advection, one
+ * Laplacian application with diffusion (and 1 + dim gradient applications with div_grad), one
+ * source evaluation with a source; s boundary impositions with a [boundary] condition.
+ */
+typedef struct {
+  size_t approximator_builds;      /**< ifpm_approx_init() calls: 1 if advection or a div_grad Laplacian needs a gradient, else 0 */
+  size_t laplacian_stencil_builds; /**< pair-form Laplacians built (positive or brookshaw stencils): 1 with diffusion unless div_grad, else 0 */
+  size_t rhs_evaluations;          /**< right-hand sides du/dt of a whole field: one per integrator stage, one per ifpm_scene_rhs() */
+  size_t gradient_applications;    /**< ifpm_approx_apply() calls, each the gradient of a whole field: advection's and div_grad's (ifpm_scene_effect_stats()) */
+  size_t laplacian_applications;   /**< Laplacians of a whole field, of either form */
+  size_t stencil_applications;     /**< of them, applications of the pair-form stencils (the rest are div_grad's) */
+  size_t source_evaluations;       /**< evaluations of [effects] source at every particle */
+  size_t boundary_impositions;     /**< impositions of [boundary] on the band: once at the start, after each intermediate stage and at the end of each step */
+} ifpm_scene_counts;
+
+/**
+ * @brief Copy the scene's operation counts (all 0 before ifpm_scene_start()).
+ *
+ * One struct rather than a getter per count: the counts of one moment come together, by name,
+ * in C, Fortran (type(ifpm_scene_counts), bind(C)) and Python (a ctypes.Structure) alike. Its
+ * size is part of the ABI: a count added later comes with a new function.
+ * @param s the scene
+ * @param counts output
+ * @return IFPM_SUCCESS; IFPM_EINVAL for NULL s or counts.
+ */
+IFPM_API int ifpm_scene_operation_counts(const ifpm_scene *s, ifpm_scene_counts *counts);
 
 /** @brief Wall-clock seconds spent in ifpm_scene_step() so far, output excluded (0 if s is NULL). */
 IFPM_API double ifpm_scene_step_seconds(const ifpm_scene *s);

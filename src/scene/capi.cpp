@@ -279,7 +279,7 @@ IFPM_API int ifpm_scene_rhs(ifpm_scene *s, double *dudt) {
     IFPM_REQUIRE_NONNULL(fn, dudt);
     REQUIRE_STARTED(fn, s);
     std::vector<double> result(s->engine->layout().n);
-    s->engine->rhs(s->engine->time(), s->engine->field().data(), result.data());
+    s->engine->current_rhs(result.data());
     std::copy(result.begin(), result.end(), dudt);
     return IFPM_SUCCESS;
   });
@@ -320,6 +320,16 @@ IFPM_API int ifpm_scene_effect_stats(const ifpm_scene *s, int effect, size_t *gr
     if (gradient_applications) *gradient_applications = stats.counts.gradient_applications;
     if (laplacian_applications) *laplacian_applications = stats.counts.laplacian_applications;
     if (seconds) *seconds = stats.seconds;
+    return IFPM_SUCCESS;
+  });
+}
+
+IFPM_API int ifpm_scene_operation_counts(const ifpm_scene *s, ifpm_scene_counts *counts) {
+  static const char *fn = "ifpm_scene_operation_counts";
+  return scene_guarded(fn, [&]() -> int {
+    IFPM_REQUIRE_NONNULL(fn, s);
+    IFPM_REQUIRE_NONNULL(fn, counts);
+    *counts = s->engine ? s->engine->operation_counts() : ifpm_scene_counts{};
     return IFPM_SUCCESS;
   });
 }

@@ -105,11 +105,26 @@ double Engine::stable_step() const {
 
 OperatorCounts Engine::total_counts() const {
   OperatorCounts total;
-  for (const EffectStats &effect : stats_) {
+  for (const EffectStats &effect : statistics_.effects) {
     total.gradient_applications += effect.counts.gradient_applications;
     total.laplacian_applications += effect.counts.laplacian_applications;
+    total.stencil_applications += effect.counts.stencil_applications;
   }
   return total;
+}
+
+ifpm_scene_counts Engine::operation_counts() const {
+  const OperatorCounts total = total_counts();
+  ifpm_scene_counts counts{};
+  counts.approximator_builds = operators_ ? operators_->approximator_builds() : 0;
+  counts.laplacian_stencil_builds = operators_ ? operators_->stencil_builds() : 0;
+  counts.rhs_evaluations = statistics_.stages.rhs_evaluations;
+  counts.gradient_applications = total.gradient_applications;
+  counts.laplacian_applications = total.laplacian_applications;
+  counts.stencil_applications = total.stencil_applications;
+  counts.source_evaluations = statistics_.stages.source_evaluations;
+  counts.boundary_impositions = statistics_.stages.boundary_impositions;
+  return counts;
 }
 
 double Engine::time() const {
@@ -118,22 +133,24 @@ double Engine::time() const {
 
 void Engine::impose(double t, double *u) {
   if (!boundary_) return;
-  ScopedTimer timer(stats_[IFPM_SCENE_BOUNDARY].seconds);
+  ScopedTimer timer(statistics_.effects[IFPM_SCENE_BOUNDARY].seconds);
   boundary_->impose(t, u);
+  ++statistics_.stages.boundary_impositions;
 }
 
 void Engine::rhs(double t, const double *u, double *dudt) {
   const std::size_t n = layout_.n, dim = layout_.dim;
+  ++statistics_.stages.rhs_evaluations;
   std::fill(dudt, dudt + n, 0.0);
   if (config_.diffusion) {
-    EffectStats &effect = stats_[IFPM_SCENE_DIFFUSION];
+    EffectStats &effect = statistics_.effects[IFPM_SCENE_DIFFUSION];
     ScopedTimer timer(effect.seconds);
     operators_->laplacian(u, laplacian_.data(), effect.counts);
     const double D = *config_.diffusion;
     for (std::size_t i = 0; i < n; ++i) dudt[i] += D * laplacian_[i];
   }
   if (config_.advection) {
-    EffectStats &effect = stats_[IFPM_SCENE_ADVECTION];
+    EffectStats &effect = statistics_.effects[IFPM_SCENE_ADVECTION];
     ScopedTimer timer(effect.seconds);
     operators_->gradient(u, gradient_.data(), effect.counts);
     const std::array<double, 3> &v = *config_.advection;
@@ -141,13 +158,14 @@ void Engine::rhs(double t, const double *u, double *dudt) {
       for (std::size_t d = 0; d < dim; ++d) dudt[i] -= v[d] * gradient_[i * dim + d];
   }
   if (config_.reaction) {
-    ScopedTimer timer(stats_[IFPM_SCENE_REACTION].seconds);
+    ScopedTimer timer(statistics_.effects[IFPM_SCENE_REACTION].seconds);
     const double k = *config_.reaction;
     for (std::size_t i = 0; i < n; ++i) dudt[i] -= k * u[i];
   }
   if (config_.source) {
-    ScopedTimer timer(stats_[IFPM_SCENE_SOURCE].seconds);
+    ScopedTimer timer(statistics_.effects[IFPM_SCENE_SOURCE].seconds);
     const std::vector<double> &q = source_->evaluate(t);
+    ++statistics_.stages.source_evaluations;
     for (std::size_t i = 0; i < n; ++i) dudt[i] += q[i];
   }
   if (boundary_)
@@ -174,25 +192,44 @@ void Engine::axpy(double a, const std::vector<double> &x, const std::vector<doub
   for (std::size_t i = 0; i < out.size(); ++i) out[i] = y[i] + a * x[i];
 }
 
-void Engine::step() {
-  ScopedTimer timer(step_seconds_);
-  const double t = time();
-  const double t_next = steps_taken_ + 1 == total_steps_ ? config_.t_end : (steps_taken_ + 1) * dt_;
+void Engine::current_rhs(double *dudt) {
+  const Statistics before = statistics_;
   try {
-    integrate(t, t_next);
-  } catch (const FieldDiverged &error) {
-    diverged(t, error.what());
+    rhs(time(), u_.data(), dudt);
+  } catch (...) {
+    statistics_ = before;
+    throw;
   }
-  ++steps_taken_;
 }
 
+void Engine::step() {
+  const auto start = std::chrono::steady_clock::now();
+  const double t = time();
+  const double t_next = steps_taken_ + 1 == total_steps_ ? config_.t_end : (steps_taken_ + 1) * dt_;
+  const Statistics before = statistics_;
+  try {
+    try {
+      integrate(t, t_next);
+    } catch (const FieldDiverged &error) {
+      diverged(t, error.what());
+    }
+  } catch (...) {  // the field is untouched; the work of the failed step is not counted either
+    statistics_ = before;
+    throw;
+  }
+  u_.swap(stage_);
+  ++steps_taken_;
+  step_seconds_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+// The field at t_next into stage_, from u_, which stays as it was.
 void Engine::integrate(double t, double t_next) {
   const double h = dt_;
   const std::size_t n = layout_.n;
   switch (config_.integrator) {
     case Integrator::euler:
       rhs(t, u_.data(), k1_.data());
-      axpy(h, k1_, u_, u_);
+      axpy(h, k1_, u_, stage_);
       break;
     case Integrator::rk2:  // Heun
       rhs(t, u_.data(), k1_.data());
@@ -200,7 +237,7 @@ void Engine::integrate(double t, double t_next) {
       impose(t_next, stage_.data());
       ensure_finite(stage_, t_next);
       rhs(t_next, stage_.data(), k2_.data());
-      for (std::size_t i = 0; i < n; ++i) u_[i] += 0.5 * h * (k1_[i] + k2_[i]);
+      for (std::size_t i = 0; i < n; ++i) stage_[i] = u_[i] + 0.5 * h * (k1_[i] + k2_[i]);
       break;
     case Integrator::rk4: {
       const double t_half = t + 0.5 * h;
@@ -217,12 +254,13 @@ void Engine::integrate(double t, double t_next) {
       impose(t_next, stage_.data());
       ensure_finite(stage_, t_next);
       rhs(t_next, stage_.data(), k4_.data());
-      for (std::size_t i = 0; i < n; ++i) u_[i] += h / 6.0 * (k1_[i] + 2.0 * (k2_[i] + k3_[i]) + k4_[i]);
+      for (std::size_t i = 0; i < n; ++i)
+        stage_[i] = u_[i] + h / 6.0 * (k1_[i] + 2.0 * (k2_[i] + k3_[i]) + k4_[i]);
       break;
     }
   }
-  impose(t_next, u_.data());
-  ensure_finite(u_, t_next);
+  impose(t_next, stage_.data());
+  ensure_finite(stage_, t_next);
 }
 
 const std::vector<double> &Engine::exact() {

@@ -2,6 +2,8 @@
 //   du/dt = D lap(u) - v . grad(u) - k u + q(x, t),
 // with only the terms the scene has, explicit Euler, Heun (rk2) or classical RK4, and the
 // boundary condition imposed on the band after every stage. Counts and times every effect.
+// A step computes the new field aside and commits it only once it is finite: a step that
+// fails changes nothing, statistics included.
 #ifndef IFPM_SCENE_ENGINE_HPP
 #define IFPM_SCENE_ENGINE_HPP
 
@@ -25,6 +27,17 @@ struct EffectStats {
   double seconds = 0;
 };
 
+// What the engine does beside the operators: right-hand sides, source evaluations, impositions.
+struct StageCounts {
+  std::size_t rhs_evaluations = 0, source_evaluations = 0, boundary_impositions = 0;
+};
+
+// Everything a failed step or rhs puts back as it was.
+struct Statistics {
+  std::array<EffectStats, IFPM_SCENE_EFFECT_COUNT> effects{};
+  StageCounts stages;
+};
+
 struct ErrorNorms {
   double l2 = 0, linf = 0, next_to_boundary_linf = 0;  // relative to max |exact|
 };
@@ -34,12 +47,15 @@ class Engine {
   // Builds everything the scene needs and sets the initial field; throws SceneError.
   explicit Engine(const Config &config);
 
+  // One step; throws SceneError (IFPM_EDOM when the field diverged) leaving everything as it was.
   void step();
-  // du/dt of field u at time t into dudt (n values); 0 on the boundary band when a condition is given.
-  void rhs(double t, const double *u, double *dudt);
+  // du/dt of the current field at the current time into dudt (n values), counted like one stage;
+  // on failure the statistics are left as they were.
+  void current_rhs(double *dudt);
 
-  const EffectStats &stats(ifpm_scene_effect effect) const { return stats_[effect]; }
+  const EffectStats &stats(ifpm_scene_effect effect) const { return statistics_.effects[effect]; }
   OperatorCounts total_counts() const;
+  ifpm_scene_counts operation_counts() const;
 
   const std::vector<double> &exact();  // at the current time; requires config.exact
   ErrorNorms errors();                 // requires config.exact
@@ -59,6 +75,8 @@ class Engine {
 
  private:
   double stable_step() const;
+  // du/dt of field u at time t into dudt (n values); 0 on the boundary band when a condition is given.
+  void rhs(double t, const double *u, double *dudt);
   void impose(double t, double *u);
   void ensure_finite(const std::vector<double> &u, double t) const;
   void integrate(double t, double t_next);
@@ -74,10 +92,11 @@ class Engine {
   std::unique_ptr<FieldExpression> source_, exact_;
   std::unique_ptr<BoundaryCondition> boundary_;
 
+  // u_ the field; stage_ the stages' fields and then the new field, swapped in when finite
   std::vector<double> u_, stage_, k1_, k2_, k3_, k4_, gradient_, laplacian_;
   double dt_ = 0;
   std::size_t steps_taken_ = 0, total_steps_ = 0;
-  std::array<EffectStats, IFPM_SCENE_EFFECT_COUNT> stats_{};
+  Statistics statistics_;
   double step_seconds_ = 0, setup_seconds_ = 0;
 };
 

@@ -69,6 +69,7 @@ Operators::Operators(const Config &config, const ParticleLayout &layout, const s
     } else
       *pairs_ = positive_laplacian(layout, brookshaw_laplacian(layout, handles.kernel), fixed,
                                    laplacian_candidates[dim_ - 1]);
+    ++stencil_builds_;
   }
   if (!need_approximator) return;
   if (div_grad_) {  // before the approximator: nothing may throw once approx_ is owned
@@ -88,6 +89,7 @@ Operators::Operators(const Config &config, const ParticleLayout &layout, const s
     approx_ = nullptr;
     throw SceneError(where + ": " + reason, status);
   }
+  ++approximator_builds_;
 }
 
 Operators::~Operators() {
@@ -109,6 +111,7 @@ void Operators::laplacian(const double *u, double *lap, OperatorCounts &counts) 
   ++counts.laplacian_applications;
   if (pairs_) {
     pairs_->apply(u, lap);
+    ++counts.stencil_applications;
     return;
   }
   apply(u, first_gradient_.data());

@@ -27,8 +27,9 @@
 namespace ifpm::scene {
 
 struct OperatorCounts {
-  std::size_t gradient_applications = 0;
-  std::size_t laplacian_applications = 0;
+  std::size_t gradient_applications = 0;   // ifpm_approx_apply calls, one gradient of a field each
+  std::size_t laplacian_applications = 0;  // of either form
+  std::size_t stencil_applications = 0;    // of the pair-form Laplacian
 };
 
 class Operators {
@@ -46,6 +47,9 @@ class Operators {
   void laplacian(const double *u, double *lap, OperatorCounts &counts);
   // The pair-form Laplacian (positive, brookshaw), or null (div_grad, or no diffusion).
   const PairLaplacian *pair_laplacian() const { return pairs_.get(); }
+  // What the constructor built: ifpm_approx_init calls and pair-form Laplacians (0 or 1 each).
+  std::size_t approximator_builds() const { return approximator_builds_; }
+  std::size_t stencil_builds() const { return stencil_builds_; }
 
  private:
   void apply(const double *f, double *grad);
@@ -54,6 +58,7 @@ class Operators {
   bool div_grad_ = false;
   ifpm_approx *approx_ = nullptr;
   std::unique_ptr<PairLaplacian> pairs_;
+  std::size_t approximator_builds_ = 0, stencil_builds_ = 0;
   // div(grad u) scratch
   std::vector<double> first_gradient_, component_, second_gradient_;
 };
