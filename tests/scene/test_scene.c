@@ -1,4 +1,5 @@
-/* Scenes: the engine simulates only what the scene calls for (operator counts, time per step),
+/* Scenes: the engine simulates only what the scene calls for (exact operation counts; the time
+ * per step is measured by examples/scene_effects, doc/benchmarks.md), a failed step changes nothing,
  * the shipped scenes meet their measured errors, the operators converge at the orders
  * doc/scenes.md states, malformed scenes are refused with file, line and key, overrides work.
  *
@@ -159,9 +160,11 @@ static void reaction_and_source_compute_no_derivative(void **state) {
   step_times(scene, 7);
   assert_int_equal(total_gradients(scene), 0);
   assert_int_equal(total_laplacians(scene), 0);
-  double reaction_seconds = 0;
-  ASSERT_OK(ifpm_scene_effect_stats(scene, IFPM_SCENE_REACTION, NULL, NULL, &reaction_seconds));
-  ASSERT_ABOVE(reaction_seconds, 0.0);
+  ifpm_scene_counts counts;
+  ASSERT_OK(ifpm_scene_operation_counts(scene, &counts));
+  assert_int_equal(counts.rhs_evaluations, 7 * 2); /* the reaction is evaluated at every stage */
+  assert_int_equal(counts.source_evaluations, 7 * 2);
+  assert_int_equal(counts.approximator_builds, 0);
   ifpm_scene_free(scene);
 }
 
@@ -191,31 +194,105 @@ static void laplacian_counts_per_method_and_integrator(void **state) {
   }
 }
 
-static double seconds_per_step(const char *effects) {
-  double best = INFINITY;
-  for (int repeat = 0; repeat < 3; ++repeat) { /* the fastest of three: the least disturbed */
-    ifpm_scene *scene = grid_scene("fpm", effects, "rk4");
-    ASSERT_OK(ifpm_scene_start(scene));
-    step_times(scene, 20);
-    const double per_step = ifpm_scene_step_seconds(scene) / 20;
-    if (per_step < best) best = per_step;
-    ifpm_scene_free(scene);
-  }
-  return best;
+/* Compares every count, naming the first that differs. */
+static void assert_counts_equal(const ifpm_scene_counts *got, const ifpm_scene_counts *expected, const char *label) {
+  const struct {
+    const char *name;
+    size_t got, expected;
+  } fields[] = {
+      {"approximator_builds", got->approximator_builds, expected->approximator_builds},
+      {"laplacian_stencil_builds", got->laplacian_stencil_builds, expected->laplacian_stencil_builds},
+      {"rhs_evaluations", got->rhs_evaluations, expected->rhs_evaluations},
+      {"gradient_applications", got->gradient_applications, expected->gradient_applications},
+      {"laplacian_applications", got->laplacian_applications, expected->laplacian_applications},
+      {"stencil_applications", got->stencil_applications, expected->stencil_applications},
+      {"source_evaluations", got->source_evaluations, expected->source_evaluations},
+      {"boundary_impositions", got->boundary_impositions, expected->boundary_impositions},
+  };
+  for (size_t f = 0; f < sizeof fields / sizeof fields[0]; ++f)
+    if (fields[f].got != fields[f].expected)
+      fail_msg("%s: %s = %zu, expected %zu", label, fields[f].name, fields[f].got, fields[f].expected);
 }
 
-/* Measured (33 x 33 FPM, RK4, one thread, release): diffusion + advection 0.19 ms, advection
- * only 0.13 ms, reaction only 0.006 ms per step (1.5x and 21x less; the positive-stencil
- * Laplacian costs less than a gradient). Asserted: drops of at least 1.15x and 1.5x. */
-static void step_time_drops_with_the_effects_removed(void **state) {
+/* What each effect set costs, counted exactly over 5 steps of a 33 x 33 grid (s stages per
+ * step: euler 1, rk2 2, rk4 4): diffusion and advection take a Laplacian and a gradient per
+ * stage; advection alone builds no Laplacian stencil and applies none; reaction and source
+ * build and apply no operator at all (README: "a scene without diffusion never computes a
+ * Laplacian, one with only reaction and source computes no derivative"). A positive-stencil
+ * Laplacian alone needs no approximator; div_grad needs no stencil and applies 1 + dim
+ * gradients per Laplacian. A [boundary] condition is imposed once at the start and once per
+ * stage. The time per step of these sets is measured in doc/benchmarks.md. */
+static void operation_counts_follow_the_effects(void **state) {
   (void)state;
-  const double both = seconds_per_step("diffusion = 0.1\nadvection = 1 0.5");
-  const double advection_only = seconds_per_step("advection = 1 0.5");
-  const double reaction_only = seconds_per_step("reaction = 2");
-  print_message("seconds per step: diffusion+advection %.3g, advection %.3g, reaction %.3g\n", both,
-                advection_only, reaction_only);
-  ASSERT_BELOW(1.15 * advection_only, both);
-  ASSERT_BELOW(1.5 * reaction_only, advection_only);
+  const size_t steps = 5;
+  const struct {
+    const char *method, *laplacian, *effects, *integrator;
+    ifpm_scene_counts per_step;   /* rhs_evaluations ... boundary_impositions for one step */
+    size_t approximators, stencils; /* built once, at the start */
+  } cases[] = {
+      {"fpm", "auto", "diffusion = 0.1\nadvection = 1 0.5", "rk4", {0, 0, 4, 4, 4, 4, 0, 0}, 1, 1},
+      {"fpm", "auto", "advection = 1 0.5", "euler", {0, 0, 1, 1, 0, 0, 0, 0}, 1, 0},
+      {"ifpm", "auto", "advection = 1 0.5", "rk2", {0, 0, 2, 2, 0, 0, 0, 0}, 1, 0},
+      {"fpm", "auto", "reaction = 2", "rk4", {0, 0, 4, 0, 0, 0, 0, 0}, 0, 0},
+      {"sph", "auto", "reaction = 2\nsource = x*y*t", "rk2", {0, 0, 2, 0, 0, 0, 2, 0}, 0, 0},
+      {"fpm", "auto", "diffusion = 0.1", "euler", {0, 0, 1, 0, 1, 1, 0, 0}, 0, 1},
+      {"sph", "auto", "diffusion = 0.1\nsource = 1", "rk4", {0, 0, 4, 0, 4, 4, 4, 0}, 0, 1},
+      {"fpm", "div_grad", "diffusion = 0.1", "rk2", {0, 0, 2, 2 * (1 + 2), 2, 0, 0, 0}, 1, 0},
+      {"ifpm", "div_grad", "diffusion = 0.1\nadvection = 1 0", "euler", {0, 0, 1, 1 + (1 + 2), 1, 0, 0, 0}, 1, 0},
+      {"fpm", "auto", "diffusion = 0.1\n[boundary]\ndirichlet = 0", "rk4", {0, 0, 4, 0, 4, 4, 0, 4}, 0, 1},
+      {"ifpm", "auto", "advection = 1 0\n[boundary]\nneumann = 0", "euler", {0, 0, 1, 1, 0, 0, 0, 1}, 1, 0},
+  };
+  for (size_t c = 0; c < sizeof cases / sizeof cases[0]; ++c) {
+    char label[160];
+    snprintf(label, sizeof label, "%s, laplacian %s, %s, [effects] %s", cases[c].method, cases[c].laplacian,
+             cases[c].integrator, cases[c].effects);
+    ifpm_scene *scene = grid_scene(cases[c].method, cases[c].effects, cases[c].integrator);
+    if (strcmp(cases[c].laplacian, "auto") != 0) ASSERT_OK(ifpm_scene_set(scene, "scene.laplacian", cases[c].laplacian));
+    ifpm_scene_counts counts, expected = {0};
+    memset(&counts, 0xff, sizeof counts);
+    ASSERT_OK(ifpm_scene_operation_counts(scene, &counts)); /* before the start: nothing done */
+    assert_counts_equal(&counts, &expected, label);
+
+    const int has_boundary = ifpm_scene_has_effect(scene, IFPM_SCENE_BOUNDARY);
+    ASSERT_OK(ifpm_scene_start(scene));
+    expected.approximator_builds = cases[c].approximators;
+    expected.laplacian_stencil_builds = cases[c].stencils;
+    expected.boundary_impositions = has_boundary ? 1 : 0; /* the initial field's */
+    ASSERT_OK(ifpm_scene_operation_counts(scene, &counts));
+    assert_counts_equal(&counts, &expected, label);
+
+    step_times(scene, steps);
+    const ifpm_scene_counts *per_step = &cases[c].per_step;
+    expected.rhs_evaluations = steps * per_step->rhs_evaluations;
+    expected.gradient_applications = steps * per_step->gradient_applications;
+    expected.laplacian_applications = steps * per_step->laplacian_applications;
+    expected.stencil_applications = steps * per_step->stencil_applications;
+    expected.source_evaluations = steps * per_step->source_evaluations;
+    expected.boundary_impositions += steps * per_step->boundary_impositions;
+    ASSERT_OK(ifpm_scene_operation_counts(scene, &counts));
+    assert_counts_equal(&counts, &expected, label);
+    /* the per-effect statistics add up to the same totals */
+    assert_int_equal(total_gradients(scene), expected.gradient_applications);
+    assert_int_equal(total_laplacians(scene), expected.laplacian_applications);
+
+    /* ifpm_scene_rhs() counts like one stage; ifpm_scene_run() like its steps */
+    double *dudt = malloc(ifpm_scene_size(scene) * sizeof *dudt);
+    assert_non_null(dudt);
+    ASSERT_OK(ifpm_scene_rhs(scene, dudt));
+    free(dudt);
+    ASSERT_OK(ifpm_scene_operation_counts(scene, &counts));
+    assert_int_equal(counts.rhs_evaluations, expected.rhs_evaluations + 1);
+    assert_int_equal(counts.laplacian_applications, expected.laplacian_applications + (per_step->laplacian_applications > 0));
+    assert_int_equal(counts.boundary_impositions, expected.boundary_impositions); /* rhs imposes nothing */
+    ifpm_scene_free(scene);
+  }
+
+  ifpm_scene_counts counts;
+  ifpm_scene *scene = grid_scene("fpm", "reaction = 1", "euler");
+  assert_int_equal(ifpm_scene_operation_counts(NULL, &counts), IFPM_EINVAL);
+  assert_int_equal(ifpm_scene_operation_counts(scene, NULL), IFPM_EINVAL);
+  assert_non_null(strstr(ifpm_last_error(), "ifpm_scene_operation_counts"));
+  ifpm_scene_free(scene);
 }
 
 /* ---- the shipped scenes ----------------------------------------------------------------- */
@@ -848,6 +925,145 @@ static void run_stops_when_asked(void **state) {
   remove_tree(directory);
 }
 
+/* ---- a failed step ---------------------------------------------------------------------- */
+
+/* The whole file at path, NUL-terminated (size bytes before the NUL); NULL if it cannot be read. */
+static char *read_whole_file(const char *path, size_t *size) {
+  FILE *file = fopen(path, "rb");
+  if (!file) return NULL;
+  size_t capacity = 4096, length = 0;
+  char *text = malloc(capacity);
+  for (size_t got; text && (got = fread(text + length, 1, capacity - length - 1, file)) > 0;) {
+    length += got;
+    if (capacity - length - 1 == 0) text = realloc(text, capacity *= 2);
+  }
+  fclose(file);
+  if (text) text[length] = '\0';
+  *size = length;
+  return text;
+}
+
+/* Everything a failed step must leave as it was. */
+struct scene_state {
+  double *field;
+  double time, l2, linf, next_to_boundary;
+  size_t steps;
+  ifpm_scene_counts counts;
+  size_t effect_counts[IFPM_SCENE_EFFECT_COUNT][2];
+  double effect_seconds[IFPM_SCENE_EFFECT_COUNT], step_seconds;
+  char *files[3]; /* the CSV, the .pvd and the last frame */
+  size_t file_sizes[3];
+};
+
+static void capture(ifpm_scene *scene, char *const paths[3], struct scene_state *state) {
+  state->field = malloc(ifpm_scene_size(scene) * sizeof *state->field);
+  assert_non_null(state->field);
+  ASSERT_OK(ifpm_scene_get_field(scene, state->field));
+  state->time = ifpm_scene_time(scene);
+  state->steps = ifpm_scene_steps_taken(scene);
+  ASSERT_OK(ifpm_scene_errors(scene, &state->l2, &state->linf, &state->next_to_boundary));
+  ASSERT_OK(ifpm_scene_operation_counts(scene, &state->counts));
+  for (int e = 0; e < IFPM_SCENE_EFFECT_COUNT; ++e)
+    ASSERT_OK(ifpm_scene_effect_stats(scene, e, &state->effect_counts[e][0], &state->effect_counts[e][1],
+                                      &state->effect_seconds[e]));
+  state->step_seconds = ifpm_scene_step_seconds(scene);
+  for (int f = 0; f < 3; ++f) {
+    state->files[f] = read_whole_file(paths[f], &state->file_sizes[f]);
+    if (!state->files[f]) fail_msg("cannot read %s", paths[f]);
+  }
+}
+
+static void assert_same_state(ifpm_scene *scene, char *const paths[3], const struct scene_state *before,
+                              const char *when) {
+  struct scene_state now;
+  capture(scene, paths, &now);
+  const size_t n = ifpm_scene_size(scene);
+  if (memcmp(now.field, before->field, n * sizeof *now.field) != 0) fail_msg("%s: the field changed", when);
+  if (now.time != before->time || now.steps != before->steps)
+    fail_msg("%s: t = %.17g after %zu steps, was %.17g after %zu", when, now.time, now.steps, before->time,
+             before->steps);
+  if (now.l2 != before->l2 || now.linf != before->linf || now.next_to_boundary != before->next_to_boundary)
+    fail_msg("%s: the errors changed", when);
+  assert_counts_equal(&now.counts, &before->counts, when);
+  assert_memory_equal(now.effect_counts, before->effect_counts, sizeof now.effect_counts);
+  assert_memory_equal(now.effect_seconds, before->effect_seconds, sizeof now.effect_seconds);
+  IFPM_ASSERT_NEAR(now.step_seconds, before->step_seconds, 0.0);
+  for (int f = 0; f < 3; ++f)
+    if (now.file_sizes[f] != before->file_sizes[f] || memcmp(now.files[f], before->files[f], now.file_sizes[f]) != 0)
+      fail_msg("%s: %s changed", when, paths[f]);
+  free(now.field);
+  for (int f = 0; f < 3; ++f) free(now.files[f]);
+}
+
+static size_t stop_step;
+static void stop_at_stop_step(size_t step, size_t total_steps, double t, void *user) {
+  (void)total_steps, (void)t;
+  if (step == stop_step) ASSERT_OK(ifpm_scene_stop(user));
+}
+
+/* A step that fails changes nothing: heat2d on 9 x 9 particles far above the stable step, the
+ * positive stencil with Euler at dt = 100 (fails in the check of the new field, measured at
+ * step 73) and div_grad with RK4 at dt = 1 (fails inside a stage, in the approximator, step 57).
+ * The run goes to the step before the failing one, writing the CSV and a frame there; then the
+ * failing step, twice, and a run: each fails with the same message and leaves the field, time,
+ * steps, errors, statistics and files byte for byte as they were. */
+static void failed_step_changes_nothing(void **state) {
+  (void)state;
+  const struct {
+    const char *laplacian, *integrator, *dt;
+  } cases[] = {{"positive", "euler", "100"}, {"div_grad", "rk4", "1"}};
+  for (int c = 0; c < 2; ++c) {
+    const char *keys[] = {"particles.n", "time.dt", "time.t_end", "time.integrator", "scene.laplacian", "output.every"};
+    const char *values[] = {"9 9", cases[c].dt, "100000", cases[c].integrator, cases[c].laplacian, "1000000"};
+    /* where it fails */
+    ifpm_scene *probe = shipped("heat2d.ini", NULL);
+    ASSERT_OK(ifpm_scene_set_many(probe, 6, keys, values));
+    assert_int_equal(ifpm_scene_run(probe, NULL, NULL), IFPM_EDOM);
+    stop_step = ifpm_scene_steps_taken(probe);
+    print_message("%s, %s, dt = %s: the step after %zu fails\n", cases[c].laplacian, cases[c].integrator,
+                  cases[c].dt, stop_step);
+    assert_true(stop_step > 10 && stop_step < 1000);
+    ifpm_scene_free(probe);
+
+    char directory[] = "/tmp/ifpm-scene-test-XXXXXX";
+    assert_non_null(mkdtemp(directory));
+    char vtk[600], csv[600], index[700], frame[700], next_frame[700];
+    snprintf(vtk, sizeof vtk, "%s/heat", directory);
+    snprintf(csv, sizeof csv, "%s/heat.csv", directory);
+    snprintf(index, sizeof index, "%s.pvd", vtk);
+    snprintf(frame, sizeof frame, "%s_%06zu.vtp", vtk, stop_step);
+    snprintf(next_frame, sizeof next_frame, "%s_%06zu.vtp", vtk, stop_step + 1);
+    ifpm_scene *scene = shipped("heat2d.ini", NULL);
+    ASSERT_OK(ifpm_scene_set_many(scene, 6, keys, values));
+    ASSERT_OK(ifpm_scene_set(scene, "output.vtk", vtk));
+    ASSERT_OK(ifpm_scene_set(scene, "output.csv", csv));
+    ASSERT_OK(ifpm_scene_run(scene, stop_at_stop_step, scene));
+    assert_int_equal(ifpm_scene_steps_taken(scene), stop_step);
+    char *const paths[3] = {csv, index, frame};
+    struct scene_state before;
+    capture(scene, paths, &before);
+    assert_int_equal(count_lines(csv), 1 + 2); /* rows at 0 and stop_step */
+
+    assert_int_equal(ifpm_scene_step(scene), IFPM_EDOM);
+    char message[1024];
+    snprintf(message, sizeof message, "%s", ifpm_last_error());
+    assert_non_null(strstr(message, "the time stepping diverged at t = "));
+    assert_same_state(scene, paths, &before, "after the failed step");
+    assert_int_equal(ifpm_scene_step(scene), IFPM_EDOM); /* from the same field: the same failure */
+    assert_string_equal(ifpm_last_error(), message);
+    assert_same_state(scene, paths, &before, "after the second failed step");
+    assert_int_equal(ifpm_scene_run(scene, NULL, NULL), IFPM_EDOM);
+    assert_string_equal(ifpm_last_error(), message);
+    assert_same_state(scene, paths, &before, "after the failed run");
+    assert_int_equal(access(next_frame, F_OK), -1);
+
+    free(before.field);
+    for (int f = 0; f < 3; ++f) free(before.files[f]);
+    ifpm_scene_free(scene);
+    remove_tree(directory);
+  }
+}
+
 /* test_scene [--only PATTERN | --skip PATTERN]: the shipped scenes' full runs (shipped_*) are
  * registered apart, so that the sanitizer run can leave them out. */
 int main(int argc, char **argv) {
@@ -863,7 +1079,7 @@ int main(int argc, char **argv) {
       cmocka_unit_test(advection_only_computes_no_laplacian),
       cmocka_unit_test(reaction_and_source_compute_no_derivative),
       cmocka_unit_test(laplacian_counts_per_method_and_integrator),
-      cmocka_unit_test(step_time_drops_with_the_effects_removed),
+      cmocka_unit_test(operation_counts_follow_the_effects),
       cmocka_unit_test(shipped_heat2d_fpm_error),
       cmocka_unit_test(shipped_heat2d_methods_compared),
       cmocka_unit_test(shipped_advection1d_error),
@@ -880,6 +1096,7 @@ int main(int argc, char **argv) {
       cmocka_unit_test(file_layout),
       cmocka_unit_test(time_step),
       cmocka_unit_test(divergence_is_reported),
+      cmocka_unit_test(failed_step_changes_nothing),
       cmocka_unit_test(api_misuse),
       cmocka_unit_test(output_files),
       cmocka_unit_test(run_stops_when_asked),
