@@ -13,6 +13,7 @@ import signal
 import subprocess
 import sys
 import tempfile
+import time
 import unittest
 import xml.etree.ElementTree as ET
 
@@ -72,29 +73,51 @@ class ScenesCommand(unittest.TestCase):
             self.check_vtp(os.path.join(self.out, "frames", dataset.get("file")), 81)
 
     def test_ctrl_c_stops_after_the_step_with_its_output(self):
-        # A run of thousands of steps, interrupted once it has written its step-0 row.
+        # heat2d with dt = 1e-10: 5 x 10^8 steps, which no machine runs within the test's
+        # timeout, so the run is still going whenever SIGINT comes. SIGINT is sent once the
+        # step-0 row is on file, which the run writes after the handler is installed: the run
+        # stops after some step k >= 1, writes its row, and exits 130, however fast or slow it is.
         table = os.path.join(self.out, "long.csv")
+        total_steps = 500000000
         process = subprocess.Popen(
-            [EXE, os.path.join(SCENES, "heat2d.ini"), "--set", "particles.n=65 65", "--set", "time.dt=1e-6",
-             "--set", "output.every=1000000", "--set", "output.vtk=", "--set", "output.csv=" + table],
+            [EXE, os.path.join(SCENES, "heat2d.ini"), "--set", "time.dt=1e-10",
+             "--set", "output.every=1000000000", "--set", "output.vtk=", "--set", "output.csv=" + table],
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        for _ in range(6000):  # up to 60 s (the sanitizer build is slow to set up)
-            if os.path.exists(table) and os.path.getsize(table) > 0:
-                break
-            if process.poll() is not None:
-                break
-            subprocess.run(["sleep", "0.01"])
-        process.send_signal(signal.SIGINT)
-        stdout, stderr = process.communicate(timeout=120)
+        try:
+            # Waiting is all the clock does here: the verdict does not depend on how long it takes.
+            # The deadline only keeps a hung set-up from outliving the test.
+            deadline = time.monotonic() + 100
+            while not self.has_lines(table, 2):  # the header and the row of step 0
+                if process.poll() is not None:
+                    self.fail("ifpm-scene ended before its first row: " + process.communicate()[1])
+                self.assertLess(time.monotonic(), deadline, "no row of step 0 after 100 s")
+                time.sleep(0.01)
+            process.send_signal(signal.SIGINT)
+            stdout, stderr = process.communicate(timeout=100)
+        finally:
+            if process.poll() is None:
+                process.kill()
+                process.communicate()
         self.assertEqual(process.returncode, 130, stderr)
         self.assertIn("interrupted at t = ", stderr)
+        self.assertIn(f" of {total_steps}); the output of that step is written", stderr)
         self.assertIn("laplacian  positive", stdout)  # the summary is printed
         with open(table, newline="") as handle:
             rows = list(csv.DictReader(handle))
         steps = [int(row["step"]) for row in rows]
+        self.assertEqual(len(steps), 2, steps)  # step 0 and the step it stopped at
         self.assertEqual(steps[0], 0)
-        self.assertEqual(len(steps), 2)  # step 0 and the step it stopped at
-        self.assertTrue(0 < steps[1] < 50000, steps)
+        self.assertTrue(0 < steps[1] < total_steps, steps)
+        self.assertIn(f"(step {steps[1]} of {total_steps})", stderr)
+
+    @staticmethod
+    def has_lines(path, count):
+        """True once the file at path holds count complete lines."""
+        try:
+            with open(path) as handle:
+                return handle.read().count("\n") >= count
+        except FileNotFoundError:
+            return False
 
     def test_div_grad_laplacian_counts_its_gradients(self):
         result = self.small_heat("--set", "scene.laplacian=div_grad")
