@@ -800,6 +800,31 @@ class SceneTests(unittest.TestCase):
         self.assertError(ifpm.ESTATE, ["Scene: used after close()"], scene.run)
         self.assertError(ifpm.ESTATE, ["Scene: used after close()"], lambda: scene.time)
 
+    def test_operation_counts(self):
+        with ifpm.Scene.from_string(REACTION_1D) as scene:
+            names = list(scene.operation_counts())
+            self.assertEqual(scene.operation_counts(), dict.fromkeys(names, 0))  # nothing done yet
+            scene.run()
+            # Reaction only, Euler: one right-hand side per step and no derivative at all.
+            self.assertEqual(scene.operation_counts(), {**dict.fromkeys(names, 0), "rhs_evaluations": 10})
+        # heat2d (positive stencil, Dirichlet band, RK4) plus advection: 10 steps of 4 stages.
+        with heat2d({"particles.n": "9 9", "time.dt": "0.005", "effects.advection": "1 0"}) as scene:
+            scene.run()
+            self.assertEqual(scene.total_steps, 10)
+            self.assertEqual(scene.operation_counts(), {
+                "approximator_builds": 1, "laplacian_stencil_builds": 1, "rhs_evaluations": 40,
+                "gradient_applications": 40, "laplacian_applications": 40, "stencil_applications": 40,
+                "source_evaluations": 0, "boundary_impositions": 1 + 40})
+
+    def test_operation_counts_struct_matches_the_header(self):
+        header = (INCLUDE_DIR / "ifpm_scene.h").read_text()
+        body = re.search(r"typedef struct \{(.*?)\} ifpm_scene_counts;", header, re.S)[1]
+        fields = re.findall(r"^\s*(\w+)\s+(\w+);", re.sub(r"/\*.*?\*/", "", body, flags=re.S), re.M)
+        self.assertEqual(len(fields), 8)
+        self.assertEqual([(ctype, name) for ctype, name in fields],
+                         [("size_t", name) for name, _ in ifpm._library.SceneCountsStruct._fields_])
+        self.assertTrue(all(ctype is ctypes.c_size_t for _, ctype in ifpm._library.SceneCountsStruct._fields_))
+
 
 class SceneWithoutEngine(unittest.TestCase):
     def test_loading_is_an_error_without_the_scene_engine(self):

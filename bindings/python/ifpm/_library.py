@@ -120,6 +120,13 @@ class SceneStruct(_Opaque):
     pass
 
 
+class SceneCountsStruct(ctypes.Structure):
+    """ifpm_scene_counts of ifpm_scene.h, field for field (ifpm_scene_operation_counts)."""
+    _fields_ = [(name, ctypes.c_size_t) for name in (
+        "approximator_builds", "laplacian_stencil_builds", "rhs_evaluations", "gradient_applications",
+        "laplacian_applications", "stencil_applications", "source_evaluations", "boundary_impositions")]
+
+
 particles_p = ctypes.POINTER(ParticlesStruct)
 kernel_type_p = ctypes.POINTER(KernelTypeStruct)
 kernel_p = ctypes.POINTER(KernelStruct)
@@ -241,6 +248,7 @@ SCENE_PROTOTYPES = {
     "ifpm_scene_has_exact": (_c_int, [scene_p]),
     "ifpm_scene_get_exact": (_c_int, [scene_p, doubles_out]),
     "ifpm_scene_errors": (_c_int, [scene_p, _double_p, _double_p, _double_p]),
+    "ifpm_scene_operation_counts": (_c_int, [scene_p, ctypes.POINTER(SceneCountsStruct)]),
 }
 
 

@@ -8,7 +8,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from ._handle import Handle
-from ._library import HAS_SCENE, lib, scene_progress_t
+from ._library import HAS_SCENE, SceneCountsStruct, lib, scene_progress_t
 from .constants import EINVAL, SCENE_EFFECT_COUNT
 from .errors import Error, check, error_from_null
 
@@ -252,6 +252,15 @@ class Scene(Handle):
                                           ctypes.byref(gradients), ctypes.byref(laplacians),
                                           ctypes.byref(seconds)))
         return gradients.value, laplacians.value, seconds.value
+
+    def operation_counts(self):
+        """The work done since the scene started, counted exactly (all 0 before): a dict of
+        approximator_builds, laplacian_stencil_builds, rhs_evaluations, gradient_applications,
+        laplacian_applications, stencil_applications, source_evaluations and
+        boundary_impositions, as ifpm_scene_counts in ifpm_scene.h defines them."""
+        counts = SceneCountsStruct()
+        check(lib.ifpm_scene_operation_counts(self.handle, ctypes.byref(counts)))
+        return {name: getattr(counts, name) for name, _ in SceneCountsStruct._fields_}
 
     def __repr__(self):
         if self.closed:
