@@ -57,6 +57,20 @@ module ifpm
   integer(c_int), parameter :: IFPM_SCENE_REGION_BOUNDARY = 1
   integer(c_int), parameter :: IFPM_SCENE_REGION_NEXT_TO_BOUNDARY = 2
 
+  !> ifpm_scene_counts (ifpm_scene.h): the work a scene has done, counted exactly, field for
+  !> field in the C order. Read with rc = ifpm_scene_operation_counts(s, c_loc(counts)) into a
+  !> type(ifpm_scene_counts), target :: counts.
+  type, bind(C) :: ifpm_scene_counts
+    integer(c_size_t) :: approximator_builds
+    integer(c_size_t) :: laplacian_stencil_builds
+    integer(c_size_t) :: rhs_evaluations
+    integer(c_size_t) :: gradient_applications
+    integer(c_size_t) :: laplacian_applications
+    integer(c_size_t) :: stencil_applications
+    integer(c_size_t) :: source_evaluations
+    integer(c_size_t) :: boundary_impositions
+  end type ifpm_scene_counts
+
   ! Kernel and method type objects. In C each is a `const T *` variable, which is what a bind(C)
   ! type(c_ptr) variable is; protected because the library owns their values.
   type(c_ptr), protected, bind(C, name="ifpm_kernel_cubic_spline") :: ifpm_kernel_cubic_spline
@@ -582,6 +596,15 @@ module ifpm
       type(c_ptr), value :: boundary_linf
       integer(c_int) :: status
     end function ifpm_scene_errors
+
+    !> counts: c_loc of a type(ifpm_scene_counts), target variable.
+    function ifpm_scene_operation_counts(s, counts) bind(C, name="ifpm_scene_operation_counts") &
+        result(status)
+      import :: c_ptr, c_int
+      type(c_ptr), value :: s
+      type(c_ptr), value :: counts
+      integer(c_int) :: status
+    end function ifpm_scene_operation_counts
   end interface
 
   !> p = ifpm_particles_from_f(x): a particle set at x(dim, n), or at x(n) in 1D; volumes 1.

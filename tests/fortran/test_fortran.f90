@@ -638,6 +638,7 @@ contains
     logical :: on_face(n)
     integer(c_int) :: rc
     integer :: i, kx, ky
+    type(ifpm_scene_counts), target :: counts
 
     s = ifpm_scene_load_string_f(heat_scene_text(), "heat.ini")
     call check(c_associated(s), "ifpm_scene_load_string_f: " // ifpm_last_error_f())
@@ -658,6 +659,17 @@ contains
     call check(near_boundary < 1.7e-3_c_double, "linf error next to the boundary")
     call check(ifpm_scene_total_steps(s) == 100, "dt = auto: t_end/100")
     call check(ifpm_scene_laplacian_inconsistent(s) == 0, "every stencil exact for quadratics")
+    ! Diffusion by the positive stencil with a Dirichlet band, RK4: no approximator, one stencil
+    ! applied per stage, the band imposed at the start and after every stage.
+    rc = ifpm_scene_operation_counts(s, c_loc(counts))
+    call check(rc == IFPM_SUCCESS, "ifpm_scene_operation_counts: " // ifpm_last_error_f())
+    call check(all([counts%approximator_builds, counts%laplacian_stencil_builds, &
+      counts%rhs_evaluations, counts%gradient_applications, counts%laplacian_applications, &
+      counts%stencil_applications, counts%source_evaluations, counts%boundary_impositions] &
+      == [0_c_size_t, 1_c_size_t, 400_c_size_t, 0_c_size_t, 400_c_size_t, 400_c_size_t, &
+      0_c_size_t, 401_c_size_t]), "operation counts of 100 RK4 steps")
+    call check(ifpm_scene_operation_counts(s, c_null_ptr) == IFPM_EINVAL, &
+      "ifpm_scene_operation_counts: NULL counts")
 
     ! x runs fastest; both faces included, and with dx = 1/16 every coordinate is exact.
     call ifpm_scene_get_positions_f(s, x, rc)
