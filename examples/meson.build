@@ -3,6 +3,8 @@ quickstart_c = executable('quickstart', 'quickstart.c', dependencies : ifpm_dep)
 paper_tables = executable('paper_tables', 'paper_tables.c', dependencies : [ifpm_dep, m_dep])
 # stencil_cond: IFPM's accuracy against its cost as IFPM_PARAM_STENCIL_COND varies (doc/stability.md).
 stencil_cond = executable('stencil_cond', 'stencil_cond.c', dependencies : [ifpm_dep, m_dep])
+# scene_effects: a scene's seconds per step as effects are removed (doc/benchmarks.md).
+scene_effects = executable('scene_effects', 'scene_effects.c', dependencies : ifpm_dep)
 # accuracy_cost: the accuracy/cost report (doc/accuracy_cost.md) and the speed targets
 # (doc/benchmarks.md, --targets). Public C API only, plus GSL's random numbers.
 # The gnuplot script is found through its absolute source path, so `make bench` works from any
