@@ -19,10 +19,11 @@
 
 enum { SET_COUNT = 5, MAX_REPEATS = 101 };
 
-static const char *const set_names[SET_COUNT] = {"diffusion + advection", "diffusion", "advection", "reaction",
-                                                 "reaction + source"};
+static const char *const set_names[SET_COUNT] = {"diffusion + advection", "diffusion", "advection",
+                                                 "reaction", "reaction + source"};
 static const char *const set_effects[SET_COUNT] = {"diffusion = 0.1\nadvection = 1 0.5", "diffusion = 0.1",
-                                                   "advection = 1 0.5", "reaction = 2", "reaction = 2\nsource = x*y*t"};
+                                                   "advection = 1 0.5", "reaction = 2",
+                                                   "reaction = 2\nsource = x*y*t"};
 
 static int compare_doubles(const void *a, const void *b) {
   const double x = *(const double *)a, y = *(const double *)b;
@@ -71,16 +72,20 @@ int main(int argc, char **argv) {
     for (int set = 0; set < SET_COUNT; ++set) ratios[set][r] = seconds[0][r] / seconds[set][r];
   }
 
-  printf("%s, %d x %d grid, RK4, %ld steps per run, median of %ld runs per set\n\n", method, n, n, steps, repeats);
-  printf("| effects | ms per step | fastest..slowest run | diffusion + advection / this | gradients per step | "
-         "Laplacians per step | approximator, stencil built |\n");
+  printf("%s, %d x %d grid, RK4, %ld steps per run, median of %ld runs per set\n\n", method, n, n, steps,
+         repeats);
+  printf(
+      "| effects | ms per step | fastest..slowest run | diffusion + advection / this | gradients per step | "
+      "Laplacians per step | approximator, stencil built |\n");
   printf("|---|---|---|---|---|---|---|\n");
   for (int set = 0; set < SET_COUNT; ++set) {
-    const double per_step = median(seconds[set], (size_t)repeats); /* sorts: [0] fastest, [repeats-1] slowest */
+    const double per_step =
+        median(seconds[set], (size_t)repeats); /* sorts: [0] fastest, [repeats-1] slowest */
     printf("| %s | %.4f | %.4f..%.4f | %.2f | %zu | %zu | %zu, %zu |\n", set_names[set], 1e3 * per_step,
            1e3 * seconds[set][0], 1e3 * seconds[set][repeats - 1], median(ratios[set], (size_t)repeats),
-           counts[set].gradient_applications / (size_t)steps, counts[set].laplacian_applications / (size_t)steps,
-           counts[set].approximator_builds, counts[set].laplacian_stencil_builds);
+           counts[set].gradient_applications / (size_t)steps,
+           counts[set].laplacian_applications / (size_t)steps, counts[set].approximator_builds,
+           counts[set].laplacian_stencil_builds);
   }
   return 0;
 }

@@ -280,14 +280,22 @@ IFPM_API size_t ifpm_scene_laplacian_inconsistent(const ifpm_scene *s);
  * source evaluation with a source; s boundary impositions with a [boundary] condition.
  */
 typedef struct {
-  size_t approximator_builds;      /**< ifpm_approx_init() calls: 1 if advection or a div_grad Laplacian needs a gradient, else 0 */
-  size_t laplacian_stencil_builds; /**< pair-form Laplacians built (positive or brookshaw stencils): 1 with diffusion unless div_grad, else 0 */
-  size_t rhs_evaluations;          /**< right-hand sides du/dt of a whole field: one per integrator stage, one per ifpm_scene_rhs() */
-  size_t gradient_applications;    /**< ifpm_approx_apply() calls, each the gradient of a whole field: advection's and div_grad's (ifpm_scene_effect_stats()) */
-  size_t laplacian_applications;   /**< Laplacians of a whole field, of either form */
-  size_t stencil_applications;     /**< of them, applications of the pair-form stencils (the rest are div_grad's) */
-  size_t source_evaluations;       /**< evaluations of [effects] source at every particle */
-  size_t boundary_impositions;     /**< impositions of [boundary] on the band: once at the start, after each intermediate stage and at the end of each step */
+  /** ifpm_approx_init() calls: 1 if advection or a div_grad Laplacian needs a gradient, else 0 */
+  size_t approximator_builds;
+  /** pair-form Laplacians built (positive or brookshaw stencils): 1 with diffusion unless div_grad, else 0 */
+  size_t laplacian_stencil_builds;
+  /** right-hand sides du/dt of a whole field: one per integrator stage, one per ifpm_scene_rhs() */
+  size_t rhs_evaluations;
+  /** ifpm_approx_apply() calls, each the gradient of a whole field: advection's and div_grad's */
+  size_t gradient_applications;
+  /** Laplacians of a whole field, of either form */
+  size_t laplacian_applications;
+  /** of them, applications of the pair-form stencils (the others are div_grad's) */
+  size_t stencil_applications;
+  /** evaluations of [effects] source at every particle */
+  size_t source_evaluations;
+  /** impositions of [boundary] on the band: once at the start, after each intermediate stage and at the end of each step */
+  size_t boundary_impositions;
 } ifpm_scene_counts;
 
 /**

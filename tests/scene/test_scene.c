@@ -247,7 +247,8 @@ static void operation_counts_follow_the_effects(void **state) {
     snprintf(label, sizeof label, "%s, laplacian %s, %s, [effects] %s", cases[c].method, cases[c].laplacian,
              cases[c].integrator, cases[c].effects);
     ifpm_scene *scene = grid_scene(cases[c].method, cases[c].effects, cases[c].integrator);
-    if (strcmp(cases[c].laplacian, "auto") != 0) ASSERT_OK(ifpm_scene_set(scene, "scene.laplacian", cases[c].laplacian));
+    if (strcmp(cases[c].laplacian, "auto") != 0)
+      ASSERT_OK(ifpm_scene_set(scene, "scene.laplacian", cases[c].laplacian));
     ifpm_scene_counts counts, expected = {0};
     memset(&counts, 0xff, sizeof counts);
     ASSERT_OK(ifpm_scene_operation_counts(scene, &counts)); /* before the start: nothing done */
@@ -282,7 +283,8 @@ static void operation_counts_follow_the_effects(void **state) {
     free(dudt);
     ASSERT_OK(ifpm_scene_operation_counts(scene, &counts));
     assert_int_equal(counts.rhs_evaluations, expected.rhs_evaluations + 1);
-    assert_int_equal(counts.laplacian_applications, expected.laplacian_applications + (per_step->laplacian_applications > 0));
+    const size_t laplacians_per_rhs = per_step->laplacian_applications > 0 ? 1 : 0;
+    assert_int_equal(counts.laplacian_applications, expected.laplacian_applications + laplacians_per_rhs);
     assert_int_equal(counts.boundary_impositions, expected.boundary_impositions); /* rhs imposes nothing */
     ifpm_scene_free(scene);
   }
