@@ -366,6 +366,29 @@ static void test_error_handler(void **state) {
   assert_int_equal(handler_calls, 1);
 }
 
+/* A message longer than ifpm_last_error()'s 1023 characters (one quoting a 3000-character scene
+   value) is cut visibly: it ends in "...". */
+static void test_long_message_is_cut_visibly(void **state) {
+  (void)state;
+  static const char scene_text[] =
+      "[scene]\ndim = 1\nmethod = fpm\n[particles]\nlayout = grid\nn = 5\nlo = 0\nhi = 1\n"
+      "[field]\ninitial = 1\n[effects]\nreaction = 2\n[time]\nt_end = 0.1\ndt = 0.01\n";
+  ifpm_scene *scene = ifpm_scene_load_string(scene_text, "long.ini");
+  if (scene == NULL) fail_msg("%s", ifpm_last_error());
+  static char value[3001];
+  memset(value, 'x', 3000);
+  assert_int_equal(ifpm_scene_set(scene, "scene.method", value), IFPM_EINVAL);
+  const char *message = ifpm_last_error();
+  assert_int_equal(strlen(message), 1023);
+  assert_string_equal(message + 1020, "...");
+  assert_non_null(strstr(message, "[scene] method: unknown method"));
+  /* a short message is whole */
+  assert_int_equal(ifpm_scene_set(scene, "scene.method", "nonsense"), IFPM_EINVAL);
+  assert_non_null(strstr(ifpm_last_error(), "'nonsense'"));
+  assert_null(strstr(ifpm_last_error(), "..."));
+  ifpm_scene_free(scene);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_strerror_and_version),
@@ -380,6 +403,7 @@ int main(void) {
       cmocka_unit_test(test_apply_refuses_a_field_that_could_overflow),
       cmocka_unit_test(test_init_refuses_overflowing_weights),
       cmocka_unit_test(test_strict_mode_singular),
+      cmocka_unit_test(test_long_message_is_cut_visibly),
       cmocka_unit_test(test_error_handler),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
