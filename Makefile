@@ -2,7 +2,7 @@
 # needs, configures the build directories and runs them.
 #
 #   make            build the library, examples and tests (build/)
-#   make check      all tests: release build, ASan+UBSan build, bounded fuzz run
+#   make check      all tests: release build, ASan+UBSan build, TSan build, bounded fuzz run
 #   make demo       the paper's tables and the short accuracy/cost table
 #   make bench      the full accuracy/cost sweep (CSV + PNG in out/)
 #   make doc        Doxygen HTML in build/doc/html
@@ -11,14 +11,20 @@
 PREFIX ?= /usr/local
 BUILD ?= build
 ASAN_BUILD ?= build-asan
+TSAN_BUILD ?= build-tsan
 FUZZ_BUILD ?= build-fuzz
 FUZZ_SECONDS ?= 60
 # Debian's interpreter, which has python3-numpy (a python3 earlier on PATH may not).
 PYTHON ?= /usr/bin/python3
+# The compilers of the TSan and fuzz builds (Debian's clang, whose libomp-dev ships Archer).
+CLANG ?= clang
+CLANGXX ?= clang++
+export CLANG
 
 BUILD_PACKAGES = gcc g++ make meson ninja-build pkg-config libgsl-dev libnanoflann-dev \
                  libcmocka-dev gfortran python3 python3-numpy libinih-dev libmuparser-dev
-CHECK_PACKAGES = $(BUILD_PACKAGES) clang libclang-rt-14-dev
+# libomp-dev: LLVM's OpenMP runtime and its Archer tool for the ThreadSanitizer build.
+CHECK_PACKAGES = $(BUILD_PACKAGES) clang libclang-rt-14-dev libomp-dev
 DEMO_PACKAGES = $(BUILD_PACKAGES) gnuplot-nox
 DOC_PACKAGES = $(BUILD_PACKAGES) doxygen
 
@@ -36,23 +42,32 @@ $(BUILD)/build.ninja:
 	@sh tools/install-deps.sh $(BUILD_PACKAGES)
 	meson setup $(BUILD) $(MESON_OPTIONS) --prefix=$(PREFIX)
 
+# gcc's ASan and UBSan work with its libgomp, and gfortran instruments the Fortran tests too.
+SANITIZER_ARGS = -Dcpp_args=-fsanitize=float-divide-by-zero -Dc_args=-fsanitize=float-divide-by-zero \
+  -Dcpp_link_args=-fsanitize=float-divide-by-zero -Dc_link_args=-fsanitize=float-divide-by-zero
 $(ASAN_BUILD)/build.ninja:
 	meson setup $(ASAN_BUILD) --buildtype=debug --werror -Dpython_interpreter=$(PYTHON) \
-	  -Db_sanitize=address,undefined -Db_lundef=false -Dopenmp=disabled -Dfortran=disabled \
-	  -Dpython=disabled -Dcpp_args=-fsanitize=float-divide-by-zero -Dc_args=-fsanitize=float-divide-by-zero \
-	  -Dcpp_link_args=-fsanitize=float-divide-by-zero -Dc_link_args=-fsanitize=float-divide-by-zero
+	  -Db_sanitize=address,undefined -Db_lundef=false -Dopenmp=enabled -Dfortran=enabled \
+	  -Dpython=enabled $(SANITIZER_ARGS)
+
+# ThreadSanitizer needs LLVM's OpenMP runtime (libomp, clang's -fopenmp), not gcc's libgomp:
+# libgomp's synchronisation is invisible to TSan, which then reports false races between the
+# iterations of every parallel loop. libomp is not instrumented either, but LLVM's Archer tool
+# (OMP_TOOL_LIBRARIES, set by tools/run-checks.sh) reports its barriers and locks to TSan.
+$(TSAN_BUILD)/build.ninja:
+	CC=$(CLANG) CXX=$(CLANGXX) meson setup $(TSAN_BUILD) --buildtype=debugoptimized \
+	  -Db_sanitize=thread -Db_lundef=false -Dopenmp=enabled -Dfortran=disabled -Dpython=disabled \
+	  -Dpython_interpreter=$(PYTHON)
 
 $(FUZZ_BUILD)/build.ninja:
-	CC=clang CXX=clang++ meson setup $(FUZZ_BUILD) --buildtype=debugoptimized -Dfuzz=true \
+	CC=$(CLANG) CXX=$(CLANGXX) meson setup $(FUZZ_BUILD) --buildtype=debugoptimized -Dfuzz=true \
 	  -Dtests=false -Dopenmp=disabled -Dfortran=disabled -Dpython=disabled \
-	  -Db_sanitize=address,undefined -Db_lundef=false -Dpython_interpreter=$(PYTHON) \
-	  -Dcpp_args=-fsanitize=float-divide-by-zero -Dc_args=-fsanitize=float-divide-by-zero \
-	  -Dcpp_link_args=-fsanitize=float-divide-by-zero -Dc_link_args=-fsanitize=float-divide-by-zero
+	  -Db_sanitize=address,undefined -Db_lundef=false -Dpython_interpreter=$(PYTHON) $(SANITIZER_ARGS)
 
+# Each stage builds its own directory; one that does not build counts as a failure.
 check:
 	@sh tools/install-deps.sh $(CHECK_PACKAGES)
-	@$(MAKE) --no-print-directory all
-	@sh tools/run-checks.sh $(BUILD) $(ASAN_BUILD) $(FUZZ_BUILD) $(FUZZ_SECONDS) $(PYTHON)
+	@sh tools/run-checks.sh $(BUILD) $(ASAN_BUILD) $(TSAN_BUILD) $(FUZZ_BUILD) $(FUZZ_SECONDS) $(PYTHON)
 
 demo: all
 	@sh tools/install-deps.sh $(DEMO_PACKAGES)
@@ -79,4 +94,4 @@ install: all
 	else echo "libifpm: doxygen not installed, documentation not installed (make doc installs it)"; fi
 
 clean:
-	rm -rf $(BUILD) $(ASAN_BUILD) $(FUZZ_BUILD) out
+	rm -rf $(BUILD) $(ASAN_BUILD) $(TSAN_BUILD) $(FUZZ_BUILD) out

@@ -1,14 +1,15 @@
 cmocka = dependency('cmocka')
 test_include = include_directories('.')
 
-# One cmocka program per module; suite 'slow' is left out of the sanitizer run.
+# One cmocka program per module. Suite 'threads' is what the ThreadSanitizer stage of make
+# check runs: the code that runs on several threads (OpenMP, or several callers at once).
 unit_tests = {
   'test_paper' : ['paper'],
   'test_approx' : ['unit'],
   'test_kernel' : ['unit'],
   'test_particles' : ['unit'],
   'test_errors' : ['unit'],
-  'test_threads' : ['unit'],
+  'test_threads' : ['unit', 'threads'],
   'test_stability' : ['stability'],
   'test_stability_large' : ['stability', 'slow'],
 }
@@ -22,3 +23,11 @@ subdir('install')
 subdir('python')
 subdir('fortran')
 subdir('scene')
+
+# The scene engine's threaded code, on two OpenMP threads: laplacian_orders' 65 x 65 grids
+# (4225 particles) solve the positive stencils in parallel, apply the pair Laplacians in
+# parallel (from 4096 particles on) and build a 3-block approximation plan for div_grad.
+test('scene_threads', test_scene_exe, args : ['--only', 'laplacian_orders'],
+  suite : ['scene', 'threads'], env : ['OMP_NUM_THREADS=2'], timeout : 120)
+
+subdir('harness')

@@ -2,8 +2,14 @@
 # Installs the build into a temporary prefix and builds and runs one C, one Fortran and one
 # Python program against the installed copy only (pkg-config, the installed module source,
 # the installed package).
+#
+#   test_install.sh BUILD SOURCE PYTHON FORTRAN_COMPILER PYTHON_TESTED
+# FORTRAN_COMPILER is the build's (empty when it has no Fortran); PYTHON_TESTED is "python" when
+# the build tests the Python package. What the build has must run here: a failure otherwise.
 set -eu
-build=$1 source=$2 python=$3
+build=$1 source=$2 python=$3 fortran=$4 python_tested=$5
+ran="C"
+not_configured=""
 stage=$(mktemp -d)
 trap 'rm -rf "$stage"' EXIT
 meson install -C "$build" --destdir "$stage" --no-rebuild --quiet
@@ -21,25 +27,30 @@ cc -std=c11 -Wall -Werror "$source/examples/quickstart.c" -o "$stage/quickstart_
 "$stage/quickstart_c" > "$stage/c.out"
 grep -q "0.3770   0.8977   1.0000" "$stage/c.out" || { cat "$stage/c.out"; exit 1; }
 
-if command -v gfortran >/dev/null 2>&1 && [ -f "$root/include/ifpm/fortran/ifpm.f90" ]; then
+if [ -n "$fortran" ]; then
   echo "== Fortran against the installed module source"
-  (cd "$stage" && gfortran -std=f2008 "$root/include/ifpm/fortran/ifpm.f90" "$source/examples/quickstart.f90" \
+  [ -f "$root/include/ifpm/fortran/ifpm.f90" ] || { echo "test_install: no Fortran module installed"; exit 1; }
+  # $fortran unquoted: the compiler's command may be several words (a launcher first).
+  (cd "$stage" && $fortran -std=f2008 "$root/include/ifpm/fortran/ifpm.f90" "$source/examples/quickstart.f90" \
     -L"$libdir" -lifpm -o quickstart_f)
   "$stage/quickstart_f" > "$stage/f.out"
   grep -q "0.8977" "$stage/f.out" || { cat "$stage/f.out"; exit 1; }
+  ran="$ran, Fortran"
 else
-  echo "== Fortran skipped (no gfortran or no installed module)"
+  not_configured="$not_configured Fortran"
 fi
 
-package=$(find "$root" -type d -name ifpm -path '*python3*' | head -n 1)
-if [ -n "$package" ] && "$python" -c "import numpy" 2>/dev/null; then
+if [ "$python_tested" = python ]; then
   echo "== Python against the installed package"
+  package=$(find "$root" -type d -name ifpm -path '*python3*' | head -n 1)
+  [ -n "$package" ] || { echo "test_install: no Python package installed"; exit 1; }
   env -u IFPM_LIBRARY -u IFPM_BUILD_DIR PYTHONPATH="$(dirname "$package")" \
     "$python" "$source/examples/quickstart.py" > "$stage/py.out"
   grep -q "0.8977" "$stage/py.out" || { cat "$stage/py.out"; exit 1; }
   env -u IFPM_LIBRARY PYTHONPATH="$(dirname "$package")" "$python" -c \
     "import ifpm, sys; sys.exit(0 if ifpm.library_path.startswith('$stage') else 'loaded ' + ifpm.library_path)"
+  ran="$ran, Python"
 else
-  echo "== Python skipped (package not installed or numpy missing)"
+  not_configured="$not_configured Python"
 fi
-echo "test_install: C, Fortran and Python programs ran against the installed copy"
+echo "test_install: $ran ran against the installed copy${not_configured:+ (not in this build:$not_configured)}"
