@@ -28,6 +28,6 @@ subdir('scene')
 # (4225 particles) solve the positive stencils in parallel, apply the pair Laplacians in
 # parallel (from 4096 particles on) and build a 3-block approximation plan for div_grad.
 test('scene_threads', test_scene_exe, args : ['--only', 'laplacian_orders'],
-  suite : ['scene', 'threads'], env : ['OMP_NUM_THREADS=2'], timeout : 120)
+  suite : ['scene', 'threads', 'scene-threads'], env : ['OMP_NUM_THREADS=2'], timeout : 120)
 
 subdir('harness')

@@ -44,13 +44,19 @@ build_dir() {
 }
 
 # run_tests STAGE DIR LOGBASE [meson test arguments]: runs tests of the built DIR into a fresh
-# DIR/meson-logs/LOGBASE.json (deleted first, so that a run that writes none is not read stale).
+# log (deleted first, so that a run that writes none is not read stale): DIR/meson-logs/
+# LOGBASE.json, or LOGBASE-PROGRAM.json with --wrapper "PROGRAM ...", as meson names it then.
 run_tests() {
-  stage=$1 dir=$2 logbase=$3
+  stage=$1 dir=$2 logbase=$3 log=$3
   shift 3
-  rm -f "$dir/meson-logs/$logbase.json"
+  previous=""
+  for argument in "$@"; do
+    [ "$previous" = --wrapper ] && log="$log-$(basename "${argument%% *}")"
+    previous=$argument
+  done
+  rm -f "$dir/meson-logs/$log.json"
   meson test -C "$dir" --no-rebuild --logbase "$logbase" --print-errorlogs --num-processes 2 "$@" || status=1
-  logs="$logs $stage=$dir/meson-logs/$logbase.json"
+  logs="$logs $stage=$dir/meson-logs/$log.json"
 }
 
 stage_began=0
@@ -75,15 +81,18 @@ begin_stage asan "tests under AddressSanitizer + UndefinedBehaviorSanitizer ($as
 if build_dir "$asan_build"; then
   export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1
   # Not install: test_install links an uninstrumented program against the instrumented library
-  # (check_symbols is the release build's). Not harness: it tests tools/ in Python, no C.
+  # (check_symbols is the release build's). Not harness: it tests tools/ in Python, no C. Not
+  # scene-threads: laplacian_orders again, on two threads for TSan; suite scene runs it here.
   # Not python: below, with the runtime preloaded.
   run_tests asan "$asan_build" testlog --timeout-multiplier 4 \
-    --no-suite install --no-suite harness --no-suite python
-  # The Python interpreter is not instrumented, so ASan's runtime must come first: preloaded.
-  # Its leak check is off: the interpreter keeps memory to its exit by design.
-  libasan=$(cc -print-file-name=libasan.so)
+    --no-suite install --no-suite harness --no-suite scene-threads --no-suite python
+  # The Python interpreter is not instrumented, so ASan's runtime must come first: preloaded,
+  # with libstdc++ (the interpreter does not link it; loaded later, ASan would not intercept
+  # its __cxa_throw and would abort at the library's first exception). Leak checking is off:
+  # the interpreter keeps memory to its exit by design.
+  preload="$(cc -print-file-name=libasan.so):$(c++ -print-file-name=libstdc++.so)"
   run_tests asan-python "$asan_build" testlog-python --timeout-multiplier 4 --suite python \
-    --wrapper "env LD_PRELOAD=$libasan ASAN_OPTIONS=detect_leaks=0:abort_on_error=1"
+    --wrapper "env LD_PRELOAD=$preload ASAN_OPTIONS=detect_leaks=0:abort_on_error=1"
   unset ASAN_OPTIONS UBSAN_OPTIONS
 else
   fail_stage asan-build failed

@@ -29,6 +29,8 @@ with open(os.path.join(directory, "stub-calls"), "a") as calls:
 if os.path.exists(os.path.join(directory, "stub-no-log")):
     sys.exit(1)
 logbase = args[args.index("--logbase") + 1] if "--logbase" in args else "testlog"
+if "--wrapper" in args:  # meson 1.0 appends the wrapper's program name
+    logbase += "-" + os.path.basename(args[args.index("--wrapper") + 1].split()[0])
 os.makedirs(os.path.join(directory, "meson-logs"), exist_ok=True)
 with open(os.path.join(directory, "meson-logs", logbase + ".json"), "w") as log:
     log.write(json.dumps({{"name": directory + " " + logbase, "result": "OK", "stdout": ""}}) + "\\n")
