@@ -1,8 +1,8 @@
 #!/bin/sh
 # make check, stage by stage (README.md, "Build and test", says which tests each one runs):
 #   release  BUILD       every suite
-#   asan     ASAN_BUILD  gcc, ASan + UBSan, OpenMP and Fortran: every suite but install and
-#                        harness; the python suite again with libasan preloaded
+#   asan     ASAN_BUILD  gcc, ASan + UBSan, OpenMP and Fortran: every suite but install,
+#                        harness, scene-threads and python; then python with libasan preloaded
 #   tsan     TSAN_BUILD  clang, TSan, LLVM's libomp with Archer: suite 'threads'
 #   fuzz     FUZZ_BUILD  clang, libFuzzer: fuzz_api and fuzz_scene for FUZZ_SECONDS in all
 # then one closing line "N passed, N failed" (tools/test_summary.py) over every test case.
