@@ -9,6 +9,7 @@
 // weights per chunk, each field summed in the same order as a single apply, so that the
 // results equal k separate applies bit for bit.
 #include <algorithm>
+#include <cstring>
 #include <vector>
 
 #include "approx/method.hpp"
@@ -27,33 +28,62 @@ double *gather_buffer(std::size_t size) {
   return gathered.data();
 }
 
-// One pass over a block for FIELDS fields gathered as sorted_f[slot * FIELDS + c]; writes
+// Two doubles in one SSE2 register (GCC and clang vector extension). Lane-wise + and * are the
+// scalar IEEE operations, so every field's sums are those of a single apply, bit for bit.
+typedef double double2 __attribute__((vector_size(16)));
+
+// Fields are gathered into lanes, padded to a whole number of double2 (3 fields take 4 lanes).
+template <std::size_t FIELDS>
+constexpr std::size_t lanes_for() {
+  return FIELDS == 1 ? 1 : 2 * ((FIELDS + 1) / 2);
+}
+
+// One pass over a block for FIELDS fields gathered as sorted_f[slot * LANES + c]; writes
 // fields [first_field, first_field + FIELDS) of the k-field outputs.
 template <std::size_t DIM, bool DIFFERENCED, std::size_t FIELDS>
 void apply_block(const StencilBlock &block, const index_t *target_order, const double *sorted_f, std::size_t k,
                  std::size_t first_field, double *value, double *grad) {
-  constexpr std::size_t stride = DIM + 1;
+  constexpr std::size_t stride = DIM + 1, lanes = lanes_for<FIELDS>();
   for (std::size_t p = 0; p < block.count; ++p) {
     const std::size_t slot = block.first_slot + p;
     const std::size_t i = target_order[slot];  // the caller's index
     // The source the weights are relative to: the target itself in a full init.
     const std::size_t reference_slot = block.reference.empty() ? slot : block.reference[p];
-    double reference[FIELDS], sum[FIELDS][stride] = {};
-    for (std::size_t c = 0; c < FIELDS; ++c)
-      reference[c] = DIFFERENCED ? sorted_f[reference_slot * FIELDS + c] : 0.0;
-    for (std::size_t e = block.offsets[p]; e < block.offsets[p + 1]; ++e) {
-      const double *fj = &sorted_f[block.neighbours[e] * FIELDS];
-      const double *w = &block.weights[e * stride];
-      for (std::size_t c = 0; c < FIELDS; ++c) {
-        const double difference = fj[c] - reference[c];
-        for (std::size_t s = 0; s < stride; ++s) sum[c][s] += w[s] * difference;
+    double out[stride][lanes];
+    if constexpr (FIELDS == 1) {
+      const double reference = DIFFERENCED ? sorted_f[reference_slot] : 0.0;
+      double sum[stride] = {};
+      for (std::size_t e = block.offsets[p]; e < block.offsets[p + 1]; ++e) {
+        const double fj = sorted_f[block.neighbours[e]] - reference;
+        const double *w = &block.weights[e * stride];
+        for (std::size_t s = 0; s < stride; ++s) sum[s] += w[s] * fj;
       }
+      out[0][0] = reference + sum[0];
+      for (std::size_t s = 1; s < stride; ++s) out[s][0] = sum[s];
+    } else {
+      // Several fields: the products of a weight with two fields at once (measured: scalar
+      // code took 2.6x the instructions of one apply for 3 fields).
+      constexpr std::size_t vectors = lanes / 2;
+      double2 reference[vectors] = {}, sum[stride][vectors] = {};
+      if (DIFFERENCED) std::memcpy(reference, &sorted_f[reference_slot * lanes], sizeof reference);
+      for (std::size_t e = block.offsets[p]; e < block.offsets[p + 1]; ++e) {
+        double2 difference[vectors];
+        std::memcpy(difference, &sorted_f[block.neighbours[e] * lanes], sizeof difference);
+        for (std::size_t v = 0; v < vectors; ++v) difference[v] -= reference[v];
+        const double *w = &block.weights[e * stride];
+        for (std::size_t s = 0; s < stride; ++s) {
+          const double2 weight = {w[s], w[s]};
+          for (std::size_t v = 0; v < vectors; ++v) sum[s][v] += weight * difference[v];
+        }
+      }
+      for (std::size_t v = 0; v < vectors; ++v) sum[0][v] += reference[v];
+      std::memcpy(out, sum, sizeof out);
     }
     for (std::size_t c = 0; c < FIELDS; ++c) {
       const std::size_t row = i * k + first_field + c;
-      if (value) value[row] = reference[c] + sum[c][0];
+      if (value) value[row] = out[0][c];
       if (grad)
-        for (std::size_t d = 0; d < DIM; ++d) grad[row * DIM + d] = sum[c][1 + d];
+        for (std::size_t d = 0; d < DIM; ++d) grad[row * DIM + d] = out[1 + d][c];
     }
   }
 }
@@ -63,12 +93,15 @@ void apply_chunk(const ifpm_approx &a, std::size_t k, std::size_t first_field, c
                  double *grad) {
   const std::vector<StencilBlock> &blocks = a.plan.blocks;
   const std::vector<index_t> &order = a.plan.order;
-  double *sorted_f = gather_buffer(order.size() * FIELDS);
+  constexpr std::size_t lanes = lanes_for<FIELDS>();
+  double *sorted_f = gather_buffer(order.size() * lanes);
 #pragma omp parallel num_threads(thread_count(a.settings, blocks.size()))
   {
 #pragma omp for schedule(static)
-    for (std::size_t s = 0; s < order.size(); ++s)
-      for (std::size_t c = 0; c < FIELDS; ++c) sorted_f[s * FIELDS + c] = f[order[s] * k + first_field + c];
+    for (std::size_t s = 0; s < order.size(); ++s) {
+      for (std::size_t c = 0; c < FIELDS; ++c) sorted_f[s * lanes + c] = f[order[s] * k + first_field + c];
+      for (std::size_t c = FIELDS; c < lanes; ++c) sorted_f[s * lanes + c] = 0.0;  // padding lanes
+    }
 #pragma omp for schedule(static)
     for (std::size_t b = 0; b < blocks.size(); ++b)
       apply_block<DIM, DIFFERENCED, FIELDS>(blocks[b], a.plan.targets_order(), sorted_f, k, first_field, value,
