@@ -36,6 +36,7 @@ if get_option('fuzz')
   subdir('tests/fuzz')
 endif
 subdir('doc')
+subdir('packaging')
 
 pkg = import('pkgconfig')
 pkg.generate(libifpm,

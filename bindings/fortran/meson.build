@@ -1,9 +1,10 @@
 # Fortran module ifpm (ISO_C_BINDING) over libifpm.
 #
-# Installed: the source ifpm.f90 in <includedir>/ifpm/fortran. The compiled ifpm.mod is not
-# installed: .mod files are specific to one compiler and version (gfortran 12 cannot read
-# another compiler's, nor always another gfortran's), so a Fortran program compiles ifpm.f90
-# itself, with its own compiler, and links -lifpm (see README.md).
+# Installed: the source ifpm.f90 in <includedir>/ifpm/fortran, for any compiler; and, for the
+# configured compiler, the compiled ifpm.mod in <includedir>/ifpm/fortran/<compiler>-<major>
+# (.mod files are specific to one compiler and version: gfortran 12 cannot read another
+# compiler's, nor always another gfortran's) with libifpm_fortran.a (the _f wrappers' code)
+# and pkg-config ifpm-fortran, whose flags point at both.
 #
 # Sets fortran_ok for tests/fortran/meson.build and, when true, ifpm_fortran_dep.
 fortran_ok = add_languages('fortran', required : get_option('fortran'), native : false)
@@ -13,11 +14,28 @@ if fortran_ok
   # -std=f2008 (meson's fortran_std) keeps the module portable Fortran 2008.
   ifpm_fortran_lib = static_library('ifpm_fortran', ifpm_fortran_source,
     override_options : ['fortran_std=f2008'],
-    install : false)
+    # position-independent, so that shared objects may link it too
+    pic : true,
+    install : true)
   # Meson writes ifpm.mod into the library's private directory; the include directory
   # points a program of any other directory at it.
   ifpm_fortran_dep = declare_dependency(link_with : [ifpm_fortran_lib, libifpm],
     include_directories : ifpm_fortran_lib.private_dir_include())
 
   install_data(ifpm_fortran_source, install_dir : get_option('includedir') / 'ifpm' / 'fortran')
+
+  fortran_compiler = meson.get_compiler('fortran')
+  compiler_name = fortran_compiler.get_id() == 'gcc' ? 'gfortran' : fortran_compiler.get_id()
+  module_dir = get_option('includedir') / 'ifpm' / 'fortran' / (compiler_name + '-' +
+    fortran_compiler.version().split('.')[0])
+  # where meson writes the module of ifpm_fortran_lib
+  meson.add_install_script('install_module.sh', meson.current_build_dir() / 'libifpm_fortran.a.p', module_dir)
+  import('pkgconfig').generate(name : 'ifpm-fortran',
+    filebase : 'ifpm-fortran',
+    description : 'Fortran module ifpm (ISO_C_BINDING) of libifpm, for ' + compiler_name + ' ' +
+      fortran_compiler.version(),
+    libraries : ['-L${libdir}', '-lifpm_fortran', '-lifpm'],
+    extra_cflags : ['-I${prefix}' / module_dir],
+    requires : [],
+    version : meson.project_version())
 endif
