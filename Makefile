@@ -7,6 +7,7 @@
 #   make bench      the full accuracy/cost sweep (CSV + PNG in out/)
 #   make doc        Doxygen HTML in build/doc/html
 #   make install    PREFIX=/usr/local by default
+#   make dist       the source tarball build/meson-dist/libifpm-X.Y.Z.tar.xz
 
 PREFIX ?= /usr/local
 BUILD ?= build
@@ -30,7 +31,7 @@ DOC_PACKAGES = $(BUILD_PACKAGES) doxygen
 
 MESON_OPTIONS = --buildtype=release --werror -Dpython_interpreter=$(PYTHON)
 
-.PHONY: all deps check demo bench doc install clean
+.PHONY: all deps check demo bench doc install dist clean
 
 all: $(BUILD)/build.ninja
 	meson compile -C $(BUILD)
@@ -92,6 +93,11 @@ install: all
 	  cp -r $(BUILD)/doc/html "$(DESTDIR)$(PREFIX)/share/doc/libifpm/" && \
 	  cp -r $(BUILD)/doc/man/man3 "$(DESTDIR)$(PREFIX)/share/man/"; \
 	else echo "libifpm: doxygen not installed, documentation not installed (make doc installs it)"; fi
+
+# A versioned tarball of the committed tree (build/meson-dist/libifpm-X.Y.Z.tar.xz); it builds
+# and checks with this Makefile alone, offline once the Debian packages are installed.
+dist: $(BUILD)/build.ninja
+	meson dist -C $(BUILD) --formats xztar --no-tests --allow-dirty
 
 clean:
 	rm -rf $(BUILD) $(ASAN_BUILD) $(TSAN_BUILD) $(FUZZ_BUILD) out
