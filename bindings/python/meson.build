@@ -16,12 +16,20 @@ if not get_option('python').disabled()
   endif
 endif
 
-if python_ok
+python_sources = files('ifpm/__init__.py', 'ifpm/_handle.py', 'ifpm/_library.py', 'ifpm/approx.py',
+                       'ifpm/constants.py', 'ifpm/errors.py', 'ifpm/kernel.py', 'ifpm/particles.py',
+                       'ifpm/scene.py')
+if get_option('wheel')
+  # pip install . (pyproject.toml): the package goes into the wheel's site-packages and
+  # meson-python puts libifpm.so into .ifpm.mesonpy.libs beside it, where _library.py looks.
+  wheel_python = import('python').find_installation(get_option('python_interpreter'))
+  wheel_python.install_sources(python_sources, subdir : 'ifpm')
+  wheel_python.install_sources(configure_file(input : '_installed.py.in', output : '_installed.py',
+                                              configuration : {'LIBDIR' : ''}),
+                               subdir : 'ifpm')
+elif python_ok
   python_package_dir = get_option('prefix') / 'lib' / 'python3' / 'dist-packages' / 'ifpm'
-  install_data(files('ifpm/__init__.py', 'ifpm/_handle.py', 'ifpm/_library.py', 'ifpm/approx.py',
-                     'ifpm/constants.py', 'ifpm/errors.py', 'ifpm/kernel.py', 'ifpm/particles.py',
-                     'ifpm/scene.py'),
-               install_dir : python_package_dir, install_tag : 'python-runtime')
+  install_data(python_sources, install_dir : python_package_dir, install_tag : 'python-runtime')
   # Tells the installed package where the library itself went (ifpm/_library.py reads it).
   configure_file(input : '_installed.py.in', output : '_installed.py',
                  configuration : {'LIBDIR' : get_option('prefix') / get_option('libdir')},

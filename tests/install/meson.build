@@ -8,3 +8,9 @@ test('test_install', find_program('sh'),
      args : [files('test_install.sh'), meson.project_build_root(), meson.project_source_root(),
              get_option('python_interpreter'), install_fortran_compiler, python_ok ? 'python' : ''],
      depends : [libifpm], suite : ['install', 'slow'], is_parallel : false, timeout : 300)
+# pip install . into a virtual environment (pyproject.toml): needs the Python package's tests.
+if python_ok
+  test('test_wheel', find_program('sh'),
+       args : [files('test_wheel.sh'), meson.project_source_root(), get_option('python_interpreter')],
+       suite : ['install', 'slow'], is_parallel : false, timeout : 600)
+endif
