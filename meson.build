@@ -24,6 +24,9 @@ if not nanoflann.found()
 endif
 openmp = dependency('openmp', required : get_option('openmp'))
 m_dep = meson.get_compiler('c').find_library('m', required : false)
+# MPI's C interface, for libifpm_mpi alone (src/mpi/). Debian's OpenMPI is found through its
+# pkg-config file ompi-c; the C++ code of libifpm_mpi uses only the C interface.
+mpi_dep = dependency('mpi', language : 'c', required : get_option('mpi'))
 
 subdir('include/ifpm')
 subdir('src')
@@ -43,3 +46,12 @@ pkg.generate(libifpm,
   description : 'Meshfree particle approximation by SPH, FPM and IFPM',
   subdirs : [],
   libraries_private : [gsl])
+
+if mpi_dep.found()
+  pkg.generate(libifpm_mpi,
+    name : 'ifpm-mpi',
+    description : 'Distributed-memory (MPI) approximators of libifpm',
+    # mpi.h comes with the MPI dependency's flags (mpicc needs none of them).
+    requires : ['ifpm', mpi_dep],
+    subdirs : [])
+endif

@@ -39,3 +39,7 @@ libifpm = library('ifpm', library_sources,
 ifpm_dep = declare_dependency(link_with : libifpm, include_directories : public_include)
 
 subdir('cli')
+
+if mpi_dep.found()
+  subdir('mpi')
+endif

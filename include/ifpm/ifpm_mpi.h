@@ -1,0 +1,110 @@
+/**
+ * @file ifpm_mpi.h
+ * @brief Distributed-memory approximators (library libifpm_mpi, pkg-config ifpm-mpi).
+ *
+ * The particles are spread over the ranks of an MPI communicator, in any split: each rank
+ * passes the particles it holds, in its own order. The library balances them spatially
+ * (recursive coordinate bisection), gives every rank the ghost particles its stencils reach
+ * (halos) and builds one libifpm plan per rank. Results equal those of libifpm on the union of
+ * all ranks' particles (rank 0's in its order, then rank 1's, ...) to 1e-13 relative, for any
+ * number of ranks and any split; IFPM's distance ties are broken as in the union.
+ *
+ * Every function is collective over the communicator and returns the same status on every
+ * rank: bad input on one rank is an error on all, and ifpm_mpi_last_error() gives every rank
+ * the same message, which names the rank and the local index. Only a NULL handle is an error
+ * on its own rank alone (there is no communicator to agree over).
+ *
+ * This header is not included by ifpm.h, since it needs mpi.h. Its functions have no Fortran
+ * or Python binding yet (doc/distributed.md).
+ */
+#ifndef IFPM_MPI_H
+#define IFPM_MPI_H
+
+#include <mpi.h>
+#include <stddef.h>
+#include <ifpm/ifpm_approx.h>
+
+/** Marks a function as part of the exported ABI of libifpm_mpi.so. */
+#if defined(IFPM_BUILDING_MPI_LIBRARY) && defined(__GNUC__)
+#define IFPM_MPI_API __attribute__((visibility("default")))
+#else
+#define IFPM_MPI_API
+#endif
+
+IFPM_BEGIN_DECLS
+
+/** Opaque distributed approximator. */
+typedef struct ifpm_mpi_approx ifpm_mpi_approx;
+
+/**
+ * @brief Allocate a distributed approximator of method T in dim dimensions over comm.
+ *
+ * Collective. comm is duplicated (the approximator's messages never mix with the caller's);
+ * T, dim and k as for ifpm_approx_alloc(), and the same on every rank.
+ * @return the approximator on every rank, or NULL on every rank with the reason in
+ *         ifpm_mpi_last_error() (IFPM_EINVAL for MPI_COMM_NULL or bad T/dim/k on any rank).
+ */
+IFPM_MPI_API ifpm_mpi_approx *ifpm_mpi_approx_alloc(MPI_Comm comm, const ifpm_approx_type *T, size_t dim, const ifpm_kernel *k);
+
+/** @brief Free the approximator (collective: frees the duplicated communicator); NULL is a no-op. */
+IFPM_MPI_API void ifpm_mpi_approx_free(ifpm_mpi_approx *a);
+
+/**
+ * @brief Set a parameter, as ifpm_approx_set_param(). Collective. Takes effect at the next init.
+ * @return IFPM_SUCCESS; IFPM_EINVAL (on every rank) if any rank's key or value is refused.
+ */
+IFPM_MPI_API int ifpm_mpi_approx_set_param(ifpm_mpi_approx *a, ifpm_param key, double value);
+
+/**
+ * @brief Build the distributed plan for the particles all ranks hold. Collective.
+ * @param a the approximator
+ * @param n_local number of particles this rank passes (0 allowed; not 0 on every rank)
+ * @param x n_local*dim finite positions, point-major (may be NULL if n_local is 0)
+ * @param volumes n_local finite volumes > 0, or NULL for 1
+ * @return IFPM_SUCCESS; IFPM_EINVAL for NULL x with n_local > 0, no particle on any rank,
+ *         2^32 particles or more; IFPM_EDOM naming the rank and the first NaN/Inf coordinate
+ *         or bad volume, or as ifpm_approx_init(); IFPM_ESING in strict mode, naming the rank
+ *         and local index of the lowest degenerate particle of the union; IFPM_ENOMEM.
+ *         A previous plan is kept if init fails.
+ */
+IFPM_MPI_API int ifpm_mpi_approx_init(ifpm_mpi_approx *a, size_t n_local, const double *x, const double *volumes);
+
+/**
+ * @brief Apply the plan to a field. Collective.
+ * @param a an initialised approximator
+ * @param f n_local finite values, in the order and split of init
+ * @param value output, n_local values (may be NULL)
+ * @param grad output, n_local*dim components, point-major (may be NULL)
+ * @return IFPM_SUCCESS; IFPM_EINVAL for NULL f with n_local > 0; IFPM_ESTATE before init;
+ *         IFPM_EDOM naming the rank and the first NaN/Inf in f, or as ifpm_approx_apply().
+ *         Nothing is written on failure.
+ */
+IFPM_MPI_API int ifpm_mpi_approx_apply(const ifpm_mpi_approx *a, const double *f, double *value, double *grad);
+
+/**
+ * @brief Condition numbers and flags of the last init, as ifpm_approx_diagnostics(). Collective.
+ * @param cond output, n_local values (may be NULL)
+ * @param flags output, n_local values (may be NULL)
+ * @return IFPM_SUCCESS; IFPM_ESTATE before init.
+ */
+IFPM_MPI_API int ifpm_mpi_approx_diagnostics(const ifpm_mpi_approx *a, double *cond, unsigned *flags);
+
+/** @brief Number of particles this rank passed to the last init (0 before init or for NULL). */
+IFPM_MPI_API size_t ifpm_mpi_approx_local_size(const ifpm_mpi_approx *a);
+
+/** @brief Number of particles this rank owns after balancing (0 before init or for NULL). */
+IFPM_MPI_API size_t ifpm_mpi_approx_owned(const ifpm_mpi_approx *a);
+
+/** @brief Number of ghost particles this rank received for its stencils (0 before init or for NULL). */
+IFPM_MPI_API size_t ifpm_mpi_approx_ghosts(const ifpm_mpi_approx *a);
+
+/**
+ * @brief Message of the last error of an ifpm_mpi_* function in the calling thread.
+ * @return a thread-local string, empty if none yet; the same text on every rank after a
+ *         collective failure.
+ */
+IFPM_MPI_API const char *ifpm_mpi_last_error(void);
+
+IFPM_END_DECLS
+
+#endif /* IFPM_MPI_H */

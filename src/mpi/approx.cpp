@@ -1,0 +1,636 @@
+// Distributed approximators on libifpm's public API: balance the particles (decomposition.cpp),
+// give each rank the ghosts its stencils reach, build one libifpm plan per rank with
+// ifpm_approx_init_targets(), and move fields and results between the caller's split and the
+// owners with MPI_Alltoallv. doc/distributed.md explains the halos and the ties.
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <memory>
+#include <new>
+#include <numeric>
+#include <utility>
+#include <vector>
+
+#include <nanoflann.hpp>
+
+#include <ifpm/ifpm.h>
+#include <ifpm/ifpm_mpi.h>
+
+#include "decomposition.hpp"
+#include "status.hpp"
+
+using ifpm_mpi::agree;
+using ifpm_mpi::fail;
+
+namespace {
+
+// An MPI_Alltoallv pattern, in items; transfer() scales it to `width` values per item.
+struct Exchange {
+  std::vector<int> send_counts, send_displs, recv_counts, recv_displs;
+  std::size_t received = 0;
+};
+
+Exchange make_exchange(MPI_Comm comm, std::vector<int> send_counts) {
+  Exchange e;
+  const std::size_t size = send_counts.size();
+  e.send_counts = std::move(send_counts);
+  e.recv_counts.assign(size, 0);
+  MPI_Alltoall(e.send_counts.data(), 1, MPI_INT, e.recv_counts.data(), 1, MPI_INT, comm);
+  e.send_displs.assign(size, 0);
+  e.recv_displs.assign(size, 0);
+  for (std::size_t r = 1; r < size; ++r) {
+    e.send_displs[r] = e.send_displs[r - 1] + e.send_counts[r - 1];
+    e.recv_displs[r] = e.recv_displs[r - 1] + e.recv_counts[r - 1];
+  }
+  e.received = size ? static_cast<std::size_t>(e.recv_displs[size - 1] + e.recv_counts[size - 1]) : 0;
+  return e;
+}
+
+template <class T>
+MPI_Datatype mpi_type();
+template <>
+MPI_Datatype mpi_type<double>() { return MPI_DOUBLE; }
+template <>
+MPI_Datatype mpi_type<std::uint64_t>() { return MPI_UINT64_T; }
+
+// Sends `width` values per item along e (backwards: the reverse direction, receivers send).
+template <class T>
+void transfer(MPI_Comm comm, const Exchange &e, const T *send, T *recv, int width, bool backwards = false) {
+  auto scaled = [width](const std::vector<int> &v) {
+    std::vector<int> s(v);
+    for (int &c : s) c *= width;
+    return s;
+  };
+  const std::vector<int> sc = scaled(backwards ? e.recv_counts : e.send_counts);
+  const std::vector<int> sd = scaled(backwards ? e.recv_displs : e.send_displs);
+  const std::vector<int> rc = scaled(backwards ? e.send_counts : e.recv_counts);
+  const std::vector<int> rd = scaled(backwards ? e.send_displs : e.recv_displs);
+  MPI_Alltoallv(send, sc.data(), sd.data(), mpi_type<T>(), recv, rc.data(), rd.data(), mpi_type<T>(), comm);
+}
+
+struct ApproxDeleter {
+  void operator()(ifpm_approx *a) const { ifpm_approx_free(a); }
+};
+struct KernelDeleter {
+  void operator()(ifpm_kernel *k) const { ifpm_kernel_free(k); }
+};
+
+// Particles as one rank holds them: positions, volumes and indices in the union.
+struct Points {
+  std::vector<double> x, volume;
+  std::vector<std::uint64_t> gid;
+  std::size_t size() const { return gid.size(); }
+};
+
+// What init builds; swapped into the approximator only when every rank succeeded.
+struct Plan {
+  std::size_t n_local = 0;
+  // Caller -> owners: the caller's indices in send order, and each received item's owned index.
+  std::vector<std::size_t> caller_in_send_order;
+  Exchange to_owners;
+  std::vector<std::size_t> owned_of_received;
+  Points owned;  // sorted by gid
+  // Owners -> ghosts: owned indices in send order, and each received item's ghost index.
+  std::vector<std::size_t> halo_sends;
+  Exchange halo;
+  std::vector<std::size_t> ghost_of_received;
+  Points ghosts;  // sorted by gid
+  double halo_radius = 0;
+  // The local particle set given to libifpm: slots of the owned and the ghost particles, and
+  // the number of rows (targets) its plan computes, owned particles among them.
+  std::vector<std::size_t> owned_slot, ghost_slot;
+  std::size_t rows = 0;
+  std::unique_ptr<ifpm_approx, ApproxDeleter> local;
+  std::vector<double> owned_cond;
+  std::vector<unsigned> owned_flags;
+};
+
+// Chebyshev distance from point p to box [lo, hi] (0 inside). Each coordinate gap is one
+// correctly rounded subtraction, so a point whose true distance is below r(1 - 1e-6) is never
+// computed above r.
+double box_gap(const double *p, const double *lo, const double *hi, std::size_t dim) {
+  double gap = 0;
+  for (std::size_t d = 0; d < dim; ++d) gap = std::max({gap, lo[d] - p[d], p[d] - hi[d]});
+  return gap;
+}
+
+// IFPM's repair (src/approx/ifpm.cpp) asks for the max(4(dim+1), 12) nearest particles and,
+// for degenerate sets, walks 4x further each time while fewer than 1024(dim+1) were asked:
+// this is the most it can ever read, the reach a repaired particle's halo must hold.
+std::size_t ifpm_repair_reach(std::size_t dim) {
+  const std::size_t m = dim + 1;
+  std::size_t count = 4 * std::max<std::size_t>(4 * m, 12);
+  while (count < 1024 * m) count *= 4;
+  return count;
+}
+
+struct Cloud {
+  const double *x;
+  std::size_t n, dim;
+  std::size_t kdtree_get_point_count() const { return n; }
+  double kdtree_get_pt(std::size_t i, std::size_t d) const { return x[i * dim + d]; }
+  template <class Box>
+  bool kdtree_get_bbox(Box &) const { return false; }
+};
+using Tree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<double, Cloud>, Cloud, -1, std::size_t>;
+
+// Counts the points other than `self` closer than sqrt(radius2), stopping at `goal`.
+struct CountWithin {
+  double radius2;
+  std::size_t self, goal, count = 0;
+  std::size_t size() const { return count; }
+  bool full() const { return true; }
+  double worstDist() const { return radius2; }
+  bool addPoint(double dist2, std::size_t index) {
+    if (dist2 < radius2 && index != self) ++count;
+    return count < goal;
+  }
+};
+
+}  // namespace
+
+struct ifpm_mpi_approx {
+  MPI_Comm comm = MPI_COMM_NULL;
+  int rank = 0, size = 1;
+  const ifpm_approx_type *type = nullptr;
+  std::size_t dim = 0;
+  std::unique_ptr<ifpm_kernel, KernelDeleter> kernel;
+  std::vector<std::pair<ifpm_param, double>> params;  // in the order set, STRICT excluded
+  bool strict = false;
+  bool initialised = false;
+  Plan plan;
+};
+
+namespace {
+
+constexpr unsigned not_full_order = IFPM_FLAG_ILL_CONDITIONED | IFPM_FLAG_REDUCED_ORDER | IFPM_FLAG_ISOLATED;
+
+bool is_ifpm(const ifpm_mpi_approx &a) { return a.type == ifpm_approx_ifpm; }
+
+// Moves every particle to its owner; fills plan's caller -> owner maps and plan.owned.
+void distribute(const ifpm_mpi_approx &a, Plan &plan, const double *x, const double *volumes,
+                const std::vector<std::uint64_t> &gid) {
+  const std::size_t n = plan.n_local, dim = a.dim;
+  const std::vector<int> owner = ifpm_mpi::bisection_owners(a.comm, dim, n, x, gid.data());
+  std::vector<int> counts(a.size, 0);
+  for (int r : owner) ++counts[r];
+  plan.caller_in_send_order.resize(n);
+  std::vector<int> next(a.size, 0);
+  for (int r = 1; r < a.size; ++r) next[r] = next[r - 1] + counts[r - 1];
+  for (std::size_t i = 0; i < n; ++i) plan.caller_in_send_order[next[owner[i]]++] = i;
+  plan.to_owners = make_exchange(a.comm, counts);
+
+  std::vector<double> send_x(n * dim), send_v(n), recv_x, recv_v;
+  std::vector<std::uint64_t> send_g(n), recv_g;
+  for (std::size_t s = 0; s < n; ++s) {
+    const std::size_t i = plan.caller_in_send_order[s];
+    std::copy(x + i * dim, x + (i + 1) * dim, &send_x[s * dim]);
+    send_v[s] = volumes ? volumes[i] : 1.0;
+    send_g[s] = gid[i];
+  }
+  const std::size_t received = plan.to_owners.received;
+  recv_x.resize(received * dim);
+  recv_v.resize(received);
+  recv_g.resize(received);
+  transfer(a.comm, plan.to_owners, send_x.data(), recv_x.data(), static_cast<int>(dim));
+  transfer(a.comm, plan.to_owners, send_v.data(), recv_v.data(), 1);
+  transfer(a.comm, plan.to_owners, send_g.data(), recv_g.data(), 1);
+
+  std::vector<std::size_t> by_gid(received);
+  std::iota(by_gid.begin(), by_gid.end(), 0);
+  std::sort(by_gid.begin(), by_gid.end(), [&](std::size_t p, std::size_t q) { return recv_g[p] < recv_g[q]; });
+  plan.owned_of_received.resize(received);
+  plan.owned.x.resize(received * dim);
+  plan.owned.volume.resize(received);
+  plan.owned.gid.resize(received);
+  for (std::size_t o = 0; o < received; ++o) {
+    const std::size_t j = by_gid[o];
+    plan.owned_of_received[j] = o;
+    std::copy(&recv_x[j * dim], &recv_x[(j + 1) * dim], &plan.owned.x[o * dim]);
+    plan.owned.volume[o] = recv_v[j];
+    plan.owned.gid[o] = recv_g[j];
+  }
+}
+
+// Sends every owned particle within Chebyshev distance radius of another rank's owned box to
+// that rank; fills plan's halo maps and plan.ghosts.
+void exchange_halo(const ifpm_mpi_approx &a, Plan &plan, double radius) {
+  const std::size_t dim = a.dim, n_owned = plan.owned.size();
+  std::vector<double> box(2 * dim, 0.0), boxes(2 * dim * a.size);
+  for (std::size_t d = 0; d < dim; ++d) {
+    box[d] = std::numeric_limits<double>::infinity();
+    box[dim + d] = -std::numeric_limits<double>::infinity();
+  }
+  for (std::size_t o = 0; o < n_owned; ++o)
+    for (std::size_t d = 0; d < dim; ++d) {
+      box[d] = std::min(box[d], plan.owned.x[o * dim + d]);
+      box[dim + d] = std::max(box[dim + d], plan.owned.x[o * dim + d]);
+    }
+  MPI_Allgather(box.data(), static_cast<int>(2 * dim), MPI_DOUBLE, boxes.data(), static_cast<int>(2 * dim),
+                MPI_DOUBLE, a.comm);
+
+  std::vector<int> counts(a.size, 0);
+  plan.halo_sends.clear();
+  for (int q = 0; q < a.size; ++q) {
+    if (q == a.rank) continue;
+    const double *lo = &boxes[2 * dim * q], *hi = lo + dim;
+    if (!(lo[0] <= hi[0])) continue;  // a rank that owns nothing needs no ghosts
+    for (std::size_t o = 0; o < n_owned; ++o)
+      if (box_gap(&plan.owned.x[o * dim], lo, hi, dim) <= radius) {
+        plan.halo_sends.push_back(o);
+        ++counts[q];
+      }
+  }
+  plan.halo = make_exchange(a.comm, counts);
+  const std::size_t sent = plan.halo_sends.size(), received = plan.halo.received;
+  std::vector<double> send_x(sent * dim), send_v(sent), recv_x(received * dim), recv_v(received);
+  std::vector<std::uint64_t> send_g(sent), recv_g(received);
+  for (std::size_t s = 0; s < sent; ++s) {
+    const std::size_t o = plan.halo_sends[s];
+    std::copy(&plan.owned.x[o * dim], &plan.owned.x[(o + 1) * dim], &send_x[s * dim]);
+    send_v[s] = plan.owned.volume[o];
+    send_g[s] = plan.owned.gid[o];
+  }
+  transfer(a.comm, plan.halo, send_x.data(), recv_x.data(), static_cast<int>(dim));
+  transfer(a.comm, plan.halo, send_v.data(), recv_v.data(), 1);
+  transfer(a.comm, plan.halo, send_g.data(), recv_g.data(), 1);
+
+  std::vector<std::size_t> by_gid(received);
+  std::iota(by_gid.begin(), by_gid.end(), 0);
+  std::sort(by_gid.begin(), by_gid.end(), [&](std::size_t p, std::size_t q) { return recv_g[p] < recv_g[q]; });
+  plan.ghost_of_received.resize(received);
+  plan.ghosts.x.resize(received * dim);
+  plan.ghosts.volume.resize(received);
+  plan.ghosts.gid.resize(received);
+  for (std::size_t g = 0; g < received; ++g) {
+    const std::size_t j = by_gid[g];
+    plan.ghost_of_received[j] = g;
+    std::copy(&recv_x[j * dim], &recv_x[(j + 1) * dim], &plan.ghosts.x[g * dim]);
+    plan.ghosts.volume[g] = recv_v[j];
+    plan.ghosts.gid[g] = recv_g[j];
+  }
+  plan.halo_radius = radius;
+}
+
+// Slots of the local particle set. Kernel methods: owned particles first, then the ghosts
+// (ties do not matter to them), rows = owned. IFPM: owned and ghosts merged in union order, so
+// that the tie ranks of its nearest-neighbour search are those of the union; the rows are the
+// slots up to the last owned particle (the ghosts among them are computed and discarded).
+void order_local_set(const ifpm_mpi_approx &a, Plan &plan, std::vector<double> &x, std::vector<double> &volume) {
+  const std::size_t n_owned = plan.owned.size(), n_ghosts = plan.ghosts.size(), dim = a.dim;
+  plan.owned_slot.resize(n_owned);
+  plan.ghost_slot.resize(n_ghosts);
+  if (!is_ifpm(a)) {
+    std::iota(plan.owned_slot.begin(), plan.owned_slot.end(), 0);
+    std::iota(plan.ghost_slot.begin(), plan.ghost_slot.end(), n_owned);
+    plan.rows = n_owned;
+  } else {
+    std::size_t o = 0, g = 0, slot = 0;
+    plan.rows = 0;
+    while (o < n_owned || g < n_ghosts) {
+      if (g == n_ghosts || (o < n_owned && plan.owned.gid[o] < plan.ghosts.gid[g])) {
+        plan.owned_slot[o++] = slot++;
+        plan.rows = slot;
+      } else {
+        plan.ghost_slot[g++] = slot++;
+      }
+    }
+  }
+  x.resize((n_owned + n_ghosts) * dim);
+  volume.resize(n_owned + n_ghosts);
+  for (std::size_t o = 0; o < n_owned; ++o) {
+    std::copy(&plan.owned.x[o * dim], &plan.owned.x[(o + 1) * dim], &x[plan.owned_slot[o] * dim]);
+    volume[plan.owned_slot[o]] = plan.owned.volume[o];
+  }
+  for (std::size_t g = 0; g < n_ghosts; ++g) {
+    std::copy(&plan.ghosts.x[g * dim], &plan.ghosts.x[(g + 1) * dim], &x[plan.ghost_slot[g] * dim]);
+    volume[plan.ghost_slot[g]] = plan.ghosts.volume[g];
+  }
+}
+
+// Whether each owned particle's `needed(o)` nearest other particles in the union are provably
+// among the local set: they are when that many local particles lie closer than the halo
+// radius (shrunk by 1e-6 against rounding), since every particle of the union that close to an
+// owned particle is within the radius of this rank's box and was sent; or when the local set
+// is the whole union.
+template <class Needed>
+bool halo_holds(const ifpm_mpi_approx &a, const Plan &plan, const std::vector<double> &x,
+                unsigned long long total, Needed needed) {
+  const std::size_t n = x.size() / a.dim;
+  if (plan.owned.size() == 0 || n == total) return true;
+  Cloud cloud{x.data(), n, a.dim};
+  Tree tree(static_cast<int>(a.dim), cloud, nanoflann::KDTreeSingleIndexAdaptorParams(16));
+  tree.buildIndex();
+  const double r = plan.halo_radius * (1 - 1e-6);
+  for (std::size_t o = 0; o < plan.owned.size(); ++o) {
+    CountWithin counter{r * r, plan.owned_slot[o], needed(o)};
+    tree.findNeighbors(counter, &x[plan.owned_slot[o] * a.dim], nanoflann::SearchParams());
+    if (counter.count < counter.goal) return false;
+  }
+  return true;
+}
+
+bool all_ranks(MPI_Comm comm, bool mine) {
+  int value = mine ? 1 : 0;
+  MPI_Allreduce(MPI_IN_PLACE, &value, 1, MPI_INT, MPI_LAND, comm);
+  return value != 0;
+}
+
+// Builds plan.local on the local set (x, volume); status, with the rank in the message.
+int build_local(const ifpm_mpi_approx &a, Plan &plan, const std::vector<double> &x, const std::vector<double> &volume) {
+  static const char *fn = "ifpm_mpi_approx_init";
+  plan.local.reset();
+  plan.owned_cond.assign(plan.owned.size(), 1.0);
+  plan.owned_flags.assign(plan.owned.size(), 0);
+  if (plan.rows == 0) return IFPM_SUCCESS;
+  const std::size_t n = volume.size();
+  std::unique_ptr<ifpm_approx, ApproxDeleter> local(ifpm_approx_alloc(a.type, a.dim, a.kernel.get()));
+  ifpm_particles *p = local ? ifpm_particles_alloc(a.dim, n) : nullptr;
+  int code = p ? IFPM_SUCCESS : ifpm_last_errno();
+  for (const auto &param : a.params)
+    if (code == IFPM_SUCCESS) code = ifpm_approx_set_param(local.get(), param.first, param.second);
+  if (code == IFPM_SUCCESS) code = ifpm_particles_set_positions(p, x.data());
+  if (code == IFPM_SUCCESS) code = ifpm_particles_set_volumes(p, volume.data());
+  if (code == IFPM_SUCCESS) code = ifpm_approx_init_targets(local.get(), p, nullptr, plan.rows);
+  ifpm_particles_free(p);
+  if (code != IFPM_SUCCESS) return fail(code, "%s: rank %d: %s", fn, a.rank, ifpm_last_error());
+  std::vector<double> cond(plan.rows);
+  std::vector<unsigned> flags(plan.rows);
+  ifpm_approx_diagnostics(local.get(), cond.data(), flags.data());
+  for (std::size_t o = 0; o < plan.owned.size(); ++o) {
+    plan.owned_cond[o] = cond[plan.owned_slot[o]];
+    plan.owned_flags[o] = flags[plan.owned_slot[o]];
+  }
+  plan.local = std::move(local);
+  return IFPM_SUCCESS;
+}
+
+// The first halo radius of IFPM: three mean spacings of the union's bounding box (over its
+// axes of nonzero extent), so that a regular set's dim+1 nearest fit at once.
+double first_ifpm_radius(const ifpm_mpi_approx &a, std::size_t n, const double *x, unsigned long long total) {
+  std::vector<double> lo(a.dim, std::numeric_limits<double>::infinity()), hi(a.dim, -std::numeric_limits<double>::infinity());
+  for (std::size_t i = 0; i < n; ++i)
+    for (std::size_t d = 0; d < a.dim; ++d) {
+      lo[d] = std::min(lo[d], x[i * a.dim + d]);
+      hi[d] = std::max(hi[d], x[i * a.dim + d]);
+    }
+  MPI_Allreduce(MPI_IN_PLACE, lo.data(), static_cast<int>(a.dim), MPI_DOUBLE, MPI_MIN, a.comm);
+  MPI_Allreduce(MPI_IN_PLACE, hi.data(), static_cast<int>(a.dim), MPI_DOUBLE, MPI_MAX, a.comm);
+  double volume = 1, axes = 0;
+  for (std::size_t d = 0; d < a.dim; ++d)
+    if (hi[d] > lo[d]) volume *= hi[d] - lo[d], ++axes;
+  if (axes == 0) return 1.0;  // all particles coincide: any radius holds them all
+  return 3 * std::pow(volume / static_cast<double>(total), 1 / axes);
+}
+
+// Collective init body; on success a.plan is the new plan.
+int init_plan(ifpm_mpi_approx &a, std::size_t n_local, const double *x, const double *volumes) {
+  static const char *fn = "ifpm_mpi_approx_init";
+  int code = IFPM_SUCCESS;
+  if (n_local > 0 && x == nullptr) code = fail(IFPM_EINVAL, "%s: rank %d: x is NULL with n_local = %zu", fn, a.rank, n_local);
+  for (std::size_t i = 0; code == IFPM_SUCCESS && i < n_local * a.dim; ++i)
+    if (!std::isfinite(x[i]))
+      code = fail(IFPM_EDOM, "%s: rank %d: x[%zu*%zu+%zu] is %s", fn, a.rank, i / a.dim, a.dim, i % a.dim,
+                  std::isnan(x[i]) ? "NaN" : "Inf");
+  for (std::size_t i = 0; code == IFPM_SUCCESS && volumes && i < n_local; ++i)
+    if (!(std::isfinite(volumes[i]) && volumes[i] > 0))
+      code = fail(IFPM_EDOM, "%s: rank %d: volumes[%zu] = %g, must be finite and > 0", fn, a.rank, i, volumes[i]);
+  if ((code = agree(a.comm, code)) != IFPM_SUCCESS) return code;
+
+  std::vector<unsigned long long> counts(a.size);
+  const unsigned long long mine = n_local;
+  MPI_Allgather(&mine, 1, MPI_UNSIGNED_LONG_LONG, counts.data(), 1, MPI_UNSIGNED_LONG_LONG, a.comm);
+  std::vector<unsigned long long> offsets(a.size + 1, 0);
+  for (int r = 0; r < a.size; ++r) offsets[r + 1] = offsets[r] + counts[r];
+  const unsigned long long total = offsets[a.size];
+  if (total == 0) return fail(IFPM_EINVAL, "%s: no rank passed any particle", fn);
+  if (total >= std::numeric_limits<std::uint32_t>::max())
+    return fail(IFPM_EINVAL, "%s: %llu particles in all, at most %u are supported", fn, total,
+                std::numeric_limits<std::uint32_t>::max() - 1);
+
+  Plan plan;
+  plan.n_local = n_local;
+  std::vector<std::uint64_t> gid(n_local);
+  for (std::size_t i = 0; i < n_local; ++i) gid[i] = offsets[a.rank] + i;
+  distribute(a, plan, x, volumes, gid);
+
+  std::vector<double> local_x, local_volume;
+  if (!is_ifpm(a)) {
+    // Kernel methods read exactly the particles within the kernel's support.
+    exchange_halo(a, plan, ifpm_kernel_support(a.kernel.get()));
+    order_local_set(a, plan, local_x, local_volume);
+    code = build_local(a, plan, local_x, local_volume);
+    if ((code = agree(a.comm, code)) != IFPM_SUCCESS) return code;
+  } else {
+    // IFPM reads the dim+1 nearest particles, and a repaired particle up to its repair reach:
+    // grow the radius until each owned particle's needs are provably held (halo_holds). The
+    // first test needs no plan; the second reads which particles were repaired.
+    const std::size_t m = a.dim + 1, reach = ifpm_repair_reach(a.dim);
+    double radius = first_ifpm_radius(a, n_local, x, total);
+    for (;;) {
+      exchange_halo(a, plan, radius);
+      order_local_set(a, plan, local_x, local_volume);
+      if (all_ranks(a.comm, halo_holds(a, plan, local_x, total, [&](std::size_t) { return m; }))) {
+        code = build_local(a, plan, local_x, local_volume);
+        if ((code = agree(a.comm, code)) != IFPM_SUCCESS) return code;
+        auto needed = [&](std::size_t o) { return (plan.owned_flags[o] & IFPM_FLAG_STENCIL_REPAIRED) ? reach : m; };
+        if (all_ranks(a.comm, halo_holds(a, plan, local_x, total, needed))) break;
+      }
+      radius *= 2;
+    }
+  }
+
+  if (a.strict) {
+    // The lowest degenerate particle of the union, named by its caller's rank and index.
+    std::uint64_t first = std::numeric_limits<std::uint64_t>::max();
+    std::size_t first_owned = 0;
+    for (std::size_t o = 0; o < plan.owned.size(); ++o)
+      if ((plan.owned_flags[o] & not_full_order) && plan.owned.gid[o] < first) first = plan.owned.gid[o], first_owned = o;
+    std::uint64_t lowest = first;
+    MPI_Allreduce(MPI_IN_PLACE, &lowest, 1, MPI_UINT64_T, MPI_MIN, a.comm);
+    code = IFPM_SUCCESS;
+    if (first != std::numeric_limits<std::uint64_t>::max() && first == lowest) {
+      const int origin = static_cast<int>(std::upper_bound(offsets.begin(), offsets.end(), first) - offsets.begin()) - 1;
+      code = fail(IFPM_ESING, "%s: strict mode: particle %llu of rank %d is degenerate for %s (flags 0x%x, cond %.3g)",
+                  fn, static_cast<unsigned long long>(first - offsets[origin]), origin, ifpm_approx_name(plan.local.get()),
+                  plan.owned_flags[first_owned], plan.owned_cond[first_owned]);
+    }
+    if ((code = agree(a.comm, code)) != IFPM_SUCCESS) return code;
+  }
+  a.plan = std::move(plan);
+  a.initialised = true;
+  return IFPM_SUCCESS;
+}
+
+// Owned rows (width values each, in owned order) back to the callers, in their order.
+void return_to_callers(const ifpm_mpi_approx &a, const std::vector<double> &owned_rows, int width,
+                       std::vector<double> &caller_rows) {
+  const Plan &plan = a.plan;
+  std::vector<double> send(plan.owned_of_received.size() * width), recv(plan.n_local * width);
+  for (std::size_t j = 0; j < plan.owned_of_received.size(); ++j)
+    std::copy(&owned_rows[plan.owned_of_received[j] * width], &owned_rows[(plan.owned_of_received[j] + 1) * width],
+              &send[j * width]);
+  transfer(a.comm, plan.to_owners, send.data(), recv.data(), width, true);
+  caller_rows.resize(plan.n_local * width);
+  for (std::size_t s = 0; s < plan.n_local; ++s)
+    std::copy(&recv[s * width], &recv[(s + 1) * width], &caller_rows[plan.caller_in_send_order[s] * width]);
+}
+
+int apply_plan(const ifpm_mpi_approx &a, const double *f, double *value, double *grad) {
+  static const char *fn = "ifpm_mpi_approx_apply";
+  const Plan &plan = a.plan;
+  const std::size_t dim = a.dim;
+  int code = IFPM_SUCCESS;
+  if (!a.initialised) code = fail(IFPM_ESTATE, "%s: rank %d: not initialised", fn, a.rank);
+  else if (plan.n_local > 0 && f == nullptr) code = fail(IFPM_EINVAL, "%s: rank %d: f is NULL", fn, a.rank);
+  for (std::size_t i = 0; code == IFPM_SUCCESS && i < plan.n_local; ++i)
+    if (!std::isfinite(f[i])) code = fail(IFPM_EDOM, "%s: rank %d: f[%zu] is %s", fn, a.rank, i, std::isnan(f[i]) ? "NaN" : "Inf");
+  if ((code = agree(a.comm, code)) != IFPM_SUCCESS) return code;
+
+  // The caller's values to the owners, the owners' to the ghosts.
+  std::vector<double> send(plan.n_local), received(plan.to_owners.received), owned_f(plan.owned.size());
+  for (std::size_t s = 0; s < plan.n_local; ++s) send[s] = f[plan.caller_in_send_order[s]];
+  transfer(a.comm, plan.to_owners, send.data(), received.data(), 1);
+  for (std::size_t j = 0; j < received.size(); ++j) owned_f[plan.owned_of_received[j]] = received[j];
+  send.resize(plan.halo_sends.size());
+  for (std::size_t s = 0; s < send.size(); ++s) send[s] = owned_f[plan.halo_sends[s]];
+  received.resize(plan.halo.received);
+  transfer(a.comm, plan.halo, send.data(), received.data(), 1);
+  std::vector<double> local_f(plan.owned.size() + plan.ghosts.size());
+  for (std::size_t o = 0; o < owned_f.size(); ++o) local_f[plan.owned_slot[o]] = owned_f[o];
+  for (std::size_t j = 0; j < received.size(); ++j) local_f[plan.ghost_slot[plan.ghost_of_received[j]]] = received[j];
+
+  std::vector<double> row_value(plan.rows), row_grad(plan.rows * dim);
+  if (plan.local && ifpm_approx_apply(plan.local.get(), local_f.data(), row_value.data(), row_grad.data()) != IFPM_SUCCESS)
+    code = fail(ifpm_last_errno(), "%s: rank %d: %s", fn, a.rank, ifpm_last_error());
+  if ((code = agree(a.comm, code)) != IFPM_SUCCESS) return code;
+
+  const int width = static_cast<int>(dim + 1);
+  std::vector<double> owned_rows(plan.owned.size() * width), caller_rows;
+  for (std::size_t o = 0; o < plan.owned.size(); ++o) {
+    owned_rows[o * width] = row_value[plan.owned_slot[o]];
+    std::copy(&row_grad[plan.owned_slot[o] * dim], &row_grad[(plan.owned_slot[o] + 1) * dim], &owned_rows[o * width + 1]);
+  }
+  return_to_callers(a, owned_rows, width, caller_rows);
+  for (std::size_t i = 0; i < plan.n_local; ++i) {
+    if (value) value[i] = caller_rows[i * width];
+    if (grad) std::copy(&caller_rows[i * width + 1], &caller_rows[(i + 1) * width], &grad[i * dim]);
+  }
+  return IFPM_SUCCESS;
+}
+
+// Runs body; an exception (out of memory) becomes a status on this rank. One raised inside a
+// collective exchange leaves the other ranks waiting in it: doc/distributed.md.
+template <class Body>
+int guarded(const char *fn, Body &&body) noexcept {
+  try {
+    return body();
+  } catch (const std::bad_alloc &) {
+    return fail(IFPM_ENOMEM, "%s: out of memory", fn);
+  } catch (...) {
+    return fail(IFPM_EINVAL, "%s: internal error", fn);
+  }
+}
+
+}  // namespace
+
+// The header gives these their default visibility (IFPM_MPI_API).
+#define IFPM_MPI_EXPORT extern "C"
+
+IFPM_MPI_EXPORT ifpm_mpi_approx *ifpm_mpi_approx_alloc(MPI_Comm comm, const ifpm_approx_type *T, size_t dim,
+                                                       const ifpm_kernel *k) {
+  static const char *fn = "ifpm_mpi_approx_alloc";
+  if (comm == MPI_COMM_NULL) {
+    fail(IFPM_EINVAL, "%s: comm is MPI_COMM_NULL", fn);
+    return nullptr;
+  }
+  ifpm_mpi_approx *result = nullptr;
+  std::unique_ptr<ifpm_mpi_approx> a;
+  int code = guarded(fn, [&]() -> int {
+    a.reset(new ifpm_mpi_approx);
+    MPI_Comm_rank(comm, &a->rank);
+    MPI_Comm_size(comm, &a->size);
+    // The same checks as libifpm's, by allocating one of its approximators.
+    std::unique_ptr<ifpm_approx, ApproxDeleter> probe(ifpm_approx_alloc(T, dim, k));
+    if (!probe) return fail(ifpm_last_errno(), "%s: rank %d: %s", fn, a->rank, ifpm_last_error());
+    a->type = T;
+    a->dim = dim;
+    if (k) {
+      a->kernel.reset(ifpm_kernel_alloc(ifpm_kernel_type_by_name(ifpm_kernel_name(k)), ifpm_kernel_dim(k), ifpm_kernel_h(k)));
+      if (!a->kernel) return fail(ifpm_last_errno(), "%s: rank %d: %s", fn, a->rank, ifpm_last_error());
+    }
+    return IFPM_SUCCESS;
+  });
+  if (agree(comm, code) != IFPM_SUCCESS) return nullptr;
+  MPI_Comm_dup(comm, &a->comm);
+  result = a.release();
+  return result;
+}
+
+IFPM_MPI_EXPORT void ifpm_mpi_approx_free(ifpm_mpi_approx *a) {
+  if (!a) return;
+  if (a->comm != MPI_COMM_NULL) MPI_Comm_free(&a->comm);
+  delete a;
+}
+
+IFPM_MPI_EXPORT int ifpm_mpi_approx_set_param(ifpm_mpi_approx *a, ifpm_param key, double value) {
+  static const char *fn = "ifpm_mpi_approx_set_param";
+  if (!a) return fail(IFPM_EINVAL, "%s: a is NULL", fn);
+  int code = guarded(fn, [&]() -> int {
+    // libifpm checks key and value; STRICT is applied here, to the owned particles.
+    std::unique_ptr<ifpm_approx, ApproxDeleter> probe(ifpm_approx_alloc(a->type, a->dim, a->kernel.get()));
+    if (!probe || ifpm_approx_set_param(probe.get(), key, value) != IFPM_SUCCESS)
+      return fail(ifpm_last_errno(), "%s: rank %d: %s", fn, a->rank, ifpm_last_error());
+    return IFPM_SUCCESS;
+  });
+  if ((code = agree(a->comm, code)) != IFPM_SUCCESS) return code;
+  if (key == IFPM_PARAM_STRICT) a->strict = value != 0;
+  else a->params.emplace_back(key, value);
+  return IFPM_SUCCESS;
+}
+
+IFPM_MPI_EXPORT int ifpm_mpi_approx_init(ifpm_mpi_approx *a, size_t n_local, const double *x, const double *volumes) {
+  static const char *fn = "ifpm_mpi_approx_init";
+  if (!a) return fail(IFPM_EINVAL, "%s: a is NULL", fn);
+  return guarded(fn, [&] { return init_plan(*a, n_local, x, volumes); });
+}
+
+IFPM_MPI_EXPORT int ifpm_mpi_approx_apply(const ifpm_mpi_approx *a, const double *f, double *value, double *grad) {
+  static const char *fn = "ifpm_mpi_approx_apply";
+  if (!a) return fail(IFPM_EINVAL, "%s: a is NULL", fn);
+  return guarded(fn, [&] { return apply_plan(*a, f, value, grad); });
+}
+
+IFPM_MPI_EXPORT int ifpm_mpi_approx_diagnostics(const ifpm_mpi_approx *a, double *cond, unsigned *flags) {
+  static const char *fn = "ifpm_mpi_approx_diagnostics";
+  if (!a) return fail(IFPM_EINVAL, "%s: a is NULL", fn);
+  return guarded(fn, [&]() -> int {
+    int code = a->initialised ? IFPM_SUCCESS : fail(IFPM_ESTATE, "%s: rank %d: not initialised", fn, a->rank);
+    if ((code = agree(a->comm, code)) != IFPM_SUCCESS) return code;
+    const Plan &plan = a->plan;
+    std::vector<double> owned_rows(plan.owned.size() * 2), caller_rows;
+    for (std::size_t o = 0; o < plan.owned.size(); ++o) {
+      owned_rows[2 * o] = plan.owned_cond[o];
+      owned_rows[2 * o + 1] = plan.owned_flags[o];  // small bit sets are exact as doubles
+    }
+    return_to_callers(*a, owned_rows, 2, caller_rows);
+    for (std::size_t i = 0; i < plan.n_local; ++i) {
+      if (cond) cond[i] = caller_rows[2 * i];
+      if (flags) flags[i] = static_cast<unsigned>(caller_rows[2 * i + 1]);
+    }
+    return IFPM_SUCCESS;
+  });
+}
+
+IFPM_MPI_EXPORT size_t ifpm_mpi_approx_local_size(const ifpm_mpi_approx *a) {
+  return a && a->initialised ? a->plan.n_local : 0;
+}
+
+IFPM_MPI_EXPORT size_t ifpm_mpi_approx_owned(const ifpm_mpi_approx *a) {
+  return a && a->initialised ? a->plan.owned.size() : 0;
+}
+
+IFPM_MPI_EXPORT size_t ifpm_mpi_approx_ghosts(const ifpm_mpi_approx *a) {
+  return a && a->initialised ? a->plan.ghosts.size() : 0;
+}
