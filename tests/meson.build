@@ -25,6 +25,9 @@ subdir('install')
 subdir('python')
 subdir('fortran')
 subdir('scene')
+if mpi_dep.found()
+  subdir('mpi')
+endif
 
 # The scene engine's threaded code, on two OpenMP threads: laplacian_orders' 65 x 65 grids
 # (4225 particles) solve the positive stencils in parallel, apply the pair Laplacians in

@@ -1,0 +1,348 @@
+/* libifpm_mpi against libifpm on the union of all ranks' particles, for SPH, FPM and IFPM in
+ * 1D, 2D and 3D, over the splits that stress the decomposition: random, all on one rank, a
+ * rank with none, interleaved indices, a grid (ties, particles on the bisection planes) and
+ * coincident particles on different ranks. Every rank computes the serial reference on the
+ * whole union and checks its own part; rank 0 prints cmocka's case lines for the verdict of
+ * all ranks (run under mpirun -np P by meson, P = 1..4). */
+#include <ifpm/ifpm.h>
+#include <ifpm/ifpm_mpi.h>
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+static int rank, size;
+static int cases_run, cases_failed;
+
+/* Deterministic: every rank draws the same numbers. */
+static unsigned long long lcg_state;
+static double uniform(void) {
+  lcg_state = lcg_state * 6364136223846793005ull + 1442695040888963407ull;
+  return (double)(lcg_state >> 11) / 9007199254740992.0;
+}
+
+static int fails_here;
+#define CHECK(cond, ...)                                        \
+  do {                                                          \
+    if (!(cond)) {                                              \
+      if (fails_here++ < 5) {                                   \
+        fprintf(stderr, "rank %d: %s:%d: ", rank, __FILE__, __LINE__); \
+        fprintf(stderr, __VA_ARGS__);                           \
+        fputc('\n', stderr);                                    \
+      }                                                         \
+    }                                                           \
+  } while (0)
+
+static void begin_case(const char *name) {
+  fails_here = 0;
+  if (rank == 0) printf("[ RUN      ] %s\n", name);
+}
+
+static void end_case(const char *name) {
+  int failed = fails_here > 0;
+  MPI_Allreduce(MPI_IN_PLACE, &failed, 1, MPI_INT, MPI_LOR, MPI_COMM_WORLD);
+  ++cases_run;
+  cases_failed += failed;
+  if (rank == 0) printf(failed ? "[  FAILED  ] %s\n" : "[       OK ] %s\n", name);
+  fflush(stdout);
+}
+
+/* A union of n particles in dim dimensions and its split: rank r holds particles
+ * [first[r], first[r] + count[r]) of the union. */
+typedef struct {
+  size_t dim, n;
+  double *x;
+  size_t first[64], count[64];
+} Layout;
+
+static double field(const double *x, size_t dim) {
+  double f = sin(1.3 * x[0]) + 0.5 * x[0] * x[0];
+  if (dim > 1) f += cos(0.7 * x[1]) * x[0];
+  if (dim > 2) f += x[2] * x[2] * x[1];
+  return f;
+}
+
+static void split_evenly(Layout *l) {
+  size_t at = 0;
+  for (int r = 0; r < size; ++r) {
+    l->first[r] = at;
+    l->count[r] = l->n / size + ((size_t)r < l->n % size);
+    at += l->count[r];
+  }
+}
+
+static void split_randomly(Layout *l) {
+  /* size-1 random cut points, sorted */
+  size_t cut[65];
+  cut[0] = 0;
+  cut[size] = l->n;
+  for (int r = 1; r < size; ++r) cut[r] = (size_t)(uniform() * (double)l->n);
+  for (int r = 1; r < size; ++r)
+    for (int s = r + 1; s < size; ++s)
+      if (cut[s] < cut[r]) { size_t t = cut[r]; cut[r] = cut[s]; cut[s] = t; }
+  for (int r = 0; r < size; ++r) l->first[r] = cut[r], l->count[r] = cut[r + 1] - cut[r];
+}
+
+static Layout random_points(size_t dim, size_t n) {
+  Layout l = {dim, n, malloc(n * dim * sizeof(double)), {0}, {0}};
+  for (size_t i = 0; i < n * dim; ++i) l.x[i] = uniform();
+  return l;
+}
+
+/* side^dim grid points of spacing 1/side; interleaved: union index i is the grid point
+ * (i % size) * (n / size) + i / size, so that each rank's particles are spread evenly. */
+static Layout grid(size_t dim, size_t side, int interleaved) {
+  size_t n = 1;
+  for (size_t d = 0; d < dim; ++d) n *= side;
+  Layout l = {dim, n, malloc(n * dim * sizeof(double)), {0}, {0}};
+  for (size_t i = 0; i < n; ++i) {
+    size_t g = i, rest;
+    if (interleaved) {
+      /* rank r gets the grid points r, r + size, r + 2 size, ... */
+      size_t r = 0, at = 0;
+      split_evenly(&l);
+      while (i >= at + l.count[r]) at += l.count[r++];
+      g = r + (i - at) * (size_t)size;
+    }
+    rest = g;
+    for (size_t d = 0; d < dim; ++d) {
+      l.x[i * dim + d] = (double)(rest % side) / (double)side;
+      rest /= side;
+    }
+  }
+  split_evenly(&l);
+  return l;
+}
+
+/* Every particle twice, the copy on another rank (the second half of the union). */
+static Layout coincident(size_t dim, size_t n_half) {
+  Layout l = random_points(dim, 2 * n_half);
+  memcpy(l.x + n_half * dim, l.x, n_half * dim * sizeof(double));
+  split_evenly(&l);
+  return l;
+}
+
+static double max_abs(const double *v, size_t n) {
+  double m = 0;
+  for (size_t i = 0; i < n; ++i) m = fmax(m, fabs(v[i]));
+  return m;
+}
+
+/* Distributed against serial on the union; returns nothing, records failures. */
+static void compare(const char *method, const Layout *l, double h) {
+  const size_t dim = l->dim, n = l->n, mine = l->count[rank], first = l->first[rank];
+  const ifpm_approx_type *T = ifpm_approx_type_by_name(method);
+  ifpm_kernel *k = ifpm_kernel_alloc(ifpm_kernel_cubic_spline, dim, h);
+  double *f = malloc(n * sizeof(double)), *value = malloc(n * sizeof(double)), *grad = malloc(n * dim * sizeof(double));
+  double *cond = malloc(n * sizeof(double));
+  unsigned *flags = malloc(n * sizeof(unsigned));
+  for (size_t i = 0; i < n; ++i) f[i] = field(&l->x[i * dim], dim);
+
+  ifpm_approx *serial = ifpm_approx_alloc(T, dim, k);
+  ifpm_particles *p = ifpm_particles_alloc(dim, n);
+  ifpm_particles_set_positions(p, l->x);
+  CHECK(ifpm_approx_init(serial, p) == IFPM_SUCCESS, "serial init: %s", ifpm_last_error());
+  CHECK(ifpm_approx_apply(serial, f, value, grad) == IFPM_SUCCESS, "serial apply");
+  CHECK(ifpm_approx_diagnostics(serial, cond, flags) == IFPM_SUCCESS, "serial diagnostics");
+  const double value_scale = max_abs(value, n), grad_scale = max_abs(grad, n * dim);
+
+  ifpm_mpi_approx *a = ifpm_mpi_approx_alloc(MPI_COMM_WORLD, T, dim, k);
+  CHECK(a != NULL, "alloc: %s", ifpm_mpi_last_error());
+  double *v = malloc((mine + 1) * sizeof(double)), *g = malloc((mine + 1) * dim * sizeof(double));
+  double *c = malloc((mine + 1) * sizeof(double));
+  unsigned *fl = malloc((mine + 1) * sizeof(unsigned));
+  int code = ifpm_mpi_approx_init(a, mine, mine ? &l->x[first * dim] : NULL, NULL);
+  CHECK(code == IFPM_SUCCESS, "init: %s", ifpm_mpi_last_error());
+  if (code == IFPM_SUCCESS) {
+    CHECK(ifpm_mpi_approx_apply(a, &f[first], v, g) == IFPM_SUCCESS, "apply: %s", ifpm_mpi_last_error());
+    CHECK(ifpm_mpi_approx_diagnostics(a, c, fl) == IFPM_SUCCESS, "diagnostics");
+    for (size_t i = 0; i < mine; ++i) {
+      const size_t u = first + i;
+      CHECK(fabs(v[i] - value[u]) <= 1e-13 * value_scale, "%s %zuD: value of union particle %zu: %.17g, serial %.17g",
+            method, dim, u, v[i], value[u]);
+      for (size_t d = 0; d < dim; ++d)
+        CHECK(fabs(g[i * dim + d] - grad[u * dim + d]) <= 1e-13 * grad_scale,
+              "%s %zuD: grad[%zu] of union particle %zu: %.17g, serial %.17g", method, dim, d, u, g[i * dim + d],
+              grad[u * dim + d]);
+      CHECK(fl[i] == flags[u], "flags of union particle %zu: 0x%x, serial 0x%x", u, fl[i], flags[u]);
+      CHECK(c[i] == cond[u] || fabs(c[i] - cond[u]) <= 1e-13 * cond[u], "cond of union particle %zu: %g, serial %g",
+            u, c[i], cond[u]);
+    }
+    /* Every particle is owned by exactly one rank. */
+    unsigned long long owned = ifpm_mpi_approx_owned(a);
+    MPI_Allreduce(MPI_IN_PLACE, &owned, 1, MPI_UNSIGNED_LONG_LONG, MPI_SUM, MPI_COMM_WORLD);
+    CHECK(owned == n, "%llu particles owned, %zu in the union", owned, n);
+    CHECK(ifpm_mpi_approx_local_size(a) == mine, "local size");
+  }
+  ifpm_mpi_approx_free(a);
+  ifpm_approx_free(serial);
+  ifpm_particles_free(p);
+  ifpm_kernel_free(k);
+  free(f), free(value), free(grad), free(cond), free(flags), free(v), free(g), free(c), free(fl);
+}
+
+static const char *methods[] = {"sph", "fpm", "ifpm"};
+static const size_t grid_sides[] = {0, 200, 20, 8};
+static const size_t random_sizes[] = {0, 150, 300, 400};
+
+/* h of about 1.3 mean spacings: the cubic spline's support 2h holds a few neighbours. */
+static double spacing(size_t dim, size_t n) { return pow(1.0 / (double)n, 1.0 / (double)dim); }
+
+static void run_layouts(void) {
+  char name[128];
+  for (size_t dim = 1; dim <= 3; ++dim) {
+    for (int mi = 0; mi < 3; ++mi) {
+      const char *method = methods[mi];
+      const size_t nr = random_sizes[dim];
+      const double hr = 1.3 * spacing(dim, nr);
+      Layout l;
+
+      lcg_state = 17 + dim;
+      l = random_points(dim, nr);
+      split_randomly(&l);
+      snprintf(name, sizeof name, "%s_%zud_random_split", method, dim);
+      begin_case(name), compare(method, &l, hr), end_case(name);
+
+      for (int r = 0; r < size; ++r) l.first[r] = 0, l.count[r] = 0;
+      l.count[size - 1] = l.n;
+      snprintf(name, sizeof name, "%s_%zud_all_on_last_rank", method, dim);
+      begin_case(name), compare(method, &l, hr), end_case(name);
+
+      split_evenly(&l);
+      if (size > 1) {  /* rank 1 passes none: its share goes to rank 0 */
+        l.count[0] += l.count[1];
+        l.first[1] = l.first[0] + l.count[0];
+        l.count[1] = 0;
+      }
+      snprintf(name, sizeof name, "%s_%zud_a_rank_with_none", method, dim);
+      begin_case(name), compare(method, &l, hr), end_case(name);
+      free(l.x);
+
+      const size_t side = grid_sides[dim];
+      const double hg = 1.3 / (double)side;
+      l = grid(dim, side, 0);
+      snprintf(name, sizeof name, "%s_%zud_grid", method, dim);
+      begin_case(name), compare(method, &l, hg), end_case(name);
+      free(l.x);
+
+      l = grid(dim, side, 1);
+      snprintf(name, sizeof name, "%s_%zud_grid_interleaved", method, dim);
+      begin_case(name), compare(method, &l, hg), end_case(name);
+      free(l.x);
+
+      lcg_state = 99 + dim;
+      l = coincident(dim, nr / 2);
+      snprintf(name, sizeof name, "%s_%zud_coincident_across_ranks", method, dim);
+      begin_case(name), compare(method, &l, 1.3 * spacing(dim, nr / 2)), end_case(name);
+      free(l.x);
+    }
+  }
+}
+
+/* Bad input on one rank is an error on every rank, with the same code and message. */
+static void run_errors(void) {
+  const size_t dim = 2, n = 64;
+  const int last = size - 1;
+  double x[2 * 64], f[64], v[64];
+  lcg_state = 5;
+  for (size_t i = 0; i < dim * n; ++i) x[i] = uniform();
+  for (size_t i = 0; i < n; ++i) f[i] = x[2 * i];
+  ifpm_kernel *k = ifpm_kernel_alloc(ifpm_kernel_wendland_c2, dim, 0.3);
+  ifpm_mpi_approx *a = ifpm_mpi_approx_alloc(MPI_COMM_WORLD, ifpm_approx_fpm, dim, k);
+  char expected[128];
+
+  begin_case("errors_apply_before_init");
+  CHECK(ifpm_mpi_approx_apply(a, f, v, NULL) == IFPM_ESTATE, "apply before init");
+  CHECK(ifpm_mpi_approx_diagnostics(a, NULL, NULL) == IFPM_ESTATE, "diagnostics before init");
+  end_case("errors_apply_before_init");
+
+  begin_case("errors_nan_position_on_last_rank");
+  x[2 * 3 + 1] = rank == last ? NAN : x[2 * 3 + 1];
+  int code = ifpm_mpi_approx_init(a, n, x, NULL);
+  CHECK(code == IFPM_EDOM, "NaN on rank %d: code %d", last, code);
+  snprintf(expected, sizeof expected, "rank %d: x[3*2+1] is NaN", last);
+  CHECK(strstr(ifpm_mpi_last_error(), expected) != NULL, "message \"%s\", expected \"%s\"", ifpm_mpi_last_error(), expected);
+  x[2 * 3 + 1] = 0.5;
+  end_case("errors_nan_position_on_last_rank");
+
+  begin_case("errors_no_particles_anywhere");
+  CHECK(ifpm_mpi_approx_init(a, 0, NULL, NULL) == IFPM_EINVAL, "no particles: %s", ifpm_mpi_last_error());
+  end_case("errors_no_particles_anywhere");
+
+  begin_case("errors_bad_volume_and_null_x");
+  double volumes[64];
+  for (size_t i = 0; i < n; ++i) volumes[i] = 1;
+  volumes[7] = rank == last ? -1 : 1;
+  CHECK(ifpm_mpi_approx_init(a, n, x, volumes) == IFPM_EDOM, "negative volume");
+  snprintf(expected, sizeof expected, "rank %d: volumes[7]", last);
+  CHECK(strstr(ifpm_mpi_last_error(), expected) != NULL, "message \"%s\"", ifpm_mpi_last_error());
+  CHECK(ifpm_mpi_approx_init(a, n, rank == 0 ? NULL : x, NULL) == IFPM_EINVAL, "NULL x on rank 0");
+  CHECK(ifpm_mpi_approx_set_param(a, IFPM_PARAM_COND_MAX, rank == last ? 0.5 : 1e8) == IFPM_EINVAL,
+        "COND_MAX 0.5 on one rank");
+  end_case("errors_bad_volume_and_null_x");
+
+  begin_case("errors_nan_field_keeps_outputs");
+  CHECK(ifpm_mpi_approx_init(a, n, x, NULL) == IFPM_SUCCESS, "init: %s", ifpm_mpi_last_error());
+  for (size_t i = 0; i < n; ++i) v[i] = -7;
+  f[11] = rank == last ? INFINITY : f[11];
+  CHECK(ifpm_mpi_approx_apply(a, f, v, NULL) == IFPM_EDOM, "Inf in f");
+  snprintf(expected, sizeof expected, "rank %d: f[11] is Inf", last);
+  CHECK(strstr(ifpm_mpi_last_error(), expected) != NULL, "message \"%s\"", ifpm_mpi_last_error());
+  for (size_t i = 0; i < n; ++i) CHECK(v[i] == -7, "value[%zu] written on failure", i);
+  f[11] = x[22];
+  /* A failed init keeps the previous plan. */
+  x[0] = rank == 0 ? INFINITY : x[0];
+  CHECK(ifpm_mpi_approx_init(a, n, x, NULL) == IFPM_EDOM, "Inf position");
+  x[0] = uniform();
+  CHECK(ifpm_mpi_approx_apply(a, f, v, NULL) == IFPM_SUCCESS, "apply after a failed init");
+  end_case("errors_nan_field_keeps_outputs");
+  ifpm_mpi_approx_free(a);
+  ifpm_kernel_free(k);
+
+  /* Strict mode: IFPM on particles along a line in 2D cannot recover a gradient across it. */
+  begin_case("errors_strict_names_lowest_degenerate_particle");
+  double line[2 * 64];
+  for (size_t i = 0; i < n; ++i) line[2 * i] = uniform(), line[2 * i + 1] = 0.25;
+  /* Rank r holds the union's particles [r*n, (r+1)*n). */
+  ifpm_particles *p = ifpm_particles_alloc(dim, n * size);
+  double *all = malloc(n * size * dim * sizeof(double));
+  for (int r = 0; r < size; ++r) memcpy(all + r * n * dim, line, n * dim * sizeof(double));
+  for (size_t i = 0; i < n * size; ++i) all[2 * i] += 1e-3 * (double)(i / n);  /* ranks' copies apart */
+  ifpm_particles_set_positions(p, all);
+  ifpm_approx *serial = ifpm_approx_alloc(ifpm_approx_ifpm, dim, NULL);
+  unsigned *flags = malloc(n * size * sizeof(unsigned));
+  ifpm_approx_init(serial, p);
+  ifpm_approx_diagnostics(serial, NULL, flags);
+  size_t lowest = n * size;
+  for (size_t i = 0; i < n * size && lowest == n * size; ++i)
+    if (flags[i] & (IFPM_FLAG_ILL_CONDITIONED | IFPM_FLAG_REDUCED_ORDER | IFPM_FLAG_ISOLATED)) lowest = i;
+  CHECK(lowest < n * size, "the line is degenerate");
+  a = ifpm_mpi_approx_alloc(MPI_COMM_WORLD, ifpm_approx_ifpm, dim, NULL);
+  CHECK(ifpm_mpi_approx_set_param(a, IFPM_PARAM_STRICT, 1) == IFPM_SUCCESS, "strict");
+  CHECK(ifpm_mpi_approx_init(a, n, all + rank * n * dim, NULL) == IFPM_ESING, "strict init: %s", ifpm_mpi_last_error());
+  snprintf(expected, sizeof expected, "particle %zu of rank %zu is degenerate", lowest % n, lowest / n);
+  CHECK(strstr(ifpm_mpi_last_error(), expected) != NULL, "message \"%s\", expected \"%s\"", ifpm_mpi_last_error(), expected);
+  ifpm_mpi_approx_free(a);
+  ifpm_approx_free(serial);
+  ifpm_particles_free(p);
+  free(all), free(flags);
+  end_case("errors_strict_names_lowest_degenerate_particle");
+}
+
+int main(int argc, char **argv) {
+  MPI_Init(&argc, &argv);
+  MPI_Comm_rank(MPI_COMM_WORLD, &rank);
+  MPI_Comm_size(MPI_COMM_WORLD, &size);
+  if (size > 64) {
+    if (rank == 0) fprintf(stderr, "test_mpi: at most 64 ranks\n");
+    MPI_Abort(MPI_COMM_WORLD, 2);
+  }
+  const int planned = 3 * 3 * 6 + 6;
+  if (rank == 0) printf("[==========] Running %d test(s).\n", planned);
+  run_layouts();
+  run_errors();
+  if (rank == 0) printf("[==========] %d test(s) run.\n", cases_run);
+  MPI_Finalize();
+  return cases_failed > 0 || cases_run != planned;
+}
