@@ -24,7 +24,8 @@ export CLANG
 BUILD_PACKAGES = gcc g++ make meson ninja-build pkg-config libgsl-dev libnanoflann-dev \
                  libcmocka-dev gfortran python3 python3-numpy libinih-dev libmuparser-dev
 # libomp-dev: LLVM's OpenMP runtime and its Archer tool for the ThreadSanitizer build.
-CHECK_PACKAGES = $(BUILD_PACKAGES) clang libclang-rt-14-dev libomp-dev
+# libopenmpi-dev, openmpi-bin: libifpm_mpi and its tests under mpirun (suite mpi).
+CHECK_PACKAGES = $(BUILD_PACKAGES) clang libclang-rt-14-dev libomp-dev libopenmpi-dev openmpi-bin
 DEMO_PACKAGES = $(BUILD_PACKAGES) gnuplot-nox
 DOC_PACKAGES = $(BUILD_PACKAGES) doxygen
 

@@ -2,7 +2,7 @@
 # make check, stage by stage (README.md, "Build and test", says which tests each one runs):
 #   release  BUILD       every suite
 #   asan     ASAN_BUILD  gcc, ASan + UBSan, OpenMP and Fortran: every suite but install,
-#                        harness, scene-threads and python; then python with libasan preloaded
+#                        harness, scene-threads, mpi and python; then python with libasan preloaded
 #   tsan     TSAN_BUILD  clang, TSan, LLVM's libomp with Archer: suite 'threads'
 #   fuzz     FUZZ_BUILD  clang, libFuzzer: fuzz_api and fuzz_scene for FUZZ_SECONDS in all
 # then one closing line "N passed, N failed" (tools/test_summary.py) over every test case.
@@ -83,9 +83,10 @@ if build_dir "$asan_build"; then
   # Not install: test_install links an uninstrumented program against the instrumented library
   # (check_symbols is the release build's). Not harness: it tests tools/ in Python, no C. Not
   # scene-threads: laplacian_orders again, on two threads for TSan; suite scene runs it here.
-  # Not python: below, with the runtime preloaded.
+  # Not python: below, with the runtime preloaded. Not mpi: mpirun and OpenMPI's runtime are
+  # not instrumented, and OpenMPI keeps memory to its exit that LeakSanitizer reports.
   run_tests asan "$asan_build" testlog --timeout-multiplier 4 \
-    --no-suite install --no-suite harness --no-suite scene-threads --no-suite python
+    --no-suite install --no-suite harness --no-suite scene-threads --no-suite mpi --no-suite python
   # The Python interpreter is not instrumented, so ASan's runtime must come first: preloaded,
   # with libstdc++ (the interpreter does not link it; loaded later, ASan would not intercept
   # its __cxa_throw and would abort at the library's first exception). Leak checking is off:
