@@ -12,10 +12,9 @@
 #include <utility>
 #include <vector>
 
-#include <nanoflann.hpp>
-
 #include <ifpm/ifpm.h>
 #include <ifpm/ifpm_mpi.h>
+#include <nanoflann.hpp>
 
 #include "decomposition.hpp"
 #include "status.hpp"
@@ -50,9 +49,13 @@ Exchange make_exchange(MPI_Comm comm, std::vector<int> send_counts) {
 template <class T>
 MPI_Datatype mpi_type();
 template <>
-MPI_Datatype mpi_type<double>() { return MPI_DOUBLE; }
+MPI_Datatype mpi_type<double>() {
+  return MPI_DOUBLE;
+}
 template <>
-MPI_Datatype mpi_type<std::uint64_t>() { return MPI_UINT64_T; }
+MPI_Datatype mpi_type<std::uint64_t>() {
+  return MPI_UINT64_T;
+}
 
 // Sends `width` values per item along e (backwards: the reverse direction, receivers send).
 template <class T>
@@ -131,9 +134,12 @@ struct Cloud {
   std::size_t kdtree_get_point_count() const { return n; }
   double kdtree_get_pt(std::size_t i, std::size_t d) const { return x[i * dim + d]; }
   template <class Box>
-  bool kdtree_get_bbox(Box &) const { return false; }
+  bool kdtree_get_bbox(Box &) const {
+    return false;
+  }
 };
-using Tree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<double, Cloud>, Cloud, -1, std::size_t>;
+using Tree =
+    nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<double, Cloud>, Cloud, -1, std::size_t>;
 
 // Counts the points other than `self` closer than sqrt(radius2), stopping at `goal`.
 struct CountWithin {
@@ -166,7 +172,9 @@ namespace {
 
 constexpr unsigned not_full_order = IFPM_FLAG_ILL_CONDITIONED | IFPM_FLAG_REDUCED_ORDER | IFPM_FLAG_ISOLATED;
 
-bool is_ifpm(const ifpm_mpi_approx &a) { return a.type == ifpm_approx_ifpm; }
+bool is_ifpm(const ifpm_mpi_approx &a) {
+  return a.type == ifpm_approx_ifpm;
+}
 
 // Moves every particle to its owner; fills plan's caller -> owner maps and plan.owned.
 void distribute(const ifpm_mpi_approx &a, Plan &plan, const double *x, const double *volumes,
@@ -199,7 +207,8 @@ void distribute(const ifpm_mpi_approx &a, Plan &plan, const double *x, const dou
 
   std::vector<std::size_t> by_gid(received);
   std::iota(by_gid.begin(), by_gid.end(), 0);
-  std::sort(by_gid.begin(), by_gid.end(), [&](std::size_t p, std::size_t q) { return recv_g[p] < recv_g[q]; });
+  std::sort(by_gid.begin(), by_gid.end(),
+            [&](std::size_t p, std::size_t q) { return recv_g[p] < recv_g[q]; });
   plan.owned_of_received.resize(received);
   plan.owned.x.resize(received * dim);
   plan.owned.volume.resize(received);
@@ -258,7 +267,8 @@ void exchange_halo(const ifpm_mpi_approx &a, Plan &plan, double radius) {
 
   std::vector<std::size_t> by_gid(received);
   std::iota(by_gid.begin(), by_gid.end(), 0);
-  std::sort(by_gid.begin(), by_gid.end(), [&](std::size_t p, std::size_t q) { return recv_g[p] < recv_g[q]; });
+  std::sort(by_gid.begin(), by_gid.end(),
+            [&](std::size_t p, std::size_t q) { return recv_g[p] < recv_g[q]; });
   plan.ghost_of_received.resize(received);
   plan.ghosts.x.resize(received * dim);
   plan.ghosts.volume.resize(received);
@@ -277,7 +287,8 @@ void exchange_halo(const ifpm_mpi_approx &a, Plan &plan, double radius) {
 // (ties do not matter to them), rows = owned. IFPM: owned and ghosts merged in union order, so
 // that the tie ranks of its nearest-neighbour search are those of the union; the rows are the
 // slots up to the last owned particle (the ghosts among them are computed and discarded).
-void order_local_set(const ifpm_mpi_approx &a, Plan &plan, std::vector<double> &x, std::vector<double> &volume) {
+void order_local_set(const ifpm_mpi_approx &a, Plan &plan, std::vector<double> &x,
+                     std::vector<double> &volume) {
   const std::size_t n_owned = plan.owned.size(), n_ghosts = plan.ghosts.size(), dim = a.dim;
   plan.owned_slot.resize(n_owned);
   plan.ghost_slot.resize(n_ghosts);
@@ -338,7 +349,8 @@ bool all_ranks(MPI_Comm comm, bool mine) {
 }
 
 // Builds plan.local on the local set (x, volume); status, with the rank in the message.
-int build_local(const ifpm_mpi_approx &a, Plan &plan, const std::vector<double> &x, const std::vector<double> &volume) {
+int build_local(const ifpm_mpi_approx &a, Plan &plan, const std::vector<double> &x,
+                const std::vector<double> &volume) {
   static const char *fn = "ifpm_mpi_approx_init";
   plan.local.reset();
   plan.owned_cond.assign(plan.owned.size(), 1.0);
@@ -369,7 +381,8 @@ int build_local(const ifpm_mpi_approx &a, Plan &plan, const std::vector<double> 
 // The first halo radius of IFPM: three mean spacings of the union's bounding box (over its
 // axes of nonzero extent), so that a regular set's dim+1 nearest fit at once.
 double first_ifpm_radius(const ifpm_mpi_approx &a, std::size_t n, const double *x, unsigned long long total) {
-  std::vector<double> lo(a.dim, std::numeric_limits<double>::infinity()), hi(a.dim, -std::numeric_limits<double>::infinity());
+  std::vector<double> lo(a.dim, std::numeric_limits<double>::infinity()),
+      hi(a.dim, -std::numeric_limits<double>::infinity());
   for (std::size_t i = 0; i < n; ++i)
     for (std::size_t d = 0; d < a.dim; ++d) {
       lo[d] = std::min(lo[d], x[i * a.dim + d]);
@@ -388,14 +401,16 @@ double first_ifpm_radius(const ifpm_mpi_approx &a, std::size_t n, const double *
 int init_plan(ifpm_mpi_approx &a, std::size_t n_local, const double *x, const double *volumes) {
   static const char *fn = "ifpm_mpi_approx_init";
   int code = IFPM_SUCCESS;
-  if (n_local > 0 && x == nullptr) code = fail(IFPM_EINVAL, "%s: rank %d: x is NULL with n_local = %zu", fn, a.rank, n_local);
+  if (n_local > 0 && x == nullptr)
+    code = fail(IFPM_EINVAL, "%s: rank %d: x is NULL with n_local = %zu", fn, a.rank, n_local);
   for (std::size_t i = 0; code == IFPM_SUCCESS && i < n_local * a.dim; ++i)
     if (!std::isfinite(x[i]))
       code = fail(IFPM_EDOM, "%s: rank %d: x[%zu*%zu+%zu] is %s", fn, a.rank, i / a.dim, a.dim, i % a.dim,
                   std::isnan(x[i]) ? "NaN" : "Inf");
   for (std::size_t i = 0; code == IFPM_SUCCESS && volumes && i < n_local; ++i)
     if (!(std::isfinite(volumes[i]) && volumes[i] > 0))
-      code = fail(IFPM_EDOM, "%s: rank %d: volumes[%zu] = %g, must be finite and > 0", fn, a.rank, i, volumes[i]);
+      code = fail(IFPM_EDOM, "%s: rank %d: volumes[%zu] = %g, must be finite and > 0", fn, a.rank, i,
+                  volumes[i]);
   if ((code = agree(a.comm, code)) != IFPM_SUCCESS) return code;
 
   std::vector<unsigned long long> counts(a.size);
@@ -434,7 +449,9 @@ int init_plan(ifpm_mpi_approx &a, std::size_t n_local, const double *x, const do
       if (all_ranks(a.comm, halo_holds(a, plan, local_x, total, [&](std::size_t) { return m; }))) {
         code = build_local(a, plan, local_x, local_volume);
         if ((code = agree(a.comm, code)) != IFPM_SUCCESS) return code;
-        auto needed = [&](std::size_t o) { return (plan.owned_flags[o] & IFPM_FLAG_STENCIL_REPAIRED) ? reach : m; };
+        auto needed = [&](std::size_t o) {
+          return (plan.owned_flags[o] & IFPM_FLAG_STENCIL_REPAIRED) ? reach : m;
+        };
         if (all_ranks(a.comm, halo_holds(a, plan, local_x, total, needed))) break;
       }
       radius *= 2;
@@ -446,15 +463,19 @@ int init_plan(ifpm_mpi_approx &a, std::size_t n_local, const double *x, const do
     std::uint64_t first = std::numeric_limits<std::uint64_t>::max();
     std::size_t first_owned = 0;
     for (std::size_t o = 0; o < plan.owned.size(); ++o)
-      if ((plan.owned_flags[o] & not_full_order) && plan.owned.gid[o] < first) first = plan.owned.gid[o], first_owned = o;
+      if ((plan.owned_flags[o] & not_full_order) && plan.owned.gid[o] < first)
+        first = plan.owned.gid[o], first_owned = o;
     std::uint64_t lowest = first;
     MPI_Allreduce(MPI_IN_PLACE, &lowest, 1, MPI_UINT64_T, MPI_MIN, a.comm);
     code = IFPM_SUCCESS;
     if (first != std::numeric_limits<std::uint64_t>::max() && first == lowest) {
-      const int origin = static_cast<int>(std::upper_bound(offsets.begin(), offsets.end(), first) - offsets.begin()) - 1;
-      code = fail(IFPM_ESING, "%s: strict mode: particle %llu of rank %d is degenerate for %s (flags 0x%x, cond %.3g)",
-                  fn, static_cast<unsigned long long>(first - offsets[origin]), origin, ifpm_approx_name(plan.local.get()),
-                  plan.owned_flags[first_owned], plan.owned_cond[first_owned]);
+      const int origin =
+          static_cast<int>(std::upper_bound(offsets.begin(), offsets.end(), first) - offsets.begin()) - 1;
+      code = fail(IFPM_ESING,
+                  "%s: strict mode: particle %llu of rank %d is degenerate for %s (flags 0x%x, cond %.3g)",
+                  fn, static_cast<unsigned long long>(first - offsets[origin]), origin,
+                  ifpm_approx_name(plan.local.get()), plan.owned_flags[first_owned],
+                  plan.owned_cond[first_owned]);
     }
     if ((code = agree(a.comm, code)) != IFPM_SUCCESS) return code;
   }
@@ -469,8 +490,8 @@ void return_to_callers(const ifpm_mpi_approx &a, const std::vector<double> &owne
   const Plan &plan = a.plan;
   std::vector<double> send(plan.owned_of_received.size() * width), recv(plan.n_local * width);
   for (std::size_t j = 0; j < plan.owned_of_received.size(); ++j)
-    std::copy(&owned_rows[plan.owned_of_received[j] * width], &owned_rows[(plan.owned_of_received[j] + 1) * width],
-              &send[j * width]);
+    std::copy(&owned_rows[plan.owned_of_received[j] * width],
+              &owned_rows[(plan.owned_of_received[j] + 1) * width], &send[j * width]);
   transfer(a.comm, plan.to_owners, send.data(), recv.data(), width, true);
   caller_rows.resize(plan.n_local * width);
   for (std::size_t s = 0; s < plan.n_local; ++s)
@@ -482,10 +503,13 @@ int apply_plan(const ifpm_mpi_approx &a, const double *f, double *value, double 
   const Plan &plan = a.plan;
   const std::size_t dim = a.dim;
   int code = IFPM_SUCCESS;
-  if (!a.initialised) code = fail(IFPM_ESTATE, "%s: rank %d: not initialised", fn, a.rank);
-  else if (plan.n_local > 0 && f == nullptr) code = fail(IFPM_EINVAL, "%s: rank %d: f is NULL", fn, a.rank);
+  if (!a.initialised)
+    code = fail(IFPM_ESTATE, "%s: rank %d: not initialised", fn, a.rank);
+  else if (plan.n_local > 0 && f == nullptr)
+    code = fail(IFPM_EINVAL, "%s: rank %d: f is NULL", fn, a.rank);
   for (std::size_t i = 0; code == IFPM_SUCCESS && i < plan.n_local; ++i)
-    if (!std::isfinite(f[i])) code = fail(IFPM_EDOM, "%s: rank %d: f[%zu] is %s", fn, a.rank, i, std::isnan(f[i]) ? "NaN" : "Inf");
+    if (!std::isfinite(f[i]))
+      code = fail(IFPM_EDOM, "%s: rank %d: f[%zu] is %s", fn, a.rank, i, std::isnan(f[i]) ? "NaN" : "Inf");
   if ((code = agree(a.comm, code)) != IFPM_SUCCESS) return code;
 
   // The caller's values to the owners, the owners' to the ghosts.
@@ -499,10 +523,12 @@ int apply_plan(const ifpm_mpi_approx &a, const double *f, double *value, double 
   transfer(a.comm, plan.halo, send.data(), received.data(), 1);
   std::vector<double> local_f(plan.owned.size() + plan.ghosts.size());
   for (std::size_t o = 0; o < owned_f.size(); ++o) local_f[plan.owned_slot[o]] = owned_f[o];
-  for (std::size_t j = 0; j < received.size(); ++j) local_f[plan.ghost_slot[plan.ghost_of_received[j]]] = received[j];
+  for (std::size_t j = 0; j < received.size(); ++j)
+    local_f[plan.ghost_slot[plan.ghost_of_received[j]]] = received[j];
 
   std::vector<double> row_value(plan.rows), row_grad(plan.rows * dim);
-  if (plan.local && ifpm_approx_apply(plan.local.get(), local_f.data(), row_value.data(), row_grad.data()) != IFPM_SUCCESS)
+  if (plan.local &&
+      ifpm_approx_apply(plan.local.get(), local_f.data(), row_value.data(), row_grad.data()) != IFPM_SUCCESS)
     code = fail(ifpm_last_errno(), "%s: rank %d: %s", fn, a.rank, ifpm_last_error());
   if ((code = agree(a.comm, code)) != IFPM_SUCCESS) return code;
 
@@ -510,7 +536,8 @@ int apply_plan(const ifpm_mpi_approx &a, const double *f, double *value, double 
   std::vector<double> owned_rows(plan.owned.size() * width), caller_rows;
   for (std::size_t o = 0; o < plan.owned.size(); ++o) {
     owned_rows[o * width] = row_value[plan.owned_slot[o]];
-    std::copy(&row_grad[plan.owned_slot[o] * dim], &row_grad[(plan.owned_slot[o] + 1) * dim], &owned_rows[o * width + 1]);
+    std::copy(&row_grad[plan.owned_slot[o] * dim], &row_grad[(plan.owned_slot[o] + 1) * dim],
+              &owned_rows[o * width + 1]);
   }
   return_to_callers(a, owned_rows, width, caller_rows);
   for (std::size_t i = 0; i < plan.n_local; ++i) {
@@ -557,7 +584,8 @@ IFPM_MPI_EXPORT ifpm_mpi_approx *ifpm_mpi_approx_alloc(MPI_Comm comm, const ifpm
     a->type = T;
     a->dim = dim;
     if (k) {
-      a->kernel.reset(ifpm_kernel_alloc(ifpm_kernel_type_by_name(ifpm_kernel_name(k)), ifpm_kernel_dim(k), ifpm_kernel_h(k)));
+      a->kernel.reset(ifpm_kernel_alloc(ifpm_kernel_type_by_name(ifpm_kernel_name(k)), ifpm_kernel_dim(k),
+                                        ifpm_kernel_h(k)));
       if (!a->kernel) return fail(ifpm_last_errno(), "%s: rank %d: %s", fn, a->rank, ifpm_last_error());
     }
     return IFPM_SUCCESS;
@@ -585,18 +613,22 @@ IFPM_MPI_EXPORT int ifpm_mpi_approx_set_param(ifpm_mpi_approx *a, ifpm_param key
     return IFPM_SUCCESS;
   });
   if ((code = agree(a->comm, code)) != IFPM_SUCCESS) return code;
-  if (key == IFPM_PARAM_STRICT) a->strict = value != 0;
-  else a->params.emplace_back(key, value);
+  if (key == IFPM_PARAM_STRICT)
+    a->strict = value != 0;
+  else
+    a->params.emplace_back(key, value);
   return IFPM_SUCCESS;
 }
 
-IFPM_MPI_EXPORT int ifpm_mpi_approx_init(ifpm_mpi_approx *a, size_t n_local, const double *x, const double *volumes) {
+IFPM_MPI_EXPORT int ifpm_mpi_approx_init(ifpm_mpi_approx *a, size_t n_local, const double *x,
+                                         const double *volumes) {
   static const char *fn = "ifpm_mpi_approx_init";
   if (!a) return fail(IFPM_EINVAL, "%s: a is NULL", fn);
   return guarded(fn, [&] { return init_plan(*a, n_local, x, volumes); });
 }
 
-IFPM_MPI_EXPORT int ifpm_mpi_approx_apply(const ifpm_mpi_approx *a, const double *f, double *value, double *grad) {
+IFPM_MPI_EXPORT int ifpm_mpi_approx_apply(const ifpm_mpi_approx *a, const double *f, double *value,
+                                          double *grad) {
   static const char *fn = "ifpm_mpi_approx_apply";
   if (!a) return fail(IFPM_EINVAL, "%s: a is NULL", fn);
   return guarded(fn, [&] { return apply_plan(*a, f, value, grad); });

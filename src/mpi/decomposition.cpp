@@ -54,7 +54,8 @@ std::vector<int> bisection_owners(MPI_Comm comm, std::size_t dim, std::size_t n,
     }
     MPI_Allreduce(MPI_IN_PLACE, lo.data(), static_cast<int>(lo.size()), MPI_DOUBLE, MPI_MIN, comm);
     MPI_Allreduce(MPI_IN_PLACE, hi.data(), static_cast<int>(hi.size()), MPI_DOUBLE, MPI_MAX, comm);
-    MPI_Allreduce(MPI_IN_PLACE, count.data(), static_cast<int>(g_count), MPI_UNSIGNED_LONG_LONG, MPI_SUM, comm);
+    MPI_Allreduce(MPI_IN_PLACE, count.data(), static_cast<int>(g_count), MPI_UNSIGNED_LONG_LONG, MPI_SUM,
+                  comm);
 
     std::vector<std::size_t> axis(g_count, 0);
     std::vector<unsigned long long> wanted(g_count, 0);  // points of the left half
@@ -80,12 +81,15 @@ std::vector<int> bisection_owners(MPI_Comm comm, std::size_t dim, std::size_t n,
           const std::size_t g = group_of[i];
           if (counted(i) && value(i) <= low[g] + (high[g] - low[g]) / 2) ++below[g];
         }
-        MPI_Allreduce(MPI_IN_PLACE, below.data(), static_cast<int>(g_count), MPI_UNSIGNED_LONG_LONG, MPI_SUM, comm);
+        MPI_Allreduce(MPI_IN_PLACE, below.data(), static_cast<int>(g_count), MPI_UNSIGNED_LONG_LONG, MPI_SUM,
+                      comm);
         for (std::size_t g = 0; g < g_count; ++g) {
           if (low[g] == high[g]) continue;
           const std::uint64_t mid = low[g] + (high[g] - low[g]) / 2;
-          if (below[g] >= goal[g]) high[g] = mid;
-          else low[g] = mid + 1;
+          if (below[g] >= goal[g])
+            high[g] = mid;
+          else
+            low[g] = mid + 1;
         }
       }
     };
@@ -93,13 +97,15 @@ std::vector<int> bisection_owners(MPI_Comm comm, std::size_t dim, std::size_t n,
     // gid <= cut_gid. A group whose left half is empty (one point, two ranks) gets none.
     std::vector<unsigned long long> goal(wanted);
     for (std::size_t g = 0; g < g_count; ++g) goal[g] = std::max<unsigned long long>(goal[g], 1);
-    const std::vector<std::uint64_t> cut_key = lower_bound(key_of, [](std::size_t) { return true; }, goal);
+    const std::vector<std::uint64_t> cut_key = lower_bound(
+        key_of, [](std::size_t) { return true; }, goal);
     std::vector<unsigned long long> strictly_below(g_count, 0);
     for (std::size_t i = 0; i < n; ++i)
       if (key_of(i) < cut_key[group_of[i]]) ++strictly_below[group_of[i]];
-    MPI_Allreduce(MPI_IN_PLACE, strictly_below.data(), static_cast<int>(g_count), MPI_UNSIGNED_LONG_LONG, MPI_SUM,
-                  comm);
-    for (std::size_t g = 0; g < g_count; ++g) goal[g] = std::max<unsigned long long>(goal[g] - strictly_below[g], 1);
+    MPI_Allreduce(MPI_IN_PLACE, strictly_below.data(), static_cast<int>(g_count), MPI_UNSIGNED_LONG_LONG,
+                  MPI_SUM, comm);
+    for (std::size_t g = 0; g < g_count; ++g)
+      goal[g] = std::max<unsigned long long>(goal[g] - strictly_below[g], 1);
     const std::vector<std::uint64_t> cut_gid =
         lower_bound([&](std::size_t i) { return gid[i]; },
                     [&](std::size_t i) { return key_of(i) == cut_key[group_of[i]]; }, goal);

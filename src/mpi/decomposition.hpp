@@ -2,11 +2,11 @@
 #ifndef IFPM_MPI_DECOMPOSITION_HPP
 #define IFPM_MPI_DECOMPOSITION_HPP
 
-#include <mpi.h>
-
 #include <cstddef>
 #include <cstdint>
 #include <vector>
+
+#include <mpi.h>
 
 namespace ifpm_mpi {
 
