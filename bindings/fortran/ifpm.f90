@@ -263,6 +263,19 @@ module ifpm
       integer(c_int) :: status
     end function ifpm_kernel_eval
 
+    !> W, dW/dr and the Hessian at r; w, grad: c_loc or c_null_ptr; hess(dim*(dim+1)/2), upper
+    !> triangle row by row (2D xx xy yy; 3D xx xy xz yy yz zz).
+    function ifpm_kernel_eval_hessian(k, r, w, grad, hess) bind(C, name="ifpm_kernel_eval_hessian") &
+        result(status)
+      import :: c_ptr, c_double, c_int
+      type(c_ptr), value :: k
+      real(c_double), intent(in) :: r(*)
+      type(c_ptr), value :: w
+      type(c_ptr), value :: grad
+      real(c_double), intent(out) :: hess(*)
+      integer(c_int) :: status
+    end function ifpm_kernel_eval_hessian
+
     ! ---- ifpm_approx.h
     !> c_null_ptr if name is unknown (IFPM_EINVAL in ifpm_last_error()).
     function ifpm_approx_type_by_name(name) bind(C, name="ifpm_approx_type_by_name") result(T)

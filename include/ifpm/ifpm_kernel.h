@@ -69,6 +69,20 @@ IFPM_API double ifpm_kernel_support(const ifpm_kernel *k);
  */
 IFPM_API int ifpm_kernel_eval(const ifpm_kernel *k, const double *r, double *w, double *grad);
 
+/**
+ * @brief Evaluate W(r), its gradient and its Hessian (second-order FPM's basis).
+ * @param k the kernel
+ * @param r dim finite doubles
+ * @param w output: W(r) (may be NULL)
+ * @param grad output, dim doubles: dW/dr (may be NULL)
+ * @param hess output, dim(dim+1)/2 doubles: d2W/dr_a dr_b, upper triangle row by row
+ *        (1D xx; 2D xx xy yy; 3D xx xy xz yy yz zz). Continuous in r for the splines and
+ *        Wendland C2; the truncated Gaussian's jumps to 0 at its cutoff |r| = 3h.
+ * @return IFPM_SUCCESS; IFPM_EINVAL for NULL k, r or hess; IFPM_EDOM if r is not finite or h is
+ *         so small that the Hessian overflows. Nothing is written on failure. Complexity O(dim^2).
+ */
+IFPM_API int ifpm_kernel_eval_hessian(const ifpm_kernel *k, const double *r, double *w, double *grad, double *hess);
+
 IFPM_END_DECLS
 
 #endif /* IFPM_KERNEL_H */

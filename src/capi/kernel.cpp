@@ -95,4 +95,26 @@ IFPM_API int ifpm_kernel_eval(const ifpm_kernel *k, const double *r, double *w, 
   });
 }
 
+IFPM_API int ifpm_kernel_eval_hessian(const ifpm_kernel *k, const double *r, double *w, double *grad, double *hess) {
+  static const char *fn = "ifpm_kernel_eval_hessian";
+  return guarded(fn, [&]() -> int {
+    IFPM_REQUIRE_NONNULL(fn, k);
+    IFPM_REQUIRE_NONNULL(fn, r);
+    IFPM_REQUIRE_NONNULL(fn, hess);
+    if (int rc = ifpm::check_finite(fn, "r", r, k->dim)) return rc;
+    double gradient[3], hessian[6];
+    const double value = k->eval_hessian(r, gradient, hessian);
+    const size_t components = k->dim * (k->dim + 1) / 2;
+    // W and its gradient are bounded at alloc; the curvature norm / h^2 of a tiny h may not be.
+    for (size_t e = 0; e < components; ++e)
+      if (!std::isfinite(hessian[e]))
+        return IFPM_RAISE(IFPM_EDOM, "%s: the Hessian overflows (h = %g too small in %zu D)", fn, k->h, k->dim);
+    if (w) *w = value;
+    if (grad)
+      for (size_t d = 0; d < k->dim; ++d) grad[d] = gradient[d];
+    for (size_t e = 0; e < components; ++e) hess[e] = hessian[e];
+    return IFPM_SUCCESS;
+  });
+}
+
 }  // extern "C"

@@ -24,7 +24,12 @@ void cubic_shape(std::size_t, double q, double *w, double *dwdq) {
   }
 }
 
-const ifpm_kernel_type cubic_spline_type = {"cubic_spline", 2.0, cubic_sigma, cubic_shape};
+void cubic_shape2(std::size_t dim, double q, double *w, double *dwdq, double *d2wdq2) {
+  cubic_shape(dim, q, w, dwdq);
+  *d2wdq2 = q < 1.0 ? -3.0 + 4.5 * q : 1.5 * (2.0 - q);
+}
+
+const ifpm_kernel_type cubic_spline_type = {"cubic_spline", 2.0, cubic_sigma, cubic_shape, cubic_shape2};
 
 }  // namespace
 

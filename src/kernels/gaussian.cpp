@@ -22,7 +22,12 @@ void gaussian_shape(std::size_t, double q, double *w, double *dwdq) {
   *dwdq = -2.0 * q * *w;
 }
 
-const ifpm_kernel_type gaussian_type = {"gaussian", cutoff, gaussian_sigma, gaussian_shape};
+void gaussian_shape2(std::size_t dim, double q, double *w, double *dwdq, double *d2wdq2) {
+  gaussian_shape(dim, q, w, dwdq);
+  *d2wdq2 = (4.0 * q * q - 2.0) * *w;
+}
+
+const ifpm_kernel_type gaussian_type = {"gaussian", cutoff, gaussian_sigma, gaussian_shape, gaussian_shape2};
 
 }  // namespace
 

@@ -1,5 +1,5 @@
 // Kernel type objects and the kernel handle. A kernel type supplies the dimensionless shape
-// w(q) and dw/dq on q in [0, support_q) and its normalisation per dimension; the handle fixes
+// w(q), dw/dq and d2w/dq2 on q in [0, support_q) and its normalisation per dimension; the handle fixes
 // dim and h so that W(r) = norm * w(|r|/h) with norm = sigma_dim / h^dim.
 #ifndef IFPM_KERNELS_KERNEL_HPP
 #define IFPM_KERNELS_KERNEL_HPP
@@ -14,6 +14,9 @@ struct ifpm_kernel_type {
   double support_q;                        // W = 0 for q >= support_q
   double (*sigma)(std::size_t dim);        // normalisation constant for h = 1
   void (*shape)(std::size_t dim, double q, double *w, double *dwdq);  // q in [0, support_q)
+  // The same w and dw/dq and the curvature d2w/dq2 (second-order FPM's basis). Every kernel
+  // here has dw/dq(0) = 0, which makes its Hessian at r = 0 the isotropic d2w/dq2(0) / h^2.
+  void (*shape2)(std::size_t dim, double q, double *w, double *dwdq, double *d2wdq2);
 };
 
 struct ifpm_kernel {
@@ -67,6 +70,48 @@ struct ifpm_kernel {
     if (grad)
       for (std::size_t d = 0; d < DIM; ++d) grad[d] *= gradient_norm;
     return norm * w;
+  }
+
+  // shape_in() with, in d2shape, h^2 times the Hessian of w(|r|/h), upper triangle row by row
+  // (DIM(DIM+1)/2 entries: 1D xx; 2D xx xy yy; 3D xx xy xz yy yz zz):
+  //   h^2 d2w/dr_a dr_b = w'' u_a u_b + (w'/q) (delta_ab - u_a u_b),  u = r/|r|,
+  // and w'' delta_ab at r = 0 (where w'/q tends to w''(0)). dshape may be null.
+  template <std::size_t DIM>
+  double shape_hessian_in(const double *r, double *dshape, double *d2shape) const {
+    double r2 = 0;
+    for (std::size_t d = 0; d < DIM; ++d) r2 += r[d] * r[d];
+    const double dist = std::sqrt(r2);
+    const double q = dist * inverse_h;
+    double w = 0, dwdq = 0, d2wdq2 = 0;
+    if (q < type->support_q) type->shape2(DIM, q, &w, &dwdq, &d2wdq2);
+    double u[DIM];
+    for (std::size_t d = 0; d < DIM; ++d) u[d] = dist > 0 ? r[d] / dist : 0.0;
+    if (dshape) {  // as shape_in() computes it, to the bit
+      const double radial_slope = dist > 0 ? dwdq / dist : 0.0;
+      for (std::size_t d = 0; d < DIM; ++d) dshape[d] = radial_slope * r[d];
+    }
+    const double tangential = q > 0 ? dwdq / q : d2wdq2;
+    const double radial = d2wdq2 - tangential;
+    std::size_t e = 0;
+    for (std::size_t a = 0; a < DIM; ++a)
+      for (std::size_t b = a; b < DIM; ++b) d2shape[e++] = radial * u[a] * u[b] + (a == b ? tangential : 0.0);
+    return w;
+  }
+  // W(r), dW/dr (if grad is not null) and the Hessian of W, upper triangle as shape_hessian_in().
+  template <std::size_t DIM>
+  double eval_hessian_in(const double *r, double *grad, double *hess) const {
+    const double w = shape_hessian_in<DIM>(r, grad, hess);
+    if (grad)
+      for (std::size_t d = 0; d < DIM; ++d) grad[d] *= gradient_norm;
+    for (std::size_t e = 0; e < DIM * (DIM + 1) / 2; ++e) hess[e] *= gradient_norm * inverse_h;
+    return norm * w;
+  }
+  double eval_hessian(const double *r, double *grad, double *hess) const {
+    switch (dim) {
+      case 1: return eval_hessian_in<1>(r, grad, hess);
+      case 2: return eval_hessian_in<2>(r, grad, hess);
+      default: return eval_hessian_in<3>(r, grad, hess);
+    }
   }
 };
 

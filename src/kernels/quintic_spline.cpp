@@ -28,7 +28,16 @@ void quintic_shape(std::size_t, double q, double *w, double *dwdq) {
   }
 }
 
-const ifpm_kernel_type quintic_spline_type = {"quintic_spline", 3.0, quintic_sigma, quintic_shape};
+void quintic_shape2(std::size_t dim, double q, double *w, double *dwdq, double *d2wdq2) {
+  quintic_shape(dim, q, w, dwdq);
+  const double a = 3.0 - q, b = 2.0 - q, c = 1.0 - q;
+  *d2wdq2 = 20.0 * a * a * a;
+  if (q < 2.0) *d2wdq2 -= 120.0 * b * b * b;
+  if (q < 1.0) *d2wdq2 += 300.0 * c * c * c;
+}
+
+const ifpm_kernel_type quintic_spline_type = {"quintic_spline", 3.0, quintic_sigma, quintic_shape,
+                                              quintic_shape2};
 
 }  // namespace
 

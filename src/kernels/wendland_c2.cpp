@@ -26,7 +26,13 @@ void wendland_shape(std::size_t dim, double q, double *w, double *dwdq) {
   }
 }
 
-const ifpm_kernel_type wendland_c2_type = {"wendland_c2", 2.0, wendland_sigma, wendland_shape};
+void wendland_shape2(std::size_t dim, double q, double *w, double *dwdq, double *d2wdq2) {
+  wendland_shape(dim, q, w, dwdq);
+  const double s = 1.0 - 0.5 * q;
+  *d2wdq2 = dim == 1 ? 3.0 * s * (1.5 * q - 1.0) : 5.0 * s * s * (2.0 * q - 1.0);
+}
+
+const ifpm_kernel_type wendland_c2_type = {"wendland_c2", 2.0, wendland_sigma, wendland_shape, wendland_shape2};
 
 }  // namespace
 

@@ -201,6 +201,7 @@ PROTOTYPES = {
     "ifpm_kernel_dim": (_c_size_t, [kernel_p]),
     "ifpm_kernel_support": (_c_double, [kernel_p]),
     "ifpm_kernel_eval": (_c_int, [kernel_p, doubles_in, _double_p, doubles_out]),
+    "ifpm_kernel_eval_hessian": (_c_int, [kernel_p, doubles_in, _double_p, doubles_out, doubles_out]),
     # ifpm_approx.h
     "ifpm_approx_type_by_name": (approx_type_p, [_c_char_p]),
     "ifpm_approx_alloc": (approx_p, [approx_type_p, _c_size_t, kernel_p]),
