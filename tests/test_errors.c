@@ -172,8 +172,9 @@ static void test_approx_alloc_errors(void **state) {
 static void test_param_errors(void **state) {
   (void)state;
   ifpm_approx *a = ifpm_approx_alloc(ifpm_approx_ifpm, 2, NULL);
-  assert_int_equal(ifpm_approx_set_param(a, IFPM_PARAM_ORDER, 2), IFPM_EINVAL);
+  assert_int_equal(ifpm_approx_set_param(a, IFPM_PARAM_ORDER, 3), IFPM_EINVAL);
   assert_message_contains("ORDER");
+  assert_int_equal(ifpm_approx_set_param(a, IFPM_PARAM_ORDER, 1.5), IFPM_EINVAL);
   assert_int_equal(ifpm_approx_set_param(a, IFPM_PARAM_COND_MAX, 0.5), IFPM_EINVAL);
   assert_int_equal(ifpm_approx_set_param(a, IFPM_PARAM_COND_MAX, NAN), IFPM_EINVAL);
   assert_int_equal(ifpm_approx_set_param(a, IFPM_PARAM_COND_MAX, INFINITY), IFPM_EINVAL);

@@ -27,9 +27,11 @@ typedef struct ifpm_approx_type ifpm_approx_type;
 
 /** Plain SPH: f_i = sum_j f_j W(x_i-x_j) V_j, grad_i = sum_j f_j gradW(x_i-x_j) V_j (self included). */
 IFPM_API extern const ifpm_approx_type *ifpm_approx_sph;
-/** FPM (Liu, Xie & Liu 2005), eq. (4)/(5): basis W and dW/dx_d over the support, self included. */
+/** FPM (Liu, Xie & Liu 2005), eq. (4)/(5): basis W and dW/dx_d over the support, self included
+    (order 2: W, dW/dx_d and d2W/dx_a dx_b). */
 IFPM_API extern const ifpm_approx_type *ifpm_approx_fpm;
-/** IFPM (the paper), eq. (11)/(12): Taylor fit through the dim+1 nearest other particles. */
+/** IFPM (the paper), eq. (11)/(12): Taylor fit through the dim+1 nearest other particles
+    (order 2: a quadratic fit through the (dim+1)(dim+2)/2 nearest). */
 IFPM_API extern const ifpm_approx_type *ifpm_approx_ifpm;
 
 /**
@@ -64,7 +66,7 @@ IFPM_API size_t ifpm_approx_dim(const ifpm_approx *a);
 
 /** Parameters of an approximator (keys of ifpm_approx_set_param()). */
 typedef enum {
-  IFPM_PARAM_ORDER = 1,    /**< Taylor order: 1 (value and gradient), the only one supported; 2 is reserved */
+  IFPM_PARAM_ORDER = 1,    /**< Taylor order: 1 (value and gradient, the default) or 2 (fpm and ifpm: value, gradient and Hessian, exact for quadratics; see ifpm_approx_apply_hessian()). set_param refuses 2 for sph (IFPM_EINVAL) */
   IFPM_PARAM_COND_MAX = 2, /**< condition number (1-norm, scaled system) above which a particle's system is degenerate; default 1e8 */
   IFPM_PARAM_THREADS = 3,  /**< OpenMP threads for init and apply; 0 = OpenMP default (the default). Accepted but ignored by a library built without OpenMP (meson -Dopenmp=disabled), which runs on the calling thread */
   IFPM_PARAM_STRICT = 4,   /**< 1: init fails with IFPM_ESING when a particle could not be given a full-order answer (a flag other than STENCIL_REPAIRED: ILL_CONDITIONED, REDUCED_ORDER, ISOLATED) instead of falling back; an IFPM stencil repaired to full order passes, even from a singular nearest set; default 0 */
@@ -75,7 +77,7 @@ typedef enum {
 /**
  * @brief Set a parameter. Takes effect at the next ifpm_approx_init().
  * @return IFPM_SUCCESS; IFPM_EINVAL for NULL a, an unknown key or a value out of range
- *         (ORDER other than 1, COND_MAX or STENCIL_COND not finite or < 1, THREADS not a
+ *         (ORDER other than 1 or 2, or 2 for sph; COND_MAX or STENCIL_COND not finite or < 1, THREADS not a
  *         whole number in 0..4096, STRICT not 0 or 1).
  */
 IFPM_API int ifpm_approx_set_param(ifpm_approx *a, ifpm_param key, double value);
@@ -157,6 +159,21 @@ IFPM_API int ifpm_approx_apply(const ifpm_approx *a, const double *f, double *va
  *         Complexity O(n m k).
  */
 IFPM_API int ifpm_approx_apply_many(const ifpm_approx *a, size_t k, const double *f, double *value, double *grad);
+
+/**
+ * @brief Apply a plan of order 2 for the Hessian of a field.
+ *
+ * FPM of order 2 and IFPM of order 2 recover value, gradient and Hessian exactly for quadratic
+ * fields; ifpm_approx_apply() on the same plan gives the order-2 value and gradient.
+ * @param a an approximator initialised with IFPM_PARAM_ORDER = 2
+ * @param f n finite values at the particles (the sources after ifpm_approx_init_targets())
+ * @param hess output, dim(dim+1)/2 components per row, upper triangle row by row:
+ *        1D xx; 2D xx xy yy; 3D xx xy xz yy yz zz (row i at hess[i * dim(dim+1)/2])
+ * @return IFPM_SUCCESS; IFPM_EINVAL for NULL a, f or hess, or a plan of order 1; IFPM_ESTATE
+ *         before init; IFPM_EDOM as ifpm_approx_apply(). Nothing is written on failure.
+ *         Complexity O(n m).
+ */
+IFPM_API int ifpm_approx_apply_hessian(const ifpm_approx *a, const double *f, double *hess);
 
 /** Per-particle diagnostic flags of the last init (bits, see ifpm_approx_diagnostics()). */
 enum {

@@ -9,6 +9,12 @@
 // The weights reproduce constants, so the plan stores them for f_j - f_i (see method.hpp).
 // At a target y that is no particle the same system is formed at y over the sources within the
 // support of y, and the weights are stored for f_j - f_ref, ref the nearest of those sources.
+//
+// Order 2 (IFPM_PARAM_ORDER = 2): the Taylor expansion to second order,
+//   P = [1, o, o_a o_b (a < b), o_a^2 / 2],  o = (x - x_i)/h,  c = [f_i, h grad f_i, h^2 H_ab (a <= b)],
+// tested against phi = [W, h dW/dx_d, h^2 d2W/dx_a dx_b (a <= b)]: (dim+1)(dim+2)/2 unknowns
+// (3, 6, 10), the same LU, condition estimate, fallback and flags. The unknowns are the Hessian's
+// entries themselves: the 1/2 of a diagonal Taylor term sits in P, not in c.
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -34,18 +40,18 @@ ifpm::index_t nearest_of(const ifpm_particles &p, const double *y, const std::ve
   return best;
 }
 
-template <std::size_t DIM>
+template <std::size_t DIM, std::size_t ORDER>
 void fpm_build(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
   const ifpm_particles &p = input.particles;
   const ifpm_kernel &kernel = *input.kernel;
-  constexpr std::size_t dim = DIM, m = DIM + 1;
+  constexpr std::size_t dim = DIM, m = ifpm::plan_components(DIM, ORDER);
   const double inverse_h = kernel.inverse_h, cond_max = input.settings.cond_max;
-  block.start(dim, 20);
+  block.start(m, 20);
 
-  ifpm::LocalSolver solver(m, m);
+  ifpm::LocalSolver solver(m, m, dim);
   std::vector<ifpm::index_t> stencil;
   std::vector<double> basis(64 * m);  // m per stencil entry: phi_k(x_j) V_j, grown as needed
-  double moment[16], inverse[16];
+  double moment[m * m], inverse[m * m];
 
   std::vector<double> nearest_dist2;
   for (std::size_t t = block.first_slot; t < block.first_slot + block.count; ++t) {
@@ -79,11 +85,25 @@ void fpm_build(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
       }
       const double volume = p.volumes[stencil[s]] * inverse_volume;
       double *phi = &basis[s * m];
-      phi[0] = kernel.shape_in<DIM>(r, grad) * volume;  // W / norm, and h dW/dx_d / norm
-      for (std::size_t d = 0; d < dim; ++d) phi[1 + d] = grad[d] * volume;
-      for (std::size_t k = 0; k < m; ++k) {
-        moment[k * m] += phi[k];
-        for (std::size_t d = 0; d < dim; ++d) moment[k * m + 1 + d] += phi[k] * offset[d];
+      if constexpr (ORDER == 1) {
+        phi[0] = kernel.shape_in<DIM>(r, grad) * volume;  // W / norm, and h dW/dx_d / norm
+        for (std::size_t d = 0; d < dim; ++d) phi[1 + d] = grad[d] * volume;
+        for (std::size_t k = 0; k < m; ++k) {
+          moment[k * m] += phi[k];
+          for (std::size_t d = 0; d < dim; ++d) moment[k * m + 1 + d] += phi[k] * offset[d];
+        }
+      } else {
+        double curvature[ifpm::hessian_components(DIM)];  // h^2 d2W/dx_a dx_b / norm
+        phi[0] = kernel.shape_hessian_in<DIM>(r, grad, curvature) * volume;
+        for (std::size_t d = 0; d < dim; ++d) phi[1 + d] = grad[d] * volume;
+        for (std::size_t e = 0; e < ifpm::hessian_components(DIM); ++e) phi[1 + dim + e] = curvature[e] * volume;
+        double taylor[m];  // P(x_j)
+        taylor[0] = 1.0;
+        for (std::size_t d = 0; d < dim; ++d) taylor[1 + d] = offset[d];
+        for (std::size_t a = 0, e = 1 + dim; a < dim; ++a)
+          for (std::size_t b = a; b < dim; ++b, ++e) taylor[e] = a == b ? 0.5 * offset[a] * offset[a] : offset[a] * offset[b];
+        for (std::size_t k = 0; k < m; ++k)
+          for (std::size_t l = 0; l < m; ++l) moment[k * m + l] += phi[k] * taylor[l];
       }
     }
 
@@ -107,7 +127,7 @@ void fpm_build(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
       for (std::size_t c = 0; c < m; ++c) {
         double sum = 0;
         for (std::size_t k = 0; k < m; ++k) sum += inverse[c * m + k] * phi[k];
-        w[c] = c == 0 ? sum : sum * inverse_h;
+        w[c] = c == 0 ? sum : c <= dim ? sum * inverse_h : sum * inverse_h * inverse_h;
       }
     }
     ifpm::finish_target(input, block, cond, flags, reference);
@@ -115,10 +135,11 @@ void fpm_build(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
 }
 
 void fpm_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
+  const bool second = input.settings.order == 2;
   switch (input.particles.dim) {
-    case 1: fpm_build<1>(input, block); break;
-    case 2: fpm_build<2>(input, block); break;
-    default: fpm_build<3>(input, block); break;
+    case 1: second ? fpm_build<1, 2>(input, block) : fpm_build<1, 1>(input, block); break;
+    case 2: second ? fpm_build<2, 2>(input, block) : fpm_build<2, 1>(input, block); break;
+    default: second ? fpm_build<3, 2>(input, block) : fpm_build<3, 1>(input, block); break;
   }
 }
 

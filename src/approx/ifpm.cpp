@@ -18,6 +18,15 @@
 // At a target y that is no particle there is no f(y) to take out of the fit: C = [1, x_j - y]
 // over the dim+1 nearest sources determines value and gradient, with the same repairs, and the
 // weights are stored for f_j - f_ref, ref the nearest source.
+//
+// Order 2 (IFPM_PARAM_ORDER = 2): the quadratic Taylor fit through the m = (dim+1)(dim+2)/2
+// (3, 6, 10) nearest other particles, the smallest set that determines it,
+//   C = [1, o, o_a o_b (a < b), o_a^2 / 2],  o = (x_j - x_i)/L,  c = [f_i, L grad f_i, L^2 H_ab],
+// f_i an unknown as at order 1. Points on a conic (2D) or a quadric (3D) make C singular: a
+// regular grid's six nearest neighbours of a node are such a set, so the repair chain matters
+// more than at order 1. Repair 1 is the least-squares fit over 4m nearest candidates; repair 2
+// the nearest unisolvent set (greedy: a candidate is taken when its row of C is independent of
+// the rows taken, nearest first); repair 3 the truncated fit.
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -43,8 +52,8 @@ constexpr std::size_t max_candidates = 1024;
 
 // Scratch of one block, sized once.
 struct IfpmScratch {
-  explicit IfpmScratch(std::size_t m)
-      : solver(m, std::max(candidate_count(m), m)), system(std::max(candidate_count(m), m) * m),
+  IfpmScratch(std::size_t m, std::size_t dim)
+      : solver(m, std::max(candidate_count(m), m), dim), system(std::max(candidate_count(m), m) * m),
         inverse(std::max(candidate_count(m), m) * m), chosen_system(m * m), chosen_inverse(m * m) {}
   ifpm::LocalSolver solver;
   std::vector<index_t> nearest, chosen_from, chosen;
@@ -53,11 +62,21 @@ struct IfpmScratch {
   std::vector<double> dist2, system, inverse, chosen_system, chosen_inverse;
 };
 
-// Rows [1, (x_j - x_i)/scale] for the stencil points; returns the scale (largest distance, 1 if
-// all coincide with x_i).
+// Row of C at offset o (already divided by the scale): [1, o] at order 1, [1, o, P2(o)] at
+// order 2 with P2 = o_a o_b (a < b) and o_a^2 / 2 (a = b), upper triangle row by row.
+void taylor_row(const double *o, std::size_t dim, std::size_t m, double *row) {
+  row[0] = 1.0;
+  for (std::size_t d = 0; d < dim; ++d) row[1 + d] = o[d];
+  if (m == dim + 1) return;
+  for (std::size_t a = 0, e = 1 + dim; a < dim; ++a)
+    for (std::size_t b = a; b < dim; ++b, ++e) row[e] = a == b ? 0.5 * o[a] * o[a] : o[a] * o[b];
+}
+
+// Rows [1, (x_j - x_i)/scale] (order 2: and the quadratic terms, taylor_row()) for the stencil
+// points; returns the scale (largest distance, 1 if all coincide with x_i).
 double fill_system(const ifpm_particles &p, const double *xi, const std::vector<index_t> &stencil,
-                   std::size_t rows, double *system) {
-  const std::size_t dim = p.dim, m = dim + 1;
+                   std::size_t rows, std::size_t m, double *system) {
+  const std::size_t dim = p.dim;
   double scale = 0;
   for (index_t j : stencil) {
     double r2 = 0;
@@ -70,20 +89,29 @@ double fill_system(const ifpm_particles &p, const double *xi, const std::vector<
   if (!(scale > 0)) scale = 1.0;
   std::fill(system, system + rows * m, 0.0);
   for (std::size_t s = 0; s < stencil.size(); ++s) {
-    system[s * m] = 1.0;
-    for (std::size_t d = 0; d < dim; ++d)
-      system[s * m + 1 + d] = (p.positions[stencil[s] * dim + d] - xi[d]) / scale;
+    if (m == dim + 1) {
+      system[s * m] = 1.0;
+      for (std::size_t d = 0; d < dim; ++d)
+        system[s * m + 1 + d] = (p.positions[stencil[s] * dim + d] - xi[d]) / scale;
+    } else {
+      double o[3];
+      for (std::size_t d = 0; d < dim; ++d) o[d] = (p.positions[stencil[s] * dim + d] - xi[d]) / scale;
+      taylor_row(o, dim, m, &system[s * m]);
+    }
   }
   return scale;
 }
 
 // Weights of the solution c = S F where S (m x columns) is the inverse or pseudo-inverse.
+// The gradient rows carry 1/scale back out, the Hessian rows (order 2) 1/scale^2.
 void append_weights(ifpm::StencilBlock &block, const std::vector<index_t> &stencil,
-                    const double *solution, std::size_t columns, std::size_t m, double scale) {
+                    const double *solution, std::size_t columns, std::size_t m, std::size_t dim, double scale) {
+  const double square = scale * scale;
   for (std::size_t s = 0; s < stencil.size(); ++s) {
     double *w = block.append(stencil[s]);
     w[0] = solution[s];
-    for (std::size_t c = 1; c < m; ++c) w[c] = solution[c * columns + s] / scale;
+    for (std::size_t c = 1; c <= dim; ++c) w[c] = solution[c * columns + s] / scale;
+    for (std::size_t c = dim + 1; c < m; ++c) w[c] = solution[c * columns + s] / square;
   }
 }
 
@@ -125,13 +153,53 @@ bool choose_independent(const ifpm_particles &p, const double *xi, const std::ve
   return false;
 }
 
+// Order 2's repair 2: the nearest candidates whose rows of C are linearly independent, taken
+// greedily nearest first (Gram-Schmidt on the rows, offsets in units of the distance to the
+// farthest candidate). Returns true when m were found.
+bool choose_unisolvent(const ifpm_particles &p, const double *xi, const std::vector<index_t> &candidates,
+                       std::size_t m, std::vector<index_t> &chosen) {
+  const std::size_t dim = p.dim;
+  double scale = 0;
+  for (index_t c : candidates) {
+    double r2 = 0;
+    for (std::size_t d = 0; d < dim; ++d) r2 += (p.positions[c * dim + d] - xi[d]) * (p.positions[c * dim + d] - xi[d]);
+    scale = std::max(scale, std::sqrt(r2));
+  }
+  if (!(scale > 0)) return false;
+  double basis[10][10];
+  chosen.clear();
+  for (index_t c : candidates) {
+    double o[3], v[10];
+    for (std::size_t d = 0; d < dim; ++d) o[d] = (p.positions[c * dim + d] - xi[d]) / scale;
+    taylor_row(o, dim, m, v);
+    double length = 0;
+    for (std::size_t e = 0; e < m; ++e) length += v[e] * v[e];
+    length = std::sqrt(length);
+    for (std::size_t b = 0; b < chosen.size(); ++b) {
+      double dot = 0;
+      for (std::size_t e = 0; e < m; ++e) dot += v[e] * basis[b][e];
+      for (std::size_t e = 0; e < m; ++e) v[e] -= dot * basis[b][e];
+    }
+    double norm = 0;
+    for (std::size_t e = 0; e < m; ++e) norm += v[e] * v[e];
+    norm = std::sqrt(norm);
+    if (!(norm > independence_tolerance * length)) continue;
+    for (std::size_t e = 0; e < m; ++e) basis[chosen.size()][e] = v[e] / norm;
+    chosen.push_back(c);
+    if (chosen.size() == m) return true;
+  }
+  return false;
+}
+
 void ifpm_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
   const ifpm_particles &p = input.particles;
-  const std::size_t dim = p.dim, m = dim + 1;
+  const std::size_t dim = p.dim;
+  const std::size_t m = ifpm::plan_components(dim, static_cast<std::size_t>(input.settings.order));
+  const bool second_order = m > dim + 1;
   const double cond_max = input.settings.cond_max;
   const double repair_above = std::min(input.settings.stencil_cond, cond_max);
-  block.start(dim, dim + 1);
-  IfpmScratch scratch(m);
+  block.start(m, m);
+  IfpmScratch scratch(m, dim);
 
   for (std::size_t t = block.first_slot; t < block.first_slot + block.count; ++t) {
     const double *xi = input.target(t);
@@ -155,10 +223,10 @@ void ifpm_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) 
 
     double cond = std::numeric_limits<double>::infinity();
     if (scratch.nearest.size() == m) {
-      const double scale = fill_system(p, xi, scratch.nearest, m, scratch.system.data());
+      const double scale = fill_system(p, xi, scratch.nearest, m, m, scratch.system.data());
       cond = scratch.solver.invert(scratch.system.data(), scratch.inverse.data());
       if (cond <= repair_above) {
-        append_weights(block, scratch.nearest, scratch.inverse.data(), m, m, scale);
+        append_weights(block, scratch.nearest, scratch.inverse.data(), m, m, dim, scale);
         ifpm::finish_target(input, block, cond, IFPM_FLAG_OK, reference);
         continue;
       }
@@ -167,12 +235,12 @@ void ifpm_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) 
     // Repair 1: a least-squares fit over the nearest candidates, when they span the space.
     nearest(candidate_count(m), scratch.nearest);
     const std::size_t rows = std::max(scratch.nearest.size(), m);
-    const double scale = fill_system(p, xi, scratch.nearest, rows, scratch.system.data());
+    const double scale = fill_system(p, xi, scratch.nearest, rows, m, scratch.system.data());
     const std::size_t rank =
         scratch.solver.pseudo_inverse(scratch.system.data(), rows, input.settings.fallback_cond(),
                                       scratch.inverse.data());
     if (rank == m) {
-      append_weights(block, scratch.nearest, scratch.inverse.data(), rows, m, scale);
+      append_weights(block, scratch.nearest, scratch.inverse.data(), rows, m, dim, scale);
       ifpm::finish_target(input, block, cond, IFPM_FLAG_STENCIL_REPAIRED, reference);
       continue;
     }
@@ -183,13 +251,14 @@ void ifpm_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) 
     bool independent = false;
     for (std::size_t count = 4 * candidate_count(m);; count *= 4) {
       nearest(count, scratch.chosen_from);
-      independent = choose_independent(p, xi, scratch.chosen_from, m, scratch.chosen);
+      independent = second_order ? choose_unisolvent(p, xi, scratch.chosen_from, m, scratch.chosen)
+                                 : choose_independent(p, xi, scratch.chosen_from, m, scratch.chosen);
       if (independent || scratch.chosen_from.size() < count || count >= max_candidates * m) break;
     }
     if (independent) {
-      const double chosen_scale = fill_system(p, xi, scratch.chosen, m, scratch.chosen_system.data());
+      const double chosen_scale = fill_system(p, xi, scratch.chosen, m, m, scratch.chosen_system.data());
       if (scratch.solver.invert(scratch.chosen_system.data(), scratch.chosen_inverse.data()) <= cond_max) {
-        append_weights(block, scratch.chosen, scratch.chosen_inverse.data(), m, m, chosen_scale);
+        append_weights(block, scratch.chosen, scratch.chosen_inverse.data(), m, m, dim, chosen_scale);
         ifpm::finish_target(input, block, cond, IFPM_FLAG_STENCIL_REPAIRED, reference);
         continue;
       }
@@ -200,7 +269,7 @@ void ifpm_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) 
     unsigned flags = IFPM_FLAG_STENCIL_REPAIRED | IFPM_FLAG_ILL_CONDITIONED | IFPM_FLAG_REDUCED_ORDER;
     // Rank 1: the candidates are one point as far as the fit can tell, and their mean would
     // be no value for x_i. Keep f_i with gradient 0 (an empty differenced stencil).
-    if (rank > 1) append_weights(block, scratch.nearest, scratch.inverse.data(), rows, m, scale);
+    if (rank > 1) append_weights(block, scratch.nearest, scratch.inverse.data(), rows, m, dim, scale);
     ifpm::finish_target(input, block, cond, flags, reference);
   }
 }

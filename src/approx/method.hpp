@@ -21,6 +21,7 @@ struct Settings {
   // to be ill-conditioned gets an answer that amplifies rounding by at most sqrt(COND_MAX).
   double fallback_cond() const { return std::sqrt(cond_max); }
   double stencil_cond = 100;  // IFPM repairs stencils above min(stencil_cond, cond_max)
+  int order = 1;              // Taylor order: 1 (value, gradient) or 2 (and the Hessian)
   int threads = 0;
   bool strict = false;
 };
@@ -88,8 +89,17 @@ namespace ifpm {
 int build_plan(ifpm_approx &a, const ifpm_particles &p, const double *targets, std::size_t m, const char *fn);
 
 // Applies a's plan to k fields stored particle-major (f[i*k + c]): value (n*k) and grad
-// (n*k*dim) may be null. f is checked by the caller.
+// (n*k*dim) may be null. f is checked by the caller. At order 2 the order-2 value and gradient.
 void apply_plan(const ifpm_approx &a, std::size_t k, const double *f, double *value, double *grad);
+
+// The Hessians of k fields from a plan of order 2 (the caller checks the order):
+// hess[(i*k + c) * dim(dim+1)/2 + e], upper triangle row by row.
+void apply_plan_hessian(const ifpm_approx &a, std::size_t k, const double *f, double *hess);
+
+// The Hessians' traces (the Laplacian of an order-2 plan) of k fields: trace[i*k + c]. The
+// diagonal weights of each entry are summed first, so this is one pass with one weight per
+// entry, not the sum of three apply_plan_hessian components (equal to rounding).
+void apply_plan_hessian_trace(const ifpm_approx &a, std::size_t k, const double *f, double *trace);
 
 // Threads to use for a parallel region over `blocks` blocks under these settings.
 int thread_count(const Settings &settings, std::size_t blocks);

@@ -118,6 +118,7 @@ int build_plan(ifpm_approx &a, const ifpm_particles &p, const double *targets, s
   plan.n = m;
   plan.sources = p.n;
   plan.dim = p.dim;
+  plan.taylor_order = static_cast<std::size_t>(a.settings.order);
   const std::size_t block_count = (m + particles_per_block - 1) / particles_per_block;
   plan.blocks.resize(block_count);
   std::atomic<bool> out_of_memory{false};

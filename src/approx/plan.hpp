@@ -1,5 +1,6 @@
 // The plan an approximator builds at init: for every particle a stencil of neighbour indices
-// with (dim+1) weights each, so that value_i = sum_j w_ij f_j and grad_i,d = sum_j g_ijd f_j.
+// with (dim+1) weights each, so that value_i = sum_j w_ij f_j and grad_i,d = sum_j g_ijd f_j
+// (1 + dim + dim(dim+1)/2 at order 2: the Hessian's upper triangle after the gradient).
 // Particles are grouped in blocks of neighbouring particles (consecutive in a spatial order);
 // each block is built independently (in parallel) and kept as built, so init never copies or
 // merges the weights.
@@ -16,6 +17,13 @@
 #include "neighbours/search.hpp"
 
 namespace ifpm {
+
+// Entries of a Hessian's upper triangle, and weights per stencil entry of a plan of this order:
+// value, dim gradient components, and at order 2 the Hessian.
+constexpr std::size_t hessian_components(std::size_t dim) { return dim * (dim + 1) / 2; }
+constexpr std::size_t plan_components(std::size_t dim, std::size_t order) {
+  return 1 + dim + (order == 2 ? hessian_components(dim) : 0);
+}
 
 // An allocator whose value-less construct() leaves doubles uninitialised: growing the weights
 // then costs no zero-fill pass over memory that is written right after.
@@ -45,7 +53,7 @@ struct StencilBlock {
   // Differenced plans at targets that are not sources: the source slot whose value the weights
   // are relative to (the nearest). Empty when every target is its own reference.
   std::vector<index_t> reference;
-  std::vector<double, uninitialised_allocator<double>> weights;  // (dim+1) per entry: value, then gradient weights
+  std::vector<double, uninitialised_allocator<double>> weights;  // stride per entry: value, gradient, [Hessian]
   std::vector<double> cond;            // per particle
   std::vector<unsigned> flags;         // per particle, IFPM_FLAG_* bits
   // Largest sum of |weights| of one particle and component; +Inf if a weight overflowed, the
@@ -53,9 +61,10 @@ struct StencilBlock {
   double weight_bound = 0;
   std::size_t overflowed = 0;
 
-  // Called once before the first particle of the block, with the expected stencil size.
-  void start(std::size_t dim, std::size_t expected_stencil) {
-    stride = dim + 1;
+  // Called once before the first particle of the block, with the weights per entry
+  // (plan_components()) and the expected stencil size.
+  void start(std::size_t components, std::size_t expected_stencil) {
+    stride = components;
     offsets.assign(1, 0);
     offsets.reserve(count + 1);
     cond.reserve(count);
@@ -108,6 +117,7 @@ struct StencilBlock {
 
 struct Plan {
   std::size_t n = 0, dim = 0;  // n targets (the rows apply writes)
+  std::size_t taylor_order = 1;  // 1, or 2: the weights carry the Hessian too
   std::size_t sources = 0;     // the values apply reads
   std::vector<index_t> order;  // source slot -> caller's index: apply gathers f in this order
   // target slot -> caller's target index; empty when the targets are the sources in `order`

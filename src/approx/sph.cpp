@@ -13,7 +13,7 @@ void sph_build(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
   const ifpm_particles &p = input.particles;
   const ifpm_kernel &kernel = *input.kernel;
   constexpr std::size_t dim = DIM;
-  block.start(dim, 20);
+  block.start(dim + 1, 20);
   std::vector<ifpm::index_t> stencil;
   for (std::size_t t = block.first_slot; t < block.first_slot + block.count; ++t) {
     const double *xi = input.target(t);

@@ -62,8 +62,12 @@ IFPM_API int ifpm_approx_set_param(ifpm_approx *a, ifpm_param key, double value)
     IFPM_REQUIRE_NONNULL(fn, a);
     switch (key) {
       case IFPM_PARAM_ORDER:
-        if (value != 1.0)
-          return IFPM_RAISE(IFPM_EINVAL, "%s: ORDER = %g, only order 1 is supported", fn, value);
+        if (value != 1.0 && value != 2.0)
+          return IFPM_RAISE(IFPM_EINVAL, "%s: ORDER = %g, must be 1 or 2", fn, value);
+        if (value == 2.0 && !a->type->differenced)  // SPH reproduces no polynomial at all
+          return IFPM_RAISE(IFPM_EINVAL, "%s: ORDER = 2 is not available for %s (fpm and ifpm only)", fn,
+                            a->type->name);
+        a->settings.order = static_cast<int>(value);
         return IFPM_SUCCESS;
       case IFPM_PARAM_COND_MAX:
         if (!(std::isfinite(value) && value >= 1.0))
@@ -97,7 +101,7 @@ IFPM_API int ifpm_approx_get_param(const ifpm_approx *a, ifpm_param key, double 
     IFPM_REQUIRE_NONNULL(fn, a);
     IFPM_REQUIRE_NONNULL(fn, value);
     switch (key) {
-      case IFPM_PARAM_ORDER: *value = 1.0; return IFPM_SUCCESS;
+      case IFPM_PARAM_ORDER: *value = a->settings.order; return IFPM_SUCCESS;
       case IFPM_PARAM_COND_MAX: *value = a->settings.cond_max; return IFPM_SUCCESS;
       case IFPM_PARAM_STENCIL_COND: *value = a->settings.stencil_cond; return IFPM_SUCCESS;
       case IFPM_PARAM_THREADS: *value = a->settings.threads; return IFPM_SUCCESS;
@@ -148,7 +152,7 @@ int check_apply(const char *fn, const ifpm_approx *a, size_t k, const double *f)
   IFPM_REQUIRE_NONNULL(fn, a);
   IFPM_REQUIRE_NONNULL(fn, f);
   if (!a->initialised) return IFPM_RAISE(IFPM_ESTATE, "%s: apply before ifpm_approx_init", fn);
-  const size_t most = std::numeric_limits<size_t>::max() / (a->plan.dim + 1);
+  const size_t most = std::numeric_limits<size_t>::max() / ifpm::plan_components(a->plan.dim, a->plan.taylor_order);
   const size_t rows = std::max(a->plan.n, a->plan.sources);
   if (k > most || rows > most / k)
     return IFPM_RAISE(IFPM_EINVAL, "%s: k = %zu fields of %zu particles overflow size_t", fn, k, rows);
@@ -180,6 +184,21 @@ IFPM_API int ifpm_approx_apply_many(const ifpm_approx *a, size_t k, const double
     if (k == 0) return IFPM_RAISE(IFPM_EINVAL, "%s: k is 0, at least one field is needed", fn);
     if (int rc = check_apply(fn, a, k, f)) return rc;
     ifpm::apply_plan(*a, k, f, value, grad);
+    return IFPM_SUCCESS;
+  });
+}
+
+IFPM_API int ifpm_approx_apply_hessian(const ifpm_approx *a, const double *f, double *hess) {
+  static const char *fn = "ifpm_approx_apply_hessian";
+  return guarded(fn, [&]() -> int {
+    IFPM_REQUIRE_NONNULL(fn, a);
+    IFPM_REQUIRE_NONNULL(fn, f);
+    IFPM_REQUIRE_NONNULL(fn, hess);
+    if (!a->initialised) return IFPM_RAISE(IFPM_ESTATE, "%s: apply before ifpm_approx_init", fn);
+    if (a->plan.taylor_order != 2)
+      return IFPM_RAISE(IFPM_EINVAL, "%s: the plan is of order 1; set IFPM_PARAM_ORDER to 2 before init", fn);
+    if (int rc = check_apply(fn, a, 1, f)) return rc;
+    ifpm::apply_plan_hessian(*a, 1, f, hess);
     return IFPM_SUCCESS;
   });
 }

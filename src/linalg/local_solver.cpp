@@ -58,7 +58,7 @@ bool column_scales(const double *a, std::size_t rows, std::size_t cols, double *
 // of unit length, or zero), v_ the m x m V and s_ the singular values in decreasing order.
 // Written here rather than taken from GSL because gsl_linalg_SV_decomp and _jacobi call GSL's
 // error handler (abort, by default, in the caller's program) when they do not converge, which
-// the fuzzer provoked with finite input; with at most 4 columns a bounded number of sweeps
+// the fuzzer provoked with finite input; with at most 10 columns a bounded number of sweeps
 // always ends, and after them the result is used as it is.
 void LocalSolver::jacobi_svd(std::size_t rows) {
   std::fill(v_.begin(), v_.end(), 0.0);
@@ -102,7 +102,7 @@ void LocalSolver::jacobi_svd(std::size_t rows) {
     if (s_[k] > 0)
       for (std::size_t r = 0; r < rows; ++r) u_[r * m_ + k] /= s_[k];
   }
-  // Sort by decreasing singular value (selection sort: m <= 4), permuting U's and V's columns.
+  // Sort by decreasing singular value (selection sort: m <= 10), permuting U's and V's columns.
   for (std::size_t k = 0; k < m_; ++k) {
     std::size_t largest = k;
     for (std::size_t j = k + 1; j < m_; ++j)
@@ -114,9 +114,10 @@ void LocalSolver::jacobi_svd(std::size_t rows) {
   }
 }
 
-LocalSolver::LocalSolver(std::size_t m, std::size_t max_rows)
+LocalSolver::LocalSolver(std::size_t m, std::size_t max_rows, std::size_t gradient_columns)
     : m_(m),
       max_rows_(std::max(m, max_rows)),
+      hessian_first_(1 + std::min(gradient_columns, m - 1)),
       lu_(m * m),
       inverse_(m * m),
       u_(max_rows_ * m),
@@ -170,11 +171,13 @@ double invert_fixed(const double *matrix, double *inverse, double *lu_, double *
 
 double LocalSolver::invert(const double *matrix, double *inverse) {
   double *work[] = {lu_.data(), inverse_.data(), row_scale_.data(), column_scale_.data()};
-  switch (m_) {  // 1 <= m <= 4
+  switch (m_) {  // 1..4 (order 1), 3, 6, 10 (order 2)
     case 1: return invert_fixed<1>(matrix, inverse, work[0], work[1], work[2], work[3], permutation_.data());
     case 2: return invert_fixed<2>(matrix, inverse, work[0], work[1], work[2], work[3], permutation_.data());
     case 3: return invert_fixed<3>(matrix, inverse, work[0], work[1], work[2], work[3], permutation_.data());
-    default: return invert_fixed<4>(matrix, inverse, work[0], work[1], work[2], work[3], permutation_.data());
+    case 4: return invert_fixed<4>(matrix, inverse, work[0], work[1], work[2], work[3], permutation_.data());
+    case 6: return invert_fixed<6>(matrix, inverse, work[0], work[1], work[2], work[3], permutation_.data());
+    default: return invert_fixed<10>(matrix, inverse, work[0], work[1], work[2], work[3], permutation_.data());
   }
 }
 
@@ -194,17 +197,21 @@ std::size_t LocalSolver::pseudo_inverse(const double *matrix, std::size_t rows, 
     row_scale_[r] = power_of_two_scale(largest);
     for (std::size_t c = 0; c < m_; ++c) u_[r * m_ + c] = matrix[r * m_ + c] * row_scale_[r];
   }
-  // Column 0 (the value) gets its own scale, the gradient columns one common scale: where the
-  // system is rank-deficient the minimum-norm answer is then the physically isotropic one (no
-  // gradient across a line of particles), not one favouring a direction.
-  double largest_value = 0, largest_gradient = 0;
+  // Column 0 (the value) gets its own scale, the gradient columns one common scale (and the
+  // Hessian's columns another): where the system is rank-deficient the minimum-norm answer is
+  // then the physically isotropic one (no gradient across a line of particles), not one
+  // favouring a direction.
+  double largest_value = 0, largest_gradient = 0, largest_hessian = 0;
   for (std::size_t r = 0; r < rows; ++r) {
     largest_value = std::max(largest_value, std::fabs(u_[r * m_]));
-    for (std::size_t c = 1; c < m_; ++c)
+    for (std::size_t c = 1; c < hessian_first_; ++c)
       largest_gradient = std::max(largest_gradient, std::fabs(u_[r * m_ + c]));
+    for (std::size_t c = hessian_first_; c < m_; ++c)
+      largest_hessian = std::max(largest_hessian, std::fabs(u_[r * m_ + c]));
   }
   column_scale_[0] = power_of_two_scale(largest_value);
-  for (std::size_t c = 1; c < m_; ++c) column_scale_[c] = power_of_two_scale(largest_gradient);
+  for (std::size_t c = 1; c < hessian_first_; ++c) column_scale_[c] = power_of_two_scale(largest_gradient);
+  for (std::size_t c = hessian_first_; c < m_; ++c) column_scale_[c] = power_of_two_scale(largest_hessian);
   for (std::size_t r = 0; r < rows; ++r)
     for (std::size_t c = 0; c < m_; ++c) u_[r * m_ + c] *= column_scale_[c];
   jacobi_svd(rows);

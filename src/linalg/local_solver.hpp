@@ -15,8 +15,11 @@ namespace ifpm {
 
 class LocalSolver {
  public:
-  // m: order of the square systems; max_rows: most rows a least-squares system may have.
-  LocalSolver(std::size_t m, std::size_t max_rows);  // m <= 4
+  // m: order of the square systems (1..4 at order 1; 3, 6, 10 at order 2); max_rows: most rows a
+  // least-squares system may have; gradient_columns: the columns after the value that share the
+  // gradient's scale in pseudo_inverse (m - 1 by default); the columns after them (an order-2
+  // system's Hessian) share a scale of their own.
+  LocalSolver(std::size_t m, std::size_t max_rows, std::size_t gradient_columns = static_cast<std::size_t>(-1));
 
   // Inverts the m x m row-major matrix into inverse (m x m, row-major) by LU with partial
   // pivoting, after equilibrating rows and columns by powers of two (exact): A' = R A C,
@@ -28,7 +31,8 @@ class LocalSolver {
   // Pseudo-inverse of the rows x m row-major matrix (rows >= m) by SVD of the row- and column-
   // equilibrated matrix (for least squares: rows weighted by their largest entry; columns
   // 1..m-1 are gradient components and share one scale, so that the minimum-norm answer of
-  // a rank-deficient system sets the unseen gradient direction to 0), dropping singular values below s_max / cond_max. Writes pinv
+  // a rank-deficient system sets the unseen gradient direction to 0; the Hessian columns
+  // likewise), dropping singular values below s_max / cond_max. Writes pinv
   // (m x rows, row-major) and returns the rank kept (0 when the matrix is zero or not finite,
   // pinv then all zero).
   std::size_t pseudo_inverse(const double *matrix, std::size_t rows, double cond_max, double *pinv);
@@ -36,7 +40,7 @@ class LocalSolver {
  private:
   void jacobi_svd(std::size_t rows);
 
-  std::size_t m_, max_rows_;
+  std::size_t m_, max_rows_, hessian_first_;
   std::vector<double> lu_, inverse_, u_, v_, s_, row_scale_, column_scale_;
   std::vector<std::size_t> permutation_;
 };
