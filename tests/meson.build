@@ -12,6 +12,7 @@ unit_tests = {
   'test_threads' : ['unit', 'threads'],
   'test_apply_many' : ['unit', 'threads'],
   'test_targets' : ['unit'],
+  'test_order2' : ['unit'],
   'test_stability' : ['stability'],
   'test_stability_large' : ['stability', 'slow'],
 }

@@ -1,0 +1,445 @@
+/* IFPM_PARAM_ORDER = 2: FPM and IFPM recover value, gradient and Hessian exactly for every
+   quadratic, at every particle (faces and corners of the box included) and at target points;
+   their measured convergence on random particles for a smooth field; apply_many and owned-first
+   plans at order 2 as at order 1; SPH refuses order 2; ifpm_approx_apply_hessian's errors. */
+#include "ifpm_test.h"
+
+static const char *const methods[] = {"fpm", "ifpm"};
+
+/* FPM of order 2 needs a wider support than order 1: with the cubic spline at h = 1.2 dx a few
+   random particles (2 of 400 in 2D, 1 of 1000 in 3D) have too few neighbours on one side for
+   the 6 or 10 moments and fall back (ILL_CONDITIONED); at h = 1.6 dx none did, corners included,
+   with condition numbers up to 1e4. */
+static const double fpm_h_factor = 1.6;
+
+static size_t hessian_size(size_t dim) { return dim * (dim + 1) / 2; }
+
+/* A quadratic q(x) = c + b.x + x^T A x / 2 with coefficients of order 1 drawn from seed. */
+typedef struct {
+  double c, b[3], A[3][3];
+} quadratic;
+
+static quadratic random_quadratic(uint64_t seed) {
+  quadratic q;
+  q.c = 2 * test_uniform(&seed) - 1;
+  for (int a = 0; a < 3; ++a) {
+    q.b[a] = 4 * test_uniform(&seed) - 2;
+    for (int b = a; b < 3; ++b) q.A[a][b] = q.A[b][a] = 4 * test_uniform(&seed) - 2;
+  }
+  return q;
+}
+
+static double quadratic_at(const quadratic *q, const double *x, size_t dim, double *grad, double *hess) {
+  double f = q->c;
+  for (size_t a = 0; a < dim; ++a) {
+    f += q->b[a] * x[a];
+    if (grad) grad[a] = q->b[a];
+    for (size_t b = 0; b < dim; ++b) {
+      f += 0.5 * q->A[a][b] * x[a] * x[b];
+      if (grad) grad[a] += q->A[a][b] * x[b];
+    }
+  }
+  if (hess)
+    for (size_t a = 0, e = 0; a < dim; ++a)
+      for (size_t b = a; b < dim; ++b, ++e) hess[e] = q->A[a][b];
+  return f;
+}
+
+/* An approximator of method at order 2, the cubic spline at h = h_factor * dx (not initialised). */
+static ifpm_approx *order2_approx(const char *method, size_t dim, double h) {
+  ifpm_kernel *k = ifpm_kernel_alloc(ifpm_kernel_cubic_spline, dim, h);
+  ifpm_approx *a = ifpm_approx_alloc(ifpm_approx_type_by_name(method), dim, k);
+  assert_non_null(a);
+  IFPM_ASSERT_OK(ifpm_approx_set_param(a, IFPM_PARAM_ORDER, 2));
+  ifpm_kernel_free(k);
+  return a;
+}
+
+/* n random points in the unit box, followed by its 2^dim corners and (2D, 3D) the centres of
+   its 2 dim faces, which the random points rarely come near. Returns the total count. */
+static double *box_points(size_t dim, size_t n_random, uint64_t seed, size_t *n) {
+  const size_t corners = (size_t)1 << dim, faces = dim == 1 ? 0 : 2 * dim; /* 1D: faces are corners */
+  *n = n_random + corners + faces;
+  double *x = malloc(*n * dim * sizeof *x);
+  for (size_t e = 0; e < n_random * dim; ++e) x[e] = test_uniform(&seed);
+  /* 1D: a jittered row instead, (i + 0.1 + 0.8 u) / n. Uniform points on a line come within
+     1e-4 dx of each other, and a Hessian from such a stencil amplifies the rounding of f by
+     (dx / gap)^2, beyond the 1e-9 asserted here. */
+  if (dim == 1)
+    for (size_t i = 0; i < n_random; ++i) x[i] = ((double)i + 0.1 + 0.8 * test_uniform(&seed)) / (double)n_random;
+  for (size_t c = 0; c < corners; ++c)
+    for (size_t d = 0; d < dim; ++d) x[(n_random + c) * dim + d] = (double)((c >> d) & 1);
+  for (size_t f = 0; f < faces; ++f)
+    for (size_t d = 0; d < dim; ++d) x[(n_random + corners + f) * dim + d] = d == f / 2 ? (double)(f % 2) : 0.5;
+  return x;
+}
+
+/* side^dim grid nodes on [0, 1]^dim. */
+static double *grid_points(size_t dim, size_t side, size_t *n) {
+  *n = 1;
+  for (size_t d = 0; d < dim; ++d) *n *= side;
+  double *x = malloc(*n * dim * sizeof *x);
+  for (size_t i = 0; i < *n; ++i)
+    for (size_t d = 0, rest = i; d < dim; ++d, rest /= side) x[i * dim + d] = (double)(rest % side) / (double)(side - 1);
+  return x;
+}
+
+/* Plan a at m rows evaluating at y (m*dim) from the n sources x, then checks value, gradient and
+   Hessian of three quadratics at every row to 1e-9 relative to the largest exact value,
+   gradient and Hessian entry; no row may be degenerate. */
+static void assert_exact_for_quadratics(const char *what, ifpm_approx *a, size_t dim, const double *x, size_t n,
+                                        const double *y, size_t m) {
+  const size_t nh = hessian_size(dim);
+  double *f = malloc(n * sizeof *f), *value = malloc(m * sizeof *value), *grad = malloc(m * dim * sizeof *grad);
+  double *hess = malloc(m * nh * sizeof *hess);
+  unsigned *flags = malloc(m * sizeof *flags);
+  IFPM_ASSERT_OK(ifpm_approx_diagnostics(a, NULL, flags));
+  for (size_t i = 0; i < m; ++i)
+    if (flags[i] & (IFPM_FLAG_ILL_CONDITIONED | IFPM_FLAG_REDUCED_ORDER | IFPM_FLAG_ISOLATED))
+      fail_msg("%s %s %zuD: row %zu is degenerate (flags 0x%x)", what, ifpm_approx_name(a), dim, i, flags[i]);
+  for (uint64_t seed = 1; seed <= 3; ++seed) {
+    const quadratic q = random_quadratic(seed);
+    for (size_t j = 0; j < n; ++j) f[j] = quadratic_at(&q, &x[j * dim], dim, NULL, NULL);
+    IFPM_ASSERT_OK(ifpm_approx_apply(a, f, value, grad));
+    IFPM_ASSERT_OK(ifpm_approx_apply_hessian(a, f, hess));
+    double value_scale = 0, grad_scale = 0, hess_scale = 0, exact_grad[3], exact_hess[6];
+    for (size_t i = 0; i < m; ++i) {
+      value_scale = fmax(value_scale, fabs(quadratic_at(&q, &y[i * dim], dim, exact_grad, exact_hess)));
+      for (size_t d = 0; d < dim; ++d) grad_scale = fmax(grad_scale, fabs(exact_grad[d]));
+      for (size_t e = 0; e < nh; ++e) hess_scale = fmax(hess_scale, fabs(exact_hess[e]));
+    }
+    for (size_t i = 0; i < m; ++i) {
+      const double exact = quadratic_at(&q, &y[i * dim], dim, exact_grad, exact_hess);
+      if (!(fabs(value[i] - exact) <= 1e-9 * value_scale))
+        fail_msg("%s %s %zuD row %zu: value %.17g, exact %.17g", what, ifpm_approx_name(a), dim, i, value[i], exact);
+      for (size_t d = 0; d < dim; ++d)
+        if (!(fabs(grad[i * dim + d] - exact_grad[d]) <= 1e-9 * grad_scale))
+          fail_msg("%s %s %zuD row %zu: grad_%zu %.17g, exact %.17g", what, ifpm_approx_name(a), dim, i, d,
+                   grad[i * dim + d], exact_grad[d]);
+      for (size_t e = 0; e < nh; ++e)
+        if (!(fabs(hess[i * nh + e] - exact_hess[e]) <= 1e-9 * hess_scale))
+          fail_msg("%s %s %zuD row %zu: hess[%zu] %.17g, exact %.17g", what, ifpm_approx_name(a), dim, i, e,
+                   hess[i * nh + e], exact_hess[e]);
+    }
+  }
+  free(f), free(value), free(grad), free(hess), free(flags);
+}
+
+/* Random particles plus the box's corners and face centres, in 2D and 3D (and 1D). */
+static void test_exact_for_quadratics_on_random_particles(void **state) {
+  (void)state;
+  const size_t random_count[3] = {60, 400, 1000};
+  for (size_t dim = 1; dim <= 3; ++dim)
+    for (int method = 0; method < 2; ++method) {
+      size_t n;
+      double *x = box_points(dim, random_count[dim - 1], 17 + dim, &n);
+      const double dx = pow(1.0 / (double)n, 1.0 / (double)dim);
+      const double h = fpm_h_factor * dx;
+      ifpm_particles *p = test_particles(dim, n, x, pow(dx, (double)dim));
+      ifpm_approx *a = order2_approx(methods[method], dim, h);
+      IFPM_ASSERT_OK(ifpm_approx_init(a, p));
+      assert_exact_for_quadratics("random", a, dim, x, n, x, n);
+      ifpm_approx_free(a);
+      ifpm_particles_free(p);
+      free(x);
+    }
+}
+
+/* A grid: every node of a face or corner, and IFPM's nearest six of an interior node, four of
+   which lie on one circle (a conic: the minimal quadratic set is singular there and repaired). */
+static void test_exact_for_quadratics_on_a_grid(void **state) {
+  (void)state;
+  const size_t side[3] = {30, 20, 9};
+  for (size_t dim = 1; dim <= 3; ++dim)
+    for (int method = 0; method < 2; ++method) {
+      size_t n;
+      double *x = grid_points(dim, side[dim - 1], &n);
+      const double dx = 1.0 / (double)(side[dim - 1] - 1);
+      ifpm_particles *p = test_particles(dim, n, x, pow(dx, (double)dim));
+      ifpm_approx *a = order2_approx(methods[method], dim, 1.2 * dx);
+      IFPM_ASSERT_OK(ifpm_approx_init(a, p));
+      assert_exact_for_quadratics("grid", a, dim, x, n, x, n);
+      if (method == 1 && dim >= 2) assert_true(ifpm_approx_count_flagged(a) > 0); /* the repairs were exercised */
+      ifpm_approx_free(a);
+      ifpm_particles_free(p);
+      free(x);
+    }
+}
+
+/* Targets that are no particles: random points in the box and the box's corners and face
+   centres, from random sources (IFPM's fit has the value as an unknown there; FPM solves at the
+   point). A corner of the box holds a quarter (2D) or an eighth (3D) of a support that no
+   particle sits at the centre of: FPM there needs h = 2.5 dx (at 1.6 dx a 2D corner had too few
+   sources for 6 moments and fell back). */
+static void test_exact_for_quadratics_at_targets(void **state) {
+  (void)state;
+  for (size_t dim = 2; dim <= 3; ++dim)
+    for (int method = 0; method < 2; ++method) {
+      const size_t n = dim == 2 ? 500 : 1500;
+      double *x = test_random_points(n, dim, 1.0, 70 + dim);
+      size_t m;
+      double *y = box_points(dim, 200, 90 + dim, &m);
+      const double dx = pow(1.0 / (double)n, 1.0 / (double)dim);
+      ifpm_particles *p = test_particles(dim, n, x, pow(dx, (double)dim));
+      ifpm_approx *a = order2_approx(methods[method], dim, 2.5 * dx);
+      IFPM_ASSERT_OK(ifpm_approx_init_targets(a, p, y, m));
+      assert_int_equal(ifpm_approx_size(a), m);
+      assert_exact_for_quadratics("targets", a, dim, x, n, y, m);
+      ifpm_approx_free(a);
+      ifpm_particles_free(p);
+      free(x), free(y);
+    }
+}
+
+/* f = sin(2x + 0.5) cos(1.5y) exp(0.7z), its gradient and Hessian. */
+static double smooth_at(const double *x, size_t dim, double *grad, double *hess) {
+  const double X = x[0], Y = dim > 1 ? x[1] : 0, Z = dim > 2 ? x[2] : 0;
+  const double s = sin(2 * X + 0.5), c = cos(2 * X + 0.5), cy = cos(1.5 * Y), sy = sin(1.5 * Y), ez = exp(0.7 * Z);
+  const double g[3] = {2 * c * cy * ez, -1.5 * s * sy * ez, 0.7 * s * cy * ez};
+  const double H[3][3] = {{-4 * s * cy * ez, -3 * c * sy * ez, 1.4 * c * cy * ez},
+                          {-3 * c * sy * ez, -2.25 * s * cy * ez, -1.05 * s * sy * ez},
+                          {1.4 * c * cy * ez, -1.05 * s * sy * ez, 0.49 * s * cy * ez}};
+  for (size_t a = 0, e = 0; a < dim; ++a) {
+    grad[a] = g[a];
+    for (size_t b = a; b < dim; ++b, ++e) hess[e] = H[a][b];
+  }
+  return s * cy * ez;
+}
+
+/* Root-mean-square errors of the gradient (err[0]) and Hessian (err[1]) over all particles and
+   over the interior [0.2, 0.8]^dim (err[2], err[3]) of n random particles. */
+static void smooth_errors(const char *method, size_t dim, size_t n, double err[4]) {
+  double *x = test_random_points(n, dim, 1.0, 300 + dim);
+  const double dx = pow(1.0 / (double)n, 1.0 / (double)dim);
+  const size_t nh = hessian_size(dim);
+  ifpm_particles *p = test_particles(dim, n, x, pow(dx, (double)dim));
+  ifpm_approx *a = order2_approx(method, dim, fpm_h_factor * dx);
+  IFPM_ASSERT_OK(ifpm_approx_init(a, p));
+  double *f = malloc(n * sizeof *f), *grad = malloc(n * dim * sizeof *grad), *hess = malloc(n * nh * sizeof *hess);
+  double exact_grad[3], exact_hess[6];
+  for (size_t i = 0; i < n; ++i) f[i] = smooth_at(&x[i * dim], dim, exact_grad, exact_hess);
+  IFPM_ASSERT_OK(ifpm_approx_apply(a, f, NULL, grad));
+  IFPM_ASSERT_OK(ifpm_approx_apply_hessian(a, f, hess));
+  double sum[4] = {0, 0, 0, 0};
+  size_t count[2] = {0, 0};
+  for (size_t i = 0; i < n; ++i) {
+    smooth_at(&x[i * dim], dim, exact_grad, exact_hess);
+    double grad_error = 0, hess_error = 0;
+    for (size_t d = 0; d < dim; ++d) grad_error = fmax(grad_error, fabs(grad[i * dim + d] - exact_grad[d]));
+    for (size_t e = 0; e < nh; ++e) hess_error = fmax(hess_error, fabs(hess[i * nh + e] - exact_hess[e]));
+    int interior = 1;
+    for (size_t d = 0; d < dim; ++d) interior &= x[i * dim + d] >= 0.2 && x[i * dim + d] <= 0.8;
+    for (int region = 0; region < 1 + interior; ++region) {
+      sum[2 * region] += grad_error * grad_error;
+      sum[2 * region + 1] += hess_error * hess_error;
+      ++count[region];
+    }
+  }
+  for (int e = 0; e < 4; ++e) err[e] = sqrt(sum[e] / (double)count[e / 2]);
+  ifpm_approx_free(a);
+  ifpm_particles_free(p);
+  free(x), free(f), free(grad), free(hess);
+}
+
+/* Measured orders over two refinements (n x 4 twice in 2D, n x 8 twice in 3D: dx / 4 in
+   all): the gradient's RMS error falls as dx^2, the Hessian's as dx. Measured when written
+   (all particles / interior [0.2, 0.8]^dim, coarsest to finest set): FPM 2D gradient 1.96 /
+   1.99, Hessian 1.26 / 1.11; IFPM 2D 2.10 / 2.12 and 1.13 / 1.17; FPM 3D 1.90 / 2.00 and
+   1.36 / 1.19; IFPM 3D 2.23 / 2.01 and 1.21 / 0.92. Asserted with a margin: gradient >= 1.7,
+   Hessian >= 0.75. (Maxima converge too but noisily: the worst of n random stencils gets worse
+   as n grows; IFPM's interior Hessian maximum stayed near 0.2-0.4 in 2D.) */
+static void test_convergence_on_random_particles(void **state) {
+  (void)state;
+  static const char *const region[4] = {"gradient, all", "Hessian, all", "gradient, interior", "Hessian, interior"};
+  for (size_t dim = 2; dim <= 3; ++dim)
+    for (int method = 0; method < 2; ++method) {
+      const size_t n0 = dim == 2 ? 1600 : 1000, growth = dim == 2 ? 4 : 8;
+      double coarse[4], middle[4], fine[4];
+      smooth_errors(methods[method], dim, n0, coarse);
+      smooth_errors(methods[method], dim, n0 * growth, middle);
+      smooth_errors(methods[method], dim, n0 * growth * growth, fine);
+      for (int e = 0; e < 4; ++e) {
+        const double order = log(coarse[e] / fine[e]) / log(4.0); /* dx falls by 4 */
+        const double least = e % 2 == 0 ? 1.7 : 0.75;
+        print_message("%s %zuD %s: RMS %.3g %.3g %.3g, order %.2f\n", methods[method], dim, region[e], coarse[e],
+                      middle[e], fine[e], order);
+        if (!(order >= least))
+          fail_msg("%s %zuD %s: measured order %.2f < %.2f (RMS %.3g, %.3g, %.3g)", methods[method], dim,
+                   region[e], order, least, coarse[e], middle[e], fine[e]);
+      }
+    }
+}
+
+/* Order 1 is untouched by the order-2 code: an approximator set to order 2 and back to 1 plans
+   exactly what a fresh one does. (test_paper's tables check order 1's values.) */
+static void test_order_one_round_trip_is_order_one(void **state) {
+  (void)state;
+  const size_t n = 500, dim = 2;
+  double *x = test_random_points(n, dim, 1.0, 5);
+  ifpm_particles *p = test_particles(dim, n, x, 1.0 / (double)n);
+  for (int method = 0; method < 2; ++method) {
+    ifpm_approx *fresh = order2_approx(methods[method], dim, 1.2 / sqrt((double)n));
+    IFPM_ASSERT_OK(ifpm_approx_set_param(fresh, IFPM_PARAM_ORDER, 1));
+    ifpm_kernel *k = ifpm_kernel_alloc(ifpm_kernel_cubic_spline, dim, 1.2 / sqrt((double)n));
+    ifpm_approx *plain = ifpm_approx_alloc(ifpm_approx_type_by_name(methods[method]), dim, k);
+    ifpm_kernel_free(k);
+    IFPM_ASSERT_OK(ifpm_approx_init(fresh, p));
+    IFPM_ASSERT_OK(ifpm_approx_init(plain, p));
+    double order;
+    IFPM_ASSERT_OK(ifpm_approx_get_param(fresh, IFPM_PARAM_ORDER, &order));
+    IFPM_ASSERT_NEAR(order, 1, 0);
+    double *f = malloc(n * sizeof *f), g1[2 * 500], g2[2 * 500], v1[500], v2[500];
+    for (size_t i = 0; i < n; ++i) f[i] = exp(x[2 * i]) * cos(3 * x[2 * i + 1]);
+    IFPM_ASSERT_OK(ifpm_approx_apply(fresh, f, v1, g1));
+    IFPM_ASSERT_OK(ifpm_approx_apply(plain, f, v2, g2));
+    assert_memory_equal(v1, v2, sizeof v1);
+    assert_memory_equal(g1, g2, sizeof g1);
+    assert_int_equal(ifpm_approx_stencil_entries(fresh), ifpm_approx_stencil_entries(plain));
+    free(f);
+    ifpm_approx_free(fresh);
+    ifpm_approx_free(plain);
+  }
+  ifpm_particles_free(p);
+  free(x);
+}
+
+/* apply_many at order 2 equals k applies bit for bit (k = 1 .. 6: a chunk, a full one, two). */
+static void test_apply_many_equals_separate_applies(void **state) {
+  (void)state;
+  for (size_t dim = 1; dim <= 3; ++dim)
+    for (int method = 0; method < 2; ++method) {
+      const size_t n = 700;
+      double *x = test_random_points(n, dim, 1.0, 50 + dim);
+      const double dx = pow(1.0 / (double)n, 1.0 / (double)dim);
+      ifpm_particles *p = test_particles(dim, n, x, pow(dx, (double)dim));
+      ifpm_approx *a = order2_approx(methods[method], dim, 2.0 * dx);
+      IFPM_ASSERT_OK(ifpm_approx_set_param(a, IFPM_PARAM_THREADS, 2));
+      IFPM_ASSERT_OK(ifpm_approx_init(a, p));
+      for (size_t k = 1; k <= 6; ++k) {
+        double *f = malloc(n * k * sizeof *f), *value = malloc(n * k * sizeof *value);
+        double *grad = malloc(n * k * dim * sizeof *grad), *one_f = malloc(n * sizeof *one_f);
+        double *one_value = malloc(n * sizeof *one_value), *one_grad = malloc(n * dim * sizeof *one_grad);
+        for (size_t i = 0; i < n; ++i)
+          for (size_t c = 0; c < k; ++c) f[i * k + c] = cos(2.0 * x[i * dim] + (double)c) * (1 + x[i * dim + dim - 1]);
+        IFPM_ASSERT_OK(ifpm_approx_apply_many(a, k, f, value, grad));
+        for (size_t c = 0; c < k; ++c) {
+          for (size_t i = 0; i < n; ++i) one_f[i] = f[i * k + c];
+          IFPM_ASSERT_OK(ifpm_approx_apply(a, one_f, one_value, one_grad));
+          for (size_t i = 0; i < n; ++i)
+            if (memcmp(&value[i * k + c], &one_value[i], sizeof(double)) ||
+                memcmp(&grad[(i * k + c) * dim], &one_grad[i * dim], dim * sizeof(double)))
+              fail_msg("%s %zuD k=%zu field %zu particle %zu differs from a single apply", methods[method], dim, k,
+                       c, i);
+        }
+        free(f), free(value), free(grad), free(one_f), free(one_value), free(one_grad);
+      }
+      ifpm_approx_free(a);
+      ifpm_particles_free(p);
+      free(x);
+    }
+}
+
+/* Owned particles first (targets NULL) at order 2: rows, Hessians, cond and flags are a full
+   init's bytes. */
+static void test_owned_first_rows_equal_a_full_init(void **state) {
+  (void)state;
+  const size_t n = 900, m = 350;
+  for (size_t dim = 1; dim <= 3; ++dim)
+    for (int method = 0; method < 2; ++method) {
+      const size_t nh = hessian_size(dim);
+      double *x = test_random_points(n, dim, 1.0, 40 + dim);
+      const double dx = pow(1.0 / (double)n, 1.0 / (double)dim);
+      ifpm_particles *p = test_particles(dim, n, x, pow(dx, (double)dim));
+      ifpm_approx *full = order2_approx(methods[method], dim, fpm_h_factor * dx);
+      ifpm_approx *owned = order2_approx(methods[method], dim, fpm_h_factor * dx);
+      IFPM_ASSERT_OK(ifpm_approx_init(full, p));
+      IFPM_ASSERT_OK(ifpm_approx_init_targets(owned, p, NULL, m));
+      double *f = malloc(n * sizeof *f), *value = malloc(n * sizeof *value), *grad = malloc(n * dim * sizeof *grad);
+      double *hess = malloc(n * nh * sizeof *hess), *cond = malloc(n * sizeof *cond);
+      double *owned_value = malloc(m * sizeof *owned_value), *owned_grad = malloc(m * dim * sizeof *owned_grad);
+      double *owned_hess = malloc(m * nh * sizeof *owned_hess), *owned_cond = malloc(m * sizeof *owned_cond);
+      unsigned *flags = malloc(n * sizeof *flags), *owned_flags = malloc(m * sizeof *owned_flags);
+      for (size_t i = 0; i < n; ++i) f[i] = sin(4.0 * x[i * dim]) + x[i * dim + dim - 1] * x[i * dim + dim - 1];
+      IFPM_ASSERT_OK(ifpm_approx_apply(full, f, value, grad));
+      IFPM_ASSERT_OK(ifpm_approx_apply_hessian(full, f, hess));
+      IFPM_ASSERT_OK(ifpm_approx_apply(owned, f, owned_value, owned_grad));
+      IFPM_ASSERT_OK(ifpm_approx_apply_hessian(owned, f, owned_hess));
+      IFPM_ASSERT_OK(ifpm_approx_diagnostics(full, cond, flags));
+      IFPM_ASSERT_OK(ifpm_approx_diagnostics(owned, owned_cond, owned_flags));
+      assert_memory_equal(value, owned_value, m * sizeof(double));
+      assert_memory_equal(grad, owned_grad, m * dim * sizeof(double));
+      assert_memory_equal(hess, owned_hess, m * nh * sizeof(double));
+      assert_memory_equal(cond, owned_cond, m * sizeof(double));
+      assert_memory_equal(flags, owned_flags, m * sizeof(unsigned));
+      free(f), free(value), free(grad), free(hess), free(cond), free(flags);
+      free(owned_value), free(owned_grad), free(owned_hess), free(owned_cond), free(owned_flags);
+      ifpm_approx_free(full);
+      ifpm_approx_free(owned);
+      ifpm_particles_free(p);
+      free(x);
+    }
+}
+
+/* SPH reproduces no polynomial: set_param refuses order 2 and the approximator stays at order 1. */
+static void test_sph_refuses_order_two(void **state) {
+  (void)state;
+  ifpm_kernel *k = ifpm_kernel_alloc(ifpm_kernel_cubic_spline, 2, 0.1);
+  ifpm_approx *a = ifpm_approx_alloc(ifpm_approx_sph, 2, k);
+  assert_int_equal(ifpm_approx_set_param(a, IFPM_PARAM_ORDER, 2), IFPM_EINVAL);
+  assert_non_null(strstr(ifpm_last_error(), "sph"));
+  double order = 0;
+  IFPM_ASSERT_OK(ifpm_approx_get_param(a, IFPM_PARAM_ORDER, &order));
+  IFPM_ASSERT_NEAR(order, 1, 0);
+  IFPM_ASSERT_OK(ifpm_approx_set_param(a, IFPM_PARAM_ORDER, 1));
+  ifpm_approx_free(a);
+  ifpm_kernel_free(k);
+}
+
+/* apply_hessian: NULL, before init, at order 1, NaN or huge f: the documented codes, nothing
+   written. */
+static void test_apply_hessian_errors(void **state) {
+  (void)state;
+  const size_t n = 50, dim = 2;
+  double *x = test_random_points(n, dim, 1.0, 9), f[50], hess[3 * 50];
+  for (size_t i = 0; i < n; ++i) f[i] = x[2 * i];
+  for (size_t e = 0; e < 3 * n; ++e) hess[e] = 42.0;
+  ifpm_particles *p = test_particles(dim, n, x, 0);
+  ifpm_approx *a = ifpm_approx_alloc(ifpm_approx_ifpm, dim, NULL);
+  assert_int_equal(ifpm_approx_apply_hessian(NULL, f, hess), IFPM_EINVAL);
+  assert_int_equal(ifpm_approx_apply_hessian(a, f, hess), IFPM_ESTATE);
+  IFPM_ASSERT_OK(ifpm_approx_init(a, p));
+  assert_int_equal(ifpm_approx_apply_hessian(a, f, hess), IFPM_EINVAL); /* order 1 */
+  assert_non_null(strstr(ifpm_last_error(), "order 1"));
+  IFPM_ASSERT_OK(ifpm_approx_set_param(a, IFPM_PARAM_ORDER, 2));
+  assert_int_equal(ifpm_approx_apply_hessian(a, f, hess), IFPM_EINVAL); /* the plan is still order 1 */
+  IFPM_ASSERT_OK(ifpm_approx_init(a, p));
+  assert_int_equal(ifpm_approx_apply_hessian(a, NULL, hess), IFPM_EINVAL);
+  assert_int_equal(ifpm_approx_apply_hessian(a, f, NULL), IFPM_EINVAL);
+  f[7] = NAN;
+  assert_int_equal(ifpm_approx_apply_hessian(a, f, hess), IFPM_EDOM);
+  assert_non_null(strstr(ifpm_last_error(), "f[7]"));
+  f[7] = 1e308;
+  assert_int_equal(ifpm_approx_apply_hessian(a, f, hess), IFPM_EDOM);
+  for (size_t e = 0; e < 3 * n; ++e) IFPM_ASSERT_NEAR(hess[e], 42.0, 0);
+  f[7] = x[14];
+  IFPM_ASSERT_OK(ifpm_approx_apply_hessian(a, f, hess));
+  for (size_t e = 0; e < 3 * n; ++e) IFPM_ASSERT_NEAR(hess[e], 0.0, 1e-9); /* a linear field */
+  ifpm_approx_free(a);
+  ifpm_particles_free(p);
+  free(x);
+}
+
+int main(void) {
+  const struct CMUnitTest tests[] = {
+      cmocka_unit_test(test_exact_for_quadratics_on_random_particles),
+      cmocka_unit_test(test_exact_for_quadratics_on_a_grid),
+      cmocka_unit_test(test_exact_for_quadratics_at_targets),
+      cmocka_unit_test(test_convergence_on_random_particles),
+      cmocka_unit_test(test_order_one_round_trip_is_order_one),
+      cmocka_unit_test(test_apply_many_equals_separate_applies),
+      cmocka_unit_test(test_owned_first_rows_equal_a_full_init),
+      cmocka_unit_test(test_sph_refuses_order_two),
+      cmocka_unit_test(test_apply_hessian_errors),
+  };
+  return cmocka_run_group_tests(tests, NULL, NULL);
+}
