@@ -373,6 +373,17 @@ module ifpm
       integer(c_int) :: status
     end function ifpm_approx_apply_many
 
+    !> hess: dim*(dim+1)/2 doubles per row, a (ncomp, n) array (upper triangle row by row);
+    !> IFPM_EINVAL unless the plan is of order 2.
+    function ifpm_approx_apply_hessian(a, f, hess) bind(C, name="ifpm_approx_apply_hessian") &
+        result(status)
+      import :: c_ptr, c_double, c_int
+      type(c_ptr), value :: a
+      real(c_double), intent(in) :: f(*)
+      real(c_double), intent(out) :: hess(*)
+      integer(c_int) :: status
+    end function ifpm_approx_apply_hessian
+
     !> cond: c_loc of n doubles or c_null_ptr; flags: c_loc of n integer(c_int) or c_null_ptr.
     function ifpm_approx_diagnostics(a, cond, flags) bind(C, name="ifpm_approx_diagnostics") &
         result(status)
@@ -802,6 +813,40 @@ contains
     rc = ifpm_approx_apply(a, f, value_ptr, grad_ptr)
     if (rc /= IFPM_SUCCESS) call forget_wrapper_error()
   end subroutine ifpm_apply_f
+
+  !> The Hessian of the field f(n) from a plan of order 2: hess(dim*(dim+1)/2, n), upper
+  !> triangle row by row (2D xx xy yy; 3D xx xy xz yy yz zz). rc: IFPM_SUCCESS or the library's
+  !> code (IFPM_EINVAL at order 1); IFPM_EBADLEN if size(f) or size(hess, 2) is not n or
+  !> size(hess, 1) is not dim*(dim+1)/2. Nothing is written on failure.
+  subroutine ifpm_apply_hessian_f(a, f, hess, rc)
+    type(c_ptr), intent(in) :: a
+    real(c_double), intent(in) :: f(:)
+    real(c_double), intent(inout), contiguous :: hess(:, :)
+    integer(c_int), intent(out) :: rc
+    integer(c_size_t) :: n, components
+    character(len=128) :: message
+
+    n = ifpm_approx_size(a)
+    if (n == 0) then
+      ! NULL or not initialised: the library reports which, writing nothing.
+      rc = ifpm_approx_apply_hessian(a, f, hess)
+      if (rc /= IFPM_SUCCESS) call forget_wrapper_error()
+      return
+    end if
+    rc = size_mismatch("ifpm_apply_hessian_f", "size(f)", size(f, kind=c_size_t), ifpm_approx_sources(a))
+    if (rc /= IFPM_SUCCESS) return
+    rc = size_mismatch("ifpm_apply_hessian_f", "size(hess, 2)", size(hess, 2, kind=c_size_t), n)
+    if (rc /= IFPM_SUCCESS) return
+    components = ifpm_approx_dim(a) * (ifpm_approx_dim(a) + 1) / 2
+    if (size(hess, 1, kind=c_size_t) /= components) then
+      write (message, '("ifpm_apply_hessian_f: size(hess, 1) is ", i0, ", must be dim(dim+1)/2 = ", &
+        &i0)') size(hess, 1), components
+      rc = wrapper_error(message)
+      return
+    end if
+    rc = ifpm_approx_apply_hessian(a, f, hess)
+    if (rc /= IFPM_SUCCESS) call forget_wrapper_error()
+  end subroutine ifpm_apply_hessian_f
 
   !> Plan a to evaluate from the particles of sources at targets(dim, m), or, with owned = m
   !> instead, at the first m particles (owned first; rows equal to a full init's). apply then

@@ -149,6 +149,7 @@ program test_fortran
   call test_paper_exact("ifpm")
   call test_random_2d_fpm()
   call test_apply_many_velocity()
+  call test_hessian_2d()
   call test_targets()
   call test_particle_accessors()
   call test_params()
@@ -368,6 +369,55 @@ contains
     call ifpm_particles_free(p)
     call case_done("random_2d_fpm_linear_field")
   end subroutine test_random_2d_fpm
+
+  ! Order 2: FPM and IFPM give the Hessian of a quadratic, hess(3, n) = (xx, xy, yy), through
+  ! ifpm_apply_hessian_f as through the raw call; a hess of the wrong shape is refused, and a
+  ! plan of order 1 has no Hessian (IFPM_EINVAL).
+  subroutine test_hessian_2d()
+    integer, parameter :: n = 400
+    real(c_double) :: x(2, n), f(n), hess(3, n), raw(3, n), wrong(2, n)
+    integer(c_int) :: rc
+    integer(c_int64_t) :: seed
+    type(c_ptr) :: p, a, k
+    integer :: i, method
+    character(len=4), parameter :: methods(2) = ["fpm ", "ifpm"]
+
+    seed = 20240607
+    do i = 1, n
+      x(1, i) = next_uniform(seed)
+      x(2, i) = next_uniform(seed)
+    end do
+    f = 1 + 2 * x(1, :) - x(2, :) + 1.5_c_double * x(1, :)**2 - 0.8_c_double * x(1, :) * x(2, :) &
+      + 0.6_c_double * x(2, :)**2
+    p = ifpm_particles_from_f(x)
+    call check(ifpm_particles_volumes_uniform(p, 1.0_c_double / n) == IFPM_SUCCESS, "volumes")
+    do method = 1, 2
+      ! h = 1.6 mean spacings: enough neighbours for FPM's 6 moments everywhere
+      k = ifpm_kernel_alloc_f("cubic_spline", 2, 1.6_c_double / sqrt(real(n, c_double)))
+      a = ifpm_approx_alloc_f(trim(methods(method)), 2, k)
+      call ifpm_kernel_free(k)
+      call check(ifpm_approx_init(a, p) == IFPM_SUCCESS, "init: " // ifpm_last_error_f())
+      call ifpm_apply_hessian_f(a, f, hess, rc)
+      call check(rc == IFPM_EINVAL, "order 1 has no Hessian")
+      call check(ifpm_approx_set_param(a, IFPM_PARAM_ORDER, 2.0_c_double) == IFPM_SUCCESS, "ORDER 2")
+      call check(ifpm_approx_init(a, p) == IFPM_SUCCESS, "init at order 2: " // ifpm_last_error_f())
+      call ifpm_apply_hessian_f(a, f, hess, rc)
+      call check(rc == IFPM_SUCCESS, "ifpm_apply_hessian_f: " // ifpm_last_error_f())
+      call check_near(hess(1, :), [(3.0_c_double, i = 1, n)], 1e-8_c_double, "d2f/dx2")
+      call check_near(hess(2, :), [(-0.8_c_double, i = 1, n)], 1e-8_c_double, "d2f/dxdy")
+      call check_near(hess(3, :), [(1.2_c_double, i = 1, n)], 1e-8_c_double, "d2f/dy2")
+      call check(ifpm_approx_apply_hessian(a, f, raw) == IFPM_SUCCESS, "raw apply_hessian")
+      call check_near(reshape(raw, [3 * n]), reshape(hess, [3 * n]), 0.0_c_double, "wrapper = raw")
+      wrong = 7
+      call ifpm_apply_hessian_f(a, f, wrong, rc)
+      call check(rc == IFPM_EBADLEN, "hess(2, n) is IFPM_EBADLEN")
+      call check_text(ifpm_last_error_f(), "size(hess, 1) is 2", "names hess")
+      call check_near(reshape(wrong, [2 * n]), [(7.0_c_double, i = 1, 2 * n)], 0.0_c_double, "nothing written")
+      call ifpm_approx_free(a)
+    end do
+    call ifpm_particles_free(p)
+    call case_done("hessian_2d")
+  end subroutine test_hessian_2d
 
   ! A 2D velocity v(2, n) = (1 + 2x - 3y, 0.5 - x + 4y) through ifpm_apply_many_f: grad(d, c, i)
   ! is dv_c/dx_d (FPM is exact for linear fields), each field equals ifpm_apply_f's to the bit,
@@ -645,7 +695,7 @@ contains
     call ifpm_apply_f(a, paper_x, value=value, rc=rc)
     call check(rc == IFPM_SUCCESS, "valid sizes")
     call check_text(ifpm_last_error_f(), "size(flags) is 11", "still the last error")
-    call check(ifpm_approx_set_param(a, IFPM_PARAM_ORDER, 2.0_c_double) == IFPM_EINVAL, "ORDER 2")
+    call check(ifpm_approx_set_param(a, IFPM_PARAM_ORDER, 3.0_c_double) == IFPM_EINVAL, "ORDER 3")
     call check_text(ifpm_last_error_f(), "ORDER", "the library's newer message")
     call ifpm_approx_free(a)
     call ifpm_particles_free(p)

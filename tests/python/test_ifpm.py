@@ -322,7 +322,7 @@ class Errors(unittest.TestCase):
         self.assertError(ifpm.EINVAL, ["THREADS = 1.5"], ifpm.Approximator, "fpm", particles, kernel=kernel,
                          threads=1.5)
         approx = ifpm.Approximator("fpm", particles, kernel=kernel)
-        self.assertError(ifpm.EINVAL, ["ORDER = 2"], approx.set_param, ifpm.PARAM_ORDER, 2)
+        self.assertError(ifpm.EINVAL, ["ORDER = 3"], approx.set_param, ifpm.PARAM_ORDER, 3)
         self.assertError(ifpm.EINVAL, ["STRICT = 2"], approx.set_param, "strict", 2)
         self.assertError(ifpm.EINVAL, ["unknown parameter key 99"], approx.get_param, 99)
         self.assertError(ifpm.EINVAL, ["unknown parameter 'colour'"], approx.get_param, "colour")
@@ -694,6 +694,50 @@ class ManyFields(unittest.TestCase):
         with self.assertRaises(ifpm.Error) as raised:
             self.approx.apply(np.zeros((400, 2, 2)))
         self.assertEqual(raised.exception.code, ifpm.EINVAL)
+
+
+class SecondOrder(unittest.TestCase):
+    """order=2: value, gradient and Hessian of a quadratic exact for fpm and ifpm; sph refuses."""
+
+    def setUp(self):
+        rng = np.random.default_rng(3)
+        self.x = rng.random((500, 2))
+        self.particles = ifpm.Particles(self.x)
+        self.particles.set_uniform_volume(1 / 500)
+        x, y = self.x[:, 0], self.x[:, 1]
+        self.f = 1 + 2 * x - y + 1.5 * x**2 - 0.8 * x * y + 0.6 * y**2
+        self.grad = np.column_stack([2 + 3 * x - 0.8 * y, -1 - 0.8 * x + 1.2 * y])
+        self.hess = np.broadcast_to([3.0, -0.8, 1.2], (500, 3))
+
+    def test_quadratic_is_exact(self):
+        kernel = ifpm.Kernel("cubic_spline", 2, 1.6 / math.sqrt(500))
+        for method in ("fpm", "ifpm"):
+            approx = ifpm.Approximator(method, self.particles, kernel=kernel, order=2)
+            self.assertEqual(approx.get_param("order"), 2)
+            value, grad = approx.apply(self.f)
+            hess = approx.hessian(self.f)
+            self.assertEqual(hess.shape, (500, 3))
+            np.testing.assert_allclose(value, self.f, rtol=0, atol=1e-11)
+            np.testing.assert_allclose(grad, self.grad, rtol=0, atol=1e-9)
+            np.testing.assert_allclose(hess, self.hess, rtol=0, atol=1e-8)
+
+    def test_order_one_and_sph_refuse(self):
+        kernel = ifpm.Kernel("cubic_spline", 2, 0.07)
+        approx = ifpm.Approximator("fpm", self.particles, kernel=kernel)
+        with self.assertRaises(ifpm.Error) as raised:
+            approx.hessian(self.f)
+        self.assertEqual(raised.exception.code, ifpm.EINVAL)
+        with self.assertRaises(ifpm.Error) as raised:
+            ifpm.Approximator("sph", self.particles, kernel=kernel, order=2)
+        self.assertEqual(raised.exception.code, ifpm.EINVAL)
+
+    def test_kernel_hessian_against_gradient_differences(self):
+        kernel = ifpm.Kernel("wendland_c2", 2, 0.5)
+        r, step = np.array([0.31, -0.42]), 1e-6
+        hess = kernel.hessian(r)
+        self.assertEqual(hess.shape, (3,))
+        columns = [(kernel.eval(r + step * e)[1] - kernel.eval(r - step * e)[1]) / (2 * step) for e in np.eye(2)]
+        np.testing.assert_allclose(hess, [columns[0][0], columns[0][1], columns[1][1]], rtol=1e-6)
 
 
 class Targets(unittest.TestCase):

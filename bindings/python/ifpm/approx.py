@@ -7,8 +7,8 @@ import numpy as np
 
 from ._handle import Handle, as_doubles, as_index, as_vector
 from ._library import APPROX_TYPE_OBJECTS, lib
-from .constants import (EBADLEN, EINVAL, PARAM_COND_MAX, PARAM_NAMES, PARAM_STENCIL_COND, PARAM_STRICT,
-                        PARAM_THREADS)
+from .constants import (EBADLEN, EINVAL, PARAM_COND_MAX, PARAM_NAMES, PARAM_ORDER, PARAM_STENCIL_COND,
+                        PARAM_STRICT, PARAM_THREADS)
 from .errors import Error, check, error_from_null
 from .kernel import Kernel
 from .particles import Particles
@@ -27,12 +27,14 @@ class Approximator(Handle):
     ``kernel`` is required by "sph" and "fpm" and optional for "ifpm". ``strict=True`` makes a
     degenerate particle an Error(ESING) instead of a flagged fallback; ``stencil_cond`` (IFPM)
     is the condition number above which a nearest stencil is replaced (None: the library's).
+    ``order=2`` ("fpm", "ifpm"; "sph" refuses it) plans value, gradient and Hessian, exact for
+    quadratics: apply() then gives the order-2 value and gradient, hessian() the Hessian.
     """
 
     _free = lib.ifpm_approx_free
 
     def __init__(self, method, particles, kernel=None, cond_max=1e8, threads=0, strict=False,
-                 stencil_cond=None, targets=None, owned=None):
+                 stencil_cond=None, targets=None, owned=None, order=1):
         where = "Approximator"
         if not isinstance(method, str):
             names = ", ".join(APPROX_TYPES)
@@ -60,6 +62,7 @@ class Approximator(Handle):
             self.set_param(PARAM_COND_MAX, cond_max)
             self.set_param(PARAM_THREADS, threads)
             self.set_param(PARAM_STRICT, strict)
+            self.set_param(PARAM_ORDER, order)
             if stencil_cond is not None:
                 self.set_param(PARAM_STENCIL_COND, stencil_cond)
             self.init(particles, targets=targets, owned=owned)
@@ -118,6 +121,15 @@ class Approximator(Handle):
         grad = np.empty((rows, k, self.dim))
         check(lib.ifpm_approx_apply_many(self.handle, k, field, value, grad))
         return value, grad
+
+    def hessian(self, f):
+        """The Hessian of the field f (n,) from a plan of order 2: (rows, dim(dim+1)/2), upper
+        triangle row by row (1D xx; 2D xx xy yy; 3D xx xy xz yy yz zz). Error(EINVAL) at order 1."""
+        where = "Approximator.hessian"
+        field = as_vector(as_doubles(f, where, "f"), self.sources, where, "f")
+        hess = np.empty((self.n, self.dim * (self.dim + 1) // 2))
+        check(lib.ifpm_approx_apply_hessian(self.handle, field, hess))
+        return hess
 
     def diagnostics(self):
         """Per particle of the last init: condition number (n,) float64 of the local system
