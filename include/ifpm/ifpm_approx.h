@@ -11,6 +11,8 @@
  * Each method reduces to precomputed weights: value_i = sum_j a_ij f_j and
  * grad_i = sum_j b_ij f_j over the particle's stencil, so apply costs one pass over the
  * stencils whatever the method. A const approximator may be applied from several threads.
+ * At IFPM_PARAM_ORDER = 2 (fpm, ifpm) the plan also holds Hessian weights:
+ * ifpm_approx_apply_hessian().
  */
 #ifndef IFPM_APPROX_H
 #define IFPM_APPROX_H

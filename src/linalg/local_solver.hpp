@@ -4,7 +4,8 @@
 // GSL's error handler is global to the caller's program and aborts by default, and GSL's
 // routines for these solves can reach it: gsl_linalg_LU_decomp (GSL 2.7) allocates on every
 // call and reports a failed allocation there; the SVDs can fail to converge. So the LU
-// (small_lu.hpp) and the SVD of these at most 4-column systems are small ones of our own.
+// (small_lu.hpp) and the SVD of these at most 10-column systems (order 2 in 3D) are small ones
+// of our own.
 #ifndef IFPM_LINALG_LOCAL_SOLVER_HPP
 #define IFPM_LINALG_LOCAL_SOLVER_HPP
 

@@ -1,4 +1,4 @@
-// LU factorisation with partial pivoting of a small dense matrix (FPM/IFPM's m <= 4 systems,
+// LU factorisation with partial pivoting of a small dense matrix (FPM/IFPM's m <= 10 systems,
 // the positive stencils' <= 19 moments), in place and without allocating.
 //
 // Written here rather than called from GSL: gsl_linalg_LU_decomp (GSL 2.7) allocates its
