@@ -380,6 +380,34 @@ static void test_owned_first_rows_equal_a_full_init(void **state) {
     }
 }
 
+/* Fewer particles than a quadratic has unknowns (5 in 3D, for 10): every particle falls back
+   (REDUCED_ORDER), its outputs are finite, and strict mode refuses the plan. */
+static void test_too_few_particles_fall_back(void **state) {
+  (void)state;
+  const size_t n = 5, dim = 3;
+  const double x[15] = {0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1, 0.4, 0.5, 0.6};
+  const double f[5] = {1, 2, 3, 4, 5};
+  ifpm_particles *p = test_particles(dim, n, x, 0.2);
+  for (int method = 0; method < 2; ++method) {
+    ifpm_approx *a = order2_approx(methods[method], dim, 1.0);
+    IFPM_ASSERT_OK(ifpm_approx_init(a, p));
+    unsigned flags[5];
+    double value[5], grad[15], hess[30];
+    IFPM_ASSERT_OK(ifpm_approx_diagnostics(a, NULL, flags));
+    for (size_t i = 0; i < n; ++i)
+      if (!(flags[i] & IFPM_FLAG_REDUCED_ORDER))
+        fail_msg("%s: particle %zu of 5 is not REDUCED_ORDER (flags 0x%x)", methods[method], i, flags[i]);
+    IFPM_ASSERT_OK(ifpm_approx_apply(a, f, value, grad));
+    IFPM_ASSERT_OK(ifpm_approx_apply_hessian(a, f, hess));
+    for (size_t e = 0; e < 30; ++e) assert_true(isfinite(hess[e]) && (e >= 15 || isfinite(grad[e])));
+    for (size_t i = 0; i < n; ++i) assert_true(isfinite(value[i]));
+    IFPM_ASSERT_OK(ifpm_approx_set_param(a, IFPM_PARAM_STRICT, 1));
+    assert_int_equal(ifpm_approx_init(a, p), IFPM_ESING);
+    ifpm_approx_free(a);
+  }
+  ifpm_particles_free(p);
+}
+
 /* SPH reproduces no polynomial: set_param refuses order 2 and the approximator stays at order 1. */
 static void test_sph_refuses_order_two(void **state) {
   (void)state;
@@ -438,6 +466,7 @@ int main(void) {
       cmocka_unit_test(test_order_one_round_trip_is_order_one),
       cmocka_unit_test(test_apply_many_equals_separate_applies),
       cmocka_unit_test(test_owned_first_rows_equal_a_full_init),
+      cmocka_unit_test(test_too_few_particles_fall_back),
       cmocka_unit_test(test_sph_refuses_order_two),
       cmocka_unit_test(test_apply_hessian_errors),
   };

@@ -108,7 +108,8 @@ IFPM_API int ifpm_approx_init(ifpm_approx *a, const ifpm_particles *p);
  *
  * targets: m*dim finite positions, point-major (copied), anywhere: SPH sums the sources in the
  * target's support, FPM solves its moment system at the target, IFPM fits value and gradient
- * through the dim+1 nearest sources (there is no f at a point that is no particle), each with
+ * through the dim+1 nearest sources (order 2: value, gradient and Hessian through the
+ * (dim+1)(dim+2)/2 nearest; there is no f at a point that is no particle), each with
  * the same fallbacks and flags as at a particle; a target outside the sources' bounding box is
  * flagged IFPM_FLAG_EXTRAPOLATED, and its outputs are finite. Or targets NULL: the first m
  * particles of sources (owned particles first, ghosts after them), whose rows then equal a
