@@ -244,8 +244,8 @@ static void smooth_errors(const char *method, size_t dim, size_t n, double err[4
 /* Measured orders over two refinements (n x 4 twice in 2D, n x 8 twice in 3D: dx / 4 in
    all): the gradient's RMS error falls as dx^2, the Hessian's as dx. Measured when written
    (all particles / interior [0.2, 0.8]^dim, coarsest to finest set): FPM 2D gradient 1.96 /
-   1.99, Hessian 1.26 / 1.11; IFPM 2D 2.10 / 2.12 and 1.13 / 1.17; FPM 3D 1.90 / 2.00 and
-   1.36 / 1.19; IFPM 3D 2.23 / 2.01 and 1.21 / 0.92. Asserted with a margin: gradient >= 1.7,
+   1.99, Hessian 1.26 / 1.11; IFPM 2D 2.10 / 2.12 and 1.13 / 1.17; FPM 3D 1.86 / 1.96 and
+   1.37 / 1.25; IFPM 3D 2.24 / 2.01 and 1.27 / 1.02. Asserted with a margin: gradient >= 1.7,
    Hessian >= 0.75. (Maxima converge too but noisily: the worst of n random stencils gets worse
    as n grows; IFPM's interior Hessian maximum stayed near 0.2-0.4 in 2D.) */
 static void test_convergence_on_random_particles(void **state) {
@@ -253,7 +253,7 @@ static void test_convergence_on_random_particles(void **state) {
   static const char *const region[4] = {"gradient, all", "Hessian, all", "gradient, interior", "Hessian, interior"};
   for (size_t dim = 2; dim <= 3; ++dim)
     for (int method = 0; method < 2; ++method) {
-      const size_t n0 = dim == 2 ? 1600 : 1000, growth = dim == 2 ? 4 : 8;
+      const size_t n0 = dim == 2 ? 1600 : 512, growth = dim == 2 ? 4 : 8;
       double coarse[4], middle[4], fine[4];
       smooth_errors(methods[method], dim, n0, coarse);
       smooth_errors(methods[method], dim, n0 * growth, middle);
