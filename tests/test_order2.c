@@ -12,7 +12,9 @@ static const char *const methods[] = {"fpm", "ifpm"};
    with condition numbers up to 1e4. */
 static const double fpm_h_factor = 1.6;
 
-static size_t hessian_size(size_t dim) { return dim * (dim + 1) / 2; }
+static size_t hessian_size(size_t dim) {
+  return dim * (dim + 1) / 2;
+}
 
 /* A quadratic q(x) = c + b.x + x^T A x / 2 with coefficients of order 1 drawn from seed. */
 typedef struct {
@@ -66,11 +68,13 @@ static double *box_points(size_t dim, size_t n_random, uint64_t seed, size_t *n)
      1e-4 dx of each other, and a Hessian from such a stencil amplifies the rounding of f by
      (dx / gap)^2, beyond the 1e-9 asserted here. */
   if (dim == 1)
-    for (size_t i = 0; i < n_random; ++i) x[i] = ((double)i + 0.1 + 0.8 * test_uniform(&seed)) / (double)n_random;
+    for (size_t i = 0; i < n_random; ++i)
+      x[i] = ((double)i + 0.1 + 0.8 * test_uniform(&seed)) / (double)n_random;
   for (size_t c = 0; c < corners; ++c)
     for (size_t d = 0; d < dim; ++d) x[(n_random + c) * dim + d] = (double)((c >> d) & 1);
   for (size_t f = 0; f < faces; ++f)
-    for (size_t d = 0; d < dim; ++d) x[(n_random + corners + f) * dim + d] = d == f / 2 ? (double)(f % 2) : 0.5;
+    for (size_t d = 0; d < dim; ++d)
+      x[(n_random + corners + f) * dim + d] = d == f / 2 ? (double)(f % 2) : 0.5;
   return x;
 }
 
@@ -80,17 +84,19 @@ static double *grid_points(size_t dim, size_t side, size_t *n) {
   for (size_t d = 0; d < dim; ++d) *n *= side;
   double *x = malloc(*n * dim * sizeof *x);
   for (size_t i = 0; i < *n; ++i)
-    for (size_t d = 0, rest = i; d < dim; ++d, rest /= side) x[i * dim + d] = (double)(rest % side) / (double)(side - 1);
+    for (size_t d = 0, rest = i; d < dim; ++d, rest /= side)
+      x[i * dim + d] = (double)(rest % side) / (double)(side - 1);
   return x;
 }
 
 /* Plan a at m rows evaluating at y (m*dim) from the n sources x, then checks value, gradient and
    Hessian of three quadratics at every row to 1e-9 relative to the largest exact value,
    gradient and Hessian entry; no row may be degenerate. */
-static void assert_exact_for_quadratics(const char *what, ifpm_approx *a, size_t dim, const double *x, size_t n,
-                                        const double *y, size_t m) {
+static void assert_exact_for_quadratics(const char *what, ifpm_approx *a, size_t dim, const double *x,
+                                        size_t n, const double *y, size_t m) {
   const size_t nh = hessian_size(dim);
-  double *f = malloc(n * sizeof *f), *value = malloc(m * sizeof *value), *grad = malloc(m * dim * sizeof *grad);
+  double *f = malloc(n * sizeof *f), *value = malloc(m * sizeof *value),
+         *grad = malloc(m * dim * sizeof *grad);
   double *hess = malloc(m * nh * sizeof *hess);
   unsigned *flags = malloc(m * sizeof *flags);
   IFPM_ASSERT_OK(ifpm_approx_diagnostics(a, NULL, flags));
@@ -111,7 +117,8 @@ static void assert_exact_for_quadratics(const char *what, ifpm_approx *a, size_t
     for (size_t i = 0; i < m; ++i) {
       const double exact = quadratic_at(&q, &y[i * dim], dim, exact_grad, exact_hess);
       if (!(fabs(value[i] - exact) <= 1e-9 * value_scale))
-        fail_msg("%s %s %zuD row %zu: value %.17g, exact %.17g", what, ifpm_approx_name(a), dim, i, value[i], exact);
+        fail_msg("%s %s %zuD row %zu: value %.17g, exact %.17g", what, ifpm_approx_name(a), dim, i, value[i],
+                 exact);
       for (size_t d = 0; d < dim; ++d)
         if (!(fabs(grad[i * dim + d] - exact_grad[d]) <= 1e-9 * grad_scale))
           fail_msg("%s %s %zuD row %zu: grad_%zu %.17g, exact %.17g", what, ifpm_approx_name(a), dim, i, d,
@@ -159,7 +166,8 @@ static void test_exact_for_quadratics_on_a_grid(void **state) {
       ifpm_approx *a = order2_approx(methods[method], dim, 1.2 * dx);
       IFPM_ASSERT_OK(ifpm_approx_init(a, p));
       assert_exact_for_quadratics("grid", a, dim, x, n, x, n);
-      if (method == 1 && dim >= 2) assert_true(ifpm_approx_count_flagged(a) > 0); /* the repairs were exercised */
+      if (method == 1 && dim >= 2)
+        assert_true(ifpm_approx_count_flagged(a) > 0); /* the repairs were exercised */
       ifpm_approx_free(a);
       ifpm_particles_free(p);
       free(x);
@@ -194,7 +202,8 @@ static void test_exact_for_quadratics_at_targets(void **state) {
 /* f = sin(2x + 0.5) cos(1.5y) exp(0.7z), its gradient and Hessian. */
 static double smooth_at(const double *x, size_t dim, double *grad, double *hess) {
   const double X = x[0], Y = dim > 1 ? x[1] : 0, Z = dim > 2 ? x[2] : 0;
-  const double s = sin(2 * X + 0.5), c = cos(2 * X + 0.5), cy = cos(1.5 * Y), sy = sin(1.5 * Y), ez = exp(0.7 * Z);
+  const double s = sin(2 * X + 0.5), c = cos(2 * X + 0.5), cy = cos(1.5 * Y), sy = sin(1.5 * Y),
+               ez = exp(0.7 * Z);
   const double g[3] = {2 * c * cy * ez, -1.5 * s * sy * ez, 0.7 * s * cy * ez};
   const double H[3][3] = {{-4 * s * cy * ez, -3 * c * sy * ez, 1.4 * c * cy * ez},
                           {-3 * c * sy * ez, -2.25 * s * cy * ez, -1.05 * s * sy * ez},
@@ -215,7 +224,8 @@ static void smooth_errors(const char *method, size_t dim, size_t n, double err[4
   ifpm_particles *p = test_particles(dim, n, x, pow(dx, (double)dim));
   ifpm_approx *a = order2_approx(method, dim, fpm_h_factor * dx);
   IFPM_ASSERT_OK(ifpm_approx_init(a, p));
-  double *f = malloc(n * sizeof *f), *grad = malloc(n * dim * sizeof *grad), *hess = malloc(n * nh * sizeof *hess);
+  double *f = malloc(n * sizeof *f), *grad = malloc(n * dim * sizeof *grad),
+         *hess = malloc(n * nh * sizeof *hess);
   double exact_grad[3], exact_hess[6];
   for (size_t i = 0; i < n; ++i) f[i] = smooth_at(&x[i * dim], dim, exact_grad, exact_hess);
   IFPM_ASSERT_OK(ifpm_approx_apply(a, f, NULL, grad));
@@ -250,7 +260,8 @@ static void smooth_errors(const char *method, size_t dim, size_t n, double err[4
    as n grows; IFPM's interior Hessian maximum stayed near 0.2-0.4 in 2D.) */
 static void test_convergence_on_random_particles(void **state) {
   (void)state;
-  static const char *const region[4] = {"gradient, all", "Hessian, all", "gradient, interior", "Hessian, interior"};
+  static const char *const region[4] = {"gradient, all", "Hessian, all", "gradient, interior",
+                                        "Hessian, interior"};
   for (size_t dim = 2; dim <= 3; ++dim)
     for (int method = 0; method < 2; ++method) {
       const size_t n0 = dim == 2 ? 1600 : 512, growth = dim == 2 ? 4 : 8;
@@ -261,8 +272,8 @@ static void test_convergence_on_random_particles(void **state) {
       for (int e = 0; e < 4; ++e) {
         const double order = log(coarse[e] / fine[e]) / log(4.0); /* dx falls by 4 */
         const double least = e % 2 == 0 ? 1.7 : 0.75;
-        print_message("%s %zuD %s: RMS %.3g %.3g %.3g, order %.2f\n", methods[method], dim, region[e], coarse[e],
-                      middle[e], fine[e], order);
+        print_message("%s %zuD %s: RMS %.3g %.3g %.3g, order %.2f\n", methods[method], dim, region[e],
+                      coarse[e], middle[e], fine[e], order);
         if (!(order >= least))
           fail_msg("%s %zuD %s: measured order %.2f < %.2f (RMS %.3g, %.3g, %.3g)", methods[method], dim,
                    region[e], order, least, coarse[e], middle[e], fine[e]);
@@ -320,7 +331,8 @@ static void test_apply_many_equals_separate_applies(void **state) {
         double *grad = malloc(n * k * dim * sizeof *grad), *one_f = malloc(n * sizeof *one_f);
         double *one_value = malloc(n * sizeof *one_value), *one_grad = malloc(n * dim * sizeof *one_grad);
         for (size_t i = 0; i < n; ++i)
-          for (size_t c = 0; c < k; ++c) f[i * k + c] = cos(2.0 * x[i * dim] + (double)c) * (1 + x[i * dim + dim - 1]);
+          for (size_t c = 0; c < k; ++c)
+            f[i * k + c] = cos(2.0 * x[i * dim] + (double)c) * (1 + x[i * dim + dim - 1]);
         IFPM_ASSERT_OK(ifpm_approx_apply_many(a, k, f, value, grad));
         for (size_t c = 0; c < k; ++c) {
           for (size_t i = 0; i < n; ++i) one_f[i] = f[i * k + c];
@@ -328,8 +340,8 @@ static void test_apply_many_equals_separate_applies(void **state) {
           for (size_t i = 0; i < n; ++i)
             if (memcmp(&value[i * k + c], &one_value[i], sizeof(double)) ||
                 memcmp(&grad[(i * k + c) * dim], &one_grad[i * dim], dim * sizeof(double)))
-              fail_msg("%s %zuD k=%zu field %zu particle %zu differs from a single apply", methods[method], dim, k,
-                       c, i);
+              fail_msg("%s %zuD k=%zu field %zu particle %zu differs from a single apply", methods[method],
+                       dim, k, c, i);
         }
         free(f), free(value), free(grad), free(one_f), free(one_value), free(one_grad);
       }
@@ -354,12 +366,15 @@ static void test_owned_first_rows_equal_a_full_init(void **state) {
       ifpm_approx *owned = order2_approx(methods[method], dim, fpm_h_factor * dx);
       IFPM_ASSERT_OK(ifpm_approx_init(full, p));
       IFPM_ASSERT_OK(ifpm_approx_init_targets(owned, p, NULL, m));
-      double *f = malloc(n * sizeof *f), *value = malloc(n * sizeof *value), *grad = malloc(n * dim * sizeof *grad);
+      double *f = malloc(n * sizeof *f), *value = malloc(n * sizeof *value),
+             *grad = malloc(n * dim * sizeof *grad);
       double *hess = malloc(n * nh * sizeof *hess), *cond = malloc(n * sizeof *cond);
-      double *owned_value = malloc(m * sizeof *owned_value), *owned_grad = malloc(m * dim * sizeof *owned_grad);
+      double *owned_value = malloc(m * sizeof *owned_value),
+             *owned_grad = malloc(m * dim * sizeof *owned_grad);
       double *owned_hess = malloc(m * nh * sizeof *owned_hess), *owned_cond = malloc(m * sizeof *owned_cond);
       unsigned *flags = malloc(n * sizeof *flags), *owned_flags = malloc(m * sizeof *owned_flags);
-      for (size_t i = 0; i < n; ++i) f[i] = sin(4.0 * x[i * dim]) + x[i * dim + dim - 1] * x[i * dim + dim - 1];
+      for (size_t i = 0; i < n; ++i)
+        f[i] = sin(4.0 * x[i * dim]) + x[i * dim + dim - 1] * x[i * dim + dim - 1];
       IFPM_ASSERT_OK(ifpm_approx_apply(full, f, value, grad));
       IFPM_ASSERT_OK(ifpm_approx_apply_hessian(full, f, hess));
       IFPM_ASSERT_OK(ifpm_approx_apply(owned, f, owned_value, owned_grad));

@@ -49,8 +49,8 @@ constexpr std::size_t summed_components() {
 // One pass over a block for FIELDS fields gathered as sorted_f[slot * FIELDS + c]; writes
 // fields [first_field, first_field + FIELDS) of the k-field outputs.
 template <std::size_t DIM, std::size_t ORDER, bool DIFFERENCED, std::size_t FIELDS, Output OUT>
-void apply_block(const StencilBlock &block, const index_t *target_order, const double *sorted_f, std::size_t k,
-                 std::size_t first_field, double *out, double *out2) {
+void apply_block(const StencilBlock &block, const index_t *target_order, const double *sorted_f,
+                 std::size_t k, std::size_t first_field, double *out, double *out2) {
   constexpr std::size_t stride = plan_components(DIM, ORDER);
   constexpr std::size_t first = first_component<DIM, OUT>(), count = summed_components<DIM, OUT>();
   for (std::size_t p = 0; p < block.count; ++p) {

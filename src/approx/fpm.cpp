@@ -96,12 +96,14 @@ void fpm_build(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
         double curvature[ifpm::hessian_components(DIM)];  // h^2 d2W/dx_a dx_b / norm
         phi[0] = kernel.shape_hessian_in<DIM>(r, grad, curvature) * volume;
         for (std::size_t d = 0; d < dim; ++d) phi[1 + d] = grad[d] * volume;
-        for (std::size_t e = 0; e < ifpm::hessian_components(DIM); ++e) phi[1 + dim + e] = curvature[e] * volume;
+        for (std::size_t e = 0; e < ifpm::hessian_components(DIM); ++e)
+          phi[1 + dim + e] = curvature[e] * volume;
         double taylor[m];  // P(x_j)
         taylor[0] = 1.0;
         for (std::size_t d = 0; d < dim; ++d) taylor[1 + d] = offset[d];
         for (std::size_t a = 0, e = 1 + dim; a < dim; ++a)
-          for (std::size_t b = a; b < dim; ++b, ++e) taylor[e] = a == b ? 0.5 * offset[a] * offset[a] : offset[a] * offset[b];
+          for (std::size_t b = a; b < dim; ++b, ++e)
+            taylor[e] = a == b ? 0.5 * offset[a] * offset[a] : offset[a] * offset[b];
         for (std::size_t k = 0; k < m; ++k)
           for (std::size_t l = 0; l < m; ++l) moment[k * m + l] += phi[k] * taylor[l];
       }

@@ -104,8 +104,8 @@ double fill_system(const ifpm_particles &p, const double *xi, const std::vector<
 
 // Weights of the solution c = S F where S (m x columns) is the inverse or pseudo-inverse.
 // The gradient rows carry 1/scale back out, the Hessian rows (order 2) 1/scale^2.
-void append_weights(ifpm::StencilBlock &block, const std::vector<index_t> &stencil,
-                    const double *solution, std::size_t columns, std::size_t m, std::size_t dim, double scale) {
+void append_weights(ifpm::StencilBlock &block, const std::vector<index_t> &stencil, const double *solution,
+                    std::size_t columns, std::size_t m, std::size_t dim, double scale) {
   const double square = scale * scale;
   for (std::size_t s = 0; s < stencil.size(); ++s) {
     double *w = block.append(stencil[s]);
@@ -162,7 +162,10 @@ bool choose_unisolvent(const ifpm_particles &p, const double *xi, const std::vec
   double scale = 0;
   for (index_t c : candidates) {
     double r2 = 0;
-    for (std::size_t d = 0; d < dim; ++d) r2 += (p.positions[c * dim + d] - xi[d]) * (p.positions[c * dim + d] - xi[d]);
+    for (std::size_t d = 0; d < dim; ++d) {
+      const double r = p.positions[c * dim + d] - xi[d];
+      r2 += r * r;
+    }
     scale = std::max(scale, std::sqrt(r2));
   }
   if (!(scale > 0)) return false;
