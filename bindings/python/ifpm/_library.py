@@ -204,6 +204,7 @@ PROTOTYPES = {
     "ifpm_kernel_dim": (_c_size_t, [kernel_p]),
     "ifpm_kernel_support": (_c_double, [kernel_p]),
     "ifpm_kernel_eval": (_c_int, [kernel_p, doubles_in, _double_p, doubles_out]),
+    "ifpm_kernel_eval_hessian": (_c_int, [kernel_p, doubles_in, _double_p, doubles_out, doubles_out]),
     # ifpm_approx.h
     "ifpm_approx_type_by_name": (approx_type_p, [_c_char_p]),
     "ifpm_approx_alloc": (approx_p, [approx_type_p, _c_size_t, kernel_p]),
@@ -216,6 +217,7 @@ PROTOTYPES = {
     "ifpm_approx_init_targets": (_c_int, [approx_p, particles_p, doubles_in_or_null, _c_size_t]),
     "ifpm_approx_apply": (_c_int, [approx_p, doubles_in, doubles_out, doubles_out]),
     "ifpm_approx_apply_many": (_c_int, [approx_p, _c_size_t, doubles_in, doubles_out, doubles_out]),
+    "ifpm_approx_apply_hessian": (_c_int, [approx_p, doubles_in, doubles_out]),
     "ifpm_approx_diagnostics": (_c_int, [approx_p, doubles_out, unsigneds_out]),
     "ifpm_approx_count_flagged": (_c_size_t, [approx_p]),
     "ifpm_approx_size": (_c_size_t, [approx_p]),
