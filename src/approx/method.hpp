@@ -12,6 +12,7 @@
 #include "core/particles.hpp"
 #include "kernels/kernel.hpp"
 #include "neighbours/search.hpp"
+#include "operators/laplacian.hpp"
 
 namespace ifpm {
 
@@ -23,6 +24,7 @@ struct Settings {
   double stencil_cond = 100;  // IFPM repairs stencils above min(stencil_cond, cond_max)
   int threads = 0;
   bool strict = false;
+  int laplacian = IFPM_LAPLACIAN_AUTO;  // an ifpm_laplacian value, checked by set_param
 };
 
 // A target without a source of its own (a point that is not a particle).
@@ -77,6 +79,8 @@ struct ifpm_approx {
   ifpm::Settings settings;
   ifpm::Plan plan;
   bool initialised = false;
+  // The sources init keeps for the Laplacian, and its stencil once built (laplacian.hpp).
+  ifpm::LaplacianCache laplacian;
 };
 
 namespace ifpm {

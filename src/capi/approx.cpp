@@ -12,6 +12,34 @@
 
 using ifpm::guarded;
 
+namespace {
+
+// build_plan, and what the Laplacian keeps of the sources (copied first: a failed copy keeps the
+// previous plan whole). The Laplacian setting is checked again for the order of this plan.
+int init_plan(const char *fn, ifpm_approx &a, const ifpm_particles &p, const double *targets, std::size_t m) {
+  if (int rc = ifpm::check_laplacian_setting(fn, a, a.settings.laplacian)) return rc;
+  ifpm::LaplacianSources sources = ifpm::laplacian_sources(p, targets, m);
+  if (int rc = ifpm::build_plan(a, p, targets, m, fn)) return rc;
+  a.laplacian.reset(std::move(sources));
+  return IFPM_SUCCESS;
+}
+
+// The checks of every Laplacian call but those of f: then its stencil, built if need be.
+int laplacian_of(const char *fn, const ifpm_approx *a, const ifpm::LaplacianStencil *&stencil) {
+  IFPM_REQUIRE_NONNULL(fn, a);
+  if (!a->initialised) return IFPM_RAISE(IFPM_ESTATE, "%s: Laplacian before ifpm_approx_init", fn);
+  if (!a->laplacian.sources().at_particles)
+    return IFPM_RAISE(IFPM_EINVAL,
+                      "%s: the plan evaluates at target points, and the Laplacian is defined at particles only "
+                      "(use ifpm_approx_init, or init_targets with targets NULL)",
+                      fn);
+  // ORDER 2: IFPM_LAPLACIAN_HESSIAN_TRACE is applied here from the plan's Hessian weights.
+  stencil = &ifpm::laplacian_stencil(*a);
+  return IFPM_SUCCESS;
+}
+
+}  // namespace
+
 extern "C" {
 
 IFPM_API const ifpm_approx_type *ifpm_approx_type_by_name(const char *name) {
@@ -85,6 +113,10 @@ IFPM_API int ifpm_approx_set_param(ifpm_approx *a, ifpm_param key, double value)
           return IFPM_RAISE(IFPM_EINVAL, "%s: STRICT = %g, must be 0 or 1", fn, value);
         a->settings.strict = value == 1.0;
         return IFPM_SUCCESS;
+      case IFPM_PARAM_LAPLACIAN:
+        if (int rc = ifpm::check_laplacian_setting(fn, *a, value)) return rc;
+        a->settings.laplacian = static_cast<int>(value);
+        return IFPM_SUCCESS;
       case IFPM_PARAM_MAX_ENUM: break;
     }
     return IFPM_RAISE(IFPM_EINVAL, "%s: unknown parameter key %d", fn, static_cast<int>(key));
@@ -102,6 +134,7 @@ IFPM_API int ifpm_approx_get_param(const ifpm_approx *a, ifpm_param key, double 
       case IFPM_PARAM_STENCIL_COND: *value = a->settings.stencil_cond; return IFPM_SUCCESS;
       case IFPM_PARAM_THREADS: *value = a->settings.threads; return IFPM_SUCCESS;
       case IFPM_PARAM_STRICT: *value = a->settings.strict ? 1.0 : 0.0; return IFPM_SUCCESS;
+      case IFPM_PARAM_LAPLACIAN: *value = a->settings.laplacian; return IFPM_SUCCESS;
       case IFPM_PARAM_MAX_ENUM: break;
     }
     return IFPM_RAISE(IFPM_EINVAL, "%s: unknown parameter key %d", fn, static_cast<int>(key));
@@ -115,7 +148,7 @@ IFPM_API int ifpm_approx_init(ifpm_approx *a, const ifpm_particles *p) {
     IFPM_REQUIRE_NONNULL(fn, p);
     if (p->dim != a->dim)
       return IFPM_RAISE(IFPM_EBADLEN, "%s: particles have dim %zu, approximator %zu", fn, p->dim, a->dim);
-    return ifpm::build_plan(*a, *p, nullptr, p->n, fn);
+    return init_plan(fn, *a, *p, nullptr, p->n);
   });
 }
 
@@ -136,7 +169,7 @@ IFPM_API int ifpm_approx_init_targets(ifpm_approx *a, const ifpm_particles *sour
         return IFPM_RAISE(IFPM_EINVAL, "%s: m = %zu targets overflow size_t", fn, m);
       if (int rc = ifpm::check_finite_points(fn, "targets", targets, m, a->dim)) return rc;
     }
-    return ifpm::build_plan(*a, *sources, targets, m, fn);
+    return init_plan(fn, *a, *sources, targets, m);
   });
 }
 
@@ -180,6 +213,45 @@ IFPM_API int ifpm_approx_apply_many(const ifpm_approx *a, size_t k, const double
     if (k == 0) return IFPM_RAISE(IFPM_EINVAL, "%s: k is 0, at least one field is needed", fn);
     if (int rc = check_apply(fn, a, k, f)) return rc;
     ifpm::apply_plan(*a, k, f, value, grad);
+    return IFPM_SUCCESS;
+  });
+}
+
+IFPM_API int ifpm_approx_apply_laplacian(const ifpm_approx *a, const double *f, double *lap) {
+  static const char *fn = "ifpm_approx_apply_laplacian";
+  return guarded(fn, [&]() -> int {
+    IFPM_REQUIRE_NONNULL(fn, a);
+    IFPM_REQUIRE_NONNULL(fn, f);
+    IFPM_REQUIRE_NONNULL(fn, lap);
+    if (a->initialised)  // f before the stencil: a bad field costs no build
+      if (int rc = ifpm::check_finite(fn, "f", f, a->plan.sources)) return rc;
+    const ifpm::LaplacianStencil *stencil = nullptr;
+    if (int rc = laplacian_of(fn, a, stencil)) return rc;
+    double largest = 0;
+    for (size_t i = 0; i < a->plan.sources; ++i) largest = std::max(largest, std::fabs(f[i]));
+    if (!std::isfinite(stencil->weight_bound) ||
+        largest > std::numeric_limits<double>::max() / (2.0 * (1.0 + stencil->weight_bound)))
+      return IFPM_RAISE(IFPM_EDOM, "%s: max |f| = %g would overflow with this Laplacian (weights sum to %g)", fn,
+                        largest, stencil->weight_bound / 2);
+    stencil->pairs.apply(f, lap, ifpm::thread_count(a->settings, stencil->pairs.rows() / 1024));
+    return IFPM_SUCCESS;
+  });
+}
+
+IFPM_API int ifpm_approx_laplacian_diagnostics(const ifpm_approx *a, double *diagonal, unsigned *flags) {
+  static const char *fn = "ifpm_approx_laplacian_diagnostics";
+  return guarded(fn, [&]() -> int {
+    const ifpm::LaplacianStencil *stencil = nullptr;
+    if (int rc = laplacian_of(fn, a, stencil)) return rc;
+    const ifpm::PairLaplacian &pairs = stencil->pairs;
+    for (size_t i = 0; i < pairs.rows(); ++i) {
+      if (diagonal) {
+        double sum = 0;
+        for (size_t e = pairs.offsets[i]; e < pairs.offsets[i + 1]; ++e) sum += pairs.weights[e];
+        diagonal[i] = sum;
+      }
+      if (flags) flags[i] = pairs.consistent.empty() || pairs.consistent[i] ? 0u : IFPM_FLAG_LAPLACIAN_INCONSISTENT;
+    }
     return IFPM_SUCCESS;
   });
 }

@@ -341,8 +341,7 @@ IFPM_API const char *ifpm_scene_laplacian(const ifpm_scene *s) {
 
 IFPM_API size_t ifpm_scene_laplacian_inconsistent(const ifpm_scene *s) {
   if (!s || !s->engine) return 0;
-  const ifpm::scene::PairLaplacian *pairs = s->engine->pair_laplacian();  // Brookshaw's counts none
-  return pairs ? pairs->inconsistent : 0;
+  return s->engine->laplacian_inconsistent();  // Brookshaw's counts none
 }
 
 IFPM_API double ifpm_scene_step_seconds(const ifpm_scene *s) {

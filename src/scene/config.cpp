@@ -5,8 +5,6 @@
 #include <cstdio>
 #include <initializer_list>
 
-#include "approx/method.hpp"
-#include "kernels/kernel.hpp"
 #include "scene/expression.hpp"
 #include "scene/layout.hpp"
 #include "scene/scene_error.hpp"
@@ -243,18 +241,17 @@ void read_scene_section(const Settings &settings, Config &config) {
 
   const Setting &method = settings.require("scene", "method");
   std::string methods;
-  for (const ifpm_approx_type *type : {ifpm_approx_sph, ifpm_approx_fpm, ifpm_approx_ifpm}) {
-    if (method.value == type->name) config.method = type, config.method_name = type->name;
-    methods += std::string(methods.empty() ? "" : ", ") + type->name;
+  for (const char *name : {"sph", "fpm", "ifpm"}) {
+    if (method.value == name) config.method = ifpm_approx_type_by_name(name), config.method_name = name;
+    methods += std::string(methods.empty() ? "" : ", ") + name;
   }
   if (!config.method) fail(method, "unknown method '" + method.value + "' (" + methods + ")");
 
   const Setting &kernel = settings.require("scene", "kernel");
   std::string kernels;
-  for (const ifpm_kernel_type *type : {ifpm_kernel_cubic_spline, ifpm_kernel_quintic_spline,
-                                       ifpm_kernel_wendland_c2, ifpm_kernel_gaussian}) {
-    if (kernel.value == type->name) config.kernel = type;
-    kernels += std::string(kernels.empty() ? "" : ", ") + type->name;
+  for (const char *name : {"cubic_spline", "quintic_spline", "wendland_c2", "gaussian"}) {
+    if (kernel.value == name) config.kernel = ifpm_kernel_type_by_name(name);
+    kernels += std::string(kernels.empty() ? "" : ", ") + name;
   }
   if (!config.kernel) fail(kernel, "unknown kernel '" + kernel.value + "' (" + kernels + ")");
 

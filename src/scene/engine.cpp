@@ -85,10 +85,10 @@ double Engine::stable_step() const {
       inverse_squares += 1.0 / (layout_.spacing[d] * layout_.spacing[d]);
     limit = std::min(limit, diffusion_safety / (*config_.diffusion * inverse_squares));
     // A pair-form Laplacian has nonnegative weights: with D dt max_i sum_j w_ij <= 1 explicit
-    // Euler keeps the maximum principle (pair_laplacian.hpp), whatever the particles' disorder.
+    // Euler keeps the maximum principle (doc/methods.md), whatever the particles' disorder.
     // The band a boundary condition sets does not evolve, so its rows do not count.
-    if (const PairLaplacian *pairs = operators_->pair_laplacian()) {
-      const double diagonal = pairs->largest_diagonal(&fixed_);
+    if (operators_ && operators_->pair_laplacian()) {
+      const double diagonal = operators_->largest_laplacian_diagonal();
       if (diagonal > 0) limit = std::min(limit, 1.0 / (*config_.diffusion * diagonal));
     }
   }

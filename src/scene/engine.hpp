@@ -64,8 +64,8 @@ class Engine {
   const ParticleLayout &layout() const { return layout_; }
   const Regions &regions() const { return regions_; }
   const std::vector<double> &field() const { return u_; }
-  // The pair-form Laplacian (positive, brookshaw) when diffusion has one, else null.
-  const PairLaplacian *pair_laplacian() const { return operators_ ? operators_->pair_laplacian() : nullptr; }
+  // Evolving particles whose pair-form Laplacian is not exact for quadratics (0 without one).
+  std::size_t laplacian_inconsistent() const { return operators_ ? operators_->laplacian_inconsistent() : 0; }
   double time() const;
   double dt() const { return dt_; }
   std::size_t steps_taken() const { return steps_taken_; }

@@ -12,12 +12,6 @@
 namespace ifpm::scene {
 namespace {
 
-// IFPM's positive-stencil Laplacian looks for its weights among this many nearest particles
-// per dimension (1D, 2D, 3D): enough to surround a particle of a disordered set (measured in
-// doc/scenes.md), few enough to stay local like IFPM's gradient. Particles without a
-// consistent stencil widen from this count, whatever the method.
-constexpr std::size_t laplacian_candidates[] = {6, 30, 60};
-
 void check(int status, const std::string &what) {
   if (status != IFPM_SUCCESS) throw SceneError(what + ": " + ifpm_last_error(), status);
 }
@@ -28,15 +22,29 @@ T *check_alloc(T *handle, const std::string &what) {
   return handle;
 }
 
-// The handles the constructor uses and frees, whatever happens.
-struct BuildHandles {
-  ifpm_particles *particles = nullptr;
-  ifpm_kernel *kernel = nullptr;
-  ~BuildHandles() {
-    ifpm_kernel_free(kernel);
-    ifpm_particles_free(particles);
-  }
+struct KernelFree {
+  void operator()(ifpm_kernel *k) const { ifpm_kernel_free(k); }
 };
+struct ParticlesFree {
+  void operator()(ifpm_particles *p) const { ifpm_particles_free(p); }
+};
+
+// An approximator of the scene's method (kernel may be null for IFPM) planned on the
+// positions and volumes given (n of them) at the first `rows`, with the Laplacian `laplacian`.
+ApproxHandle make_approximator(const Config &config, const ifpm_kernel *kernel, std::size_t dim,
+                               const std::vector<double> &positions, const std::vector<double> &volumes,
+                               std::size_t rows, ifpm_laplacian laplacian, const std::string &where) {
+  const std::size_t n = volumes.size();
+  std::unique_ptr<ifpm_particles, ParticlesFree> particles(check_alloc(ifpm_particles_alloc(dim, n), where));
+  check(ifpm_particles_set_positions(particles.get(), positions.data()), where);
+  check(ifpm_particles_set_volumes(particles.get(), volumes.data()), where);
+  ApproxHandle approx(check_alloc(ifpm_approx_alloc(config.method, dim, kernel), where));
+  check(ifpm_approx_set_param(approx.get(), IFPM_PARAM_LAPLACIAN, laplacian), where);
+  check(rows == n ? ifpm_approx_init(approx.get(), particles.get())
+                  : ifpm_approx_init_targets(approx.get(), particles.get(), nullptr, rows),
+        where);
+  return approx;
+}
 
 }  // namespace
 
@@ -45,59 +53,72 @@ Operators::Operators(const Config &config, const ParticleLayout &layout, const s
     : n_(layout.n), dim_(layout.dim) {
   const LaplacianKind kind = config.laplacian;
   div_grad_ = need_laplacian && kind == LaplacianKind::div_grad;
-  const bool need_pairs = need_laplacian && !div_grad_;
+  pair_laplacian_ = need_laplacian && !div_grad_;
   const bool pairs_need_kernel =
-      need_pairs && (kind == LaplacianKind::brookshaw || config.method != ifpm_approx_ifpm);
+      pair_laplacian_ && (kind == LaplacianKind::brookshaw || config.method != ifpm_approx_ifpm);
   const bool need_approximator = need_gradient || div_grad_;
   const bool need_kernel = pairs_need_kernel || (need_approximator && config.method != ifpm_approx_ifpm);
-  if (!need_approximator && !need_pairs) return;
+  if (!need_approximator && !pair_laplacian_) return;
 
   const std::string where = config.where("scene.method") + " = " + config.method_name;
-  BuildHandles handles;
+  std::unique_ptr<ifpm_kernel, KernelFree> kernel;
   if (need_kernel)
-    handles.kernel =
-        check_alloc(ifpm_kernel_alloc(config.kernel, dim_, config.h_factor * layout.mean_spacing), where);
-  if (need_pairs) {
-    pairs_ = std::make_unique<PairLaplacian>();
-    if (kind == LaplacianKind::brookshaw)
-      *pairs_ = brookshaw_laplacian(layout, handles.kernel);
-    else if (config.method == ifpm_approx_ifpm) {
-      const auto search = make_neighbour_search(layout.positions.data(), n_, dim_);
-      *pairs_ =
-          positive_laplacian(layout, nearest_candidates(layout, *search, laplacian_candidates[dim_ - 1]),
-                             fixed, laplacian_candidates[dim_ - 1], search.get());
-    } else
-      *pairs_ = positive_laplacian(layout, brookshaw_laplacian(layout, handles.kernel), fixed,
-                                   laplacian_candidates[dim_ - 1]);
-    ++stencil_builds_;
-  }
-  if (!need_approximator) return;
-  if (div_grad_) {  // before the approximator: nothing may throw once approx_ is owned
+    kernel.reset(check_alloc(ifpm_kernel_alloc(config.kernel, dim_, config.h_factor * layout.mean_spacing), where));
+  // Set on the gradient's approximator too (it may serve the Laplacian), unless it is not wanted:
+  // an IFPM approximator without a kernel refuses BROOKSHAW.
+  const ifpm_laplacian laplacian = !pair_laplacian_                   ? IFPM_LAPLACIAN_AUTO
+                                   : kind == LaplacianKind::brookshaw ? IFPM_LAPLACIAN_BROOKSHAW
+                                                                      : IFPM_LAPLACIAN_POSITIVE;
+  if (div_grad_) {
     first_gradient_.assign(n_ * dim_, 0.0);
     component_.assign(n_, 0.0);
     second_gradient_.assign(n_ * dim_, 0.0);
   }
 
-  handles.particles = check_alloc(ifpm_particles_alloc(dim_, n_), where);
-  check(ifpm_particles_set_positions(handles.particles, layout.positions.data()), where);
-  check(ifpm_particles_set_volumes(handles.particles, layout.volumes.data()), where);
-  approx_ = check_alloc(ifpm_approx_alloc(config.method, dim_, handles.kernel), where);
-  const int status = ifpm_approx_init(approx_, handles.particles);
-  if (status != IFPM_SUCCESS) {
-    const std::string reason = ifpm_last_error();
-    ifpm_approx_free(approx_);
-    approx_ = nullptr;
-    throw SceneError(where + ": " + reason, status);
+  free_ = static_cast<std::size_t>(std::count(fixed.begin(), fixed.end(), false));
+  if (need_approximator) {
+    gradient_approx_ =
+        make_approximator(config, kernel.get(), dim_, layout.positions, layout.volumes, n_, laplacian, where);
+    ++approximator_builds_;
   }
-  ++approximator_builds_;
+  if (!pair_laplacian_) return;
+  if (free_ == n_ && gradient_approx_) {
+    laplacian_approx_ = gradient_approx_.get();
+  } else if (free_ == n_) {
+    own_laplacian_approx_ =
+        make_approximator(config, kernel.get(), dim_, layout.positions, layout.volumes, n_, laplacian, where);
+  } else if (free_ > 0) {
+    for (bool want_fixed : {false, true})
+      for (std::size_t i = 0; i < n_; ++i)
+        if (fixed[i] == want_fixed) laplacian_order_.push_back(i);
+    std::vector<double> positions(n_ * dim_), volumes(n_);
+    for (std::size_t k = 0; k < n_; ++k) {
+      const std::size_t i = laplacian_order_[k];
+      std::copy_n(&layout.positions[i * dim_], dim_, &positions[k * dim_]);
+      volumes[k] = layout.volumes[i];
+    }
+    ordered_u_.assign(n_, 0.0);
+    ordered_lap_.assign(free_, 0.0);
+    own_laplacian_approx_ =
+        make_approximator(config, kernel.get(), dim_, positions, volumes, free_, laplacian, where);
+  }
+  if (own_laplacian_approx_) laplacian_approx_ = own_laplacian_approx_.get();
+  if (laplacian_approx_) {
+    // Builds the stencil now, at the start, where its cost is counted, not at the first step.
+    std::vector<double> diagonal(free_);
+    std::vector<unsigned> flags(free_);
+    check(ifpm_approx_laplacian_diagnostics(laplacian_approx_, diagonal.data(), flags.data()), where);
+    largest_diagonal_ = *std::max_element(diagonal.begin(), diagonal.end());
+    inconsistent_ = static_cast<std::size_t>(
+        std::count_if(flags.begin(), flags.end(), [](unsigned f) { return f & IFPM_FLAG_LAPLACIAN_INCONSISTENT; }));
+  }
+  ++stencil_builds_;
 }
 
-Operators::~Operators() {
-  ifpm_approx_free(approx_);
-}
+Operators::~Operators() = default;
 
 void Operators::apply(const double *f, double *grad) {
-  const int status = ifpm_approx_apply(approx_, f, nullptr, grad);
+  const int status = ifpm_approx_apply(gradient_approx_.get(), f, nullptr, grad);
   if (status == IFPM_EDOM) throw FieldDiverged(ifpm_last_error());
   check(status, "the scene's approximator");
 }
@@ -109,9 +130,23 @@ void Operators::gradient(const double *u, double *grad, OperatorCounts &counts) 
 
 void Operators::laplacian(const double *u, double *lap, OperatorCounts &counts) {
   ++counts.laplacian_applications;
-  if (pairs_) {
-    pairs_->apply(u, lap);
+  if (pair_laplacian_) {
     ++counts.stencil_applications;
+    int status = IFPM_SUCCESS;
+    if (!laplacian_approx_) {  // every particle is fixed
+      std::fill(lap, lap + n_, 0.0);
+    } else if (laplacian_order_.empty()) {
+      status = ifpm_approx_apply_laplacian(laplacian_approx_, u, lap);
+    } else {
+      for (std::size_t k = 0; k < n_; ++k) ordered_u_[k] = u[laplacian_order_[k]];
+      status = ifpm_approx_apply_laplacian(laplacian_approx_, ordered_u_.data(), ordered_lap_.data());
+      if (status == IFPM_SUCCESS) {
+        for (std::size_t k = 0; k < free_; ++k) lap[laplacian_order_[k]] = ordered_lap_[k];
+        for (std::size_t k = free_; k < n_; ++k) lap[laplacian_order_[k]] = 0.0;
+      }
+    }
+    if (status == IFPM_EDOM) throw FieldDiverged(ifpm_last_error());
+    check(status, "the scene's Laplacian");
     return;
   }
   apply(u, first_gradient_.data());

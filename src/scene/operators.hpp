@@ -1,15 +1,21 @@
-// The derivatives a scene takes, built from ONE approximator of the scene's method:
-//   gradient   - the approximator's first-order operator (one ifpm_approx_apply);
+// The derivatives a scene takes, from the library's approximators (public API only):
+//   gradient   - the scene method's first-order operator (one ifpm_approx_apply);
 //   Laplacian  - as config.laplacian says:
-//                positive  - a positive, second-order stencil (positive_stencil.cpp) found
-//                            among the kernel's neighbours (SPH, FPM) or the nearest particles
-//                            (IFPM); the default for FPM and IFPM;
-//                brookshaw - SPH's lap u_i = sum_j 2 V_j (u_i - u_j) (r_ij . grad W_ij) / |r_ij|^2,
+//                positive  - ifpm_approx_apply_laplacian with IFPM_LAPLACIAN_POSITIVE: a
+//                            positive, second-order stencil found among the kernel's neighbours
+//                            (SPH, FPM) or the nearest particles (IFPM); the default for FPM and
+//                            IFPM;
+//                brookshaw - IFPM_LAPLACIAN_BROOKSHAW, SPH's
+//                            lap u_i = sum_j 2 V_j (u_i - u_j) (r_ij . grad W_ij) / |r_ij|^2,
 //                            the default for SPH;
 //                div_grad  - the first-order operator applied to u and then to each gradient
 //                            component, summing the diagonal derivatives (1 + dim applications).
-// Only what is asked for is built: no approximator without a gradient or div_grad, no pair
-// list without a Laplacian.
+// The pair-form Laplacians (positive, brookshaw) are built for the particles that evolve only:
+// their approximator is planned on the particles ordered free first (a stable partition) with
+// ifpm_approx_init_targets(sources, NULL, free), so the rows of particles a boundary condition
+// sets cost nothing. Without such particles one approximator serves gradient and Laplacian.
+// Only what is asked for is built: no gradient approximator without a gradient or div_grad,
+// no Laplacian stencil without a pair-form Laplacian.
 #ifndef IFPM_SCENE_OPERATORS_HPP
 #define IFPM_SCENE_OPERATORS_HPP
 
@@ -19,10 +25,8 @@
 
 #include <ifpm/ifpm_approx.h>
 
-#include "neighbours/search.hpp"
 #include "scene/config.hpp"
 #include "scene/layout.hpp"
-#include "scene/pair_laplacian.hpp"
 
 namespace ifpm::scene {
 
@@ -31,6 +35,11 @@ struct OperatorCounts {
   std::size_t laplacian_applications = 0;  // of either form
   std::size_t stencil_applications = 0;    // of the pair-form Laplacian
 };
+
+struct ApproxFree {
+  void operator()(ifpm_approx *a) const { ifpm_approx_free(a); }
+};
+using ApproxHandle = std::unique_ptr<ifpm_approx, ApproxFree>;
 
 class Operators {
  public:
@@ -43,11 +52,15 @@ class Operators {
 
   // grad: n*dim, point-major. Requires need_gradient or a first-order Laplacian.
   void gradient(const double *u, double *grad, OperatorCounts &counts);
-  // lap: n. Requires need_laplacian.
+  // lap: n (0 at fixed particles under a pair-form Laplacian). Requires need_laplacian.
   void laplacian(const double *u, double *lap, OperatorCounts &counts);
-  // The pair-form Laplacian (positive, brookshaw), or null (div_grad, or no diffusion).
-  const PairLaplacian *pair_laplacian() const { return pairs_.get(); }
-  // What the constructor built: ifpm_approx_init calls and pair-form Laplacians (0 or 1 each).
+  // Whether the Laplacian has the pair form (positive, brookshaw); then over the particles that
+  // evolve: max_i sum_j w_ij (explicit Euler keeps the maximum principle for D dt <= 1 / this),
+  // and the rows without a stencil exact for quadratics (IFPM_FLAG_LAPLACIAN_INCONSISTENT).
+  bool pair_laplacian() const { return pair_laplacian_; }
+  double largest_laplacian_diagonal() const { return largest_diagonal_; }
+  std::size_t laplacian_inconsistent() const { return inconsistent_; }
+  // What the constructor built: gradient approximators and pair-form Laplacians (0 or 1 each).
   std::size_t approximator_builds() const { return approximator_builds_; }
   std::size_t stencil_builds() const { return stencil_builds_; }
 
@@ -55,11 +68,19 @@ class Operators {
   void apply(const double *f, double *grad);
 
   std::size_t n_, dim_;
-  bool div_grad_ = false;
-  ifpm_approx *approx_ = nullptr;
-  std::unique_ptr<PairLaplacian> pairs_;
+  bool div_grad_ = false, pair_laplacian_ = false;
+  ApproxHandle gradient_approx_;
+  // The pair-form Laplacian's approximator (gradient_approx_ itself when no particle is fixed),
+  // planned on the particles in laplacian_order_ (free first), its rows the first `free_` of them.
+  ApproxHandle own_laplacian_approx_;
+  const ifpm_approx *laplacian_approx_ = nullptr;
+  std::vector<std::size_t> laplacian_order_;  // empty: the layout's own order
+  std::size_t free_ = 0;
+  double largest_diagonal_ = 0;
+  std::size_t inconsistent_ = 0;
   std::size_t approximator_builds_ = 0, stencil_builds_ = 0;
-  // div(grad u) scratch
+  // free-first copies of u and of the Laplacian's rows; div(grad u) scratch
+  std::vector<double> ordered_u_, ordered_lap_;
   std::vector<double> first_gradient_, component_, second_gradient_;
 };
 

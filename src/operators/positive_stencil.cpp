@@ -26,10 +26,16 @@
 #include <new>
 
 #include "linalg/small_lu.hpp"
-#include "scene/pair_laplacian.hpp"
+#include "operators/pair_laplacian.hpp"
 
-namespace ifpm::scene {
+namespace ifpm {
 namespace {
+
+// IFPM's positive stencil looks for its weights among this many nearest particles per
+// dimension (1D, 2D, 3D): enough to surround a particle of a disordered set (measured in
+// doc/scenes.md), few enough to stay local like IFPM's gradient. Rows without a consistent
+// stencil widen from this count, whatever the method.
+constexpr std::size_t nearest_candidate_count[] = {6, 30, 60};
 
 // Below this pivot of the unit-diagonal Gram matrix the moments cannot be told apart.
 constexpr double pivot_floor = 1e-13;
@@ -204,14 +210,14 @@ bool positive_weights(MomentSystem &system, const std::vector<double> &offsets, 
 
 }  // namespace
 
-PairLaplacian nearest_candidates(const ParticleLayout &layout, const NeighbourSearch &search,
+PairLaplacian nearest_candidates(const LaplacianPoints &points, const NeighbourSearch &search,
                                  std::size_t count, const std::vector<bool> *only) {
-  const std::size_t n = layout.n;
+  const std::size_t rows = points.rows;
   PairLaplacian candidates;
-  candidates.offsets.reserve(n + 1);
+  candidates.offsets.reserve(rows + 1);
   std::vector<index_t> nearest;
   std::vector<double> distance2;
-  for (std::size_t i = 0; i < n; ++i) {
+  for (std::size_t i = 0; i < rows; ++i) {
     if (only && !(*only)[i]) {
       candidates.offsets.push_back(candidates.neighbours.size());
       continue;
@@ -231,6 +237,15 @@ PairLaplacian nearest_candidates(const ParticleLayout &layout, const NeighbourSe
   return candidates;
 }
 
+PairLaplacian ifpm_candidates(const LaplacianPoints &points, const NeighbourSearch *search) {
+  std::unique_ptr<NeighbourSearch> own_search;
+  if (!search) {
+    own_search = make_neighbour_search(points.positions, points.n, points.dim);
+    search = own_search.get();
+  }
+  return nearest_candidates(points, *search, nearest_candidate_count[points.dim - 1]);
+}
+
 namespace {
 
 // One thread's solvers and scratch, reused from particle to particle.
@@ -238,15 +253,15 @@ struct RowSolver {
   explicit RowSolver(std::size_t dim) : dim(dim), cubic(dim, 3), quadratic(dim, 2) {}
 
   // Particle i's weights over its candidates into all_weights (x units); true if consistent.
-  bool solve(const ParticleLayout &layout, const PairLaplacian &candidates, std::size_t i,
+  bool solve(const LaplacianPoints &points, const PairLaplacian &candidates, std::size_t i,
              std::vector<double> &all_weights) {
     const std::size_t first = candidates.offsets[i], m = candidates.offsets[i + 1] - first;
-    const double *xi = &layout.positions[i * dim];
+    const double *xi = &points.positions[i * dim];
     // Offsets scaled by the farthest candidate, so the monomials are O(1) at every spacing.
     double radius2 = 0;
     offsets.assign(m * dim, 0.0), s2.assign(m, 0.0);
     for (std::size_t k = 0; k < m; ++k) {
-      const double *xj = &layout.positions[candidates.neighbours[first + k] * dim];
+      const double *xj = &points.positions[candidates.neighbours[first + k] * dim];
       for (std::size_t d = 0; d < dim; ++d) {
         offsets[k * dim + d] = xj[d] - xi[d];
         s2[k] += offsets[k * dim + d] * offsets[k * dim + d];
@@ -281,29 +296,30 @@ struct RowSolver {
   DualScratch scratch;
 };
 
-// The stencils of the particles with want[i], from their candidates: weights in candidate
-// order (0 where unused) and whether each is consistent. Particles are independent (parallel).
-void solve_rows(const ParticleLayout &layout, const PairLaplacian &candidates, const std::vector<bool> &want,
-                std::vector<double> &all_weights, std::vector<char> &consistent) {
-  const std::size_t n = layout.n;
+// The stencils of the rows with want[i], from their candidates: weights in candidate order
+// (0 where unused) and whether each is consistent. Rows are independent (parallel).
+void solve_rows(const LaplacianPoints &points, const PairLaplacian &candidates, const std::vector<bool> &want,
+                int threads, std::vector<double> &all_weights, std::vector<char> &consistent) {
+  const std::size_t rows = points.rows;
   all_weights.assign(candidates.weights.size(), 0.0);
-  consistent.assign(n, 0);
+  consistent.assign(rows, 0);
   std::atomic<bool> out_of_memory{false};
-#pragma omp parallel
+  (void)threads;  // unused without OpenMP
+#pragma omp parallel num_threads(threads)
   {
     // No exception may cross the OpenMP region, nor skip the loop's barrier.
     std::unique_ptr<RowSolver> solver;
     try {
-      solver = std::make_unique<RowSolver>(layout.dim);
+      solver = std::make_unique<RowSolver>(points.dim);
     } catch (...) {
       out_of_memory.store(true);
     }
 #pragma omp for schedule(dynamic, 64)
-    for (std::size_t i = 0; i < n; ++i) {
+    for (std::size_t i = 0; i < rows; ++i) {
       if (!solver || out_of_memory.load(std::memory_order_relaxed)) continue;
       if (!want[i] || candidates.offsets[i + 1] == candidates.offsets[i]) continue;  // isolated: no Laplacian
       try {
-        consistent[i] = solver->solve(layout, candidates, i, all_weights);
+        consistent[i] = solver->solve(points, candidates, i, all_weights);
       } catch (...) {
         out_of_memory.store(true);
       }
@@ -314,37 +330,35 @@ void solve_rows(const ParticleLayout &layout, const PairLaplacian &candidates, c
 
 }  // namespace
 
-PairLaplacian positive_laplacian(const ParticleLayout &layout, const PairLaplacian &candidates,
-                                 const std::vector<bool> &fixed, std::size_t widen_from,
-                                 const NeighbourSearch *search) {
-  const std::size_t n = layout.n;
-  std::vector<bool> want(n);
-  for (std::size_t i = 0; i < n; ++i) want[i] = !fixed[i];
+PairLaplacian positive_laplacian(const LaplacianPoints &points, const PairLaplacian &candidates,
+                                 const NeighbourSearch *search, int threads) {
+  const std::size_t n = points.n, rows = points.rows;
+  std::vector<bool> want(rows, true);
   std::vector<double> weights;
   std::vector<char> consistent;
-  solve_rows(layout, candidates, want, weights, consistent);
+  solve_rows(points, candidates, want, threads, weights, consistent);
 
-  // Each particle's row: (candidate set, weights) of the first round that made it consistent.
-  std::vector<const PairLaplacian *> row_set(n, &candidates);
-  std::vector<const std::vector<double> *> row_weights(n, &weights);
+  // Each row: (candidate set, weights) of the first round that made it consistent.
+  std::vector<const PairLaplacian *> row_set(rows, &candidates);
+  std::vector<const std::vector<double> *> row_weights(rows, &weights);
   std::vector<PairLaplacian> wider_sets;
   std::vector<std::vector<double>> wider_weights;
   wider_sets.reserve(widening_rounds), wider_weights.reserve(widening_rounds);
-  std::size_t count = widen_from;
+  std::size_t count = nearest_candidate_count[points.dim - 1];
   std::unique_ptr<NeighbourSearch> own_search;
   for (std::size_t round = 0; round < widening_rounds && n > 1; ++round) {
-    for (std::size_t i = 0; i < n; ++i) want[i] = !fixed[i] && !consistent[i];
+    for (std::size_t i = 0; i < rows; ++i) want[i] = !consistent[i];
     if (std::find(want.begin(), want.end(), true) == want.end()) break;
-    if (!search) {  // built once, and only when some particle needs a wider set
-      own_search = make_neighbour_search(layout.positions.data(), n, layout.dim);
+    if (!search) {  // built once, and only when some row needs a wider set
+      own_search = make_neighbour_search(points.positions, n, points.dim);
       search = own_search.get();
     }
     count = std::min(count * widening_factor, n - 1);
-    wider_sets.push_back(nearest_candidates(layout, *search, count, &want));
+    wider_sets.push_back(nearest_candidates(points, *search, count, &want));
     wider_weights.emplace_back();
     std::vector<char> wider_consistent;
-    solve_rows(layout, wider_sets.back(), want, wider_weights.back(), wider_consistent);
-    for (std::size_t i = 0; i < n; ++i)
+    solve_rows(points, wider_sets.back(), want, threads, wider_weights.back(), wider_consistent);
+    for (std::size_t i = 0; i < rows; ++i)
       if (want[i] && wider_consistent[i]) {
         consistent[i] = 1;
         row_set[i] = &wider_sets.back();
@@ -354,9 +368,8 @@ PairLaplacian positive_laplacian(const ParticleLayout &layout, const PairLaplaci
   }
 
   PairLaplacian stencil;
-  stencil.offsets.reserve(n + 1);
-  for (std::size_t i = 0; i < n; ++i) {
-    if (!fixed[i] && !consistent[i]) ++stencil.inconsistent;
+  stencil.offsets.reserve(rows + 1);
+  for (std::size_t i = 0; i < rows; ++i) {
     const PairLaplacian &set = *row_set[i];
     for (std::size_t e = set.offsets[i]; e < set.offsets[i + 1]; ++e) {
       if (!((*row_weights[i])[e] > 0)) continue;
@@ -365,7 +378,8 @@ PairLaplacian positive_laplacian(const ParticleLayout &layout, const PairLaplaci
     }
     stencil.offsets.push_back(stencil.neighbours.size());
   }
+  stencil.consistent = std::move(consistent);
   return stencil;
 }
 
-}  // namespace ifpm::scene
+}  // namespace ifpm

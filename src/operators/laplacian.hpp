@@ -1,0 +1,85 @@
+// The Laplacian of an approximator (ifpm_approx_apply_laplacian()): which operator
+// IFPM_PARAM_LAPLACIAN selects, what init keeps for it, and its stencil, built on first use.
+//
+// Built lazily, not at init: the positive stencil costs a small quadratic program per row, as
+// much as a plan's own weights, and a user who only wants gradients must not pay it. Init keeps
+// a copy of the sources (positions and volumes, n (dim+1) doubles); the first
+// apply_laplacian() on the plan builds the stencil under a mutex while concurrent callers wait,
+// and publishes it through an atomic pointer, after which every call only reads it. A failed
+// build (out of memory) publishes nothing, so the next call tries again.
+#ifndef IFPM_OPERATORS_LAPLACIAN_HPP
+#define IFPM_OPERATORS_LAPLACIAN_HPP
+
+#include <atomic>
+#include <cstddef>
+#include <memory>
+#include <mutex>
+#include <vector>
+
+#include <ifpm/ifpm_approx.h>
+
+#include "operators/pair_laplacian.hpp"
+
+namespace ifpm {
+
+// What init keeps for the Laplacian: the sources in the caller's order and the plan's rows.
+struct LaplacianSources {
+  std::vector<double> positions, volumes;
+  std::size_t n = 0, rows = 0, dim = 0;
+  bool at_particles = true;  // false: the plan's targets are points that are no particles
+
+  LaplacianPoints points() const { return {positions.data(), volumes.data(), n, rows, dim}; }
+};
+
+// The copy init keeps: p's sources, and rows m at the first m of them (targets null) or at
+// target points. May throw std::bad_alloc.
+LaplacianSources laplacian_sources(const ifpm_particles &p, const double *targets, std::size_t m);
+
+// The pair-form stencil and the bound on its outputs, built once per plan.
+struct LaplacianStencil {
+  PairLaplacian pairs;
+  // max_i 2 sum_j w_ij: |lap_i| <= weight_bound max|f| (+Inf if a weight overflowed).
+  double weight_bound = 0;
+};
+
+class LaplacianCache {
+ public:
+  // After a successful init, when no other thread may use the approximator.
+  void reset(LaplacianSources sources) {
+    stencil_.reset();
+    ready_.store(nullptr, std::memory_order_release);
+    sources_ = std::move(sources);
+  }
+  const LaplacianSources &sources() const { return sources_; }
+
+  // The stencil, built by build() on the first call (concurrent first callers wait for it).
+  // build may throw; nothing is then kept.
+  template <class Build>
+  const LaplacianStencil &get(Build &&build) const {
+    if (const LaplacianStencil *ready = ready_.load(std::memory_order_acquire)) return *ready;
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (!stencil_) stencil_ = std::make_unique<LaplacianStencil>(build());
+    ready_.store(stencil_.get(), std::memory_order_release);
+    return *stencil_;
+  }
+
+ private:
+  LaplacianSources sources_;
+  mutable std::mutex mutex_;
+  mutable std::atomic<const LaplacianStencil *> ready_{nullptr};
+  mutable std::unique_ptr<LaplacianStencil> stencil_;
+};
+
+// The checks of IFPM_PARAM_LAPLACIAN = kind for a (set_param and init): a known value,
+// HESSIAN_TRACE at order 2 only, BROOKSHAW with a kernel. Messages name fn.
+int check_laplacian_setting(const char *fn, const ifpm_approx &a, double kind);
+
+// The operator a's Laplacian applies: AUTO resolved for a's method and order.
+int laplacian_kind(const ifpm_approx &a);
+
+// a's stencil (initialised, at particles), built on the first call. May throw std::bad_alloc.
+const LaplacianStencil &laplacian_stencil(const ifpm_approx &a);
+
+}  // namespace ifpm
+
+#endif
