@@ -12,14 +12,23 @@ unit_tests = {
   'test_threads' : ['unit', 'threads'],
   'test_apply_many' : ['unit', 'threads'],
   'test_targets' : ['unit'],
+  'test_laplacian' : ['unit'],
   'test_stability' : ['stability'],
   'test_stability_large' : ['stability', 'slow'],
 }
+unit_executables = {}
 foreach name, suites : unit_tests
   exe = executable(name, name + '.c', dependencies : [ifpm_dep, cmocka, m_dep, dependency('threads')],
                    include_directories : test_include)
   test(name, exe, suite : suites, timeout : 300)
+  unit_executables += {name : exe}
 endforeach
+
+# The Laplacian's lazily built stencil under concurrent first calls, on two OpenMP threads
+# (4500 particles: the pair Laplacian is applied in parallel too); the rest of test_laplacian
+# runs on one caller and stays out of the ThreadSanitizer stage.
+test('laplacian_threads', unit_executables['test_laplacian'], args : ['--only', 'concurrent_*'],
+  suite : ['threads'], env : ['OMP_NUM_THREADS=2'], timeout : 120)
 
 subdir('install')
 subdir('python')

@@ -110,7 +110,7 @@ if ! command -v "$clang" >/dev/null 2>&1; then
 elif [ ! -f "$archer" ]; then
   echo "run-checks: no $archer (libomp-dev): the ThreadSanitizer stage did not run" >&2
   fail_stage tsan not-run
-elif build_dir "$tsan_build" test_threads test_apply_many test_scene; then
+elif build_dir "$tsan_build" test_threads test_apply_many test_laplacian test_scene; then
   # ignore_noninstrumented_modules: accesses inside uninstrumented libraries (libomp, GSL,
   # libstdc++) are not reported; Archer supplies libomp's ordering instead.
   export OMP_TOOL_LIBRARIES="$archer"

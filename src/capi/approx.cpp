@@ -72,7 +72,7 @@ IFPM_API ifpm_approx *ifpm_approx_alloc(const ifpm_approx_type *T, size_t dim, c
       IFPM_RAISE(IFPM_EBADLEN, "%s: kernel has dim %zu, approximator %zu", fn, k->dim, dim);
       return nullptr;
     }
-    auto *a = new ifpm_approx{T, dim, {}, {}, {}, false};
+    auto *a = new ifpm_approx{T, dim, {}, {}, {}, false, {}};
     if (k) a->kernel = *k;
     return a;
   });
@@ -250,7 +250,7 @@ IFPM_API int ifpm_approx_laplacian_diagnostics(const ifpm_approx *a, double *dia
         for (size_t e = pairs.offsets[i]; e < pairs.offsets[i + 1]; ++e) sum += pairs.weights[e];
         diagonal[i] = sum;
       }
-      if (flags) flags[i] = pairs.consistent.empty() || pairs.consistent[i] ? 0u : IFPM_FLAG_LAPLACIAN_INCONSISTENT;
+      if (flags) flags[i] = pairs.consistent.empty() || pairs.consistent[i] ? 0u : unsigned{IFPM_FLAG_LAPLACIAN_INCONSISTENT};
     }
     return IFPM_SUCCESS;
   });
