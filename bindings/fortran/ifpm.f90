@@ -35,8 +35,15 @@ module ifpm
   integer(c_int), parameter :: IFPM_PARAM_THREADS = 3
   integer(c_int), parameter :: IFPM_PARAM_STRICT = 4
   integer(c_int), parameter :: IFPM_PARAM_STENCIL_COND = 5
+  integer(c_int), parameter :: IFPM_PARAM_LAPLACIAN = 6
   !> Not a parameter: makes every C int a valid ifpm_param value.
   integer(c_int), parameter :: IFPM_PARAM_MAX_ENUM = 2147483647
+
+  ! Values of IFPM_PARAM_LAPLACIAN (ifpm_laplacian, ifpm_approx.h).
+  integer(c_int), parameter :: IFPM_LAPLACIAN_AUTO = 0
+  integer(c_int), parameter :: IFPM_LAPLACIAN_HESSIAN_TRACE = 1
+  integer(c_int), parameter :: IFPM_LAPLACIAN_POSITIVE = 2
+  integer(c_int), parameter :: IFPM_LAPLACIAN_BROOKSHAW = 3
 
   ! Per-particle diagnostic bits of ifpm_approx_diagnostics() (ifpm_approx.h); test them with
   ! iand(flags(i), IFPM_FLAG_ISOLATED) /= 0.
@@ -46,6 +53,8 @@ module ifpm
   integer(c_int), parameter :: IFPM_FLAG_REDUCED_ORDER = 4
   integer(c_int), parameter :: IFPM_FLAG_ISOLATED = 8
   integer(c_int), parameter :: IFPM_FLAG_EXTRAPOLATED = 16
+  !> ifpm_approx_laplacian_diagnostics() only: a row without a positive stencil exact for quadratics.
+  integer(c_int), parameter :: IFPM_FLAG_LAPLACIAN_INCONSISTENT = 32
 
   ! Scene effects (ifpm_scene_effect) and particle regions (ifpm_scene.h).
   integer(c_int), parameter :: IFPM_SCENE_DIFFUSION = 0
@@ -359,6 +368,27 @@ module ifpm
       type(c_ptr), value :: grad
       integer(c_int) :: status
     end function ifpm_approx_apply_many
+
+    !> f: n values at the sources; lap: one value per row.
+    function ifpm_approx_apply_laplacian(a, f, lap) bind(C, name="ifpm_approx_apply_laplacian") &
+        result(status)
+      import :: c_ptr, c_double, c_int
+      type(c_ptr), value :: a
+      real(c_double), intent(in) :: f(*)
+      real(c_double), intent(inout) :: lap(*)
+      integer(c_int) :: status
+    end function ifpm_approx_apply_laplacian
+
+    !> diagonal: c_loc of one double per row or c_null_ptr; flags: c_loc of one integer(c_int)
+    !> per row or c_null_ptr.
+    function ifpm_approx_laplacian_diagnostics(a, diagonal, flags) &
+        bind(C, name="ifpm_approx_laplacian_diagnostics") result(status)
+      import :: c_ptr, c_int
+      type(c_ptr), value :: a
+      type(c_ptr), value :: diagonal
+      type(c_ptr), value :: flags
+      integer(c_int) :: status
+    end function ifpm_approx_laplacian_diagnostics
 
     !> cond: c_loc of n doubles or c_null_ptr; flags: c_loc of n integer(c_int) or c_null_ptr.
     function ifpm_approx_diagnostics(a, cond, flags) bind(C, name="ifpm_approx_diagnostics") &
@@ -789,6 +819,32 @@ contains
     rc = ifpm_approx_apply(a, f, value_ptr, grad_ptr)
     if (rc /= IFPM_SUCCESS) call forget_wrapper_error()
   end subroutine ifpm_apply_f
+
+  !> The Laplacian of an initialised approximator (IFPM_PARAM_LAPLACIAN) applied to the field
+  !> f(n): lap(n), or lap(m) after ifpm_init_targets_f with owned = m. rc: IFPM_SUCCESS or the
+  !> library's code; IFPM_EBADLEN if size(f) is not n or size(lap) not the number of rows.
+  !> Nothing is written on failure.
+  subroutine ifpm_apply_laplacian_f(a, f, lap, rc)
+    type(c_ptr), intent(in) :: a
+    real(c_double), intent(in) :: f(:)
+    real(c_double), intent(inout) :: lap(:)
+    integer(c_int), intent(out) :: rc
+    integer(c_size_t) :: n
+
+    n = ifpm_approx_size(a)
+    if (n == 0) then
+      ! NULL or not initialised: the library reports which, writing nothing.
+      rc = ifpm_approx_apply_laplacian(a, f, lap)
+      if (rc /= IFPM_SUCCESS) call forget_wrapper_error()
+      return
+    end if
+    rc = size_mismatch("ifpm_apply_laplacian_f", "size(f)", size(f, kind=c_size_t), ifpm_approx_sources(a))
+    if (rc /= IFPM_SUCCESS) return
+    rc = size_mismatch("ifpm_apply_laplacian_f", "size(lap)", size(lap, kind=c_size_t), n)
+    if (rc /= IFPM_SUCCESS) return
+    rc = ifpm_approx_apply_laplacian(a, f, lap)
+    if (rc /= IFPM_SUCCESS) call forget_wrapper_error()
+  end subroutine ifpm_apply_laplacian_f
 
   !> Plan a to evaluate from the particles of sources at targets(dim, m), or, with owned = m
   !> instead, at the first m particles (owned first; rows equal to a full init's). apply then

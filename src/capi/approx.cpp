@@ -18,7 +18,7 @@ namespace {
 // previous plan whole). The Laplacian setting is checked again for the order of this plan.
 int init_plan(const char *fn, ifpm_approx &a, const ifpm_particles &p, const double *targets, std::size_t m) {
   if (int rc = ifpm::check_laplacian_setting(fn, a, a.settings.laplacian)) return rc;
-  ifpm::LaplacianSources sources = ifpm::laplacian_sources(p, targets, m);
+  ifpm::LaplacianSources sources = ifpm::laplacian_sources(a, p, targets, m);
   if (int rc = ifpm::build_plan(a, p, targets, m, fn)) return rc;
   a.laplacian.reset(std::move(sources));
   return IFPM_SUCCESS;

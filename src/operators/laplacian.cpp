@@ -11,8 +11,10 @@
 
 namespace ifpm {
 
-LaplacianSources laplacian_sources(const ifpm_particles &p, const double *targets, std::size_t m) {
+LaplacianSources laplacian_sources(const ifpm_approx &a, const ifpm_particles &p, const double *targets,
+                                   std::size_t m) {
   LaplacianSources sources;
+  sources.kind = laplacian_kind(a);
   sources.positions = p.positions;
   sources.volumes = p.volumes;
   sources.n = p.n, sources.rows = m, sources.dim = p.dim;
@@ -51,7 +53,7 @@ LaplacianStencil build_stencil(const ifpm_approx &a) {
   // Rows are independent: the thread count changes the time, never the weights.
   const int threads = thread_count(a.settings, std::numeric_limits<std::size_t>::max());
   LaplacianStencil stencil;
-  switch (laplacian_kind(a)) {
+  switch (a.laplacian.sources().kind) {
     case IFPM_LAPLACIAN_BROOKSHAW:
       stencil.pairs = brookshaw_laplacian(points, *a.kernel);
       break;

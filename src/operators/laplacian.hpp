@@ -27,13 +27,15 @@ struct LaplacianSources {
   std::vector<double> positions, volumes;
   std::size_t n = 0, rows = 0, dim = 0;
   bool at_particles = true;  // false: the plan's targets are points that are no particles
+  int kind = IFPM_LAPLACIAN_POSITIVE;  // the operator, resolved at init (set_param acts at init)
 
   LaplacianPoints points() const { return {positions.data(), volumes.data(), n, rows, dim}; }
 };
 
-// The copy init keeps: p's sources, and rows m at the first m of them (targets null) or at
-// target points. May throw std::bad_alloc.
-LaplacianSources laplacian_sources(const ifpm_particles &p, const double *targets, std::size_t m);
+// The copy init of a keeps: p's sources, and rows m at the first m of them (targets null) or
+// at target points. May throw std::bad_alloc.
+LaplacianSources laplacian_sources(const ifpm_approx &a, const ifpm_particles &p, const double *targets,
+                                   std::size_t m);
 
 // The pair-form stencil and the bound on its outputs, built once per plan.
 struct LaplacianStencil {

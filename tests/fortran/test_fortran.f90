@@ -150,6 +150,7 @@ program test_fortran
   call test_random_2d_fpm()
   call test_apply_many_velocity()
   call test_targets()
+  call test_laplacian_quadratic()
   call test_particle_accessors()
   call test_params()
   call test_einval_unknown_kernel()
@@ -463,6 +464,56 @@ contains
     call ifpm_particles_free(p)
     call case_done("targets_and_owned_first")
   end subroutine test_targets
+
+  ! FPM's positive-stencil Laplacian (the default) of f = x^2 + 3y^2 - xy on an 11 x 11 grid of
+  ! the unit square: 2 + 6 = 8 at every row flagged consistent (all 2 spacings in from the faces),
+  ! to 1e-9 relative; the owned-first rows are a full init's; sizes and state are checked.
+  subroutine test_laplacian_quadratic()
+    integer, parameter :: side = 11, n = side * side
+    real(c_double) :: x(2, n), f(n), lap(n), owned_lap(60), short_lap(n - 1)
+    real(c_double), target :: diagonal(n)
+    integer(c_int), target :: flags(n)
+    integer(c_int) :: rc
+    type(c_ptr) :: p, a, k
+    integer :: i
+    logical :: interior
+
+    do i = 1, n
+      x(1, i) = real(mod(i - 1, side), c_double) / (side - 1)
+      x(2, i) = real((i - 1) / side, c_double) / (side - 1)
+    end do
+    f = x(1, :)**2 + 3 * x(2, :)**2 - x(1, :) * x(2, :)
+    p = ifpm_particles_from_f(x)
+    call check(ifpm_particles_volumes_uniform(p, 1.0_c_double / n) == IFPM_SUCCESS, "volumes")
+    k = ifpm_kernel_alloc_f("cubic_spline", 2, 0.12_c_double)
+    a = ifpm_approx_alloc_f("fpm", 2, k)
+    call ifpm_kernel_free(k)
+    call ifpm_apply_laplacian_f(a, f, lap, rc)
+    call check(rc == IFPM_ESTATE, "ifpm_apply_laplacian_f before init is IFPM_ESTATE")
+    call check(ifpm_approx_set_param(a, IFPM_PARAM_LAPLACIAN, real(IFPM_LAPLACIAN_HESSIAN_TRACE, c_double)) &
+      == IFPM_EINVAL, "HESSIAN_TRACE at order 1 is IFPM_EINVAL")
+    call check(ifpm_approx_init(a, p) == IFPM_SUCCESS, "init: " // ifpm_last_error_f())
+    call ifpm_apply_laplacian_f(a, f, short_lap, rc)
+    call check(rc == IFPM_EBADLEN, "size(lap) is checked")
+    call ifpm_apply_laplacian_f(a, f, lap, rc)
+    call check(rc == IFPM_SUCCESS, "ifpm_apply_laplacian_f: " // ifpm_last_error_f())
+    call check(ifpm_approx_laplacian_diagnostics(a, c_loc(diagonal), c_loc(flags)) == IFPM_SUCCESS, &
+      "ifpm_approx_laplacian_diagnostics")
+    do i = 1, n
+      interior = minval([x(:, i), 1 - x(:, i)]) >= 0.2_c_double - 1e-12_c_double
+      if (interior) call check(flags(i) == 0, "consistent 2 spacings in")
+      if (flags(i) == 0) call check_near([lap(i)], [8.0_c_double], 8e-9_c_double, "lap of a quadratic")
+      call check(diagonal(i) > 0, "a positive diagonal")
+    end do
+    call ifpm_init_targets_f(a, p, rc, owned=60)
+    call check(rc == IFPM_SUCCESS, "owned = 60: " // ifpm_last_error_f())
+    call ifpm_apply_laplacian_f(a, f, owned_lap, rc)
+    call check(rc == IFPM_SUCCESS, "owned-first Laplacian: " // ifpm_last_error_f())
+    call check_near(owned_lap, lap(1:60), 0.0_c_double, "owned rows = a full init's")
+    call ifpm_approx_free(a)
+    call ifpm_particles_free(p)
+    call case_done("laplacian_quadratic")
+  end subroutine test_laplacian_quadratic
 
   ! Park and Miller's minimal standard generator: the same points with every compiler.
   function next_uniform(seed) result(u)
