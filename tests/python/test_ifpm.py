@@ -744,6 +744,65 @@ class Targets(unittest.TestCase):
         self.assertEqual(raised.exception.code, ifpm.EINVAL)
 
 
+class Laplacian(unittest.TestCase):
+    """Approximator.laplacian(f): the positive stencil is exact for quadratics at its
+    consistent rows, SPH's default is Brookshaw's, owned rows equal a full init's, errors."""
+
+    def setUp(self):
+        side = np.linspace(0, 1, 13)
+        self.x = np.array([(a, b) for b in side for a in side])
+        self.particles = ifpm.Particles(self.x)
+        self.particles.set_uniform_volume(1 / len(self.x))
+        self.kernel = ifpm.Kernel("cubic_spline", 2, 0.1)
+        self.f = self.x[:, 0] ** 2 - 2 * self.x[:, 0] * self.x[:, 1] + 4 * self.x[:, 1] ** 2  # lap = 10
+
+    def test_positive_stencil_exact_for_a_quadratic(self):
+        for method in ("fpm", "ifpm"):
+            with self.subTest(method=method):
+                approx = ifpm.Approximator(method, self.particles, kernel=self.kernel, laplacian="positive")
+                self.assertEqual(approx.get_param("laplacian"), ifpm.LAPLACIAN_POSITIVE)
+                lap = approx.laplacian(self.f)
+                self.assertEqual(lap.shape, (len(self.x),))
+                diagonal, flags = approx.laplacian_diagnostics()
+                consistent = (flags & ifpm.FLAG_LAPLACIAN_INCONSISTENT) == 0
+                interior = np.min(np.minimum(self.x, 1 - self.x), axis=1) >= 2 / 12 - 1e-12
+                self.assertTrue(np.all(consistent[interior]))
+                np.testing.assert_allclose(lap[consistent], 10.0, rtol=1e-9, atol=0)
+                self.assertTrue(np.all(diagonal > 0))
+
+    def test_sph_default_is_brookshaw(self):
+        auto = ifpm.Approximator("sph", self.particles, kernel=self.kernel)
+        brookshaw = ifpm.Approximator("sph", self.particles, kernel=self.kernel, laplacian=ifpm.LAPLACIAN_BROOKSHAW)
+        self.assertTrue(np.array_equal(auto.laplacian(self.f), brookshaw.laplacian(self.f)))
+        positive = ifpm.Approximator("sph", self.particles, kernel=self.kernel, laplacian="positive")
+        self.assertFalse(np.array_equal(auto.laplacian(self.f), positive.laplacian(self.f)))
+
+    def test_owned_rows_equal_a_full_init(self):
+        full = ifpm.Approximator("ifpm", self.particles)
+        owned = ifpm.Approximator("ifpm", self.particles, owned=70)
+        lap = owned.laplacian(self.f)
+        self.assertEqual(lap.shape, (70,))
+        self.assertTrue(np.array_equal(lap, full.laplacian(self.f)[:70]))
+
+    def test_errors(self):
+        approx = ifpm.Approximator("fpm", self.particles, kernel=self.kernel)
+        self.assertError(ifpm.EINVAL, ["order 2 only"], approx.set_param, "laplacian", "hessian_trace")
+        self.assertError(ifpm.EINVAL, ["unknown Laplacian 'div_grad'"], approx.set_param, "laplacian", "div_grad")
+        self.assertError(ifpm.EBADLEN, [], approx.laplacian, self.f[:-1])
+        f = self.f.copy()
+        f[3] = np.nan
+        self.assertError(ifpm.EDOM, ["ifpm_approx_apply_laplacian", "f[3] is NaN"], approx.laplacian, f)
+        at_points = ifpm.Approximator("fpm", self.particles, kernel=self.kernel, targets=[[0.5, 0.5]])
+        self.assertError(ifpm.EINVAL, ["defined at particles only"], at_points.laplacian, self.f)
+
+    def assertError(self, code, parts, function, *args):
+        with self.assertRaises(ifpm.Error) as raised:
+            function(*args)
+        self.assertEqual(raised.exception.code, code)
+        for part in parts:
+            self.assertIn(part, raised.exception.message)
+
+
 SCENES_DIR = SOURCE_ROOT / "examples" / "scenes"
 
 # A field that only decays, u' = -2 u from u = 1: explicit Euler gives (1 - 2 dt)^steps exactly.

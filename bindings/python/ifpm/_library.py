@@ -213,6 +213,8 @@ PROTOTYPES = {
     "ifpm_approx_init_targets": (_c_int, [approx_p, particles_p, doubles_in_or_null, _c_size_t]),
     "ifpm_approx_apply": (_c_int, [approx_p, doubles_in, doubles_out, doubles_out]),
     "ifpm_approx_apply_many": (_c_int, [approx_p, _c_size_t, doubles_in, doubles_out, doubles_out]),
+    "ifpm_approx_apply_laplacian": (_c_int, [approx_p, doubles_in, doubles_out]),
+    "ifpm_approx_laplacian_diagnostics": (_c_int, [approx_p, doubles_out, unsigneds_out]),
     "ifpm_approx_diagnostics": (_c_int, [approx_p, doubles_out, unsigneds_out]),
     "ifpm_approx_count_flagged": (_c_size_t, [approx_p]),
     "ifpm_approx_size": (_c_size_t, [approx_p]),

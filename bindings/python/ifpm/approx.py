@@ -7,8 +7,8 @@ import numpy as np
 
 from ._handle import Handle, as_doubles, as_index, as_vector
 from ._library import APPROX_TYPE_OBJECTS, lib
-from .constants import (EBADLEN, EINVAL, PARAM_COND_MAX, PARAM_NAMES, PARAM_STENCIL_COND, PARAM_STRICT,
-                        PARAM_THREADS)
+from .constants import (EBADLEN, EINVAL, LAPLACIAN_NAMES, PARAM_COND_MAX, PARAM_LAPLACIAN, PARAM_NAMES,
+                        PARAM_STENCIL_COND, PARAM_STRICT, PARAM_THREADS)
 from .errors import Error, check, error_from_null
 from .kernel import Kernel
 from .particles import Particles
@@ -17,6 +17,7 @@ from .particles import Particles
 APPROX_TYPES = tuple(APPROX_TYPE_OBJECTS)
 
 _PARAM_KEYS = {name: key for key, name in PARAM_NAMES.items()}
+_LAPLACIAN_VALUES = {name: value for value, name in LAPLACIAN_NAMES.items()}
 
 
 class Approximator(Handle):
@@ -26,13 +27,15 @@ class Approximator(Handle):
     their factorisations); apply() is then cheap and may be called for as many fields as wanted.
     ``kernel`` is required by "sph" and "fpm" and optional for "ifpm". ``strict=True`` makes a
     degenerate particle an Error(ESING) instead of a flagged fallback; ``stencil_cond`` (IFPM)
-    is the condition number above which a nearest stencil is replaced (None: the library's).
+    is the condition number above which a nearest stencil is replaced (None: the library's);
+    ``laplacian`` chooses the operator of laplacian() (a LAPLACIAN_* value or its name,
+    "positive", "brookshaw", ...; None: "auto").
     """
 
     _free = lib.ifpm_approx_free
 
     def __init__(self, method, particles, kernel=None, cond_max=1e8, threads=0, strict=False,
-                 stencil_cond=None, targets=None, owned=None):
+                 stencil_cond=None, targets=None, owned=None, laplacian=None):
         where = "Approximator"
         if not isinstance(method, str):
             names = ", ".join(APPROX_TYPES)
@@ -62,6 +65,8 @@ class Approximator(Handle):
             self.set_param(PARAM_STRICT, strict)
             if stencil_cond is not None:
                 self.set_param(PARAM_STENCIL_COND, stencil_cond)
+            if laplacian is not None:
+                self.set_param(PARAM_LAPLACIAN, laplacian)
             self.init(particles, targets=targets, owned=owned)
         except Error:
             self.close()
@@ -119,6 +124,27 @@ class Approximator(Handle):
         check(lib.ifpm_approx_apply_many(self.handle, k, field, value, grad))
         return value, grad
 
+    def laplacian(self, f):
+        """The Laplacian (PARAM_LAPLACIAN) of the field f (n,) at the rows: (m,), m = self.n.
+
+        The stencil is built by the first call on a plan (a small quadratic program per row for
+        the positive stencil), not at init. Not defined for a plan at target points
+        (Error(EINVAL)); owned=m plans give the first m rows of a full init's."""
+        where = "Approximator.laplacian"
+        field = as_vector(as_doubles(f, where, "f"), self.sources, where, "f")
+        lap = np.empty(self.n)
+        check(lib.ifpm_approx_apply_laplacian(self.handle, field, lap))
+        return lap
+
+    def laplacian_diagnostics(self):
+        """Per row of the Laplacian: its diagonal sum_j w_ij (m,) float64 (explicit Euler keeps
+        the maximum principle for D dt max(diagonal) <= 1) and flags (m,) uint32,
+        FLAG_LAPLACIAN_INCONSISTENT where no positive stencil exact for quadratics was found."""
+        diagonal = np.empty(self.n)
+        flags = np.empty(self.n, dtype=np.uintc)
+        check(lib.ifpm_approx_laplacian_diagnostics(self.handle, diagonal, flags))
+        return diagonal, flags.astype(np.uint32, copy=False)
+
     def diagnostics(self):
         """Per particle of the last init: condition number (n,) float64 of the local system
         first tried, and flags (n,) uint32 of FLAG_* bits."""
@@ -129,13 +155,19 @@ class Approximator(Handle):
 
     def set_param(self, key, value):
         """Set a parameter, by key (PARAM_COND_MAX, ...) or name ("cond_max", "threads",
-        "strict", "order", "stencil_cond"). It takes effect at the next init()."""
+        "strict", "order", "stencil_cond", "laplacian"). It takes effect at the next init().
+        "laplacian" also takes its value by name: "auto", "hessian_trace", "positive", "brookshaw"."""
         where = "Approximator.set_param"
+        key = _param_key(key, where)
+        if key == PARAM_LAPLACIAN and isinstance(value, str):
+            if value not in _LAPLACIAN_VALUES:
+                raise Error(EINVAL, f"{where}: unknown Laplacian {value!r} ({', '.join(_LAPLACIAN_VALUES)})")
+            value = _LAPLACIAN_VALUES[value]
         try:
             number = float(value)
         except (TypeError, ValueError):
             raise Error(EINVAL, f"{where}: value is {value!r}, must be a number") from None
-        check(lib.ifpm_approx_set_param(self.handle, _param_key(key, where), number))
+        check(lib.ifpm_approx_set_param(self.handle, key, number))
 
     def get_param(self, key):
         """Current value of a parameter (a float), by key or name as in set_param()."""

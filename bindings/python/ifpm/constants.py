@@ -17,6 +17,7 @@ FLAG_STENCIL_REPAIRED = 1 << 1  # IFPM: nearest set was degenerate, another was 
 FLAG_REDUCED_ORDER = 1 << 2     # gradient could not be recovered: value only
 FLAG_ISOLATED = 1 << 3          # no neighbour besides itself
 FLAG_EXTRAPOLATED = 1 << 4      # a target outside the sources' bounding box
+FLAG_LAPLACIAN_INCONSISTENT = 1 << 5  # laplacian_diagnostics(): no positive stencil exact for quadratics
 
 # ifpm_approx.h: parameter keys
 PARAM_ORDER = 1
@@ -24,7 +25,14 @@ PARAM_COND_MAX = 2
 PARAM_THREADS = 3
 PARAM_STRICT = 4
 PARAM_STENCIL_COND = 5
+PARAM_LAPLACIAN = 6
 PARAM_MAX_ENUM = 2147483647  # not a parameter: makes every C int a valid ifpm_param
+
+# ifpm_approx.h: values of PARAM_LAPLACIAN (ifpm_laplacian)
+LAPLACIAN_AUTO = 0           # order 1: positive for fpm and ifpm, Brookshaw's for sph
+LAPLACIAN_HESSIAN_TRACE = 1  # order 2 only
+LAPLACIAN_POSITIVE = 2
+LAPLACIAN_BROOKSHAW = 3
 
 # ifpm_scene.h: effects and particle regions
 SCENE_DIFFUSION = 0
@@ -41,10 +49,13 @@ ERROR_NAMES = {SUCCESS: "SUCCESS", EINVAL: "EINVAL", EDOM: "EDOM", EBADLEN: "EBA
                ENOMEM: "ENOMEM", ESING: "ESING", ESTATE: "ESTATE"}
 FLAG_NAMES = {FLAG_ILL_CONDITIONED: "ILL_CONDITIONED", FLAG_STENCIL_REPAIRED: "STENCIL_REPAIRED",
               FLAG_REDUCED_ORDER: "REDUCED_ORDER", FLAG_ISOLATED: "ISOLATED",
-              FLAG_EXTRAPOLATED: "EXTRAPOLATED"}
+              FLAG_EXTRAPOLATED: "EXTRAPOLATED", FLAG_LAPLACIAN_INCONSISTENT: "LAPLACIAN_INCONSISTENT"}
 #: Names accepted by Approximator.set_param/get_param in place of the keys.
 PARAM_NAMES = {PARAM_ORDER: "order", PARAM_COND_MAX: "cond_max", PARAM_THREADS: "threads",
-               PARAM_STRICT: "strict", PARAM_STENCIL_COND: "stencil_cond"}
+               PARAM_STRICT: "strict", PARAM_STENCIL_COND: "stencil_cond", PARAM_LAPLACIAN: "laplacian"}
+#: Names accepted by set_param("laplacian", ...) in place of the LAPLACIAN_* values.
+LAPLACIAN_NAMES = {LAPLACIAN_AUTO: "auto", LAPLACIAN_HESSIAN_TRACE: "hessian_trace",
+                   LAPLACIAN_POSITIVE: "positive", LAPLACIAN_BROOKSHAW: "brookshaw"}
 
 #: Every constant above without its prefix; the package exports each also as IFPM_<name>.
 CONSTANT_NAMES = tuple(name for name, value in list(globals().items())
