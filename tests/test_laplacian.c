@@ -224,6 +224,34 @@ static void sph_default_is_brookshaw(void **state) {
   free(x);
 }
 
+/* IFPM_PARAM_LAPLACIAN takes effect at the next init, as every parameter does, even when the
+   stencil is first built after the change. */
+static void the_setting_takes_effect_at_init(void **state) {
+  (void)state;
+  size_t n;
+  double *x = grid_points(2, 9, &n);
+  double *f = malloc(n * sizeof *f), *brookshaw = malloc(n * sizeof *brookshaw), *lap = malloc(n * sizeof *lap);
+  for (size_t i = 0; i < n; ++i) f[i] = x[2 * i] * x[2 * i] + x[2 * i + 1];
+  ifpm_approx *reference = laplacian_approx("sph", 2, n, x, IFPM_LAPLACIAN_BROOKSHAW);
+  IFPM_ASSERT_OK(ifpm_approx_apply_laplacian(reference, f, brookshaw));
+  ifpm_approx *a = laplacian_approx("sph", 2, n, x, IFPM_LAPLACIAN_AUTO); /* Brookshaw's for sph */
+  IFPM_ASSERT_OK(ifpm_approx_set_param(a, IFPM_PARAM_LAPLACIAN, IFPM_LAPLACIAN_POSITIVE));
+  IFPM_ASSERT_OK(ifpm_approx_apply_laplacian(a, f, lap)); /* built now, as planned at init */
+  assert_memory_equal(lap, brookshaw, n * sizeof *lap);
+  ifpm_particles *p = test_particles(2, n, x, 1.0 / (double)n);
+  IFPM_ASSERT_OK(ifpm_approx_init(a, p));
+  IFPM_ASSERT_OK(ifpm_approx_apply_laplacian(a, f, lap));
+  IFPM_ASSERT_NEAR(lap[4 * 9 + 4], 2.0, 1e-9); /* the positive stencil: exact at the centre */
+  assert_true(fabs(brookshaw[4 * 9 + 4] - 2.0) > 1e-6);
+  ifpm_particles_free(p);
+  ifpm_approx_free(a);
+  ifpm_approx_free(reference);
+  free(f);
+  free(brookshaw);
+  free(lap);
+  free(x);
+}
+
 /* Owned particles first: the m rows of init_targets(sources, NULL, m) are a full init's, bit
    for bit (the first m particles' stencils are built on the same sources). */
 static void owned_first_rows_equal_a_full_init(void **state) {
@@ -397,6 +425,7 @@ int main(int argc, char **argv) {
       cmocka_unit_test(weights_are_nonnegative),
       cmocka_unit_test(second_order_on_grids),
       cmocka_unit_test(sph_default_is_brookshaw),
+      cmocka_unit_test(the_setting_takes_effect_at_init),
       cmocka_unit_test(owned_first_rows_equal_a_full_init),
       cmocka_unit_test(concurrent_first_calls_agree),
       cmocka_unit_test(errors_leave_lap_untouched),
