@@ -1,8 +1,9 @@
 // The Laplacian of an approximator (ifpm_approx_apply_laplacian()): which operator
 // IFPM_PARAM_LAPLACIAN selects, what init keeps for it, and its stencil, built on first use.
 //
-// Built lazily, not at init: the positive stencil costs a small quadratic program per row, as
-// much as a plan's own weights, and a user who only wants gradients must not pay it. Init keeps
+// Built lazily, not at init: the positive stencil costs a small quadratic program per row, some
+// 20 times a plan's init (doc/methods.md), and a user who only wants gradients must not pay it;
+// a parameter asking for it at init would be one more thing to get wrong. Init keeps
 // a copy of the sources (positions and volumes, n (dim+1) doubles); the first
 // apply_laplacian() on the plan builds the stencil under a mutex while concurrent callers wait,
 // and publishes it through an atomic pointer, after which every call only reads it. A failed
