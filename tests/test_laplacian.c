@@ -13,7 +13,8 @@ static double *grid_points(size_t dim, size_t side, size_t *n) {
   double *x = malloc(*n * dim * sizeof *x);
   for (size_t i = 0; i < *n; ++i) {
     size_t rest = i;
-    for (size_t d = 0; d < dim; ++d, rest /= side) x[i * dim + d] = (double)(rest % side) / (double)(side - 1);
+    for (size_t d = 0; d < dim; ++d, rest /= side)
+      x[i * dim + d] = (double)(rest % side) / (double)(side - 1);
   }
   return x;
 }
@@ -27,9 +28,11 @@ static double to_faces(const double *x, size_t dim) {
 
 /* An approximator of method on the n points x (volume 1/n each), h = 1.2 mean spacings, with
    the Laplacian `laplacian`, initialised. */
-static ifpm_approx *laplacian_approx(const char *method, size_t dim, size_t n, const double *x, int laplacian) {
+static ifpm_approx *laplacian_approx(const char *method, size_t dim, size_t n, const double *x,
+                                     int laplacian) {
   ifpm_particles *p = test_particles(dim, n, x, 1.0 / (double)n);
-  ifpm_kernel *k = ifpm_kernel_alloc(ifpm_kernel_cubic_spline, dim, 1.2 * pow(1.0 / (double)n, 1.0 / (double)dim));
+  ifpm_kernel *k =
+      ifpm_kernel_alloc(ifpm_kernel_cubic_spline, dim, 1.2 * pow(1.0 / (double)n, 1.0 / (double)dim));
   ifpm_approx *a = ifpm_approx_alloc(ifpm_approx_type_by_name(method), dim, k);
   assert_non_null(a);
   IFPM_ASSERT_OK(ifpm_approx_set_param(a, IFPM_PARAM_LAPLACIAN, laplacian));
@@ -42,8 +45,8 @@ static ifpm_approx *laplacian_approx(const char *method, size_t dim, size_t n, c
 /* Every monomial of degree <= 2 (then every quadratic, by linearity): each consistent row
    gives its Laplacian to `tolerance` relative to the Laplacian of |x|^2 / dim (2), and every
    row at least `interior` from the faces is consistent but at most `allowed_inconsistent`. */
-static void assert_exact_for_quadratics(const char *method, size_t dim, size_t n, const double *x, double interior,
-                                        size_t allowed_inconsistent, double tolerance) {
+static void assert_exact_for_quadratics(const char *method, size_t dim, size_t n, const double *x,
+                                        double interior, size_t allowed_inconsistent, double tolerance) {
   ifpm_approx *a = laplacian_approx(method, dim, n, x, IFPM_LAPLACIAN_POSITIVE);
   unsigned *flags = malloc(n * sizeof *flags);
   IFPM_ASSERT_OK(ifpm_approx_laplacian_diagnostics(a, NULL, flags));
@@ -58,7 +61,7 @@ static void assert_exact_for_quadratics(const char *method, size_t dim, size_t n
 
   double *f = malloc(n * sizeof *f), *lap = malloc(n * sizeof *lap);
   double largest_error = 0;
-  for (size_t a_axis = 0; a_axis <= dim; ++a_axis)      /* a_axis == dim: no factor */
+  for (size_t a_axis = 0; a_axis <= dim; ++a_axis)          /* a_axis == dim: no factor */
     for (size_t b_axis = a_axis; b_axis <= dim; ++b_axis) { /* 1, x_a, x_a x_b */
       for (size_t i = 0; i < n; ++i) {
         const double xa = a_axis < dim ? x[i * dim + a_axis] : 1, xb = b_axis < dim ? x[i * dim + b_axis] : 1;
@@ -72,8 +75,9 @@ static void assert_exact_for_quadratics(const char *method, size_t dim, size_t n
           largest_error = fmax(largest_error, fabs(lap[i] - exact));
         }
     }
-  print_message("%s, %zuD, %zu points: largest error %.2g on quadratics, %zu of %zu interior rows inconsistent\n",
-                method, dim, n, largest_error, interior_inconsistent, interior_rows);
+  print_message(
+      "%s, %zuD, %zu points: largest error %.2g on quadratics, %zu of %zu interior rows inconsistent\n",
+      method, dim, n, largest_error, interior_inconsistent, interior_rows);
   free(f);
   free(lap);
   free(flags);
@@ -103,8 +107,8 @@ static void positive_stencil_exact_for_quadratics_on_random_sets(void **state) {
     double *x = test_random_points(n, dim, 1.0, 7 + dim);
     /* A row is consistent when its moments, in offsets scaled by the stencil's radius R, hold
        to 1e-8 (positive_stencil.cpp): for a quadratic of size 1 on [0, 1]^dim its error is then
-       at most 1e-8 (1 + 2 |x| / R), 3e-7 at R = 3 mean spacings of 1000 points. Rows 0.15 from the faces: at most 1% of them inconsistent (measured
-       none). */
+       at most 1e-8 (1 + 2 |x| / R), 3e-7 at R = 3 mean spacings of 1000 points. Rows 0.15 from the faces: at
+       most 1% of them inconsistent (measured none). */
     assert_exact_for_quadratics("fpm", dim, n, x, 0.15, n / 100, 2e-7);
     assert_exact_for_quadratics("ifpm", dim, n, x, 0.15, n / 100, 2e-7);
     free(x);
@@ -113,7 +117,8 @@ static void positive_stencil_exact_for_quadratics_on_random_sets(void **state) {
 
 /* The weights, probed one particle at a time: lap(e_j)_i = w_ij >= 0 off the diagonal, and
    lap(e_i)_i = -diagonal_i, the diagonal ifpm_approx_laplacian_diagnostics() reports. */
-static void assert_weights_nonnegative(const char *method, int laplacian, size_t dim, size_t n, const double *x) {
+static void assert_weights_nonnegative(const char *method, int laplacian, size_t dim, size_t n,
+                                       const double *x) {
   ifpm_approx *a = laplacian_approx(method, dim, n, x, laplacian);
   double *f = calloc(n, sizeof *f), *lap = malloc(n * sizeof *lap), *diagonal = malloc(n * sizeof *diagonal);
   IFPM_ASSERT_OK(ifpm_approx_laplacian_diagnostics(a, diagonal, NULL));
@@ -192,7 +197,8 @@ static void sph_default_is_brookshaw(void **state) {
   double *x = test_random_points(N, DIM, 1.0, 11);
   double volumes[N], u[N], lap[N];
   uint64_t seed = 5;
-  for (size_t i = 0; i < N; ++i) volumes[i] = (0.5 + test_uniform(&seed)) / N, u[i] = cos(3 * x[2 * i]) + x[2 * i + 1];
+  for (size_t i = 0; i < N; ++i)
+    volumes[i] = (0.5 + test_uniform(&seed)) / N, u[i] = cos(3 * x[2 * i]) + x[2 * i + 1];
   ifpm_particles *p = test_particles(DIM, N, x, 0);
   IFPM_ASSERT_OK(ifpm_particles_set_volumes(p, volumes));
   ifpm_kernel *k = ifpm_kernel_alloc(ifpm_kernel_wendland_c2, DIM, 1.3 / sqrt((double)N));
@@ -230,7 +236,8 @@ static void the_setting_takes_effect_at_init(void **state) {
   (void)state;
   size_t n;
   double *x = grid_points(2, 9, &n);
-  double *f = malloc(n * sizeof *f), *brookshaw = malloc(n * sizeof *brookshaw), *lap = malloc(n * sizeof *lap);
+  double *f = malloc(n * sizeof *f), *brookshaw = malloc(n * sizeof *brookshaw),
+         *lap = malloc(n * sizeof *lap);
   for (size_t i = 0; i < n; ++i) f[i] = x[2 * i] * x[2 * i] + x[2 * i + 1];
   ifpm_approx *reference = laplacian_approx("sph", 2, n, x, IFPM_LAPLACIAN_BROOKSHAW);
   IFPM_ASSERT_OK(ifpm_approx_apply_laplacian(reference, f, brookshaw));
@@ -376,7 +383,8 @@ static void errors_leave_lap_untouched(void **state) {
   IFPM_ASSERT_NEAR(value, IFPM_LAPLACIAN_AUTO, 0); /* refused values change nothing */
   /* Brookshaw's form needs a kernel: IFPM without one refuses it */
   ifpm_approx *no_kernel = ifpm_approx_alloc(ifpm_approx_ifpm, DIM, NULL);
-  assert_int_equal(ifpm_approx_set_param(no_kernel, IFPM_PARAM_LAPLACIAN, IFPM_LAPLACIAN_BROOKSHAW), IFPM_EINVAL);
+  assert_int_equal(ifpm_approx_set_param(no_kernel, IFPM_PARAM_LAPLACIAN, IFPM_LAPLACIAN_BROOKSHAW),
+                   IFPM_EINVAL);
   assert_non_null(strstr(ifpm_last_error(), "needs a kernel"));
   ifpm_approx_free(no_kernel);
 

@@ -69,14 +69,24 @@ typedef enum {
   IFPM_PARAM_THREADS = 3,  /**< OpenMP threads for init and apply; 0 = OpenMP default (the default). Accepted but ignored by a library built without OpenMP (meson -Dopenmp=disabled), which runs on the calling thread */
   IFPM_PARAM_STRICT = 4,   /**< 1: init fails with IFPM_ESING when a particle could not be given a full-order answer (a flag other than STENCIL_REPAIRED: ILL_CONDITIONED, REDUCED_ORDER, ISOLATED) instead of falling back; an IFPM stencil repaired to full order passes, even from a singular nearest set; default 0 */
   IFPM_PARAM_STENCIL_COND = 5, /**< IFPM: condition number above which the nearest stencil is replaced by a better one (STENCIL_REPAIRED); default 100 (min with COND_MAX applies) */
+  IFPM_PARAM_LAPLACIAN = 6, /**< the operator of ifpm_approx_apply_laplacian(), an ifpm_laplacian value; default IFPM_LAPLACIAN_AUTO */
   IFPM_PARAM_MAX_ENUM = 2147483647, /**< not a parameter: makes every int a valid ifpm_param value, so an unknown key is an error, not undefined behaviour */
 } ifpm_param;
+
+/** Values of IFPM_PARAM_LAPLACIAN: the Laplacian ifpm_approx_apply_laplacian() applies. */
+typedef enum {
+  IFPM_LAPLACIAN_AUTO = 0,          /**< the default: at order 1 IFPM_LAPLACIAN_POSITIVE for fpm and ifpm, IFPM_LAPLACIAN_BROOKSHAW for sph; at order 2 the Hessian's trace */
+  IFPM_LAPLACIAN_HESSIAN_TRACE = 1, /**< the trace of the order-2 Hessian (ORDER 2 only: IFPM_EINVAL at order 1) */
+  IFPM_LAPLACIAN_POSITIVE = 2,      /**< a positive stencil, exact for the Laplacian of quadratics (Seibold 2008): candidates are the kernel's neighbours for sph and fpm, the nearest particles for ifpm */
+  IFPM_LAPLACIAN_BROOKSHAW = 3,     /**< SPH's Brookshaw (1985) form over the kernel's neighbours, positive but first order at best (needs a kernel) */
+} ifpm_laplacian;
 
 /**
  * @brief Set a parameter. Takes effect at the next ifpm_approx_init().
  * @return IFPM_SUCCESS; IFPM_EINVAL for NULL a, an unknown key or a value out of range
  *         (ORDER other than 1, COND_MAX or STENCIL_COND not finite or < 1, THREADS not a
- *         whole number in 0..4096, STRICT not 0 or 1).
+ *         whole number in 0..4096, STRICT not 0 or 1, LAPLACIAN not an ifpm_laplacian
+ *         value, HESSIAN_TRACE at order 1 ("order 2 only"), BROOKSHAW without a kernel).
  */
 IFPM_API int ifpm_approx_set_param(ifpm_approx *a, ifpm_param key, double value);
 
@@ -158,6 +168,44 @@ IFPM_API int ifpm_approx_apply(const ifpm_approx *a, const double *f, double *va
  */
 IFPM_API int ifpm_approx_apply_many(const ifpm_approx *a, size_t k, const double *f, double *value, double *grad);
 
+/**
+ * @brief Apply the plan's Laplacian (IFPM_PARAM_LAPLACIAN) to a field.
+ *
+ * At order 1 the operator has the pair form lap_i = sum_j w_ij (f_j - f_i) with w_ij >= 0
+ * (positive or Brookshaw's; doc/methods.md): it vanishes on constants, and explicit Euler on
+ * du/dt = D lap u keeps the maximum principle for D dt <= 1 / max_i sum_j w_ij (see
+ * ifpm_approx_laplacian_diagnostics()). The positive stencil is exact for the Laplacian of
+ * every quadratic where the neighbours admit one (all but a few rows on faces and in sparse
+ * spots; those are flagged IFPM_FLAG_LAPLACIAN_INCONSISTENT).
+ *
+ * The stencil is built on the plan's first apply_laplacian() (or laplacian_diagnostics()),
+ * not at init, so plans used for gradients only never pay for it; that first call costs a
+ * neighbour search and, for the positive stencil, a small quadratic program per row. Several
+ * threads may call this on one const plan at once: one builds, the others wait, and all get the
+ * same result. Rows are those of the plan: every particle after ifpm_approx_init(), the first m
+ * (bit for bit a full init's rows) after ifpm_approx_init_targets() with targets NULL.
+ * @param a an initialised approximator
+ * @param f n finite values at the particles (the sources)
+ * @param lap output, one value per row (n, or m)
+ * @return IFPM_SUCCESS; IFPM_EINVAL for NULL a, f or lap, or a plan made with target points
+ *         (ifpm_approx_init_targets() with targets not NULL: the Laplacian is defined at
+ *         particles only); IFPM_ESTATE before init; IFPM_EDOM naming the first NaN/Inf in f,
+ *         or a max |f| that could overflow; IFPM_ENOMEM if building the stencil fails (the next
+ *         call tries again). Nothing is written on failure.
+ *         Complexity: O(n s) for s stencil entries per row, after the first call.
+ */
+IFPM_API int ifpm_approx_apply_laplacian(const ifpm_approx *a, const double *f, double *lap);
+
+/**
+ * @brief The Laplacian's diagonal and flags per row (building its stencil as apply_laplacian does).
+ * @param a an initialised approximator (particle rows, as for ifpm_approx_apply_laplacian())
+ * @param diagonal output, one value per row (may be NULL): sum_j w_ij, minus the coefficient
+ *        of f_i in lap_i; explicit Euler keeps the maximum principle for D dt max_i diagonal_i <= 1
+ * @param flags output, one value per row (may be NULL): IFPM_FLAG_LAPLACIAN_INCONSISTENT or 0
+ * @return IFPM_SUCCESS; the errors of ifpm_approx_apply_laplacian() but those about f.
+ */
+IFPM_API int ifpm_approx_laplacian_diagnostics(const ifpm_approx *a, double *diagonal, unsigned *flags);
+
 /** Per-particle diagnostic flags of the last init (bits, see ifpm_approx_diagnostics()). */
 enum {
   IFPM_FLAG_OK = 0,                    /**< the method's own system was solved as such */
@@ -166,6 +214,7 @@ enum {
   IFPM_FLAG_REDUCED_ORDER = 1u << 2,   /**< gradient could not be recovered: value only */
   IFPM_FLAG_ISOLATED = 1u << 3,        /**< no neighbour besides itself */
   IFPM_FLAG_EXTRAPOLATED = 1u << 4,    /**< a target outside the sources' bounding box (ifpm_approx_init_targets()); alone, still of full order */
+  IFPM_FLAG_LAPLACIAN_INCONSISTENT = 1u << 5, /**< ifpm_approx_laplacian_diagnostics() only: the positive stencil could not be made exact for quadratics; the row is the positive one nearest to that (stable, not consistent) */
 };
 
 /**

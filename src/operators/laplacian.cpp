@@ -27,17 +27,18 @@ int check_laplacian_setting(const char *fn, const ifpm_approx &a, double kind) {
   if (kind == IFPM_LAPLACIAN_AUTO || kind == IFPM_LAPLACIAN_POSITIVE) return IFPM_SUCCESS;
   if (kind == IFPM_LAPLACIAN_HESSIAN_TRACE) {
     if (order == 2) return IFPM_SUCCESS;
-    return IFPM_RAISE(IFPM_EINVAL, "%s: LAPLACIAN = HESSIAN_TRACE needs ORDER 2 (order 2 only), ORDER is %d", fn,
-                      order);
+    return IFPM_RAISE(IFPM_EINVAL, "%s: LAPLACIAN = HESSIAN_TRACE needs ORDER 2 (order 2 only), ORDER is %d",
+                      fn, order);
   }
   if (kind == IFPM_LAPLACIAN_BROOKSHAW) {
     if (a.kernel) return IFPM_SUCCESS;
-    return IFPM_RAISE(IFPM_EINVAL, "%s: LAPLACIAN = BROOKSHAW needs a kernel, and this %s approximator has none", fn,
+    return IFPM_RAISE(IFPM_EINVAL,
+                      "%s: LAPLACIAN = BROOKSHAW needs a kernel, and this %s approximator has none", fn,
                       a.type->name);
   }
   return IFPM_RAISE(IFPM_EINVAL,
-                    "%s: LAPLACIAN = %g, must be AUTO (0), HESSIAN_TRACE (1), POSITIVE (2) or BROOKSHAW (3)", fn,
-                    kind);
+                    "%s: LAPLACIAN = %g, must be AUTO (0), HESSIAN_TRACE (1), POSITIVE (2) or BROOKSHAW (3)",
+                    fn, kind);
 }
 
 int laplacian_kind(const ifpm_approx &a) {
@@ -54,9 +55,7 @@ LaplacianStencil build_stencil(const ifpm_approx &a) {
   const int threads = thread_count(a.settings, std::numeric_limits<std::size_t>::max());
   LaplacianStencil stencil;
   switch (a.laplacian.sources().kind) {
-    case IFPM_LAPLACIAN_BROOKSHAW:
-      stencil.pairs = brookshaw_laplacian(points, *a.kernel);
-      break;
+    case IFPM_LAPLACIAN_BROOKSHAW: stencil.pairs = brookshaw_laplacian(points, *a.kernel); break;
     case IFPM_LAPLACIAN_POSITIVE:
       // Candidates as the method sees its neighbours: the kernel's (weighted as Brookshaw's
       // form weights them), or IFPM's nearest particles.
@@ -64,7 +63,8 @@ LaplacianStencil build_stencil(const ifpm_approx &a) {
         stencil.pairs = positive_laplacian(points, brookshaw_laplacian(points, *a.kernel), nullptr, threads);
       } else {
         const auto search = make_neighbour_search(points.positions, points.n, points.dim);
-        stencil.pairs = positive_laplacian(points, ifpm_candidates(points, search.get()), search.get(), threads);
+        stencil.pairs =
+            positive_laplacian(points, ifpm_candidates(points, search.get()), search.get(), threads);
       }
       break;
     default:

@@ -27,7 +27,7 @@ namespace ifpm {
 struct LaplacianSources {
   std::vector<double> positions, volumes;
   std::size_t n = 0, rows = 0, dim = 0;
-  bool at_particles = true;  // false: the plan's targets are points that are no particles
+  bool at_particles = true;            // false: the plan's targets are points that are no particles
   int kind = IFPM_LAPLACIAN_POSITIVE;  // the operator, resolved at init (set_param acts at init)
 
   LaplacianPoints points() const { return {positions.data(), volumes.data(), n, rows, dim}; }

@@ -63,7 +63,8 @@ Operators::Operators(const Config &config, const ParticleLayout &layout, const s
   const std::string where = config.where("scene.method") + " = " + config.method_name;
   std::unique_ptr<ifpm_kernel, KernelFree> kernel;
   if (need_kernel)
-    kernel.reset(check_alloc(ifpm_kernel_alloc(config.kernel, dim_, config.h_factor * layout.mean_spacing), where));
+    kernel.reset(
+        check_alloc(ifpm_kernel_alloc(config.kernel, dim_, config.h_factor * layout.mean_spacing), where));
   // Set on the gradient's approximator too (it may serve the Laplacian), unless it is not wanted:
   // an IFPM approximator without a kernel refuses BROOKSHAW.
   const ifpm_laplacian laplacian = !pair_laplacian_                   ? IFPM_LAPLACIAN_AUTO
@@ -109,8 +110,8 @@ Operators::Operators(const Config &config, const ParticleLayout &layout, const s
     std::vector<unsigned> flags(free_);
     check(ifpm_approx_laplacian_diagnostics(laplacian_approx_, diagonal.data(), flags.data()), where);
     largest_diagonal_ = *std::max_element(diagonal.begin(), diagonal.end());
-    inconsistent_ = static_cast<std::size_t>(
-        std::count_if(flags.begin(), flags.end(), [](unsigned f) { return f & IFPM_FLAG_LAPLACIAN_INCONSISTENT; }));
+    inconsistent_ = static_cast<std::size_t>(std::count_if(
+        flags.begin(), flags.end(), [](unsigned f) { return f & IFPM_FLAG_LAPLACIAN_INCONSISTENT; }));
   }
   ++stencil_builds_;
 }
