@@ -33,7 +33,10 @@ int laplacian_of(const char *fn, const ifpm_approx *a, const ifpm::LaplacianSten
                       "%s: the plan evaluates at target points, and the Laplacian is defined at particles only "
                       "(use ifpm_approx_init, or init_targets with targets NULL)",
                       fn);
-  // ORDER 2: IFPM_LAPLACIAN_HESSIAN_TRACE is applied here from the plan's Hessian weights.
+  if (a->laplacian.sources().kind == IFPM_LAPLACIAN_HESSIAN_TRACE)
+    // ORDER 2: wire IFPM_LAPLACIAN_HESSIAN_TRACE here, the trace of the order-2 plan's Hessian
+    // weights (it has no pair-form stencil). Init refuses it at order 1, so this is unreachable.
+    return IFPM_RAISE(IFPM_EINVAL, "%s: LAPLACIAN = HESSIAN_TRACE needs ORDER 2 (order 2 only)", fn);
   stencil = &ifpm::laplacian_stencil(*a);
   return IFPM_SUCCESS;
 }

@@ -67,9 +67,7 @@ LaplacianStencil build_stencil(const ifpm_approx &a) {
             positive_laplacian(points, ifpm_candidates(points, search.get()), search.get(), threads);
       }
       break;
-    default:
-      // ORDER 2: IFPM_LAPLACIAN_HESSIAN_TRACE, the trace of the order-2 plan's Hessian weights,
-      // is applied from the plan itself and builds no stencil; init refuses it at order 1.
+    default:  // IFPM_LAPLACIAN_HESSIAN_TRACE is applied from the plan (capi/approx.cpp), not built here
       break;
   }
   const PairLaplacian &pairs = stencil.pairs;
