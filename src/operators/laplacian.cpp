@@ -15,10 +15,11 @@ LaplacianSources laplacian_sources(const ifpm_approx &a, const ifpm_particles &p
                                    std::size_t m) {
   LaplacianSources sources;
   sources.kind = laplacian_kind(a);
-  sources.positions = p.positions;
-  sources.volumes = p.volumes;
   sources.n = p.n, sources.rows = m, sources.dim = p.dim;
   sources.at_particles = targets == nullptr;
+  if (!sources.at_particles) return sources;  // no Laplacian at points that are no particles
+  sources.positions = p.positions;
+  sources.volumes = p.volumes;
   return sources;
 }
 
