@@ -472,6 +472,69 @@ static void test_apply_hessian_errors(void **state) {
   free(x);
 }
 
+/* The Laplacian of an order-2 plan (IFPM_LAPLACIAN_AUTO there is HESSIAN_TRACE): exact for the
+   trace of every quadratic at every particle (random sets with the box's corners and faces) and
+   at target points, equal to the trace of apply_hessian's Hessian to rounding; its diagonal is
+   the sum of the diagonal weights (checked through the field e_i: lap_i(e_i) = -diagonal_i);
+   HESSIAN_TRACE is refused at order 1. */
+static void test_laplacian_is_the_hessian_trace(void **state) {
+  (void)state;
+  const size_t random_count[3] = {60, 400, 1000};
+  for (size_t dim = 1; dim <= 3; ++dim)
+    for (int method = 0; method < 2; ++method) {
+      size_t n;
+      /* the sets of test_exact_for_quadratics_on_random_particles, where no row is degenerate
+         (with seed 33 a corner of the 2D set has too few FPM neighbours and is flagged) */
+      double *x = box_points(dim, random_count[dim - 1], 17 + dim, &n);
+      const double dx = pow(1.0 / (double)n, 1.0 / (double)dim);
+      ifpm_particles *p = test_particles(dim, n, x, pow(dx, (double)dim));
+      ifpm_approx *a = order2_approx(methods[method], dim, fpm_h_factor * dx);
+      double kind = -1;
+      IFPM_ASSERT_OK(ifpm_approx_get_param(a, IFPM_PARAM_LAPLACIAN, &kind));
+      assert_true(kind == IFPM_LAPLACIAN_AUTO);
+      IFPM_ASSERT_OK(ifpm_approx_init(a, p));
+      const quadratic q = random_quadratic(5 + dim);
+      double trace = 0;
+      for (size_t d = 0; d < dim; ++d) trace += q.A[d][d];
+      double *f = malloc(n * sizeof *f), *lap = malloc(n * sizeof *lap), *diagonal = malloc(n * sizeof *diagonal);
+      double *hess = malloc(n * hessian_size(dim) * sizeof *hess);
+      unsigned *flags = malloc(n * sizeof *flags);
+      for (size_t i = 0; i < n; ++i) f[i] = quadratic_at(&q, &x[i * dim], dim, NULL, NULL);
+      IFPM_ASSERT_OK(ifpm_approx_apply_laplacian(a, f, lap));
+      IFPM_ASSERT_OK(ifpm_approx_apply_hessian(a, f, hess));
+      IFPM_ASSERT_OK(ifpm_approx_diagnostics(a, NULL, flags));
+      for (size_t i = 0; i < n; ++i) {
+        double hessian_trace = 0;
+        for (size_t d = 0, e = 0; d < dim; e += dim - d, ++d) hessian_trace += hess[i * hessian_size(dim) + e];
+        if (!(fabs(lap[i] - trace) <= 1e-9 * fmax(fabs(trace), 1.0)))
+          fail_msg("%s %zuD: Laplacian of particle %zu is %.17g, the trace %.17g (the Hessian's %.17g), flags %u",
+                   methods[method], dim, i, lap[i], trace, hessian_trace, flags[i]);
+      }
+      IFPM_ASSERT_OK(ifpm_approx_laplacian_diagnostics(a, diagonal, flags));
+      for (size_t i = 0; i < n; i += n / 7 + 1) {
+        for (size_t j = 0; j < n; ++j) f[j] = j == i ? 1.0 : 0.0;
+        IFPM_ASSERT_OK(ifpm_approx_apply_laplacian(a, f, lap));
+        IFPM_ASSERT_NEAR(lap[i], -diagonal[i], 1e-9 * fmax(fabs(diagonal[i]), 1.0));
+        assert_int_equal(flags[i], 0);
+      }
+      /* at target points too (a plan at targets has no pair-form Laplacian, but a trace) */
+      const double y[3] = {0.31, 0.47, 0.73};
+      IFPM_ASSERT_OK(ifpm_approx_init_targets(a, p, y, 1));
+      for (size_t i = 0; i < n; ++i) f[i] = quadratic_at(&q, &x[i * dim], dim, NULL, NULL);
+      IFPM_ASSERT_OK(ifpm_approx_apply_laplacian(a, f, lap));
+      IFPM_ASSERT_NEAR(lap[0], trace, 1e-9 * fmax(fabs(trace), 1.0));
+      free(f), free(lap), free(diagonal), free(hess), free(flags), free(x);
+      ifpm_approx_free(a);
+      ifpm_particles_free(p);
+    }
+  ifpm_approx *a = ifpm_approx_alloc(ifpm_approx_ifpm, 2, NULL);
+  assert_int_equal(ifpm_approx_set_param(a, IFPM_PARAM_LAPLACIAN, IFPM_LAPLACIAN_HESSIAN_TRACE), IFPM_EINVAL);
+  assert_non_null(strstr(ifpm_last_error(), "order 2 only"));
+  IFPM_ASSERT_OK(ifpm_approx_set_param(a, IFPM_PARAM_ORDER, 2));
+  IFPM_ASSERT_OK(ifpm_approx_set_param(a, IFPM_PARAM_LAPLACIAN, IFPM_LAPLACIAN_HESSIAN_TRACE));
+  ifpm_approx_free(a);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_exact_for_quadratics_on_random_particles),
@@ -484,6 +547,7 @@ int main(void) {
       cmocka_unit_test(test_too_few_particles_fall_back),
       cmocka_unit_test(test_sph_refuses_order_two),
       cmocka_unit_test(test_apply_hessian_errors),
+      cmocka_unit_test(test_laplacian_is_the_hessian_trace),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

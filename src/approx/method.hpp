@@ -12,6 +12,7 @@
 #include "core/particles.hpp"
 #include "kernels/kernel.hpp"
 #include "neighbours/search.hpp"
+#include "operators/laplacian.hpp"
 
 namespace ifpm {
 
@@ -24,6 +25,7 @@ struct Settings {
   int order = 1;              // Taylor order: 1 (value, gradient) or 2 (and the Hessian)
   int threads = 0;
   bool strict = false;
+  int laplacian = IFPM_LAPLACIAN_AUTO;  // an ifpm_laplacian value, checked by set_param
 };
 
 // A target without a source of its own (a point that is not a particle).
@@ -78,6 +80,8 @@ struct ifpm_approx {
   ifpm::Settings settings;
   ifpm::Plan plan;
   bool initialised = false;
+  // The sources init keeps for the Laplacian, and its stencil once built (laplacian.hpp).
+  ifpm::LaplacianCache laplacian;
 };
 
 namespace ifpm {
