@@ -72,8 +72,7 @@ Operators::Operators(const Config &config, const ParticleLayout &layout, const s
                                                                       : IFPM_LAPLACIAN_POSITIVE;
   if (div_grad_) {
     first_gradient_.assign(n_ * dim_, 0.0);
-    component_.assign(n_, 0.0);
-    second_gradient_.assign(n_ * dim_, 0.0);
+    second_gradient_.assign(n_ * dim_ * dim_, 0.0);  // the gradient tensor of the gradient
   }
 
   free_ = static_cast<std::size_t>(std::count(fixed.begin(), fixed.end(), false));
@@ -150,14 +149,17 @@ void Operators::laplacian(const double *u, double *lap, OperatorCounts &counts) 
     check(status, "the scene's Laplacian");
     return;
   }
+  // The gradient, then the gradients of its dim components in one pass over the weights
+  // (ifpm_approx_apply_many: the same bits as dim applies); lap = sum_d d(du/dx_d)/dx_d.
   apply(u, first_gradient_.data());
+  const int status = ifpm_approx_apply_many(gradient_approx_.get(), dim_, first_gradient_.data(), nullptr,
+                                            second_gradient_.data());
+  if (status == IFPM_EDOM) throw FieldDiverged(ifpm_last_error());
+  check(status, "the scene's approximator");
   std::fill(lap, lap + n_, 0.0);
-  for (std::size_t d = 0; d < dim_; ++d) {
-    for (std::size_t i = 0; i < n_; ++i) component_[i] = first_gradient_[i * dim_ + d];
-    apply(component_.data(), second_gradient_.data());
-    for (std::size_t i = 0; i < n_; ++i) lap[i] += second_gradient_[i * dim_ + d];
-  }
-  counts.gradient_applications += 1 + dim_;
+  for (std::size_t d = 0; d < dim_; ++d)
+    for (std::size_t i = 0; i < n_; ++i) lap[i] += second_gradient_[(i * dim_ + d) * dim_ + d];
+  counts.gradient_applications += 1 + dim_;  // gradients of a field, dim of them in one pass
 }
 
 }  // namespace ifpm::scene

@@ -9,7 +9,8 @@
 //                            lap u_i = sum_j 2 V_j (u_i - u_j) (r_ij . grad W_ij) / |r_ij|^2,
 //                            the default for SPH;
 //                div_grad  - the first-order operator applied to u and then to each gradient
-//                            component, summing the diagonal derivatives (1 + dim applications).
+//                            component (one ifpm_approx_apply_many over the dim components), summing
+//                            the diagonal derivatives (1 + dim gradients of a field).
 // The pair-form Laplacians (positive, brookshaw) are built for the particles that evolve only:
 // their approximator is planned on the particles ordered free first (a stable partition) with
 // ifpm_approx_init_targets(sources, NULL, free), so the rows of particles a boundary condition
@@ -81,7 +82,7 @@ class Operators {
   std::size_t approximator_builds_ = 0, stencil_builds_ = 0;
   // free-first copies of u and of the Laplacian's rows; div(grad u) scratch
   std::vector<double> ordered_u_, ordered_lap_;
-  std::vector<double> first_gradient_, component_, second_gradient_;
+  std::vector<double> first_gradient_, second_gradient_;
 };
 
 }  // namespace ifpm::scene
