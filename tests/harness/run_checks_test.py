@@ -13,6 +13,10 @@ import sys
 import tempfile
 import unittest
 
+# The project's result class (tests/case_lines.py), from the tests/ directory above this file.
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from case_lines import CaseLinesResult  # noqa: E402
+
 RUN_CHECKS = None  # set from argv
 STAGES = ("release", "asan", "tsan", "fuzz")
 
@@ -20,6 +24,7 @@ STAGES = ("release", "asan", "tsan", "fuzz")
 # arguments in stub-calls and writes a log of one passing test, or none where stub-no-log is.
 STUB_MESON = """#!{python}
 import json, os, sys
+
 command, args = sys.argv[1], sys.argv[2:]
 directory = args[args.index("-C") + 1]
 if command == "compile":
@@ -130,22 +135,6 @@ class RunChecks(unittest.TestCase):
         calls = (self.root / "tsan" / "stub-calls").read_text()
         self.assertIn("--suite threads", calls)
         self.assertIn("OMP_TOOL_LIBRARIES=" + str(self.root / "bin" / ".." / "lib" / "libarcher.so"), calls)
-
-
-class CaseLinesResult(unittest.TextTestResult):
-    """One cmocka-style line per case, which tools/test_summary.py counts."""
-
-    def addSuccess(self, test):
-        super().addSuccess(test)
-        self.stream.writeln(f"[       OK ] {test.id()}")
-
-    def addFailure(self, test, err):
-        super().addFailure(test, err)
-        self.stream.writeln(f"[  FAILED  ] {test.id()}")
-
-    def addError(self, test, err):
-        super().addError(test, err)
-        self.stream.writeln(f"[  FAILED  ] {test.id()}")
 
 
 if __name__ == "__main__":

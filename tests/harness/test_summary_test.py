@@ -11,6 +11,10 @@ import sys
 import tempfile
 import unittest
 
+# The project's result class (tests/case_lines.py), from the tests/ directory above this file.
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from case_lines import CaseLinesResult  # noqa: E402
+
 SUMMARY = None  # set from argv
 
 CMOCKA_HEADER = "[==========] Running {n} test(s).\n"
@@ -128,22 +132,6 @@ class Summary(unittest.TestCase):
                          ("1 passed, 1 failed", 1))
         self.assertEqual(self.summarize(entry("s", "OK"), extra=["--result", "fuzz_api=passed"]),
                          ("2 passed, 0 failed", 0))
-
-
-class CaseLinesResult(unittest.TextTestResult):
-    """One cmocka-style line per case, which tools/test_summary.py counts."""
-
-    def addSuccess(self, test):
-        super().addSuccess(test)
-        self.stream.writeln(f"[       OK ] {test.id()}")
-
-    def addFailure(self, test, err):
-        super().addFailure(test, err)
-        self.stream.writeln(f"[  FAILED  ] {test.id()}")
-
-    def addError(self, test, err):
-        super().addError(test, err)
-        self.stream.writeln(f"[  FAILED  ] {test.id()}")
 
 
 if __name__ == "__main__":

@@ -22,6 +22,10 @@ import numpy as np
 
 import ifpm
 
+# The project's result class (tests/case_lines.py), from the tests/ directory above this file.
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from case_lines import CaseLinesResult  # noqa: E402
+
 # The paper's Tables 1 and 2 (PAPER.md): 10 particles in [0, 10], Voronoi volumes, h = 1.
 PAPER_X = np.array([0.3770, 2.3160, 3.9550, 4.8890, 6.2410, 6.7910, 7.9620, 8.8520, 9.1330, 9.8800])
 TABLE1_SPH = [0.8977, 1.2028, 1.1022, 1.0648, 1.0745, 1.0971, 0.9539, 1.0076, 0.9476, 0.5817]
@@ -1163,31 +1167,6 @@ class SceneWithoutEngine(unittest.TestCase):
                     load("heat2d.ini")
                 self.assertEqual(caught.exception.code, ifpm.EINVAL)
                 self.assertIn("this libifpm has no scene engine", caught.exception.message)
-
-
-class CaseLinesResult(unittest.TextTestResult):
-    """Adds one cmocka-style line per case to unittest's output, as tools/test_summary.py counts."""
-
-    def addSuccess(self, test):
-        super().addSuccess(test)
-        self.stream.writeln(f"[       OK ] {test.id()}")
-
-    def addFailure(self, test, err):
-        super().addFailure(test, err)
-        self.stream.writeln(f"[  FAILED  ] {test.id()}")
-
-    def addError(self, test, err):
-        super().addError(test, err)
-        self.stream.writeln(f"[  FAILED  ] {test.id()}")
-
-    def addSkip(self, test, reason):
-        super().addSkip(test, reason)
-        self.stream.writeln(f"[  SKIPPED ] {test.id()}")
-
-    def addSubTest(self, test, subtest, err):
-        super().addSubTest(test, subtest, err)
-        if err is not None:
-            self.stream.writeln(f"[  FAILED  ] {subtest.id()}")
 
 
 if __name__ == "__main__":
