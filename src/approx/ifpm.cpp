@@ -72,20 +72,27 @@ void taylor_row(const double *o, std::size_t dim, std::size_t m, double *row) {
     for (std::size_t b = a; b < dim; ++b, ++e) row[e] = a == b ? 0.5 * o[a] * o[a] : o[a] * o[b];
 }
 
-// Rows [1, (x_j - x_i)/scale] (order 2: and the quadratic terms, taylor_row()) for the stencil
-// points; returns the scale (largest distance, 1 if all coincide with x_i).
-double fill_system(const ifpm_particles &p, const double *xi, const std::vector<index_t> &stencil,
-                   std::size_t rows, std::size_t m, double *system) {
+// Distance from xi to the farthest of the points (0 if all coincide with xi).
+double farthest_distance(const ifpm_particles &p, const double *xi, const std::vector<index_t> &points) {
   const std::size_t dim = p.dim;
-  double scale = 0;
-  for (index_t j : stencil) {
+  double farthest = 0;
+  for (index_t j : points) {
     double r2 = 0;
     for (std::size_t d = 0; d < dim; ++d) {
       const double r = p.positions[j * dim + d] - xi[d];
       r2 += r * r;
     }
-    scale = std::max(scale, std::sqrt(r2));
+    farthest = std::max(farthest, std::sqrt(r2));
   }
+  return farthest;
+}
+
+// Rows [1, (x_j - x_i)/scale] (order 2: and the quadratic terms, taylor_row()) for the stencil
+// points; returns the scale (largest distance, 1 if all coincide with x_i).
+double fill_system(const ifpm_particles &p, const double *xi, const std::vector<index_t> &stencil,
+                   std::size_t rows, std::size_t m, double *system) {
+  const std::size_t dim = p.dim;
+  double scale = farthest_distance(p, xi, stencil);
   if (!(scale > 0)) scale = 1.0;
   std::fill(system, system + rows * m, 0.0);
   for (std::size_t s = 0; s < stencil.size(); ++s) {
@@ -159,15 +166,7 @@ bool choose_independent(const ifpm_particles &p, const double *xi, const std::ve
 bool choose_unisolvent(const ifpm_particles &p, const double *xi, const std::vector<index_t> &candidates,
                        std::size_t m, std::vector<index_t> &chosen) {
   const std::size_t dim = p.dim;
-  double scale = 0;
-  for (index_t c : candidates) {
-    double r2 = 0;
-    for (std::size_t d = 0; d < dim; ++d) {
-      const double r = p.positions[c * dim + d] - xi[d];
-      r2 += r * r;
-    }
-    scale = std::max(scale, std::sqrt(r2));
-  }
+  const double scale = farthest_distance(p, xi, candidates);
   if (!(scale > 0)) return false;
   double basis[10][10];
   chosen.clear();

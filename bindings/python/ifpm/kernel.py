@@ -62,14 +62,7 @@ class Kernel(Handle):
         m points of shape (m, dim) give (array (m,), array (m, dim)).
         """
         where, dim = "Kernel.eval", self.dim
-        points = as_doubles(r, where, "r")
-        single = points.ndim <= 1
-        if single:
-            points = points.reshape(1, -1)
-        if points.ndim != 2:
-            raise Error(EINVAL, f"{where}: r has shape {points.shape}, must be ({dim},) or (m, {dim})")
-        if points.shape[1] != dim:
-            raise Error(EBADLEN, f"{where}: r has {points.shape[1]} coordinates, the kernel dim {dim}")
+        points, single = self._points(r, where)
         w = np.empty(points.shape[0])
         grad = np.empty(points.shape)
         value = ctypes.c_double()
@@ -78,13 +71,9 @@ class Kernel(Handle):
             w[i] = value.value
         return (float(w[0]), grad[0]) if single else (w, grad)
 
-    def hessian(self, r):
-        """The Hessian of W at r, upper triangle row by row (1D xx; 2D xx xy yy; 3D xx xy xz yy yz zz).
-
-        One point r of shape (dim,) (or a number in 1D) gives an array of shape (dim(dim+1)/2,);
-        m points of shape (m, dim) give (m, dim(dim+1)/2).
-        """
-        where, dim = "Kernel.hessian", self.dim
+    def _points(self, r, where):
+        """r as an (m, dim) float64 array, and whether it was a single point."""
+        dim = self.dim
         points = as_doubles(r, where, "r")
         single = points.ndim <= 1
         if single:
@@ -93,6 +82,16 @@ class Kernel(Handle):
             raise Error(EINVAL, f"{where}: r has shape {points.shape}, must be ({dim},) or (m, {dim})")
         if points.shape[1] != dim:
             raise Error(EBADLEN, f"{where}: r has {points.shape[1]} coordinates, the kernel dim {dim}")
+        return points, single
+
+    def hessian(self, r):
+        """The Hessian of W at r, upper triangle row by row (1D xx; 2D xx xy yy; 3D xx xy xz yy yz zz).
+
+        One point r of shape (dim,) (or a number in 1D) gives an array of shape (dim(dim+1)/2,);
+        m points of shape (m, dim) give (m, dim(dim+1)/2).
+        """
+        where, dim = "Kernel.hessian", self.dim
+        points, single = self._points(r, where)
         hess = np.empty((points.shape[0], dim * (dim + 1) // 2))
         for i, point in enumerate(points):
             check(lib.ifpm_kernel_eval_hessian(self.handle, point, None, None, hess[i]))
