@@ -52,6 +52,7 @@ typedef struct {
   double worst;
   size_t repaired; /* flags exactly STENCIL_REPAIRED: a full-order stencil, held to the same error */
   size_t isolated; /* flags exactly ISOLATED | REDUCED_ORDER */
+  size_t widened;  /* flags exactly SUPPORT_WIDENED: a full-order system on a wider support */
   size_t other;    /* any other flags */
 } reproduction;
 
@@ -67,14 +68,15 @@ static reproduction reproduction_errors(const char *method, size_t dim, layout_t
   IFPM_ASSERT_OK(ifpm_approx_diagnostics(a, NULL, flags));
   /* SPH's isolated particle is f_i W(0) V_i, no promise: it counts in SPH's error like the rest. */
   const bool corrected = strcmp(method, "sph") != 0;
-  reproduction result = {0, 0, 0, 0};
+  reproduction result = {0, 0, 0, 0, 0};
   for (size_t i = 0; i < s.n; ++i) {
     result.repaired += flags[i] == IFPM_FLAG_STENCIL_REPAIRED;
     result.isolated += flags[i] == (IFPM_FLAG_ISOLATED | IFPM_FLAG_REDUCED_ORDER);
+    result.widened += flags[i] == IFPM_FLAG_SUPPORT_WIDENED;
     result.other += flags[i] != IFPM_FLAG_OK && flags[i] != IFPM_FLAG_STENCIL_REPAIRED &&
-                    flags[i] != (IFPM_FLAG_ISOLATED | IFPM_FLAG_REDUCED_ORDER);
+                    flags[i] != (IFPM_FLAG_ISOLATED | IFPM_FLAG_REDUCED_ORDER) && flags[i] != IFPM_FLAG_SUPPORT_WIDENED;
   }
-  assert_int_equal(result.repaired + result.isolated + result.other, ifpm_approx_count_flagged(a));
+  assert_int_equal(result.repaired + result.isolated + result.widened + result.other, ifpm_approx_count_flagged(a));
   for (int linear = 0; linear < 2; ++linear) {
     for (size_t i = 0; i < s.n; ++i) f[i] = linear ? linear_field(&s.x[i * dim], dim) : 4.0;
     IFPM_ASSERT_OK(ifpm_approx_apply(a, f, value, grad));
@@ -105,24 +107,28 @@ static void test_fpm_ifpm_reproduce_linear_fields(void **state) {
   const char *methods[] = {"fpm", "ifpm"};
   /* Bounds on the flagged particles, [method][dim - 1][uniform, random], with the counts
      measured when they were set:
-     - FPM isolates only particles of the random 1D set whose gaps on both sides exceed the
-       support 2.4 dx (expected 200 e^-4.8 = 1.6; measured 3); it flags nothing else.
+     - FPM widens the support (SUPPORT_REPAIR, the default) of particles of the random sets
+       whose support holds too few neighbours: in 1D those whose gaps on both sides exceed the
+       support 2.4 dx (expected 200 e^-4.8 = 1.6; 3 measured, the 0.1 behaviour isolated them)
+       and others with faint neighbours (1D 12 of 200, 2D 4 of 900, 3D 0 of 1000 measured); it flags nothing else
+       and isolates no one.
      - IFPM repairs thin nearest simplices of the random sets (1D 7 of 200, 2D 62 of 900, 3D
        83 of 1000 measured) and, on the 3D grid, face particles whose four nearest -- five at
        one distance up to the rounding of k/9 -- lie in the face (58 measured). A repair firing
        on well-conditioned stencils, or a degenerate one left unrepaired, breaks these. */
-  const size_t max_isolated[2][3][2] = {{{0, 6}, {0, 0}, {0, 0}}, {{0, 0}, {0, 0}, {0, 0}}};
+  const size_t max_widened[2][3][2] = {{{0, 18}, {0, 8}, {0, 3}}, {{0, 0}, {0, 0}, {0, 0}}};
   const size_t max_repaired[2][3][2] = {{{0, 0}, {0, 0}, {0, 0}}, {{0, 12}, {0, 80}, {75, 110}}};
   for (int m = 0; m < 2; ++m)
     for (size_t dim = 1; dim <= 3; ++dim)
       for (int layout = 0; layout < 2; ++layout) {
         const reproduction r = reproduction_errors(methods[m], dim, (layout_t)layout);
         const char *layout_name = layout ? "random" : "uniform";
-        if (r.isolated > max_isolated[m][dim - 1][layout] || r.repaired > max_repaired[m][dim - 1][layout] ||
-            r.other != 0)
-          fail_msg("%s %zuD %s: %zu isolated (at most %zu), %zu repaired (at most %zu), %zu flagged otherwise",
-                   methods[m], dim, layout_name, r.isolated, max_isolated[m][dim - 1][layout],
-                   r.repaired, max_repaired[m][dim - 1][layout], r.other);
+        if (r.isolated != 0 || r.widened > max_widened[m][dim - 1][layout] ||
+            r.repaired > max_repaired[m][dim - 1][layout] || r.other != 0)
+          fail_msg("%s %zuD %s: %zu isolated (none expected), %zu widened (at most %zu), %zu repaired (at most %zu), "
+                   "%zu flagged otherwise",
+                   methods[m], dim, layout_name, r.isolated, r.widened, max_widened[m][dim - 1][layout], r.repaired,
+                   max_repaired[m][dim - 1][layout], r.other);
         /* every particle but the isolated ones, repaired or not: full first order */
         if (!(r.worst <= 1e-12))
           fail_msg("%s %zuD %s: relative error %.3g > 1e-12", methods[m], dim, layout_name, r.worst);

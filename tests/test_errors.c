@@ -324,19 +324,28 @@ static void test_init_refuses_unsquarable_span(void **state) {
   ifpm_particles_free(p);
 }
 
-/* Strict mode: a particle alone in its support makes FPM's init fail, naming it. */
+/* Strict mode: a particle alone in its support makes FPM's init fail, naming it, unless the
+   support repair widens its support (2 to 11.9 at most) enough to reach the others. */
 static void test_strict_mode_singular(void **state) {
   (void)state;
   ifpm_particles *p = test_particles(1, 3, (double[]){0.0, 0.5, 10.0}, 0);
   ifpm_kernel *k = ifpm_kernel_alloc(ifpm_kernel_cubic_spline, 1, 1.0);
   ifpm_approx *a = ifpm_approx_alloc(ifpm_approx_fpm, 1, k);
   IFPM_ASSERT_OK(ifpm_approx_set_param(a, IFPM_PARAM_STRICT, 1));
+  IFPM_ASSERT_OK(ifpm_approx_set_param(a, IFPM_PARAM_SUPPORT_REPAIR, 0));
   assert_int_equal(ifpm_approx_init(a, p), IFPM_ESING);
   assert_message_contains("particle 2");
   assert_int_equal(ifpm_approx_size(a), 0);
   IFPM_ASSERT_OK(ifpm_approx_set_param(a, IFPM_PARAM_STRICT, 0));
   IFPM_ASSERT_OK(ifpm_approx_init(a, p));
   assert_int_equal(ifpm_approx_count_flagged(a), 1);
+  /* repaired: every particle full order (the two close ones widened too: two points each) */
+  IFPM_ASSERT_OK(ifpm_approx_set_param(a, IFPM_PARAM_STRICT, 1));
+  IFPM_ASSERT_OK(ifpm_approx_set_param(a, IFPM_PARAM_SUPPORT_REPAIR, 1));
+  IFPM_ASSERT_OK(ifpm_approx_init(a, p));
+  unsigned flags[3];
+  IFPM_ASSERT_OK(ifpm_approx_diagnostics(a, NULL, flags));
+  for (int i = 0; i < 3; ++i) assert_int_equal(flags[i], IFPM_FLAG_SUPPORT_WIDENED);
   ifpm_approx_free(a);
   ifpm_kernel_free(k);
   ifpm_particles_free(p);

@@ -19,6 +19,10 @@ static double linear_at(const double *x, size_t dim, const double *origin) {
   return f;
 }
 
+/* IFPM_PARAM_SUPPORT_REPAIR of the runs: 1, the default, but for the cases of the fallbacks
+   that the repair would otherwise spare (run_without_repair). */
+static double support_repair = 1;
+
 /* Runs method on the given positions (copied) with f linear; h <= 0 means ifpm's NULL kernel. */
 static run_result run_linear(const char *method, size_t dim, size_t n, const double *x, double h,
                              double volume, const double *origin) {
@@ -29,7 +33,10 @@ static run_result run_linear(const char *method, size_t dim, size_t n, const dou
   for (size_t i = 0; i < n; ++i) r.f[i] = linear_at(&x[i * dim], dim, origin);
   ifpm_particles *p = test_particles(dim, n, x, volume);
   ifpm_kernel *k = h > 0 ? ifpm_kernel_alloc(ifpm_kernel_cubic_spline, dim, h) : NULL;
-  ifpm_approx *a = test_approx(method, k, p);
+  ifpm_approx *a = ifpm_approx_alloc(ifpm_approx_type_by_name(method), dim, k);
+  assert_non_null(a);
+  IFPM_ASSERT_OK(ifpm_approx_set_param(a, IFPM_PARAM_SUPPORT_REPAIR, support_repair));
+  IFPM_ASSERT_OK(ifpm_approx_init(a, p));
   IFPM_ASSERT_OK(ifpm_approx_apply(a, r.f, r.value, r.grad));
   IFPM_ASSERT_OK(ifpm_approx_diagnostics(a, r.cond, r.flags));
   size_t flagged = 0;
@@ -43,6 +50,15 @@ static run_result run_linear(const char *method, size_t dim, size_t n, const dou
   ifpm_approx_free(a);
   ifpm_kernel_free(k);
   ifpm_particles_free(p);
+  return r;
+}
+
+/* run_linear with FPM's support repair off: the 0.1 fallbacks. */
+static run_result run_without_repair(const char *method, size_t dim, size_t n, const double *x, double h,
+                                     double volume) {
+  support_repair = 0;
+  run_result r = run_linear(method, dim, n, x, h, volume, NULL);
+  support_repair = 1;
   return r;
 }
 
@@ -185,13 +201,19 @@ static void test_particles_on_a_line_and_a_plane(void **state) {
   }
 }
 
-/* A particle far from all others: FPM keeps f_i with gradient 0, flagged; the rest exact. */
+/* A particle far from all others: FPM keeps f_i with gradient 0, flagged; the rest exact. The
+   support repair widens it 1.25^8 times, still short of the others 70 away, and says so. */
 static void test_isolated_particle(void **state) {
   (void)state;
   double *x = grid(2, 10, 0.1);
   x[2 * 99] = 50.0;
   x[2 * 99 + 1] = 50.0;
-  run_result r = run_linear("fpm", 2, 100, x, 0.12, 0.01, NULL);
+  run_result widened = run_linear("fpm", 2, 100, x, 0.12, 0.01, NULL);
+  assert_int_equal(widened.flags[99], IFPM_FLAG_ISOLATED | IFPM_FLAG_REDUCED_ORDER | IFPM_FLAG_SUPPORT_WIDENED);
+  IFPM_ASSERT_NEAR(widened.value[99], widened.f[99], 0);
+  assert_int_equal(count_with(&widened, ~0u), 1);
+  free_result(&widened);
+  run_result r = run_without_repair("fpm", 2, 100, x, 0.12, 0.01);
   assert_int_equal(r.flags[99], IFPM_FLAG_ISOLATED | IFPM_FLAG_REDUCED_ORDER);
   IFPM_ASSERT_NEAR(r.value[99], r.f[99], 0);
   IFPM_ASSERT_NEAR(r.grad[2 * 99], 0, 0);
@@ -216,7 +238,7 @@ static void test_single_neighbour_gives_the_directional_derivative(void **state)
   (void)state;
   const double h = 0.1, r[2] = {-0.1018, -0.0113}; /* |r| ~ 1.02 h, mostly along -x */
   const double x[] = {0, 0, r[0], r[1], 5, 5, 5.05, 5, 5, 5.05};
-  run_result fpm = run_linear("fpm", 2, 5, x, h, 0.01, NULL);
+  run_result fpm = run_without_repair("fpm", 2, 5, x, h, 0.01);
   assert_int_equal(fpm.flags[0], IFPM_FLAG_ILL_CONDITIONED | IFPM_FLAG_REDUCED_ORDER);
   const double length = hypot(r[0], r[1]), unit[2] = {r[0] / length, r[1] / length};
   const double along = slope[0] * unit[0] + slope[1] * unit[1];

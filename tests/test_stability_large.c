@@ -19,11 +19,12 @@ static void test_million_random_points(void **state) {
     ifpm_approx *a = test_approx(methods[m], k, p);
     IFPM_ASSERT_OK(ifpm_approx_apply(a, f, value, grad));
     IFPM_ASSERT_OK(ifpm_approx_diagnostics(a, cond, flags));
-    size_t reduced = 0, flagged = 0, repaired = 0;
+    size_t reduced = 0, flagged = 0, repaired = 0, widened = 0;
     for (size_t i = 0; i < n; ++i) {
       assert_true(isfinite(value[i]) && isfinite(grad[2 * i]) && isfinite(grad[2 * i + 1]));
       flagged += flags[i] != IFPM_FLAG_OK;
       repaired += flags[i] == IFPM_FLAG_STENCIL_REPAIRED;
+      widened += flags[i] == IFPM_FLAG_SUPPORT_WIDENED;
       if (flags[i] & IFPM_FLAG_ISOLATED) { /* f_i and gradient 0 */
         ++reduced;
         IFPM_ASSERT_NEAR(value[i], f[i], 0);
@@ -41,12 +42,16 @@ static void test_million_random_points(void **state) {
     }
     assert_int_equal(flagged, ifpm_approx_count_flagged(a));
     printf("%s: %zu flagged, %zu reduced order\n", methods[m], flagged, reduced);
-    /* FPM's support (2h = 2.4 dx) holds pi 2.4^2 = 18.1 neighbours on average, so a singular
-       moment matrix (<= 1 neighbour, probability 19.1 e^-18.1 = 2.6e-7) is expected for 0.3
-       of the 10^6 particles: measured 0 flagged. At most 5 allows for a few nearly collinear
-       pairs above COND_MAX; an FPM that flagged systems it can solve breaks it (test_stability.c
-       builds the singular cases). */
-    if (m == 0) IFPM_ASSERT_AT_MOST(flagged, 5);
+    /* FPM's support (2h = 2.4 dx) holds pi 2.4^2 = 18.1 neighbours on average; a few hundred
+       particles have too few (at most 3 points, or neighbours that weigh less than a quarter
+       of the particle itself): the support repair widens them (676 measured), to full order
+       every one, and flags nothing else. An FPM that widened supports that are fine, or left
+       a sparse one to the fallback, breaks it (test_stability.c builds the singular cases). */
+    if (m == 0) {
+      assert_int_equal(widened, flagged);
+      IFPM_ASSERT_AT_MOST(flagged, 1000);
+      assert_true(flagged >= 100);
+    }
     /* IFPM repairs the nearly collinear nearest three: 51361 (5.1%) measured, every one of them
        to full order (a random 2D set always has a spanning set nearby). */
     if (m == 1) {
@@ -55,7 +60,7 @@ static void test_million_random_points(void **state) {
       assert_int_equal(repaired, flagged);
       assert_int_equal(reduced, 0);
     }
-    IFPM_ASSERT_AT_MOST(reduced, 5);
+    assert_int_equal(reduced, 0);
     ifpm_approx_free(a);
   }
   ifpm_kernel_free(k);

@@ -108,8 +108,8 @@ static void test_linear_field_at_random_targets(void **state) {
 }
 
 /* Targets outside the cloud: flagged EXTRAPOLATED, finite. Just outside (0.02 beyond a face)
-   FPM and IFPM still reproduce the linear field; far away (no source within FPM's support) FPM
-   gives the nearest source's value with gradient 0, flagged ISOLATED | REDUCED_ORDER, SPH gives
+   FPM and IFPM still reproduce the linear field; far away (no source within FPM's support, even
+   widened) FPM gives the nearest source's value with gradient 0, flagged ISOLATED | REDUCED_ORDER, SPH gives
    0 (ISOLATED), and IFPM's fit through the nearest sources still reproduces the linear field. */
 static void test_targets_outside_the_cloud(void **state) {
   (void)state;
@@ -146,7 +146,9 @@ static void test_targets_outside_the_cloud(void **state) {
       IFPM_ASSERT_NEAR(grad[2 * t + 1], slope[1], 1e-9);
     }
     if (method == 1) {
-      assert_int_equal(flags[3], IFPM_FLAG_EXTRAPOLATED | IFPM_FLAG_ISOLATED | IFPM_FLAG_REDUCED_ORDER);
+      /* the support repair widened it 5.96x, still short of the cloud */
+      assert_int_equal(flags[3], IFPM_FLAG_EXTRAPOLATED | IFPM_FLAG_ISOLATED | IFPM_FLAG_REDUCED_ORDER |
+                                     IFPM_FLAG_SUPPORT_WIDENED);
       IFPM_ASSERT_NEAR(value[3], f[nearest], 0.0);
       IFPM_ASSERT_NEAR(grad[6], 0.0, 0.0);
       IFPM_ASSERT_NEAR(grad[7], 0.0, 0.0);

@@ -74,6 +74,9 @@ typedef enum {
   IFPM_PARAM_STRICT = 4,   /**< 1: init fails with IFPM_ESING when a particle could not be given a full-order answer (a flag other than STENCIL_REPAIRED: ILL_CONDITIONED, REDUCED_ORDER, ISOLATED) instead of falling back; an IFPM stencil repaired to full order passes, even from a singular nearest set; default 0 */
   IFPM_PARAM_STENCIL_COND = 5, /**< IFPM: condition number above which the nearest stencil is replaced by a better one (STENCIL_REPAIRED); default 100 (min with COND_MAX applies) */
   IFPM_PARAM_LAPLACIAN = 6, /**< the operator of ifpm_approx_apply_laplacian(), an ifpm_laplacian value; default IFPM_LAPLACIAN_AUTO */
+  IFPM_PARAM_SUPPORT_NEIGHBOURS = 7, /**< sph, fpm: k >= 1 gives each particle (and target) the support SUPPORT_FACTOR times the distance to its k-th nearest other particle, the kernel's shape scaled to it (h_i = support / the kernel's support ratio); 0 (the default): the particles' smoothing lengths, else the kernel's h. init fails with IFPM_EINVAL if k > n - 1. Where k particles coincide (a k-th distance of 0) the kernel's h is used. Ignored by ifpm */
+  IFPM_PARAM_SUPPORT_FACTOR = 8, /**< the factor of SUPPORT_NEIGHBOURS: finite and > 1, default 1.5 */
+  IFPM_PARAM_SUPPORT_REPAIR = 9, /**< fpm: 1 (the default) retries a particle whose support holds too few neighbours (no more than the unknowns, or neighbours that together weigh less than a quarter of the particle itself) or whose system is above COND_MAX with a support 1.25, 1.25^2, ... 1.25^8 times wider, the first that passes kept (else the widest), before any fallback; such a particle is flagged IFPM_FLAG_SUPPORT_WIDENED. Particles that pass keep their weights bit for bit. 0: no retry. Ignored by sph and ifpm */
   IFPM_PARAM_MAX_ENUM = 2147483647, /**< not a parameter: makes every int a valid ifpm_param value, so an unknown key is an error, not undefined behaviour */
 } ifpm_param;
 
@@ -238,6 +241,7 @@ enum {
   IFPM_FLAG_ISOLATED = 1u << 3,        /**< no neighbour besides itself */
   IFPM_FLAG_EXTRAPOLATED = 1u << 4,    /**< a target outside the sources' bounding box (ifpm_approx_init_targets()); alone, still of full order */
   IFPM_FLAG_LAPLACIAN_INCONSISTENT = 1u << 5, /**< ifpm_approx_laplacian_diagnostics() only: the positive stencil could not be made exact for quadratics; the row is the positive one nearest to that (stable, not consistent) */
+  IFPM_FLAG_SUPPORT_WIDENED = 1u << 6,  /**< fpm: the particle's support was widened (IFPM_PARAM_SUPPORT_REPAIR); alone, the answer is of full order (strict mode accepts it) */
 };
 
 /**

@@ -5,12 +5,15 @@
  * Positions are interleaved point-major: particle i, coordinate d is at x[i*dim + d].
  * The set copies what it is given; it never keeps a caller's pointer. Volumes default to 1.
  * SPH and FPM weight neighbours by their volumes; IFPM does not use them.
+ * A set may carry a smoothing length per particle, which SPH and FPM then use in place of
+ * the kernel's h (ifpm_particles_set_smoothing_lengths()).
  */
 #ifndef IFPM_PARTICLES_H
 #define IFPM_PARTICLES_H
 
 #include <stddef.h>
 #include <ifpm/ifpm_export.h>
+#include <ifpm/ifpm_kernel.h>
 
 IFPM_BEGIN_DECLS
 
@@ -68,6 +71,39 @@ IFPM_API int ifpm_particles_volumes_uniform(ifpm_particles *p, double v);
  *         more coincident particles: two split their cell). Complexity O(n log n).
  */
 IFPM_API int ifpm_particles_volumes_voronoi1d(ifpm_particles *p, double lo, double hi);
+
+/**
+ * @brief Give each particle its own smoothing length, or (h NULL) go back to the kernel's h.
+ *
+ * Kernel methods (sph, fpm) then gather: particle i's stencil is built with W(x - x_i; h_i),
+ * the kernel object giving only the shape, so particle i's support is the kernel's support
+ * ratio times h_i. At a target that is no particle (ifpm_approx_init_targets()) the smoothing
+ * length of the nearest source is used. IFPM has no kernel and ignores them.
+ * @param p the set
+ * @param h n finite doubles, each > 0 with h^(dim+2) in [1e-300, 1e300] (so that W, its
+ *        gradient and its Hessian stay finite), or NULL to remove them
+ * @return IFPM_SUCCESS; IFPM_EINVAL for a NULL p; IFPM_EDOM naming the first bad entry.
+ *         On failure the set is unchanged. Complexity O(n).
+ */
+IFPM_API int ifpm_particles_set_smoothing_lengths(ifpm_particles *p, const double *h);
+
+/** @brief The n smoothing lengths, owned by the set; NULL until set (or if p is NULL). */
+IFPM_API const double *ifpm_particles_smoothing_lengths(const ifpm_particles *p);
+
+/**
+ * @brief Volumes from the kernel's number density: V_i = 1 / sum_j W(x_i - x_j; h_i), in any dimension.
+ *
+ * The sum runs over the particles within particle i's support, i included, with h_i the
+ * particle's smoothing length if the set has them, else the kernel's h. For mesh nodes or
+ * scattered points that come without volumes; on a uniform grid with h about the spacing the
+ * result is close to the cell volume (the kernel's discrete normalisation error).
+ * @param p the set (its dim must be the kernel's)
+ * @param k the kernel whose shape (and h, without per-particle lengths) is used
+ * @return IFPM_SUCCESS; IFPM_EINVAL for NULL; IFPM_EBADLEN if dims differ; IFPM_EDOM if a
+ *         volume would not be finite (the set's extent squared overflows). On failure the set is
+ *         unchanged. Complexity O(n log n + n m), m the mean neighbour count.
+ */
+IFPM_API int ifpm_particles_volumes_from_density(ifpm_particles *p, const ifpm_kernel *k);
 
 /** @brief The n*dim positions, owned by the set (NULL if p is NULL). */
 IFPM_API const double *ifpm_particles_positions(const ifpm_particles *p);

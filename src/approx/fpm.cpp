@@ -40,12 +40,67 @@ ifpm::index_t nearest_of(const ifpm_particles &p, const double *y, const std::ve
   return best;
 }
 
+// The moment system of one target over its stencil: moment (m x m) and, per stencil entry, the
+// basis phi(x_j) V_j / (norm V_max). Returns the neighbours' weight relative to the target's
+// own, sum_{j != self} w(x_j) V_j / (w(0) V_self) (all entries at a target that is no particle):
+// the support repair's measure of how much the gradient rows rest on.
+template <std::size_t DIM, std::size_t ORDER>
+double form_system(const ifpm_particles &p, const ifpm_kernel &kernel, const double *xi, ifpm::index_t self,
+                   const std::vector<ifpm::index_t> &stencil, std::vector<double> &basis, double *moment) {
+  constexpr std::size_t dim = DIM, m = ifpm::plan_components(DIM, ORDER);
+  const double inverse_h = kernel.inverse_h;
+  // A c = B is homogeneous in the basis, so the kernel's norm and the largest volume of the
+  // stencil are left out of phi: every entry is then O(1), whatever h and the volumes.
+  double largest_volume = 0;
+  for (ifpm::index_t j : stencil) largest_volume = std::max(largest_volume, p.volumes[j]);
+  const double inverse_volume = 1.0 / largest_volume;
+  if (basis.size() < stencil.size() * m) basis.resize(2 * stencil.size() * m);
+  for (std::size_t e = 0; e < m * m; ++e) moment[e] = 0.0;
+  double neighbour_weight = 0, own_weight = 0;
+  for (std::size_t s = 0; s < stencil.size(); ++s) {
+    const double *xj = &p.positions[stencil[s] * dim];
+    double r[3], grad[3], offset[3];
+    for (std::size_t d = 0; d < dim; ++d) {
+      r[d] = xj[d] - xi[d];
+      offset[d] = r[d] * inverse_h;
+    }
+    const double volume = p.volumes[stencil[s]] * inverse_volume;
+    double *phi = &basis[s * m];
+    if constexpr (ORDER == 1) {
+      phi[0] = kernel.shape_in<DIM>(r, grad) * volume;  // W / norm, and h dW/dx_d / norm
+      for (std::size_t d = 0; d < dim; ++d) phi[1 + d] = grad[d] * volume;
+      for (std::size_t k = 0; k < m; ++k) {
+        moment[k * m] += phi[k];
+        for (std::size_t d = 0; d < dim; ++d) moment[k * m + 1 + d] += phi[k] * offset[d];
+      }
+    } else {
+      double curvature[ifpm::hessian_components(DIM)];  // h^2 d2W/dx_a dx_b / norm
+      phi[0] = kernel.shape_hessian_in<DIM>(r, grad, curvature) * volume;
+      for (std::size_t d = 0; d < dim; ++d) phi[1 + d] = grad[d] * volume;
+      for (std::size_t e = 0; e < ifpm::hessian_components(DIM); ++e) phi[1 + dim + e] = curvature[e] * volume;
+      double taylor[m];  // P(x_j)
+      taylor[0] = 1.0;
+      for (std::size_t d = 0; d < dim; ++d) taylor[1 + d] = offset[d];
+      for (std::size_t a = 0, e = 1 + dim; a < dim; ++a)
+        for (std::size_t b = a; b < dim; ++b, ++e)
+          taylor[e] = a == b ? 0.5 * offset[a] * offset[a] : offset[a] * offset[b];
+      for (std::size_t k = 0; k < m; ++k)
+        for (std::size_t l = 0; l < m; ++l) moment[k * m + l] += phi[k] * taylor[l];
+    }
+    (stencil[s] == self ? own_weight : neighbour_weight) += phi[0];
+  }
+  if (self == ifpm::no_source) return std::numeric_limits<double>::infinity();
+  const double centre[3] = {0, 0, 0};
+  const double own_shape = kernel.shape_in<DIM>(centre, nullptr);
+  return neighbour_weight / (own_weight > 0 ? own_weight : own_shape * p.volumes[self] * inverse_volume);
+}
+
 template <std::size_t DIM, std::size_t ORDER>
 void fpm_build(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
   const ifpm_particles &p = input.particles;
-  const ifpm_kernel &kernel = *input.kernel;
   constexpr std::size_t dim = DIM, m = ifpm::plan_components(DIM, ORDER);
-  const double inverse_h = kernel.inverse_h, cond_max = input.settings.cond_max;
+  const double cond_max = input.settings.cond_max;
+  const bool repair = input.settings.support_repair;
   block.start(m, 20);
 
   ifpm::LocalSolver solver(m, m, dim);
@@ -57,60 +112,39 @@ void fpm_build(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
   for (std::size_t t = block.first_slot; t < block.first_slot + block.count; ++t) {
     const double *xi = input.target(t);
     const ifpm::index_t self = input.self_of(t);
-    input.radius_search->within(xi, kernel.support, stencil);
-    if (stencil.size() <= (self == ifpm::no_source ? 0 : 1)) {  // empty stencil: value f_i, gradient 0
+    const std::size_t own = self == ifpm::no_source ? 0 : 1;  // the target's own entry in its stencil
+    ifpm_kernel kernel = input.kernel_of(t);
+    unsigned flags = IFPM_FLAG_OK;
+    double cond = std::numeric_limits<double>::infinity();
+    // A support is too sparse when it holds no more points than unknowns (no redundancy: any
+    // near-degeneracy goes straight into the weights) or when the neighbours together weigh
+    // less than a quarter of the particle itself, so that the gradient rows rest on faint
+    // entries at the edge of the support. On 10^6 random 2D points at h = 1.2 dx these hold
+    // the worst FPM gradients (errors up to 1.6 instead of 2e-2); a uniform set's boundary
+    // particles (weight 0.40 in 1D at h = 1.2 dx) are not touched.
+    for (int widening = 0;; ++widening) {
+      input.radius_search->within(xi, kernel.support, stencil);
+      bool sparse = stencil.size() <= own;
+      if (!sparse) {
+        const double neighbour_weight = form_system<DIM, ORDER>(p, kernel, xi, self, stencil, basis, moment);
+        cond = solver.invert(moment, inverse);
+        sparse = stencil.size() <= m || neighbour_weight < 0.25;
+      }
+      if (!repair || widening == ifpm::max_support_widenings || (!sparse && cond <= cond_max)) break;
+      kernel = ifpm::make_kernel(kernel.type, dim, kernel.h * ifpm::support_widening);
+      flags |= IFPM_FLAG_SUPPORT_WIDENED;
+    }
+    if (stencil.size() <= own) {  // empty stencil: value f_i, gradient 0
       ifpm::index_t reference = self;
       if (self == ifpm::no_source) {  // a point that is no particle: the nearest source's value
         input.nearest_search->nearest(xi, 1, SIZE_MAX, stencil, nearest_dist2);
         reference = stencil[0];
       }
       ifpm::finish_target(input, block, std::numeric_limits<double>::infinity(),
-                          IFPM_FLAG_ISOLATED | IFPM_FLAG_REDUCED_ORDER, reference);
+                          flags | IFPM_FLAG_ISOLATED | IFPM_FLAG_REDUCED_ORDER, reference);
       continue;
     }
 
-    // A c = B is homogeneous in the basis, so the kernel's norm and the largest volume of the
-    // stencil are left out of phi: every entry is then O(1), whatever h and the volumes.
-    double largest_volume = 0;
-    for (ifpm::index_t j : stencil) largest_volume = std::max(largest_volume, p.volumes[j]);
-    const double inverse_volume = 1.0 / largest_volume;
-    if (basis.size() < stencil.size() * m) basis.resize(2 * stencil.size() * m);
-    for (std::size_t e = 0; e < m * m; ++e) moment[e] = 0.0;
-    for (std::size_t s = 0; s < stencil.size(); ++s) {
-      const double *xj = &p.positions[stencil[s] * dim];
-      double r[3], grad[3], offset[3];
-      for (std::size_t d = 0; d < dim; ++d) {
-        r[d] = xj[d] - xi[d];
-        offset[d] = r[d] * inverse_h;
-      }
-      const double volume = p.volumes[stencil[s]] * inverse_volume;
-      double *phi = &basis[s * m];
-      if constexpr (ORDER == 1) {
-        phi[0] = kernel.shape_in<DIM>(r, grad) * volume;  // W / norm, and h dW/dx_d / norm
-        for (std::size_t d = 0; d < dim; ++d) phi[1 + d] = grad[d] * volume;
-        for (std::size_t k = 0; k < m; ++k) {
-          moment[k * m] += phi[k];
-          for (std::size_t d = 0; d < dim; ++d) moment[k * m + 1 + d] += phi[k] * offset[d];
-        }
-      } else {
-        double curvature[ifpm::hessian_components(DIM)];  // h^2 d2W/dx_a dx_b / norm
-        phi[0] = kernel.shape_hessian_in<DIM>(r, grad, curvature) * volume;
-        for (std::size_t d = 0; d < dim; ++d) phi[1 + d] = grad[d] * volume;
-        for (std::size_t e = 0; e < ifpm::hessian_components(DIM); ++e)
-          phi[1 + dim + e] = curvature[e] * volume;
-        double taylor[m];  // P(x_j)
-        taylor[0] = 1.0;
-        for (std::size_t d = 0; d < dim; ++d) taylor[1 + d] = offset[d];
-        for (std::size_t a = 0, e = 1 + dim; a < dim; ++a)
-          for (std::size_t b = a; b < dim; ++b, ++e)
-            taylor[e] = a == b ? 0.5 * offset[a] * offset[a] : offset[a] * offset[b];
-        for (std::size_t k = 0; k < m; ++k)
-          for (std::size_t l = 0; l < m; ++l) moment[k * m + l] += phi[k] * taylor[l];
-      }
-    }
-
-    unsigned flags = IFPM_FLAG_OK;
-    const double cond = solver.invert(moment, inverse);
     if (!(cond <= cond_max)) {
       flags |= IFPM_FLAG_ILL_CONDITIONED;
       if (solver.pseudo_inverse(moment, m, input.settings.fallback_cond(), inverse) < m)
@@ -119,6 +153,7 @@ void fpm_build(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
     // Weights of f_j - f_ref: c = A^-1 phi(x_j); the gradient rows carry the factor h back out.
     // The reference is the particle itself, or at a point that is no particle the nearest
     // source of the stencil; it contributes f_ref - f_ref = 0 and is left out of the stencil.
+    const double inverse_h = kernel.inverse_h;
     const ifpm::index_t reference = self != ifpm::no_source ? self : nearest_of(p, xi, stencil);
     const auto reference_entry = std::find(stencil.begin(), stencil.end(), reference);
     const std::size_t reference_slot = static_cast<std::size_t>(reference_entry - stencil.begin());

@@ -26,7 +26,14 @@ struct Settings {
   int threads = 0;
   bool strict = false;
   int laplacian = IFPM_LAPLACIAN_AUTO;  // an ifpm_laplacian value, checked by set_param
+  std::size_t support_neighbours = 0;   // k of automatic supports; 0: fixed smoothing lengths
+  double support_factor = 1.5;
+  bool support_repair = true;           // FPM widens a support that is too sparse
 };
+
+// FPM's support repair: a support that fails is widened by this factor, at most this often.
+constexpr double support_widening = 1.25;
+constexpr int max_support_widenings = 8;
 
 // A target without a source of its own (a point that is not a particle).
 constexpr index_t no_source = static_cast<index_t>(-1);
@@ -44,6 +51,12 @@ struct BuildInput {
   const NeighbourSearch *nearest_search;  // IFPM, and kernel methods at arbitrary targets
   const double *target_positions;         // m*dim, by target slot
   const index_t *target_self;             // source slot of each target slot; null: target t is slot t
+  const double *target_h;                 // kernel methods: smoothing length by target slot; null: the kernel's
+
+  // The kernel of target t: the approximator's, or its shape scaled to the target's own h.
+  ifpm_kernel kernel_of(std::size_t t) const {
+    return target_h ? make_kernel(kernel->type, particles.dim, target_h[t]) : *kernel;
+  }
 
   const double *target(std::size_t t) const { return &target_positions[t * particles.dim]; }
   index_t self_of(std::size_t t) const { return target_self ? target_self[t] : static_cast<index_t>(t); }

@@ -14,6 +14,7 @@
 #endif
 
 #include "approx/method.hpp"
+#include "approx/supports.hpp"
 #include "core/error.hpp"
 #include "neighbours/bounding_box.hpp"
 #include "neighbours/spatial_order.hpp"
@@ -63,16 +64,24 @@ int build_plan(ifpm_approx &a, const ifpm_particles &p, const double *targets, s
   if (p.n >= std::numeric_limits<index_t>::max() || m >= std::numeric_limits<index_t>::max())
     return IFPM_RAISE(IFPM_EINVAL, "%s: %zu sources and %zu targets, at most %zu of each are supported", fn, p.n,
                       m, static_cast<std::size_t>(std::numeric_limits<index_t>::max()) - 1);
+  if (a.type->needs_kernel && a.settings.support_neighbours > p.n - 1)
+    return IFPM_RAISE(IFPM_EINVAL, "%s: SUPPORT_NEIGHBOURS = %zu, but there are only %zu other particles", fn,
+                      a.settings.support_neighbours, p.n - 1);
   if (!extent_is_representable(p, targets, m))
     return IFPM_RAISE(IFPM_EDOM, "%s: the particles span too large a range for squared distances", fn);
 
   // The methods run on a copy of the particles in a spatial order, so that neighbours are
   // near in memory whatever the caller's order; the plan is translated back at the end.
   std::vector<index_t> order = spatial_order(p.positions.data(), p.n, p.dim);
-  ifpm_particles sorted{p.dim, p.n, std::vector<double>(p.n * p.dim), std::vector<double>(p.n)};
+  ifpm_particles sorted{p.dim, p.n, std::vector<double>(p.n * p.dim), std::vector<double>(p.n), {}};
   for (std::size_t s = 0; s < p.n; ++s) {
     for (std::size_t d = 0; d < p.dim; ++d) sorted.positions[s * p.dim + d] = p.positions[order[s] * p.dim + d];
     sorted.volumes[s] = p.volumes[order[s]];
+  }
+  const bool own_lengths = has_target_smoothing_lengths(a, p);
+  if (own_lengths && a.settings.support_neighbours == 0) {
+    sorted.smoothing_lengths.resize(p.n);
+    for (std::size_t s = 0; s < p.n; ++s) sorted.smoothing_lengths[s] = p.smoothing_lengths[order[s]];
   }
 
   // Targets, in a spatial order of their own. A full init's targets are the sorted sources
@@ -102,17 +111,28 @@ int build_plan(ifpm_approx &a, const ifpm_particles &p, const double *targets, s
   // Kernel methods ask for everything within the support, IFPM for the nearest particles
   // (ties by the caller's index); kernel methods at points that are no particles also for the
   // nearest source of a point whose support holds none.
+  // Supports of their own (automatic, or the particles' smoothing lengths) vary from target to
+  // target: a grid serves them while they vary by at most 2x, the kd-tree beyond.
   std::unique_ptr<RadiusSearch> radius_search;
   std::unique_ptr<NeighbourSearch> nearest_search;
-  if (!a.type->needs_kernel || targets != nullptr)
+  if (!a.type->needs_kernel || targets != nullptr || own_lengths)
     nearest_search = make_neighbour_search(sorted.positions.data(), p.n, p.dim, order.data());
-  if (a.type->needs_kernel && targets == nullptr)
+  const index_t *self_of_slot = target_self.empty() ? nullptr : target_self.data();
+  std::vector<double> target_h;
+  if (own_lengths) {
+    target_h = target_smoothing_lengths(a, sorted, *nearest_search, target_xs, self_of_slot, m);
+    const auto [smallest, largest] = std::minmax_element(target_h.begin(), target_h.end());
+    const double support_q = a.kernel->type->support_q;
+    if (targets == nullptr && *largest <= 2 * *smallest)
+      radius_search = make_radius_search(sorted.positions.data(), p.n, p.dim, support_q * *largest);
+  } else if (a.type->needs_kernel && targets == nullptr) {
     radius_search = make_radius_search(sorted.positions.data(), p.n, p.dim, a.kernel->support);
+  }
   const RadiusSearch *radius = radius_search ? radius_search.get() : nearest_search.get();
-  const BuildInput input{sorted,   a.kernel ? &*a.kernel : nullptr,
+  const BuildInput input{sorted,     a.kernel ? &*a.kernel : nullptr,
                          a.settings, radius,
                          nearest_search.get(), target_xs,
-                         target_self.empty() ? nullptr : target_self.data()};
+                         self_of_slot, target_h.empty() ? nullptr : target_h.data()};
 
   Plan plan;
   plan.n = m;

@@ -11,12 +11,12 @@ namespace {
 template <std::size_t DIM>
 void sph_build(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
   const ifpm_particles &p = input.particles;
-  const ifpm_kernel &kernel = *input.kernel;
   constexpr std::size_t dim = DIM;
   block.start(dim + 1, 20);
   std::vector<ifpm::index_t> stencil;
   for (std::size_t t = block.first_slot; t < block.first_slot + block.count; ++t) {
     const double *xi = input.target(t);
+    const ifpm_kernel kernel = input.kernel_of(t);  // gather: the target's own h
     input.radius_search->within(xi, kernel.support, stencil);
     double *w = block.append(stencil.data(), stencil.size());
     for (ifpm::index_t j : stencil) {

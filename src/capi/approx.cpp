@@ -138,6 +138,21 @@ IFPM_API int ifpm_approx_set_param(ifpm_approx *a, ifpm_param key, double value)
         if (int rc = ifpm::check_laplacian_setting(fn, *a, value)) return rc;
         a->settings.laplacian = static_cast<int>(value);
         return IFPM_SUCCESS;
+      case IFPM_PARAM_SUPPORT_NEIGHBOURS:
+        if (!(value >= 0 && value <= 1e9 && value == std::floor(value)))
+          return IFPM_RAISE(IFPM_EINVAL, "%s: SUPPORT_NEIGHBOURS = %g, must be a whole number in 0..1e9", fn, value);
+        a->settings.support_neighbours = static_cast<size_t>(value);
+        return IFPM_SUCCESS;
+      case IFPM_PARAM_SUPPORT_FACTOR:
+        if (!(std::isfinite(value) && value > 1.0))
+          return IFPM_RAISE(IFPM_EINVAL, "%s: SUPPORT_FACTOR = %g, must be finite and > 1", fn, value);
+        a->settings.support_factor = value;
+        return IFPM_SUCCESS;
+      case IFPM_PARAM_SUPPORT_REPAIR:
+        if (value != 0.0 && value != 1.0)
+          return IFPM_RAISE(IFPM_EINVAL, "%s: SUPPORT_REPAIR = %g, must be 0 or 1", fn, value);
+        a->settings.support_repair = value == 1.0;
+        return IFPM_SUCCESS;
       case IFPM_PARAM_MAX_ENUM: break;
     }
     return IFPM_RAISE(IFPM_EINVAL, "%s: unknown parameter key %d", fn, static_cast<int>(key));
@@ -156,6 +171,9 @@ IFPM_API int ifpm_approx_get_param(const ifpm_approx *a, ifpm_param key, double 
       case IFPM_PARAM_THREADS: *value = a->settings.threads; return IFPM_SUCCESS;
       case IFPM_PARAM_STRICT: *value = a->settings.strict ? 1.0 : 0.0; return IFPM_SUCCESS;
       case IFPM_PARAM_LAPLACIAN: *value = a->settings.laplacian; return IFPM_SUCCESS;
+      case IFPM_PARAM_SUPPORT_NEIGHBOURS: *value = static_cast<double>(a->settings.support_neighbours); return IFPM_SUCCESS;
+      case IFPM_PARAM_SUPPORT_FACTOR: *value = a->settings.support_factor; return IFPM_SUCCESS;
+      case IFPM_PARAM_SUPPORT_REPAIR: *value = a->settings.support_repair ? 1.0 : 0.0; return IFPM_SUCCESS;
       case IFPM_PARAM_MAX_ENUM: break;
     }
     return IFPM_RAISE(IFPM_EINVAL, "%s: unknown parameter key %d", fn, static_cast<int>(key));

@@ -1,10 +1,13 @@
 // C API of particle sets: argument checks, then plain copies.
 #include <algorithm>
+#include <cmath>
 #include <numeric>
 
 #include "core/checks.hpp"
 #include "core/guard.hpp"
 #include "core/particles.hpp"
+#include "kernels/kernel.hpp"
+#include "kernels/number_density.hpp"
 
 using ifpm::guarded;
 
@@ -24,7 +27,7 @@ IFPM_API ifpm_particles *ifpm_particles_alloc(size_t dim, size_t n) {
       IFPM_RAISE(IFPM_ENOMEM, "ifpm_particles_alloc: n = %zu is too large", n);
       return nullptr;
     }
-    auto *p = new ifpm_particles{dim, n, {}, {}};
+    auto *p = new ifpm_particles{dim, n, {}, {}, {}};
     try {
       p->positions.assign(n * dim, 0.0);
       p->volumes.assign(n, 1.0);
@@ -103,6 +106,49 @@ IFPM_API int ifpm_particles_volumes_voronoi1d(ifpm_particles *p, double lo, doub
                           fn, order[k]);
     }
     p->volumes = std::move(cell);
+    return IFPM_SUCCESS;
+  });
+}
+
+IFPM_API int ifpm_particles_set_smoothing_lengths(ifpm_particles *p, const double *h) {
+  static const char *fn = "ifpm_particles_set_smoothing_lengths";
+  return guarded(fn, [&]() -> int {
+    IFPM_REQUIRE_NONNULL(fn, p);
+    if (h == nullptr) {
+      std::vector<double>().swap(p->smoothing_lengths);
+      return IFPM_SUCCESS;
+    }
+    // W ~ 1/h^dim, its gradient 1/h^(dim+1) and its Hessian 1/h^(dim+2) must stay finite, and
+    // so must their reciprocals in the moment systems.
+    const double power = static_cast<double>(p->dim + 2);
+    for (size_t i = 0; i < p->n; ++i) {
+      const double scaled = std::isfinite(h[i]) && h[i] > 0 ? std::pow(h[i], power) : 0.0;
+      if (!(scaled >= 1e-300 && scaled <= 1e300))
+        return IFPM_RAISE(IFPM_EDOM, "%s: h[%zu] is %g, must be finite and > 0 with h^%zu in [1e-300, 1e300]", fn,
+                          i, h[i], p->dim + 2);
+    }
+    p->smoothing_lengths.assign(h, h + p->n);
+    return IFPM_SUCCESS;
+  });
+}
+
+IFPM_API const double *ifpm_particles_smoothing_lengths(const ifpm_particles *p) {
+  return p && !p->smoothing_lengths.empty() ? p->smoothing_lengths.data() : nullptr;
+}
+
+IFPM_API int ifpm_particles_volumes_from_density(ifpm_particles *p, const ifpm_kernel *k) {
+  static const char *fn = "ifpm_particles_volumes_from_density";
+  return guarded(fn, [&]() -> int {
+    IFPM_REQUIRE_NONNULL(fn, p);
+    IFPM_REQUIRE_NONNULL(fn, k);
+    if (k->dim != p->dim)
+      return IFPM_RAISE(IFPM_EBADLEN, "%s: kernel has dim %zu, particles %zu", fn, k->dim, p->dim);
+    std::vector<double> volumes = ifpm::density_volumes(*p, *k);
+    for (size_t i = 0; i < p->n; ++i)
+      if (!(std::isfinite(volumes[i]) && volumes[i] > 0))
+        return IFPM_RAISE(IFPM_EDOM, "%s: the volume of particle %zu is %g (number density out of range)", fn, i,
+                          volumes[i]);
+    p->volumes = std::move(volumes);
     return IFPM_SUCCESS;
   });
 }

@@ -12,6 +12,7 @@ struct ifpm_particles {
   std::size_t n;
   std::vector<double> positions;  // n*dim, point-major
   std::vector<double> volumes;    // n
+  std::vector<double> smoothing_lengths;  // n, or empty: kernel methods use the kernel's h
 };
 
 #endif

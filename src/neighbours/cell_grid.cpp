@@ -56,10 +56,14 @@ class CellGrid final : public RadiusSearch {
     const double radius2 = radius * radius;
     long centre[3] = {0, 0, 0};
     for (int d = 0; d < DIM; ++d) centre[d] = static_cast<long>(std::floor((query[d] - lo_[d]) / cell_));
+    // The cells within `reach` of the query's: one for a radius up to the cell width (the
+    // plan's own queries), more for a support widened by FPM's repair.
+    long reach = 1;
+    if (radius > cell_) reach = static_cast<long>(std::min(std::ceil(radius / cell_), 1e9));
     long from[3] = {0, 0, 0}, to[3] = {0, 0, 0};
     for (int d = 0; d < DIM; ++d) {
-      from[d] = std::max(0L, centre[d] - 1);
-      to[d] = std::min(static_cast<long>(count_[d]) - 1, centre[d] + 1);
+      from[d] = std::max(0L, centre[d] - reach);
+      to[d] = std::min(static_cast<long>(count_[d]) - 1, centre[d] + reach);
     }
     for (long z = DIM > 2 ? from[2] : 0; z <= (DIM > 2 ? to[2] : 0); ++z)
       for (long y = DIM > 1 ? from[1] : 0; y <= (DIM > 1 ? to[1] : 0); ++y) {
@@ -105,6 +109,12 @@ std::unique_ptr<RadiusSearch> try_grid(const double *points, std::size_t n, doub
 }
 
 }  // namespace
+
+std::unique_ptr<RadiusSearch> make_variable_radius_search(const double *points, std::size_t n, std::size_t dim,
+                                                          double smallest, double largest) {
+  if (largest <= 2 * smallest) return make_radius_search(points, n, dim, largest);
+  return make_neighbour_search(points, n, dim);
+}
 
 std::unique_ptr<RadiusSearch> make_radius_search(const double *points, std::size_t n, std::size_t dim,
                                                  double radius) {

@@ -21,6 +21,7 @@ class RadiusSearch {
   virtual ~RadiusSearch() = default;
 
   // Indices j with |x_j - query| < radius, in an order fixed by the point set (replaces out).
+  // Any radius is answered; a cell grid answers one wider than its cells by scanning more cells.
   virtual void within(const double *query, double radius, std::vector<index_t> &out) const = 0;
 };
 
@@ -52,6 +53,14 @@ std::unique_ptr<NeighbourSearch> make_line_search(const double *points, std::siz
 // the kd-tree or, in 1D, the sorted array.
 std::unique_ptr<RadiusSearch> make_radius_search(const double *points, std::size_t n,
                                                     std::size_t dim, double radius);
+
+// For radius queries of radii between smallest and largest: the cell grid sized for the
+// largest when they differ by at most 2x (a query then scans at most 2^dim times its own
+// neighbourhood), else the kd-tree, whose O(log n + m) per query does not depend on the other
+// queries' radii: with radii varying 100x across a graded set, a grid sized for the largest
+// would scan 10^4 times the neighbours of the finest particles in 2D.
+std::unique_ptr<RadiusSearch> make_variable_radius_search(const double *points, std::size_t n, std::size_t dim,
+                                                          double smallest, double largest);
 
 }  // namespace ifpm
 

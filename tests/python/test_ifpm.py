@@ -171,6 +171,21 @@ def cubic_spline(r, h):
     return a * w, (a / h * dw_dq)[..., None] * unit
 
 
+def fpm_support(offsets, volumes, i, h):
+    """The smoothing length FPM's support repair gives particle i (IFPM_PARAM_SUPPORT_REPAIR):
+    h widened by 1.25 until the support holds more than dim + 1 points and the neighbours weigh
+    at least a quarter of the particle itself, at most 8 times (COND_MAX is not reached here)."""
+    dim = offsets.shape[1]
+    for widening in range(9):
+        own_h = h * 1.25**widening
+        w, _ = cubic_spline(offsets, own_h)
+        inside = np.linalg.norm(offsets, axis=1) < 2 * own_h
+        neighbour_weight = (np.sum(w * volumes) - w[i] * volumes[i]) / (w[i] * volumes[i])
+        if np.count_nonzero(inside) > dim + 1 and neighbour_weight >= 0.25:
+            break
+    return own_h
+
+
 def nearest_others(x, i):
     """Indices of all particles but i, nearest to x_i first, ties in distance to the lower index."""
     d2 = ((x - x[i]) ** 2).sum(axis=1)
@@ -226,11 +241,16 @@ class AgainstNumpy(unittest.TestCase):
             with self.subTest(dim=dim):
                 x, volumes, f, h = random_set(dim, n, seed)
                 value, grad, flags = self.library("fpm", x, volumes, f, h)
-                # 1.3 spacings give every particle a well-conditioned system: nothing flagged.
-                np.testing.assert_array_equal(flags, ifpm.FLAG_OK)
+                # 1.3 spacings give every particle a solvable system; the support repair widens
+                # those with too few neighbours (measured: 1 of 40 in 1D, 2 of 150 in 2D, 0 of
+                # 300 in 3D), which fpm_support() finds here by the documented rule.
+                self.assertTrue(set(flags.tolist()) <= {ifpm.FLAG_OK, ifpm.FLAG_SUPPORT_WIDENED})
+                self.assertLessEqual(np.count_nonzero(flags), {1: 3, 2: 6, 3: 3}[dim])
                 for i in range(n):
                     offsets = x - x[i]
-                    w, grad_w = cubic_spline(offsets, h)  # phi_1 = W, phi_(1+d) = dW/dx_d at x_j - x_i
+                    own_h = fpm_support(offsets, volumes, i, h)
+                    self.assertEqual(own_h != h, flags[i] == ifpm.FLAG_SUPPORT_WIDENED, f"particle {i}")
+                    w, grad_w = cubic_spline(offsets, own_h)  # phi_1 = W, phi_(1+d) = dW/dx_d at x_j - x_i
                     phi = np.column_stack([w, grad_w]) * volumes[:, None]
                     moments = phi.T @ np.column_stack([np.ones(n), offsets])  # A_kl = sum_j phi_k P_l V_j
                     c = np.linalg.solve(moments, phi.T @ f)  # c = [f_i, grad f_i]

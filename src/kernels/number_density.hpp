@@ -1,0 +1,19 @@
+// Particle volumes from the kernel's number density (ifpm_particles_volumes_from_density).
+#ifndef IFPM_KERNELS_NUMBER_DENSITY_HPP
+#define IFPM_KERNELS_NUMBER_DENSITY_HPP
+
+#include <vector>
+
+#include "core/particles.hpp"
+#include "kernels/kernel.hpp"
+
+namespace ifpm {
+
+// V_i = 1 / sum_j W(x_i - x_j; h_i) over the particles within i's support, i included; h_i is
+// the particle's smoothing length if the set has them, else the kernel's. May throw
+// std::bad_alloc; a volume may be +Inf when the kernel's norm underflows (the caller checks).
+std::vector<double> density_volumes(const ifpm_particles &p, const ifpm_kernel &kernel);
+
+}  // namespace ifpm
+
+#endif
