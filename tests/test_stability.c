@@ -202,14 +202,15 @@ static void test_particles_on_a_line_and_a_plane(void **state) {
 }
 
 /* A particle far from all others: FPM keeps f_i with gradient 0, flagged; the rest exact. The
-   support repair widens it 1.25^8 times, still short of the others 70 away, and says so. */
+   support repair tries supports up to 1.25^8 times wider, all short of the others 70 away,
+   and keeps the particle's own (not flagged SUPPORT_WIDENED), as with the repair off. */
 static void test_isolated_particle(void **state) {
   (void)state;
   double *x = grid(2, 10, 0.1);
   x[2 * 99] = 50.0;
   x[2 * 99 + 1] = 50.0;
   run_result widened = run_linear("fpm", 2, 100, x, 0.12, 0.01, NULL);
-  assert_int_equal(widened.flags[99], IFPM_FLAG_ISOLATED | IFPM_FLAG_REDUCED_ORDER | IFPM_FLAG_SUPPORT_WIDENED);
+  assert_int_equal(widened.flags[99], IFPM_FLAG_ISOLATED | IFPM_FLAG_REDUCED_ORDER);
   IFPM_ASSERT_NEAR(widened.value[99], widened.f[99], 0);
   assert_int_equal(count_with(&widened, ~0u), 1);
   free_result(&widened);
@@ -267,11 +268,17 @@ static void test_cluster_beside_a_grid(void **state) {
     x[(base + c) * 2] = 0.5125 + 1e-9 * test_uniform(&seed);
     x[(base + c) * 2 + 1] = 0.5125 + 1e-9 * test_uniform(&seed);
   }
-  /* FPM: nothing flagged (measured): a cluster particle's support, 2h = 0.12, also holds
-     about 16 grid particles, which keep its moment matrix well conditioned and its gradient
-     error at 3e-13 (measured). */
+  /* FPM: a cluster particle's support, 2h = 0.12, also holds about 16 grid particles, which
+     keep its moment matrix well conditioned and its gradient error at 3e-13 (measured). The
+     grid particles around the cluster see it as one heavy point: their systems (cond above
+     100) are retried wider, and the support repair widens the 11 of them (measured) whose
+     wider supports condition better (cond 56 to 92). */
   run_result fpm = run_linear("fpm", 2, n, x, 0.06, 0.0025, NULL);
-  assert_int_equal(count_with(&fpm, ~0u), 0);
+  size_t grid_widened = 0;
+  for (size_t i = 0; i < base; ++i) grid_widened += fpm.flags[i] == IFPM_FLAG_SUPPORT_WIDENED;
+  assert_int_equal(count_with(&fpm, ~0u), grid_widened);
+  assert_true(grid_widened >= 4);
+  IFPM_ASSERT_AT_MOST(grid_widened, 16);
   assert_linear(&fpm, 1e-12, 1e-10);
   /* IFPM: the cluster's nearest triangles are random, a few of them thin: 52 of its 1000
      measured repaired, and the three grid particles nearer to the cluster (at 0.5125, 0.5125)

@@ -51,6 +51,20 @@ static void test_million_random_points(void **state) {
       assert_int_equal(widened, flagged);
       IFPM_ASSERT_AT_MOST(flagged, 1000);
       assert_true(flagged >= 100);
+      /* f = sin 3x + y: with the repair the worst gradient error over all 10^6 particles is
+         0.0151 (measured; at an interior particle with cond 7.3). Left unrepaired, one whose
+         four points nearly line up (cond 123) was off by 0.039, and on another random set a
+         particle with one neighbour by 1.6 */
+      double *smooth = malloc(n * sizeof *smooth), worst = 0;
+      for (size_t i = 0; i < n; ++i) smooth[i] = sin(3 * x[2 * i]) + x[2 * i + 1];
+      IFPM_ASSERT_OK(ifpm_approx_apply(a, smooth, value, grad));
+      for (size_t i = 0; i < n; ++i) {
+        const double e = fmax(fabs(grad[2 * i] - 3 * cos(3 * x[2 * i])), fabs(grad[2 * i + 1] - 1));
+        worst = fmax(worst, e);
+      }
+      printf("fpm: worst gradient error of sin 3x + y %.3g\n", worst);
+      assert_true(worst < 2e-2);
+      free(smooth);
     }
     /* IFPM repairs the nearly collinear nearest three: 51361 (5.1%) measured, every one of them
        to full order (a random 2D set always has a spanning set nearby). */

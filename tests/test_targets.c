@@ -72,7 +72,8 @@ static void test_owned_first_rows_equal_a_full_init(void **state) {
 
 /* A linear field at 10^5 random targets inside the cloud of 2*10^4 sources: FPM (h = 2
    spacings, so that every support holds a full-order system) and IFPM reproduce it to
-   rounding at every target, with no target flagged but IFPM's full-order repairs. */
+   rounding at every target, with no target flagged but the full-order repairs (IFPM's
+   stencils, FPM's widened supports). */
 static void test_linear_field_at_random_targets(void **state) {
   (void)state;
   const size_t n = 20000, m = 100000, dim = 2;
@@ -88,16 +89,19 @@ static void test_linear_field_at_random_targets(void **state) {
     assert_int_equal(ifpm_approx_size(a), m);
     IFPM_ASSERT_OK(ifpm_approx_apply(a, f, value, grad));
     IFPM_ASSERT_OK(ifpm_approx_diagnostics(a, NULL, flags));
-    size_t repaired = 0, extrapolated = 0;
+    size_t repaired = 0, extrapolated = 0, widened = 0;
     for (size_t t = 0; t < m; ++t) {
-      if (flags[t] & ~(unsigned)(IFPM_FLAG_STENCIL_REPAIRED | IFPM_FLAG_EXTRAPOLATED))
+      if (flags[t] & ~(unsigned)(IFPM_FLAG_STENCIL_REPAIRED | IFPM_FLAG_SUPPORT_WIDENED | IFPM_FLAG_EXTRAPOLATED))
         fail_msg("%s: target %zu has flags 0x%x", methods[method], t, flags[t]);
       repaired += (flags[t] & IFPM_FLAG_STENCIL_REPAIRED) != 0;
+      widened += (flags[t] & IFPM_FLAG_SUPPORT_WIDENED) != 0;
       extrapolated += (flags[t] & IFPM_FLAG_EXTRAPOLATED) != 0;
       IFPM_ASSERT_NEAR(value[t], linear_at(&y[t * dim], dim), 1e-12);
       for (size_t d = 0; d < dim; ++d) IFPM_ASSERT_NEAR(grad[t * dim + d], slope[d], 1e-9);
     }
     if (method == 1) assert_int_equal(repaired, 0);
+    if (method == 2) assert_int_equal(widened, 0);
+    IFPM_ASSERT_AT_MOST(widened, 10); /* FPM: 1 measured, a target in a sparse spot */
     IFPM_ASSERT_AT_MOST(repaired, m / 10); /* IFPM: ~5% of nearest triples exceed STENCIL_COND */
     /* targets beyond the outermost of 2*10^4 random sources: a strip ~ 1/n wide along 4 faces */
     IFPM_ASSERT_AT_MOST(extrapolated, 100);
@@ -146,9 +150,8 @@ static void test_targets_outside_the_cloud(void **state) {
       IFPM_ASSERT_NEAR(grad[2 * t + 1], slope[1], 1e-9);
     }
     if (method == 1) {
-      /* the support repair widened it 5.96x, still short of the cloud */
-      assert_int_equal(flags[3], IFPM_FLAG_EXTRAPOLATED | IFPM_FLAG_ISOLATED | IFPM_FLAG_REDUCED_ORDER |
-                                     IFPM_FLAG_SUPPORT_WIDENED);
+      /* supports up to 5.96x wider fall short of the cloud too: the target's own is kept */
+      assert_int_equal(flags[3], IFPM_FLAG_EXTRAPOLATED | IFPM_FLAG_ISOLATED | IFPM_FLAG_REDUCED_ORDER);
       IFPM_ASSERT_NEAR(value[3], f[nearest], 0.0);
       IFPM_ASSERT_NEAR(grad[6], 0.0, 0.0);
       IFPM_ASSERT_NEAR(grad[7], 0.0, 0.0);

@@ -95,12 +95,24 @@ double form_system(const ifpm_particles &p, const ifpm_kernel &kernel, const dou
   return neighbour_weight / (own_weight > 0 ? own_weight : own_shape * p.volumes[self] * inverse_volume);
 }
 
+// A support is too sparse when it holds no more points than unknowns (no redundancy: any
+// near-degeneracy goes straight into the weights) or when the neighbours together weigh less
+// than this fraction of the particle itself, so that the gradient rows rest on faint entries
+// at the edge of the support. On 10^6 random 2D points at h = 1.2 dx these hold the worst FPM
+// gradients (errors up to 1.6 where the rest stay below 2e-2); a uniform set's boundary
+// particles (weight 0.40 in 1D at h = 1.2 dx) are not touched. A support whose system is above
+// min(STENCIL_COND, COND_MAX) is retried too: its neighbours nearly lie on a line (2D) or a
+// plane (3D) (one interior particle of 10^6 random, cond 123, gradient error 0.039); systems
+// of the paper's sets stay below 52.
+constexpr double sparse_weight = 0.25;
+
 template <std::size_t DIM, std::size_t ORDER>
 void fpm_build(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
   const ifpm_particles &p = input.particles;
   constexpr std::size_t dim = DIM, m = ifpm::plan_components(DIM, ORDER);
   const double cond_max = input.settings.cond_max;
   const bool repair = input.settings.support_repair;
+  const double repair_cond = std::min(input.settings.stencil_cond, cond_max);
   block.start(m, 20);
 
   ifpm::LocalSolver solver(m, m, dim);
@@ -116,24 +128,42 @@ void fpm_build(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
     ifpm_kernel kernel = input.kernel_of(t);
     unsigned flags = IFPM_FLAG_OK;
     double cond = std::numeric_limits<double>::infinity();
-    // A support is too sparse when it holds no more points than unknowns (no redundancy: any
-    // near-degeneracy goes straight into the weights) or when the neighbours together weigh
-    // less than a quarter of the particle itself, so that the gradient rows rest on faint
-    // entries at the edge of the support. On 10^6 random 2D points at h = 1.2 dx these hold
-    // the worst FPM gradients (errors up to 1.6 instead of 2e-2); a uniform set's boundary
-    // particles (weight 0.40 in 1D at h = 1.2 dx) are not touched.
-    for (int widening = 0;; ++widening) {
+    // The support repair: a support that is too sparse or too ill-conditioned is retried 1.25x
+    // wider, up to 8 times; the first that passes is kept, else the best tried (a support that
+    // is not sparse before one that is, then the lowest cond). Best, not widest: a boundary
+    // particle is one-sided whatever its support, and widening it only adds O(h) error.
+    int widening = 0, best = 0;
+    bool best_sparse = true, passed = false;
+    double best_cond = std::numeric_limits<double>::infinity();
+    for (;; ++widening) {
       input.radius_search->within(xi, kernel.support, stencil);
       bool sparse = stencil.size() <= own;
+      cond = std::numeric_limits<double>::infinity();
       if (!sparse) {
         const double neighbour_weight = form_system<DIM, ORDER>(p, kernel, xi, self, stencil, basis, moment);
         cond = solver.invert(moment, inverse);
-        sparse = stencil.size() <= m || neighbour_weight < 0.25;
+        sparse = stencil.size() <= m || neighbour_weight < sparse_weight;
       }
-      if (!repair || widening == ifpm::max_support_widenings || (!sparse && cond <= cond_max)) break;
+      passed = !sparse && cond <= repair_cond;
+      if (!repair || passed) break;
+      if (widening == 0 || (best_sparse && !sparse) || (best_sparse == sparse && cond < best_cond))
+        best = widening, best_sparse = sparse, best_cond = cond;
+      if (widening == ifpm::max_support_widenings) break;
       kernel = ifpm::make_kernel(kernel.type, dim, kernel.h * ifpm::support_widening);
-      flags |= IFPM_FLAG_SUPPORT_WIDENED;
     }
+    if (repair && !passed && widening != best) {
+      // none passed, and the best was an earlier one: build it again
+      kernel = input.kernel_of(t);
+      for (int w = 0; w < best; ++w) kernel = ifpm::make_kernel(kernel.type, dim, kernel.h * ifpm::support_widening);
+      input.radius_search->within(xi, kernel.support, stencil);
+      cond = std::numeric_limits<double>::infinity();
+      if (stencil.size() > own) {
+        form_system<DIM, ORDER>(p, kernel, xi, self, stencil, basis, moment);
+        cond = solver.invert(moment, inverse);
+      }
+      widening = best;
+    }
+    if (widening > 0) flags |= IFPM_FLAG_SUPPORT_WIDENED;
     if (stencil.size() <= own) {  // empty stencil: value f_i, gradient 0
       ifpm::index_t reference = self;
       if (self == ifpm::no_source) {  // a point that is no particle: the nearest source's value
