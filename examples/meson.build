@@ -5,6 +5,9 @@ paper_tables = executable('paper_tables', 'paper_tables.c', dependencies : [ifpm
 stencil_cond = executable('stencil_cond', 'stencil_cond.c', dependencies : [ifpm_dep, m_dep])
 # scene_effects: a scene's seconds per step as effects are removed (doc/benchmarks.md).
 scene_effects = executable('scene_effects', 'scene_effects.c', dependencies : ifpm_dep)
+# supports_cost: what automatic supports, the support repair and density volumes buy and cost
+# (doc/benchmarks.md, doc/stability.md).
+supports_cost = executable('supports_cost', 'supports_cost.c', dependencies : [ifpm_dep, m_dep])
 # accuracy_cost: the accuracy/cost report (doc/accuracy_cost.md) and the speed targets
 # (doc/benchmarks.md, --targets). Public C API only, plus GSL's random numbers.
 # The gnuplot script is found through its absolute source path, so `make bench` works from any
@@ -17,6 +20,7 @@ accuracy_cost = executable('accuracy_cost',
   cpp_args : ['-DACCURACY_COST_PLOT_SCRIPT="@0@"'.format(accuracy_cost_plot_script)])
 # The short version (about a second): the paper's 1D rows must match its Table 4 (--check).
 if get_option('tests')
+  test('supports_cost_quick', supports_cost, args : ['2000', '1'], suite : ['examples'], timeout : 60)
   test('stencil_cond_quick', stencil_cond, args : ['2', '2000', '1'], suite : ['examples'], timeout : 60)
   test('accuracy_cost_quick', accuracy_cost,
     args : ['--quick', '--check', '--no-plots', '--out', meson.current_build_dir() / 'accuracy_cost_quick'],

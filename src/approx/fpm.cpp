@@ -21,6 +21,7 @@
 #include <vector>
 
 #include "approx/method.hpp"
+#include "approx/support_repair.hpp"
 #include "linalg/local_solver.hpp"
 
 namespace {

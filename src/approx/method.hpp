@@ -31,10 +31,6 @@ struct Settings {
   bool support_repair = true;           // FPM widens a support that is too sparse
 };
 
-// FPM's support repair: a support that fails is widened by this factor, at most this often.
-constexpr double support_widening = 1.25;
-constexpr int max_support_widenings = 8;
-
 // A target without a source of its own (a point that is not a particle).
 constexpr index_t no_source = static_cast<index_t>(-1);
 

@@ -16,6 +16,7 @@
 #include <ifpm/ifpm_mpi.h>
 #include <nanoflann.hpp>
 
+#include "approx/support_repair.hpp"
 #include "decomposition.hpp"
 #include "status.hpp"
 
@@ -432,11 +433,23 @@ int init_plan(ifpm_mpi_approx &a, std::size_t n_local, const double *x, const do
 
   std::vector<double> local_x, local_volume;
   if (!is_ifpm(a)) {
-    // Kernel methods read exactly the particles within the kernel's support.
-    exchange_halo(a, plan, ifpm_kernel_support(a.kernel.get()));
+    // Kernel methods read exactly the particles within the kernel's support, and a particle
+    // whose support FPM's repair widened (SUPPORT_WIDENED) up to its widest retry: where any
+    // rank has one, every rank builds again on a halo that wide. A particle that was not
+    // widened reads the same particles either way, so it is built the same.
+    const double support = ifpm_kernel_support(a.kernel.get());
+    exchange_halo(a, plan, support);
     order_local_set(a, plan, local_x, local_volume);
     code = build_local(a, plan, local_x, local_volume);
     if ((code = agree(a.comm, code)) != IFPM_SUCCESS) return code;
+    bool widened = false;
+    for (unsigned flags : plan.owned_flags) widened = widened || (flags & IFPM_FLAG_SUPPORT_WIDENED);
+    if (!all_ranks(a.comm, !widened)) {
+      exchange_halo(a, plan, support * ifpm::widest_support_factor());
+      order_local_set(a, plan, local_x, local_volume);
+      code = build_local(a, plan, local_x, local_volume);
+      if ((code = agree(a.comm, code)) != IFPM_SUCCESS) return code;
+    }
   } else {
     // IFPM reads the dim+1 nearest particles, and a repaired particle up to its repair reach:
     // grow the radius until each owned particle's needs are provably held (halo_holds). The
@@ -612,6 +625,9 @@ IFPM_MPI_EXPORT int ifpm_mpi_approx_set_param(ifpm_mpi_approx *a, ifpm_param key
       return fail(ifpm_last_errno(), "%s: rank %d: %s", fn, a->rank, ifpm_last_error());
     return IFPM_SUCCESS;
   });
+  // Automatic supports need each particle's k-th neighbour, which the halo does not bound yet.
+  if (code == IFPM_SUCCESS && key == IFPM_PARAM_SUPPORT_NEIGHBOURS && value != 0)
+    code = fail(IFPM_EINVAL, "%s: rank %d: SUPPORT_NEIGHBOURS is not available over MPI yet (0 only)", fn, a->rank);
   if ((code = agree(a->comm, code)) != IFPM_SUCCESS) return code;
   if (key == IFPM_PARAM_STRICT)
     a->strict = value != 0;

@@ -129,6 +129,9 @@ static double max_abs(const double *v, size_t n) {
   return m;
 }
 
+/* Particles of the last compare() whose support the serial FPM widened. */
+static size_t serial_widened;
+
 /* Distributed against serial on the union; returns nothing, records failures. */
 static void compare(const char *method, const Layout *l, double h) {
   const size_t dim = l->dim, n = l->n, mine = l->count[rank], first = l->first[rank];
@@ -146,6 +149,8 @@ static void compare(const char *method, const Layout *l, double h) {
   CHECK(ifpm_approx_apply(serial, f, value, grad) == IFPM_SUCCESS, "serial apply");
   CHECK(ifpm_approx_diagnostics(serial, cond, flags) == IFPM_SUCCESS, "serial diagnostics");
   const double value_scale = max_abs(value, n), grad_scale = max_abs(grad, n * dim);
+  serial_widened = 0;
+  for (size_t i = 0; i < n; ++i) serial_widened += (flags[i] & IFPM_FLAG_SUPPORT_WIDENED) != 0;
 
   ifpm_mpi_approx *a = ifpm_mpi_approx_alloc(MPI_COMM_WORLD, T, dim, k);
   CHECK(a != NULL, "alloc: %s", ifpm_mpi_last_error());
@@ -231,6 +236,19 @@ static void run_layouts(void) {
       begin_case(name), compare(method, &l, hg), end_case(name);
       free(l.x);
 
+      if (strcmp(method, "fpm") == 0) {
+        /* h = 0.7 spacings: many supports too sparse, widened by FPM's repair up to 5.96x, some
+           across rank boundaries: the halo must hold the widest support tried */
+        lcg_state = 41 + dim;
+        l = random_points(dim, nr);
+        split_randomly(&l);
+        snprintf(name, sizeof name, "%s_%zud_widened_supports", method, dim);
+        begin_case(name), compare(method, &l, 0.7 * spacing(dim, nr));
+        CHECK(serial_widened >= 10, "%zu particles widened, the case needs some", serial_widened);
+        end_case(name);
+        free(l.x);
+      }
+
       lcg_state = 99 + dim;
       l = coincident(dim, nr / 2);
       snprintf(name, sizeof name, "%s_%zud_coincident_across_ranks", method, dim);
@@ -251,6 +269,12 @@ static void run_errors(void) {
   ifpm_kernel *k = ifpm_kernel_alloc(ifpm_kernel_wendland_c2, dim, 0.3);
   ifpm_mpi_approx *a = ifpm_mpi_approx_alloc(MPI_COMM_WORLD, ifpm_approx_fpm, dim, k);
   char expected[128];
+
+  begin_case("errors_support_neighbours_refused");
+  CHECK(ifpm_mpi_approx_set_param(a, IFPM_PARAM_SUPPORT_NEIGHBOURS, 9) == IFPM_EINVAL, "SUPPORT_NEIGHBOURS = 9");
+  CHECK(strstr(ifpm_mpi_last_error(), "not available over MPI") != NULL, "message \"%s\"", ifpm_mpi_last_error());
+  CHECK(ifpm_mpi_approx_set_param(a, IFPM_PARAM_SUPPORT_NEIGHBOURS, 0) == IFPM_SUCCESS, "SUPPORT_NEIGHBOURS = 0");
+  end_case("errors_support_neighbours_refused");
 
   begin_case("errors_apply_before_init");
   CHECK(ifpm_mpi_approx_apply(a, f, v, NULL) == IFPM_ESTATE, "apply before init");
@@ -338,7 +362,7 @@ int main(int argc, char **argv) {
     if (rank == 0) fprintf(stderr, "test_mpi: at most 64 ranks\n");
     MPI_Abort(MPI_COMM_WORLD, 2);
   }
-  const int planned = 3 * 3 * 6 + 6;
+  const int planned = 3 * 3 * 6 + 3 + 7; /* layouts, FPM's widened supports, errors */
   if (rank == 0) printf("[==========] Running %d test(s).\n", planned);
   run_layouts();
   run_errors();
