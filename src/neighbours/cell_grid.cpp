@@ -14,7 +14,7 @@ namespace ifpm {
 namespace {
 
 template <int DIM>
-class CellGrid final : public RadiusSearch {
+class CellGrid final : public GridSearch {
  public:
   // Returns false (grid unusable) for crowded or overly many cells.
   bool build(const double *points, std::size_t n, double radius) {
@@ -53,17 +53,37 @@ class CellGrid final : public RadiusSearch {
 
   void within(const double *query, double radius, std::vector<index_t> &out) const override {
     out.clear();
+    for_each_within(query, radius, [&](std::size_t slot, double) { out.push_back(sorted_index_[slot]); });
+  }
+
+  void squared_distances_within(const double *query, double radius, std::size_t exclude,
+                                std::vector<double> &out) const override {
+    out.clear();
+    for_each_within(query, radius, [&](std::size_t slot, double dist2) {
+      if (sorted_index_[slot] != exclude) out.push_back(dist2);
+    });
+  }
+
+ private:
+  // Calls visit(slot, dist2) for every point with dist2 = |x - query|^2 < radius^2.
+  template <class Visit>
+  void for_each_within(const double *query, double radius, Visit &&visit) const {
     const double radius2 = radius * radius;
-    long centre[3] = {0, 0, 0};
-    for (int d = 0; d < DIM; ++d) centre[d] = static_cast<long>(std::floor((query[d] - lo_[d]) / cell_));
-    // The cells within `reach` of the query's: one for a radius up to the cell width (the
-    // plan's own queries), more for a support widened by FPM's repair.
-    long reach = 1;
-    if (radius > cell_) reach = static_cast<long>(std::min(std::ceil(radius / cell_), 1e9));
     long from[3] = {0, 0, 0}, to[3] = {0, 0, 0};
+    const long last_cell[3] = {static_cast<long>(count_[0]) - 1, static_cast<long>(count_[1]) - 1,
+                               static_cast<long>(count_[2]) - 1};
     for (int d = 0; d < DIM; ++d) {
-      from[d] = std::max(0L, centre[d] - reach);
-      to[d] = std::min(static_cast<long>(count_[d]) - 1, centre[d] + reach);
+      if (radius == cell_) {  // the query the grid was sized for: the query's cell and one either side
+        const long centre = static_cast<long>(std::floor((query[d] - lo_[d]) / cell_));
+        from[d] = centre - 1;
+        to[d] = centre + 1;
+      } else {  // any other radius (automatic supports, FPM's repair): the cells [x - r, x + r] meets,
+        // with a margin far above rounding (an extra cell costs a scan, a missing one a neighbour)
+        from[d] = static_cast<long>(std::max(std::floor((query[d] - lo_[d] - radius) / cell_ - 1e-7), -1.0));
+        to[d] = static_cast<long>(std::min(std::floor((query[d] - lo_[d] + radius) / cell_ + 1e-7), 4e18));
+      }
+      from[d] = std::max(0L, from[d]);
+      to[d] = std::min(last_cell[d], to[d]);
     }
     for (long z = DIM > 2 ? from[2] : 0; z <= (DIM > 2 ? to[2] : 0); ++z)
       for (long y = DIM > 1 ? from[1] : 0; y <= (DIM > 1 ? to[1] : 0); ++y) {
@@ -78,12 +98,11 @@ class CellGrid final : public RadiusSearch {
             const double r = sorted_points_[s * DIM + d] - query[d];
             dist2 += r * r;
           }
-          if (dist2 < radius2) out.push_back(sorted_index_[s]);
+          if (dist2 < radius2) visit(s, dist2);
         }
       }
   }
 
- private:
   std::size_t cell_index(const double *x) const {
     std::size_t index = 0;
     for (int d = DIM - 1; d >= 0; --d) {
@@ -102,13 +121,22 @@ class CellGrid final : public RadiusSearch {
 };
 
 template <int DIM>
-std::unique_ptr<RadiusSearch> try_grid(const double *points, std::size_t n, double radius) {
+std::unique_ptr<GridSearch> try_grid(const double *points, std::size_t n, double radius) {
   auto grid = std::make_unique<CellGrid<DIM>>();
   if (!grid->build(points, n, radius)) return nullptr;
   return grid;
 }
 
 }  // namespace
+
+std::unique_ptr<GridSearch> make_cell_grid(const double *points, std::size_t n, std::size_t dim, double cell) {
+  if (!(cell > 0 && std::isfinite(cell))) return nullptr;
+  switch (dim) {
+    case 1: return try_grid<1>(points, n, cell);
+    case 2: return try_grid<2>(points, n, cell);
+    default: return try_grid<3>(points, n, cell);
+  }
+}
 
 std::unique_ptr<RadiusSearch> make_variable_radius_search(const double *points, std::size_t n, std::size_t dim,
                                                           double smallest, double largest) {
@@ -118,15 +146,7 @@ std::unique_ptr<RadiusSearch> make_variable_radius_search(const double *points, 
 
 std::unique_ptr<RadiusSearch> make_radius_search(const double *points, std::size_t n, std::size_t dim,
                                                  double radius) {
-  std::unique_ptr<RadiusSearch> grid;
-  if (radius > 0 && std::isfinite(radius)) {
-    switch (dim) {
-      case 1: grid = try_grid<1>(points, n, radius); break;
-      case 2: grid = try_grid<2>(points, n, radius); break;
-      default: grid = try_grid<3>(points, n, radius); break;
-    }
-  }
-  if (grid) return grid;
+  if (std::unique_ptr<RadiusSearch> grid = make_cell_grid(points, n, dim, radius)) return grid;
   return make_neighbour_search(points, n, dim);
 }
 

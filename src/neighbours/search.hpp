@@ -54,6 +54,20 @@ std::unique_ptr<NeighbourSearch> make_line_search(const double *points, std::siz
 std::unique_ptr<RadiusSearch> make_radius_search(const double *points, std::size_t n,
                                                     std::size_t dim, double radius);
 
+// Radius queries on a cell grid, and the squared distances alone (the k-th neighbour's
+// distance of automatic supports needs no index).
+class GridSearch : public RadiusSearch {
+ public:
+  // |x_j - query|^2 of every point j other than `exclude` with |x_j - query| < radius, in an
+  // order fixed by the point set (replaces out).
+  virtual void squared_distances_within(const double *query, double radius, std::size_t exclude,
+                                        std::vector<double> &out) const = 0;
+};
+
+// A cell grid of cells `cell` wide, or null where it would be crowded (a cell holding far more
+// than the mean) or hold too many cells: a clustered or graded set then needs the kd-tree.
+std::unique_ptr<GridSearch> make_cell_grid(const double *points, std::size_t n, std::size_t dim, double cell);
+
 // For radius queries of radii between smallest and largest: the cell grid sized for the
 // largest when they differ by at most 2x (a query then scans at most 2^dim times its own
 // neighbourhood), else the kd-tree, whose O(log n + m) per query does not depend on the other
