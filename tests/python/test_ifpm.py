@@ -242,10 +242,10 @@ class AgainstNumpy(unittest.TestCase):
                 x, volumes, f, h = random_set(dim, n, seed)
                 value, grad, flags = self.library("fpm", x, volumes, f, h)
                 # 1.3 spacings give every particle a solvable system; the support repair widens
-                # those with too few neighbours (measured: 1 of 40 in 1D, 2 of 150 in 2D, 0 of
+                # those with too few neighbours (measured: 5 of 40 in 1D, 0 of 150 in 2D, 0 of
                 # 300 in 3D), which fpm_support() finds here by the documented rule.
                 self.assertTrue(set(flags.tolist()) <= {ifpm.FLAG_OK, ifpm.FLAG_SUPPORT_WIDENED})
-                self.assertLessEqual(np.count_nonzero(flags), {1: 3, 2: 6, 3: 3}[dim])
+                self.assertLessEqual(np.count_nonzero(flags), {1: 8, 2: 3, 3: 3}[dim])
                 for i in range(n):
                     offsets = x - x[i]
                     own_h = fpm_support(offsets, volumes, i, h)
@@ -309,8 +309,9 @@ class AgainstNumpy(unittest.TestCase):
                 np.testing.assert_allclose(value, f, rtol=0, atol=10 * EPS * 10)
 
 
-class Errors(unittest.TestCase):
-    """Every status code surfaces as ifpm.Error with its code and a message naming the argument."""
+class ErrorAssertions:
+    """assertError for the test classes: call(*args, **kwargs) raises ifpm.Error with this code
+    and a message holding every fragment."""
 
     def assertError(self, code, fragments, call, *args, **kwargs):
         with self.assertRaises(ifpm.Error) as caught:
@@ -319,6 +320,10 @@ class Errors(unittest.TestCase):
         for fragment in fragments:
             self.assertIn(fragment, caught.exception.message)
         return caught.exception
+
+
+class Errors(ErrorAssertions, unittest.TestCase):
+    """Every status code surfaces as ifpm.Error with its code and a message naming the argument."""
 
     def test_einval(self):
         self.assertError(ifpm.EINVAL, ['unknown kernel "cubic"'], ifpm.Kernel, "cubic", 1, 1.0)
@@ -415,12 +420,14 @@ class Errors(unittest.TestCase):
         self.assertError(ifpm.ESTATE, ["Particles: used after close()"], ifpm.Approximator, "ifpm", particles)
 
     def test_esing_strict_isolated_particles(self):
+        # Without the support repair, which would widen the supports (2 to 11.9) until the two
+        # particles 10 apart see each other, each is alone in its support: the fallbacks.
         particles = ifpm.Particles(np.array([0.0, 10.0]))
         kernel = ifpm.Kernel("cubic_spline", 1, 1.0)
         self.assertError(ifpm.ESING, ["ifpm_approx_init", "strict mode: particle 0 is degenerate for fpm"],
-                         ifpm.Approximator, "fpm", particles, kernel=kernel, strict=True)
+                         ifpm.Approximator, "fpm", particles, kernel=kernel, strict=True, support_repair=False)
         # Without strict the same set is planned, and both particles are flagged.
-        with ifpm.Approximator("fpm", particles, kernel=kernel) as approx:
+        with ifpm.Approximator("fpm", particles, kernel=kernel, support_repair=False) as approx:
             cond, flags = approx.diagnostics()
             self.assertEqual(approx.count_flagged, 2)
             np.testing.assert_array_equal(flags, ifpm.FLAG_ISOLATED | ifpm.FLAG_REDUCED_ORDER)
@@ -428,8 +435,15 @@ class Errors(unittest.TestCase):
             value, grad = approx.apply([2.0, 5.0])  # an isolated particle keeps its value
             np.testing.assert_array_equal(value, [2.0, 5.0])
             np.testing.assert_array_equal(grad, 0.0)
+        # With the repair (the default) strict mode accepts them: both widened to full order,
+        # the line through the two values.
+        with ifpm.Approximator("fpm", particles, kernel=kernel, strict=True) as approx:
+            np.testing.assert_array_equal(approx.diagnostics()[1], ifpm.FLAG_SUPPORT_WIDENED)
+            value, grad = approx.apply([2.0, 5.0])
+            np.testing.assert_allclose(value, [2.0, 5.0], rtol=0, atol=EXACT_TOL)
+            np.testing.assert_allclose(grad[:, 0], [0.3, 0.3], rtol=0, atol=EXACT_TOL)
         # A failed strict init keeps the previous plan.
-        approx = ifpm.Approximator("fpm", paper_particles(), kernel=kernel, strict=True)
+        approx = ifpm.Approximator("fpm", paper_particles(), kernel=kernel, strict=True, support_repair=False)
         self.assertError(ifpm.ESING, ["particle 0"], approx.init, particles)
         self.assertEqual(approx.n, 10)
         np.testing.assert_allclose(approx.apply(PAPER_X)[0], PAPER_X, rtol=0, atol=EXACT_TOL)
@@ -531,8 +545,13 @@ class Objects(unittest.TestCase):
         self.assertEqual((cond.shape, cond.dtype, flags.shape, flags.dtype),
                          ((10,), np.float64, (10,), np.uint32))
         self.assertTrue(np.all(cond >= 1) and np.all(np.isfinite(cond)))
-        np.testing.assert_array_equal(flags, ifpm.FLAG_OK)
-        self.assertEqual(approx.count_flagged, 0)
+        # The first two particles' neighbours weigh less than a quarter of themselves (x_2 is
+        # 1.94 from x_1, near the edge of the support 2): the repair widens their supports.
+        np.testing.assert_array_equal(flags, [ifpm.FLAG_SUPPORT_WIDENED] * 2 + [ifpm.FLAG_OK] * 8)
+        self.assertEqual(approx.count_flagged, 2)
+        self.assertEqual(ifpm.flag_names(flags[0]), ["SUPPORT_WIDENED"])
+        self.assertEqual((approx.get_param("support_neighbours"), approx.get_param("support_factor"),
+                          approx.get_param(ifpm.PARAM_SUPPORT_REPAIR)), (0.0, 1.5, 1.0))
         value, grad = approx.apply(PAPER_X)
         self.assertEqual((value.shape, grad.shape), ((10,), (10, 1)))
 
@@ -812,7 +831,7 @@ class Targets(unittest.TestCase):
         self.assertEqual(raised.exception.code, ifpm.EINVAL)
 
 
-class Laplacian(unittest.TestCase):
+class Laplacian(ErrorAssertions, unittest.TestCase):
     """Approximator.laplacian(f): the positive stencil is exact for quadratics at its
     consistent rows, SPH's default is Brookshaw's, owned rows equal a full init's, errors."""
 
@@ -863,13 +882,6 @@ class Laplacian(unittest.TestCase):
         at_points = ifpm.Approximator("fpm", self.particles, kernel=self.kernel, targets=[[0.5, 0.5]])
         self.assertError(ifpm.EINVAL, ["defined at particles only"], at_points.laplacian, self.f)
 
-    def assertError(self, code, parts, function, *args):
-        with self.assertRaises(ifpm.Error) as raised:
-            function(*args)
-        self.assertEqual(raised.exception.code, code)
-        for part in parts:
-            self.assertIn(part, raised.exception.message)
-
 
 SCENES_DIR = SOURCE_ROOT / "examples" / "scenes"
 
@@ -902,6 +914,170 @@ def heat2d(overrides=None):
 
 
 @unittest.skipUnless(ifpm.HAS_SCENE, "this libifpm has no scene engine")
+class Supports(ErrorAssertions, unittest.TestCase):
+    """Per-particle smoothing lengths, supports from the k-th neighbour, FPM's support repair and
+    volumes from the number density (ifpm_particles.h, ifpm_approx.h), each recomputed in numpy
+    from its documented rule with the cubic spline written out here (support 2h)."""
+
+    def test_smoothing_lengths_round_trip_and_removal(self):
+        particles = ifpm.Particles(np.linspace(0.0, 1.0, 10))
+        self.assertIsNone(particles.smoothing_lengths)  # none until set
+        h = np.linspace(0.1, 0.3, 10)
+        particles.smoothing_lengths = h
+        stored = particles.smoothing_lengths
+        np.testing.assert_array_equal(stored, h)
+        self.assertEqual((stored.shape, stored.dtype), ((10,), np.float64))
+        self.assertFalse(stored.flags.writeable)
+        with self.assertRaises(ValueError):
+            stored[0] = 1.0  # read-only
+        h[0] = 5.0  # the set copied h
+        self.assertEqual(particles.smoothing_lengths[0], 0.1)
+        particles.smoothing_lengths = [0.2] * 10  # any sequence; a strided view too
+        np.testing.assert_array_equal(particles.smoothing_lengths, 0.2)
+        particles.smoothing_lengths = np.linspace(0.1, 0.3, 20)[::2]
+        np.testing.assert_array_equal(particles.smoothing_lengths, np.linspace(0.1, 0.3, 20)[::2])
+        particles.smoothing_lengths = None
+        self.assertIsNone(particles.smoothing_lengths)
+        particles.smoothing_lengths = None  # removing none is harmless
+        self.assertIsNone(particles.smoothing_lengths)
+
+    def test_bad_smoothing_lengths_name_the_index_and_change_nothing(self):
+        particles = ifpm.Particles(np.random.default_rng(3).random((10, 2)))
+        particles.smoothing_lengths = np.full(10, 0.2)
+        for index, bad, text in ((7, -1.0, "h[7] is -1"), (2, np.nan, "h[2] is nan"), (0, 0.0, "h[0] is 0"),
+                                 (9, np.inf, "h[9] is inf"), (4, 1e-80, "h[4] is 1e-80")):  # (1e-80)^4 < 1e-300
+            with self.subTest(bad=bad):
+                h = np.full(10, 0.3)
+                h[index] = bad
+                self.assertError(ifpm.EDOM, ["ifpm_particles_set_smoothing_lengths", text], setattr, particles,
+                                 "smoothing_lengths", h)
+                np.testing.assert_array_equal(particles.smoothing_lengths, 0.2)  # unchanged
+        self.assertError(ifpm.EBADLEN, ["Particles.smoothing_lengths", "h has 9 values, expected 10"], setattr,
+                         particles, "smoothing_lengths", np.full(9, 0.2))
+        self.assertError(ifpm.EINVAL, ["h has shape (10, 1), must be 1-D (10,)"], setattr, particles,
+                         "smoothing_lengths", np.full((10, 1), 0.2))
+        self.assertError(ifpm.EINVAL, ["h is not an array of numbers"], setattr, particles, "smoothing_lengths",
+                         ["a"] * 10)
+        np.testing.assert_array_equal(particles.smoothing_lengths, 0.2)
+
+    def density_volumes(self, x, h):
+        """V_i = 1 / sum_j W(x_i - x_j; h_i), i included (ifpm_particles_volumes_from_density)."""
+        return np.array([1.0 / cubic_spline(x - x[i], h[i])[0].sum() for i in range(len(x))])
+
+    def test_volumes_from_density_against_numpy(self):
+        rng = np.random.default_rng(12)
+        for dim, n in ((1, 60), (2, 200), (3, 300)):
+            x = rng.random((n, dim))
+            spacing = n ** (-1.0 / dim)
+            # the kernel's h; then lengths of the particles' own, 1.2 to 3.6 spacings (over 2x
+            # apart, which the library serves from its kd-tree instead of its grid)
+            for lengths in (None, spacing * (1.2 + 2.4 * x[:, 0])):
+                with self.subTest(dim=dim, own_lengths=lengths is not None):
+                    particles = ifpm.Particles(x)
+                    particles.smoothing_lengths = lengths
+                    kernel = ifpm.Kernel("cubic_spline", dim, 1.3 * spacing)
+                    particles.volumes_from_density(kernel)
+                    h = np.full(n, kernel.h) if lengths is None else lengths
+                    # sums of positive terms: 20 roundings, relative (measured <= 8 eps, in 3D)
+                    np.testing.assert_allclose(particles.volumes, self.density_volumes(x, h), rtol=20 * EPS,
+                                               atol=0)
+        particles = ifpm.Particles(rng.random((5, 2)))
+        self.assertError(ifpm.EINVAL, ["kernel is float, must be ifpm.Kernel"], particles.volumes_from_density,
+                         1.0)
+        self.assertError(ifpm.EBADLEN, ["ifpm_particles_volumes_from_density", "kernel has dim 1, particles 2"],
+                         particles.volumes_from_density, ifpm.Kernel("cubic_spline", 1, 0.5))
+        np.testing.assert_array_equal(particles.volumes, 1.0)  # nothing written on failure
+
+    def test_sph_gathers_with_the_particles_own_lengths(self):
+        # value_i = sum_j f_j V_j W(x_i - x_j; h_i): the kernel gives only the shape.
+        rng = np.random.default_rng(13)
+        x = rng.random((120, 2))
+        volumes = np.full(120, 1 / 120)
+        f = np.sin(3 * x[:, 0]) + x[:, 1]
+        h = 0.08 + 0.1 * x[:, 0]
+        particles = ifpm.Particles(x, volumes=volumes)
+        particles.smoothing_lengths = h
+        with ifpm.Approximator("sph", particles, kernel=ifpm.Kernel("cubic_spline", 2, 1.0)) as approx:
+            value, _ = approx.apply(f)
+        terms = np.array([cubic_spline(x - x[i], h[i])[0] * volumes * f for i in range(120)])
+        np.testing.assert_allclose(value, terms.sum(axis=1), rtol=0,
+                                   atol=20 * EPS * np.abs(terms).sum(axis=1).max())
+
+    def test_fpm_support_neighbours_against_numpy(self):
+        # k = 9, factor 1.5: h_i = 1.5 d_9(i) / 2, d_9 the distance to the 9th nearest other
+        # particle, 2 the cubic spline's support ratio; a support the repair widened (flag
+        # SUPPORT_WIDENED) is h_i 1.25^s, found by fpm_support() (none measured here: 9
+        # neighbours always fill the support). The kernel's own h (1.0) is not used.
+        for seed in (4, 11):
+            with self.subTest(seed=seed):
+                x, volumes, f, _ = random_set(2, 150, seed)
+                n = len(x)
+                particles = ifpm.Particles(x, volumes=volumes)
+                kernel = ifpm.Kernel("cubic_spline", 2, 1.0)
+                approx = ifpm.Approximator("fpm", particles, kernel=kernel, support_neighbours=9)
+                self.assertEqual((approx.get_param("support_neighbours"), approx.get_param("support_factor")),
+                                 (9.0, 1.5))
+                value, grad = approx.apply(f)
+                _, flags = approx.diagnostics()
+                self.assertTrue(set(flags.tolist()) <= {ifpm.FLAG_OK, ifpm.FLAG_SUPPORT_WIDENED})
+                distances = np.sqrt(np.sort(((x[:, None, :] - x[None, :, :]) ** 2).sum(axis=2), axis=1))
+                h = 1.5 * distances[:, 9] / 2  # column 0 is the particle itself
+                self.assertGreater(h.max() / h.min(), 2.5)  # supports that differ, not one h
+                for i in range(n):
+                    offsets = x - x[i]
+                    own_h = fpm_support(offsets, volumes, i, h[i])
+                    self.assertEqual(own_h != h[i], flags[i] == ifpm.FLAG_SUPPORT_WIDENED, f"particle {i}")
+                    w, grad_w = cubic_spline(offsets, own_h)
+                    phi = np.column_stack([w, grad_w]) * volumes[:, None]
+                    moments = phi.T @ np.column_stack([np.ones(n), offsets])
+                    c = np.linalg.solve(moments, phi.T @ f)
+                    # as in AgainstNumpy (measured 4 eps and 7 eps / h_i)
+                    self.assertLessEqual(abs(value[i] - c[0]), 100 * EPS * np.abs(f).max(), f"particle {i}")
+                    np.testing.assert_allclose(grad[i], c[1:], rtol=0, atol=100 * EPS * np.abs(f).max() / h[i],
+                                               err_msg=f"particle {i}")
+                # The same lengths given as the particles' own give the same plan, to rounding
+                # (measured: to the bit).
+                particles.smoothing_lengths = h
+                with ifpm.Approximator("fpm", particles, kernel=kernel) as own:
+                    own_value, own_grad = own.apply(f)
+                    np.testing.assert_array_equal(own.diagnostics()[1], flags)
+                np.testing.assert_allclose(own_value, value, rtol=0, atol=100 * EPS * np.abs(f).max())
+                np.testing.assert_allclose(own_grad, grad, rtol=0, atol=100 * EPS * np.abs(f).max() / h.min())
+
+    def test_support_repair_is_a_choice(self):
+        # Five of the 40 particles of the 1D random set have supports too sparse at h = 1.3
+        # spacings (AgainstNumpy): widened by default, left to the plain solve without the repair.
+        x, volumes, f, h = random_set(1, 40, 3)
+        particles = ifpm.Particles(x, volumes=volumes)
+        kernel = ifpm.Kernel("cubic_spline", 1, h)
+        with ifpm.Approximator("fpm", particles, kernel=kernel) as repaired:
+            widened = repaired.diagnostics()[1] == ifpm.FLAG_SUPPORT_WIDENED
+            repaired_value = repaired.apply(f)[0]
+        with ifpm.Approximator("fpm", particles, kernel=kernel, support_repair=False) as plain:
+            self.assertEqual(plain.get_param("support_repair"), 0.0)
+            np.testing.assert_array_equal(plain.diagnostics()[1] & ifpm.FLAG_SUPPORT_WIDENED, 0)
+            plain_value = plain.apply(f)[0]
+        self.assertEqual(np.count_nonzero(widened), 5)
+        # particles that pass keep their weights bit for bit
+        np.testing.assert_array_equal(repaired_value[~widened], plain_value[~widened])
+
+    def test_bad_support_parameters(self):
+        particles = ifpm.Particles(np.linspace(0.0, 1.0, 10))
+        kernel = ifpm.Kernel("cubic_spline", 1, 0.2)
+        self.assertError(ifpm.EINVAL, ["ifpm_approx_init", "SUPPORT_NEIGHBOURS = 10, but there are only 9 other"],
+                         ifpm.Approximator, "fpm", particles, kernel=kernel, support_neighbours=10)
+        self.assertError(ifpm.EINVAL, ["SUPPORT_NEIGHBOURS = 2.5, must be a whole number"], ifpm.Approximator,
+                         "sph", particles, kernel=kernel, support_neighbours=2.5)
+        self.assertError(ifpm.EINVAL, ["SUPPORT_NEIGHBOURS = -1"], ifpm.Approximator, "sph", particles,
+                         kernel=kernel, support_neighbours=-1)
+        self.assertError(ifpm.EINVAL, ["SUPPORT_FACTOR = 1, must be finite and > 1"], ifpm.Approximator, "fpm",
+                         particles, kernel=kernel, support_factor=1.0)
+        self.assertError(ifpm.EINVAL, ["SUPPORT_REPAIR = 0.5, must be 0 or 1"], ifpm.Approximator, "fpm",
+                         particles, kernel=kernel, support_repair=0.5)
+        # IFPM has no kernel: it ignores the supports, even k > n - 1.
+        self.assertEqual(ifpm.Approximator("ifpm", particles, support_neighbours=50).n, 10)
+
+
 class SceneTests(unittest.TestCase):
     """ifpm.Scene against doc/scenes.md and the values tests/scene/test_scene.c asserts."""
 

@@ -193,6 +193,9 @@ PROTOTYPES = {
     "ifpm_particles_set_volumes": (_c_int, [particles_p, doubles_in]),
     "ifpm_particles_volumes_uniform": (_c_int, [particles_p, _c_double]),
     "ifpm_particles_volumes_voronoi1d": (_c_int, [particles_p, _c_double, _c_double]),
+    "ifpm_particles_set_smoothing_lengths": (_c_int, [particles_p, doubles_in_or_null]),
+    "ifpm_particles_smoothing_lengths": (_double_p, [particles_p]),
+    "ifpm_particles_volumes_from_density": (_c_int, [particles_p, kernel_p]),
     "ifpm_particles_positions": (_double_p, [particles_p]),
     "ifpm_particles_volumes": (_double_p, [particles_p]),
     # ifpm_kernel.h

@@ -8,7 +8,8 @@ import numpy as np
 from ._handle import Handle, as_doubles, as_index, as_vector
 from ._library import APPROX_TYPE_OBJECTS, lib
 from .constants import (EBADLEN, EINVAL, LAPLACIAN_NAMES, PARAM_COND_MAX, PARAM_LAPLACIAN, PARAM_NAMES,
-                        PARAM_ORDER, PARAM_STENCIL_COND, PARAM_STRICT, PARAM_THREADS)
+                        PARAM_ORDER, PARAM_STENCIL_COND, PARAM_STRICT, PARAM_SUPPORT_FACTOR,
+                        PARAM_SUPPORT_NEIGHBOURS, PARAM_SUPPORT_REPAIR, PARAM_THREADS)
 from .errors import Error, check, error_from_null
 from .kernel import Kernel
 from .particles import Particles
@@ -32,12 +33,19 @@ class Approximator(Handle):
     "positive", "brookshaw", ...; None: "auto"). ``order=2`` ("fpm", "ifpm"; "sph" refuses it)
     plans value, gradient and Hessian, exact for quadratics: apply() then gives the order-2
     value and gradient, hessian() the Hessian.
+
+    Supports ("sph", "fpm"; "ifpm" ignores them): ``support_neighbours=k`` (k >= 1) gives each
+    particle the support ``support_factor`` times the distance to its k-th nearest other particle
+    (k <= n - 1, else Error(EINVAL) at init); 0 uses the particles' smoothing_lengths if they have
+    them, else the kernel's h. ``support_repair`` (FPM) widens a support that holds too few
+    neighbours by 1.25, 1.25^2, ... before any fallback (flag FLAG_SUPPORT_WIDENED).
     """
 
     _free = lib.ifpm_approx_free
 
     def __init__(self, method, particles, kernel=None, cond_max=1e8, threads=0, strict=False,
-                 stencil_cond=None, targets=None, owned=None, order=1, laplacian=None):
+                 stencil_cond=None, targets=None, owned=None, order=1, laplacian=None,
+                 support_neighbours=0, support_factor=1.5, support_repair=True):
         where = "Approximator"
         if not isinstance(method, str):
             names = ", ".join(APPROX_TYPES)
@@ -66,6 +74,9 @@ class Approximator(Handle):
             self.set_param(PARAM_THREADS, threads)
             self.set_param(PARAM_STRICT, strict)
             self.set_param(PARAM_ORDER, order)
+            self.set_param(PARAM_SUPPORT_NEIGHBOURS, support_neighbours)
+            self.set_param(PARAM_SUPPORT_FACTOR, support_factor)
+            self.set_param(PARAM_SUPPORT_REPAIR, support_repair)
             if stencil_cond is not None:
                 self.set_param(PARAM_STENCIL_COND, stencil_cond)
             if laplacian is not None:
@@ -166,7 +177,8 @@ class Approximator(Handle):
 
     def set_param(self, key, value):
         """Set a parameter, by key (PARAM_COND_MAX, ...) or name ("cond_max", "threads",
-        "strict", "order", "stencil_cond", "laplacian"). It takes effect at the next init().
+        "strict", "order", "stencil_cond", "laplacian", "support_neighbours", "support_factor",
+        "support_repair"). It takes effect at the next init().
         "laplacian" also takes its value by name: "auto", "hessian_trace", "positive", "brookshaw"."""
         where = "Approximator.set_param"
         key = _param_key(key, where)

@@ -18,6 +18,7 @@ FLAG_REDUCED_ORDER = 1 << 2     # gradient could not be recovered: value only
 FLAG_ISOLATED = 1 << 3          # no neighbour besides itself
 FLAG_EXTRAPOLATED = 1 << 4      # a target outside the sources' bounding box
 FLAG_LAPLACIAN_INCONSISTENT = 1 << 5  # laplacian_diagnostics(): no positive stencil exact for quadratics
+FLAG_SUPPORT_WIDENED = 1 << 6   # FPM: the support was widened (PARAM_SUPPORT_REPAIR); alone, full order
 
 # ifpm_approx.h: parameter keys
 PARAM_ORDER = 1
@@ -26,6 +27,9 @@ PARAM_THREADS = 3
 PARAM_STRICT = 4
 PARAM_STENCIL_COND = 5
 PARAM_LAPLACIAN = 6
+PARAM_SUPPORT_NEIGHBOURS = 7  # sph, fpm: k >= 1, supports from the distance to the k-th nearest other
+PARAM_SUPPORT_FACTOR = 8      # that distance's factor: finite, > 1, default 1.5
+PARAM_SUPPORT_REPAIR = 9      # fpm: 1 (default) widens a support too sparse by 1.25^s; 0: no retry
 PARAM_MAX_ENUM = 2147483647  # not a parameter: makes every C int a valid ifpm_param
 
 # ifpm_approx.h: values of PARAM_LAPLACIAN (ifpm_laplacian)
@@ -49,10 +53,13 @@ ERROR_NAMES = {SUCCESS: "SUCCESS", EINVAL: "EINVAL", EDOM: "EDOM", EBADLEN: "EBA
                ENOMEM: "ENOMEM", ESING: "ESING", ESTATE: "ESTATE"}
 FLAG_NAMES = {FLAG_ILL_CONDITIONED: "ILL_CONDITIONED", FLAG_STENCIL_REPAIRED: "STENCIL_REPAIRED",
               FLAG_REDUCED_ORDER: "REDUCED_ORDER", FLAG_ISOLATED: "ISOLATED",
-              FLAG_EXTRAPOLATED: "EXTRAPOLATED", FLAG_LAPLACIAN_INCONSISTENT: "LAPLACIAN_INCONSISTENT"}
+              FLAG_EXTRAPOLATED: "EXTRAPOLATED", FLAG_LAPLACIAN_INCONSISTENT: "LAPLACIAN_INCONSISTENT",
+              FLAG_SUPPORT_WIDENED: "SUPPORT_WIDENED"}
 #: Names accepted by Approximator.set_param/get_param in place of the keys.
 PARAM_NAMES = {PARAM_ORDER: "order", PARAM_COND_MAX: "cond_max", PARAM_THREADS: "threads",
-               PARAM_STRICT: "strict", PARAM_STENCIL_COND: "stencil_cond", PARAM_LAPLACIAN: "laplacian"}
+               PARAM_STRICT: "strict", PARAM_STENCIL_COND: "stencil_cond", PARAM_LAPLACIAN: "laplacian",
+               PARAM_SUPPORT_NEIGHBOURS: "support_neighbours", PARAM_SUPPORT_FACTOR: "support_factor",
+               PARAM_SUPPORT_REPAIR: "support_repair"}
 #: Names accepted by set_param("laplacian", ...) in place of the LAPLACIAN_* values.
 LAPLACIAN_NAMES = {LAPLACIAN_AUTO: "auto", LAPLACIAN_HESSIAN_TRACE: "hessian_trace",
                    LAPLACIAN_POSITIVE: "positive", LAPLACIAN_BROOKSHAW: "brookshaw"}

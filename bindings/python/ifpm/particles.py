@@ -1,10 +1,12 @@
-"""Particle sets: positions and volumes of n particles in 1, 2 or 3 dimensions (ifpm_particles.h)."""
+"""Particle sets: positions, volumes and optional smoothing lengths of n particles in 1, 2 or 3
+dimensions (ifpm_particles.h)."""
 import numpy as np
 
 from ._handle import Handle, as_doubles, as_vector
 from ._library import lib
 from .constants import EBADLEN, EINVAL
 from .errors import Error, check, error_from_null
+from .kernel import Kernel
 
 
 def _as_positions(x, where, expected_shape=None):
@@ -20,10 +22,12 @@ def _as_positions(x, where, expected_shape=None):
 
 
 class Particles(Handle):
-    """n particles in dim = 1, 2 or 3 dimensions, with a volume each (1 until set).
+    """n particles in dim = 1, 2 or 3 dimensions, with a volume each (1 until set) and, if
+    given, a smoothing length each.
 
     ``Particles(x)`` copies x, an (n, dim) array (or (n,) in 1D); optional ``volumes``, (n,).
-    The set never keeps the caller's arrays; ``positions`` and ``volumes`` return copies.
+    The set never keeps the caller's arrays; ``positions``, ``volumes`` and
+    ``smoothing_lengths`` return copies.
     """
 
     _free = lib.ifpm_particles_free
@@ -77,6 +81,35 @@ class Particles(Handle):
     def volumes(self, v):
         volumes = as_vector(v, self.n, "Particles.volumes", "v")
         check(lib.ifpm_particles_set_volumes(self.handle, volumes))
+
+    @property
+    def smoothing_lengths(self):
+        """Read-only copy of the per-particle smoothing lengths, shape (n,), or None while the set
+        has none (SPH and FPM then use the kernel's h). Assign n finite values > 0 to give each
+        particle its own (Error(EDOM) naming the first bad one), or None to remove them."""
+        stored = lib.ifpm_particles_smoothing_lengths(self.handle)
+        if not stored:
+            return None
+        lengths = np.ctypeslib.as_array(stored, shape=(self.n,)).copy()
+        lengths.flags.writeable = False
+        return lengths
+
+    @smoothing_lengths.setter
+    def smoothing_lengths(self, h):
+        if h is None:
+            check(lib.ifpm_particles_set_smoothing_lengths(self.handle, None))
+            return
+        lengths = as_vector(h, self.n, "Particles.smoothing_lengths", "h")
+        check(lib.ifpm_particles_set_smoothing_lengths(self.handle, lengths))
+
+    def volumes_from_density(self, kernel):
+        """Volumes from the kernel's number density: V_i = 1 / sum_j W(x_i - x_j; h_i), with h_i
+        the particle's smoothing length if the set has them, else the kernel's h (for points that
+        come without volumes: mesh nodes, scattered data). kernel: an ifpm.Kernel of the set's dim."""
+        where = "Particles.volumes_from_density"
+        if not isinstance(kernel, Kernel):
+            raise Error(EINVAL, f"{where}: kernel is {type(kernel).__name__}, must be ifpm.Kernel")
+        check(lib.ifpm_particles_volumes_from_density(self.handle, kernel.handle))
 
     def set_uniform_volume(self, v):
         """Give every particle the volume v (finite, > 0)."""
