@@ -36,6 +36,13 @@ module ifpm
   integer(c_int), parameter :: IFPM_PARAM_STRICT = 4
   integer(c_int), parameter :: IFPM_PARAM_STENCIL_COND = 5
   integer(c_int), parameter :: IFPM_PARAM_LAPLACIAN = 6
+  !> sph, fpm: k >= 1 gives each particle the support SUPPORT_FACTOR times the distance to its
+  !> k-th nearest other particle; 0 (the default): the particles' smoothing lengths, else the kernel's h.
+  integer(c_int), parameter :: IFPM_PARAM_SUPPORT_NEIGHBOURS = 7
+  !> The factor of SUPPORT_NEIGHBOURS: finite and > 1, default 1.5.
+  integer(c_int), parameter :: IFPM_PARAM_SUPPORT_FACTOR = 8
+  !> fpm: 1 (the default) widens a support too sparse by 1.25, 1.25^2, ... before any fallback; 0: no retry.
+  integer(c_int), parameter :: IFPM_PARAM_SUPPORT_REPAIR = 9
   !> Not a parameter: makes every C int a valid ifpm_param value.
   integer(c_int), parameter :: IFPM_PARAM_MAX_ENUM = 2147483647
 
@@ -55,6 +62,8 @@ module ifpm
   integer(c_int), parameter :: IFPM_FLAG_EXTRAPOLATED = 16
   !> ifpm_approx_laplacian_diagnostics() only: a row without a positive stencil exact for quadratics.
   integer(c_int), parameter :: IFPM_FLAG_LAPLACIAN_INCONSISTENT = 32
+  !> fpm: the support was widened (IFPM_PARAM_SUPPORT_REPAIR); alone, the answer is of full order.
+  integer(c_int), parameter :: IFPM_FLAG_SUPPORT_WIDENED = 64
 
   ! Scene effects (ifpm_scene_effect) and particle regions (ifpm_scene.h).
   integer(c_int), parameter :: IFPM_SCENE_DIFFUSION = 0
@@ -202,6 +211,34 @@ module ifpm
       real(c_double), value :: hi
       integer(c_int) :: status
     end function ifpm_particles_volumes_voronoi1d
+
+    !> h: c_loc of n doubles, one smoothing length per particle (sph and fpm then use them in
+    !> place of the kernel's h), or c_null_ptr to remove them. IFPM_EDOM names the first bad one.
+    function ifpm_particles_set_smoothing_lengths(p, h) &
+        bind(C, name="ifpm_particles_set_smoothing_lengths") result(status)
+      import :: c_ptr, c_int
+      type(c_ptr), value :: p
+      type(c_ptr), value :: h
+      integer(c_int) :: status
+    end function ifpm_particles_set_smoothing_lengths
+
+    !> The set's n smoothing lengths (owned by the set), c_null_ptr until set:
+    !> c_f_pointer(ptr, h, [n]).
+    function ifpm_particles_smoothing_lengths(p) bind(C, name="ifpm_particles_smoothing_lengths") &
+        result(h)
+      import :: c_ptr
+      type(c_ptr), value :: p
+      type(c_ptr) :: h
+    end function ifpm_particles_smoothing_lengths
+
+    !> Volumes V_i = 1 / sum_j W(x_i - x_j; h_i) from the kernel k (of the set's dim).
+    function ifpm_particles_volumes_from_density(p, k) &
+        bind(C, name="ifpm_particles_volumes_from_density") result(status)
+      import :: c_ptr, c_int
+      type(c_ptr), value :: p
+      type(c_ptr), value :: k
+      integer(c_int) :: status
+    end function ifpm_particles_volumes_from_density
 
     !> The set's n*dim positions (owned by the set): c_f_pointer(ptr, x, [dim, n]).
     function ifpm_particles_positions(p) bind(C, name="ifpm_particles_positions") result(x)
@@ -798,6 +835,27 @@ contains
     end if
     if (.not. c_associated(a)) call forget_wrapper_error()  ! the library's message is the newest
   end function ifpm_approx_alloc_f
+
+  !> Give each particle of p its own smoothing length, h(n), or, with h left out, remove them
+  !> (sph and fpm then use the kernel's h again). IFPM_SUCCESS or the library's code (IFPM_EDOM
+  !> naming the first bad entry, from 0); IFPM_EBADLEN if size(h) is not n. On failure the set
+  !> is unchanged.
+  function ifpm_particles_set_smoothing_lengths_f(p, h) result(rc)
+    type(c_ptr), intent(in) :: p
+    real(c_double), intent(in), optional, target, contiguous :: h(:)
+    integer(c_int) :: rc
+
+    if (present(h) .and. c_associated(p)) then
+      rc = size_mismatch("ifpm_particles_set_smoothing_lengths_f", "size(h)", size(h, kind=c_size_t), &
+        ifpm_particles_size(p))
+      if (rc /= IFPM_SUCCESS) return
+      rc = ifpm_particles_set_smoothing_lengths(p, c_loc(h))
+    else
+      ! removing them, or p is NULL, which the library reports
+      rc = ifpm_particles_set_smoothing_lengths(p, c_null_ptr)
+    end if
+    if (rc /= IFPM_SUCCESS) call forget_wrapper_error()
+  end function ifpm_particles_set_smoothing_lengths_f
 
   !> Apply an initialised approximator a to the field f(n): value(n) and grad(dim, n), each
   !> optional (after ifpm_init_targets_f: f at the n sources, value(m) and grad(dim, m)). rc: IFPM_SUCCESS or the library's code; IFPM_EBADLEN if size(f), size(value) or

@@ -153,6 +153,9 @@ program test_fortran
   call test_targets()
   call test_laplacian_quadratic()
   call test_particle_accessors()
+  call test_smoothing_lengths()
+  call test_volumes_from_density()
+  call test_support_neighbours()
   call test_params()
   call test_einval_unknown_kernel()
   call test_edom_nan_position()
@@ -297,12 +300,15 @@ contains
     call case_done("paper_tables_sph")
   end subroutine test_paper_sph
 
-  ! FPM and IFPM reproduce f = 1 (value 1, gradient 0) and f = x (value x, gradient 1).
+  ! FPM and IFPM reproduce f = 1 (value 1, gradient 0) and f = x (value x, gradient 1). IFPM
+  ! flags nothing; FPM's support repair widens the supports of the first two particles, whose
+  ! neighbours weigh less than a quarter of themselves (x_2 is 1.94 from x_1, at the edge of
+  ! the support 2), and flags nothing else.
   subroutine test_paper_exact(method)
     character(len=*), intent(in) :: method
     type(c_ptr) :: p, a
     real(c_double) :: value(10), grad(1, 10), ones(10)
-    integer(c_int) :: rc
+    integer(c_int) :: rc, flags(10), expected_flags(10)
 
     ones = 1
     p = paper_particles()
@@ -315,7 +321,12 @@ contains
     call check(rc == IFPM_SUCCESS, "apply f = x: " // ifpm_last_error_f())
     call check_near(value, paper_x, rounding_1d, method // " f = x, value")
     call check_near(grad(1, :), ones, rounding_1d, method // " f = x, gradient")
-    call check(ifpm_approx_count_flagged(a) == 0, "no particle flagged")
+    expected_flags = IFPM_FLAG_OK
+    if (method == "fpm") expected_flags(1:2) = IFPM_FLAG_SUPPORT_WIDENED
+    call ifpm_diagnostics_f(a, flags=flags, rc=rc)
+    call check(rc == IFPM_SUCCESS, "ifpm_diagnostics_f: " // ifpm_last_error_f())
+    call check(all(flags == expected_flags), method // ": SUPPORT_WIDENED on particles 1 and 2 (fpm) only")
+    call check(ifpm_approx_count_flagged(a) == count(expected_flags /= 0), "count_flagged")
     call ifpm_approx_free(a)
     call ifpm_particles_free(p)
     call case_done("paper_tables_" // method)
@@ -591,6 +602,164 @@ contains
     call case_done("particle_accessors")
   end subroutine test_particle_accessors
 
+  ! Smoothing lengths through the wrapper and the raw call, read back through c_f_pointer; a
+  ! bad entry is IFPM_EDOM naming its index (from 0) and changes nothing; h left out removes them.
+  subroutine test_smoothing_lengths()
+    integer, parameter :: n = 6
+    real(c_double), parameter :: x(2, n) = reshape([0.0_c_double, 0.0_c_double, 0.1_c_double, &
+      0.0_c_double, 0.2_c_double, 0.0_c_double, 0.0_c_double, 0.1_c_double, 0.1_c_double, &
+      0.1_c_double, 0.2_c_double, 0.1_c_double], [2, n])
+    real(c_double), target :: h(n), raw_h(n)
+    real(c_double) :: bad_h(n), short_h(n - 1)
+    real(c_double), pointer :: stored(:)
+    type(c_ptr) :: p
+    integer :: i
+
+    p = ifpm_particles_from_f(x)
+    call check(.not. c_associated(ifpm_particles_smoothing_lengths(p)), "none until set")
+    h = [(0.1_c_double + 0.02_c_double * i, i = 1, n)]
+    call check(ifpm_particles_set_smoothing_lengths_f(p, h) == IFPM_SUCCESS, &
+      "ifpm_particles_set_smoothing_lengths_f: " // ifpm_last_error_f())
+    call check(c_associated(ifpm_particles_smoothing_lengths(p)), "set")
+    call c_f_pointer(ifpm_particles_smoothing_lengths(p), stored, [n])
+    call check_near(stored, h, 0.0_c_double, "read back")
+    h(1) = 7  ! the set keeps a copy
+    call c_f_pointer(ifpm_particles_smoothing_lengths(p), stored, [n])
+    call check_near(stored(1:1), [0.1_c_double + 0.02_c_double], 0.0_c_double, "a copy")
+    raw_h = 0.25_c_double
+    call check(ifpm_particles_set_smoothing_lengths(p, c_loc(raw_h)) == IFPM_SUCCESS, "raw call")
+    call c_f_pointer(ifpm_particles_smoothing_lengths(p), stored, [n])
+    call check_near(stored, raw_h, 0.0_c_double, "read back after the raw call")
+
+    bad_h = 0.3_c_double
+    bad_h(4) = -1
+    handler_code = -1
+    call check(ifpm_particles_set_smoothing_lengths_f(p, bad_h) == IFPM_EDOM, "h < 0 is IFPM_EDOM")
+    call check(handler_code == IFPM_EDOM, "the handler saw IFPM_EDOM")
+    call check_text(ifpm_last_error_f(), "ifpm_particles_set_smoothing_lengths: h[3] is -1", &
+      "the message names the entry")
+    bad_h(4) = ieee_value(1.0_c_double, ieee_quiet_nan)
+    call check(ifpm_particles_set_smoothing_lengths_f(p, bad_h) == IFPM_EDOM, "NaN is IFPM_EDOM")
+    call check_text(ifpm_last_error_f(), "h[3] is nan", "the message names the entry")
+    call check(ifpm_particles_set_smoothing_lengths_f(p, short_h) == IFPM_EBADLEN, &
+      "size(h) = 5 is IFPM_EBADLEN")
+    call check_text(ifpm_last_error_f(), "size(h) is 5, must be 6", "the message names h")
+    call c_f_pointer(ifpm_particles_smoothing_lengths(p), stored, [n])
+    call check_near(stored, raw_h, 0.0_c_double, "unchanged on failure")
+
+    call check(ifpm_particles_set_smoothing_lengths_f(p) == IFPM_SUCCESS, "h left out removes them")
+    call check(.not. c_associated(ifpm_particles_smoothing_lengths(p)), "removed")
+    call check(ifpm_particles_set_smoothing_lengths(p, c_null_ptr) == IFPM_SUCCESS, "removing none")
+    call check(ifpm_particles_set_smoothing_lengths_f(c_null_ptr, h) == IFPM_EINVAL, "NULL set")
+    call check(.not. c_associated(ifpm_particles_smoothing_lengths(c_null_ptr)), "lengths(NULL)")
+    call ifpm_particles_free(p)
+    call case_done("smoothing_lengths")
+  end subroutine test_smoothing_lengths
+
+  ! Volumes from the number density on an 11 x 11 grid of spacing 0.1, h = 0.1: every volume is
+  ! 1 / sum_j W(x_i - x_j; h), recomputed here from the cubic spline's formula, and at least two
+  ! spacings in from the faces (a full support) within 1e-3 of the cell area 0.01 (measured
+  ! 8.6e-4: the kernel's discrete normalisation error); at the faces, with part of the support
+  ! outside, the volumes are larger (measured 1.42 cells at a corner).
+  subroutine test_volumes_from_density()
+    integer, parameter :: side = 11, n = side * side
+    real(c_double), parameter :: spacing = 0.1_c_double, h = 0.1_c_double
+    real(c_double) :: x(2, n), expected(n), density, q
+    real(c_double), pointer :: volumes(:)
+    type(c_ptr) :: p, k, k_1d
+    integer :: i, j
+    logical :: full_support
+
+    do i = 1, n
+      x(1, i) = spacing * mod(i - 1, side)
+      x(2, i) = spacing * ((i - 1) / side)
+    end do
+    do i = 1, n
+      density = 0
+      do j = 1, n
+        q = norm2(x(:, i) - x(:, j)) / h
+        if (q < 1) then
+          density = density + 1 - 1.5_c_double * q**2 + 0.75_c_double * q**3
+        else if (q < 2) then
+          density = density + 0.25_c_double * (2 - q)**3
+        end if
+      end do
+      expected(i) = 1 / (10 / (7 * acos(-1.0_c_double) * h**2) * density)
+    end do
+    p = ifpm_particles_from_f(x)
+    k = ifpm_kernel_alloc(ifpm_kernel_cubic_spline, 2_c_size_t, h)
+    call check(ifpm_particles_volumes_from_density(p, k) == IFPM_SUCCESS, &
+      "ifpm_particles_volumes_from_density: " // ifpm_last_error_f())
+    call c_f_pointer(ifpm_particles_volumes(p), volumes, [n])
+    call check_near(volumes / expected, [(1.0_c_double, i = 1, n)], 1e-14_c_double, &
+      "V_i = 1 / sum_j W(x_i - x_j; h), relative")
+    do i = 1, n
+      full_support = minval([x(:, i), 1 - x(:, i)]) >= 2 * spacing - 1e-12_c_double
+      if (full_support) call check_near([volumes(i) / spacing**2], [1.0_c_double], 1e-3_c_double, &
+        "a cell's area with a full support")
+    end do
+    call check(volumes(1) > 1.3_c_double * spacing**2 .and. volumes(1) < 1.5_c_double * spacing**2, &
+      "the corner: about 1.42 cells")
+    ! a kernel of another dimension: IFPM_EBADLEN, nothing written
+    k_1d = ifpm_kernel_alloc(ifpm_kernel_cubic_spline, 1_c_size_t, h)
+    call check(ifpm_particles_volumes_uniform(p, 1.0_c_double) == IFPM_SUCCESS, "volumes 1")
+    call check(ifpm_particles_volumes_from_density(p, k_1d) == IFPM_EBADLEN, "a 1D kernel is IFPM_EBADLEN")
+    call check_text(ifpm_last_error_f(), "kernel has dim 1, particles 2", "the message names the dims")
+    call c_f_pointer(ifpm_particles_volumes(p), volumes, [n])
+    call check_near(volumes, [(1.0_c_double, i = 1, n)], 0.0_c_double, "nothing written")
+    call check(ifpm_particles_volumes_from_density(p, c_null_ptr) == IFPM_EINVAL, "NULL kernel")
+    call ifpm_kernel_free(k_1d)
+    call ifpm_kernel_free(k)
+    call ifpm_particles_free(p)
+    call case_done("volumes_from_density")
+  end subroutine test_volumes_from_density
+
+  ! FPM with supports from the 9th nearest neighbour on 300 seeded random points reproduces
+  ! f = 1 + 2x - 3y whatever the kernel's h (here 1000 times too large); and k > n - 1 is an
+  ! error of init.
+  subroutine test_support_neighbours()
+    integer, parameter :: n = 300
+    real(c_double) :: x(2, n), f(n), value(n), grad(2, n)
+    integer(c_int) :: rc, flags(n)
+    integer(c_int64_t) :: seed
+    type(c_ptr) :: p, a, k
+    integer :: i
+
+    seed = 20240608
+    do i = 1, n
+      x(1, i) = next_uniform(seed)
+      x(2, i) = next_uniform(seed)
+    end do
+    f = 1 + 2 * x(1, :) - 3 * x(2, :)
+    p = ifpm_particles_from_f(x)
+    call check(ifpm_particles_volumes_uniform(p, 1.0_c_double / n) == IFPM_SUCCESS, "volumes")
+    k = ifpm_kernel_alloc_f("cubic_spline", 2, 100.0_c_double)
+    a = ifpm_approx_alloc_f("fpm", 2, k)
+    call ifpm_kernel_free(k)
+    call check(ifpm_approx_set_param(a, IFPM_PARAM_SUPPORT_NEIGHBOURS, 9.0_c_double) == IFPM_SUCCESS, &
+      "SUPPORT_NEIGHBOURS = 9")
+    call check(ifpm_approx_init(a, p) == IFPM_SUCCESS, "init: " // ifpm_last_error_f())
+    call ifpm_apply_f(a, f, value, grad, rc)
+    call check(rc == IFPM_SUCCESS, "apply: " // ifpm_last_error_f())
+    call check_near(value, f, rounding_2d, "value")
+    call check_near(grad(1, :), [(2.0_c_double, i = 1, n)], rounding_2d, "df/dx")
+    call check_near(grad(2, :), [(-3.0_c_double, i = 1, n)], rounding_2d, "df/dy")
+    call ifpm_diagnostics_f(a, flags=flags, rc=rc)
+    call check(all(flags == IFPM_FLAG_OK .or. flags == IFPM_FLAG_SUPPORT_WIDENED), &
+      "at most widened, never a fallback")
+    ! Supports of about 9 * 1.5^2 = 20 particles (measured 5768 entries, 19.2 a row, none
+    ! widened), where the kernel's h would put all n in every one.
+    call check(ifpm_approx_stencil_entries(a) < 25 * n, "supports from the 9th neighbour, not the kernel's h")
+    call check(ifpm_approx_set_param(a, IFPM_PARAM_SUPPORT_NEIGHBOURS, real(n, c_double)) == IFPM_SUCCESS, &
+      "SUPPORT_NEIGHBOURS = n")
+    call check(ifpm_approx_init(a, p) == IFPM_EINVAL, "k = n > n - 1 is IFPM_EINVAL at init")
+    call check_text(ifpm_last_error_f(), "SUPPORT_NEIGHBOURS = 300, but there are only 299 other particles", &
+      "the message says why")
+    call ifpm_approx_free(a)
+    call ifpm_particles_free(p)
+    call case_done("support_neighbours")
+  end subroutine test_support_neighbours
+
   subroutine test_params()
     type(c_ptr) :: a
     real(c_double) :: value
@@ -607,6 +776,23 @@ contains
     call check_text(ifpm_last_error_f(), "STRICT", "the message names the parameter")
     call check(ifpm_approx_set_param(a, 99_c_int, 1.0_c_double) == IFPM_EINVAL, &
       "unknown key is IFPM_EINVAL")
+    call check(ifpm_approx_get_param(a, IFPM_PARAM_SUPPORT_NEIGHBOURS, value) == IFPM_SUCCESS, "get")
+    call check_near([value], [0.0_c_double], 0.0_c_double, "default SUPPORT_NEIGHBOURS")
+    call check(ifpm_approx_get_param(a, IFPM_PARAM_SUPPORT_FACTOR, value) == IFPM_SUCCESS, "get")
+    call check_near([value], [1.5_c_double], 0.0_c_double, "default SUPPORT_FACTOR")
+    call check(ifpm_approx_get_param(a, IFPM_PARAM_SUPPORT_REPAIR, value) == IFPM_SUCCESS, "get")
+    call check_near([value], [1.0_c_double], 0.0_c_double, "default SUPPORT_REPAIR")
+    call check(ifpm_approx_set_param(a, IFPM_PARAM_SUPPORT_NEIGHBOURS, 9.0_c_double) == IFPM_SUCCESS, &
+      "SUPPORT_NEIGHBOURS = 9")
+    call check(ifpm_approx_get_param(a, IFPM_PARAM_SUPPORT_NEIGHBOURS, value) == IFPM_SUCCESS, "get")
+    call check_near([value], [9.0_c_double], 0.0_c_double, "SUPPORT_NEIGHBOURS set")
+    call check(ifpm_approx_set_param(a, IFPM_PARAM_SUPPORT_NEIGHBOURS, 2.5_c_double) == IFPM_EINVAL, &
+      "SUPPORT_NEIGHBOURS = 2.5 is IFPM_EINVAL")
+    call check_text(ifpm_last_error_f(), "SUPPORT_NEIGHBOURS = 2.5", "the message names the parameter")
+    call check(ifpm_approx_set_param(a, IFPM_PARAM_SUPPORT_FACTOR, 1.0_c_double) == IFPM_EINVAL, &
+      "SUPPORT_FACTOR = 1 is IFPM_EINVAL")
+    call check(ifpm_approx_set_param(a, IFPM_PARAM_SUPPORT_REPAIR, 2.0_c_double) == IFPM_EINVAL, &
+      "SUPPORT_REPAIR = 2 is IFPM_EINVAL")
     call ifpm_approx_free(a)
     call case_done("params")
   end subroutine test_params
@@ -684,13 +870,18 @@ contains
   end subroutine test_estate_apply_before_init
 
   ! Two particles 10 apart with h = 1: neither sees the other, FPM's moment matrix is singular.
+  ! The support repair (tested here without it: this is the fallback's case) would widen the
+  ! supports up to 11.9 and join them.
   subroutine test_esing_strict()
     type(c_ptr) :: p, k, a
     integer(c_int) :: flags(2), rc
+    real(c_double) :: value(2), grad(1, 2)
 
     p = ifpm_particles_from_f([0.0_c_double, 10.0_c_double])
     k = ifpm_kernel_alloc(ifpm_kernel_cubic_spline, 1_c_size_t, 1.0_c_double)
     a = ifpm_approx_alloc(ifpm_approx_fpm, 1_c_size_t, k)
+    call check(ifpm_approx_set_param(a, IFPM_PARAM_SUPPORT_REPAIR, 0.0_c_double) == IFPM_SUCCESS, &
+      "no support repair")
     call check(ifpm_approx_set_param(a, IFPM_PARAM_STRICT, 1.0_c_double) == IFPM_SUCCESS, &
       "strict")
     call check(ifpm_approx_init(a, p) == IFPM_ESING, "strict init is IFPM_ESING")
@@ -703,6 +894,17 @@ contains
     call check(rc == IFPM_SUCCESS .and. all(iand(flags, IFPM_FLAG_ISOLATED) /= 0), &
       "both particles flagged IFPM_FLAG_ISOLATED")
     call check(ifpm_approx_count_flagged(a) == 2, "count_flagged")
+    ! With the repair, strict mode accepts both: widened to full order, the line through them.
+    call check(ifpm_approx_set_param(a, IFPM_PARAM_STRICT, 1.0_c_double) == IFPM_SUCCESS, "strict")
+    call check(ifpm_approx_set_param(a, IFPM_PARAM_SUPPORT_REPAIR, 1.0_c_double) == IFPM_SUCCESS, &
+      "support repair")
+    call check(ifpm_approx_init(a, p) == IFPM_SUCCESS, "strict init with the repair: " // ifpm_last_error_f())
+    call ifpm_diagnostics_f(a, flags=flags, rc=rc)
+    call check(rc == IFPM_SUCCESS .and. all(flags == IFPM_FLAG_SUPPORT_WIDENED), "both SUPPORT_WIDENED")
+    call ifpm_apply_f(a, [2.0_c_double, 5.0_c_double], value, grad, rc)
+    call check(rc == IFPM_SUCCESS, "apply: " // ifpm_last_error_f())
+    call check_near(value, [2.0_c_double, 5.0_c_double], rounding_1d, "values kept")
+    call check_near(grad(1, :), [0.3_c_double, 0.3_c_double], rounding_1d, "the slope (5 - 2)/10")
     call ifpm_approx_free(a)
     call ifpm_kernel_free(k)
     call ifpm_particles_free(p)
