@@ -170,8 +170,13 @@ static const char *value_or(const ifpm_scene *scene, const char *key, const char
 
 static void print_summary(ifpm_scene *scene, const char *file) {
   printf("scene      %s\n", file);
-  printf("method     %s (kernel %s, h = %s x spacing)\n", ifpm_scene_get(scene, "scene.method"),
+  printf("method     %s (kernel %s, h = %s x spacing", ifpm_scene_get(scene, "scene.method"),
          ifpm_scene_get(scene, "scene.kernel"), ifpm_scene_get(scene, "scene.h_factor"));
+  if (strcmp(value_or(scene, "scene.support_neighbours", "0"), "0") != 0)
+    printf("; supports %s x the distance to the %s-th neighbour", ifpm_scene_get(scene, "scene.support_factor"),
+           ifpm_scene_get(scene, "scene.support_neighbours"));
+  if (strcmp(value_or(scene, "particles.volumes", "auto"), "density") == 0) printf("; volumes from the density");
+  printf(")\n");
   printf("particles  %zu (%s layout, dim %zu), %zu in the boundary band\n", ifpm_scene_size(scene),
          ifpm_scene_get(scene, "particles.layout"), ifpm_scene_dim(scene),
          count_region(scene, IFPM_SCENE_REGION_BOUNDARY));

@@ -20,10 +20,12 @@ struct KeySpec {
 const KeySpec schema[] = {
     {"scene", "dim", nullptr},           {"scene", "method", nullptr},
     {"scene", "kernel", "cubic_spline"}, {"scene", "h_factor", "1.2"},
-    {"scene", "laplacian", "auto"},      {"particles", "layout", nullptr},
+    {"scene", "laplacian", "auto"},      {"scene", "support_neighbours", "0"},
+    {"scene", "support_factor", "1.5"},  {"particles", "layout", nullptr},
     {"particles", "n", nullptr},         {"particles", "lo", nullptr},
     {"particles", "hi", nullptr},        {"particles", "seed", "1"},
-    {"particles", "file", nullptr},      {"field", "initial", nullptr},
+    {"particles", "file", nullptr},      {"particles", "volumes", "auto"},
+    {"field", "initial", nullptr},
     {"effects", "diffusion", nullptr},   {"effects", "advection", nullptr},
     {"effects", "reaction", nullptr},    {"effects", "source", nullptr},
     {"boundary", "dirichlet", nullptr},  {"boundary", "neumann", nullptr},
@@ -271,6 +273,23 @@ void read_scene_section(const Settings &settings, Config &config) {
   else
     fail(laplacian, "unknown Laplacian '" + laplacian.value + "' (auto, positive, div_grad, brookshaw)");
   config.laplacian_name = laplacian_names[static_cast<int>(config.laplacian)];
+
+  // Checked against the particle count in read_supports, once the layout is known.
+  const Setting &support_factor = settings.require("scene", "support_factor");
+  config.support_factor = any_number(support_factor);
+  if (!(config.support_factor > 1)) fail(support_factor, "must be > 1");
+}
+
+// After the particles: k must leave a k-th neighbour to every particle.
+void read_supports(const Settings &settings, Config &config) {
+  const Setting &neighbours = settings.require("scene", "support_neighbours");
+  const std::vector<std::string> list = words(neighbours.value);
+  if (list.size() != 1) fail(neighbours, "expected one whole number, found " + std::to_string(list.size()));
+  const unsigned long long k = whole_of(neighbours, list[0]);
+  if (k > config.particle_count - 1)
+    fail(neighbours, "'" + list[0] + "': there are only " + std::to_string(config.particle_count - 1) +
+                         " other particles");
+  config.support_neighbours = static_cast<std::size_t>(k);
 }
 
 void read_box(const Settings &settings, Config &config, bool required) {
@@ -342,6 +361,10 @@ void read_particles_section(const Settings &settings, const IniText &text, Confi
         fail(file, "point " + std::to_string(outside + 1) + " of '" + path + "' lies outside the box lo..hi");
     }
   }
+  const Setting &volumes = settings.require("particles", "volumes");
+  config.volumes = one_of(volumes, {"auto", "density"}) == "density" ? Volumes::density : Volumes::automatic;
+  if (config.volumes == Volumes::density && !config.file_volumes.empty())
+    fail(volumes, "density would replace the volumes the file gives: remove their column or say auto");
   const Setting &seed = settings.require("particles", "seed");
   const std::vector<std::string> seed_words = words(seed.value);
   if (seed_words.size() != 1)
@@ -428,6 +451,7 @@ Config build_config(const IniText &text, const std::vector<Override> &overrides)
   config.name = text.name;
   read_scene_section(settings, config);
   read_particles_section(settings, text, config);
+  read_supports(settings, config);
   config.initial = expression(settings.require("field", "initial"), config.dim);
   read_effects_section(settings, config);
   read_boundary_section(settings, config);

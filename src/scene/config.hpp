@@ -19,6 +19,9 @@
 namespace ifpm::scene {
 
 enum class Layout { grid, random, file };
+// auto: the layout's own (a grid's cells, the file's column, else box volume / n); density: from
+// the kernel's number density, V_i = 1 / sum_j W(x_i - x_j; h_i).
+enum class Volumes { automatic, density };
 enum class BoundaryKind { none, dirichlet, neumann };
 enum class Integrator { euler, rk2, rk4 };
 // How diffusion's Laplacian is formed (operators.hpp).
@@ -36,6 +39,8 @@ struct Config {
   double h_factor = 1.2;
   LaplacianKind laplacian = LaplacianKind::positive;  // "auto" resolved by the method
   std::string laplacian_name;
+  std::size_t support_neighbours = 0;  // k of IFPM_PARAM_SUPPORT_NEIGHBOURS; 0: h for all
+  double support_factor = 1.5;         // IFPM_PARAM_SUPPORT_FACTOR
 
   // [particles]
   Layout layout = Layout::grid;
@@ -45,6 +50,7 @@ struct Config {
   unsigned long seed = 1;
   std::vector<double> file_positions;    // file: particle_count*dim
   std::vector<double> file_volumes;      // file: particle_count, or empty when the file has none
+  Volumes volumes = Volumes::automatic;
 
   // [field]
   std::string initial;

@@ -1,7 +1,8 @@
 // Grid particles include both faces of every axis, so that the particles a Dirichlet condition
 // sets lie exactly on the boundary; each carries the volume of a lattice cell, prod_d dx_d (as
 // the paper's Table 4 does). Random and file particles without volumes share the box volume
-// equally: V = box volume / n.
+// equally: V = box volume / n, which misweighs a graded cloud; volumes = density gives each
+// particle the volume its neighbourhood implies instead.
 #include "scene/layout.hpp"
 
 #include <algorithm>
@@ -9,8 +10,13 @@
 #include <cmath>
 #include <fstream>
 #include <memory>
+#include <string>
 
 #include <gsl/gsl_rng.h>
+#include <ifpm/ifpm_approx.h>
+#include <ifpm/ifpm_errno.h>
+#include <ifpm/ifpm_kernel.h>
+#include <ifpm/ifpm_particles.h>
 
 #include "scene/config.hpp"
 #include "scene/scene_error.hpp"
@@ -64,6 +70,58 @@ void make_from_file(const Config &config, ParticleLayout &layout) {
     layout.volumes = config.file_volumes;
 }
 
+struct KernelFree {
+  void operator()(ifpm_kernel *k) const { ifpm_kernel_free(k); }
+};
+struct ParticlesFree {
+  void operator()(ifpm_particles *p) const { ifpm_particles_free(p); }
+};
+struct ApproxFree {
+  void operator()(ifpm_approx *a) const { ifpm_approx_free(a); }
+};
+
+void check(bool ok, const std::string &where) {
+  if (!ok)
+    throw SceneError(where + ": " + ifpm_last_error(), ifpm_last_errno() ? ifpm_last_errno() : IFPM_EINVAL);
+}
+
+// V_i = 1 / sum_j W(x_i - x_j; h_i), i included, with the supports the scene's approximators
+// use: the kernel's h = h_factor x spacing, or, with support_neighbours = k, those from the k-th
+// neighbour. ifpm_particles_volumes_from_density takes the kernel's h (or lengths the set
+// carries; the library does not give out the ones it derives from the k-th neighbour), so for
+// k > 0 the same sum is taken as SPH's interpolant of f = 1 with unit volumes at those supports.
+std::vector<double> density_volumes(const Config &config, const ParticleLayout &layout) {
+  const std::string where = config.where("particles.volumes") + " = density";
+  const std::size_t n = layout.n, dim = layout.dim;
+  std::unique_ptr<ifpm_particles, ParticlesFree> particles(ifpm_particles_alloc(dim, n));
+  check(particles != nullptr, where);
+  check(ifpm_particles_set_positions(particles.get(), layout.positions.data()) == IFPM_SUCCESS, where);
+  std::unique_ptr<ifpm_kernel, KernelFree> kernel(
+      ifpm_kernel_alloc(config.kernel, dim, config.h_factor * layout.mean_spacing));
+  check(kernel != nullptr, where);
+  std::vector<double> volumes(n);
+  if (config.support_neighbours == 0) {
+    check(ifpm_particles_volumes_from_density(particles.get(), kernel.get()) == IFPM_SUCCESS, where);
+    std::copy_n(ifpm_particles_volumes(particles.get()), n, volumes.begin());
+    return volumes;
+  }
+  std::unique_ptr<ifpm_approx, ApproxFree> sph(ifpm_approx_alloc(ifpm_approx_sph, dim, kernel.get()));
+  check(sph != nullptr, where);
+  const double k = static_cast<double>(config.support_neighbours);
+  check(ifpm_approx_set_param(sph.get(), IFPM_PARAM_SUPPORT_NEIGHBOURS, k) == IFPM_SUCCESS, where);
+  check(ifpm_approx_set_param(sph.get(), IFPM_PARAM_SUPPORT_FACTOR, config.support_factor) == IFPM_SUCCESS, where);
+  check(ifpm_approx_init(sph.get(), particles.get()) == IFPM_SUCCESS, where);
+  const std::vector<double> ones(n, 1.0);
+  std::vector<double> density(n);
+  check(ifpm_approx_apply(sph.get(), ones.data(), density.data(), nullptr) == IFPM_SUCCESS, where);
+  for (std::size_t i = 0; i < n; ++i) {
+    volumes[i] = 1.0 / density[i];  // density >= W(0; h_i) > 0: i is its own neighbour
+    if (!(std::isfinite(volumes[i]) && volumes[i] > 0))
+      throw SceneError(where + ": the volume of particle " + std::to_string(i) + " is not finite", IFPM_EDOM);
+  }
+  return volumes;
+}
+
 std::vector<std::string> fields_of(const std::string &line) {
   std::vector<std::string> fields(1);
   for (char c : line) {
@@ -99,6 +157,8 @@ ParticleLayout make_layout(const Config &config) {
   for (double v : layout.volumes) total_volume += v;
   layout.mean_spacing = std::pow(total_volume / layout.n, 1.0 / layout.dim);
   if (config.layout != Layout::grid) layout.spacing.fill(layout.mean_spacing);
+  // Only the volumes change: h and the boundary band keep the layout's spacing.
+  if (config.volumes == Volumes::density) layout.volumes = density_volumes(config, layout);
   return layout;
 }
 

@@ -40,6 +40,11 @@ ApproxHandle make_approximator(const Config &config, const ifpm_kernel *kernel, 
   check(ifpm_particles_set_volumes(particles.get(), volumes.data()), where);
   ApproxHandle approx(check_alloc(ifpm_approx_alloc(config.method, dim, kernel), where));
   check(ifpm_approx_set_param(approx.get(), IFPM_PARAM_LAPLACIAN, laplacian), where);
+  // Supports from the k-th neighbour (k = 0: the kernel's h); IFPM ignores them.
+  check(ifpm_approx_set_param(approx.get(), IFPM_PARAM_SUPPORT_NEIGHBOURS,
+                              static_cast<double>(config.support_neighbours)),
+        where);
+  check(ifpm_approx_set_param(approx.get(), IFPM_PARAM_SUPPORT_FACTOR, config.support_factor), where);
   check(rows == n ? ifpm_approx_init(approx.get(), particles.get())
                   : ifpm_approx_init_targets(approx.get(), particles.get(), nullptr, rows),
         where);

@@ -1044,6 +1044,22 @@ class Supports(ErrorAssertions, unittest.TestCase):
                 np.testing.assert_allclose(own_value, value, rtol=0, atol=100 * EPS * np.abs(f).max())
                 np.testing.assert_allclose(own_grad, grad, rtol=0, atol=100 * EPS * np.abs(f).max() / h.min())
 
+    def test_sph_of_one_is_the_number_density_of_the_automatic_supports(self):
+        # With unit volumes SPH's interpolant of 1 is sum_j W(x_i - x_j; h_i): the number density
+        # volumes_from_density inverts, here at the supports of SUPPORT_NEIGHBOURS (which the
+        # scene engine's volumes = density relies on).
+        rng = np.random.default_rng(14)
+        x = rng.random((200, 2)) ** 2  # denser towards a corner
+        kernel = ifpm.Kernel("cubic_spline", 2, 1.0)
+        with ifpm.Approximator("sph", ifpm.Particles(x), kernel=kernel, support_neighbours=12,
+                               support_factor=1.8) as approx:
+            density = approx.apply(np.ones(200))[0]
+        distances = np.sqrt(np.sort(((x[:, None, :] - x[None, :, :]) ** 2).sum(axis=2), axis=1))
+        particles = ifpm.Particles(x)
+        particles.smoothing_lengths = 1.8 * distances[:, 12] / 2
+        particles.volumes_from_density(kernel)
+        np.testing.assert_allclose(density * particles.volumes, 1.0, rtol=0, atol=20 * EPS)
+
     def test_support_repair_is_a_choice(self):
         # Five of the 40 particles of the 1D random set have supports too sparse at h = 1.3
         # spacings (AgainstNumpy): widened by default, left to the plain solve without the repair.

@@ -72,6 +72,17 @@ class ScenesCommand(unittest.TestCase):
         for dataset in datasets:
             self.check_vtp(os.path.join(self.out, "frames", dataset.get("file")), 81)
 
+    def test_summary_names_the_supports(self):
+        result = self.small_heat("--set", "scene.support_neighbours=9", "--set", "particles.volumes=density")
+        self.assertEqual(result.returncode, 0, result.stderr)
+        self.assertIn("method     fpm (kernel cubic_spline, h = 1.2 x spacing; supports 1.5 x the distance to "
+                      "the 9-th neighbour; volumes from the density)", result.stdout)
+        plain = self.small_heat()
+        self.assertIn("method     fpm (kernel cubic_spline, h = 1.2 x spacing)\n", plain.stdout)
+        refused = self.small_heat("--set", "scene.support_neighbours=81")
+        self.assertEqual(refused.returncode, 1)
+        self.assertIn("[scene] support_neighbours: '81': there are only 80 other particles", refused.stderr)
+
     def test_ctrl_c_stops_after_the_step_with_its_output(self):
         # heat2d with dt = 1e-10: 5 x 10^8 steps, which no machine runs within the test's
         # timeout, so the run is still going whenever SIGINT comes. SIGINT is sent once the

@@ -778,6 +778,150 @@ static void file_layout(void **state) {
   remove(csv), remove(bad_csv), rmdir(directory);
 }
 
+/* ---- supports that fit the cloud --------------------------------------------------------- */
+
+/* Element i of the van der Corput sequence in base b (the Halton sequence's coordinates). */
+static double radical_inverse(unsigned i, unsigned base) {
+  double value = 0, digit_weight = 1;
+  for (; i > 0; i /= base) {
+    digit_weight /= base;
+    value += digit_weight * (i % base);
+  }
+  return value;
+}
+
+/* A graded cloud of the unit square: the Halton points 1..n of bases 2 and 3, each coordinate
+ * mapped by g(s) = (10^s - 1) / 9, so the spacing grows 10x along each axis from (0, 0) to
+ * (1, 1) (0.017 to 0.17 for n = 400). Written to path as x,y rows; deterministic. */
+static void write_graded_cloud(const char *path, unsigned n) {
+  FILE *out = fopen(path, "w");
+  assert_non_null(out);
+  fprintf(out, "x,y\n");
+  for (unsigned i = 1; i <= n; ++i)
+    fprintf(out, "%.17g,%.17g\n", (pow(10, radical_inverse(i, 2)) - 1) / 9, (pow(10, radical_inverse(i, 3)) - 1) / 9);
+  fclose(out);
+}
+
+/* The slowest heat mode on the graded cloud, with the exact values on the band; the method, the
+ * Laplacian and the supports as given. Returns the errors at t_end, after checking the field is
+ * finite. */
+static struct errors graded_heat(const char *csv, const char *method, const char *laplacian,
+                                 const char *support_neighbours, const char *volumes) {
+  char text[1400];
+  snprintf(text, sizeof text,
+           "[scene]\ndim = 2\nmethod = %s\nlaplacian = %s\nsupport_neighbours = %s\n"
+           "[particles]\nlayout = file\nfile = %s\nlo = 0 0\nhi = 1 1\nvolumes = %s\n"
+           "[field]\ninitial = sin(pi*x) * sin(pi*y)\n[effects]\ndiffusion = 1\n"
+           "[boundary]\ndirichlet = exp(-2*pi^2*t) * sin(pi*x) * sin(pi*y)\n[time]\nt_end = 0.02\n"
+           "[output]\nexact = exp(-2*pi^2*t) * sin(pi*x) * sin(pi*y)\n",
+           method, laplacian, support_neighbours, csv, volumes);
+  ifpm_scene *scene = ifpm_scene_load_string(text, "graded.ini");
+  if (!scene) fail_msg("%s", ifpm_last_error());
+  const struct errors e = run_to_end(scene);
+  assert_int_equal(ifpm_scene_size(scene), 400);
+  double u[400];
+  ASSERT_OK(ifpm_scene_get_field(scene, u));
+  int finite = 1;
+  for (int i = 0; i < 400; ++i) finite = finite && isfinite(u[i]);
+  assert_true(finite);
+  print_message("graded %s %s k = %s volumes = %s: l2 %.4g, linf %.4g\n", method, laplacian, support_neighbours,
+                volumes, e.l2, e.linf);
+  ifpm_scene_free(scene);
+  return e;
+}
+
+/* On the graded cloud FPM's div(grad) with one h (1.2 mean spacings: too wide where the cloud is
+ * fine, too narrow where it is coarse) grows without bound (l2 3.4e108 measured); supports from
+ * the 9th neighbour make it stable and accurate (l2 1.20e-2, linf 8.77e-2), more so with volumes
+ * from the number density (l2 9.25e-3, linf 6.17e-2). The positive stencil (FPM's default) runs
+ * on them too (l2 1.25e-2): its candidates come from the kernel's h (doc/scenes.md). SPH's
+ * Brookshaw form gains most from density volumes (l2 0.145 with box volume / n, 0.0804, and
+ * 0.0690 with the supports too). */
+static void graded_cloud_with_supports(void **state) {
+  (void)state;
+  char directory[] = "/tmp/ifpm-scene-test-XXXXXX";
+  assert_non_null(mkdtemp(directory));
+  char csv[600];
+  snprintf(csv, sizeof csv, "%s/graded.csv", directory);
+  write_graded_cloud(csv, 400);
+
+  ASSERT_ABOVE(graded_heat(csv, "fpm", "div_grad", "0", "auto").l2, 1e3);
+  const struct errors fitted = graded_heat(csv, "fpm", "div_grad", "9", "auto");
+  ASSERT_BELOW(fitted.l2, 2.4e-2);
+  ASSERT_BELOW(fitted.linf, 0.18);
+  const struct errors fitted_density = graded_heat(csv, "fpm", "div_grad", "9", "density");
+  ASSERT_BELOW(fitted_density.l2, 1.9e-2);
+  ASSERT_BELOW(fitted_density.linf, 0.13);
+  ASSERT_BELOW(graded_heat(csv, "fpm", "positive", "9", "auto").l2, 2.5e-2);
+
+  const double sph_box = graded_heat(csv, "sph", "brookshaw", "0", "auto").l2;
+  const double sph_density = graded_heat(csv, "sph", "brookshaw", "0", "density").l2;
+  const double sph_fitted = graded_heat(csv, "sph", "brookshaw", "9", "density").l2;
+  ASSERT_BELOW(sph_density, 0.7 * sph_box);
+  ASSERT_BELOW(sph_fitted, 0.7 * sph_box);
+  ASSERT_BELOW(sph_fitted, 0.14);
+  remove(csv), rmdir(directory);
+}
+
+/* The supports' keys are checked like every other: defaults, refused values naming the key. */
+static void support_keys(void **state) {
+  (void)state;
+  char directory[] = "/tmp/ifpm-scene-test-XXXXXX";
+  assert_non_null(mkdtemp(directory));
+  char csv[600], with_volumes[600], text[1400];
+  snprintf(csv, sizeof csv, "%s/graded.csv", directory);
+  snprintf(with_volumes, sizeof with_volumes, "%s/volumes.csv", directory);
+  write_graded_cloud(csv, 400);
+  FILE *out = fopen(with_volumes, "w");
+  assert_non_null(out);
+  fprintf(out, "0,0,0.25\n1,0,0.25\n0,1,0.25\n1,1,0.25\n0.5,0.5,0.5\n");
+  fclose(out);
+  snprintf(text, sizeof text,
+           "[scene]\ndim = 2\nmethod = fpm\n[particles]\nlayout = file\nfile = %s\n[field]\ninitial = x\n"
+           "[effects]\nadvection = 1 0\n[time]\nt_end = 0.01\n", csv);
+  ifpm_scene *scene = ifpm_scene_load_string(text, "supports.ini");
+  if (!scene) fail_msg("%s", ifpm_last_error());
+  assert_string_equal(ifpm_scene_get(scene, "scene.support_neighbours"), "0");
+  assert_string_equal(ifpm_scene_get(scene, "scene.support_factor"), "1.5");
+  assert_string_equal(ifpm_scene_get(scene, "particles.volumes"), "auto");
+  const struct {
+    const char *key, *value, *message;
+  } refused[] = {
+      {"scene.support_neighbours", "400", "supports.ini (override): [scene] support_neighbours: '400': there are only 399 other particles"},
+      {"scene.support_neighbours", "2.5", "[scene] support_neighbours: '2.5' is not a whole number >= 0"},
+      {"scene.support_neighbours", "-1", "[scene] support_neighbours: '-1' is not a whole number >= 0"},
+      {"scene.support_factor", "1", "[scene] support_factor: must be > 1"},
+      {"scene.support_factor", "wide", "[scene] support_factor: 'wide' is not a number"},
+      {"particles.volumes", "voronoi", "[particles] volumes: unknown value 'voronoi' (auto, density)"},
+  };
+  for (size_t r = 0; r < sizeof refused / sizeof refused[0]; ++r) {
+    assert_int_equal(ifpm_scene_set(scene, refused[r].key, refused[r].value), IFPM_EINVAL);
+    if (!strstr(ifpm_last_error(), refused[r].message)) fail_msg("message '%s'", ifpm_last_error());
+  }
+  ASSERT_OK(ifpm_scene_set(scene, "scene.support_neighbours", "399"));  /* every other particle */
+  ASSERT_OK(ifpm_scene_set(scene, "scene.support_neighbours", "9"));
+  ASSERT_OK(ifpm_scene_set(scene, "scene.support_factor", "2"));
+  ASSERT_OK(ifpm_scene_set(scene, "particles.volumes", "density"));
+  assert_string_equal(ifpm_scene_get(scene, "scene.support_neighbours"), "9");
+  /* FPM's gradient with supports from the 9th neighbour: exact for u = x, so advection along x
+     makes du/dt = -1 everywhere. */
+  ASSERT_OK(ifpm_scene_start(scene));
+  double dudt[400];
+  ASSERT_OK(ifpm_scene_rhs(scene, dudt));
+  double worst = 0;
+  for (int i = 0; i < 400; ++i) worst = fmax(worst, fabs(dudt[i] + 1));
+  ASSERT_BELOW(worst, 1e-12);
+  ifpm_scene_free(scene);
+
+  snprintf(text, sizeof text,
+           "[scene]\ndim = 2\nmethod = sph\n[particles]\nlayout = file\nfile = %s\nvolumes = density\n"
+           "[field]\ninitial = 1\n[effects]\nreaction = 1\n[time]\nt_end = 1\n", with_volumes);
+  assert_null(ifpm_scene_load_string(text, "volumes.ini"));
+  if (!strstr(ifpm_last_error(), "volumes.ini:7: [particles] volumes: density would replace the volumes the file gives"))
+    fail_msg("message '%s'", ifpm_last_error());
+  remove(csv), remove(with_volumes), rmdir(directory);
+}
+
 /* dt = auto on heat2d: 0.25 / (D (1/dx^2 + 1/dy^2)) = 1.2207e-4 with dx = 1/32, shortened to
  * 410 equal steps of 0.05/410. An explicit dt is shortened the same way. */
 static void time_step(void **state) {
@@ -1096,6 +1240,8 @@ int main(int argc, char **argv) {
       cmocka_unit_test(overrides),
       cmocka_unit_test(random_layout_is_reproducible),
       cmocka_unit_test(file_layout),
+      cmocka_unit_test(graded_cloud_with_supports),
+      cmocka_unit_test(support_keys),
       cmocka_unit_test(time_step),
       cmocka_unit_test(divergence_is_reported),
       cmocka_unit_test(failed_step_changes_nothing),
