@@ -435,6 +435,73 @@ static void test_targets_take_the_nearest_length(void **state) {
   free(x);
 }
 
+/* The pair-form Laplacians follow the supports: Brookshaw's row i is
+   sum_j 2 V_j (f_j - f_i) (-r_ij . grad W(r_ij; h_i)) / |r_ij|^2, recomputed here; the positive
+   stencil (its candidates Brookshaw's) is exact for a quadratic on a graded set. */
+static void test_laplacians_gather_with_their_own_length(void **state) {
+  (void)state;
+  const size_t n = 300, dim = 2;
+  double *x = test_random_points(n, dim, 1.0, 23);
+  double *lengths = malloc(n * sizeof *lengths), *f = malloc(n * sizeof *f), *lap = malloc(n * sizeof *lap);
+  for (size_t i = 0; i < n; ++i) {
+    lengths[i] = 0.05 + 0.1 * x[i * dim + 1];
+    f[i] = x[i * dim] * x[i * dim] + 3 * x[i * dim] * x[i * dim + 1];
+  }
+  ifpm_particles *p = test_particles(dim, n, x, 1.0 / (double)n);
+  IFPM_ASSERT_OK(ifpm_particles_set_smoothing_lengths(p, lengths));
+  ifpm_kernel *k;
+  ifpm_approx *a = kernel_approx("sph", dim, 0.4, &k);
+  IFPM_ASSERT_OK(ifpm_approx_set_param(a, IFPM_PARAM_LAPLACIAN, IFPM_LAPLACIAN_BROOKSHAW));
+  IFPM_ASSERT_OK(ifpm_approx_init(a, p));
+  IFPM_ASSERT_OK(ifpm_approx_apply_laplacian(a, f, lap));
+  for (size_t i = 0; i < n; ++i) {
+    ifpm_kernel *own = ifpm_kernel_alloc(ifpm_kernel_cubic_spline, dim, lengths[i]);
+    double sum = 0, scale = 0;
+    for (size_t j = 0; j < n; ++j) {
+      const double r[2] = {x[i * dim] - x[j * dim], x[i * dim + 1] - x[j * dim + 1]};
+      const double r2 = r[0] * r[0] + r[1] * r[1];
+      if (!(r2 > 0)) continue;
+      double w, grad[2];
+      IFPM_ASSERT_OK(ifpm_kernel_eval(own, r, &w, grad));
+      const double weight = -2.0 / (double)n * (r[0] * grad[0] + r[1] * grad[1]) / r2;
+      if (!(weight > 0)) continue;
+      sum += weight * (f[j] - f[i]);
+      scale += weight * fabs(f[j] - f[i]);
+    }
+    IFPM_ASSERT_NEAR(lap[i], sum, 1e-13 * fmax(scale, 1.0));
+    ifpm_kernel_free(own);
+  }
+  ifpm_approx_free(a);
+  ifpm_kernel_free(k);
+
+  /* the positive stencil on FPM's automatic supports: exact for the quadratic (lap f = 2) on
+     every row it flags consistent, and consistent on most */
+  a = kernel_approx("fpm", dim, 0.4, &k);
+  IFPM_ASSERT_OK(ifpm_particles_set_smoothing_lengths(p, NULL));
+  IFPM_ASSERT_OK(ifpm_approx_set_param(a, IFPM_PARAM_SUPPORT_NEIGHBOURS, 9));
+  IFPM_ASSERT_OK(ifpm_approx_init(a, p));
+  IFPM_ASSERT_OK(ifpm_approx_apply_laplacian(a, f, lap));
+  unsigned *flags = malloc(n * sizeof *flags);
+  IFPM_ASSERT_OK(ifpm_approx_laplacian_diagnostics(a, NULL, flags));
+  size_t inconsistent = 0;
+  for (size_t i = 0; i < n; ++i) {
+    if (flags[i] & IFPM_FLAG_LAPLACIAN_INCONSISTENT) {
+      ++inconsistent;
+      continue;
+    }
+    IFPM_ASSERT_NEAR(lap[i], 2.0, 1e-8);
+  }
+  IFPM_ASSERT_AT_MOST(inconsistent, 50); /* 31 of 300 measured, rows at the box's faces */
+  free(flags);
+  ifpm_approx_free(a);
+  ifpm_kernel_free(k);
+  ifpm_particles_free(p);
+  free(lap);
+  free(f);
+  free(lengths);
+  free(x);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_smoothing_lengths_are_checked),
@@ -446,6 +513,7 @@ int main(void) {
       cmocka_unit_test(test_repair_touches_only_what_it_flags),
       cmocka_unit_test(test_volumes_from_density),
       cmocka_unit_test(test_targets_take_the_nearest_length),
+      cmocka_unit_test(test_laplacians_gather_with_their_own_length),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

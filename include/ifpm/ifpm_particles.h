@@ -78,9 +78,9 @@ IFPM_API int ifpm_particles_volumes_voronoi1d(ifpm_particles *p, double lo, doub
  * Kernel methods (sph, fpm) then gather: particle i's stencil is built with W(x - x_i; h_i),
  * the kernel object giving only the shape, so particle i's support is the kernel's support
  * ratio times h_i. At a target that is no particle (ifpm_approx_init_targets()) the smoothing
- * length of the nearest source is used. IFPM has no kernel and ignores them. The pair-form
- * Laplacians (IFPM_LAPLACIAN_POSITIVE, IFPM_LAPLACIAN_BROOKSHAW) still use the kernel's h; the
- * order-2 Hessian trace follows the plan, and so the particles' lengths.
+ * length of the nearest source is used. IFPM has no kernel and ignores them. The Laplacians
+ * follow them too: the pair forms (IFPM_LAPLACIAN_POSITIVE, IFPM_LAPLACIAN_BROOKSHAW) gather
+ * row i with W(.; h_i), the order-2 Hessian trace comes from the plan.
  * @param p the set
  * @param h n finite doubles, each > 0 with h^(dim+2) in [1e-300, 1e300] (so that W, its
  *        gradient and its Hessian stay finite), or NULL to remove them

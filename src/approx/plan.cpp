@@ -220,6 +220,7 @@ int build_plan(ifpm_approx &a, const ifpm_particles &p, const double *targets, s
                       degenerate_block->cond[degenerate_slot]);
   plan.order = std::move(order);
   plan.target_order = std::move(target_order);
+  plan.target_h = std::move(target_h);
   a.plan = std::move(plan);
   a.initialised = true;
   return IFPM_SUCCESS;

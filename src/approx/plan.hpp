@@ -124,6 +124,9 @@ struct Plan {
   std::vector<index_t> target_order;
   const index_t *targets_order() const { return target_order.empty() ? order.data() : target_order.data(); }
   std::vector<StencilBlock> blocks;
+  // Kernel methods with supports of their own: each target slot's smoothing length (before
+  // any widening by FPM's repair); empty otherwise.
+  std::vector<double> target_h;
   std::size_t flagged = 0;  // particles with any flag set
   // Largest sum of |weights| of one particle and component: apply's outputs are bounded by
   // max|f| (1 + 2 weight_bound), which is how apply refuses fields that would overflow.

@@ -20,6 +20,7 @@ int init_plan(const char *fn, ifpm_approx &a, const ifpm_particles &p, const dou
   if (int rc = ifpm::check_laplacian_setting(fn, a, a.settings.laplacian)) return rc;
   ifpm::LaplacianSources sources = ifpm::laplacian_sources(a, p, targets, m);
   if (int rc = ifpm::build_plan(a, p, targets, m, fn)) return rc;
+  ifpm::set_row_lengths(sources, a.plan);
   a.laplacian.reset(std::move(sources));
   return IFPM_SUCCESS;
 }

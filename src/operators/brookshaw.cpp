@@ -3,6 +3,7 @@
 // Positive weights (W decreases along r), so stable; inconsistent where the kernel's support
 // is truncated (faces) or the particles are disordered. Also the apply loop of every pair form.
 #include <algorithm>
+#include <memory>
 
 #include "kernels/kernel.hpp"
 #include "operators/pair_laplacian.hpp"
@@ -22,13 +23,21 @@ void PairLaplacian::apply(const double *u, double *lap, int threads) const {
 
 PairLaplacian brookshaw_laplacian(const LaplacianPoints &points, const ifpm_kernel &kernel) {
   const std::size_t dim = points.dim;
-  const auto search = make_radius_search(points.positions, points.n, dim, kernel.support);
+  std::unique_ptr<RadiusSearch> search;
+  if (points.row_h) {
+    const auto [smallest, largest] = std::minmax_element(points.row_h, points.row_h + points.rows);
+    search = make_variable_radius_search(points.positions, points.n, dim, kernel.type->support_q * *smallest,
+                                         kernel.type->support_q * *largest);
+  } else {
+    search = make_radius_search(points.positions, points.n, dim, kernel.support);
+  }
   PairLaplacian pairs;
   pairs.offsets.reserve(points.rows + 1);
   std::vector<index_t> neighbours;
   for (std::size_t i = 0; i < points.rows; ++i) {
     const double *xi = &points.positions[i * dim];
-    search->within(xi, kernel.support, neighbours);
+    const ifpm_kernel own = points.row_h ? make_kernel(kernel.type, dim, points.row_h[i]) : kernel;
+    search->within(xi, own.support, neighbours);
     for (index_t j : neighbours) {
       double r[3], grad[3], r2 = 0, r_dot_grad = 0;
       for (std::size_t d = 0; d < dim; ++d) {
@@ -36,7 +45,7 @@ PairLaplacian brookshaw_laplacian(const LaplacianPoints &points, const ifpm_kern
         r2 += r[d] * r[d];
       }
       if (!(r2 > 0)) continue;  // i itself, or a coincident particle: no difference to take
-      kernel.eval(r, grad);
+      own.eval(r, grad);
       for (std::size_t d = 0; d < dim; ++d) r_dot_grad += r[d] * grad[d];
       const double weight = -2.0 * points.volumes[j] * r_dot_grad / r2;
       if (!(weight > 0)) continue;  // the support's edge

@@ -7,6 +7,7 @@
 #include <limits>
 
 #include "approx/method.hpp"
+#include "approx/supports.hpp"
 #include "core/error.hpp"
 
 namespace ifpm {
@@ -22,7 +23,14 @@ LaplacianSources laplacian_sources(const ifpm_approx &a, const ifpm_particles &p
   if (!sources.at_particles) return sources;  // no pair-form Laplacian at points that are no particles
   sources.positions = p.positions;
   sources.volumes = p.volumes;
+  if (has_target_smoothing_lengths(a, p)) sources.row_h.resize(m);
   return sources;
+}
+
+void set_row_lengths(LaplacianSources &sources, const Plan &plan) {
+  if (sources.row_h.empty()) return;
+  const index_t *rows = plan.targets_order();
+  for (std::size_t t = 0; t < plan.target_h.size(); ++t) sources.row_h[rows[t]] = plan.target_h[t];
 }
 
 int check_laplacian_setting(const char *fn, const ifpm_approx &a, double kind) {

@@ -26,17 +26,26 @@ namespace ifpm {
 // What init keeps for the Laplacian: the sources in the caller's order and the plan's rows.
 struct LaplacianSources {
   std::vector<double> positions, volumes;
+  std::vector<double> row_h;  // each row's smoothing length (automatic or the particles'), or empty
   std::size_t n = 0, rows = 0, dim = 0;
   bool at_particles = true;            // false: the plan's targets are points that are no particles
   int kind = IFPM_LAPLACIAN_POSITIVE;  // the operator, resolved at init (set_param acts at init)
 
-  LaplacianPoints points() const { return {positions.data(), volumes.data(), n, rows, dim}; }
+  LaplacianPoints points() const {
+    return {positions.data(), volumes.data(), n, rows, dim, row_h.empty() ? nullptr : row_h.data()};
+  }
 };
 
 // The copy init of a keeps: p's sources, and rows m at the first m of them (targets null) or
-// at target points. May throw std::bad_alloc.
+// at target points, with room for the rows' smoothing lengths when a's plan gives them their
+// own. May throw std::bad_alloc.
 LaplacianSources laplacian_sources(const ifpm_approx &a, const ifpm_particles &p, const double *targets,
                                    std::size_t m);
+
+struct Plan;
+
+// Fills the rows' smoothing lengths of `sources` from the plan just built (no allocation).
+void set_row_lengths(LaplacianSources &sources, const Plan &plan);
 
 // The pair-form stencil and the bound on its outputs, built once per plan.
 struct LaplacianStencil {

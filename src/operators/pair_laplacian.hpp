@@ -28,6 +28,8 @@ struct LaplacianPoints {
   const double *positions;
   const double *volumes;
   std::size_t n, rows, dim;
+  // Each row's smoothing length (gather: row i's kernel is W(.; h_i)), or null: the kernel's h.
+  const double *row_h = nullptr;
 };
 
 struct PairLaplacian {
@@ -45,8 +47,9 @@ struct PairLaplacian {
   void apply(const double *u, double *lap, int threads) const;
 };
 
-// SPH's Brookshaw Laplacian over the kernel's neighbours; coincident particles carry no
-// difference and are left out, and so are neighbours at the edge of the support (weight 0).
+// SPH's Brookshaw Laplacian over the kernel's neighbours (row i's support and gradient from
+// W(.; h_i) when the points carry row lengths); coincident particles carry no difference and are
+// left out, and so are neighbours at the edge of the support (weight 0).
 PairLaplacian brookshaw_laplacian(const LaplacianPoints &points, const ifpm_kernel &kernel);
 
 // Candidate pairs for IFPM's Laplacian (and the wider sets of positive_laplacian): the `count`

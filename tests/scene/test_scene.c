@@ -833,10 +833,10 @@ static struct errors graded_heat(const char *csv, const char *method, const char
 /* On the graded cloud FPM's div(grad) with one h (1.2 mean spacings: too wide where the cloud is
  * fine, too narrow where it is coarse) grows without bound (l2 3.4e108 measured); supports from
  * the 9th neighbour make it stable and accurate (l2 1.20e-2, linf 8.77e-2), more so with volumes
- * from the number density (l2 9.25e-3, linf 6.17e-2). The positive stencil (FPM's default) runs
- * on them too (l2 1.25e-2): its candidates come from the kernel's h (doc/scenes.md). SPH's
- * Brookshaw form gains most from density volumes (l2 0.145 with box volume / n, 0.0804, and
- * 0.0690 with the supports too). */
+ * from the number density (l2 9.25e-3, linf 6.17e-2). The positive stencil (FPM's default)
+ * takes its candidates from the same supports and does better still (l2 3.94e-3; 1.25e-2 when
+ * it kept the kernel's h). SPH's Brookshaw form gains from density volumes and more from the
+ * supports (l2 0.145 with box volume / n, 0.0804 with density volumes, 0.0278 with both). */
 static void graded_cloud_with_supports(void **state) {
   (void)state;
   char directory[] = "/tmp/ifpm-scene-test-XXXXXX";
@@ -852,14 +852,14 @@ static void graded_cloud_with_supports(void **state) {
   const struct errors fitted_density = graded_heat(csv, "fpm", "div_grad", "9", "density");
   ASSERT_BELOW(fitted_density.l2, 1.9e-2);
   ASSERT_BELOW(fitted_density.linf, 0.13);
-  ASSERT_BELOW(graded_heat(csv, "fpm", "positive", "9", "auto").l2, 2.5e-2);
+  ASSERT_BELOW(graded_heat(csv, "fpm", "positive", "9", "auto").l2, 8e-3);
 
   const double sph_box = graded_heat(csv, "sph", "brookshaw", "0", "auto").l2;
   const double sph_density = graded_heat(csv, "sph", "brookshaw", "0", "density").l2;
   const double sph_fitted = graded_heat(csv, "sph", "brookshaw", "9", "density").l2;
   ASSERT_BELOW(sph_density, 0.7 * sph_box);
-  ASSERT_BELOW(sph_fitted, 0.7 * sph_box);
-  ASSERT_BELOW(sph_fitted, 0.14);
+  ASSERT_BELOW(sph_fitted, 0.5 * sph_density);
+  ASSERT_BELOW(sph_fitted, 0.056);
   remove(csv), rmdir(directory);
 }
 
