@@ -4,7 +4,7 @@
 #   make            build the library, examples and tests (build/)
 #   make check      all tests: release build, ASan+UBSan build, TSan build, bounded fuzz run
 #   make demo       the paper's tables and the short accuracy/cost table
-#   make bench      the full accuracy/cost sweep (CSV + PNG in out/)
+#   make bench      the full accuracy/cost sweep (CSV + PNG in out/), supports' accuracy and cost
 #   make doc        Doxygen HTML in build/doc/html
 #   make install    PREFIX=/usr/local by default
 #   make dist       the source tarball build/meson-dist/libifpm-X.Y.Z.tar.xz
@@ -82,6 +82,8 @@ demo: all
 bench: all
 	@sh tools/install-deps.sh $(DEMO_PACKAGES)
 	./$(BUILD)/examples/accuracy_cost --out out
+	mkdir -p out
+	./$(BUILD)/examples/supports_cost 1000000 5 tests/data/plate_with_hole.nodes | tee out/supports_cost.md
 
 doc: $(BUILD)/build.ninja
 	@sh tools/install-deps.sh $(DOC_PACKAGES)

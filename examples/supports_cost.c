@@ -61,13 +61,18 @@ typedef struct {
   double h;              /* the kernel's h (unused by ifpm) */
   double neighbours;     /* IFPM_PARAM_SUPPORT_NEIGHBOURS */
   double repair;         /* IFPM_PARAM_SUPPORT_REPAIR */
-  int density_volumes;   /* volumes from the number density instead of the given ones */
+  int volumes;           /* 0: the given uniform volume, 1: from the number density, 2: nearest spacing squared */
+  int own_lengths;       /* 1: h_i = 1.2 x the nearest spacing (node files only) */
 } variant;
 
 typedef struct {
-  double seconds, rms, max;
+  double seconds, rms, max, value_rms;
   size_t flagged, entries;
 } result;
+
+/* Each point's squared distance to its nearest other point (by brute force: the node files are
+   small), the volumes of variants with `volumes = 2`; set by main for the node file. */
+static double *nearest_squared;
 
 /* Init + apply of one variant on the points (volumes v), f and its exact gradient. */
 static result run(const variant *v, const double *x, size_t n, double volume, const double *f, const double *exact) {
@@ -75,7 +80,14 @@ static result run(const variant *v, const double *x, size_t n, double volume, co
   if (!p || ifpm_particles_set_positions(p, x) || ifpm_particles_volumes_uniform(p, volume)) die("particles");
   ifpm_kernel *k = ifpm_kernel_alloc(ifpm_kernel_cubic_spline, 2, v->h);
   if (!k) die("kernel");
-  if (v->density_volumes && ifpm_particles_volumes_from_density(p, k)) die("density volumes");
+  if (v->own_lengths) {
+    double *lengths = malloc(n * sizeof *lengths);
+    for (size_t i = 0; i < n; ++i) lengths[i] = 1.2 * sqrt(nearest_squared[i]);
+    if (ifpm_particles_set_smoothing_lengths(p, lengths)) die("smoothing lengths");
+    free(lengths);
+  }
+  if (v->volumes == 1 && ifpm_particles_volumes_from_density(p, k)) die("density volumes");
+  if (v->volumes == 2 && ifpm_particles_set_volumes(p, nearest_squared)) die("nearest spacing volumes");
   const int kernel_method = strcmp(v->method, "ifpm") != 0;
   ifpm_approx *a = ifpm_approx_alloc(ifpm_approx_type_by_name(v->method), 2, kernel_method ? k : NULL);
   if (!a || ifpm_approx_set_param(a, IFPM_PARAM_THREADS, 1) ||
@@ -85,13 +97,15 @@ static result run(const variant *v, const double *x, size_t n, double volume, co
   double *value = malloc(n * sizeof *value), *grad = malloc(2 * n * sizeof *grad);
   const double start = now();
   if (ifpm_approx_init(a, p) || ifpm_approx_apply(a, f, value, grad)) die(v->label);
-  result r = {now() - start, 0, 0, ifpm_approx_count_flagged(a), ifpm_approx_stencil_entries(a)};
+  result r = {now() - start, 0, 0, 0, ifpm_approx_count_flagged(a), ifpm_approx_stencil_entries(a)};
   for (size_t i = 0; i < n; ++i) {
+    r.value_rms += (value[i] - f[i]) * (value[i] - f[i]);
     const double ex = grad[2 * i] - exact[2 * i], ey = grad[2 * i + 1] - exact[2 * i + 1];
     r.rms += ex * ex + ey * ey;
     r.max = fmax(r.max, sqrt(ex * ex + ey * ey));
   }
   r.rms = sqrt(r.rms / (double)n);
+  r.value_rms = sqrt(r.value_rms / (double)n);
   free(value);
   free(grad);
   ifpm_approx_free(a);
@@ -104,8 +118,8 @@ static result run(const variant *v, const double *x, size_t n, double volume, co
    of its time to the first variant's. */
 static void compare(const variant *variants, size_t count, long repeats, const double *x, size_t n, double volume,
                     const double *f, const double *exact) {
-  double seconds[8][MAX_REPEATS], ratios[8][MAX_REPEATS];
-  result last[8];
+  double seconds[16][MAX_REPEATS], ratios[16][MAX_REPEATS];
+  result last[16];
   for (long r = 0; r < repeats; ++r)
     for (size_t c = 0; c < count; ++c) {
       const size_t v = r % 2 ? count - 1 - c : c;
@@ -114,12 +128,12 @@ static void compare(const variant *variants, size_t count, long repeats, const d
     }
   for (size_t v = 0; v < count; ++v)
     for (long r = 0; r < repeats; ++r) ratios[v][r] = seconds[v][r] / seconds[0][r];
-  printf("| variant | init + apply | time / first | gradient rms | gradient max | flagged | entries per particle |\n");
-  printf("|---|---|---|---|---|---|---|\n");
+  printf("| variant | init + apply | time / first | value rms | gradient rms | gradient max | flagged | entries per particle |\n");
+  printf("|---|---|---|---|---|---|---|---|\n");
   for (size_t v = 0; v < count; ++v)
-    printf("| %s | %.3f s | %.2f | %.3g | %.3g | %zu | %.1f |\n", variants[v].label, median(seconds[v], (size_t)repeats),
-           median(ratios[v], (size_t)repeats), last[v].rms, last[v].max, last[v].flagged,
-           (double)last[v].entries / (double)n);
+    printf("| %s | %.3f s | %.2f | %.3g | %.3g | %.3g | %zu | %.1f |\n", variants[v].label,
+           median(seconds[v], (size_t)repeats), median(ratios[v], (size_t)repeats), last[v].value_rms, last[v].rms,
+           last[v].max, last[v].flagged, (double)last[v].entries / (double)n);
   printf("\n");
 }
 
@@ -138,16 +152,18 @@ static void field(const double *x, size_t n, int graded, double *f, double *exac
   }
 }
 
-/* Mean distance to the nearest other node, by brute force: the node files are small. */
-static double mean_spacing(const double *x, size_t n) {
-  double sum = 0;
+/* Each node's squared distance to its nearest other node, by brute force: the node files are small. */
+static double *nearest_distances_squared(const double *x, size_t n) {
+  double *nearest = malloc(n * sizeof *nearest);
   for (size_t i = 0; i < n; ++i) {
-    double nearest = INFINITY;
+    nearest[i] = INFINITY;
     for (size_t j = 0; j < n; ++j)
-      if (j != i) nearest = fmin(nearest, hypot(x[2 * j] - x[2 * i], x[2 * j + 1] - x[2 * i + 1]));
-    sum += nearest;
+      if (j != i) {
+        const double dx = x[2 * j] - x[2 * i], dy = x[2 * j + 1] - x[2 * i + 1];
+        nearest[i] = fmin(nearest[i], dx * dx + dy * dy);
+      }
   }
-  return sum / (double)n;
+  return nearest;
 }
 
 int main(int argc, char **argv) {
@@ -164,18 +180,18 @@ int main(int argc, char **argv) {
   const double dx = 1.0 / sqrt((double)n);
 
   printf("## %zu random points, h = 1.2 dx, FPM, f = sin 3x + y (medians of %ld)\n\n", n, repeats);
-  const variant repair[] = {{"support repair off", "fpm", 1.2 * dx, 0, 0, 0},
-                            {"support repair on (default)", "fpm", 1.2 * dx, 0, 1, 0}};
+  const variant repair[] = {{"support repair off", "fpm", 1.2 * dx, 0, 0, 0, 0},
+                            {"support repair on (default)", "fpm", 1.2 * dx, 0, 1, 0, 0}};
   compare(repair, 2, repeats, x, n, dx * dx, f, exact);
 
   /* the fixed h whose support holds the automatic supports' mean count of points, the particle
      itself (left out of FPM's stored entries) included: pi (2h)^2 n = entries / n + 1 */
-  const variant automatic = {"automatic supports, k = 9", "fpm", dx, 9, 1, 0};
+  const variant automatic = {"automatic supports, k = 9", "fpm", dx, 9, 1, 0, 0};
   const result probe = run(&automatic, x, n, dx * dx, f, exact);
   const double same_count_h = 0.5 * sqrt(((double)probe.entries / (double)n + 1) / (acos(-1.0) * (double)n));
   printf("## Automatic supports against a fixed h with the same mean neighbour count (h = %.3f dx)\n\n",
          same_count_h / dx);
-  const variant supports[] = {{"fixed h", "fpm", same_count_h, 0, 1, 0}, automatic};
+  const variant supports[] = {{"fixed h", "fpm", same_count_h, 0, 1, 0, 0}, automatic};
   compare(supports, 2, repeats, x, n, dx * dx, f, exact);
 
   if (argc > 3) {
@@ -193,17 +209,25 @@ int main(int argc, char **argv) {
       }
     fclose(file);
     field(y, nodes, 1, g, exact_g);
-    const double spacing = mean_spacing(y, nodes), h = 1.2 * spacing;
+    nearest_squared = nearest_distances_squared(y, nodes);
+    double spacing = 0;
+    for (size_t i = 0; i < nodes; ++i) spacing += sqrt(nearest_squared[i]) / (double)nodes;
+    const double h = 1.2 * spacing;
     printf("## %zu graded nodes (%s), f = sin 3x cos 2y, h = 1.2 x mean spacing %.4g (medians of %ld)\n\n", nodes,
            argv[3], spacing, repeats);
-    const variant graded[] = {{"ifpm (no kernel)", "ifpm", h, 0, 1, 0},
-                              {"sph, volumes spacing^2", "sph", h, 0, 1, 0},
-                              {"sph, density volumes", "sph", h, 0, 1, 1},
-                              {"fpm, fixed h, repair off", "fpm", h, 0, 0, 0},
-                              {"fpm, fixed h, repair on", "fpm", h, 0, 1, 0},
-                              {"fpm, k = 9", "fpm", h, 9, 1, 0}};
+    const variant graded[] = {{"ifpm (no kernel)", "ifpm", h, 0, 1, 0, 0},
+                              {"sph, volumes mean spacing^2", "sph", h, 0, 1, 0, 0},
+                              {"sph, volumes nearest spacing^2", "sph", h, 0, 1, 2, 0},
+                              {"sph, density volumes", "sph", h, 0, 1, 1, 0},
+                              {"sph, h_i = 1.2 nearest, volumes nearest^2", "sph", h, 0, 1, 2, 1},
+                              {"sph, h_i = 1.2 nearest, density volumes", "sph", h, 0, 1, 1, 1},
+                              {"fpm, h_i = 1.2 nearest", "fpm", h, 0, 1, 0, 1},
+                              {"fpm, fixed h, repair off", "fpm", h, 0, 0, 0, 0},
+                              {"fpm, fixed h, repair on", "fpm", h, 0, 1, 0, 0},
+                              {"fpm, k = 9", "fpm", h, 9, 1, 0, 0},
+                              {"fpm, k = 7", "fpm", h, 7, 1, 0, 0}};
     compare(graded, sizeof graded / sizeof graded[0], repeats, y, nodes, spacing * spacing, g, exact_g);
-    free(y), free(g), free(exact_g);
+    free(y), free(g), free(exact_g), free(nearest_squared);
   }
   free(x), free(f), free(exact);
   return 0;
