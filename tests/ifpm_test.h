@@ -66,6 +66,26 @@ static inline double *test_random_points(size_t n, size_t dim, double side, uint
   return x;
 }
 
+/* The points of a regular grid of side^dim points on [0, 1]^dim (n = side^dim), point-major,
+   the first axis fastest; caller frees. */
+static inline double *test_grid_points(size_t dim, size_t side, size_t *n) {
+  *n = 1;
+  for (size_t d = 0; d < dim; ++d) *n *= side;
+  double *x = malloc(*n * dim * sizeof *x);
+  for (size_t i = 0; i < *n; ++i)
+    for (size_t d = 0, rest = i; d < dim; ++d, rest /= side)
+      x[i * dim + d] = (double)(rest % side) / (double)(side - 1);
+  return x;
+}
+
+/* The linear field the reproduction tests use, 1.5 + TEST_SLOPE . x, and its gradient. */
+static const double TEST_SLOPE[3] = {2.0, -3.0, 0.5};
+static inline double test_linear_at(const double *x, size_t dim) {
+  double f = 1.5;
+  for (size_t d = 0; d < dim; ++d) f += TEST_SLOPE[d] * x[d];
+  return f;
+}
+
 /* A set of n particles at x with uniform volume v (v <= 0: keep the default 1). */
 static inline ifpm_particles *test_particles(size_t dim, size_t n, const double *x, double v) {
   ifpm_particles *p = ifpm_particles_alloc(dim, n);

@@ -6,18 +6,6 @@
 
 #include "ifpm_test.h"
 
-/* n = side^dim grid points on [0, 1]^dim, faces included; caller frees. */
-static double *grid_points(size_t dim, size_t side, size_t *n) {
-  *n = 1;
-  for (size_t d = 0; d < dim; ++d) *n *= side;
-  double *x = malloc(*n * dim * sizeof *x);
-  for (size_t i = 0; i < *n; ++i) {
-    size_t rest = i;
-    for (size_t d = 0; d < dim; ++d, rest /= side)
-      x[i * dim + d] = (double)(rest % side) / (double)(side - 1);
-  }
-  return x;
-}
 
 /* Distance of point x to the faces of [0, 1]^dim. */
 static double to_faces(const double *x, size_t dim) {
@@ -91,7 +79,7 @@ static void positive_stencil_exact_for_quadratics_on_grids(void **state) {
   for (size_t dim = 1; dim <= 3; ++dim) {
     const size_t side = dim == 1 ? 41 : dim == 2 ? 15 : 7;
     size_t n;
-    double *x = grid_points(dim, side, &n);
+    double *x = test_grid_points(dim, side, &n);
     /* On a grid the moments hold to rounding (measured error 1.3e-10 at most), and every row
        from 2 spacings in has a consistent stencil. */
     for (size_t m = 0; m < (dim < 3 ? 3u : 2u); ++m)
@@ -148,7 +136,7 @@ static void assert_weights_nonnegative(const char *method, int laplacian, size_t
 static void weights_are_nonnegative(void **state) {
   (void)state;
   size_t n;
-  double *grid = grid_points(2, 9, &n);
+  double *grid = test_grid_points(2, 9, &n);
   double *random = test_random_points(120, 2, 1.0, 3);
   for (int laplacian = IFPM_LAPLACIAN_POSITIVE; laplacian <= IFPM_LAPLACIAN_BROOKSHAW; ++laplacian) {
     assert_weights_nonnegative("fpm", laplacian, 2, n, grid);
@@ -163,7 +151,7 @@ static void weights_are_nonnegative(void **state) {
 /* Largest Laplacian error of sin(pi x) sin(pi y) at least 0.25 from the faces of a side^2 grid. */
 static double interior_error(const char *method, size_t side) {
   size_t n;
-  double *x = grid_points(2, side, &n);
+  double *x = test_grid_points(2, side, &n);
   ifpm_approx *a = laplacian_approx(method, 2, n, x, IFPM_LAPLACIAN_AUTO);
   double *f = malloc(n * sizeof *f), *lap = malloc(n * sizeof *lap);
   for (size_t i = 0; i < n; ++i) f[i] = sin(M_PI * x[2 * i]) * sin(M_PI * x[2 * i + 1]);
@@ -236,7 +224,7 @@ static void sph_default_is_brookshaw(void **state) {
 static void the_setting_takes_effect_at_init(void **state) {
   (void)state;
   size_t n;
-  double *x = grid_points(2, 9, &n);
+  double *x = test_grid_points(2, 9, &n);
   double *f = malloc(n * sizeof *f), *brookshaw = malloc(n * sizeof *brookshaw),
          *lap = malloc(n * sizeof *lap);
   for (size_t i = 0; i < n; ++i) f[i] = x[2 * i] * x[2 * i] + x[2 * i + 1];
@@ -358,7 +346,7 @@ static void errors_leave_lap_untouched(void **state) {
   (void)state;
   enum { N = 64, DIM = 2 };
   size_t n;
-  double *x = grid_points(DIM, 8, &n);
+  double *x = test_grid_points(DIM, 8, &n);
   assert_int_equal(n, N);
   double f[N], lap[N];
   unsigned flags[N];

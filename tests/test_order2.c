@@ -78,16 +78,6 @@ static double *box_points(size_t dim, size_t n_random, uint64_t seed, size_t *n)
   return x;
 }
 
-/* side^dim grid nodes on [0, 1]^dim. */
-static double *grid_points(size_t dim, size_t side, size_t *n) {
-  *n = 1;
-  for (size_t d = 0; d < dim; ++d) *n *= side;
-  double *x = malloc(*n * dim * sizeof *x);
-  for (size_t i = 0; i < *n; ++i)
-    for (size_t d = 0, rest = i; d < dim; ++d, rest /= side)
-      x[i * dim + d] = (double)(rest % side) / (double)(side - 1);
-  return x;
-}
 
 /* Plan a at m rows evaluating at y (m*dim) from the n sources x, then checks value, gradient and
    Hessian of three quadratics at every row to 1e-9 relative to the largest exact value,
@@ -160,7 +150,7 @@ static void test_exact_for_quadratics_on_a_grid(void **state) {
   for (size_t dim = 1; dim <= 3; ++dim)
     for (int method = 0; method < 2; ++method) {
       size_t n;
-      double *x = grid_points(dim, side[dim - 1], &n);
+      double *x = test_grid_points(dim, side[dim - 1], &n);
       const double dx = 1.0 / (double)(side[dim - 1] - 1);
       ifpm_particles *p = test_particles(dim, n, x, pow(dx, (double)dim));
       ifpm_approx *a = order2_approx(methods[method], dim, 1.2 * dx);

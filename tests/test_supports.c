@@ -2,14 +2,6 @@
    the k-th nearest neighbour, FPM's support repair, and volumes from the number density. */
 #include "ifpm_test.h"
 
-static const double slope[3] = {2.0, -3.0, 0.5};
-
-static double linear_at(const double *x, size_t dim) {
-  double f = 1.5;
-  for (size_t d = 0; d < dim; ++d) f += slope[d] * x[d];
-  return f;
-}
-
 /* An approximator of the named method with a cubic-spline kernel of smoothing length h,
    parameters set, not initialised. */
 static ifpm_approx *kernel_approx(const char *method, size_t dim, double h, ifpm_kernel **kernel) {
@@ -41,7 +33,7 @@ static void free_outputs(outputs *o) {
 
 static double *linear_field(const double *x, size_t n, size_t dim) {
   double *f = malloc(n * sizeof *f);
-  for (size_t i = 0; i < n; ++i) f[i] = linear_at(&x[i * dim], dim);
+  for (size_t i = 0; i < n; ++i) f[i] = test_linear_at(&x[i * dim], dim);
   return f;
 }
 
@@ -212,7 +204,7 @@ static void test_graded_set_reproduces_linear_fields(void **state) {
         fail_msg("%s: particle %zu flagged 0x%x", automatic ? "automatic" : "own lengths", i, o.flags[i]);
       widened += o.flags[i] != IFPM_FLAG_OK;
       IFPM_ASSERT_REL(o.value[i], f[i], 1e-12, 1.0);
-      for (size_t d = 0; d < dim; ++d) IFPM_ASSERT_NEAR(o.grad[i * dim + d], slope[d], 1e-9);
+      for (size_t d = 0; d < dim; ++d) IFPM_ASSERT_NEAR(o.grad[i * dim + d], TEST_SLOPE[d], 1e-9);
     }
     const double mean_entries = (double)ifpm_approx_stencil_entries(a) / (double)n;
     printf("%s: %zu widened, %.1f entries per particle\n", automatic ? "automatic" : "own lengths", widened,

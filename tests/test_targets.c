@@ -4,14 +4,6 @@
 
 static const char *const methods[] = {"sph", "fpm", "ifpm"};
 
-static const double slope[3] = {2.0, -3.0, 0.5};
-
-static double linear_at(const double *x, size_t dim) {
-  double f = 1.5;
-  for (size_t d = 0; d < dim; ++d) f += slope[d] * x[d];
-  return f;
-}
-
 /* An approximator of method with the cubic spline at h = h_factor mean spacings of n particles
    in the unit box (not initialised). */
 static ifpm_approx *alloc_approx(const char *method, size_t dim, size_t n, double h_factor) {
@@ -82,7 +74,7 @@ static void test_linear_field_at_random_targets(void **state) {
   double *y = test_random_points(m, dim, 1.0, 8);
   double *f = malloc(n * sizeof *f), *value = malloc(m * sizeof *value), *grad = malloc(m * dim * sizeof *grad);
   unsigned *flags = malloc(m * sizeof *flags);
-  for (size_t i = 0; i < n; ++i) f[i] = linear_at(&x[i * dim], dim);
+  for (size_t i = 0; i < n; ++i) f[i] = test_linear_at(&x[i * dim], dim);
   for (int method = 1; method < 3; ++method) {
     ifpm_approx *a = alloc_approx(methods[method], dim, n, 2.0);
     IFPM_ASSERT_OK(ifpm_approx_init_targets(a, p, y, m));
@@ -96,8 +88,8 @@ static void test_linear_field_at_random_targets(void **state) {
       repaired += (flags[t] & IFPM_FLAG_STENCIL_REPAIRED) != 0;
       widened += (flags[t] & IFPM_FLAG_SUPPORT_WIDENED) != 0;
       extrapolated += (flags[t] & IFPM_FLAG_EXTRAPOLATED) != 0;
-      IFPM_ASSERT_NEAR(value[t], linear_at(&y[t * dim], dim), 1e-12);
-      for (size_t d = 0; d < dim; ++d) IFPM_ASSERT_NEAR(grad[t * dim + d], slope[d], 1e-9);
+      IFPM_ASSERT_NEAR(value[t], test_linear_at(&y[t * dim], dim), 1e-12);
+      for (size_t d = 0; d < dim; ++d) IFPM_ASSERT_NEAR(grad[t * dim + d], TEST_SLOPE[d], 1e-9);
     }
     if (method == 1) assert_int_equal(repaired, 0);
     if (method == 2) assert_int_equal(widened, 0);
@@ -124,7 +116,7 @@ static void test_targets_outside_the_cloud(void **state) {
   const size_t m = 4;
   double f[2000], value[4], grad[8];
   unsigned flags[4];
-  for (size_t i = 0; i < n; ++i) f[i] = linear_at(&x[i * dim], dim);
+  for (size_t i = 0; i < n; ++i) f[i] = test_linear_at(&x[i * dim], dim);
   /* the source nearest to (5, 5) */
   size_t nearest = 0;
   for (size_t i = 1; i < n; ++i)
@@ -145,9 +137,9 @@ static void test_targets_outside_the_cloud(void **state) {
       continue;
     }
     for (size_t t = 0; t < 3; ++t) {
-      IFPM_ASSERT_NEAR(value[t], linear_at(&y[2 * t], dim), 1e-12);
-      IFPM_ASSERT_NEAR(grad[2 * t], slope[0], 1e-9);
-      IFPM_ASSERT_NEAR(grad[2 * t + 1], slope[1], 1e-9);
+      IFPM_ASSERT_NEAR(value[t], test_linear_at(&y[2 * t], dim), 1e-12);
+      IFPM_ASSERT_NEAR(grad[2 * t], TEST_SLOPE[0], 1e-9);
+      IFPM_ASSERT_NEAR(grad[2 * t + 1], TEST_SLOPE[1], 1e-9);
     }
     if (method == 1) {
       /* supports up to 5.96x wider fall short of the cloud too: the target's own is kept */
@@ -158,9 +150,9 @@ static void test_targets_outside_the_cloud(void **state) {
     } else {
       assert_int_equal(flags[3] & (IFPM_FLAG_REDUCED_ORDER | IFPM_FLAG_ISOLATED), 0);
       /* 5 units from a cloud of spacing 0.02: the fit extrapolates 250 spacings, rounding grows with it */
-      IFPM_ASSERT_NEAR(value[3], linear_at(&y[6], dim), 1e-9);
-      IFPM_ASSERT_NEAR(grad[6], slope[0], 1e-9);
-      IFPM_ASSERT_NEAR(grad[7], slope[1], 1e-9);
+      IFPM_ASSERT_NEAR(value[3], test_linear_at(&y[6], dim), 1e-9);
+      IFPM_ASSERT_NEAR(grad[6], TEST_SLOPE[0], 1e-9);
+      IFPM_ASSERT_NEAR(grad[7], TEST_SLOPE[1], 1e-9);
     }
     ifpm_approx_free(a);
   }
@@ -242,9 +234,9 @@ static void test_errors(void **state) {
   assert_int_equal(ifpm_approx_size(a), 1);
   /* apply reads n source values and writes m rows. */
   double f[100], value[1] = {-1}, grad[2] = {-1, -1};
-  for (size_t i = 0; i < n; ++i) f[i] = linear_at(&x[i * dim], dim);
+  for (size_t i = 0; i < n; ++i) f[i] = test_linear_at(&x[i * dim], dim);
   IFPM_ASSERT_OK(ifpm_approx_apply(a, f, value, grad));
-  IFPM_ASSERT_NEAR(value[0], linear_at(y, dim), 1e-12);
+  IFPM_ASSERT_NEAR(value[0], test_linear_at(y, dim), 1e-12);
   ifpm_approx_free(a);
   ifpm_particles_free(p);
   ifpm_particles_free(p3);
