@@ -25,6 +25,14 @@ foreach name, suites : unit_tests
   unit_executables += {name : exe}
 endforeach
 
+# Realistic clouds: the graded nodes of a meshed plate with a hole (committed, made by
+# tools/make_graded_cloud.sh: the build needs no gmsh) and clustered random clouds.
+test_clouds_exe = executable('test_clouds', 'test_clouds.c',
+                             dependencies : [ifpm_dep, cmocka, m_dep], include_directories : test_include)
+test('test_clouds', test_clouds_exe, args : [meson.current_source_dir() / 'data' / 'plate_with_hole.nodes'],
+     suite : ['unit'], timeout : 300)
+unit_executables += {'test_clouds' : test_clouds_exe}
+
 # The Laplacian's lazily built stencil under concurrent first calls, on two OpenMP threads
 # (4500 particles: the pair Laplacian is applied in parallel too); the rest of test_laplacian
 # runs on one caller and stays out of the ThreadSanitizer stage.

@@ -15,6 +15,26 @@
 //     gradient along the particles is recovered; with no direction at all, f_i and gradient 0).
 // The weights reproduce constants, so apply uses them on f_j - f_i (see method.hpp).
 //
+// Order 1, 2D and 3D: the stencil that extrapolates least. On a quadratic with Hessian H a
+// first-order fit's gradient errs by E h (h: H's upper triangle, E: the fit's gradient applied
+// to the quadratic monomials of the offsets), so |E| (truncation_length()) measures how far
+// the fit extrapolates: 0 for the nearest pair on each side in 1D, 1/sqrt 2 times the spacing for
+// a 2D grid's interior nearest triple, about the spacing more where the nearest set lies to one
+// side of x_i. That is the rule in a graded or boundary-fitted mesh (three of a node's six
+// nearly equidistant neighbours, picked by slight differences in distance, often on one side)
+// and at any boundary. When |E| of the nearest set exceeds search_above times the nearest
+// distance and cond <= STENCIL_COND, the stencil of least |E| is taken among the nearest set,
+// the other dim+1 subsets of the 2(dim+1) nearest (exact fits, cond <= STENCIL_COND) and the
+// least-squares fits over the k nearest, k = dim+2 .. 4(dim+1) (at least 12; cond <= STENCIL_COND).
+// The flag stays OK: the nearest set was not degenerate. Measured on the graded nodes of
+// tests/data/plate_with_hole.nodes (5270 nodes, spacing 0.0016 to 0.041, f = sin 3x cos 2y,
+// gradient error rms / max): the nearest set 0.0493 / 0.623; STENCIL_COND 10 instead 0.0419 /
+// 0.383, STENCIL_COND 3 (least squares over the 12 nearest nearly everywhere) 0.0207 / 0.383 (it is
+// one-sided at the edges); the best exact triple alone 0.026 / 0.297; this search 0.0117 / 0.297
+// (at the plate's corners; 0.119 elsewhere). On 20000 random points in the unit square it takes
+// the gradient error rms from 0.032 to 0.0096. Grids keep their stencils bit for bit but at
+// their corners; 1D and targets that are no particles keep the nearest set.
+//
 // At a target y that is no particle there is no f(y) to take out of the fit: C = [1, x_j - y]
 // over the dim+1 nearest sources determines value and gradient, with the same repairs, and the
 // weights are stored for f_j - f_ref, ref the nearest source.
@@ -50,11 +70,21 @@ std::size_t candidate_count(std::size_t m) { return std::max<std::size_t>(4 * m,
 // degenerate everywhere (all on one line) to a k-nearest query of 3072 (2D) per particle.
 constexpr std::size_t max_candidates = 1024;
 
+// Order 1 looks for a stencil that extrapolates less than the nearest dim+1 when the nearest
+// set's truncation length (truncation_length()) exceeds this many times the distance to the
+// nearest particle: just above a uniform grid's interior nearest set (0 in 1D, 1/sqrt 2 in 2D,
+// 1 in 3D), so that grids keep the paper's stencil bit for bit.
+// 1D keeps the two nearest (the paper's Tables 1-2 and 4, which tests pin stencil by stencil).
+constexpr double search_above[3] = {std::numeric_limits<double>::infinity(), 0.75, 1.05};
+
 // Scratch of one block, sized once.
 struct IfpmScratch {
   IfpmScratch(std::size_t m, std::size_t dim)
-      : solver(m, std::max(candidate_count(m), m), dim), system(std::max(candidate_count(m), m) * m),
-        inverse(std::max(candidate_count(m), m) * m), chosen_system(m * m), chosen_inverse(m * m) {}
+      : solver(m, std::max(candidate_count(m), m), dim),
+        system(std::max(candidate_count(m), m) * m),
+        inverse(std::max(candidate_count(m), m) * m),
+        chosen_system(std::max(candidate_count(m), m) * m),
+        chosen_inverse(std::max(candidate_count(m), m) * m) {}
   ifpm::LocalSolver solver;
   std::vector<index_t> nearest, chosen_from, chosen;
   // system/inverse hold the least-squares fit of repair 1, which repair 2 must not overwrite:
@@ -85,6 +115,16 @@ double farthest_distance(const ifpm_particles &p, const double *xi, const std::v
     farthest = std::max(farthest, std::sqrt(r2));
   }
   return farthest;
+}
+
+// Distance from xi to the nearest of the points (which are sorted by distance).
+double nearest_distance(const ifpm_particles &p, const double *xi, const std::vector<index_t> &points) {
+  double r2 = 0;
+  for (std::size_t d = 0; d < p.dim; ++d) {
+    const double r = p.positions[points[0] * p.dim + d] - xi[d];
+    r2 += r * r;
+  }
+  return std::sqrt(r2);
 }
 
 // Rows [1, (x_j - x_i)/scale] (order 2: and the quadratic terms, taylor_row()) for the stencil
@@ -120,6 +160,156 @@ void append_weights(ifpm::StencilBlock &block, const std::vector<index_t> &stenc
     for (std::size_t c = 1; c <= dim; ++c) w[c] = solution[c * columns + s] / scale;
     for (std::size_t c = dim + 1; c < m; ++c) w[c] = solution[c * columns + s] / square;
   }
+}
+
+// Truncation length of a first-order fit whose gradient rows (scaled offsets) are
+// solution[c * columns + s], c = 1..dim: on a quadratic with Hessian H the gradient errs by
+// E h, h = the entries of H's upper triangle, E = S_grad Q (Q: the quadratic monomials o_a o_b
+// and o_a^2 / 2 of the scaled offsets); returns scale * ||E||_F, a length.
+double truncation_length(const ifpm_particles &p, const double *xi, const index_t *points, std::size_t count,
+                         const double *solution, std::size_t columns, double scale) {
+  const std::size_t dim = p.dim, quadratic_first = dim + 1, full = (dim + 1) * (dim + 2) / 2;
+  double error[3][6] = {};
+  for (std::size_t s = 0; s < count; ++s) {
+    double o[3] = {}, row[10];
+    for (std::size_t d = 0; d < dim; ++d) o[d] = (p.positions[points[s] * dim + d] - xi[d]) / scale;
+    taylor_row(o, dim, full, row);
+    for (std::size_t c = 0; c < dim; ++c)
+      for (std::size_t e = quadratic_first; e < full; ++e)
+        error[c][e - quadratic_first] += solution[(1 + c) * columns + s] * row[e];
+  }
+  double sum = 0;
+  for (std::size_t c = 0; c < dim; ++c)
+    for (std::size_t e = 0; e < full - quadratic_first; ++e) sum += error[c][e] * error[c][e];
+  return scale * std::sqrt(sum);
+}
+
+// Solves the m x m symmetric positive definite system A X = B (B: m x columns, row-major) in
+// place by Cholesky (A's lower triangle becomes the factor, B becomes X); false when a pivot
+// is not positive.
+bool cholesky_solve(double *a, std::size_t m, double *b, std::size_t columns) {
+  for (std::size_t j = 0; j < m; ++j) {
+    double pivot = a[j * m + j];
+    for (std::size_t k = 0; k < j; ++k) pivot -= a[j * m + k] * a[j * m + k];
+    if (!(pivot > 0)) return false;
+    a[j * m + j] = std::sqrt(pivot);
+    for (std::size_t i = j + 1; i < m; ++i) {
+      double v = a[i * m + j];
+      for (std::size_t k = 0; k < j; ++k) v -= a[i * m + k] * a[j * m + k];
+      a[i * m + j] = v / a[j * m + j];
+    }
+  }
+  for (std::size_t c = 0; c < columns; ++c) {
+    for (std::size_t i = 0; i < m; ++i) {  // L y = b
+      double v = b[i * columns + c];
+      for (std::size_t k = 0; k < i; ++k) v -= a[i * m + k] * b[k * columns + c];
+      b[i * columns + c] = v / a[i * m + i];
+    }
+    for (std::size_t i = m; i-- > 0;) {  // L^T x = y
+      double v = b[i * columns + c];
+      for (std::size_t k = i + 1; k < m; ++k) v -= a[k * m + i] * b[k * columns + c];
+      b[i * columns + c] = v / a[i * m + i];
+    }
+  }
+  return true;
+}
+
+// Order 1's search for a stencil that extrapolates less than the nearest (see the top of the
+// file). The candidates are scratch.nearest, the candidate_count(m) nearest. Writes the stencil
+// chosen into scratch.chosen, and its weights into block; returns false (nothing written) when
+// none of them has a smaller truncation length than nearest_length. Subsets are tried only
+// while the best length exceeds `extrapolating`.
+bool choose_lower_truncation(const ifpm_particles &p, const double *xi, double repair_above,
+                             double fallback_cond, double nearest_length, double extrapolating,
+                             IfpmScratch &scratch, ifpm::StencilBlock &block) {
+  const std::size_t dim = p.dim, m = dim + 1, full = (dim + 1) * (dim + 2) / 2;
+  const std::vector<index_t> &candidates = scratch.nearest;
+  const std::size_t count = candidates.size();
+  if (count <= m) return false;
+  double best = nearest_length;
+  std::size_t best_rows = 0;  // least squares over the best_rows nearest, or 0
+  index_t best_subset[4] = {};
+  bool subset_found = false;
+
+  // Least squares over the k nearest, k = m+1..count, by the normal equations M X = N
+  // (M = C^T C, N = C^T Q, accumulated one candidate at a time; offsets over the farthest
+  // candidate's distance): X's gradient rows are E. Every such set holds the nearest m, whose
+  // C is well-conditioned (cond <= repair_above, the caller's test), and more rows only raise
+  // C's singular values: M is positive definite, Cholesky solves it.
+  const double scale = farthest_distance(p, xi, candidates);
+  if (scale > 0) {
+    double gram[16] = {}, cross[4 * 6] = {}, factor[16], solution[4 * 6];
+    const std::size_t quadratics = full - m;
+    for (std::size_t k = 0; k < count; ++k) {
+      double o[3] = {}, row[10];
+      for (std::size_t d = 0; d < dim; ++d) o[d] = (p.positions[candidates[k] * dim + d] - xi[d]) / scale;
+      taylor_row(o, dim, full, row);
+      for (std::size_t a = 0; a < m; ++a) {
+        for (std::size_t b = 0; b < m; ++b) gram[a * m + b] += row[a] * row[b];
+        for (std::size_t e = 0; e < quadratics; ++e) cross[a * quadratics + e] += row[a] * row[m + e];
+      }
+      if (k + 1 <= m) continue;
+      std::copy(gram, gram + m * m, factor);
+      std::copy(cross, cross + m * quadratics, solution);
+      if (!cholesky_solve(factor, m, solution, quadratics)) continue;
+      double sum = 0;
+      for (std::size_t c = 1; c < m; ++c)
+        for (std::size_t e = 0; e < quadratics; ++e) sum += solution[c * quadratics + e] * solution[c * quadratics + e];
+      const double length = scale * std::sqrt(sum);
+      if (length < best) {
+        best = length;
+        best_rows = k + 1;
+      }
+    }
+  }
+
+  // 2D, where least squares still extrapolates (the corner of a domain): the other three-point
+  // subsets of the six nearest, each an exact fit. Not everywhere: 19 more solves that seldom
+  // beat least squares. Not in 3D: the 69 subsets of the eight nearest doubled init's time on
+  // 10^5 random points and left the gradient's mean square error as it was (6.2e-4).
+  std::vector<index_t> &subset = scratch.chosen;
+  if (dim == 2 && best > extrapolating) {
+    const std::size_t pool = std::min(count, 2 * m);
+    std::size_t pick[4];
+    for (std::size_t k = 0; k < m; ++k) pick[k] = k;
+    while (true) {
+      std::size_t k = m;  // next combination in lexicographic order
+      while (k > 0 && pick[k - 1] == pool - m + (k - 1)) --k;
+      if (k == 0) break;
+      ++pick[k - 1];
+      for (std::size_t j = k; j < m; ++j) pick[j] = pick[j - 1] + 1;
+      subset.assign(m, 0);
+      for (std::size_t j = 0; j < m; ++j) subset[j] = candidates[pick[j]];
+      const double scale = fill_system(p, xi, subset, m, m, scratch.chosen_system.data());
+      if (!(scratch.solver.invert(scratch.chosen_system.data(), scratch.chosen_inverse.data()) <=
+            repair_above))
+        continue;
+      const double length =
+          truncation_length(p, xi, subset.data(), m, scratch.chosen_inverse.data(), m, scale);
+      if (length < best) {
+        best = length;
+        best_rows = 0;
+        subset_found = true;
+        std::copy(subset.begin(), subset.end(), best_subset);
+      }
+    }
+  }
+
+  if (best_rows > 0) {
+    subset.assign(candidates.begin(), candidates.begin() + static_cast<std::ptrdiff_t>(best_rows));
+    const double fit_scale = fill_system(p, xi, subset, best_rows, m, scratch.chosen_system.data());
+    if (scratch.solver.pseudo_inverse(scratch.chosen_system.data(), best_rows, fallback_cond,
+                                      scratch.chosen_inverse.data()) != m)
+      return false;
+    append_weights(block, subset, scratch.chosen_inverse.data(), best_rows, m, dim, fit_scale);
+    return true;
+  }
+  if (!subset_found) return false;
+  subset.assign(best_subset, best_subset + m);
+  const double fit_scale = fill_system(p, xi, subset, m, m, scratch.chosen_system.data());
+  scratch.solver.invert(scratch.chosen_system.data(), scratch.chosen_inverse.data());
+  append_weights(block, subset, scratch.chosen_inverse.data(), m, m, dim, fit_scale);
+  return true;
 }
 
 // Greedy affinely independent subset of the candidates, nearest first (Gram-Schmidt on the
@@ -228,6 +418,22 @@ void ifpm_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) 
       const double scale = fill_system(p, xi, scratch.nearest, m, m, scratch.system.data());
       cond = scratch.solver.invert(scratch.system.data(), scratch.inverse.data());
       if (cond <= repair_above) {
+        // The search is for a particle's own stencil; a target that is no particle keeps the
+        // nearest fit, which passes through a source it coincides with.
+        if (!second_order && self != ifpm::no_source) {
+          const double length =
+              truncation_length(p, xi, scratch.nearest.data(), m, scratch.inverse.data(), m, scale);
+          const double extrapolating = search_above[dim - 1] * nearest_distance(p, xi, scratch.nearest);
+          if (length > extrapolating) {
+            nearest(candidate_count(m), scratch.nearest);
+            if (choose_lower_truncation(p, xi, repair_above, input.settings.fallback_cond(), length,
+                                        extrapolating, scratch, block)) {
+              ifpm::finish_target(input, block, cond, IFPM_FLAG_OK, reference);
+              continue;
+            }
+            nearest(m, scratch.nearest);
+          }
+        }
         append_weights(block, scratch.nearest, scratch.inverse.data(), m, m, dim, scale);
         ifpm::finish_target(input, block, cond, IFPM_FLAG_OK, reference);
         continue;

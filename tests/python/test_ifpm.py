@@ -6,6 +6,7 @@ reference program) and IFPM_EXPECTED_VERSION. Besides unittest's summary, each c
 cmocka-style "[       OK ] name" line, which the project's test summary counts.
 """
 import ctypes
+import itertools
 import math
 import os
 import pathlib
@@ -178,6 +179,36 @@ def nearest_others(x, i):
     return np.lexsort((np.arange(len(x)), d2))[:-1]
 
 
+def ifpm_stencils(dim, nearest):
+    """The stencils an unflagged IFPM particle chooses from (ifpm.cpp): the dim+1 nearest
+    first; in 2D and 3D also every other (dim+1)-subset of the 2(dim+1) nearest and the k
+    nearest, k = dim+2 .. 4(dim+1) (at least 12)."""
+    m = dim + 1
+    stencils = [nearest[:m]]
+    if dim > 1:
+        stencils += [nearest[list(s)] for s in itertools.combinations(range(2 * m), m)][1:]
+        stencils += [nearest[:k] for k in range(m + 1, max(4 * m, 12) + 1)]
+    return stencils
+
+
+def fit(x, i, f, stencil):
+    """The affine least-squares (exact for dim+1 points) fit [f_i, grad] through the stencil,
+    and its truncation length: scale times the Frobenius norm of the gradient's response to
+    the quadratic monomials (o_a o_b, o_a^2 / 2) of the offsets over the scale."""
+    offsets = x[stencil] - x[i]
+    scale = np.sqrt((offsets ** 2).sum(axis=1)).max()
+    system = np.column_stack([np.ones(len(stencil)), offsets / scale])
+    solution = np.linalg.pinv(system)
+    c = solution @ f[stencil]
+    c[1:] /= scale
+    o = offsets / scale
+    dim = x.shape[1]
+    quadratics = np.column_stack([o[:, a] * o[:, b] * (0.5 if a == b else 1.0)
+                                  for a in range(dim) for b in range(a, dim)])
+    length = scale * np.linalg.norm(solution[1:] @ quadratics)
+    return c, length
+
+
 def random_set(dim, n, seed):
     """n random particles in the unit box with volumes around 1/n, a smooth nonlinear field on
     them, and h = 1.3 mean spacings."""
@@ -250,21 +281,30 @@ class AgainstNumpy(unittest.TestCase):
                 value, grad, flags = self.library("ifpm", x, volumes, f, h)
                 self.assertTrue(set(flags.tolist()) <= {ifpm.FLAG_OK, ifpm.FLAG_STENCIL_REPAIRED})
                 self.assertLessEqual(np.count_nonzero(flags), max_repaired[dim])
+                searched = 0
                 for i in range(n):
                     nearest = nearest_others(x, i)
                     # eq. (11): [1, x_j - x_i] c = f_j over the dim+1 nearest others; repaired:
-                    # least squares over the 4(dim+1), at least 12, nearest (ifpm.cpp).
-                    count = dim + 1 if flags[i] == ifpm.FLAG_OK else max(4 * (dim + 1), 12)
-                    stencil = nearest[:count]
-                    system = np.column_stack([np.ones(count), x[stencil] - x[i]])
-                    if count == dim + 1:
-                        c = np.linalg.solve(system, f[stencil])
+                    # least squares over the 4(dim+1), at least 12, nearest; in 2D and 3D an
+                    # unflagged particle takes, among the nearest set and the other stencils of
+                    # ifpm_stencils(), the one of least truncation length (ifpm.cpp).
+                    if flags[i] == ifpm.FLAG_OK:
+                        fits = [fit(x, i, f, stencil) for stencil in ifpm_stencils(dim, nearest)]
                     else:
-                        c = np.linalg.lstsq(system, f[stencil], rcond=None)[0]
+                        fits = [fit(x, i, f, nearest[:max(4 * (dim + 1), 12)])]
                     # as for FPM; measured 14 eps (value) and 2e-14 (gradient)
-                    self.assertLessEqual(abs(value[i] - c[0]), 100 * EPS * np.abs(f).max(), f"particle {i}")
-                    np.testing.assert_allclose(grad[i], c[1:], rtol=0,
-                                               atol=100 * EPS * np.abs(f).max() / h, err_msg=f"particle {i}")
+                    matching = [k for k, (c, _) in enumerate(fits)
+                                if abs(value[i] - c[0]) <= 100 * EPS * np.abs(f).max()
+                                and np.abs(grad[i] - c[1:]).max() <= 100 * EPS * np.abs(f).max() / h]
+                    self.assertTrue(matching, f"particle {i}: no candidate fit gives the library's answer")
+                    if flags[i] == ifpm.FLAG_OK:
+                        self.assertLessEqual(min(fits[k][1] for k in matching), fits[0][1] * (1 + 1e-9),
+                                             f"particle {i}")
+                        searched += 0 not in matching
+                if dim == 1:
+                    self.assertEqual(searched, 0)  # 1D keeps the two nearest
+                else:
+                    self.assertGreater(searched, n // 4)  # the search found a better stencil for many
 
     def test_paper_tables_1_and_2(self):
         # The SPH columns recomputed in numpy give the printed digits; the library agrees with
