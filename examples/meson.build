@@ -3,6 +3,8 @@ quickstart_c = executable('quickstart', 'quickstart.c', dependencies : ifpm_dep)
 paper_tables = executable('paper_tables', 'paper_tables.c', dependencies : [ifpm_dep, m_dep])
 # stencil_cond: IFPM's accuracy against its cost as IFPM_PARAM_STENCIL_COND varies (doc/stability.md).
 stencil_cond = executable('stencil_cond', 'stencil_cond.c', dependencies : [ifpm_dep, m_dep])
+# graded_cloud: SPH, FPM and IFPM on a graded node set (doc/stability.md, "Graded clouds").
+graded_cloud = executable('graded_cloud', 'graded_cloud.c', dependencies : [ifpm_dep, m_dep])
 # scene_effects: a scene's seconds per step as effects are removed (doc/benchmarks.md).
 scene_effects = executable('scene_effects', 'scene_effects.c', dependencies : ifpm_dep)
 # accuracy_cost: the accuracy/cost report (doc/accuracy_cost.md) and the speed targets
@@ -18,6 +20,8 @@ accuracy_cost = executable('accuracy_cost',
 # The short version (about a second): the paper's 1D rows must match its Table 4 (--check).
 if get_option('tests')
   test('stencil_cond_quick', stencil_cond, args : ['2', '2000', '1'], suite : ['examples'], timeout : 60)
+  test('graded_cloud', graded_cloud, args : [meson.project_source_root() / 'tests' / 'data' / 'plate_with_hole.nodes'],
+    suite : ['examples'], timeout : 60)
   test('accuracy_cost_quick', accuracy_cost,
     args : ['--quick', '--check', '--no-plots', '--out', meson.current_build_dir() / 'accuracy_cost_quick'],
     suite : ['examples'], timeout : 60)

@@ -120,7 +120,7 @@ int main(int argc, char **argv) {
   printf("|---|---|---|---|---|---|---|\n");
   printf("| FPM | - | - | %.2e | %.2e | %.3f s | 1 |\n", fpm.gradient_mse, fpm.interior_mse, fpm.init_median);
   const double conds[] = {1e300, 1000, 100, 30, 10, 3};
-  const char *labels[] = {"inf (the paper's IFPM)", "1000", "100 (default)", "30", "10", "3"};
+  const char *labels[] = {"inf (no repair)", "1000", "100 (default)", "30", "10", "3"};
   for (int c = 0; c < 6; ++c) {
     const struct result r = measure(ifpm_approx_ifpm, conds[c], kernel, particles, dim, n, x, f, exact, repeats);
     printf("| IFPM | %s | %.1f%% | %.2e | %.2e | %.3f s | %.2f |\n", labels[c], 100 * r.repaired_share, r.gradient_mse,
