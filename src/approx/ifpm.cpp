@@ -17,23 +17,25 @@
 //
 // Order 1, 2D and 3D: the stencil that extrapolates least. On a quadratic with Hessian H a
 // first-order fit's gradient errs by E h (h: H's upper triangle, E: the fit's gradient applied
-// to the quadratic monomials of the offsets), so |E| (truncation_length()) measures how far
-// the fit extrapolates: 0 for the nearest pair on each side in 1D, 1/sqrt 2 times the spacing for
-// a 2D grid's interior nearest triple, about the spacing more where the nearest set lies to one
-// side of x_i. That is the rule in a graded or boundary-fitted mesh (three of a node's six
-// nearly equidistant neighbours, picked by slight differences in distance, often on one side)
-// and at any boundary. When |E| of the nearest set exceeds search_above times the nearest
-// distance and cond <= STENCIL_COND, the stencil of least |E| is taken among the nearest set,
-// the other dim+1 subsets of the 2(dim+1) nearest (exact fits, cond <= STENCIL_COND) and the
-// least-squares fits over the k nearest, k = dim+2 .. 4(dim+1) (at least 12; cond <= STENCIL_COND).
-// The flag stays OK: the nearest set was not degenerate. Measured on the graded nodes of
-// tests/data/plate_with_hole.nodes (5270 nodes, spacing 0.0016 to 0.041, f = sin 3x cos 2y,
-// gradient error rms / max): the nearest set 0.0493 / 0.623; STENCIL_COND 10 instead 0.0419 /
-// 0.383, STENCIL_COND 3 (least squares over the 12 nearest nearly everywhere) 0.0207 / 0.383 (it is
-// one-sided at the edges); the best exact triple alone 0.026 / 0.297; this search 0.0117 / 0.297
-// (at the plate's corners; 0.119 elsewhere). On 20000 random points in the unit square it takes
-// the gradient error rms from 0.032 to 0.0096. Grids keep their stencils bit for bit but at
-// their corners; 1D and targets that are no particles keep the nearest set.
+// to the quadratic monomials of the offsets), so |E| (truncation_length(), a length) measures
+// how far the fit extrapolates: 0 for a nearest pair on each side in 1D, 0.71 spacings for a 2D
+// grid's interior nearest triple, 1 for a 3D grid's, and more where the nearest set lies to one
+// side of x_i. That is common in a graded mesh (three of a node's six nearly equidistant
+// neighbours, picked by slight differences in distance, are often on one side) and at every
+// boundary. When |E| of the nearest set exceeds search_above times the nearest distance (and
+// cond <= STENCIL_COND), the stencil of least |E| is taken among the nearest set, the
+// least-squares fits over the k nearest, k = dim+2 .. 4(dim+1) (at least 12), and in 2D, where
+// those still extrapolate by twice the threshold, the other triples of the six nearest (exact
+// fits, cond <= STENCIL_COND). The flag stays OK: the nearest set was not degenerate.
+// Measured on the graded nodes of tests/data/plate_with_hole.nodes (5270, spacing 0.0016 to
+// 0.041, f = sin 3x cos 2y; gradient error rms / max): the nearest set 0.0493 / 0.623;
+// STENCIL_COND 10 0.0419 / 0.383 and 3 0.0207 / 0.383 (least squares over the 12 nearest
+// nearly everywhere, one-sided at the edges); in a numpy prototype the best triple of the 12
+// nearest alone 0.026 / 0.297; this search 0.0117 / 0.297 (at the plate's corners; 0.119
+// elsewhere). On 10^5 random points the gradient's mean square error goes from 3.6e-4 to
+// 1.8e-5 (2D) and from 1.4e-2 to 6.2e-4 (3D), for an init about 4.7 (2D) and 5.3 (3D) times
+// longer (doc/stability.md). Grids keep their stencils bit for bit but at their corners; 1D
+// and targets that are no particles keep the nearest set.
 //
 // At a target y that is no particle there is no f(y) to take out of the fit: C = [1, x_j - y]
 // over the dim+1 nearest sources determines value and gradient, with the same repairs, and the
@@ -263,12 +265,14 @@ bool choose_lower_truncation(const ifpm_particles &p, const double *xi, double r
     }
   }
 
-  // 2D, where least squares still extrapolates (the corner of a domain): the other three-point
-  // subsets of the six nearest, each an exact fit. Not everywhere: 19 more solves that seldom
-  // beat least squares. Not in 3D: the 69 subsets of the eight nearest doubled init's time on
-  // 10^5 random points and left the gradient's mean square error as it was (6.2e-4).
+  // 2D, where least squares still extrapolates by twice the threshold (the corner of a domain):
+  // the other three-point subsets of the six nearest, each an exact fit. They take the graded
+  // nodes' corners from 0.308 to 0.297 (at 3 times the threshold they are not tried there); on
+  // 10^5 random points they are tried at 22% of the particles searched (57% at once the
+  // threshold) and change the gradient's mean square error by less than 1%. Not in 3D: the 69
+  // subsets of the eight nearest doubled init's time there and left that error as it was (6.2e-4).
   std::vector<index_t> &subset = scratch.chosen;
-  if (dim == 2 && best > extrapolating) {
+  if (dim == 2 && best > 2 * extrapolating) {
     const std::size_t pool = std::min(count, 2 * m);
     std::size_t pick[4];
     for (std::size_t k = 0; k < m; ++k) pick[k] = k;
