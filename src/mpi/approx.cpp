@@ -128,6 +128,12 @@ std::size_t ifpm_repair_reach(std::size_t dim) {
   return count;
 }
 
+// IFPM's order-1 stencil search (src/approx/ifpm.cpp) reads the max(4(dim+1), 12) nearest
+// particles of an unflagged particle in 2D and 3D; 1D reads the dim+1 nearest.
+std::size_t ifpm_stencil_reach(std::size_t dim) {
+  return dim == 1 ? dim + 1 : std::max<std::size_t>(4 * (dim + 1), 12);
+}
+
 struct Cloud {
   const double *x;
   std::size_t n, dim;
@@ -438,10 +444,10 @@ int init_plan(ifpm_mpi_approx &a, std::size_t n_local, const double *x, const do
     code = build_local(a, plan, local_x, local_volume);
     if ((code = agree(a.comm, code)) != IFPM_SUCCESS) return code;
   } else {
-    // IFPM reads the dim+1 nearest particles, and a repaired particle up to its repair reach:
-    // grow the radius until each owned particle's needs are provably held (halo_holds). The
-    // first test needs no plan; the second reads which particles were repaired.
-    const std::size_t m = a.dim + 1, reach = ifpm_repair_reach(a.dim);
+    // IFPM reads up to ifpm_stencil_reach() nearest particles, and a repaired particle up to
+    // its repair reach: grow the radius until each owned particle's needs are provably held
+    // (halo_holds). The first test needs no plan; the second reads which particles were repaired.
+    const std::size_t m = ifpm_stencil_reach(a.dim), reach = ifpm_repair_reach(a.dim);
     double radius = first_ifpm_radius(a, n_local, x, total);
     for (;;) {
       exchange_halo(a, plan, radius);
