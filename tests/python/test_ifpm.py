@@ -181,13 +181,15 @@ def nearest_others(x, i):
 
 def ifpm_stencils(dim, nearest):
     """The stencils an unflagged IFPM particle chooses from (ifpm.cpp): the dim+1 nearest
-    first; in 2D and 3D also every other (dim+1)-subset of the 2(dim+1) nearest and the k
-    nearest, k = dim+2 .. 4(dim+1) (at least 12)."""
+    first; in 2D and 3D also the k nearest, k = dim+2 .. 4(dim+1) (at least 12), and in 2D
+    the other triples of the six nearest (the library tries them only where the least-squares
+    fits still extrapolate)."""
     m = dim + 1
     stencils = [nearest[:m]]
     if dim > 1:
-        stencils += [nearest[list(s)] for s in itertools.combinations(range(2 * m), m)][1:]
         stencils += [nearest[:k] for k in range(m + 1, max(4 * m, 12) + 1)]
+    if dim == 2:
+        stencils += [nearest[list(s)] for s in itertools.combinations(range(2 * m), m)][1:]
     return stencils
 
 
