@@ -30,9 +30,9 @@ static double mean_spacing(const double *x, size_t n) {
   return sum / (double)n;
 }
 
-static void report(const char *label, const ifpm_approx_type *type, const ifpm_kernel *kernel, double stencil_cond,
-                   const ifpm_particles *particles, const double *x, size_t n, const double *f,
-                   const double *exact) {
+static void report(const char *label, const ifpm_approx_type *type, const ifpm_kernel *kernel,
+                   double stencil_cond, const ifpm_particles *particles, const double *x, size_t n,
+                   const double *f, const double *exact) {
   double *grad = malloc(2 * n * sizeof *grad);
   if (!grad) fail("out of memory");
   ifpm_approx *a = ifpm_approx_alloc(type, 2, kernel);
@@ -84,7 +84,8 @@ int main(int argc, char **argv) {
     fail("particles");
   ifpm_kernel *kernel = ifpm_kernel_alloc(ifpm_kernel_cubic_spline, 2, 1.2 * spacing);
   if (!kernel) fail("ifpm_kernel_alloc");
-  printf("%zu nodes, mean nearest spacing %.4g, f = sin 3x cos 2y, gradient error |grad - exact|\n\n", n, spacing);
+  printf("%zu nodes, mean nearest spacing %.4g, f = sin 3x cos 2y, gradient error |grad - exact|\n\n", n,
+         spacing);
   printf("| method | rms | max | at | flagged |\n|---|---|---|---|---|\n");
   report("SPH, h = 1.2 spacings", ifpm_approx_sph, kernel, 0, particles, x, n, f, exact);
   report("FPM, h = 1.2 spacings", ifpm_approx_fpm, kernel, 0, particles, x, n, f, exact);

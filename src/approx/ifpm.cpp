@@ -256,7 +256,8 @@ bool choose_lower_truncation(const ifpm_particles &p, const double *xi, double r
       if (!cholesky_solve(factor, m, solution, quadratics)) continue;
       double sum = 0;
       for (std::size_t c = 1; c < m; ++c)
-        for (std::size_t e = 0; e < quadratics; ++e) sum += solution[c * quadratics + e] * solution[c * quadratics + e];
+        for (std::size_t e = 0; e < quadratics; ++e)
+          sum += solution[c * quadratics + e] * solution[c * quadratics + e];
       const double length = scale * std::sqrt(sum);
       if (length < best) {
         best = length;
