@@ -43,6 +43,8 @@ module ifpm
   integer(c_int), parameter :: IFPM_PARAM_SUPPORT_FACTOR = 8
   !> fpm: 1 (the default) widens a support too sparse by 1.25, 1.25^2, ... before any fallback; 0: no retry.
   integer(c_int), parameter :: IFPM_PARAM_SUPPORT_REPAIR = 9
+  !> ifpm, 2D/3D: 1 (the default) takes a stencil that extrapolates less than the nearest set; 0: the paper's.
+  integer(c_int), parameter :: IFPM_PARAM_STENCIL_SEARCH = 10
   !> Not a parameter: makes every C int a valid ifpm_param value.
   integer(c_int), parameter :: IFPM_PARAM_MAX_ENUM = 2147483647
 

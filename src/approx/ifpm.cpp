@@ -425,7 +425,7 @@ void ifpm_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) 
       if (cond <= repair_above) {
         // The search is for a particle's own stencil; a target that is no particle keeps the
         // nearest fit, which passes through a source it coincides with.
-        if (!second_order && self != ifpm::no_source) {
+        if (!second_order && self != ifpm::no_source && input.settings.stencil_search) {
           const double length =
               truncation_length(p, xi, scratch.nearest.data(), m, scratch.inverse.data(), m, scale);
           const double extrapolating = search_above[dim - 1] * nearest_distance(p, xi, scratch.nearest);

@@ -29,6 +29,7 @@ struct Settings {
   std::size_t support_neighbours = 0;   // k of automatic supports; 0: fixed smoothing lengths
   double support_factor = 1.5;
   bool support_repair = true;           // FPM widens a support that is too sparse
+  bool stencil_search = true;           // IFPM looks past an extrapolating nearest set
 };
 
 // A target without a source of its own (a point that is not a particle).

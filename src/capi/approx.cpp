@@ -154,6 +154,11 @@ IFPM_API int ifpm_approx_set_param(ifpm_approx *a, ifpm_param key, double value)
           return IFPM_RAISE(IFPM_EINVAL, "%s: SUPPORT_REPAIR = %g, must be 0 or 1", fn, value);
         a->settings.support_repair = value == 1.0;
         return IFPM_SUCCESS;
+      case IFPM_PARAM_STENCIL_SEARCH:
+        if (value != 0.0 && value != 1.0)
+          return IFPM_RAISE(IFPM_EINVAL, "%s: STENCIL_SEARCH = %g, must be 0 or 1", fn, value);
+        a->settings.stencil_search = value == 1.0;
+        return IFPM_SUCCESS;
       case IFPM_PARAM_MAX_ENUM: break;
     }
     return IFPM_RAISE(IFPM_EINVAL, "%s: unknown parameter key %d", fn, static_cast<int>(key));
@@ -175,6 +180,7 @@ IFPM_API int ifpm_approx_get_param(const ifpm_approx *a, ifpm_param key, double 
       case IFPM_PARAM_SUPPORT_NEIGHBOURS: *value = static_cast<double>(a->settings.support_neighbours); return IFPM_SUCCESS;
       case IFPM_PARAM_SUPPORT_FACTOR: *value = a->settings.support_factor; return IFPM_SUCCESS;
       case IFPM_PARAM_SUPPORT_REPAIR: *value = a->settings.support_repair ? 1.0 : 0.0; return IFPM_SUCCESS;
+      case IFPM_PARAM_STENCIL_SEARCH: *value = a->settings.stencil_search ? 1.0 : 0.0; return IFPM_SUCCESS;
       case IFPM_PARAM_MAX_ENUM: break;
     }
     return IFPM_RAISE(IFPM_EINVAL, "%s: unknown parameter key %d", fn, static_cast<int>(key));

@@ -246,10 +246,10 @@ class AgainstNumpy(unittest.TestCase):
 
     SETS = ((1, 40, 3), (2, 150, 4), (3, 300, 5))  # dim, n, seed
 
-    def library(self, method, x, volumes, f, h):
+    def library(self, method, x, volumes, f, h, **options):
         particles = ifpm.Particles(x, volumes=volumes)
         kernel = ifpm.Kernel("cubic_spline", x.shape[1], h)
-        with ifpm.Approximator(method, particles, kernel=kernel) as approx:
+        with ifpm.Approximator(method, particles, kernel=kernel, **options) as approx:
             value, grad = approx.apply(f)
             cond, flags = approx.diagnostics()
         return value, grad, flags
@@ -327,6 +327,32 @@ class AgainstNumpy(unittest.TestCase):
                     self.assertEqual(searched, 0)  # 1D keeps the two nearest
                 else:
                     self.assertGreater(searched, n // 4)  # the search found a better stencil for many
+
+    def test_ifpm_without_search_is_the_fit_through_the_nearest(self):
+        # stencil_search=False: the paper's eq. (11) over the dim+1 nearest others at every
+        # unflagged particle; repaired (cond > 100: thin simplices) particles measured: 1 of 40
+        # in 1D, 4 of 150 in 2D, 24 of 300 in 3D; nothing else is flagged.
+        max_repaired = {1: 3, 2: 10, 3: 35}
+        for dim, n, seed in self.SETS:
+            with self.subTest(dim=dim):
+                x, volumes, f, h = random_set(dim, n, seed)
+                value, grad, flags = self.library("ifpm", x, volumes, f, h, stencil_search=False)
+                self.assertTrue(set(flags.tolist()) <= {ifpm.FLAG_OK, ifpm.FLAG_STENCIL_REPAIRED})
+                self.assertLessEqual(np.count_nonzero(flags), max_repaired[dim])
+                for i in range(n):
+                    nearest = nearest_others(x, i)
+                    # least squares over the 4(dim+1), at least 12, nearest where repaired (ifpm.cpp)
+                    count = dim + 1 if flags[i] == ifpm.FLAG_OK else max(4 * (dim + 1), 12)
+                    stencil = nearest[:count]
+                    system = np.column_stack([np.ones(count), x[stencil] - x[i]])
+                    if count == dim + 1:
+                        c = np.linalg.solve(system, f[stencil])
+                    else:
+                        c = np.linalg.lstsq(system, f[stencil], rcond=None)[0]
+                    # as for FPM; measured 14 eps (value) and 2e-14 (gradient)
+                    self.assertLessEqual(abs(value[i] - c[0]), 100 * EPS * np.abs(f).max(), f"particle {i}")
+                    np.testing.assert_allclose(grad[i], c[1:], rtol=0,
+                                               atol=100 * EPS * np.abs(f).max() / h, err_msg=f"particle {i}")
 
     def test_paper_tables_1_and_2(self):
         # The SPH columns recomputed in numpy give the printed digits; the library agrees with

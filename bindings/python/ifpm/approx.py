@@ -9,7 +9,7 @@ from ._handle import Handle, as_doubles, as_index, as_vector
 from ._library import APPROX_TYPE_OBJECTS, lib
 from .constants import (EBADLEN, EINVAL, LAPLACIAN_NAMES, PARAM_COND_MAX, PARAM_LAPLACIAN, PARAM_NAMES,
                         PARAM_ORDER, PARAM_STENCIL_COND, PARAM_STRICT, PARAM_SUPPORT_FACTOR,
-                        PARAM_SUPPORT_NEIGHBOURS, PARAM_SUPPORT_REPAIR, PARAM_THREADS)
+                        PARAM_STENCIL_SEARCH, PARAM_SUPPORT_NEIGHBOURS, PARAM_SUPPORT_REPAIR, PARAM_THREADS)
 from .errors import Error, check, error_from_null
 from .kernel import Kernel
 from .particles import Particles
@@ -39,13 +39,15 @@ class Approximator(Handle):
     (k <= n - 1, else Error(EINVAL) at init); 0 uses the particles' smoothing_lengths if they have
     them, else the kernel's h. ``support_repair`` (FPM) widens a support that holds too few
     neighbours by 1.25, 1.25^2, ... before any fallback (flag FLAG_SUPPORT_WIDENED).
+    ``stencil_search`` (IFPM, 2D and 3D) takes a stencil that extrapolates less than the nearest
+    dim+1 where those lie to one side; False gives the paper's nearest set, several times cheaper.
     """
 
     _free = lib.ifpm_approx_free
 
     def __init__(self, method, particles, kernel=None, cond_max=1e8, threads=0, strict=False,
                  stencil_cond=None, targets=None, owned=None, order=1, laplacian=None,
-                 support_neighbours=0, support_factor=1.5, support_repair=True):
+                 support_neighbours=0, support_factor=1.5, support_repair=True, stencil_search=True):
         where = "Approximator"
         if not isinstance(method, str):
             names = ", ".join(APPROX_TYPES)
@@ -77,6 +79,7 @@ class Approximator(Handle):
             self.set_param(PARAM_SUPPORT_NEIGHBOURS, support_neighbours)
             self.set_param(PARAM_SUPPORT_FACTOR, support_factor)
             self.set_param(PARAM_SUPPORT_REPAIR, support_repair)
+            self.set_param(PARAM_STENCIL_SEARCH, stencil_search)
             if stencil_cond is not None:
                 self.set_param(PARAM_STENCIL_COND, stencil_cond)
             if laplacian is not None:

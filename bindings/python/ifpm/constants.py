@@ -30,6 +30,7 @@ PARAM_LAPLACIAN = 6
 PARAM_SUPPORT_NEIGHBOURS = 7  # sph, fpm: k >= 1, supports from the distance to the k-th nearest other
 PARAM_SUPPORT_FACTOR = 8      # that distance's factor: finite, > 1, default 1.5
 PARAM_SUPPORT_REPAIR = 9      # fpm: 1 (default) widens a support too sparse by 1.25^s; 0: no retry
+PARAM_STENCIL_SEARCH = 10     # ifpm: 1 (default) looks past an extrapolating nearest set; 0: the paper's
 PARAM_MAX_ENUM = 2147483647  # not a parameter: makes every C int a valid ifpm_param
 
 # ifpm_approx.h: values of PARAM_LAPLACIAN (ifpm_laplacian)
@@ -59,7 +60,7 @@ FLAG_NAMES = {FLAG_ILL_CONDITIONED: "ILL_CONDITIONED", FLAG_STENCIL_REPAIRED: "S
 PARAM_NAMES = {PARAM_ORDER: "order", PARAM_COND_MAX: "cond_max", PARAM_THREADS: "threads",
                PARAM_STRICT: "strict", PARAM_STENCIL_COND: "stencil_cond", PARAM_LAPLACIAN: "laplacian",
                PARAM_SUPPORT_NEIGHBOURS: "support_neighbours", PARAM_SUPPORT_FACTOR: "support_factor",
-               PARAM_SUPPORT_REPAIR: "support_repair"}
+               PARAM_SUPPORT_REPAIR: "support_repair", PARAM_STENCIL_SEARCH: "stencil_search"}
 #: Names accepted by set_param("laplacian", ...) in place of the LAPLACIAN_* values.
 LAPLACIAN_NAMES = {LAPLACIAN_AUTO: "auto", LAPLACIAN_HESSIAN_TRACE: "hessian_trace",
                    LAPLACIAN_POSITIVE: "positive", LAPLACIAN_BROOKSHAW: "brookshaw"}
