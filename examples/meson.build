@@ -5,6 +5,14 @@ paper_tables = executable('paper_tables', 'paper_tables.c', dependencies : [ifpm
 stencil_cond = executable('stencil_cond', 'stencil_cond.c', dependencies : [ifpm_dep, m_dep])
 # scene_effects: a scene's seconds per step as effects are removed (doc/benchmarks.md).
 scene_effects = executable('scene_effects', 'scene_effects.c', dependencies : ifpm_dep)
+# init_memory: page faults, peak memory and time of FPM's init (doc/benchmarks.md, "Init memory").
+# POSIX only (getrusage, clock_gettime).
+if meson.get_compiler('c').has_header('sys/resource.h')
+  init_memory = executable('init_memory', 'init_memory.c', dependencies : [ifpm_dep, m_dep])
+  if get_option('tests')
+    test('init_memory_quick', init_memory, args : ['20000', '1'], suite : ['examples'], timeout : 60)
+  endif
+endif
 # accuracy_cost: the accuracy/cost report (doc/accuracy_cost.md) and the speed targets
 # (doc/benchmarks.md, --targets). Public C API only, plus GSL's random numbers.
 # The gnuplot script is found through its absolute source path, so `make bench` works from any

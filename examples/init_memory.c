@@ -1,0 +1,185 @@
+/* init_memory: what FPM's init pays for memory (doc/benchmarks.md, "Init memory").
+ *
+ *   init_memory [N [REPEATS [THREADS]]]     defaults: 1000000 5 1
+ *
+ * 2D particles uniform at random in the unit square (a fixed xorshift seed), cubic spline,
+ * h = 1.2 dx, FPM, value and gradient. In one process, in this order:
+ *   first     the first init of the process, at N, on THREADS threads;
+ *   re-init   the same approximator initialised again, REPEATS times;
+ *   fresh     a new approximator each time (the previous one freed first), REPEATS times;
+ *   scaling   fresh inits at N, then N/4 REPEATS times, then N again: t(N)/t(N/4) with the
+ *             large case run first and last;
+ *   threads   1 and 2 threads, interleaved, REPEATS times each, re-init and fresh.
+ * Every init is timed and its minor page faults counted (getrusage ru_minflt before and
+ * after); the peak RSS growth over the first init (ru_maxrss) is set against the plan's bytes:
+ * entries x (8 stride + 4) + n x 24 (offsets, cond, flags and order). Times are medians; the
+ * page-fault counts and ratios are what to compare across builds on a shared machine. */
+#define _POSIX_C_SOURCE 200809L /* clock_gettime, getrusage */
+#include <math.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <sys/resource.h>
+#include <time.h>
+
+#include <ifpm/ifpm.h>
+
+enum { MAX_REPEATS = 101 };
+
+static int compare_doubles(const void *a, const void *b) {
+  const double x = *(const double *)a, y = *(const double *)b;
+  return (x > y) - (x < y);
+}
+
+static double median(const double *values, size_t count) {
+  double sorted[MAX_REPEATS];
+  for (size_t k = 0; k < count; ++k) sorted[k] = values[k];
+  qsort(sorted, count, sizeof *sorted, compare_doubles);
+  return count % 2 ? sorted[count / 2] : 0.5 * (sorted[count / 2 - 1] + sorted[count / 2]);
+}
+
+static double now(void) {
+  struct timespec t;
+  clock_gettime(CLOCK_MONOTONIC, &t);
+  return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
+}
+
+static struct rusage usage(void) {
+  struct rusage u;
+  getrusage(RUSAGE_SELF, &u);
+  return u;
+}
+
+static void fail(const char *what) {
+  fprintf(stderr, "init_memory: %s: %s\n", what, ifpm_last_error());
+  exit(1);
+}
+
+/* n random points in the unit square, volumes 1/n. */
+static ifpm_particles *random_particles(size_t n, uint64_t seed) {
+  double *x = malloc(2 * n * sizeof *x);
+  ifpm_particles *p = ifpm_particles_alloc(2, n);
+  if (!x || !p) fail("particles");
+  for (size_t i = 0; i < 2 * n; ++i) {
+    seed ^= seed << 13, seed ^= seed >> 7, seed ^= seed << 17;
+    x[i] = (double)(seed >> 11) * 0x1p-53;
+  }
+  if (ifpm_particles_set_positions(p, x) || ifpm_particles_volumes_uniform(p, 1.0 / (double)n))
+    fail("particles");
+  free(x);
+  return p;
+}
+
+static ifpm_approx *fpm(size_t n, int threads) {
+  ifpm_kernel *k = ifpm_kernel_alloc(ifpm_kernel_cubic_spline, 2, 1.2 / sqrt((double)n));
+  ifpm_approx *a = k ? ifpm_approx_alloc(ifpm_approx_fpm, 2, k) : NULL;
+  if (!a || ifpm_approx_set_param(a, IFPM_PARAM_THREADS, threads)) fail("approximator");
+  ifpm_kernel_free(k);
+  return a;
+}
+
+typedef struct {
+  double seconds;
+  long faults;
+} Cost;
+
+static Cost init(ifpm_approx *a, const ifpm_particles *p) {
+  const long faults = usage().ru_minflt;
+  const double start = now();
+  if (ifpm_approx_init(a, p)) fail("ifpm_approx_init");
+  Cost c = {now() - start, usage().ru_minflt - faults};
+  return c;
+}
+
+/* A fresh approximator's init, freed right after. */
+static Cost fresh_init(const ifpm_particles *p, size_t n, int threads) {
+  ifpm_approx *a = fpm(n, threads);
+  Cost c = init(a, p);
+  ifpm_approx_free(a);
+  return c;
+}
+
+typedef struct {
+  double seconds[MAX_REPEATS], faults[MAX_REPEATS];
+  size_t count;
+} Series;
+
+static void add(Series *s, Cost c) {
+  s->seconds[s->count] = c.seconds;
+  s->faults[s->count++] = (double)c.faults;
+}
+
+static void print_series(const char *name, const Series *s, double first_seconds) {
+  const double t = median(s->seconds, s->count);
+  printf("| %s | %.3f s | %.0f | %.2f |\n", name, t, median(s->faults, s->count), first_seconds / t);
+}
+
+int main(int argc, char **argv) {
+  const size_t n = argc > 1 ? strtoul(argv[1], NULL, 10) : 1000000;
+  const size_t repeats = argc > 2 ? strtoul(argv[2], NULL, 10) : 5;
+  const int threads = argc > 3 ? atoi(argv[3]) : 1;
+  if (n < 16 || repeats < 1 || repeats > MAX_REPEATS || threads < 1) {
+    fprintf(stderr, "usage: init_memory [N >= 16 [REPEATS 1..%d [THREADS >= 1]]]\n", MAX_REPEATS);
+    return 2;
+  }
+  const size_t quarter = n / 4;
+  ifpm_particles *p = random_particles(n, 0x9e3779b97f4a7c15u);
+  ifpm_particles *q = random_particles(quarter, 0x2545f4914f6cdd1du);
+
+  /* The first init of the process. */
+  const long rss_before = usage().ru_maxrss;
+  ifpm_approx *a = fpm(n, threads);
+  const Cost first = init(a, p);
+  const long rss_peak = usage().ru_maxrss;
+  const double entries = (double)ifpm_approx_stencil_entries(a);
+  const double plan_bytes = entries * (3 * 8 + 4) + (double)n * 24;
+  printf("FPM 2D, n = %zu, h = 1.2 dx, %d thread(s), %zu repeats; %.0f stencil entries, plan %.1f MB\n\n", n,
+         threads, repeats, entries, plan_bytes / 1e6);
+  printf("| init | time (median) | minor page faults (median) | first / this |\n|---|---|---|---|\n");
+  printf("| first of the process | %.3f s | %ld | 1.00 |\n", first.seconds, first.faults);
+
+  Series reinit = {0}, fresh = {0};
+  for (size_t r = 0; r < repeats; ++r) add(&reinit, init(a, p));
+  ifpm_approx_free(a);
+  for (size_t r = 0; r < repeats; ++r) add(&fresh, fresh_init(p, n, threads));
+  print_series("re-init, same approximator", &reinit, first.seconds);
+  print_series("fresh approximator", &fresh, first.seconds);
+
+  Series small = {0};
+  const Cost large_first = fresh_init(p, n, threads);
+  for (size_t r = 0; r < repeats; ++r) add(&small, fresh_init(q, quarter, threads));
+  const Cost large_last = fresh_init(p, n, threads);
+  const double t_small = median(small.seconds, small.count);
+  printf("\nscaling (fresh approximators): t(%zu) = %.3f s first, %.3f s last; t(%zu) = %.3f s (%.0f faults); "
+         "t(4n)/t(n) = %.2f first, %.2f last\n",
+         n, large_first.seconds, large_last.seconds, quarter, t_small, median(small.faults, small.count),
+         large_first.seconds / t_small, large_last.seconds / t_small);
+
+  const double faulted = 4096.0 * (double)first.faults;
+  printf("peak RSS growth over the first init: %.1f MB = %.2f x the plan; first init faulted %.1f MB = %.2f x "
+         "the plan\n",
+         (double)(rss_peak - rss_before) / 1024.0, 1024.0 * (double)(rss_peak - rss_before) / plan_bytes,
+         faulted / 1e6, faulted / plan_bytes);
+
+  Series one = {0}, two = {0}, one_fresh = {0}, two_fresh = {0};
+  ifpm_approx *a1 = fpm(n, 1), *a2 = fpm(n, 2);
+  for (size_t r = 0; r < repeats; ++r) {
+    add(&one, init(a1, p));
+    add(&two, init(a2, p));
+  }
+  ifpm_approx_free(a1);
+  ifpm_approx_free(a2);
+  for (size_t r = 0; r < repeats; ++r) {
+    add(&one_fresh, fresh_init(p, n, 1));
+    add(&two_fresh, fresh_init(p, n, 2));
+  }
+  const double t1 = median(one.seconds, one.count), t2 = median(two.seconds, two.count);
+  const double f1 = median(one_fresh.seconds, one_fresh.count), f2 = median(two_fresh.seconds, two_fresh.count);
+  printf("threads: re-init 1 thread %.3f s (%.0f faults), 2 threads %.3f s (%.0f faults): %.2fx; "
+         "fresh 1 thread %.3f s (%.0f faults), 2 threads %.3f s (%.0f faults): %.2fx\n",
+         t1, median(one.faults, one.count), t2, median(two.faults, two.count), t1 / t2, f1,
+         median(one_fresh.faults, one_fresh.count), f2, median(two_fresh.faults, two_fresh.count), f1 / f2);
+  ifpm_particles_free(q);
+  ifpm_particles_free(p);
+  return 0;
+}
