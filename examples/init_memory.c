@@ -10,8 +10,8 @@
  *   scaling   fresh inits at N, then N/4 REPEATS times, then N again: t(N)/t(N/4) with the
  *             large case run first and last;
  *   threads   1 and 2 threads, interleaved, REPEATS times each, re-init and fresh.
- * Every init is timed and its minor page faults counted (getrusage ru_minflt before and
- * after); the peak RSS growth over the first init (ru_maxrss) is set against the plan's bytes:
+ * Every init is timed (wall clock, and the system CPU time where page faults are paid) and its
+ * minor page faults counted (getrusage ru_minflt before and after); the peak RSS growth over the first init (ru_maxrss) is set against the plan's bytes:
  * entries x (8 stride + 4) + n x 24 (offsets, cond, flags and order). Times are medians; the
  * page-fault counts and ratios are what to compare across builds on a shared machine. */
 #define _POSIX_C_SOURCE 200809L /* clock_gettime, getrusage */
@@ -79,15 +79,20 @@ static ifpm_approx *fpm(size_t n, int threads) {
 }
 
 typedef struct {
-  double seconds;
+  double seconds, system_seconds;  // wall clock; CPU time in the kernel (page faults, mmap)
   long faults;
 } Cost;
 
+static double seconds_of(struct timeval t) { return (double)t.tv_sec + 1e-6 * (double)t.tv_usec; }
+
 static Cost init(ifpm_approx *a, const ifpm_particles *p) {
-  const long faults = usage().ru_minflt;
+  const struct rusage before = usage();
   const double start = now();
   if (ifpm_approx_init(a, p)) fail("ifpm_approx_init");
-  Cost c = {now() - start, usage().ru_minflt - faults};
+  const double end = now();
+  const struct rusage after = usage();
+  Cost c = {end - start, seconds_of(after.ru_stime) - seconds_of(before.ru_stime),
+            after.ru_minflt - before.ru_minflt};
   return c;
 }
 
@@ -100,18 +105,20 @@ static Cost fresh_init(const ifpm_particles *p, size_t n, int threads) {
 }
 
 typedef struct {
-  double seconds[MAX_REPEATS], faults[MAX_REPEATS];
+  double seconds[MAX_REPEATS], system_seconds[MAX_REPEATS], faults[MAX_REPEATS];
   size_t count;
 } Series;
 
 static void add(Series *s, Cost c) {
   s->seconds[s->count] = c.seconds;
+  s->system_seconds[s->count] = c.system_seconds;
   s->faults[s->count++] = (double)c.faults;
 }
 
 static void print_series(const char *name, const Series *s, double first_seconds) {
   const double t = median(s->seconds, s->count);
-  printf("| %s | %.3f s | %.0f | %.2f |\n", name, t, median(s->faults, s->count), first_seconds / t);
+  printf("| %s | %.3f s | %.3f s | %.0f | %.2f |\n", name, t, median(s->system_seconds, s->count),
+         median(s->faults, s->count), first_seconds / t);
 }
 
 int main(int argc, char **argv) {
@@ -135,8 +142,9 @@ int main(int argc, char **argv) {
   const double plan_bytes = entries * (3 * 8 + 4) + (double)n * 24;
   printf("FPM 2D, n = %zu, h = 1.2 dx, %d thread(s), %zu repeats; %.0f stencil entries, plan %.1f MB\n\n", n,
          threads, repeats, entries, plan_bytes / 1e6);
-  printf("| init | time (median) | minor page faults (median) | first / this |\n|---|---|---|---|\n");
-  printf("| first of the process | %.3f s | %ld | 1.00 |\n", first.seconds, first.faults);
+  printf("| init | time (median) | system time | minor page faults | first / this |\n|---|---|---|---|---|\n");
+  printf("| first of the process | %.3f s | %.3f s | %ld | 1.00 |\n", first.seconds, first.system_seconds,
+         first.faults);
 
   Series reinit = {0}, fresh = {0};
   for (size_t r = 0; r < repeats; ++r) add(&reinit, init(a, p));

@@ -7,7 +7,7 @@ library_sources = scene_sources + files(
   'kernels/gaussian.cpp',
   'neighbours/kdtree.cpp', 'neighbours/sorted_line.cpp', 'neighbours/cell_grid.cpp', 'neighbours/spatial_order.cpp',
   'linalg/local_solver.cpp',
-  'approx/plan.cpp', 'approx/apply.cpp', 'approx/sph.cpp', 'approx/fpm.cpp', 'approx/ifpm.cpp',
+  'approx/plan.cpp', 'approx/plan_memory.cpp', 'approx/apply.cpp', 'approx/sph.cpp', 'approx/fpm.cpp', 'approx/ifpm.cpp',
   'operators/laplacian.cpp', 'operators/brookshaw.cpp', 'operators/positive_stencil.cpp',
 )
 

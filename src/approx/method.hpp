@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <cstddef>
+#include <memory>
 #include <optional>
 
 #include <ifpm/ifpm_approx.h>
@@ -80,6 +81,9 @@ struct ifpm_approx {
   ifpm::Settings settings;
   ifpm::Plan plan;
   bool initialised = false;
+  // The arena of the plan before the current one, kept for the next init to build in: a re-init
+  // then touches no fresh memory for its plan (plan_memory.hpp). It holds no plan.
+  std::unique_ptr<ifpm::PlanArena> spare_arena;
   // The sources init keeps for the Laplacian, and its stencil once built (laplacian.hpp).
   ifpm::LaplacianCache laplacian;
 };

@@ -45,6 +45,13 @@ bool extent_is_representable(const ifpm_particles &p, const double *targets, std
   return true;
 }
 
+// The calling thread's scratch for building blocks: it keeps its capacity from block to block
+// and from init to init (threads of OpenMP's pool live on).
+BlockScratch &thread_scratch() {
+  thread_local BlockScratch scratch;
+  return scratch;
+}
+
 }  // namespace
 
 int thread_count(const Settings &settings, std::size_t blocks) {
@@ -114,7 +121,18 @@ int build_plan(ifpm_approx &a, const ifpm_particles &p, const double *targets, s
                          nearest_search.get(), target_xs,
                          target_self.empty() ? nullptr : target_self.data()};
 
+  // The plan is built in the chunks the approximator kept from its previous plan, if any: they
+  // are resident already. They go back to the approximator whatever happens to this init.
   Plan plan;
+  plan.arena = a.spare_arena ? std::move(a.spare_arena) : std::make_unique<PlanArena>();
+  plan.arena->reuse();
+  struct KeepArena {
+    ifpm_approx &a;
+    Plan &plan;
+    ~KeepArena() {
+      if (plan.arena) a.spare_arena = std::move(plan.arena);
+    }
+  } keep_arena{a, plan};
   plan.n = m;
   plan.sources = p.n;
   plan.dim = p.dim;
@@ -135,6 +153,7 @@ int build_plan(ifpm_approx &a, const ifpm_particles &p, const double *targets, s
     // in that order (2.6x faster than reading f where the caller's order scatters
     // neighbours, measured at 10^6 random 2D points).
     try {  // no exception may cross the OpenMP region
+      block.bind(thread_scratch(), *plan.arena);
       a.type->build_block(input, block);
       block.finish_block();
     } catch (...) {
@@ -184,7 +203,9 @@ int build_plan(ifpm_approx &a, const ifpm_particles &p, const double *targets, s
                       degenerate_block->cond[degenerate_slot]);
   plan.order = std::move(order);
   plan.target_order = std::move(target_order);
-  a.plan = std::move(plan);
+  plan.arena->release_unused();
+  // The previous plan's chunks become the spare the next init builds in.
+  std::swap(a.plan, plan);
   a.initialised = true;
   return IFPM_SUCCESS;
 }

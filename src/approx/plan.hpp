@@ -2,18 +2,20 @@
 // with (dim+1) weights each, so that value_i = sum_j w_ij f_j and grad_i,d = sum_j g_ijd f_j
 // (1 + dim + dim(dim+1)/2 at order 2: the Hessian's upper triangle after the gradient).
 // Particles are grouped in blocks of neighbouring particles (consecutive in a spatial order);
-// each block is built independently (in parallel) and kept as built, so init never copies or
-// merges the weights.
+// each block is built independently (in parallel) into a thread's scratch, then copied into an
+// exactly sized piece of the plan's arena (plan_memory.hpp) while still in cache.
 #ifndef IFPM_APPROX_PLAN_HPP
 #define IFPM_APPROX_PLAN_HPP
 
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
+#include <cstring>
 #include <memory>
 #include <utility>
 #include <vector>
 
+#include "approx/plan_memory.hpp"
 #include "neighbours/search.hpp"
 
 namespace ifpm {
@@ -46,73 +48,121 @@ struct uninitialised_allocator : std::allocator<T> {
   }
 };
 
+// The growing arrays a block is built in, before finish_block copies them, sized exactly, into
+// the plan's arena. One per thread, reused from block to block and from init to init, so that
+// building touches no fresh memory once the first block has grown it.
+struct BlockScratch {
+  std::vector<std::size_t> offsets;
+  std::vector<index_t> neighbours, reference;
+  std::vector<double, uninitialised_allocator<double>> weights;
+  std::vector<double> cond;
+  std::vector<unsigned> flags;
+};
+
 struct StencilBlock {
   std::size_t first_slot = 0, count = 0;  // target slots [first_slot, first_slot + count)
-  std::vector<std::size_t> offsets;    // stencil of target slot first_slot + k is [offsets[k], offsets[k+1])
-  std::vector<index_t> neighbours;     // stencil entries, as source slots of the spatial order
+  PlanArray<std::size_t> offsets;  // stencil of target slot first_slot + k is [offsets[k], offsets[k+1])
+  PlanArray<index_t> neighbours;   // stencil entries, as source slots of the spatial order
   // Differenced plans at targets that are not sources: the source slot whose value the weights
   // are relative to (the nearest). Empty when every target is its own reference.
-  std::vector<index_t> reference;
-  std::vector<double, uninitialised_allocator<double>> weights;  // stride per entry: value, gradient, [Hessian]
-  std::vector<double> cond;            // per particle
-  std::vector<unsigned> flags;         // per particle, IFPM_FLAG_* bits
+  PlanArray<index_t> reference;
+  PlanArray<double> weights;   // stride per entry: value, gradient, [Hessian]
+  PlanArray<double> cond;      // per particle
+  PlanArray<unsigned> flags;   // per particle, IFPM_FLAG_* bits
   // Largest sum of |weights| of one particle and component; +Inf if a weight overflowed, the
   // first such particle being slot first_slot + overflowed.
   double weight_bound = 0;
   std::size_t overflowed = 0;
+  std::size_t stride = 0;
 
+  // Before the block is built: where it grows, and the arena finish_block copies it to.
+  void bind(BlockScratch &scratch, PlanArena &arena) {
+    scratch_ = &scratch;
+    arena_ = &arena;
+  }
   // Called once before the first particle of the block, with the weights per entry
   // (plan_components()) and the expected stencil size.
   void start(std::size_t components, std::size_t expected_stencil) {
     stride = components;
-    offsets.assign(1, 0);
-    offsets.reserve(count + 1);
-    cond.reserve(count);
-    flags.reserve(count);
-    neighbours.reserve(count * expected_stencil);
-    weights.reserve(count * expected_stencil * stride);
+    BlockScratch &s = *scratch_;
+    s.offsets.assign(1, 0);
+    s.neighbours.clear();
+    s.reference.clear();
+    s.weights.clear();
+    s.cond.clear();
+    s.flags.clear();
+    s.offsets.reserve(count + 1);
+    s.cond.reserve(count);
+    s.flags.reserve(count);
+    s.neighbours.reserve(count * expected_stencil);
+    s.weights.reserve(count * expected_stencil * stride);
   }
   // Appends neighbour j to the current particle's stencil; returns its stride weight slots,
   // which the caller must all write.
   double *append(index_t j) { return append(&j, 1); }
   // Appends count neighbours at once; returns their count*stride weight slots, all to be written.
   double *append(const index_t *j, std::size_t count) {
-    neighbours.insert(neighbours.end(), j, j + count);
-    weights.resize(weights.size() + count * stride);
-    return &weights[weights.size() - count * stride];
+    BlockScratch &s = *scratch_;
+    s.neighbours.insert(s.neighbours.end(), j, j + count);
+    s.weights.resize(s.weights.size() + count * stride);
+    return &s.weights[s.weights.size() - count * stride];
   }
   // Closes the current target's stencil, whose weights are relative to source slot `ref`.
   void finish_target(double particle_cond, unsigned particle_flags, index_t ref) {
-    if (reference.empty()) reference.reserve(count);
-    reference.push_back(ref);
+    if (scratch_->reference.empty()) scratch_->reference.reserve(count);
+    scratch_->reference.push_back(ref);
     finish_particle(particle_cond, particle_flags);
   }
   // Closes the current particle's stencil.
   void finish_particle(double particle_cond, unsigned particle_flags) {
-    offsets.push_back(neighbours.size());
-    cond.push_back(particle_cond);
-    flags.push_back(particle_flags);
+    BlockScratch &s = *scratch_;
+    s.offsets.push_back(s.neighbours.size());
+    s.cond.push_back(particle_cond);
+    s.flags.push_back(particle_flags);
   }
   // Called once after the last particle, while the weights are still in cache: their bound,
-  // and back a reservation that proved too generous.
+  // and the block's arrays copied into one exactly sized piece of the arena.
   void finish_block() {
-    for (std::size_t k = 0; k < count; ++k)
+    const BlockScratch &s = *scratch_;
+    weight_bound = 0;
+    for (std::size_t k = 0; k < count && std::isfinite(weight_bound); ++k)
       for (std::size_t c = 0; c < stride; ++c) {
         double sum = 0;
-        for (std::size_t e = offsets[k]; e < offsets[k + 1]; ++e) sum += std::fabs(weights[e * stride + c]);
+        for (std::size_t e = s.offsets[k]; e < s.offsets[k + 1]; ++e) sum += std::fabs(s.weights[e * stride + c]);
         if (!std::isfinite(sum)) {
           weight_bound = sum;
           overflowed = k;
-          return;
+          break;
         }
         weight_bound = std::max(weight_bound, sum);
       }
-    if (weights.capacity() > weights.size() + weights.size() / 4) {
-      weights.shrink_to_fit();
-      neighbours.shrink_to_fit();
-    }
+    const std::size_t bytes = piece(s.offsets.size(), sizeof(std::size_t)) +
+                              piece(s.weights.size(), sizeof(double)) + piece(s.cond.size(), sizeof(double)) +
+                              piece(s.neighbours.size(), sizeof(index_t)) +
+                              piece(s.reference.size(), sizeof(index_t)) + piece(s.flags.size(), sizeof(unsigned));
+    char *next = static_cast<char *>(arena_->allocate(bytes));
+    offsets = copy_to(next, s.offsets.data(), s.offsets.size());
+    weights = copy_to(next, s.weights.data(), s.weights.size());
+    cond = copy_to(next, s.cond.data(), s.cond.size());
+    neighbours = copy_to(next, s.neighbours.data(), s.neighbours.size());
+    reference = copy_to(next, s.reference.data(), s.reference.size());
+    flags = copy_to(next, s.flags.data(), s.flags.size());
+    scratch_ = nullptr;
+    arena_ = nullptr;
   }
-  std::size_t stride = 0;
+
+ private:
+  // Bytes of `count` values of `size` bytes, rounded up to keep 8-byte alignment.
+  static std::size_t piece(std::size_t count, std::size_t size) { return (count * size + 7) / 8 * 8; }
+  template <class T>
+  static PlanArray<T> copy_to(char *&next, const T *values, std::size_t count) {
+    T *to = reinterpret_cast<T *>(next);
+    if (count) std::memcpy(to, values, count * sizeof(T));
+    next += piece(count, sizeof(T));
+    return {to, count};
+  }
+  BlockScratch *scratch_ = nullptr;
+  PlanArena *arena_ = nullptr;
 };
 
 struct Plan {
@@ -129,6 +179,7 @@ struct Plan {
   // max|f| (1 + 2 weight_bound), which is how apply refuses fields that would overflow.
   double weight_bound = 0;
   std::size_t entries = 0;  // total stencil entries
+  std::unique_ptr<PlanArena> arena;  // where the blocks' arrays are
 };
 
 }  // namespace ifpm

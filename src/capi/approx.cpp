@@ -89,7 +89,7 @@ IFPM_API ifpm_approx *ifpm_approx_alloc(const ifpm_approx_type *T, size_t dim, c
       IFPM_RAISE(IFPM_EBADLEN, "%s: kernel has dim %zu, approximator %zu", fn, k->dim, dim);
       return nullptr;
     }
-    auto *a = new ifpm_approx{T, dim, {}, {}, {}, false, {}};
+    auto *a = new ifpm_approx{T, dim, {}, {}, {}, false, {}, {}};
     if (k) a->kernel = *k;
     return a;
   });
