@@ -1,7 +1,7 @@
 subdir('scene')
 
 library_sources = scene_sources + files(
-  'core/error.cpp', 'core/version.cpp',
+  'core/error.cpp', 'core/large_memory.cpp', 'core/version.cpp',
   'capi/particles.cpp', 'capi/kernel.cpp', 'capi/approx.cpp',
   'kernels/cubic_spline.cpp', 'kernels/quintic_spline.cpp', 'kernels/wendland_c2.cpp',
   'kernels/gaussian.cpp',

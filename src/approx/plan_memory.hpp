@@ -13,11 +13,6 @@
 
 namespace ifpm {
 
-// Large zero-initialised-on-demand memory: 2 MB aligned and advised as huge pages when `bytes`
-// is at least that (and the system has both), else from operator new. Throws std::bad_alloc.
-void *allocate_large(std::size_t bytes);
-void free_large(void *p, std::size_t bytes);
-
 // Chunks from which the blocks of one plan take their arrays, each block in one piece.
 class PlanArena {
  public:

@@ -6,12 +6,18 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <vector>
 
+#include "core/large_memory.hpp"
 #include "neighbours/bounding_box.hpp"
 #include "neighbours/search.hpp"
 
 namespace ifpm {
 namespace {
+
+// The grid's arrays are as large as the points': on huge pages (large_memory.hpp).
+template <class T>
+using LargeVector = std::vector<T, large_allocator<T>>;
 
 template <int DIM>
 class CellGrid final : public RadiusSearch {
@@ -30,7 +36,7 @@ class CellGrid final : public RadiusSearch {
       if (cells > 4 * n + 64) return false;
     }
     cell_start_.assign(cells + 1, 0);
-    std::vector<std::size_t> cell_of(n);
+    LargeVector<std::size_t> cell_of(n);
     for (std::size_t i = 0; i < n; ++i) {
       cell_of[i] = cell_index(&points[i * DIM]);
       ++cell_start_[cell_of[i] + 1];
@@ -40,7 +46,7 @@ class CellGrid final : public RadiusSearch {
     // A cell holding far more than a kernel's worth makes every query around it slow.
     if (crowded > 256 && crowded > 64 * ((n + cells - 1) / cells)) return false;
     for (std::size_t c = 0; c < cells; ++c) cell_start_[c + 1] += cell_start_[c];
-    std::vector<std::size_t> fill(cell_start_.begin(), cell_start_.end() - 1);
+    LargeVector<std::size_t> fill(cell_start_.begin(), cell_start_.end() - 1);
     sorted_index_.resize(n);
     sorted_points_.resize(n * DIM);
     for (std::size_t i = 0; i < n; ++i) {  // counting sort, stable: by index within a cell
@@ -92,9 +98,9 @@ class CellGrid final : public RadiusSearch {
 
   double cell_ = 0, lo_[3] = {0, 0, 0};
   std::size_t count_[3] = {1, 1, 1};
-  std::vector<std::size_t> cell_start_;
-  std::vector<index_t> sorted_index_;
-  std::vector<double> sorted_points_;
+  LargeVector<std::size_t> cell_start_;
+  LargeVector<index_t> sorted_index_;
+  LargeVector<double> sorted_points_;
 };
 
 template <int DIM>
