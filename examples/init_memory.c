@@ -6,6 +6,7 @@
  * h = 1.2 dx, FPM, value and gradient. In one process, in this order:
  *   first     the first init of the process, at N, on THREADS threads;
  *   re-init   the same approximator initialised again, REPEATS times;
+ *   apply     the re-initialised plan applied REPEATS times (value and gradient);
  *   fresh     a new approximator each time (the previous one freed first), REPEATS times;
  *   scaling   fresh inits at N, then N/4 REPEATS times, then N again: t(N)/t(N/4) with the
  *             large case run first and last;
@@ -148,10 +149,23 @@ int main(int argc, char **argv) {
 
   Series reinit = {0}, fresh = {0};
   for (size_t r = 0; r < repeats; ++r) add(&reinit, init(a, p));
+  /* apply reads the plan: where it lives must not slow it down */
+  double *f = malloc(n * sizeof *f), *value = malloc(n * sizeof *value), *grad = malloc(2 * n * sizeof *grad);
+  if (!f || !value || !grad) fail("fields");
+  const double *x = ifpm_particles_positions(p);
+  for (size_t i = 0; i < n; ++i) f[i] = sin(3.0 * x[2 * i]) * cos(2.0 * x[2 * i + 1]);
+  double apply_seconds[MAX_REPEATS];
+  for (size_t r = 0; r < repeats; ++r) {
+    const double start = now();
+    if (ifpm_approx_apply(a, f, value, grad)) fail("ifpm_approx_apply");
+    apply_seconds[r] = now() - start;
+  }
+  free(f), free(value), free(grad);
   ifpm_approx_free(a);
   for (size_t r = 0; r < repeats; ++r) add(&fresh, fresh_init(p, n, threads));
   print_series("re-init, same approximator", &reinit, first.seconds);
   print_series("fresh approximator", &fresh, first.seconds);
+  printf("\napply (value and gradient, the re-initialised plan): %.1f ms\n", 1e3 * median(apply_seconds, repeats));
 
   Series small = {0};
   const Cost large_first = fresh_init(p, n, threads);

@@ -75,8 +75,13 @@ int build_plan(ifpm_approx &a, const ifpm_particles &p, const double *targets, s
 
   // The methods run on a copy of the particles in a spatial order, so that neighbours are
   // near in memory whatever the caller's order; the plan is translated back at the end.
-  std::vector<index_t> order = spatial_order(p.positions.data(), p.n, p.dim);
+  // The steps before the blocks run on the blocks' threads too: what one thread does alone
+  // bounds the speed-up of init.
+  const std::size_t block_count = (m + particles_per_block - 1) / particles_per_block;
+  const int threads = thread_count(a.settings, block_count);
+  std::vector<index_t> order = spatial_order(p.positions.data(), p.n, p.dim, threads);
   ifpm_particles sorted{p.dim, p.n, std::vector<double>(p.n * p.dim), std::vector<double>(p.n)};
+#pragma omp parallel for schedule(static) num_threads(threads)
   for (std::size_t s = 0; s < p.n; ++s) {
     for (std::size_t d = 0; d < p.dim; ++d) sorted.positions[s * p.dim + d] = p.positions[order[s] * p.dim + d];
     sorted.volumes[s] = p.volumes[order[s]];
@@ -94,7 +99,7 @@ int build_plan(ifpm_approx &a, const ifpm_particles &p, const double *targets, s
     for (std::size_t s = 0; s < p.n; ++s)
       if (order[s] < m) target_order.push_back(order[s]), target_self.push_back(static_cast<index_t>(s));
   } else if (targets != nullptr) {
-    target_order = spatial_order(targets, m, p.dim);
+    target_order = spatial_order(targets, m, p.dim, threads);
     target_self.assign(m, no_source);
   }
   if (!target_order.empty()) {
@@ -137,11 +142,10 @@ int build_plan(ifpm_approx &a, const ifpm_particles &p, const double *targets, s
   plan.sources = p.n;
   plan.dim = p.dim;
   plan.taylor_order = static_cast<std::size_t>(a.settings.order);
-  const std::size_t block_count = (m + particles_per_block - 1) / particles_per_block;
   plan.blocks.resize(block_count);
   std::atomic<bool> out_of_memory{false};
 
-#pragma omp parallel for schedule(dynamic, 1) num_threads(thread_count(a.settings, block_count))
+#pragma omp parallel for schedule(dynamic, 1) num_threads(threads)
   for (std::size_t b = 0; b < block_count; ++b) {
     if (out_of_memory.load(std::memory_order_relaxed)) continue;
     StencilBlock &block = plan.blocks[b];

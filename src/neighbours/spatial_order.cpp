@@ -41,7 +41,7 @@ void radix_sort_high_bits(Words &words, std::size_t key_bits) {
 
 }  // namespace
 
-std::vector<index_t> spatial_order(const double *points, std::size_t n, std::size_t dim) {
+std::vector<index_t> spatial_order(const double *points, std::size_t n, std::size_t dim, int threads) {
   const BoundingBox box = bounding_box(points, n, dim);
   const double *lo = box.lo;
   double extent[3];
@@ -69,6 +69,7 @@ std::vector<index_t> spatial_order(const double *points, std::size_t n, std::siz
     // bits made the whole ordering 0.03 s of CPU where std::sort of the pairs made it 0.12 s
     // (10^6 random 2D points): that much less of init that one thread does alone.
     Words packed(n);
+#pragma omp parallel for schedule(static) num_threads(threads)
     for (std::size_t i = 0; i < n; ++i) packed[i] = key_of(i) << 32 | static_cast<std::uint64_t>(i);
     if (!std::is_sorted(packed.begin(), packed.end())) radix_sort_high_bits(packed, key_bits);
     for (std::size_t i = 0; i < n; ++i) order[i] = static_cast<index_t>(packed[i]);

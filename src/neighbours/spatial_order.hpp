@@ -11,7 +11,8 @@
 
 namespace ifpm {
 
-std::vector<index_t> spatial_order(const double *points, std::size_t n, std::size_t dim);
+// The keys are computed on `threads` OpenMP threads; the order is the same for any count.
+std::vector<index_t> spatial_order(const double *points, std::size_t n, std::size_t dim, int threads = 1);
 
 }  // namespace ifpm
 
