@@ -11,7 +11,8 @@
  *   scaling   fresh inits at N, then N/4 REPEATS times, then N again: t(N)/t(N/4) with the
  *             large case run first and last;
  *   threads   1 and 2 threads, interleaved, REPEATS times each, re-init and fresh.
- * Every init is timed (wall clock, and the system CPU time where page faults are paid) and its
+ * Every init is timed (wall clock, and CPU time: user + system, the system part being where
+ * page faults are paid; on a loaded machine CPU time is the steadier figure) and its
  * minor page faults counted (getrusage ru_minflt before and after); the peak RSS growth over the first init (ru_maxrss) is set against the plan's bytes:
  * entries x (8 stride + 4) + n x 24 (offsets, cond, flags and order). Times are medians; the
  * page-fault counts and ratios are what to compare across builds on a shared machine. */
@@ -80,7 +81,7 @@ static ifpm_approx *fpm(size_t n, int threads) {
 }
 
 typedef struct {
-  double seconds, system_seconds;  // wall clock; CPU time in the kernel (page faults, mmap)
+  double seconds, cpu_seconds, system_seconds;  // wall clock; CPU time, and its part in the kernel
   long faults;
 } Cost;
 
@@ -92,7 +93,8 @@ static Cost init(ifpm_approx *a, const ifpm_particles *p) {
   if (ifpm_approx_init(a, p)) fail("ifpm_approx_init");
   const double end = now();
   const struct rusage after = usage();
-  Cost c = {end - start, seconds_of(after.ru_stime) - seconds_of(before.ru_stime),
+  const double system = seconds_of(after.ru_stime) - seconds_of(before.ru_stime);
+  Cost c = {end - start, seconds_of(after.ru_utime) - seconds_of(before.ru_utime) + system, system,
             after.ru_minflt - before.ru_minflt};
   return c;
 }
@@ -106,20 +108,22 @@ static Cost fresh_init(const ifpm_particles *p, size_t n, int threads) {
 }
 
 typedef struct {
-  double seconds[MAX_REPEATS], system_seconds[MAX_REPEATS], faults[MAX_REPEATS];
+  double seconds[MAX_REPEATS], cpu_seconds[MAX_REPEATS], system_seconds[MAX_REPEATS], faults[MAX_REPEATS];
   size_t count;
 } Series;
 
 static void add(Series *s, Cost c) {
   s->seconds[s->count] = c.seconds;
+  s->cpu_seconds[s->count] = c.cpu_seconds;
   s->system_seconds[s->count] = c.system_seconds;
   s->faults[s->count++] = (double)c.faults;
 }
 
-static void print_series(const char *name, const Series *s, double first_seconds) {
-  const double t = median(s->seconds, s->count);
-  printf("| %s | %.3f s | %.3f s | %.0f | %.2f |\n", name, t, median(s->system_seconds, s->count),
-         median(s->faults, s->count), first_seconds / t);
+static void print_series(const char *name, const Series *s, Cost first) {
+  const double t = median(s->seconds, s->count), cpu = median(s->cpu_seconds, s->count);
+  printf("| %s | %.3f s | %.3f s | %.3f s | %.0f | %.2f | %.2f |\n", name, t, cpu,
+         median(s->system_seconds, s->count), median(s->faults, s->count), first.seconds / t,
+         first.cpu_seconds / cpu);
 }
 
 int main(int argc, char **argv) {
@@ -143,9 +147,10 @@ int main(int argc, char **argv) {
   const double plan_bytes = entries * (3 * 8 + 4) + (double)n * 24;
   printf("FPM 2D, n = %zu, h = 1.2 dx, %d thread(s), %zu repeats; %.0f stencil entries, plan %.1f MB\n\n", n,
          threads, repeats, entries, plan_bytes / 1e6);
-  printf("| init | time (median) | system time | minor page faults | first / this |\n|---|---|---|---|---|\n");
-  printf("| first of the process | %.3f s | %.3f s | %ld | 1.00 |\n", first.seconds, first.system_seconds,
-         first.faults);
+  printf("| init | time (median) | CPU time | of it system | minor page faults | first / this, time | "
+         "first / this, CPU |\n|---|---|---|---|---|---|---|\n");
+  printf("| first of the process | %.3f s | %.3f s | %.3f s | %ld | 1.00 | 1.00 |\n", first.seconds,
+         first.cpu_seconds, first.system_seconds, first.faults);
 
   Series reinit = {0}, fresh = {0};
   for (size_t r = 0; r < repeats; ++r) add(&reinit, init(a, p));
@@ -163,19 +168,20 @@ int main(int argc, char **argv) {
   free(f), free(value), free(grad);
   ifpm_approx_free(a);
   for (size_t r = 0; r < repeats; ++r) add(&fresh, fresh_init(p, n, threads));
-  print_series("re-init, same approximator", &reinit, first.seconds);
-  print_series("fresh approximator", &fresh, first.seconds);
+  print_series("re-init, same approximator", &reinit, first);
+  print_series("fresh approximator", &fresh, first);
   printf("\napply (value and gradient, the re-initialised plan): %.1f ms\n", 1e3 * median(apply_seconds, repeats));
 
   Series small = {0};
   const Cost large_first = fresh_init(p, n, threads);
   for (size_t r = 0; r < repeats; ++r) add(&small, fresh_init(q, quarter, threads));
   const Cost large_last = fresh_init(p, n, threads);
-  const double t_small = median(small.seconds, small.count);
+  const double t_small = median(small.seconds, small.count), cpu_small = median(small.cpu_seconds, small.count);
   printf("\nscaling (fresh approximators): t(%zu) = %.3f s first, %.3f s last; t(%zu) = %.3f s (%.0f faults); "
-         "t(4n)/t(n) = %.2f first, %.2f last\n",
+         "t(4n)/t(n) = %.2f first, %.2f last; in CPU time %.2f first, %.2f last\n",
          n, large_first.seconds, large_last.seconds, quarter, t_small, median(small.faults, small.count),
-         large_first.seconds / t_small, large_last.seconds / t_small);
+         large_first.seconds / t_small, large_last.seconds / t_small, large_first.cpu_seconds / cpu_small,
+         large_last.cpu_seconds / cpu_small);
 
   const double faulted = 4096.0 * (double)first.faults;
   printf("peak RSS growth over the first init: %.1f MB = %.2f x the plan; first init faulted %.1f MB = %.2f x "
@@ -197,10 +203,11 @@ int main(int argc, char **argv) {
   }
   const double t1 = median(one.seconds, one.count), t2 = median(two.seconds, two.count);
   const double f1 = median(one_fresh.seconds, one_fresh.count), f2 = median(two_fresh.seconds, two_fresh.count);
-  printf("threads: re-init 1 thread %.3f s (%.0f faults), 2 threads %.3f s (%.0f faults): %.2fx; "
-         "fresh 1 thread %.3f s (%.0f faults), 2 threads %.3f s (%.0f faults): %.2fx\n",
-         t1, median(one.faults, one.count), t2, median(two.faults, two.count), t1 / t2, f1,
-         median(one_fresh.faults, one_fresh.count), f2, median(two_fresh.faults, two_fresh.count), f1 / f2);
+  printf("threads: re-init 1 thread %.3f s (%.0f faults), 2 threads %.3f s (%.0f faults, %.3f s CPU): %.2fx; "
+         "fresh 1 thread %.3f s (%.0f faults), 2 threads %.3f s (%.0f faults, %.3f s CPU): %.2fx\n",
+         t1, median(one.faults, one.count), t2, median(two.faults, two.count), median(two.cpu_seconds, two.count),
+         t1 / t2, f1, median(one_fresh.faults, one_fresh.count), f2, median(two_fresh.faults, two_fresh.count),
+         median(two_fresh.cpu_seconds, two_fresh.count), f1 / f2);
   ifpm_particles_free(q);
   ifpm_particles_free(p);
   return 0;
