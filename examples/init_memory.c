@@ -13,18 +13,19 @@
  *   threads   1 and 2 threads, interleaved, REPEATS times each, re-init and fresh.
  * Every init is timed (wall clock, and CPU time: user + system, the system part being where
  * page faults are paid; on a loaded machine CPU time is the steadier figure) and its
- * minor page faults counted (getrusage ru_minflt before and after); the peak RSS growth over the first init (ru_maxrss) is set against the plan's bytes:
- * entries x (8 stride + 4) + n x 24 (offsets, cond, flags and order). Times are medians; the
- * page-fault counts and ratios are what to compare across builds on a shared machine. */
+ * minor page faults counted (getrusage ru_minflt before and after); the peak RSS growth over
+ * the first init (ru_maxrss) is set against the plan's bytes: entries x (8 stride + 4) + n x 24
+ * (offsets, cond, flags and order). Times are medians; the page-fault counts and ratios are what
+ * to compare across builds on a shared machine. */
 #define _POSIX_C_SOURCE 200809L /* clock_gettime, getrusage */
 #include <math.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
-#include <sys/resource.h>
 #include <time.h>
 
 #include <ifpm/ifpm.h>
+#include <sys/resource.h>
 
 enum { MAX_REPEATS = 101 };
 
@@ -85,7 +86,9 @@ typedef struct {
   long faults;
 } Cost;
 
-static double seconds_of(struct timeval t) { return (double)t.tv_sec + 1e-6 * (double)t.tv_usec; }
+static double seconds_of(struct timeval t) {
+  return (double)t.tv_sec + 1e-6 * (double)t.tv_usec;
+}
 
 static Cost init(ifpm_approx *a, const ifpm_particles *p) {
   const struct rusage before = usage();
@@ -147,8 +150,9 @@ int main(int argc, char **argv) {
   const double plan_bytes = entries * (3 * 8 + 4) + (double)n * 24;
   printf("FPM 2D, n = %zu, h = 1.2 dx, %d thread(s), %zu repeats; %.0f stencil entries, plan %.1f MB\n\n", n,
          threads, repeats, entries, plan_bytes / 1e6);
-  printf("| init | time (median) | CPU time | of it system | minor page faults | first / this, time | "
-         "first / this, CPU |\n|---|---|---|---|---|---|---|\n");
+  printf(
+      "| init | time (median) | CPU time | of it system | minor page faults | first / this, time | "
+      "first / this, CPU |\n|---|---|---|---|---|---|---|\n");
   printf("| first of the process | %.3f s | %.3f s | %.3f s | %ld | 1.00 | 1.00 |\n", first.seconds,
          first.cpu_seconds, first.system_seconds, first.faults);
 
@@ -170,24 +174,28 @@ int main(int argc, char **argv) {
   for (size_t r = 0; r < repeats; ++r) add(&fresh, fresh_init(p, n, threads));
   print_series("re-init, same approximator", &reinit, first);
   print_series("fresh approximator", &fresh, first);
-  printf("\napply (value and gradient, the re-initialised plan): %.1f ms\n", 1e3 * median(apply_seconds, repeats));
+  printf("\napply (value and gradient, the re-initialised plan): %.1f ms\n",
+         1e3 * median(apply_seconds, repeats));
 
   Series small = {0};
   const Cost large_first = fresh_init(p, n, threads);
   for (size_t r = 0; r < repeats; ++r) add(&small, fresh_init(q, quarter, threads));
   const Cost large_last = fresh_init(p, n, threads);
-  const double t_small = median(small.seconds, small.count), cpu_small = median(small.cpu_seconds, small.count);
-  printf("\nscaling (fresh approximators): t(%zu) = %.3f s first, %.3f s last; t(%zu) = %.3f s (%.0f faults); "
-         "t(4n)/t(n) = %.2f first, %.2f last; in CPU time %.2f first, %.2f last\n",
-         n, large_first.seconds, large_last.seconds, quarter, t_small, median(small.faults, small.count),
-         large_first.seconds / t_small, large_last.seconds / t_small, large_first.cpu_seconds / cpu_small,
-         large_last.cpu_seconds / cpu_small);
+  const double t_small = median(small.seconds, small.count),
+               cpu_small = median(small.cpu_seconds, small.count);
+  printf(
+      "\nscaling (fresh approximators): t(%zu) = %.3f s first, %.3f s last; t(%zu) = %.3f s (%.0f faults); "
+      "t(4n)/t(n) = %.2f first, %.2f last; in CPU time %.2f first, %.2f last\n",
+      n, large_first.seconds, large_last.seconds, quarter, t_small, median(small.faults, small.count),
+      large_first.seconds / t_small, large_last.seconds / t_small, large_first.cpu_seconds / cpu_small,
+      large_last.cpu_seconds / cpu_small);
 
   const double faulted = 4096.0 * (double)first.faults;
-  printf("peak RSS growth over the first init: %.1f MB = %.2f x the plan; first init faulted %.1f MB = %.2f x "
-         "the plan\n",
-         (double)(rss_peak - rss_before) / 1024.0, 1024.0 * (double)(rss_peak - rss_before) / plan_bytes,
-         faulted / 1e6, faulted / plan_bytes);
+  printf(
+      "peak RSS growth over the first init: %.1f MB = %.2f x the plan; first init faulted %.1f MB = %.2f x "
+      "the plan\n",
+      (double)(rss_peak - rss_before) / 1024.0, 1024.0 * (double)(rss_peak - rss_before) / plan_bytes,
+      faulted / 1e6, faulted / plan_bytes);
 
   Series one = {0}, two = {0}, one_fresh = {0}, two_fresh = {0};
   ifpm_approx *a1 = fpm(n, 1), *a2 = fpm(n, 2);
@@ -202,12 +210,14 @@ int main(int argc, char **argv) {
     add(&two_fresh, fresh_init(p, n, 2));
   }
   const double t1 = median(one.seconds, one.count), t2 = median(two.seconds, two.count);
-  const double f1 = median(one_fresh.seconds, one_fresh.count), f2 = median(two_fresh.seconds, two_fresh.count);
-  printf("threads: re-init 1 thread %.3f s (%.0f faults), 2 threads %.3f s (%.0f faults, %.3f s CPU): %.2fx; "
-         "fresh 1 thread %.3f s (%.0f faults), 2 threads %.3f s (%.0f faults, %.3f s CPU): %.2fx\n",
-         t1, median(one.faults, one.count), t2, median(two.faults, two.count), median(two.cpu_seconds, two.count),
-         t1 / t2, f1, median(one_fresh.faults, one_fresh.count), f2, median(two_fresh.faults, two_fresh.count),
-         median(two_fresh.cpu_seconds, two_fresh.count), f1 / f2);
+  const double f1 = median(one_fresh.seconds, one_fresh.count),
+               f2 = median(two_fresh.seconds, two_fresh.count);
+  printf(
+      "threads: re-init 1 thread %.3f s (%.0f faults), 2 threads %.3f s (%.0f faults, %.3f s CPU): %.2fx; "
+      "fresh 1 thread %.3f s (%.0f faults), 2 threads %.3f s (%.0f faults, %.3f s CPU): %.2fx\n",
+      t1, median(one.faults, one.count), t2, median(two.faults, two.count),
+      median(two.cpu_seconds, two.count), t1 / t2, f1, median(one_fresh.faults, one_fresh.count), f2,
+      median(two_fresh.faults, two_fresh.count), median(two_fresh.cpu_seconds, two_fresh.count), f1 / f2);
   ifpm_particles_free(q);
   ifpm_particles_free(p);
   return 0;

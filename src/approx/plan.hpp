@@ -66,9 +66,9 @@ struct StencilBlock {
   // Differenced plans at targets that are not sources: the source slot whose value the weights
   // are relative to (the nearest). Empty when every target is its own reference.
   PlanArray<index_t> reference;
-  PlanArray<double> weights;   // stride per entry: value, gradient, [Hessian]
-  PlanArray<double> cond;      // per particle
-  PlanArray<unsigned> flags;   // per particle, IFPM_FLAG_* bits
+  PlanArray<double> weights;  // stride per entry: value, gradient, [Hessian]
+  PlanArray<double> cond;     // per particle
+  PlanArray<unsigned> flags;  // per particle, IFPM_FLAG_* bits
   // Largest sum of |weights| of one particle and component; +Inf if a weight overflowed, the
   // first such particle being slot first_slot + overflowed.
   double weight_bound = 0;
@@ -128,7 +128,8 @@ struct StencilBlock {
     for (std::size_t k = 0; k < count && std::isfinite(weight_bound); ++k)
       for (std::size_t c = 0; c < stride; ++c) {
         double sum = 0;
-        for (std::size_t e = s.offsets[k]; e < s.offsets[k + 1]; ++e) sum += std::fabs(s.weights[e * stride + c]);
+        for (std::size_t e = s.offsets[k]; e < s.offsets[k + 1]; ++e)
+          sum += std::fabs(s.weights[e * stride + c]);
         if (!std::isfinite(sum)) {
           weight_bound = sum;
           overflowed = k;
@@ -136,10 +137,10 @@ struct StencilBlock {
         }
         weight_bound = std::max(weight_bound, sum);
       }
-    const std::size_t bytes = piece(s.offsets.size(), sizeof(std::size_t)) +
-                              piece(s.weights.size(), sizeof(double)) + piece(s.cond.size(), sizeof(double)) +
-                              piece(s.neighbours.size(), sizeof(index_t)) +
-                              piece(s.reference.size(), sizeof(index_t)) + piece(s.flags.size(), sizeof(unsigned));
+    const std::size_t bytes =
+        piece(s.offsets.size(), sizeof(std::size_t)) + piece(s.weights.size(), sizeof(double)) +
+        piece(s.cond.size(), sizeof(double)) + piece(s.neighbours.size(), sizeof(index_t)) +
+        piece(s.reference.size(), sizeof(index_t)) + piece(s.flags.size(), sizeof(unsigned));
     char *next = static_cast<char *>(arena_->allocate(bytes));
     offsets = copy_to(next, s.offsets.data(), s.offsets.size());
     weights = copy_to(next, s.weights.data(), s.weights.size());

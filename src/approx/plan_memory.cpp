@@ -6,7 +6,6 @@
 
 #include "core/large_memory.hpp"
 
-
 namespace ifpm {
 namespace {
 
@@ -15,7 +14,9 @@ constexpr std::size_t alignment = 64;  // a cache line: no two blocks share one
 // Chunk sizes grow from 1 MB (a small plan stays small) to 64 MB (few chunks for a large one).
 constexpr std::size_t first_chunk = std::size_t{1} << 20, largest_chunk = std::size_t{64} << 20;
 
-std::size_t round_up(std::size_t bytes, std::size_t to) { return (bytes + to - 1) / to * to; }
+std::size_t round_up(std::size_t bytes, std::size_t to) {
+  return (bytes + to - 1) / to * to;
+}
 
 }  // namespace
 
