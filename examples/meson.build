@@ -10,6 +10,14 @@ scene_effects = executable('scene_effects', 'scene_effects.c', dependencies : if
 # supports_cost: what automatic supports, the support repair and density volumes buy and cost
 # (doc/benchmarks.md, doc/stability.md).
 supports_cost = executable('supports_cost', 'supports_cost.c', dependencies : [ifpm_dep, m_dep])
+# init_memory: page faults, peak memory and time of FPM's init (doc/benchmarks.md, "Init memory").
+# POSIX only (getrusage, clock_gettime).
+if meson.get_compiler('c').has_header('sys/resource.h')
+  init_memory = executable('init_memory', 'init_memory.c', dependencies : [ifpm_dep, m_dep])
+  if get_option('tests')
+    test('init_memory_quick', init_memory, args : ['20000', '1'], suite : ['examples'], timeout : 60)
+  endif
+endif
 # accuracy_cost: the accuracy/cost report (doc/accuracy_cost.md) and the speed targets
 # (doc/benchmarks.md, --targets). Public C API only, plus GSL's random numbers.
 # The gnuplot script is found through its absolute source path, so `make bench` works from any

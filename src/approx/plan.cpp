@@ -46,6 +46,13 @@ bool extent_is_representable(const ifpm_particles &p, const double *targets, std
   return true;
 }
 
+// The calling thread's scratch for building blocks: it keeps its capacity from block to block
+// and from init to init (threads of OpenMP's pool live on).
+BlockScratch &thread_scratch() {
+  thread_local BlockScratch scratch;
+  return scratch;
+}
+
 }  // namespace
 
 int thread_count(const Settings &settings, std::size_t blocks) {
@@ -72,8 +79,13 @@ int build_plan(ifpm_approx &a, const ifpm_particles &p, const double *targets, s
 
   // The methods run on a copy of the particles in a spatial order, so that neighbours are
   // near in memory whatever the caller's order; the plan is translated back at the end.
-  std::vector<index_t> order = spatial_order(p.positions.data(), p.n, p.dim);
+  // The steps before the blocks run on the blocks' threads too: what one thread does alone
+  // bounds the speed-up of init.
+  const std::size_t block_count = (m + particles_per_block - 1) / particles_per_block;
+  const int threads = thread_count(a.settings, block_count);
+  std::vector<index_t> order = spatial_order(p.positions.data(), p.n, p.dim, threads);
   ifpm_particles sorted{p.dim, p.n, std::vector<double>(p.n * p.dim), std::vector<double>(p.n), {}};
+#pragma omp parallel for schedule(static) num_threads(threads)
   for (std::size_t s = 0; s < p.n; ++s) {
     for (std::size_t d = 0; d < p.dim; ++d) sorted.positions[s * p.dim + d] = p.positions[order[s] * p.dim + d];
     sorted.volumes[s] = p.volumes[order[s]];
@@ -96,7 +108,7 @@ int build_plan(ifpm_approx &a, const ifpm_particles &p, const double *targets, s
     for (std::size_t s = 0; s < p.n; ++s)
       if (order[s] < m) target_order.push_back(order[s]), target_self.push_back(static_cast<index_t>(s));
   } else if (targets != nullptr) {
-    target_order = spatial_order(targets, m, p.dim);
+    target_order = spatial_order(targets, m, p.dim, threads);
     target_self.assign(m, no_source);
   }
   if (!target_order.empty()) {
@@ -150,16 +162,26 @@ int build_plan(ifpm_approx &a, const ifpm_particles &p, const double *targets, s
                          nearest_search.get(), target_xs,
                          self_of_slot, target_h.empty() ? nullptr : target_h.data()};
 
+  // The plan is built in the chunks the approximator kept from its previous plan, if any: they
+  // are resident already. They go back to the approximator whatever happens to this init.
   Plan plan;
+  plan.arena = a.spare_arena ? std::move(a.spare_arena) : std::make_unique<PlanArena>();
+  plan.arena->reuse();
+  struct KeepArena {
+    ifpm_approx &a;
+    Plan &plan;
+    ~KeepArena() {
+      if (plan.arena) a.spare_arena = std::move(plan.arena);
+    }
+  } keep_arena{a, plan};
   plan.n = m;
   plan.sources = p.n;
   plan.dim = p.dim;
   plan.taylor_order = static_cast<std::size_t>(a.settings.order);
-  const std::size_t block_count = (m + particles_per_block - 1) / particles_per_block;
   plan.blocks.resize(block_count);
   std::atomic<bool> out_of_memory{false};
 
-#pragma omp parallel for schedule(dynamic, 1) num_threads(thread_count(a.settings, block_count))
+#pragma omp parallel for schedule(dynamic, 1) num_threads(threads)
   for (std::size_t b = 0; b < block_count; ++b) {
     if (out_of_memory.load(std::memory_order_relaxed)) continue;
     StencilBlock &block = plan.blocks[b];
@@ -171,6 +193,7 @@ int build_plan(ifpm_approx &a, const ifpm_particles &p, const double *targets, s
     // in that order (2.6x faster than reading f where the caller's order scatters
     // neighbours, measured at 10^6 random 2D points).
     try {  // no exception may cross the OpenMP region
+      block.bind(thread_scratch(), *plan.arena);
       a.type->build_block(input, block);
       block.finish_block();
     } catch (...) {
@@ -221,7 +244,9 @@ int build_plan(ifpm_approx &a, const ifpm_particles &p, const double *targets, s
   plan.order = std::move(order);
   plan.target_order = std::move(target_order);
   plan.target_h = std::move(target_h);
-  a.plan = std::move(plan);
+  plan.arena->release_unused();
+  // The previous plan's chunks become the spare the next init builds in.
+  std::swap(a.plan, plan);
   a.initialised = true;
   return IFPM_SUCCESS;
 }
