@@ -1,13 +1,15 @@
 #!/bin/sh
 # Installs the build into a temporary prefix and builds and runs one C program with pkg-config
-# and with CMake (find_package), one Fortran and one Python program against the installed copy
-# only (pkg-config, the installed module source, the installed package).
+# and with CMake (find_package), one MPI program with CMake (ifpm::ifpm_mpi) under mpirun, one
+# Fortran and one Python program against the installed copy only (pkg-config, the installed
+# CMake configuration, module source and package).
 #
-#   test_install.sh BUILD SOURCE PYTHON FORTRAN_COMPILER PYTHON_TESTED
+#   test_install.sh BUILD SOURCE PYTHON FORTRAN_COMPILER PYTHON_TESTED MPI_BUILT
 # FORTRAN_COMPILER is the build's (empty when it has no Fortran); PYTHON_TESTED is "python" when
-# the build tests the Python package. What the build has must run here: a failure otherwise.
+# the build tests the Python package; MPI_BUILT is "mpi" when the build has libifpm_mpi. What
+# the build has must run here: a failure otherwise.
 set -eu
-build=$1 source=$2 python=$3 fortran=$4 python_tested=$5
+build=$1 source=$2 python=$3 fortran=$4 python_tested=$5 mpi_built=$6
 ran="C"
 not_configured=""
 stage=$(mktemp -d)
@@ -47,6 +49,162 @@ if cmake -S "$stage/cmake_user" -B "$stage/cmake_build_1" -DCMAKE_PREFIX_PATH="$
   echo "test_install: find_package(ifpm 1.0) succeeded against $(ls "$root"/lib*/*/cmake/ifpm 2>/dev/null)"; exit 1
 fi
 ran="$ran, CMake"
+
+# A CMake project that only reports what find_package(ifpm ${1}) found.
+probe_components() {
+  rm -rf "$stage/cmake_probe" "$stage/cmake_probe_build"
+  mkdir -p "$stage/cmake_probe"
+  cat > "$stage/cmake_probe/CMakeLists.txt" <<CMAKE
+cmake_minimum_required(VERSION 3.13)
+project(ifpm_cmake_probe C)
+find_package(ifpm 0.1 $1)
+foreach(variable ifpm_FOUND ifpm_mpi_FOUND)
+  if(\${variable})
+    message(STATUS "probe: \${variable} true")
+  else()
+    message(STATUS "probe: \${variable} false")
+  endif()
+endforeach()
+if(TARGET ifpm::ifpm_mpi)
+  message(STATUS "probe: ifpm::ifpm_mpi defined")
+endif()
+CMAKE
+  cmake -S "$stage/cmake_probe" -B "$stage/cmake_probe_build" -DCMAKE_PREFIX_PATH="$root" > "$stage/probe.log" 2>&1 ||
+    { cat "$stage/probe.log"; echo "test_install: find_package(ifpm $1) without REQUIRED stopped CMake"; exit 1; }
+}
+# Checks that the last probe's log has the line $1.
+probe_says() {
+  grep -qF -- "$1" "$stage/probe.log" || { cat "$stage/probe.log"; echo "test_install: expected '$1'"; exit 1; }
+}
+# A libifpm without MPI: COMPONENTS mpi is not found, with the reason; OPTIONAL_COMPONENTS mpi
+# finds ifpm without ifpm::ifpm_mpi.
+check_without_mpi_component() {
+  probe_components "COMPONENTS mpi"
+  probe_says "probe: ifpm_FOUND false"
+  probe_says "libifpm was built without MPI"
+  probe_components "OPTIONAL_COMPONENTS mpi"
+  probe_says "probe: ifpm_FOUND true"
+  probe_says "probe: ifpm_mpi_FOUND false"
+  if grep -q "ifpm::ifpm_mpi defined" "$stage/probe.log"; then
+    cat "$stage/probe.log"; echo "test_install: ifpm::ifpm_mpi defined without MPI"; exit 1
+  fi
+}
+
+cmake_config=$(find "$root" -name ifpmConfig.cmake | head -n 1)
+if [ "$mpi_built" = mpi ]; then
+  echo "== MPI with CMake: find_package(ifpm COMPONENTS mpi) and ifpm::ifpm_mpi, under mpirun -np 2"
+  [ -f "$libdir/libifpm_mpi.so.0" ] || { echo "test_install: libifpm_mpi not installed"; exit 1; }
+  command -v mpirun >/dev/null || { echo "test_install: mpirun not found (make check installs openmpi-bin)"; exit 1; }
+  mkdir -p "$stage/cmake_mpi_user"
+  # SPH of f = 1 on quickstart.c's ten particles, split over the ranks; rank 0 gathers the
+  # values, prints them as quickstart.c prints its SPH column, and compares them with the
+  # serial SPH of the same particles.
+  cat > "$stage/cmake_mpi_user/sph_mpi.c" <<'C'
+#include <math.h>
+#include <stdio.h>
+
+#include <ifpm/ifpm.h>
+#include <ifpm/ifpm_mpi.h>
+
+#define N 10
+
+int main(int argc, char **argv) {
+  const double x[N] = {0.3770, 2.3160, 3.9550, 4.8890, 6.2410, 6.7910, 7.9620, 8.8520, 9.1330, 9.8800};
+  const double f[N] = {1, 1, 1, 1, 1, 1, 1, 1, 1, 1};
+  int rank, size, failed = 0;
+  MPI_Init(&argc, &argv);
+  MPI_Comm_rank(MPI_COMM_WORLD, &rank);
+  MPI_Comm_size(MPI_COMM_WORLD, &size);
+  int counts[64], displs[64];
+  for (int r = 0; r < size && r < 64; ++r) {
+    displs[r] = N * r / size;
+    counts[r] = N * (r + 1) / size - displs[r];
+  }
+  /* Every rank knows the union's Voronoi volumes on [0, 10], as quickstart.c uses. */
+  ifpm_particles *p = ifpm_particles_alloc(1, N);
+  ifpm_kernel *k = ifpm_kernel_alloc(ifpm_kernel_cubic_spline, 1, 1.0);
+  if (size > 64 || !p || !k || ifpm_particles_set_positions(p, x) || ifpm_particles_volumes_voronoi1d(p, 0.0, 10.0)) {
+    fprintf(stderr, "rank %d: libifpm: %s\n", rank, ifpm_last_error());
+    MPI_Abort(MPI_COMM_WORLD, 1);
+  }
+  const double *volumes = ifpm_particles_volumes(p);
+  const size_t first = (size_t)displs[rank], n_local = (size_t)counts[rank];
+  double local[N], distributed[N], serial[N];
+  ifpm_mpi_approx *a = ifpm_mpi_approx_alloc(MPI_COMM_WORLD, ifpm_approx_sph, 1, k);
+  /* Collective: every rank gets the same status. */
+  if (!a || ifpm_mpi_approx_init(a, n_local, x + first, volumes + first) ||
+      ifpm_mpi_approx_apply(a, f + first, local, NULL)) {
+    if (rank == 0) fprintf(stderr, "libifpm_mpi: %s\n", ifpm_mpi_last_error());
+    ifpm_mpi_approx_free(a);
+    MPI_Finalize();
+    return 1;
+  }
+  MPI_Gatherv(local, counts[rank], MPI_DOUBLE, distributed, counts, displs, MPI_DOUBLE, 0, MPI_COMM_WORLD);
+  if (rank == 0) {
+    ifpm_approx *a_serial = ifpm_approx_alloc(ifpm_approx_sph, 1, k);
+    if (!a_serial || ifpm_approx_init(a_serial, p) || ifpm_approx_apply(a_serial, f, serial, NULL)) {
+      fprintf(stderr, "libifpm: %s\n", ifpm_last_error());
+      failed = 1;
+    }
+    printf("ranks %d\n", size);
+    for (int i = 0; i < N && !failed; ++i) {
+      printf("%6.4f  %7.4f\n", x[i], distributed[i]);
+      /* ifpm_mpi.h promises the union's results to 1e-13 relative. */
+      if (!(fabs(distributed[i] - serial[i]) <= 1e-13 * fabs(serial[i]))) {
+        fprintf(stderr, "particle %d: distributed %.17g, serial %.17g\n", i, distributed[i], serial[i]);
+        failed = 1;
+      }
+    }
+    ifpm_approx_free(a_serial);
+  }
+  MPI_Bcast(&failed, 1, MPI_INT, 0, MPI_COMM_WORLD);
+  ifpm_mpi_approx_free(a);
+  ifpm_kernel_free(k);
+  ifpm_particles_free(p);
+  MPI_Finalize();
+  return failed;
+}
+C
+  cat > "$stage/cmake_mpi_user/CMakeLists.txt" <<'CMAKE'
+cmake_minimum_required(VERSION 3.13)
+project(ifpm_cmake_mpi_user C)
+find_package(ifpm 0.1 REQUIRED COMPONENTS mpi)
+add_executable(sph_mpi sph_mpi.c)
+target_link_libraries(sph_mpi PRIVATE ifpm::ifpm_mpi m)
+CMAKE
+  cmake -S "$stage/cmake_mpi_user" -B "$stage/cmake_mpi_build" -DCMAKE_PREFIX_PATH="$root" > "$stage/cmake_mpi.log" 2>&1 &&
+    cmake --build "$stage/cmake_mpi_build" >> "$stage/cmake_mpi.log" 2>&1 || { cat "$stage/cmake_mpi.log"; exit 1; }
+  # OpenMPI refuses root without the two variables (containers run tests as root).
+  env OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 OMP_NUM_THREADS=1 \
+    mpirun -np 2 --oversubscribe "$stage/cmake_mpi_build/sph_mpi" > "$stage/mpi.out" ||
+    { cat "$stage/mpi.out"; echo "test_install: sph_mpi failed under mpirun -np 2"; exit 1; }
+  # Two ranks of one job (not two jobs of one rank each), and the values of quickstart.c's
+  # SPH column (printed by the installed serial library above).
+  [ "$(head -n 1 "$stage/mpi.out")" = "ranks 2" ] || { cat "$stage/mpi.out"; echo "test_install: not one job of 2 ranks"; exit 1; }
+  awk 'NR > 1 { print $1, $2 }' "$stage/c.out" > "$stage/c_sph.out"
+  awk 'NR > 1 { print $1, $2 }' "$stage/mpi.out" > "$stage/mpi_sph.out"
+  [ "$(wc -l < "$stage/mpi_sph.out")" -eq 10 ] && cmp -s "$stage/c_sph.out" "$stage/mpi_sph.out" ||
+    { diff "$stage/c_sph.out" "$stage/mpi_sph.out"; echo "test_install: distributed SPH differs from quickstart.c's"; exit 1; }
+  # The same configuration as a libifpm without MPI installs it.
+  probe_components "OPTIONAL_COMPONENTS mpi"
+  probe_says "probe: ifpm_FOUND true"
+  probe_says "probe: ifpm_mpi_FOUND true"
+  probe_says "probe: ifpm::ifpm_mpi defined"
+  sed -i 's/^set(_ifpm_has_mpi TRUE)$/set(_ifpm_has_mpi FALSE)/' "$cmake_config"
+  grep -q '^set(_ifpm_has_mpi FALSE)$' "$cmake_config" || { echo "test_install: no _ifpm_has_mpi in $cmake_config"; exit 1; }
+  check_without_mpi_component
+  sed -i 's/^set(_ifpm_has_mpi FALSE)$/set(_ifpm_has_mpi TRUE)/' "$cmake_config"
+  ran="$ran, MPI (CMake, mpirun -np 2)"
+else
+  echo "== CMake without MPI: find_package(ifpm COMPONENTS mpi) is refused with the reason"
+  [ ! -e "$libdir/libifpm_mpi.so.0" ] || { echo "test_install: libifpm_mpi installed by a build without MPI"; exit 1; }
+  check_without_mpi_component
+  not_configured="$not_configured MPI"
+fi
+# A component libifpm does not have is refused by name.
+probe_components "COMPONENTS nosuch"
+probe_says "probe: ifpm_FOUND false"
+probe_says "libifpm has no component 'nosuch'"
 
 if [ -n "$fortran" ]; then
   echo "== Fortran against the installed module source"
