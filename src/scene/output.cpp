@@ -26,10 +26,11 @@ void finish(FilePtr &file, const std::string &path) {
   if (std::fclose(file.release()) != 0 || failed) throw SceneError("error writing '" + path + "'");
 }
 
+// 17 significant digits: every double of the frame reads back as itself (ParaView, VTK's readers).
 void write_scalars(std::FILE *file, const char *name, const std::vector<double> &values) {
   std::fprintf(file, "        <DataArray type=\"Float64\" Name=\"%s\" format=\"ascii\">\n", name);
   for (std::size_t i = 0; i < values.size(); ++i)
-    std::fprintf(file, "%s%.10g", i % 8 == 0 ? (i ? "\n          " : "          ") : " ", values[i]);
+    std::fprintf(file, "%s%.17g", i % 8 == 0 ? (i ? "\n          " : "          ") : " ", values[i]);
   std::fprintf(file, "\n        </DataArray>\n");
 }
 
@@ -105,7 +106,7 @@ void OutputWriter::write_frame(Engine &engine, const std::vector<double> *exact)
   for (std::size_t i = 0; i < n; ++i) {
     double x[3] = {0, 0, 0};
     for (std::size_t d = 0; d < dim; ++d) x[d] = layout.positions[i * dim + d];
-    std::fprintf(out, "          %.10g %.10g %.10g\n", x[0], x[1], x[2]);
+    std::fprintf(out, "          %.17g %.17g %.17g\n", x[0], x[1], x[2]);
   }
   std::fprintf(out, "        </DataArray>\n");
   std::fprintf(out, "      </Points>\n");
@@ -132,7 +133,7 @@ void OutputWriter::write_index() const {
   std::fprintf(file.get(), "<VTKFile type=\"Collection\" version=\"0.1\" byte_order=\"LittleEndian\">\n");
   std::fprintf(file.get(), "  <Collection>\n");
   for (const auto &[name, t] : frames_)
-    std::fprintf(file.get(), "    <DataSet timestep=\"%.10g\" group=\"\" part=\"0\" file=\"%s\"/>\n", t, name.c_str());
+    std::fprintf(file.get(), "    <DataSet timestep=\"%.17g\" group=\"\" part=\"0\" file=\"%s\"/>\n", t, name.c_str());
   std::fprintf(file.get(), "  </Collection>\n");
   std::fprintf(file.get(), "</VTKFile>\n");
   finish(file, path);

@@ -16,3 +16,14 @@ scene_python = find_program(get_option('python_interpreter'))
 test('scene_cli', scene_python,
   args : [files('test_cli.py'), ifpm_scene_exe, scenes_dir],
   suite : ['scene'], env : scene_test_env, timeout : 120)
+
+# The VTK frames and .pvd read back by VTK's own reader (python3-vtk9, which make check
+# installs) against the state the Python Scene binding reports: needs the Python package.
+if python_ok
+  test('scene_vtk_reader', scene_python,
+    args : [files('test_vtk_reader.py'), scenes_dir],
+    env : scene_test_env + ['IFPM_LIBRARY=' + libifpm.full_path(),
+                            'PYTHONPATH=' + meson.project_source_root() / 'bindings' / 'python',
+                            'PYTHONDONTWRITEBYTECODE=1'],
+    depends : libifpm, suite : ['scene', 'python'], timeout : 120)
+endif
