@@ -256,6 +256,112 @@ static void test_ifpm_clustered_linear_exact(void **state) {
   }
 }
 
+/* ---- FPM and SPH: supports and volumes that fit the cloud -------------------------------- */
+
+/* Each node's squared distance to its nearest other node (brute force: 5270 nodes). */
+static double *cloud_nearest_squared(const cloud *c) {
+  double *nearest = malloc(c->n * sizeof *nearest);
+  assert_non_null(nearest);
+  for (size_t i = 0; i < c->n; ++i) {
+    nearest[i] = INFINITY;
+    for (size_t j = 0; j < c->n; ++j) {
+      if (j == i) continue;
+      double r2 = 0;
+      for (size_t d = 0; d < c->dim; ++d) {
+        const double r = c->x[j * c->dim + d] - c->x[i * c->dim + d];
+        r2 += r * r;
+      }
+      nearest[i] = fmin(nearest[i], r2);
+    }
+  }
+  return nearest;
+}
+
+/* FPM on the graded nodes with automatic supports, f = sin 3x cos 2y. Measured: k = 7 (factor
+   1.5, about 16 points per support), gradient rms 0.01173, max 0.1651 at the corner (1, 1),
+   nothing flagged; k = 9 rms 0.01427, max 0.2208 (the corner's 9 nearest lie in a quarter
+   plane, twice as far as inside). One h for all (1.2 x the mean nearest spacing) leaves 724
+   nodes isolated without the repair (rms 0.711, max 18). */
+static void test_fpm_graded_nodes_automatic_supports(void **state) {
+  (void)state;
+  cloud c = cloud_load_nodes(nodes_path);
+  double *f = malloc(c.n * sizeof *f), *exact = malloc(c.n * 2 * sizeof *exact);
+  double *value = malloc(c.n * sizeof *value), *grad = malloc(c.n * 2 * sizeof *grad);
+  unsigned *flags = malloc(c.n * sizeof *flags);
+  cloud_smooth_field(&c, f, exact);
+  ifpm_particles *p = test_particles(2, c.n, c.x, 0);
+  ifpm_kernel *k = ifpm_kernel_alloc(ifpm_kernel_cubic_spline, 2, 0.01); /* the shape only */
+  const double neighbours[2] = {7, 9}, max_rms[2] = {0.013, 0.016}, max_error[2] = {0.18, 0.24};
+  for (int choice = 0; choice < 2; ++choice) {
+    ifpm_approx *a = ifpm_approx_alloc(ifpm_approx_fpm, 2, k);
+    IFPM_ASSERT_OK(ifpm_approx_set_param(a, IFPM_PARAM_SUPPORT_NEIGHBOURS, neighbours[choice]));
+    IFPM_ASSERT_OK(ifpm_approx_init(a, p));
+    IFPM_ASSERT_OK(ifpm_approx_apply(a, f, value, grad));
+    IFPM_ASSERT_OK(ifpm_approx_diagnostics(a, NULL, flags));
+    for (size_t i = 0; i < c.n; ++i)
+      if (flags[i] & ~(unsigned)IFPM_FLAG_SUPPORT_WIDENED) fail_msg("node %zu: flags %#x", i, flags[i]);
+    const cloud_errors e = cloud_gradient_errors(2, c.n, grad, exact);
+    print_message("fpm, k = %g: gradient rms %.4g, max %.4g, %zu flagged\n", neighbours[choice], e.rms, e.max,
+                  ifpm_approx_count_flagged(a));
+    assert_true(e.rms <= max_rms[choice]);
+    assert_true(e.max <= max_error[choice]);
+    ifpm_approx_free(a);
+  }
+  ifpm_kernel_free(k);
+  ifpm_particles_free(p);
+  free(f), free(exact), free(value), free(grad), free(flags);
+  cloud_free(&c);
+}
+
+/* Volumes from the number density on the graded nodes: finite and positive everywhere, and
+   SPH's value with them more accurate than with each node's nearest spacing squared, with one
+   h and with h_i = 1.2 x the nearest spacing. Measured value rms: one h 0.0338 (density) against
+   0.613 (nearest spacing squared); own lengths 0.0303 against 0.0698. */
+static void test_sph_graded_nodes_density_volumes(void **state) {
+  (void)state;
+  cloud c = cloud_load_nodes(nodes_path);
+  double *f = malloc(c.n * sizeof *f), *exact = malloc(c.n * 2 * sizeof *exact);
+  double *value = malloc(c.n * sizeof *value), *grad = malloc(c.n * 2 * sizeof *grad);
+  double *nearest = cloud_nearest_squared(&c), *lengths = malloc(c.n * sizeof *lengths);
+  cloud_smooth_field(&c, f, exact);
+  double mean_spacing = 0;
+  for (size_t i = 0; i < c.n; ++i) {
+    lengths[i] = 1.2 * sqrt(nearest[i]);
+    mean_spacing += sqrt(nearest[i]) / (double)c.n;
+  }
+  ifpm_kernel *k = ifpm_kernel_alloc(ifpm_kernel_cubic_spline, 2, 1.2 * mean_spacing);
+  const double bound[2] = {0.05, 0.045};
+  for (int own = 0; own < 2; ++own) {
+    double rms[2]; /* [nearest spacing squared, density] */
+    for (int density = 0; density < 2; ++density) {
+      ifpm_particles *p = test_particles(2, c.n, c.x, 0);
+      if (own) IFPM_ASSERT_OK(ifpm_particles_set_smoothing_lengths(p, lengths));
+      if (density) {
+        IFPM_ASSERT_OK(ifpm_particles_volumes_from_density(p, k));
+        const double *v = ifpm_particles_volumes(p);
+        for (size_t i = 0; i < c.n; ++i)
+          if (!(isfinite(v[i]) && v[i] > 0)) fail_msg("node %zu: volume %g", i, v[i]);
+      } else {
+        IFPM_ASSERT_OK(ifpm_particles_set_volumes(p, nearest));
+      }
+      ifpm_approx *a = test_approx("sph", k, p);
+      IFPM_ASSERT_OK(ifpm_approx_apply(a, f, value, grad));
+      double sum = 0;
+      for (size_t i = 0; i < c.n; ++i) sum += (value[i] - f[i]) * (value[i] - f[i]);
+      rms[density] = sqrt(sum / (double)c.n);
+      ifpm_approx_free(a);
+      ifpm_particles_free(p);
+    }
+    print_message("sph, %s: value rms %.4g with nearest spacing squared, %.4g with density volumes\n",
+                  own ? "h_i = 1.2 nearest spacing" : "one h", rms[0], rms[1]);
+    assert_true(rms[1] < rms[0]);
+    assert_true(rms[1] <= bound[own]);
+  }
+  ifpm_kernel_free(k);
+  free(f), free(exact), free(value), free(grad), free(nearest), free(lengths);
+  cloud_free(&c);
+}
+
 int main(int argc, char **argv) {
   if (argc != 2) {
     fprintf(stderr, "usage: %s NODES_FILE (tests/data/plate_with_hole.nodes)\n", argv[0]);
@@ -268,6 +374,8 @@ int main(int argc, char **argv) {
       cmocka_unit_test(test_ifpm_clustered_2d_full_order),
       cmocka_unit_test(test_ifpm_clustered_3d_full_order),
       cmocka_unit_test(test_ifpm_clustered_linear_exact),
+      cmocka_unit_test(test_fpm_graded_nodes_automatic_supports),
+      cmocka_unit_test(test_sph_graded_nodes_density_volumes),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }
