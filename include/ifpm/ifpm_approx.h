@@ -32,8 +32,9 @@ IFPM_API extern const ifpm_approx_type *ifpm_approx_sph;
 /** FPM (Liu, Xie & Liu 2005), eq. (4)/(5): basis W and dW/dx_d over the support, self included
     (order 2: W, dW/dx_d and d2W/dx_a dx_b). */
 IFPM_API extern const ifpm_approx_type *ifpm_approx_fpm;
-/** IFPM (the paper), eq. (11)/(12): Taylor fit through the dim+1 nearest other particles
-    (order 2: a quadratic fit through the (dim+1)(dim+2)/2 nearest). */
+/** IFPM (the paper), eq. (11)/(12): Taylor fit through the dim+1 nearest other particles, or in
+    2D and 3D where those lie to one side a nearby stencil that extrapolates less
+    (IFPM_PARAM_STENCIL_SEARCH); order 2: a quadratic fit through the (dim+1)(dim+2)/2 nearest. */
 IFPM_API extern const ifpm_approx_type *ifpm_approx_ifpm;
 
 /**
