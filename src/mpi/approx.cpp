@@ -119,20 +119,24 @@ double box_gap(const double *p, const double *lo, const double *hi, std::size_t 
   return gap;
 }
 
-// IFPM's repair (src/approx/ifpm.cpp) asks for the max(4(dim+1), 12) nearest particles and,
-// for degenerate sets, walks 4x further each time while fewer than 1024(dim+1) were asked:
+// The unknowns of IFPM's fit: dim+1 at order 1, (dim+1)(dim+2)/2 at order 2.
+std::size_t ifpm_unknowns(std::size_t dim, int order) { return order == 2 ? (dim + 1) * (dim + 2) / 2 : dim + 1; }
+
+// IFPM's repair (src/approx/ifpm.cpp) asks for the max(4m, 12) nearest particles (m unknowns)
+// and, for degenerate sets, walks 4x further each time while fewer than 1024m were asked:
 // this is the most it can ever read, the reach a repaired particle's halo must hold.
-std::size_t ifpm_repair_reach(std::size_t dim) {
-  const std::size_t m = dim + 1;
+std::size_t ifpm_repair_reach(std::size_t dim, int order) {
+  const std::size_t m = ifpm_unknowns(dim, order);
   std::size_t count = 4 * std::max<std::size_t>(4 * m, 12);
   while (count < 1024 * m) count *= 4;
   return count;
 }
 
-// IFPM's order-1 stencil search (src/approx/ifpm.cpp) reads the max(4(dim+1), 12) nearest
-// particles of an unflagged particle in 2D and 3D; 1D reads the dim+1 nearest.
-std::size_t ifpm_stencil_reach(std::size_t dim) {
-  return dim == 1 ? dim + 1 : std::max<std::size_t>(4 * (dim + 1), 12);
+// What an unflagged IFPM particle reads: its m nearest, and in 2D and 3D at order 1 (with the
+// stencil search on) the max(4(dim+1), 12) nearest of the search.
+std::size_t ifpm_stencil_reach(std::size_t dim, int order) {
+  const std::size_t m = ifpm_unknowns(dim, order);
+  return dim == 1 || order == 2 ? m : std::max<std::size_t>(4 * m, 12);
 }
 
 struct Cloud {
@@ -460,7 +464,10 @@ int init_plan(ifpm_mpi_approx &a, std::size_t n_local, const double *x, const do
     // IFPM reads up to ifpm_stencil_reach() nearest particles, and a repaired particle up to
     // its repair reach: grow the radius until each owned particle's needs are provably held
     // (halo_holds). The first test needs no plan; the second reads which particles were repaired.
-    const std::size_t m = ifpm_stencil_reach(a.dim), reach = ifpm_repair_reach(a.dim);
+    int order = 1;  // the last ORDER set, as libifpm applies them in turn
+    for (const auto &param : a.params)
+      if (param.first == IFPM_PARAM_ORDER) order = static_cast<int>(param.second);
+    const std::size_t m = ifpm_stencil_reach(a.dim, order), reach = ifpm_repair_reach(a.dim, order);
     double radius = first_ifpm_radius(a, n_local, x, total);
     for (;;) {
       exchange_halo(a, plan, radius);

@@ -131,6 +131,8 @@ static double max_abs(const double *v, size_t n) {
 
 /* Particles of the last compare() whose support the serial FPM widened. */
 static size_t serial_widened;
+/* IFPM_PARAM_ORDER of compare()'s serial and distributed approximators. */
+static int compare_order = 1;
 
 /* Distributed against serial on the union; returns nothing, records failures. */
 static void compare(const char *method, const Layout *l, double h) {
@@ -143,6 +145,7 @@ static void compare(const char *method, const Layout *l, double h) {
   for (size_t i = 0; i < n; ++i) f[i] = field(&l->x[i * dim], dim);
 
   ifpm_approx *serial = ifpm_approx_alloc(T, dim, k);
+  CHECK(ifpm_approx_set_param(serial, IFPM_PARAM_ORDER, compare_order) == IFPM_SUCCESS, "serial order");
   ifpm_particles *p = ifpm_particles_alloc(dim, n);
   ifpm_particles_set_positions(p, l->x);
   CHECK(ifpm_approx_init(serial, p) == IFPM_SUCCESS, "serial init: %s", ifpm_last_error());
@@ -154,6 +157,7 @@ static void compare(const char *method, const Layout *l, double h) {
 
   ifpm_mpi_approx *a = ifpm_mpi_approx_alloc(MPI_COMM_WORLD, T, dim, k);
   CHECK(a != NULL, "alloc: %s", ifpm_mpi_last_error());
+  CHECK(ifpm_mpi_approx_set_param(a, IFPM_PARAM_ORDER, compare_order) == IFPM_SUCCESS, "order");
   double *v = malloc((mine + 1) * sizeof(double)), *g = malloc((mine + 1) * dim * sizeof(double));
   double *c = malloc((mine + 1) * sizeof(double));
   unsigned *fl = malloc((mine + 1) * sizeof(unsigned));
@@ -246,6 +250,19 @@ static void run_layouts(void) {
         begin_case(name), compare(method, &l, 0.7 * spacing(dim, nr));
         CHECK(serial_widened >= 10, "%zu particles widened, the case needs some", serial_widened);
         end_case(name);
+        free(l.x);
+      }
+
+      if (strcmp(method, "sph") != 0) {
+        /* order 2: IFPM reads (dim+1)(dim+2)/2 nearest, FPM a second-order system, both through
+           the halo */
+        lcg_state = 61 + dim;
+        l = random_points(dim, nr);
+        split_randomly(&l);
+        snprintf(name, sizeof name, "%s_%zud_order_2", method, dim);
+        compare_order = 2;
+        begin_case(name), compare(method, &l, 1.6 * spacing(dim, nr)), end_case(name);
+        compare_order = 1;
         free(l.x);
       }
 
@@ -362,7 +379,7 @@ int main(int argc, char **argv) {
     if (rank == 0) fprintf(stderr, "test_mpi: at most 64 ranks\n");
     MPI_Abort(MPI_COMM_WORLD, 2);
   }
-  const int planned = 3 * 3 * 6 + 3 + 7; /* layouts, FPM's widened supports, errors */
+  const int planned = 3 * 3 * 6 + 3 + 6 + 7; /* layouts, FPM's widened supports, order 2, errors */
   if (rank == 0) printf("[==========] Running %d test(s).\n", planned);
   run_layouts();
   run_errors();
