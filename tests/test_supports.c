@@ -250,6 +250,7 @@ static void test_automatic_supports_are_the_kth_distance(void **state) {
     IFPM_ASSERT_OK(ifpm_approx_init(a, p));
     outputs automatic = apply_all(a, f, n, dim);
     ifpm_approx_free(a);
+    ifpm_kernel_free(k);
     IFPM_ASSERT_OK(ifpm_particles_set_smoothing_lengths(p, lengths));
     a = kernel_approx(methods[m], dim, 0.3, &k);
     IFPM_ASSERT_OK(ifpm_approx_init(a, p));
