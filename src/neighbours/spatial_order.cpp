@@ -42,6 +42,7 @@ void radix_sort_high_bits(Words &words, std::size_t key_bits) {
 }  // namespace
 
 std::vector<index_t> spatial_order(const double *points, std::size_t n, std::size_t dim, int threads) {
+  (void)threads;  // unused without OpenMP
   const BoundingBox box = bounding_box(points, n, dim);
   const double *lo = box.lo;
   double extent[3];

@@ -38,6 +38,11 @@ static double take_double(input *in, double scale) {
 
 #define SENTINEL 7.25
 
+/* The flags an init may set (EXTRAPOLATED needs targets; LAPLACIAN_INCONSISTENT is the
+   Laplacian's). */
+static const unsigned init_flags = IFPM_FLAG_ILL_CONDITIONED | IFPM_FLAG_STENCIL_REPAIRED | IFPM_FLAG_REDUCED_ORDER |
+                                   IFPM_FLAG_ISOLATED | IFPM_FLAG_SUPPORT_WIDENED;
+
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
   input in = {data, size};
   const size_t dim = 1 + take_byte(&in) % 3;
@@ -75,6 +80,24 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
     default: ifpm_particles_volumes_voronoi1d(p, take_double(&in, 1.0) - 0.5, take_double(&in, 2.0)); break;
   }
   ifpm_kernel *k = ifpm_kernel_alloc(ifpm_kernel_type_by_name(kernel_name), dim, h);
+  /* Supports that fit the cloud: per-particle lengths (some bad: refused, nothing kept) and
+     volumes from the number density. */
+  if (take_byte(&in) % 3 == 0) {
+    double *lengths = malloc(n * sizeof *lengths);
+    for (size_t i = 0; i < n; ++i) lengths[i] = take_double(&in, 1.0);
+    const int status = ifpm_particles_set_smoothing_lengths(p, lengths);
+    if ((status == IFPM_SUCCESS) != (ifpm_particles_smoothing_lengths(p) != NULL)) abort();
+    free(lengths);
+  }
+  if (k && take_byte(&in) % 3 == 0) {
+    const double first = ifpm_particles_volumes(p)[0];
+    if (ifpm_particles_volumes_from_density(p, k) == IFPM_SUCCESS) {
+      for (size_t i = 0; i < n; ++i)
+        if (!(isfinite(ifpm_particles_volumes(p)[i]) && ifpm_particles_volumes(p)[i] > 0)) abort();
+    } else if (ifpm_particles_volumes(p)[0] != first) {
+      abort(); /* a failed call wrote volumes */
+    }
+  }
   double r[3] = {x[0], n > 1 ? x[1] : 0, 0}, w = SENTINEL, kgrad[3] = {SENTINEL, SENTINEL, SENTINEL};
   if (k) {
     if (ifpm_kernel_eval(k, r, &w, kgrad) == IFPM_SUCCESS) {
@@ -95,6 +118,10 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
     /* 0 (OpenMP's default) to 4 threads: results must not depend on it. A build without
        OpenMP accepts the parameter and runs on one thread. */
     ifpm_approx_set_param(a, IFPM_PARAM_THREADS, take_byte(&in) % 5);
+    ifpm_approx_set_param(a, IFPM_PARAM_SUPPORT_NEIGHBOURS, take_byte(&in) % 12); /* > n - 1: init refuses */
+    ifpm_approx_set_param(a, IFPM_PARAM_SUPPORT_FACTOR, take_double(&in, 3.0));
+    ifpm_approx_set_param(a, IFPM_PARAM_SUPPORT_REPAIR, take_byte(&in) % 3);
+    ifpm_approx_set_param(a, IFPM_PARAM_STENCIL_SEARCH, take_byte(&in) % 3);
     const int init_status = ifpm_approx_init(a, p);
     for (size_t i = 0; i < n; ++i) value[i] = SENTINEL;
     for (size_t e = 0; e < n * dim; ++e) grad[e] = SENTINEL;
@@ -118,7 +145,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
     }
     if (ifpm_approx_diagnostics(a, cond, flags) == IFPM_SUCCESS) {
       for (size_t i = 0; i < n; ++i)
-        if (isnan(cond[i]) || cond[i] < 0 || flags[i] > 15u) abort();
+        if (isnan(cond[i]) || cond[i] < 0 || (flags[i] & ~init_flags) != 0) abort();
       if (ifpm_approx_count_flagged(a) > n) abort();
     } else {
       for (size_t i = 0; i < n; ++i)
