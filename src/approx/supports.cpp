@@ -28,7 +28,7 @@ double first_neighbour_radius(const ifpm_particles &p, std::size_t k) {
   if (axes == 0) return 0;
   const double unit_ball[] = {2.0, 3.14159265358979323846, 4.18879020478639098462};  // 2, pi, 4 pi / 3
   const double per_particle = volume / (unit_ball[axes - 1] * static_cast<double>(p.n));
-  return 1.5 * std::pow(static_cast<double>(k + 1) * per_particle, 1.0 / static_cast<double>(axes));
+  return 1.2 * std::pow(static_cast<double>(k + 1) * per_particle, 1.0 / static_cast<double>(axes));
 }
 
 namespace {

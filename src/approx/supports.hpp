@@ -12,7 +12,7 @@ namespace ifpm {
 // Whether a's plan on the sources p gives its targets smoothing lengths of their own.
 bool has_target_smoothing_lengths(const ifpm_approx &a, const ifpm_particles &p);
 
-// The radius of the first query for a particle's k-th neighbour on a grid: 1.5 times the
+// The radius of the first query for a particle's k-th neighbour on a grid: 1.2 times the
 // distance that holds k+1 particles at the set's mean density (over the axes its bounding box
 // spans); 0 if all particles coincide.
 double first_neighbour_radius(const ifpm_particles &p, std::size_t k);
