@@ -110,8 +110,12 @@ IFPM_API int ifpm_approx_get_param(const ifpm_approx *a, ifpm_param key, double 
  * @brief Build the plan for particle set p: neighbours, local systems, weights, diagnostics.
  *
  * Complexity O(n log n) for the neighbour search plus O(n m dim^2) for n particles with m
- * neighbours each. A previous plan is kept if init fails.
+ * neighbours each. A previous plan is kept if init fails. Memory: a re-init builds in the
+ * memory of the plan before the current one (no new pages to fault in when the particles
+ * moved), so an approximator initialised more than once holds up to two plans' worth until
+ * ifpm_approx_free().
  * @return IFPM_SUCCESS; IFPM_EINVAL for NULL; IFPM_EBADLEN if p's dim differs from a's;
+ *         IFPM_EINVAL if SUPPORT_NEIGHBOURS exceeds n - 1;
  *         IFPM_ESING in strict mode when a particle could not be given a full-order answer
  *         (the message names the lowest such index);
  *         IFPM_EDOM if the positions span too large a range to square, or volumes and h are
