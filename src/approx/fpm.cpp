@@ -90,10 +90,16 @@ double form_system(const ifpm_particles &p, const ifpm_kernel &kernel, const dou
     }
     (stencil[s] == self ? own_weight : neighbour_weight) += phi[0];
   }
-  if (self == ifpm::no_source) return std::numeric_limits<double>::infinity();
-  const double centre[3] = {0, 0, 0};
-  const double own_shape = kernel.shape_in<DIM>(centre, nullptr);
-  return neighbour_weight / (own_weight > 0 ? own_weight : own_shape * p.volumes[self] * inverse_volume);
+  // A particle is in its own stencil (at distance 0), with w(0) > 0 for every kernel here.
+  return self == ifpm::no_source ? std::numeric_limits<double>::infinity() : neighbour_weight / own_weight;
+}
+
+// The kernel of the support repair's retry `widening` (0: the target's own), h widened by
+// repeated multiplication so that a support rebuilt later is the one tried, to the bit.
+ifpm_kernel widened_kernel(const ifpm_kernel &own, int widening) {
+  ifpm_kernel kernel = own;
+  for (int w = 0; w < widening; ++w) kernel = ifpm::make_kernel(kernel.type, kernel.dim, kernel.h * ifpm::support_widening);
+  return kernel;
 }
 
 // A support is too sparse when it holds no more points than unknowns (no redundancy: any
@@ -126,9 +132,19 @@ void fpm_build(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
     const double *xi = input.target(t);
     const ifpm::index_t self = input.self_of(t);
     const std::size_t own = self == ifpm::no_source ? 0 : 1;  // the target's own entry in its stencil
-    ifpm_kernel kernel = input.kernel_of(t);
+    const ifpm_kernel own_kernel = input.kernel_of(t);
+    ifpm_kernel kernel = own_kernel;
     unsigned flags = IFPM_FLAG_OK;
     double cond = std::numeric_limits<double>::infinity();
+    // One support tried: its stencil, system and inverse; whether it is too sparse.
+    auto attempt = [&]() {
+      input.radius_search->within(xi, kernel.support, stencil);
+      cond = std::numeric_limits<double>::infinity();
+      if (stencil.size() <= own) return true;
+      const double neighbour_weight = form_system<DIM, ORDER>(p, kernel, xi, self, stencil, basis, moment);
+      cond = solver.invert(moment, inverse);
+      return stencil.size() <= m || neighbour_weight < sparse_weight;
+    };
     // The support repair: a support that is too sparse or too ill-conditioned is retried 1.25x
     // wider, up to 8 times; the first that passes is kept, else the best tried (a support that
     // is not sparse before one that is, then the lowest cond). Best, not widest: a boundary
@@ -137,32 +153,18 @@ void fpm_build(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
     bool best_sparse = true, passed = false;
     double best_cond = std::numeric_limits<double>::infinity();
     for (;; ++widening) {
-      input.radius_search->within(xi, kernel.support, stencil);
-      bool sparse = stencil.size() <= own;
-      cond = std::numeric_limits<double>::infinity();
-      if (!sparse) {
-        const double neighbour_weight = form_system<DIM, ORDER>(p, kernel, xi, self, stencil, basis, moment);
-        cond = solver.invert(moment, inverse);
-        sparse = stencil.size() <= m || neighbour_weight < sparse_weight;
-      }
+      kernel = widened_kernel(own_kernel, widening);
+      const bool sparse = attempt();
       passed = !sparse && cond <= repair_cond;
       if (!repair || passed) break;
       if (widening == 0 || (best_sparse && !sparse) || (best_sparse == sparse && cond < best_cond))
         best = widening, best_sparse = sparse, best_cond = cond;
       if (widening == ifpm::max_support_widenings) break;
-      kernel = ifpm::make_kernel(kernel.type, dim, kernel.h * ifpm::support_widening);
     }
-    if (repair && !passed && widening != best) {
-      // none passed, and the best was an earlier one: build it again
-      kernel = input.kernel_of(t);
-      for (int w = 0; w < best; ++w) kernel = ifpm::make_kernel(kernel.type, dim, kernel.h * ifpm::support_widening);
-      input.radius_search->within(xi, kernel.support, stencil);
-      cond = std::numeric_limits<double>::infinity();
-      if (stencil.size() > own) {
-        form_system<DIM, ORDER>(p, kernel, xi, self, stencil, basis, moment);
-        cond = solver.invert(moment, inverse);
-      }
+    if (repair && !passed && widening != best) {  // none passed, and the best was an earlier one
       widening = best;
+      kernel = widened_kernel(own_kernel, widening);
+      attempt();
     }
     if (widening > 0) flags |= IFPM_FLAG_SUPPORT_WIDENED;
     if (stencil.size() <= own) {  // empty stencil: value f_i, gradient 0

@@ -78,17 +78,12 @@ class CellGrid final : public GridSearch {
     long from[3] = {0, 0, 0}, to[3] = {0, 0, 0};
     const long last_cell[3] = {static_cast<long>(count_[0]) - 1, static_cast<long>(count_[1]) - 1,
                                static_cast<long>(count_[2]) - 1};
+    // The cells [x - r, x + r] meets, with a margin far above rounding (an extra cell costs a
+    // scan and no result, since every point is tested; a missing one would lose a neighbour).
+    // At the radius the grid was sized for that is the query's cell and one either side.
     for (int d = 0; d < DIM; ++d) {
-      if (radius == cell_) {  // the query the grid was sized for: the query's cell and one either side
-        const long centre = static_cast<long>(std::floor((query[d] - lo_[d]) / cell_));
-        from[d] = centre - 1;
-        to[d] = centre + 1;
-      } else {  // any other radius (automatic supports, FPM's repair): the cells [x - r, x + r] meets,
-        // with a margin far above rounding (an extra cell costs a scan, a missing one a neighbour)
-        from[d] = static_cast<long>(std::max(std::floor((query[d] - lo_[d] - radius) / cell_ - 1e-7), -1.0));
-        to[d] = static_cast<long>(std::min(std::floor((query[d] - lo_[d] + radius) / cell_ + 1e-7), 4e18));
-      }
-      from[d] = std::max(0L, from[d]);
+      from[d] = static_cast<long>(std::max(std::floor((query[d] - lo_[d] - radius) / cell_ - 1e-7), 0.0));
+      to[d] = static_cast<long>(std::min(std::floor((query[d] - lo_[d] + radius) / cell_ + 1e-7), 4e18));
       to[d] = std::min(last_cell[d], to[d]);
     }
     for (long z = DIM > 2 ? from[2] : 0; z <= (DIM > 2 ? to[2] : 0); ++z)
