@@ -6,11 +6,14 @@
  * h = 1.2 dx, FPM, value and gradient. In one process, in this order:
  *   first     the first init of the process, at N, on THREADS threads;
  *   re-init   the same approximator initialised again, REPEATS times;
+ *   moved     the same approximator initialised again after every particle moved 0.1 dx (a
+ *             random direction, reflected at the box's sides), REPEATS steps in a row: what a
+ *             Lagrangian code pays per time step;
  *   apply     the re-initialised plan applied REPEATS times (value and gradient);
  *   fresh     a new approximator each time (the previous one freed first), REPEATS times;
  *   scaling   fresh inits at N, then N/4 REPEATS times, then N again: t(N)/t(N/4) with the
  *             large case run first and last;
- *   threads   1 and 2 threads, interleaved, REPEATS times each, re-init and fresh.
+ *   threads   1 and 2 threads, interleaved, REPEATS times each: re-init, fresh, and apply.
  * Every init is timed (wall clock, and CPU time: user + system, the system part being where
  * page faults are paid; on a loaded machine CPU time is the steadier figure) and its
  * minor page faults counted (getrusage ru_minflt before and after); the peak RSS growth over
@@ -71,6 +74,26 @@ static ifpm_particles *random_particles(size_t n, uint64_t seed) {
     fail("particles");
   free(x);
   return p;
+}
+
+/* Moves every particle of p by `step` in a random direction, reflected into the unit square. */
+static void move_particles(ifpm_particles *p, size_t n, double step, uint64_t *seed) {
+  const double *x = ifpm_particles_positions(p);
+  double *moved = malloc(2 * n * sizeof *moved);
+  if (!moved) fail("moved particles");
+  for (size_t i = 0; i < n; ++i) {
+    *seed ^= *seed << 13, *seed ^= *seed >> 7, *seed ^= *seed << 17;
+    const double angle = 6.283185307179586 * (double)(*seed >> 11) * 0x1p-53;
+    const double shift[2] = {step * cos(angle), step * sin(angle)};
+    for (int d = 0; d < 2; ++d) {
+      double y = x[2 * i + d] + shift[d];
+      if (y < 0) y = -y;
+      if (y > 1) y = 2 - y;
+      moved[2 * i + d] = y;
+    }
+  }
+  if (ifpm_particles_set_positions(p, moved)) fail("moved particles");
+  free(moved);
 }
 
 static ifpm_approx *fpm(size_t n, int threads) {
@@ -156,8 +179,16 @@ int main(int argc, char **argv) {
   printf("| first of the process | %.3f s | %.3f s | %.3f s | %ld | 1.00 | 1.00 |\n", first.seconds,
          first.cpu_seconds, first.system_seconds, first.faults);
 
-  Series reinit = {0}, fresh = {0};
+  Series reinit = {0}, fresh = {0}, moved = {0};
   for (size_t r = 0; r < repeats; ++r) add(&reinit, init(a, p));
+  /* A Lagrangian sequence on a copy of the particles: each step moves them 0.1 dx on. */
+  ifpm_particles *lagrangian = random_particles(n, 0x9e3779b97f4a7c15u);
+  uint64_t move_seed = 0x853c49e6748fea9bu;
+  for (size_t r = 0; r < repeats; ++r) {
+    move_particles(lagrangian, n, 0.1 / sqrt((double)n), &move_seed);
+    add(&moved, init(a, lagrangian));
+  }
+  ifpm_particles_free(lagrangian);
   /* apply reads the plan: where it lives must not slow it down */
   double *f = malloc(n * sizeof *f), *value = malloc(n * sizeof *value), *grad = malloc(2 * n * sizeof *grad);
   if (!f || !value || !grad) fail("fields");
@@ -174,6 +205,10 @@ int main(int argc, char **argv) {
   for (size_t r = 0; r < repeats; ++r) add(&fresh, fresh_init(p, n, threads));
   print_series("re-init, same approximator", &reinit, first);
   print_series("fresh approximator", &fresh, first);
+  print_series("re-init after a move of 0.1 dx", &moved, first);
+  printf("\nre-init after a move / fresh approximator: %.2f (time), %.2f (CPU)\n",
+         median(moved.seconds, moved.count) / median(fresh.seconds, fresh.count),
+         median(moved.cpu_seconds, moved.count) / median(fresh.cpu_seconds, fresh.count));
   printf("\napply (value and gradient, the re-initialised plan): %.1f ms\n",
          1e3 * median(apply_seconds, repeats));
 
@@ -203,6 +238,19 @@ int main(int argc, char **argv) {
     add(&one, init(a1, p));
     add(&two, init(a2, p));
   }
+  double apply_one[MAX_REPEATS], apply_two[MAX_REPEATS];
+  f = malloc(n * sizeof *f), value = malloc(n * sizeof *value), grad = malloc(2 * n * sizeof *grad);
+  if (!f || !value || !grad) fail("fields");
+  for (size_t i = 0; i < n; ++i) f[i] = sin(3.0 * x[2 * i]) * cos(2.0 * x[2 * i + 1]);
+  for (size_t r = 0; r < repeats; ++r) {
+    double start = now();
+    if (ifpm_approx_apply(a1, f, value, grad)) fail("ifpm_approx_apply");
+    apply_one[r] = now() - start;
+    start = now();
+    if (ifpm_approx_apply(a2, f, value, grad)) fail("ifpm_approx_apply");
+    apply_two[r] = now() - start;
+  }
+  free(f), free(value), free(grad);
   ifpm_approx_free(a1);
   ifpm_approx_free(a2);
   for (size_t r = 0; r < repeats; ++r) {
@@ -218,6 +266,9 @@ int main(int argc, char **argv) {
       t1, median(one.faults, one.count), t2, median(two.faults, two.count),
       median(two.cpu_seconds, two.count), t1 / t2, f1, median(one_fresh.faults, one_fresh.count), f2,
       median(two_fresh.faults, two_fresh.count), median(two_fresh.cpu_seconds, two_fresh.count), f1 / f2);
+  const double apply1 = median(apply_one, repeats), apply2 = median(apply_two, repeats);
+  printf("threads: apply 1 thread %.1f ms, 2 threads %.1f ms: %.2fx\n", 1e3 * apply1, 1e3 * apply2,
+         apply1 / apply2);
   ifpm_particles_free(q);
   ifpm_particles_free(p);
   return 0;
