@@ -91,7 +91,8 @@ ParticlesPtr make_particles(const ParticleSetup &setup) {
   return particles;
 }
 
-ApproxPtr make_approx(const std::string &method, std::size_t dim, double h, int threads) {
+ApproxPtr make_approx(const std::string &method, std::size_t dim, double h, int threads,
+                      PlanSettings settings) {
   const ifpm_approx_type *type = ifpm_approx_type_by_name(method.c_str());
   if (!type) throw IfpmError(std::string("ifpm_approx_type_by_name failed: ") + ifpm_last_error());
   KernelPtr kernel(nullptr, ifpm_kernel_free);
@@ -102,6 +103,12 @@ ApproxPtr make_approx(const std::string &method, std::size_t dim, double h, int 
   ApproxPtr approx(ifpm_approx_alloc(type, dim, kernel.get()), ifpm_approx_free);
   if (!approx) throw IfpmError(std::string("ifpm_approx_alloc failed: ") + ifpm_last_error());
   check(ifpm_approx_set_param(approx.get(), IFPM_PARAM_THREADS, threads), "ifpm_approx_set_param(THREADS)");
+  if (settings.order != 1)
+    check(ifpm_approx_set_param(approx.get(), IFPM_PARAM_ORDER, settings.order),
+          "ifpm_approx_set_param(ORDER)");
+  if (settings.laplacian != IFPM_LAPLACIAN_AUTO)
+    check(ifpm_approx_set_param(approx.get(), IFPM_PARAM_LAPLACIAN, settings.laplacian),
+          "ifpm_approx_set_param(LAPLACIAN)");
   return approx;
 }
 
@@ -109,8 +116,23 @@ namespace {
 
 constexpr double pi = 3.14159265358979323846;
 
-double one(const double *, std::size_t) { return 1.0; }
-void one_gradient(const double *, std::size_t dim, double *grad) { std::fill(grad, grad + dim, 0.0); }
+double one(const double *, std::size_t) {
+  return 1.0;
+}
+void one_gradient(const double *, std::size_t dim, double *grad) {
+  std::fill(grad, grad + dim, 0.0);
+}
+void zero_hessian(const double *, std::size_t dim, double *hess) {
+  std::fill(hess, hess + hessian_components(dim), 0.0);
+}
+
+// Walks the upper triangle (a, b), b >= a, in the order of ifpm_approx_apply_hessian().
+template <class Entry>
+void fill_upper_triangle(std::size_t dim, double *hess, Entry &&entry) {
+  std::size_t k = 0;
+  for (std::size_t a = 0; a < dim; ++a)
+    for (std::size_t b = a; b < dim; ++b) hess[k++] = entry(a, b);
+}
 
 double linear(const double *x, std::size_t dim) {
   double sum = 1.0;
@@ -126,6 +148,9 @@ double quadratic(const double *x, std::size_t dim) {
 }
 void quadratic_gradient(const double *x, std::size_t dim, double *grad) {
   for (std::size_t d = 0; d < dim; ++d) grad[d] = 2.0 * x[d];
+}
+void quadratic_hessian(const double *, std::size_t dim, double *hess) {
+  fill_upper_triangle(dim, hess, [](std::size_t a, std::size_t b) { return a == b ? 2.0 : 0.0; });
 }
 
 // sin(pi x) cos(pi y) cos(pi z): the first coordinate takes the sine, the others the cosine.
@@ -147,29 +172,50 @@ void smooth_gradient(const double *x, std::size_t dim, double *grad) {
       if (e != d) grad[d] *= smooth_factor(x, e);
   }
 }
+// Every factor's second derivative is -pi^2 times the factor itself.
+void smooth_hessian(const double *x, std::size_t dim, double *hess) {
+  fill_upper_triangle(dim, hess, [&](std::size_t a, std::size_t b) {
+    double entry = a == b ? -pi * pi * smooth_factor(x, a)
+                          : smooth_factor_derivative(x, a) * smooth_factor_derivative(x, b);
+    for (std::size_t e = 0; e < dim; ++e)
+      if (e != a && e != b) entry *= smooth_factor(x, e);
+    return entry;
+  });
+}
 
-double paper_x(const double *x, std::size_t) { return x[0]; }
-void paper_x_gradient(const double *, std::size_t, double *grad) { grad[0] = 1.0; }
-double paper_x2(const double *x, std::size_t) { return x[0] * x[0]; }
-void paper_x2_gradient(const double *x, std::size_t, double *grad) { grad[0] = 2.0 * x[0]; }
+double paper_x(const double *x, std::size_t) {
+  return x[0];
+}
+void paper_x_gradient(const double *, std::size_t, double *grad) {
+  grad[0] = 1.0;
+}
+double paper_x2(const double *x, std::size_t) {
+  return x[0] * x[0];
+}
+void paper_x2_gradient(const double *x, std::size_t, double *grad) {
+  grad[0] = 2.0 * x[0];
+}
+void paper_x2_hessian(const double *, std::size_t, double *hess) {
+  hess[0] = 2.0;
+}
 
 }  // namespace
 
 const std::vector<TestFunction> &unit_box_functions() {
   static const std::vector<TestFunction> functions = {
-      {"one", "1", one, one_gradient},
-      {"linear", "1+x+y+z", linear, linear_gradient},
-      {"quadratic", "x^2+y^2+z^2", quadratic, quadratic_gradient},
-      {"smooth", "sin(pi x)cos(pi y)cos(pi z)", smooth, smooth_gradient},
+      {"one", "1", one, one_gradient, zero_hessian},
+      {"linear", "1+x+y+z", linear, linear_gradient, zero_hessian},
+      {"quadratic", "x^2+y^2+z^2", quadratic, quadratic_gradient, quadratic_hessian},
+      {"smooth", "sin(pi x)cos(pi y)cos(pi z)", smooth, smooth_gradient, smooth_hessian},
   };
   return functions;
 }
 
 const std::vector<TestFunction> &paper_functions() {
   static const std::vector<TestFunction> functions = {
-      {"one", "1", one, one_gradient},
-      {"x", "x", paper_x, paper_x_gradient},
-      {"x2", "x^2", paper_x2, paper_x2_gradient},
+      {"one", "1", one, one_gradient, zero_hessian},
+      {"x", "x", paper_x, paper_x_gradient, zero_hessian},
+      {"x2", "x^2", paper_x2, paper_x2_gradient, paper_x2_hessian},
   };
   return functions;
 }
@@ -184,6 +230,100 @@ Field sample(const TestFunction &function, const ParticleSetup &setup) {
     function.gradient(x, setup.dim, &field.gradients[i * setup.dim]);
   }
   return field;
+}
+
+SecondDerivatives sample_second_derivatives(const TestFunction &function, const ParticleSetup &setup) {
+  const std::size_t components = hessian_components(setup.dim);
+  SecondDerivatives exact;
+  exact.hessians.resize(setup.n * components);
+  exact.laplacians.resize(setup.n);
+  for (std::size_t i = 0; i < setup.n; ++i) {
+    double *hess = &exact.hessians[i * components];
+    function.hessian(&setup.positions[i * setup.dim], setup.dim, hess);
+    double trace = 0;
+    for (std::size_t a = 0, k = 0; a < setup.dim; k += setup.dim - a, ++a) trace += hess[k];
+    exact.laplacians[i] = trace;
+  }
+  return exact;
+}
+
+std::vector<char> interior_mask(const ParticleSetup &setup) {
+  const std::size_t dim = setup.dim;
+  std::vector<double> low(setup.positions.begin(), setup.positions.begin() + dim), high = low;
+  for (std::size_t i = 0; i < setup.n; ++i)
+    for (std::size_t d = 0; d < dim; ++d) {
+      low[d] = std::min(low[d], setup.positions[i * dim + d]);
+      high[d] = std::max(high[d], setup.positions[i * dim + d]);
+    }
+  const double margin = 2.0 * setup.h;
+  std::vector<char> interior(setup.n, 1);
+  for (std::size_t i = 0; i < setup.n; ++i)
+    for (std::size_t d = 0; d < dim; ++d) {
+      const double x = setup.positions[i * dim + d];
+      if (x < low[d] + margin || x > high[d] - margin) interior[i] = 0;
+    }
+  return interior;
+}
+
+namespace {
+
+// Accumulates per-particle errors into OperatorErrors.
+struct ErrorSums {
+  double interior_sum = 0, sum = 0;
+  OperatorErrors errors;
+  void add(double error, bool inside) {
+    sum += error * error;
+    errors.max = std::max(errors.max, error);
+    if (!inside) return;
+    interior_sum += error * error;
+    errors.max_interior = std::max(errors.max_interior, error);
+    ++errors.interior;
+  }
+  OperatorErrors finish(std::size_t n) {
+    errors.rms = n ? std::sqrt(sum / static_cast<double>(n)) : 0.0;
+    errors.rms_interior =
+        errors.interior ? std::sqrt(interior_sum / static_cast<double>(errors.interior)) : 0.0;
+    return errors;
+  }
+};
+
+// The squared Frobenius norm of a symmetric matrix given by its upper triangle.
+double frobenius2(const double *upper, std::size_t dim) {
+  double sum = 0;
+  for (std::size_t a = 0, k = 0; a < dim; ++a)
+    for (std::size_t b = a; b < dim; ++b, ++k) sum += (a == b ? 1.0 : 2.0) * upper[k] * upper[k];
+  return sum;
+}
+
+}  // namespace
+
+OperatorErrors compare_hessians(const std::vector<double> &approximation, const std::vector<double> &exact,
+                                std::size_t dim, const std::vector<char> &interior) {
+  const std::size_t components = hessian_components(dim), n = interior.size();
+  ErrorSums sums;
+  std::vector<double> difference(components);
+  for (std::size_t i = 0; i < n; ++i) {
+    for (std::size_t k = 0; k < components; ++k)
+      difference[k] = approximation[i * components + k] - exact[i * components + k];
+    sums.add(std::sqrt(frobenius2(difference.data(), dim)), interior[i] != 0);
+  }
+  return sums.finish(n);
+}
+
+OperatorErrors compare_laplacians(const std::vector<double> &approximation, const std::vector<double> &exact,
+                                  const std::vector<char> &interior) {
+  ErrorSums sums;
+  for (std::size_t i = 0; i < interior.size(); ++i)
+    sums.add(std::fabs(approximation[i] - exact[i]), interior[i] != 0);
+  return sums.finish(interior.size());
+}
+
+double largest_hessian_norm(const std::vector<double> &hessians, std::size_t dim) {
+  const std::size_t components = hessian_components(dim);
+  double largest = 0;
+  for (std::size_t i = 0; i + components <= hessians.size(); i += components)
+    largest = std::max(largest, std::sqrt(frobenius2(&hessians[i], dim)));
+  return largest;
 }
 
 Errors compare(const Field &approximation, const Field &exact, std::size_t dim) {
@@ -219,12 +359,12 @@ Repeats repeats_for(std::size_t n, int override_runs) {
 }
 
 TimedPlan time_init(const std::string &method, const ParticleSetup &setup, const ifpm_particles &particles,
-                    int threads, Repeats repeats) {
+                    int threads, Repeats repeats, PlanSettings settings) {
   TimedPlan timed;
   std::vector<double> samples;
   for (int run = 0; run < repeats.warm_up + repeats.runs; ++run) {
     timed.approx.reset();
-    timed.approx = make_approx(method, setup.dim, setup.h, threads);
+    timed.approx = make_approx(method, setup.dim, setup.h, threads, settings);
     int status = IFPM_SUCCESS;
     const double elapsed = seconds([&] { status = ifpm_approx_init(timed.approx.get(), &particles); });
     check(status, "ifpm_approx_init");
@@ -246,9 +386,10 @@ double time_apply(const ifpm_approx &approx, const std::vector<double> &f, Field
   return median(samples);
 }
 
-double plan_bytes(const ifpm_approx &approx, std::size_t dim) {
+double plan_bytes(const ifpm_approx &approx, std::size_t dim, int order) {
+  const std::size_t weights = 1 + dim + (order == 2 ? hessian_components(dim) : 0);
   return static_cast<double>(ifpm_approx_stencil_entries(&approx)) *
-         (4.0 + 8.0 * static_cast<double>(dim + 1));
+         (4.0 + 8.0 * static_cast<double>(weights));
 }
 
 double peak_rss_bytes() {

@@ -19,8 +19,10 @@ using accuracy_cost::Options;
 const char *usage_text =
     "usage: accuracy_cost [options]\n"
     "  Sweeps SPH, FPM and IFPM over dimension, particle count, layout and test function;\n"
-    "  prints a table, writes OUT/accuracy_cost.csv and, with gnuplot, OUT/fig3_time_vs_n.png,\n"
-    "  OUT/fig4_ifpm_mse_vs_n.png and OUT/accuracy_vs_time.png.\n"
+    "  prints a table, writes OUT/accuracy_cost.csv (order 1: value and gradient),\n"
+    "  OUT/accuracy_cost_operators.csv (order 2: Hessian; the Laplacians) and, with gnuplot,\n"
+    "  OUT/fig3_time_vs_n.png, OUT/fig4_ifpm_mse_vs_n.png, OUT/accuracy_vs_time.png and\n"
+    "  OUT/operators_vs_time.png.\n"
     "options:\n"
     "  --out DIR          output directory (default out)\n"
     "  --method M         sph, fpm or ifpm; repeat for several (default all three)\n"
@@ -30,12 +32,18 @@ const char *usage_text =
     "  --threads T        OpenMP threads of the library, 0 = OpenMP default (default 1)\n"
     "  --repeats R        timed runs per median, after one warm-up (default: 5 below 10^5\n"
     "                     particles, 3 above; --targets: 5)\n"
-    "  --quick            the short version: the paper's 1D series and 2D random smooth field\n"
-    "                     up to 10^4 particles, in a few seconds\n"
+    "  --operator-max-n N largest particle count of the order-2 and Laplacian cases (default\n"
+    "                     100000; --quick: 1000)\n"
+    "  --no-operators     order 1 value and gradient only: no order-2 or Laplacian cases\n"
+    "  --quick            the short version: the paper's 1D series and 2D random particles\n"
+    "                     (smooth and quadratic fields) up to 10^4, order 2 and the Laplacians\n"
+    "                     up to 10^3, in a few seconds\n"
     "  --no-plots         write the CSV only\n"
     "  --plot-script F    gnuplot script (default tools/plot_accuracy_cost.gp)\n"
     "  --check            compare the paper's 1D rows with its Table 4 and the Fig. 4 slope\n"
-    "                     with -4; exit status 1 if they differ\n"
+    "                     with -4, and check order 2 and the Laplacians (exact Hessian of the\n"
+    "                     quadratic, order 2's gradient below order 1's, errors falling with n);\n"
+    "                     exit status 1 if any differs\n"
     "  --targets          measure the speed targets of doc/benchmarks.md instead of the sweep\n"
     "                     (uses --threads, --repeats and --max-n)\n"
     "  --help             this text\n";
@@ -90,6 +98,11 @@ Options parse(int argc, char **argv) {
     } else if (option == "--max-n") {
       options.max_n = static_cast<std::size_t>(parse_count(option, value(), 10, 100000000));
       options.max_n_given = true;
+    } else if (option == "--operator-max-n") {
+      options.operator_max_n = static_cast<std::size_t>(parse_count(option, value(), 10, 100000000));
+      options.operator_max_n_given = true;
+    } else if (option == "--no-operators") {
+      options.operators = false;
     } else if (option == "--layout") {
       const std::string layout = value();
       if (layout != "uniform" && layout != "random")

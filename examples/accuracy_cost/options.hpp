@@ -17,8 +17,14 @@ struct Options {
   std::vector<Layout> layouts = {Layout::uniform, Layout::random};
   std::size_t max_n = 1000000;  // the 1D series of 10^k + 1 points count as 10^k
   bool max_n_given = false;
-  int threads = 1;  // one thread by default, so that ratios are per core
-  int repeats = 0;  // 0: 5 below 10^5 particles, 3 above
+  // Order 2 (fpm, ifpm) and the Laplacians run on the unit-box sets up to this size (1D: 10^k + 1
+  // counts as 10^k): the positive stencil costs some 20 plans' inits, and an order-2 plan in 3D
+  // 2.3 times the order-1 plan's memory. Default 10^5 (--quick: 10^3).
+  std::size_t operator_max_n = 100000;
+  bool operator_max_n_given = false;
+  bool operators = true;  // --no-operators: order 1 value and gradient only
+  int threads = 1;        // one thread by default, so that ratios are per core
+  int repeats = 0;        // 0: 5 below 10^5 particles, 3 above
   bool quick = false;
   bool plots = true;
   bool targets = false;
@@ -26,8 +32,9 @@ struct Options {
   std::string plot_script;  // gnuplot script; default: the one next to the sources
 };
 
-// The accuracy/cost sweep: table on stdout, OUT/accuracy_cost.csv, PNG plots. Returns the exit
-// status (1 if any configuration failed).
+// The accuracy/cost sweep: tables on stdout, OUT/accuracy_cost.csv (order 1, value and
+// gradient), OUT/accuracy_cost_operators.csv (order 2 and the Laplacians), PNG plots. Returns the
+// exit status (1 if any configuration failed or a --check differed).
 int run_sweep(const Options &options);
 
 // The speed targets of doc/benchmarks.md, as a table on stdout. Returns the exit status.

@@ -1,10 +1,14 @@
 // The accuracy/cost sweep: every method on every layout, size and test function, with the
-// error of value and gradient against the exact ones and the time and memory it cost.
+// error of value and gradient against the exact ones and the time and memory it cost; on the
+// unit-box sets up to --operator-max-n also order 2 (FPM, IFPM: value, gradient, Hessian) and
+// each method's Laplacian at each order, against the exact Hessian and Laplacian.
 #include <spawn.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
+#include <cfloat>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -12,7 +16,9 @@
 #include <fstream>
 #include <map>
 #include <new>
+#include <optional>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include "options.hpp"
@@ -33,6 +39,8 @@ struct Configuration {
   std::size_t size;  // particle count asked for (a uniform grid rounds it to m^dim)
   Layout layout;
   std::vector<const TestFunction *> functions;
+  bool order2 = false;      // also order 2 (fpm, ifpm), with its Hessian and the Hessian's trace
+  bool laplacians = false;  // also each method's Laplacian at order 1
 };
 
 // One line of the table and the CSV: one method on one particle set and one test function.
@@ -47,6 +55,65 @@ struct Row {
   double init_seconds = 0, apply_seconds = 0, plan_bytes = 0, maxrss_bytes = 0;
   std::size_t flagged = 0;
   double total_seconds() const { return init_seconds + apply_seconds; }
+};
+
+// What an operator row measures: order 2's Hessian (with its value and gradient), or a Laplacian
+// (ifpm_approx_apply_laplacian()) of the method's default kind at order 1 or 2.
+enum class Operator { hessian, laplacian_trace, laplacian_positive, laplacian_brookshaw };
+const char *operator_name(Operator op) {
+  switch (op) {
+    case Operator::hessian: return "hessian";
+    case Operator::laplacian_trace: return "laplacian_trace";
+    case Operator::laplacian_positive: return "laplacian_positive";
+    case Operator::laplacian_brookshaw: return "laplacian_brookshaw";
+  }
+  return "?";
+}
+// IFPM_LAPLACIAN_AUTO's choice: Brookshaw for SPH, the positive stencil for FPM and IFPM, the
+// Hessian's trace at order 2. Brookshaw's form and the positive stencil over the kernel's
+// neighbours depend on the kernel alone, so SPH's and FPM's plans cover both.
+Operator order1_laplacian(const std::string &method) {
+  return method == "sph" ? Operator::laplacian_brookshaw : Operator::laplacian_positive;
+}
+// The order in h of the operator's truncation error on a smooth field, where it is consistent:
+// the positive stencil is exact for quadratics (error O(h) from the cubic terms, O(h^2) where the
+// cubic moments vanish too), order 2's Hessian and its trace are O(h). Brookshaw's form has no
+// order on these sets: with h a fixed multiple of the spacing its discrete moments stay off the
+// continuous ones by a fixed amount (doc/methods.md).
+int operator_order(Operator op) {
+  return op == Operator::laplacian_brookshaw ? 0 : 1;
+}
+
+// One line of the operator table and CSV: one method, one operator, one particle set and field.
+struct OperatorRow {
+  Series series = Series::unit_box;
+  std::size_t dim = 0, n = 0;
+  Layout layout = Layout::uniform;
+  std::string method, function;
+  Operator op = Operator::hessian;
+  int order = 1;
+  double h = 0;
+  int threads = 0, runs = 0;
+  Errors errors;  // the order-2 plan's value and gradient (hessian rows only)
+  OperatorErrors operator_errors;
+  // The largest exact output (Frobenius norm of the Hessian, |Laplacian|), and what rounding alone
+  // may cost an exact operator: weights of order 1/spacing^2 acting on values up to max|f|,
+  // 100 eps max|f| / spacing^2.
+  double exact_scale = 0, rounding = 0;
+  double init_seconds = 0;      // the plan's init (order 1 or 2)
+  double apply_seconds = 0;     // the plan's value + gradient apply
+  double operator_seconds = 0;  // apply_hessian() or apply_laplacian(), median
+  double build_seconds = 0;     // the first apply_laplacian(): stencil built, then applied (order 1)
+  double plan_bytes = 0;
+  std::size_t flagged = 0, inconsistent = 0;  // IFPM_FLAG_LAPLACIAN_INCONSISTENT rows
+  std::optional<Row> order1;                  // the same method's order-1 row on the same set and field
+  bool is_laplacian() const { return op != Operator::hessian; }
+  // What a user pays for the operator on a fresh plan: init, the Laplacian's build, one apply.
+  double cost_seconds() const {
+    return init_seconds + (op == Operator::laplacian_positive || op == Operator::laplacian_brookshaw
+                               ? build_seconds
+                               : operator_seconds + (op == Operator::hessian ? apply_seconds : 0.0));
+  }
 };
 
 bool contains(const std::vector<std::size_t> &list, std::size_t value) {
@@ -88,10 +155,17 @@ std::vector<const TestFunction *> every(const std::vector<TestFunction> &all) {
   return chosen;
 }
 
-// --quick keeps what the three figures need at small sizes: the paper's 1D series (f = x for
-// time, x^2 for the MSE) and 2D random particles with the smooth field.
+// --quick keeps what the figures need at small sizes: the paper's 1D series (f = x for time,
+// x^2 for the MSE) and 2D random particles with the smooth field (and the quadratic, whose
+// Hessian order 2 must reproduce), order 2 on the latter up to 10^3; and for the Laplacians,
+// whose positive stencil costs some 200 plans' inits on 10^3 random 2D particles, a 1D uniform
+// unit-box series (quadratic and smooth) up to 10^4 + 1 with order 2 and every Laplacian.
 std::vector<Configuration> plan_configurations(const Options &options) {
   const std::size_t max_n = options.quick && !options.max_n_given ? 10000 : options.max_n;
+  auto operator_max_n = [&](std::size_t dim) -> std::size_t {
+    if (!options.quick || options.operator_max_n_given) return options.operator_max_n;
+    return dim == 1 ? max_n : 1000;
+  };
   std::vector<Configuration> configurations;
   if (contains(options.dims, 1) && contains(options.layouts, Layout::uniform)) {
     const auto functions = options.quick ? pick(paper_functions(), {"x", "x2"}) : every(paper_functions());
@@ -99,13 +173,17 @@ std::vector<Configuration> plan_configurations(const Options &options) {
       configurations.push_back({Series::paper_1d, 1, size, Layout::uniform, functions});
   }
   for (std::size_t dim : options.dims) {
-    if (options.quick && dim != 2) continue;
     for (std::size_t size : sizes(dim, max_n))
       for (Layout layout : options.layouts) {
-        if (options.quick && layout != Layout::random) continue;
+        // quick: 2D random, and 1D uniform for the Laplacians
+        const bool quick_2d = dim == 2 && layout == Layout::random;
+        const bool quick_1d = dim == 1 && layout == Layout::uniform && options.operators;
+        if (options.quick && !quick_2d && !quick_1d) continue;
         const auto functions =
-            options.quick ? pick(unit_box_functions(), {"smooth"}) : every(unit_box_functions());
-        configurations.push_back({Series::unit_box, dim, size, layout, functions});
+            options.quick ? pick(unit_box_functions(), {"quadratic", "smooth"}) : every(unit_box_functions());
+        const bool operators = options.operators && (dim == 1 ? size - 1 : size) <= operator_max_n(dim);
+        configurations.push_back({Series::unit_box, dim, size, layout, functions, operators,
+                                  operators && (!options.quick || quick_1d)});
       }
   }
   return configurations;
@@ -174,6 +252,75 @@ void print_table_row(const Row &row) {
   std::fflush(stdout);
 }
 
+// The second CSV: order 2 and the Laplacians. A file of its own, so that accuracy_cost.csv keeps
+// one row per set, method and field (its readers key on that) and these rows need no empty
+// order-1 columns. The fields an operator does not have (value and gradient of a Laplacian row,
+// ratios to order 1 of an order-1 row) are left empty.
+const char *operator_csv_header =
+    "series,dim,layout,n,method,function,h,threads,runs,order,operator,mse_value,max_err_value,mse_grad,"
+    "max_err_grad,rms_err_interior,max_err_interior,rms_err,max_err,interior,init_s,apply_s,operator_s,"
+    "build_s,plan_bytes,flagged,inconsistent,init_ratio_order1,apply_ratio_order1,mse_grad_ratio_order1";
+
+// The ratio of two measurements, as a CSV field ("" when the reference is missing or zero).
+std::string csv_ratio(double value, double reference) {
+  if (!(reference > 0)) return "";
+  char text[32];
+  std::snprintf(text, sizeof text, "%.6e", value / reference);
+  return text;
+}
+
+void write_operator_csv_row(std::FILE *csv, const OperatorRow &row) {
+  std::fprintf(csv, "%s,%zu,%s,%zu,%s,%s,%.6e,%d,%d,%d,%s,", series_name(row.series), row.dim,
+               layout_name(row.layout), row.n, row.method.c_str(), row.function.c_str(), row.h, row.threads,
+               row.runs, row.order, operator_name(row.op));
+  if (row.is_laplacian())
+    std::fputs(",,,,", csv);
+  else
+    std::fprintf(csv, "%.6e,%.6e,%.6e,%.6e,", row.errors.mse_value, row.errors.max_value, row.errors.mse_grad,
+                 row.errors.max_grad);
+  const OperatorErrors &e = row.operator_errors;
+  std::fprintf(csv, "%.6e,%.6e,%.6e,%.6e,%zu,%.6e,%.6e,%.6e,%.6e,%.0f,%zu,%zu,", e.rms_interior,
+               e.max_interior, e.rms, e.max, e.interior, row.init_seconds, row.apply_seconds,
+               row.operator_seconds, row.build_seconds, row.plan_bytes, row.flagged, row.inconsistent);
+  // init and apply against order 1's: order 2's plan against order 1's, a Laplacian's apply
+  // against the order-1 value + gradient apply.
+  const Row *o1 = row.order1 ? &*row.order1 : nullptr;
+  if (o1 && row.order == 2)
+    std::fprintf(csv, "%s,", csv_ratio(row.init_seconds, o1->init_seconds).c_str());
+  else
+    std::fputs(",", csv);
+  if (o1)
+    std::fprintf(
+        csv, "%s,",
+        csv_ratio(row.is_laplacian() ? row.operator_seconds : row.apply_seconds, o1->apply_seconds).c_str());
+  else
+    std::fputs(",", csv);
+  std::fprintf(csv, "%s\n",
+               o1 && !row.is_laplacian() ? csv_ratio(row.errors.mse_grad, o1->errors.mse_grad).c_str() : "");
+  std::fflush(csv);
+}
+
+void print_operator_table_header() {
+  std::printf(
+      "\nOrder 2 and the Laplacians (errors: RMS and largest over the interior, 2h inside the bounding box, "
+      "and over all particles)\n");
+  std::printf("%-8s %3s %-7s %8s %-4s %-9s %2s %-19s %10s %10s %10s %10s %9s %9s %9s %9s %8s %7s %6s\n",
+              "series", "dim", "layout", "n", "meth", "function", "or", "operator", "rms_int", "max_int",
+              "rms", "max", "init_ms", "apply_ms", "oper_ms", "build_ms", "plan_MB", "flagged", "incons");
+}
+
+void print_operator_table_row(const OperatorRow &row) {
+  const OperatorErrors &e = row.operator_errors;
+  std::printf(
+      "%-8s %3zu %-7s %8zu %-4s %-9s %2d %-19s %10.3e %10.3e %10.3e %10.3e %9.3f %9.3f %9.3f %9.3f %8.1f "
+      "%7zu %6zu\n",
+      row.series == Series::paper_1d ? "paper1d" : "unitbox", row.dim, layout_name(row.layout), row.n,
+      row.method.c_str(), row.function.c_str(), row.order, operator_name(row.op), e.rms_interior,
+      e.max_interior, e.rms, e.max, row.init_seconds * 1e3, row.apply_seconds * 1e3,
+      row.operator_seconds * 1e3, row.build_seconds * 1e3, row.plan_bytes / 1e6, row.flagged,
+      row.inconsistent);
+}
+
 std::string configuration_label(const Configuration &configuration, const ParticleSetup &setup,
                                 const std::string &method) {
   char label[160];
@@ -182,51 +329,175 @@ std::string configuration_label(const Configuration &configuration, const Partic
   return label;
 }
 
+// Where the rows go: both CSVs and both lists.
+struct Output {
+  std::FILE *csv, *operator_csv;
+  std::vector<Row> &rows;
+  std::vector<OperatorRow> &operator_rows;
+};
+
+// The exact fields and second derivatives of one particle set, and its interior.
+struct ExactData {
+  std::vector<Field> fields;
+  std::vector<SecondDerivatives> second;  // with order 2 or the Laplacians only
+  std::vector<char> interior;
+  std::vector<double> rounding;  // per field: 100 eps max|f| / spacing^2
+};
+
+OperatorRow operator_row(const Row &order1, Operator op, int order, Repeats repeats) {
+  OperatorRow row;
+  row.series = order1.series;
+  row.dim = order1.dim;
+  row.n = order1.n;
+  row.layout = order1.layout;
+  row.method = order1.method;
+  row.function = order1.function;
+  row.h = order1.h;
+  row.threads = order1.threads;
+  row.runs = repeats.runs;
+  row.op = op;
+  row.order = order;
+  row.order1 = order1;
+  return row;
+}
+
+void emit(Output &out, const OperatorRow &row) {
+  out.operator_rows.push_back(row);
+  write_operator_csv_row(out.operator_csv, row);
+}
+
+// The Laplacian of `plan` on every field: the first call (which builds an order-1 plan's stencil)
+// timed alone, then the median of the applies. `order1_rows` are the method's order-1 rows of
+// the fields, in the same order.
+void measure_laplacian(const ifpm_approx &plan, Operator op, int order, const ExactData &exact,
+                       const std::vector<Row> &order1_rows, double init_seconds, double apply_seconds,
+                       double bytes, Repeats repeats, Output &out) {
+  const std::size_t n = exact.interior.size();
+  std::vector<double> lap(n);
+  int status = IFPM_SUCCESS;
+  const double first_call = seconds(
+      [&] { status = ifpm_approx_apply_laplacian(&plan, exact.fields[0].values.data(), lap.data()); });
+  check(status, "ifpm_approx_apply_laplacian");
+  std::vector<unsigned> flags(n);
+  check(ifpm_approx_laplacian_diagnostics(&plan, nullptr, flags.data()), "ifpm_approx_laplacian_diagnostics");
+  std::size_t inconsistent = 0;
+  for (unsigned flag : flags)
+    if (flag & IFPM_FLAG_LAPLACIAN_INCONSISTENT) ++inconsistent;
+  for (std::size_t f = 0; f < exact.fields.size(); ++f) {
+    OperatorRow row = operator_row(order1_rows[f], op, order, repeats);
+    row.init_seconds = init_seconds;
+    row.apply_seconds = apply_seconds;
+    row.build_seconds = order == 1 ? first_call : 0.0;
+    row.operator_seconds = time_operation(
+        [&] { return ifpm_approx_apply_laplacian(&plan, exact.fields[f].values.data(), lap.data()); },
+        "ifpm_approx_apply_laplacian", repeats);
+    row.operator_errors = compare_laplacians(lap, exact.second[f].laplacians, exact.interior);
+    for (double value : exact.second[f].laplacians)
+      row.exact_scale = std::max(row.exact_scale, std::fabs(value));
+    row.rounding = exact.rounding[f];
+    row.plan_bytes = bytes;
+    row.flagged = ifpm_approx_count_flagged(&plan);
+    row.inconsistent = inconsistent;
+    emit(out, row);
+  }
+}
+
+// Order 2 of `method` (fpm, ifpm) on every field: value, gradient and Hessian against the exact
+// ones, and the Hessian's trace as the Laplacian.
+void measure_order2(const std::string &method, const ParticleSetup &setup, const ifpm_particles &particles,
+                    const ExactData &exact, const std::vector<Row> &order1_rows, int threads, Repeats repeats,
+                    Output &out) {
+  TimedPlan plan = time_init(method, setup, particles, threads, repeats, {2, IFPM_LAPLACIAN_AUTO});
+  Field approximation{std::vector<double>(setup.n), std::vector<double>(setup.n * setup.dim)};
+  std::vector<double> hess(setup.n * hessian_components(setup.dim));
+  const double bytes = plan_bytes(*plan.approx, setup.dim, 2);
+  double apply_seconds = 0;
+  for (std::size_t f = 0; f < exact.fields.size(); ++f) {
+    OperatorRow row = operator_row(order1_rows[f], Operator::hessian, 2, repeats);
+    row.init_seconds = plan.init_seconds;
+    row.apply_seconds = time_apply(*plan.approx, exact.fields[f].values, approximation, repeats);
+    row.errors = compare(approximation, exact.fields[f], setup.dim);
+    row.operator_seconds = time_operation(
+        [&] {
+          return ifpm_approx_apply_hessian(plan.approx.get(), exact.fields[f].values.data(), hess.data());
+        },
+        "ifpm_approx_apply_hessian", repeats);
+    row.operator_errors = compare_hessians(hess, exact.second[f].hessians, setup.dim, exact.interior);
+    row.exact_scale = largest_hessian_norm(exact.second[f].hessians, setup.dim);
+    row.rounding = exact.rounding[f];
+    row.plan_bytes = bytes;
+    row.flagged = ifpm_approx_count_flagged(plan.approx.get());
+    if (f == 0) apply_seconds = row.apply_seconds;
+    emit(out, row);
+  }
+  measure_laplacian(*plan.approx, Operator::laplacian_trace, 2, exact, order1_rows, plan.init_seconds,
+                    apply_seconds, bytes, repeats, out);
+}
+
 // Runs every method on one particle set; appends the rows; returns the number of failures.
 int run_configuration(const Configuration &configuration, const Options &options, Progress &progress,
-                      std::FILE *csv, std::vector<Row> &rows) {
+                      Output &out) {
   const ParticleSetup setup =
       configuration.series == Series::paper_1d
           ? make_paper_1d_set(configuration.size)
           : make_unit_box_set(configuration.dim, configuration.size, configuration.layout);
   const Repeats repeats = repeats_for(setup.n, options.repeats);
+  // --quick checks the operators' errors; one timed run each is enough for its table.
+  const Repeats operator_repeats = options.quick && options.repeats == 0 ? Repeats{0, 1} : repeats;
+  const bool with_operators = configuration.order2 || configuration.laplacians;
   int failures = 0;
   ParticlesPtr particles(nullptr, ifpm_particles_free);
-  std::vector<Field> exact;
+  ExactData exact;
   for (const std::string &method : options.methods) {
     const std::string label = configuration_label(configuration, setup, method);
     progress.start(label);
     try {
       if (!particles) {
         particles = make_particles(setup);
-        for (const TestFunction *function : configuration.functions)
-          exact.push_back(sample(*function, setup));
+        for (const TestFunction *function : configuration.functions) {
+          exact.fields.push_back(sample(*function, setup));
+          if (!with_operators) continue;
+          exact.second.push_back(sample_second_derivatives(*function, setup));
+          double largest = 0;
+          for (double value : exact.fields.back().values) largest = std::max(largest, std::fabs(value));
+          exact.rounding.push_back(100.0 * DBL_EPSILON * largest / (setup.spacing * setup.spacing));
+        }
+        if (with_operators) exact.interior = interior_mask(setup);
       }
-      TimedPlan plan = time_init(method, setup, *particles, options.threads, repeats);
-      Field approximation{std::vector<double>(setup.n), std::vector<double>(setup.n * setup.dim)};
-      for (std::size_t f = 0; f < configuration.functions.size(); ++f) {
-        Row row;
-        row.series = configuration.series;
-        row.dim = setup.dim;
-        row.n = setup.n;
-        row.layout = setup.layout;
-        row.method = method;
-        row.function = configuration.functions[f]->id;
-        row.h = setup.h;
-        row.threads = options.threads;
-        row.runs = repeats.runs;
-        row.init_seconds = plan.init_seconds;
-        row.apply_seconds = time_apply(*plan.approx, exact[f].values, approximation, repeats);
-        row.errors = compare(approximation, exact[f], setup.dim);
-        row.plan_bytes = plan_bytes(*plan.approx, setup.dim);
-        row.maxrss_bytes = peak_rss_bytes();
-        row.flagged = ifpm_approx_count_flagged(plan.approx.get());
-        rows.push_back(row);
-        write_csv_row(csv, row);
-        progress.hide();
-        print_table_row(row);
-        progress.show();
-      }
+      std::vector<Row> order1_rows;
+      {
+        TimedPlan plan = time_init(method, setup, *particles, options.threads, repeats);
+        Field approximation{std::vector<double>(setup.n), std::vector<double>(setup.n * setup.dim)};
+        for (std::size_t f = 0; f < configuration.functions.size(); ++f) {
+          Row row;
+          row.series = configuration.series;
+          row.dim = setup.dim;
+          row.n = setup.n;
+          row.layout = setup.layout;
+          row.method = method;
+          row.function = configuration.functions[f]->id;
+          row.h = setup.h;
+          row.threads = options.threads;
+          row.runs = repeats.runs;
+          row.init_seconds = plan.init_seconds;
+          row.apply_seconds = time_apply(*plan.approx, exact.fields[f].values, approximation, repeats);
+          row.errors = compare(approximation, exact.fields[f], setup.dim);
+          row.plan_bytes = plan_bytes(*plan.approx, setup.dim);
+          row.maxrss_bytes = peak_rss_bytes();
+          row.flagged = ifpm_approx_count_flagged(plan.approx.get());
+          out.rows.push_back(row);
+          order1_rows.push_back(row);
+          write_csv_row(out.csv, row);
+          progress.hide();
+          print_table_row(row);
+          progress.show();
+        }
+        if (configuration.laplacians)
+          measure_laplacian(*plan.approx, order1_laplacian(method), 1, exact, order1_rows, plan.init_seconds,
+                            order1_rows[0].apply_seconds, order1_rows[0].plan_bytes, operator_repeats, out);
+      }  // the order-1 plan is freed before order 2's is built
+      if (configuration.order2 && method != "sph")
+        measure_order2(method, setup, *particles, exact, order1_rows, options.threads, operator_repeats, out);
     } catch (const IfpmError &error) {
       progress.hide();
       std::fprintf(stderr, "accuracy_cost: %s: %s\n", label.c_str(), error.what());
@@ -329,8 +600,8 @@ const PrintedMse table4[] = {
 
 // --check: the paper's 1D rows against Table 4, FPM and IFPM exact for 1 and x up to rounding
 // (MSE <= 1e-24, as the paper's ~1e-28 entries are noise), and the Fig. 4 slope within 0.15 of -4.
-int check_against_paper(const std::vector<Row> &rows, const LogLogFit &fig4) {
-  int compared = 0, failed = 0;
+int check_against_paper(const std::vector<Row> &rows, const LogLogFit &fig4, int &compared) {
+  int failed = 0;
   auto verdict = [&](bool agrees) {
     ++compared;
     if (!agrees) ++failed;
@@ -355,10 +626,95 @@ int check_against_paper(const std::vector<Row> &rows, const LogLogFit &fig4) {
                 verdict(std::fabs(fig4.slope + 4.0) <= 0.15));
   if (compared == 0) {
     std::printf("check: nothing to compare: the paper's 1D series was not part of this run\n");
-    return 1;
+    ++failed;
   }
-  std::printf("check: %d of %d agree\n", compared - failed, compared);
-  return failed ? 1 : 0;
+  return failed;
+}
+
+// A series of operator rows: one method and operator on one kind of particle set and field, n varying.
+struct SeriesKey {
+  std::size_t dim;
+  Layout layout;
+  std::string method;
+  Operator op;
+  bool operator<(const SeriesKey &other) const {
+    return std::tie(dim, layout, method, op) < std::tie(other.dim, other.layout, other.method, other.op);
+  }
+};
+// The rows of the smooth field by series, in increasing n (the order they were run in).
+std::map<SeriesKey, std::vector<const OperatorRow *>> smooth_series(const std::vector<OperatorRow> &rows) {
+  std::map<SeriesKey, std::vector<const OperatorRow *>> series;
+  for (const OperatorRow &row : rows)
+    if (row.series == Series::unit_box && row.function == "smooth")
+      series[{row.dim, row.layout, row.method, row.op}].push_back(&row);
+  return series;
+}
+// Least-squares slope of log RMS interior error against log n (points with an error > 0).
+LogLogFit interior_slope(const std::vector<const OperatorRow *> &rows) {
+  std::vector<std::pair<double, double>> points;
+  for (const OperatorRow *row : rows)
+    if (row->operator_errors.interior > 0 && row->operator_errors.rms_interior > 0)
+      points.emplace_back(static_cast<double>(row->n), row->operator_errors.rms_interior);
+  return fit_log_log(points);
+}
+
+// --check on order 2 and the Laplacians:
+// - order 2 reproduces the Hessian and its trace of every quadratic (the unit box's quadratic,
+//   the paper's x^2) at every particle, boundary included, to 1e-9 relative, plus the rounding
+//   of weights of order 1/spacing^2 (OperatorRow::rounding);
+// - on the smooth field and random particles order 2's gradient MSE is below order 1's at the
+//   largest n of a series (on grids the symmetric stencils make order 1's gradient second order
+//   already: order 2 changes it little there, either way);
+// - each consistent Laplacian's interior RMS error on the smooth field falls with n at least at
+//   half the rate of its order p in h (slope <= -p / (2 dim) in log-log against n: the smallest
+//   sizes are not yet asymptotic). Brookshaw's form has no order here (operator_order()): its
+//   errors are printed, not asserted.
+// Returns the number of comparisons that failed; adds the number made to `compared`.
+int check_operators(const std::vector<OperatorRow> &rows, int &compared) {
+  int failed = 0;
+  auto verdict = [&](bool agrees) {
+    ++compared;
+    if (!agrees) ++failed;
+    return agrees ? "ok" : "DIFFERS";
+  };
+  for (const OperatorRow &row : rows) {
+    if (row.order != 2 || (row.function != "quadratic" && row.function != "x2")) continue;
+    const double tolerance = 1e-9 * row.exact_scale + row.rounding;
+    std::printf(
+        "check: %s %zuD %s n = %zu, %s order 2, f = %s: %s largest error %.3g (exact %.3g), "
+        "exact within %.3g: %s\n",
+        series_name(row.series), row.dim, layout_name(row.layout), row.n, row.method.c_str(),
+        row.function.c_str(), operator_name(row.op), row.operator_errors.max, row.exact_scale, tolerance,
+        verdict(row.operator_errors.max <= tolerance));
+  }
+  for (const auto &[key, series] : smooth_series(rows)) {
+    if (key.op == Operator::hessian) {
+      const OperatorRow &largest = *series.back();
+      if (!largest.order1 || key.layout != Layout::random) continue;
+      std::printf("check: %zuD %s n = %zu, %s, smooth: gradient MSE order 2 %.3g, order 1 %.3g, lower: %s\n",
+                  key.dim, layout_name(key.layout), largest.n, key.method.c_str(), largest.errors.mse_grad,
+                  largest.order1->errors.mse_grad,
+                  verdict(largest.errors.mse_grad < largest.order1->errors.mse_grad));
+      continue;
+    }
+    const LogLogFit fit = interior_slope(series);
+    if (!fit.valid) continue;
+    const int order = operator_order(key.op);
+    const double bound = -static_cast<double>(order) / (2.0 * static_cast<double>(key.dim));
+    if (order == 0) {
+      std::printf(
+          "check: %zuD %s, %s %s, smooth: interior RMS error ~ n^%.2f (no order with h a fixed "
+          "multiple of the spacing: not asserted)\n",
+          key.dim, layout_name(key.layout), key.method.c_str(), operator_name(key.op), fit.slope);
+      continue;
+    }
+    std::printf(
+        "check: %zuD %s, %s %s, smooth: interior RMS error ~ n^%.2f over n = %zu..%zu, order %d "
+        "(at most n^%.2f): %s\n",
+        key.dim, layout_name(key.layout), key.method.c_str(), operator_name(key.op), fit.slope,
+        series.front()->n, series.back()->n, order, bound, verdict(fit.slope <= bound));
+  }
+  return failed;
 }
 
 // Writes the small whitespace-separated files the gnuplot script reads; returns, per figure,
@@ -507,6 +863,15 @@ int run_sweep(const Options &options) {
     return 1;
   }
   std::fprintf(csv.get(), "%s\n", csv_header);
+  const std::filesystem::path operator_csv_path = out_dir / "accuracy_cost_operators.csv";
+  std::unique_ptr<std::FILE, int (*)(std::FILE *)> operator_csv(
+      std::fopen(operator_csv_path.string().c_str(), "w"), std::fclose);
+  if (!operator_csv) {
+    std::fprintf(stderr, "accuracy_cost: cannot write %s: %s\n", operator_csv_path.string().c_str(),
+                 std::strerror(errno));
+    return 1;
+  }
+  std::fprintf(operator_csv.get(), "%s\n", operator_csv_header);
 
   std::printf(
       "libifpm %s accuracy/cost: cubic spline, h = %.1f * mean spacing, V = box volume / n, "
@@ -515,15 +880,22 @@ int run_sweep(const Options &options) {
   print_table_header();
   Progress progress(configurations.size() * options.methods.size());
   std::vector<Row> rows;
+  std::vector<OperatorRow> operator_rows;
+  Output out{csv.get(), operator_csv.get(), rows, operator_rows};
   int failures = 0;
   const double elapsed = seconds([&] {
     for (const Configuration &configuration : configurations)
-      failures += run_configuration(configuration, options, progress, csv.get(), rows);
+      failures += run_configuration(configuration, options, progress, out);
   });
   progress.close();
   csv.reset();
-  std::fprintf(stderr, "accuracy_cost: %zu rows in %.1f s, written to %s\n", rows.size(), elapsed,
-               csv_path.string().c_str());
+  operator_csv.reset();
+  if (!operator_rows.empty()) {
+    print_operator_table_header();
+    for (const OperatorRow &row : operator_rows) print_operator_table_row(row);
+  }
+  std::fprintf(stderr, "accuracy_cost: %zu + %zu rows in %.1f s, written to %s and %s\n", rows.size(),
+               operator_rows.size(), elapsed, csv_path.string().c_str(), operator_csv_path.string().c_str());
   if (failures) std::fprintf(stderr, "accuracy_cost: %d configuration(s) failed (see above)\n", failures);
 
   std::vector<std::pair<double, double>> fig4_points;
@@ -531,7 +903,13 @@ int run_sweep(const Options &options) {
     if (is_fig4_row(row)) fig4_points.emplace_back(static_cast<double>(row.n), row.errors.mse_value);
   const LogLogFit fig4 = fit_log_log(fig4_points);
   print_summaries(rows, options, fig4);
-  const int check_status = options.check ? check_against_paper(rows, fig4) : 0;
+  int check_status = 0;
+  if (options.check) {
+    int compared = 0;
+    const int failed = check_against_paper(rows, fig4, compared) + check_operators(operator_rows, compared);
+    std::printf("check: %d of %d agree\n", compared - failed, compared);
+    check_status = failed ? 1 : 0;
+  }
 
   if (options.plots) {
     const std::filesystem::path data_dir = out_dir / "plot_data";
