@@ -2,14 +2,17 @@
 # OUT/plot_data. accuracy_cost runs this itself; to redraw by hand:
 #   gnuplot -e "outdir='out'" tools/plot_accuracy_cost.gp
 # Variables (all optional): outdir, datadir (default outdir/plot_data), figures (a list of
-# fig3 fig4 front), fig3_methods, front_methods, fig4_slope and fig4_intercept (the fit of
+# fig3 fig4 front operators), fig3_methods, front_methods, operators_methods (order 2's),
+# laplacians (the Laplacian series, method_operator), fig4_slope and fig4_intercept (the fit of
 # log10 MSE against log10 n; fitted here when not given), threads.
 
 if (!exists("outdir")) outdir = "out"
 if (!exists("datadir")) datadir = outdir . "/plot_data"
-if (!exists("figures")) figures = "fig3 fig4 front"
+if (!exists("figures")) figures = "fig3 fig4 front operators"
 if (!exists("fig3_methods")) fig3_methods = "sph fpm ifpm"
 if (!exists("front_methods")) front_methods = "sph fpm ifpm"
+if (!exists("operators_methods")) operators_methods = "fpm ifpm"
+if (!exists("laplacians")) laplacians = "sph_laplacian_brookshaw fpm_laplacian_positive fpm_laplacian_trace ifpm_laplacian_positive ifpm_laplacian_trace"
 if (!exists("threads")) threads = 1
 
 # pngcairo draws antialiased lines; the libgd png terminal is the fallback.
@@ -81,5 +84,42 @@ if (strstrt(figures, "front") > 0) {
          with linespoints lw 2 pt 7 lc rgb method_colour(m) title m . " value", \
        for [m in front_methods] sprintf("%s/front_%s.dat", datadir, m) using 1:3 \
          with linespoints lw 2 dt 2 pt 6 lc rgb method_colour(m) title m . " gradient"
+  unset output
+}
+
+# Order 2 and the Laplacians: 2D random particles, the smooth field, error against cost.
+# Left: gradient MSE at order 1 (solid) and order 2 (dashed) against init + apply time.
+# Right: each Laplacian's RMS error over the interior against what a fresh plan costs for it
+# (init + the stencil's build and one apply; order 2: init + apply). One point per n.
+if (strstrt(figures, "operators") > 0) {
+  if (strstrt(GPVAL_TERMINALS, "pngcairo") > 0) {
+    set terminal pngcairo size 1500,650 enhanced font "sans,11" linewidth 1.5
+  } else {
+    set terminal png size 1500,650 enhanced
+  }
+  set output outdir . "/operators_vs_time.png"
+  set multiplot layout 1,2 title "2D random particles, f = sin({/Symbol p}x) cos({/Symbol p}y) (" . thread_text . ")"
+  set title "gradient: order 1 (solid) and order 2 (dashed)"
+  set xlabel "init + apply time [s]"
+  set ylabel "mean squared error of the gradient"
+  set key bottom left
+  if (strlen(operators_methods) > 0) {
+    plot for [m in operators_methods] sprintf("%s/order2_%s.dat", datadir, m) using 1:2 \
+           with linespoints lw 2 pt 7 lc rgb method_colour(m) title m . " order 1", \
+         for [m in operators_methods] sprintf("%s/order2_%s.dat", datadir, m) using 3:4 \
+           with linespoints lw 2 dt 2 pt 6 lc rgb method_colour(m) title m . " order 2"
+  } else {
+    unset key
+    plot 1/0 notitle
+  }
+  set title "Laplacian: RMS error over the interior (2h inside the bounding box)"
+  set xlabel "init + Laplacian build and apply [s]"
+  set ylabel "RMS error of the Laplacian"
+  set key bottom left noenhanced
+  laplacian_method(s) = s[1:strstrt(s, "_") - 1]
+  laplacian_dash(s) = strstrt(s, "trace") > 0 ? 2 : strstrt(s, "brookshaw") > 0 ? 3 : 1
+  plot for [s in laplacians] sprintf("%s/laplacian_%s.dat", datadir, s) using 1:2 \
+         with linespoints lw 2 dt laplacian_dash(s) pt 7 lc rgb method_colour(laplacian_method(s)) title s
+  unset multiplot
   unset output
 }

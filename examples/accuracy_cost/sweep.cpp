@@ -717,9 +717,139 @@ int check_operators(const std::vector<OperatorRow> &rows, int &compared) {
   return failed;
 }
 
+// A number for the markdown tables: two significant digits.
+std::string brief(double value) {
+  char text[32];
+  std::snprintf(text, sizeof text, "%.2g", value);
+  return text;
+}
+std::string ratio_text(double value, double reference) {
+  if (!(reference > 0)) return "-";
+  char text[32];
+  std::snprintf(text, sizeof text, "%.3g", value / reference);
+  return text;
+}
+std::string slope_text(const LogLogFit &fit) {
+  if (!fit.valid) return "-";
+  char text[32];
+  std::snprintf(text, sizeof text, "%.2f", fit.slope);
+  return text;
+}
+
+// One row of the order-1 table: the series' largest n, slopes over all of its sizes.
+void print_order1_summary_row(std::size_t dim, Layout layout, const std::string &method,
+                              const std::vector<const Row *> &list) {
+  std::vector<std::pair<double, double>> value_points, grad_points;
+  for (const Row *row : list) {
+    if (row->errors.mse_value > 0)
+      value_points.emplace_back(static_cast<double>(row->n), row->errors.mse_value);
+    if (row->errors.mse_grad > 0) grad_points.emplace_back(static_cast<double>(row->n), row->errors.mse_grad);
+  }
+  const Row &row = *list.back();
+  const double per_particle_us = row.total_seconds() / static_cast<double>(row.n) * 1e6;
+  const double plan_mb = row.plan_bytes / 1e6;
+  char plan[32];
+  if (plan_mb >= 1000)
+    std::snprintf(plan, sizeof plan, "%.1f GB", plan_mb / 1e3);
+  else
+    std::snprintf(plan, sizeof plan, "%.0f MB", plan_mb);
+  std::printf("| %zu | %s | %s | %zu | %s | %s | %s | %s | %s | %.2g us | %s | %zu |\n", dim,
+              layout_name(layout), method.c_str(), row.n, brief(row.errors.mse_value).c_str(),
+              slope_text(fit_log_log(value_points)).c_str(), brief(row.errors.mse_grad).c_str(),
+              slope_text(fit_log_log(grad_points)).c_str(), brief(row.errors.max_grad).c_str(),
+              per_particle_us, plan, row.flagged);
+}
+
+// The order-1 table of doc/accuracy_cost.md ("What the sweep shows"): the smooth field at the
+// largest n of each unit-box series; "slope" is the least-squares slope of log10 MSE against
+// log10 n over all sizes of the series.
+void print_order1_summary(const std::vector<Row> &rows, const Options &options) {
+  // by (dim, layout), then method
+  std::map<std::pair<std::size_t, Layout>, std::map<std::string, std::vector<const Row *>>> sets;
+  for (const Row &row : rows)
+    if (row.series == Series::unit_box && row.function == "smooth")
+      sets[{row.dim, row.layout}][row.method].push_back(&row);
+  if (sets.empty()) return;
+  std::printf("\nOrder 1: smooth field, the largest n of each series, %d thread(s), medians\n\n",
+              options.threads);
+  std::printf(
+      "| dim | layout | method | n | value MSE | slope | gradient MSE | slope | max grad error | init + "
+      "apply per "
+      "particle | plan | flagged |\n");
+  std::printf("|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+  for (const auto &[set, by_method] : sets)
+    for (const std::string &method : options.methods) {
+      const auto found = by_method.find(method);
+      if (found == by_method.end()) continue;
+      print_order1_summary_row(set.first, set.second, method, found->second);
+    }
+}
+
+// The markdown tables of doc/accuracy_cost.md: order 2 against order 1, and the Laplacians, on
+// the smooth field at the largest n of each series; every ratio compares two measurements of
+// this run. "slope" is the least-squares slope of log10 RMS interior error against log10 n.
+void print_operator_summaries(const std::vector<OperatorRow> &operator_rows, const Options &options) {
+  const auto series = smooth_series(operator_rows);
+  if (series.empty()) return;
+  std::printf(
+      "\nOrder 2 against order 1: smooth field, the largest n of each series, %d thread(s); o2/o1 are "
+      "ratios of this run's medians\n\n",
+      options.threads);
+  std::printf(
+      "| dim | layout | method | n | value MSE o1 | o2 | gradient MSE o1 | o2 | o2/o1 | Hessian RMS "
+      "(interior) | "
+      "slope | init o2/o1 | apply o2/o1 | plan o2/o1 | flagged o1, o2 |\n");
+  std::printf("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+  for (const auto &[key, rows] : series) {
+    if (key.op != Operator::hessian) continue;
+    const OperatorRow &row = *rows.back();
+    if (!row.order1) continue;
+    const Row &o1 = *row.order1;
+    std::printf("| %zu | %s | %s | %zu | %s | %s | %s | %s | %s | %s | %s | %s | %s | %s | %zu, %zu |\n",
+                key.dim, layout_name(key.layout), key.method.c_str(), row.n,
+                brief(o1.errors.mse_value).c_str(), brief(row.errors.mse_value).c_str(),
+                brief(o1.errors.mse_grad).c_str(), brief(row.errors.mse_grad).c_str(),
+                ratio_text(row.errors.mse_grad, o1.errors.mse_grad).c_str(),
+                brief(row.operator_errors.rms_interior).c_str(), slope_text(interior_slope(rows)).c_str(),
+                ratio_text(row.init_seconds, o1.init_seconds).c_str(),
+                ratio_text(row.apply_seconds, o1.apply_seconds).c_str(),
+                ratio_text(row.plan_bytes, o1.plan_bytes).c_str(), o1.flagged, row.flagged);
+  }
+  std::printf(
+      "\nThe Laplacians: smooth field, the largest n of each series, %d thread(s); interior = 2h inside the "
+      "bounding box; build = the first apply_laplacian() (stencil and one apply), apply = a later one; "
+      "fresh plan = init + build (order 2: init + apply), against order 1's init + value/gradient apply\n\n",
+      options.threads);
+  std::printf(
+      "| dim | layout | method | Laplacian | n | RMS (interior) | slope | largest (all) | inconsistent rows "
+      "| "
+      "build [ms] | apply [ms] | apply / gradient apply | fresh plan / order-1 init+apply |\n");
+  std::printf("|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+  for (const auto &[key, rows] : series) {
+    if (key.op == Operator::hessian) continue;
+    const OperatorRow &row = *rows.back();
+    const Row *o1 = row.order1 ? &*row.order1 : nullptr;
+    const char *kind = key.op == Operator::laplacian_trace      ? "order-2 trace"
+                       : key.op == Operator::laplacian_positive ? "positive"
+                                                                : "Brookshaw";
+    char build[32] = "-";
+    if (row.order == 1) std::snprintf(build, sizeof build, "%.3g", row.build_seconds * 1e3);
+    const std::string inconsistent = row.order == 1 ? std::to_string(row.inconsistent) : "-";
+    std::printf("| %zu | %s | %s | %s | %zu | %s | %s | %s | %s | %s | %.3g | %s | %s |\n", key.dim,
+                layout_name(key.layout), key.method.c_str(), kind, row.n,
+                brief(row.operator_errors.rms_interior).c_str(), slope_text(interior_slope(rows)).c_str(),
+                brief(row.operator_errors.max).c_str(), inconsistent.c_str(), build,
+                row.operator_seconds * 1e3,
+                o1 ? ratio_text(row.operator_seconds, o1->apply_seconds).c_str() : "-",
+                o1 ? ratio_text(row.cost_seconds(), o1->total_seconds()).c_str() : "-");
+  }
+}
+
 // Writes the small whitespace-separated files the gnuplot script reads; returns, per figure,
 // the methods that have data.
-std::map<std::string, std::string> write_plot_data(const std::vector<Row> &rows, const Options &options,
+std::map<std::string, std::string> write_plot_data(const std::vector<Row> &rows,
+                                                   const std::vector<OperatorRow> &operator_rows,
+                                                   const Options &options,
                                                    const std::filesystem::path &data_dir) {
   std::map<std::string, std::string> methods_by_figure;
   std::filesystem::create_directories(data_dir);
@@ -755,6 +885,35 @@ std::map<std::string, std::string> write_plot_data(const std::vector<Row> &rows,
     file << "# n  mse_value   (IFPM, f = x^2 on [0,100])\n";
     for (const Row *row : fig4) file << row->n << ' ' << row->errors.mse_value << '\n';
     methods_by_figure["fig4"] = "ifpm";
+  }
+  // The operators figure: 2D random particles, smooth field. Order 2 against order 1 per method,
+  // and one file per Laplacian series ("method_operator" in the list `laplacians`).
+  std::string laplacians;
+  for (const auto &[key, series] : smooth_series(operator_rows)) {
+    if (key.dim != 2 || key.layout != Layout::random) continue;
+    if (key.op == Operator::hessian) {
+      std::ofstream file(data_dir / ("order2_" + key.method + ".dat"));
+      file << "# order1_init+apply_s  order1_mse_grad  order2_init+apply_s  order2_mse_grad  n   (2D random, "
+              "smooth, "
+           << key.method << ")\n";
+      for (const OperatorRow *row : series)
+        if (row->order1)
+          file << row->order1->total_seconds() << ' ' << row->order1->errors.mse_grad << ' '
+               << row->init_seconds + row->apply_seconds << ' ' << row->errors.mse_grad << ' ' << row->n
+               << '\n';
+      methods_by_figure["operators"] += (methods_by_figure["operators"].empty() ? "" : " ") + key.method;
+    } else {
+      const std::string name = key.method + "_" + operator_name(key.op);
+      std::ofstream file(data_dir / ("laplacian_" + name + ".dat"));
+      file << "# fresh-plan_cost_s  rms_err_interior  n   (2D random, smooth, " << name << ")\n";
+      for (const OperatorRow *row : series)
+        file << row->cost_seconds() << ' ' << row->operator_errors.rms_interior << ' ' << row->n << '\n';
+      laplacians += (laplacians.empty() ? "" : " ") + name;
+    }
+  }
+  if (!laplacians.empty()) {
+    methods_by_figure["operators"];  // the figure exists even without order 2
+    methods_by_figure["laplacians"] = laplacians;
   }
   return methods_by_figure;
 }
@@ -808,10 +967,13 @@ bool run_gnuplot(const std::string &script, const std::string &settings) {
 void draw_plots(const std::map<std::string, std::string> &methods_by_figure, const LogLogFit &fig4,
                 const std::filesystem::path &out_dir, const std::filesystem::path &data_dir,
                 const Options &options) {
-  const std::map<std::string, std::string> png_by_figure = {
-      {"fig3", "fig3_time_vs_n.png"}, {"fig4", "fig4_ifpm_mse_vs_n.png"}, {"front", "accuracy_vs_time.png"}};
+  const std::map<std::string, std::string> png_by_figure = {{"fig3", "fig3_time_vs_n.png"},
+                                                            {"fig4", "fig4_ifpm_mse_vs_n.png"},
+                                                            {"front", "accuracy_vs_time.png"},
+                                                            {"operators", "operators_vs_time.png"}};
   std::string figures;
-  for (const auto &[figure, methods] : methods_by_figure) figures += (figures.empty() ? "" : " ") + figure;
+  for (const auto &[figure, methods] : methods_by_figure)
+    if (png_by_figure.count(figure)) figures += (figures.empty() ? "" : " ") + figure;
   if (figures.empty()) {
     std::fprintf(stderr, "accuracy_cost: the selection has no data for any figure: no plots\n");
     return;
@@ -834,6 +996,7 @@ void draw_plots(const std::map<std::string, std::string> &methods_by_figure, con
   }
   if (!run_gnuplot(script, settings)) return;
   for (const auto &[figure, methods] : methods_by_figure) {
+    if (!png_by_figure.count(figure)) continue;  // a list for another figure
     const std::filesystem::path png = out_dir / png_by_figure.at(figure);
     if (std::filesystem::exists(png))
       std::fprintf(stderr, "accuracy_cost: wrote %s\n", png.string().c_str());
@@ -903,6 +1066,8 @@ int run_sweep(const Options &options) {
     if (is_fig4_row(row)) fig4_points.emplace_back(static_cast<double>(row.n), row.errors.mse_value);
   const LogLogFit fig4 = fit_log_log(fig4_points);
   print_summaries(rows, options, fig4);
+  print_order1_summary(rows, options);
+  print_operator_summaries(operator_rows, options);
   int check_status = 0;
   if (options.check) {
     int compared = 0;
@@ -913,7 +1078,7 @@ int run_sweep(const Options &options) {
 
   if (options.plots) {
     const std::filesystem::path data_dir = out_dir / "plot_data";
-    draw_plots(write_plot_data(rows, options, data_dir), fig4, out_dir, data_dir, options);
+    draw_plots(write_plot_data(rows, operator_rows, options, data_dir), fig4, out_dir, data_dir, options);
   }
   return failures || check_status ? 1 : 0;
 }
