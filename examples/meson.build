@@ -28,7 +28,8 @@ accuracy_cost = executable('accuracy_cost',
         'accuracy_cost/targets.cpp'),
   dependencies : [ifpm_dep, gsl, dependency('threads')],
   cpp_args : ['-DACCURACY_COST_PLOT_SCRIPT="@0@"'.format(accuracy_cost_plot_script)])
-# The short version (about a second): the paper's 1D rows must match its Table 4 (--check).
+# The short version (about a second): the paper's 1D rows must match its Table 4, order 2 must
+# reproduce a quadratic's Hessian and lower the gradient error, the Laplacians must converge (--check).
 if get_option('tests')
   test('supports_cost_quick', supports_cost, args : ['2000', '1'], suite : ['examples'], timeout : 60)
   test('stencil_cond_quick', stencil_cond, args : ['2', '2000', '1'], suite : ['examples'], timeout : 60)

@@ -18,8 +18,9 @@ struct Options {
   std::size_t max_n = 1000000;  // the 1D series of 10^k + 1 points count as 10^k
   bool max_n_given = false;
   // Order 2 (fpm, ifpm) and the Laplacians run on the unit-box sets up to this size (1D: 10^k + 1
-  // counts as 10^k): the positive stencil costs some 20 plans' inits, and an order-2 plan in 3D
-  // 2.3 times the order-1 plan's memory. Default 10^5 (--quick: 10^3).
+  // counts as 10^k). Without --operator-max-n: 10^5 in 1D and 2D, 10^4 in 3D, where the positive
+  // stencil costs some 3.5 ms a row (37 s for FPM's on 10^4 grid points) and 10^5 would add half
+  // an hour to the sweep; --quick: see plan_configurations().
   std::size_t operator_max_n = 100000;
   bool operator_max_n_given = false;
   bool operators = true;  // --no-operators: order 1 value and gradient only

@@ -163,8 +163,9 @@ std::vector<const TestFunction *> every(const std::vector<TestFunction> &all) {
 std::vector<Configuration> plan_configurations(const Options &options) {
   const std::size_t max_n = options.quick && !options.max_n_given ? 10000 : options.max_n;
   auto operator_max_n = [&](std::size_t dim) -> std::size_t {
-    if (!options.quick || options.operator_max_n_given) return options.operator_max_n;
-    return dim == 1 ? max_n : 1000;
+    if (options.operator_max_n_given) return options.operator_max_n;
+    if (options.quick) return dim == 1 ? max_n : 1000;
+    return dim == 3 ? std::min<std::size_t>(options.operator_max_n, 10000) : options.operator_max_n;
   };
   std::vector<Configuration> configurations;
   if (contains(options.dims, 1) && contains(options.layouts, Layout::uniform)) {
