@@ -42,16 +42,33 @@ subdir('doc')
 subdir('packaging')
 
 pkg = import('pkgconfig')
-pkg.generate(libifpm,
+# The .pc files name only what a program built against the installed library needs. The
+# library object is not passed to generate(), since meson would then list every dependency
+# of the build in Requires.private: nanoflann is header-only and used inside the library
+# alone, and pkg-config fails for a user without nanoflann.pc, inih.pc or muparser.pc even
+# though the shared library already carries them. A static link needs the libraries
+# themselves: Libs.private (C++ inside: libstdc++).
+ifpm_libs_private = ['-lgsl', '-lgslcblas', '-linih', '-lmuparser', '-lstdc++', '-lm']
+if openmp.found()
+  ifpm_libs_private += ['-fopenmp']
+endif
+pkg.generate(
   name : 'ifpm',
+  filebase : 'ifpm',
   description : 'Meshfree particle approximation by SPH, FPM and IFPM',
-  subdirs : [],
-  libraries_private : [gsl])
+  version : meson.project_version(),
+  libraries : ['-L${libdir}', '-lifpm'],
+  libraries_private : ifpm_libs_private,
+  subdirs : [])
 
 if mpi_dep.found()
-  pkg.generate(libifpm_mpi,
+  pkg.generate(
     name : 'ifpm-mpi',
+    filebase : 'ifpm-mpi',
     description : 'Distributed-memory (MPI) approximators of libifpm',
+    version : meson.project_version(),
+    libraries : ['-L${libdir}', '-lifpm_mpi'],
+    libraries_private : ['-lstdc++', '-lm'],
     # mpi.h comes with the MPI dependency's flags (mpicc needs none of them).
     requires : ['ifpm', mpi_dep],
     subdirs : [])

@@ -16,3 +16,11 @@ if python_ok
        args : [files('test_wheel.sh'), meson.project_source_root(), get_option('python_interpreter')],
        suite : ['install', 'slow'], is_parallel : false, timeout : 600)
 endif
+# The Debian packages (debian/) built from `meson dist`'s tarball offline, checked by lintian,
+# installed system-wide, used from C, Fortran, ifpm-scene and Python, and purged (as root).
+# is_parallel false: while they are installed no other test runs, so none of them can pick up
+# the system's /usr/lib/python3/dist-packages/ifpm, libifpm.so.0, ifpm.pc or CMake files instead
+# of its own. Suite install keeps it out of the package's own build-time tests (debian/rules).
+test('test_debian', find_program('sh'),
+     args : [files('test_debian.sh'), meson.project_source_root(), meson.project_build_root()],
+     suite : ['install', 'slow', 'debian'], is_parallel : false, timeout : 900)
