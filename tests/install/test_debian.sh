@@ -28,14 +28,14 @@ work=""
 installed=no
 current=""
 
-passed() { echo "[       OK ] $current"; }
+passed() { echo "[       OK ] $current ($(($(date +%s) - began))s)"; }
 # failed WHY: the current step failed; the test stops.
 failed() {
   echo "test_debian: $current: $1" >&2
   echo "[  FAILED  ] $current"
   exit 1
 }
-step() { current=$1; echo "== $1: $2"; }
+step() { current=$1 began=$(date +%s); echo "== $1: $2"; }
 
 purge_packages() {
   [ "$installed" = yes ] || return 0
@@ -132,9 +132,10 @@ cc -std=c11 -Wall -Werror "$source/examples/quickstart.c" -o "$work/quickstart_c
   failed "quickstart.c does not build with: $flags"
 "$work/quickstart_c" > "$work/c.out" || { cat "$work/c.out"; failed "quickstart_c failed"; }
 grep -q "0.3770   0.8977   1.0000" "$work/c.out" || { cat "$work/c.out"; failed "quickstart_c printed the wrong table"; }
+# The loader's libifpm.so.0 is libifpm0's file (/lib may be a link to /usr/lib).
 library=$(ldd "$work/quickstart_c" | sed -n 's/^\s*libifpm\.so\.0 => \(\S*\) .*/\1/p')
-[ "$library" = "/usr/lib/$(dpkg-architecture -qDEB_HOST_MULTIARCH)/libifpm.so.0" ] ||
-  failed "quickstart_c loads libifpm.so.0 from '$library'"
+owner=$(dpkg-query -S "$(readlink -f "${library:-/nonexistent}")" 2>/dev/null | cut -d: -f1)
+[ "$owner" = libifpm0 ] || failed "quickstart_c loads libifpm.so.0 from '$library', not libifpm0's"
 passed
 
 step fortran_pkgconfig "quickstart.f90 with pkg-config ifpm-fortran alone"
