@@ -29,8 +29,11 @@ BUILD_PACKAGES = gcc g++ make meson ninja-build pkg-config libgsl-dev libnanofla
 # python3-mesonpy, python3-venv, python3-pip, patchelf: the CMake and pip install tests.
 # python3-vtk9: VTK's own reader checks the scene engine's .vtp frames (tests/scene/
 # test_vtk_reader.py); 45 MB to download, 227 MB installed with its libraries (Qt5 among them).
+# build-essential (dpkg-dev), debhelper, dh-python, lintian: test_debian builds the Debian
+# packages (debian/) and checks them.
 CHECK_PACKAGES = $(BUILD_PACKAGES) clang libclang-rt-14-dev libomp-dev libopenmpi-dev openmpi-bin cmake \
-                 python3-mesonpy python3-venv python3-pip patchelf python3-vtk9
+                 python3-mesonpy python3-venv python3-pip patchelf python3-vtk9 \
+                 build-essential debhelper dh-python lintian
 DEMO_PACKAGES = $(BUILD_PACKAGES) gnuplot-nox
 DOC_PACKAGES = $(BUILD_PACKAGES) doxygen
 
@@ -102,7 +105,8 @@ install: all
 	else echo "libifpm: doxygen not installed, documentation not installed (make doc installs it)"; fi
 
 # A versioned tarball of the committed tree (build/meson-dist/libifpm-X.Y.Z.tar.xz); it builds
-# and checks with this Makefile alone, offline once the Debian packages are installed.
+# and checks with this Makefile alone, offline once the Debian packages are installed, and
+# dpkg-buildpackage -us -uc -b in it builds the Debian packages (test_debian does).
 dist: $(BUILD)/build.ninja
 	meson dist -C $(BUILD) --formats xztar --no-tests --allow-dirty
 

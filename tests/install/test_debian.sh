@@ -9,7 +9,7 @@
 #   5. c_pkgconfig     quickstart.c built with only `pkg-config --cflags --libs ifpm`, run against
 #                      the system's libifpm.so.0; the installed ifpm.pc requires nothing private;
 #   6. fortran_pkgconfig  quickstart.f90 with only `pkg-config --cflags --libs ifpm-fortran`;
-#   7. ifpm_scene      the installed ifpm-scene command runs a shipped scene;
+#   7. ifpm_scene      the installed ifpm-scene runs the heat scene to its documented error;
 #   8. python          quickstart.py with no PYTHONPATH or IFPM_LIBRARY: the system's package
 #                      and library;
 #   9. purge           the packages purged (also when a step fails), the installed package
@@ -149,9 +149,12 @@ passed
 step ifpm_scene "ifpm-scene runs a shipped scene"
 [ "$(command -v ifpm-scene)" = /usr/bin/ifpm-scene ] || failed "ifpm-scene is not /usr/bin/ifpm-scene"
 ifpm-scene --version | grep -qF "libifpm $version" || failed "ifpm-scene --version: $(ifpm-scene --version)"
-(cd "$work" && OMP_NUM_THREADS=1 ifpm-scene "$source/examples/scenes/heat2d.ini" --quiet \
+(cd "$work" && OMP_NUM_THREADS=1 ifpm-scene "$source/examples/scenes/heat2d.ini" \
    --set output.vtk= --set output.csv=) > "$work/scene.out" 2>&1 ||
   { cat "$work/scene.out"; failed "ifpm-scene heat2d.ini failed"; }
+# The heat scene's FPM error at t = 0.05 (README.md, "Scenes": 1.4e-3) after its 410 steps.
+grep -q "410 steps" "$work/scene.out" && grep -q "l2 = 1\.36[0-9]*e-03 " "$work/scene.out" ||
+  { cat "$work/scene.out"; failed "ifpm-scene heat2d.ini: not 410 steps to l2 = 1.36e-03"; }
 passed
 
 step python "quickstart.py with no PYTHONPATH or IFPM_LIBRARY"
