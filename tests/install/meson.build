@@ -23,4 +23,4 @@ endif
 # of its own. Suite install keeps it out of the package's own build-time tests (debian/rules).
 test('test_debian', find_program('sh'),
      args : [files('test_debian.sh'), meson.project_source_root(), meson.project_build_root()],
-     suite : ['install', 'slow', 'debian'], is_parallel : false, timeout : 900)
+     suite : ['install', 'slow', 'debian'], is_parallel : false, timeout : 1800)

@@ -40,7 +40,7 @@ step() { current=$1 began=$(date +%s); echo "== $1: $2"; }
 purge_packages() {
   [ "$installed" = yes ] || return 0
   installed=no
-  DEBIAN_FRONTEND=noninteractive apt-get purge -y -q $packages > "$work/purge.log" 2>&1
+  DEBIAN_FRONTEND=noninteractive apt-get purge -y -q -o DPkg::Lock::Timeout=300 $packages > "$work/purge.log" 2>&1
 }
 
 cleanup() {
@@ -51,8 +51,21 @@ cleanup() {
   [ -z "$work" ] || rm -rf "$work"
   exit $status
 }
+# Interrupted (meson test's timeout sends SIGTERM to the whole process group, then SIGKILL half
+# a second later): the purge runs in a session of its own, which neither signal reaches.
+interrupted() {
+  trap - EXIT
+  if [ "$installed" = yes ]; then
+    setsid -f sh -c "DEBIAN_FRONTEND=noninteractive apt-get purge -y -q -o DPkg::Lock::Timeout=300 \
+      $packages > /dev/null 2>&1; rm -rf '$work'"
+    echo "test_debian: interrupted; purging $packages in the background" >&2
+  elif [ -n "$work" ]; then
+    rm -rf "$work"
+  fi
+  exit 1
+}
 trap cleanup EXIT
-trap 'exit 1' INT TERM HUP
+trap interrupted INT TERM HUP
 
 # What the package build must not inherit: a make jobserver, a build tree's library or package.
 unset MAKEFLAGS MFLAGS MAKELEVEL PYTHONPATH IFPM_LIBRARY IFPM_BUILD_DIR PKG_CONFIG_PATH LD_LIBRARY_PATH
@@ -115,7 +128,7 @@ passed
 step install "apt-get install ./*.deb"
 dpkg-query -W -f='${Package}:${Architecture} ${Version} ${Status}\n' | sort > "$work/before.list"
 installed=yes  # from here on the trap purges, whatever apt-get did
-(cd "$work" && DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends \
+(cd "$work" && DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends -o DPkg::Lock::Timeout=300 \
    $(for package in $packages; do echo ./"${package}"_*.deb; done)) > "$work/install.log" 2>&1 ||
   { cat "$work/install.log"; failed "apt-get install failed"; }
 dpkg-query -W -f='${Package}:${Architecture} ${Version} ${Status}\n' | sort > "$work/installed.list"
