@@ -82,7 +82,8 @@ work=$(mktemp -d /tmp/ifpm-debian.XXXXXX)
 chmod 755 "$work"  # apt's unprivileged download user reads the .debs from here
 version=$(sed -n "s/^  version : '\([^']*\)',$/\1/p" "$source/meson.build")
 [ -n "$version" ] || failed "no project version in $source/meson.build"
-if git -C "$source" rev-parse --is-inside-work-tree > /dev/null 2>&1; then
+# A git checkout of its own (not a tarball extracted inside some other repository).
+if [ "$(git -C "$source" rev-parse --show-toplevel 2>/dev/null)" = "$(cd "$source" && pwd -P)" ]; then
   rm -f "$build/meson-dist/libifpm-$version.tar.xz"
   meson dist -C "$build" --formats xztar --no-tests --allow-dirty > "$work/dist.log" 2>&1 ||
     { cat "$work/dist.log"; failed "meson dist failed"; }
