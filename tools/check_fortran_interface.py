@@ -1,10 +1,16 @@
-"""Checks the Fortran module ifpm against the C headers it binds.
+"""Checks the Fortran modules ifpm and ifpm_mpi against the C headers they bind.
 
-usage: check_fortran_interface.py INCLUDE_DIR IFPM_F90
+usage: check_fortran_interface.py INCLUDE_DIR IFPM_F90 [IFPM_MPI_F90]
 
 INCLUDE_DIR is include/ifpm (its *.h and *.h.in files are read), IFPM_F90 is
-bindings/fortran/ifpm.f90. Each IFPM_API declaration in the headers sits on one line (STYLE.md),
-which is what makes this check mechanical. For every
+bindings/fortran/ifpm.f90, IFPM_MPI_F90 bindings/fortran/ifpm_mpi.f90. Each IFPM_API and
+IFPM_MPI_API declaration in the headers sits on one line (STYLE.md), which is what makes this
+check mechanical. The IFPM_API declarations are checked against IFPM_F90; when IFPM_MPI_F90 is
+given, the IFPM_MPI_API ones (ifpm_mpi.h) against it too, by the same rules, except that the
+enum constants are left to IFPM_F90 (the module ifpm_mpi uses ifpm) and that a function taking
+an MPI_Comm needs no interface: a C MPI_Comm has no Fortran type (OpenMPI's is a pointer,
+MPICH's an int), so the header must declare instead its twin <name>_fcomm taking an MPI_Fint
+there, which is bound like any other function. For every
 
 - IFPM_API function: the module needs an interface `bind(C, name="<c name>")` under the same
   name, with the same number of arguments, each C scalar passed by value with its kind
@@ -24,7 +30,7 @@ import sys
 
 # Fortran kind of a C scalar passed by value (enums: c_int) ...
 SCALAR_KINDS = {"int": "c_int", "unsigned": "c_int", "unsigned int": "c_int",
-                "double": "c_double", "size_t": "c_size_t"}
+                "double": "c_double", "size_t": "c_size_t", "MPI_Fint": "c_int"}
 # ... and the Fortran type of what a C pointer passed by reference points to. Pointers to
 # anything else (handles, type objects) are type(c_ptr), value.
 POINTEE_TYPES = {"char": "character(kind=c_char)", "double": "real(c_double)",
@@ -70,13 +76,14 @@ def c_type_of(declaration, named=True):
 
 
 class CHeaders:
-    def __init__(self, include_dir):
+    def __init__(self, include_dir, macro="IFPM_API"):
         self.functions = {}   # name -> (return (type, pointer), [(type, pointer, text), ...])
         self.variables = []   # names of IFPM_API extern variables
         self.constants = {}   # IFPM_* enum constant -> value
         self.enum_types = set()
         self.function_types = set()  # typedef'd function types (pointers to them are c_funptr)
         self.problems = []
+        self.macro = macro  # the export macro of the declarations read: IFPM_API or IFPM_MPI_API
         paths = sorted(include_dir.glob("*.h")) + sorted(include_dir.glob("*.h.in"))
         if not paths:
             self.problems.append(f"no headers in {include_dir}")
@@ -92,11 +99,11 @@ class CHeaders:
         for name in re.findall(r"^\s*typedef\s+[^;{]*?\b(\w+)\s*\([^;]*\)\s*;", text, re.M):
             self.function_types.add(name)
         for line in text.splitlines():
-            match = re.match(r"\s*IFPM_API\s+(.*?)\s*;\s*$", line)
+            match = re.match(rf"\s*{self.macro}\s+(.*?)\s*;\s*$", line)
             if match:
                 self._read_declaration(path, match.group(1))
-            elif re.match(r"\s*IFPM_API\b", line):
-                self.problems.append(f"{path.name}: IFPM_API declaration not on one line: "
+            elif re.match(rf"\s*{self.macro}\b", line):
+                self.problems.append(f"{path.name}: {self.macro} declaration not on one line: "
                                      f"{line.strip()}")
 
     def _read_enum(self, path, body):
@@ -116,7 +123,7 @@ class CHeaders:
             return
         match = re.match(r"(?P<ret>.+?)\b(?P<name>ifpm_\w+)\s*\((?P<args>.*)\)$", declaration)
         if not match:
-            self.problems.append(f"{path.name}: cannot parse IFPM_API {declaration};")
+            self.problems.append(f"{path.name}: cannot parse {self.macro} {declaration};")
             return
         args = [a.strip() for a in match.group("args").split(",")]
         if args in ([""], ["void"]):
@@ -273,9 +280,34 @@ def check_argument(where, c_type, dummy, c_headers, is_result=False):
     return None
 
 
-def compare(c_headers, module):
+def takes_mpi_comm(c_args):
+    return any(c_arg[:2] == ("MPI_Comm", False) for c_arg in c_args)
+
+
+def check_fcomm_twin(name, c_args, c_headers):
+    """Problem with the MPI_Fint twin that a function taking an MPI_Comm needs, or None."""
+    twin = c_headers.functions.get(name + "_fcomm")
+    if twin is None:
+        return f"{name}: takes an MPI_Comm, which Fortran cannot pass: declare {name}_fcomm " \
+               f"taking an MPI_Fint in its place"
+    wanted = [("MPI_Fint", False) if c_arg[:2] == ("MPI_Comm", False) else c_arg[:2]
+              for c_arg in c_args]
+    if [twin_arg[:2] for twin_arg in twin[1]] != wanted or twin[0] != c_headers.functions[name][0]:
+        return f"{name}_fcomm: must take the arguments of {name}, an MPI_Fint for the MPI_Comm"
+    return None
+
+
+def compare(c_headers, module, check_constants=True):
     problems = list(c_headers.problems)
     for name, (c_return, c_args) in sorted(c_headers.functions.items()):
+        if takes_mpi_comm(c_args):
+            problem = check_fcomm_twin(name, c_args, c_headers)
+            if problem:
+                problems.append(problem)
+            if name in module.interfaces:
+                problems.append(f"{name}: takes an MPI_Comm, which has no Fortran type: bind "
+                                f"{name}_fcomm instead")
+            continue
         interface = module.interfaces.get(name)
         if interface is None:
             problems.append(f"{name}: no Fortran interface with bind(C, name=\"{name}\")")
@@ -310,7 +342,7 @@ def compare(c_headers, module):
             problems.append(f"{name}: no bind(C, name=\"{name}\") module variable")
         elif type_spec != "type(c_ptr)":
             problems.append(f"{name}: module variable is {type_spec}, expected type(c_ptr)")
-    for name, value in sorted(c_headers.constants.items()):
+    for name, value in sorted(c_headers.constants.items() if check_constants else ()):
         if not name.startswith("IFPM_"):
             continue
         if name not in module.parameters:
@@ -324,24 +356,36 @@ def compare(c_headers, module):
     return problems
 
 
-def main(argv):
-    if len(argv) != 3:
-        print(__doc__.strip().splitlines()[2], file=sys.stderr)
-        return 2
-    include_dir, module_path = pathlib.Path(argv[1]), pathlib.Path(argv[2])
-    c_headers = CHeaders(include_dir)
+def check_module(include_dir, module_path, macro):
+    """Number of problems of one module against the declarations marked by macro (printed)."""
+    c_headers = CHeaders(include_dir, macro)
     module = FortranModule(module_path)
-    problems = compare(c_headers, module)
+    problems = compare(c_headers, module, check_constants=macro == "IFPM_API")
+    if not c_headers.functions:
+        problems.append(f"no {macro} function in {include_dir}")
     for problem in problems:
         print(f"check_fortran_interface: {problem}")
     if problems:
         print(f"check_fortran_interface: {len(problems)} problem(s): {module_path} does not "
               f"match {include_dir}")
-        return 1
-    print(f"check_fortran_interface: {len(c_headers.functions)} functions, "
-          f"{len(c_headers.variables)} type objects, {len(c_headers.constants)} constants: "
+        return len(problems)
+    constants = f"{len(c_headers.constants)} constants" if macro == "IFPM_API" else \
+        "the constants left to module ifpm"
+    print(f"check_fortran_interface: {len(c_headers.functions)} {macro} functions, "
+          f"{len(c_headers.variables)} type objects, {constants}: "
           f"{module_path.name} matches {include_dir}")
     return 0
+
+
+def main(argv):
+    if len(argv) not in (3, 4):
+        print(__doc__.strip().splitlines()[2], file=sys.stderr)
+        return 2
+    include_dir = pathlib.Path(argv[1])
+    problems = check_module(include_dir, pathlib.Path(argv[2]), "IFPM_API")
+    if len(argv) == 4:
+        problems += check_module(include_dir, pathlib.Path(argv[3]), "IFPM_MPI_API")
+    return 1 if problems else 0
 
 
 if __name__ == "__main__":

@@ -29,7 +29,8 @@ if fortran_ok
   module_dir = get_option('includedir') / 'ifpm' / 'fortran' / (compiler_name + '-' +
     fortran_compiler.version().split('.')[0])
   # where meson writes the module of ifpm_fortran_lib
-  meson.add_install_script('install_module.sh', meson.current_build_dir() / 'libifpm_fortran.a.p', module_dir)
+  meson.add_install_script('install_module.sh', meson.current_build_dir() / 'libifpm_fortran.a.p', module_dir,
+                           'ifpm')
   import('pkgconfig').generate(name : 'ifpm-fortran',
     filebase : 'ifpm-fortran',
     description : 'Fortran module ifpm (ISO_C_BINDING) of libifpm, for ' + compiler_name + ' ' +
@@ -38,4 +39,24 @@ if fortran_ok
     extra_cflags : ['-I${prefix}' / module_dir],
     requires : [],
     version : meson.project_version())
+endif
+
+# Module ifpm_mpi over libifpm_mpi, when MPI is found too: libifpm_mpi_fortran.a, its source and
+# its ifpm_mpi.mod beside ifpm's. The module uses ifpm and no MPI module (the communicator is an
+# integer handle), so it builds with the plain compiler; programs using it link MPI themselves.
+# Sets ifpm_mpi_fortran_dep when built.
+if fortran_ok and mpi_dep.found()
+  ifpm_mpi_fortran_source = files('ifpm_mpi.f90')
+  ifpm_mpi_fortran_lib = static_library('ifpm_mpi_fortran', ifpm_mpi_fortran_source,
+    override_options : ['fortran_std=f2008'],
+    include_directories : ifpm_fortran_lib.private_dir_include(),
+    link_with : ifpm_fortran_lib,
+    pic : true,
+    install : true)
+  ifpm_mpi_fortran_dep = declare_dependency(link_with : [ifpm_mpi_fortran_lib, ifpm_fortran_lib, libifpm_mpi, libifpm],
+    include_directories : [ifpm_mpi_fortran_lib.private_dir_include(), ifpm_fortran_lib.private_dir_include()])
+
+  install_data(ifpm_mpi_fortran_source, install_dir : get_option('includedir') / 'ifpm' / 'fortran')
+  meson.add_install_script('install_module.sh', meson.current_build_dir() / 'libifpm_mpi_fortran.a.p', module_dir,
+                           'ifpm_mpi')
 endif

@@ -14,8 +14,10 @@
  * the same message, which names the rank and the local index. Only a NULL handle is an error
  * on its own rank alone (there is no communicator to agree over).
  *
- * This header is not included by ifpm.h, since it needs mpi.h. Its functions have no Fortran
- * or Python binding yet (doc/distributed.md).
+ * This header is not included by ifpm.h, since it needs mpi.h. Fortran calls these functions
+ * through the module ifpm_mpi (bindings/fortran/ifpm_mpi.f90), which passes the communicator as
+ * a Fortran handle to ifpm_mpi_approx_alloc_fcomm(); Python through ifpm.mpi, with an mpi4py
+ * communicator (doc/distributed.md).
  */
 #ifndef IFPM_MPI_H
 #define IFPM_MPI_H
@@ -45,6 +47,17 @@ typedef struct ifpm_mpi_approx ifpm_mpi_approx;
  *         ifpm_mpi_last_error() (IFPM_EINVAL for MPI_COMM_NULL or bad T/dim/k on any rank).
  */
 IFPM_MPI_API ifpm_mpi_approx *ifpm_mpi_approx_alloc(MPI_Comm comm, const ifpm_approx_type *T, size_t dim, const ifpm_kernel *k);
+
+/**
+ * @brief ifpm_mpi_approx_alloc() for a Fortran communicator handle, converted by MPI_Comm_f2c().
+ *
+ * For bindings, where the communicator is an integer: `use mpi`'s MPI_COMM_WORLD, mpi_f08's
+ * comm%MPI_VAL, mpi4py's comm.py2f(). Collective, as ifpm_mpi_approx_alloc().
+ * @return the approximator on every rank, or NULL on every rank with the reason in
+ *         ifpm_mpi_last_error(); a handle that names no communicator (MPI_Comm_f2c() gives
+ *         MPI_COMM_NULL or a null handle) is IFPM_EINVAL on its own rank alone.
+ */
+IFPM_MPI_API ifpm_mpi_approx *ifpm_mpi_approx_alloc_fcomm(MPI_Fint comm, const ifpm_approx_type *T, size_t dim, const ifpm_kernel *k);
 
 /** @brief Free the approximator (collective: frees the duplicated communicator); NULL is a no-op. */
 IFPM_MPI_API void ifpm_mpi_approx_free(ifpm_mpi_approx *a);
@@ -97,6 +110,32 @@ IFPM_MPI_API size_t ifpm_mpi_approx_owned(const ifpm_mpi_approx *a);
 
 /** @brief Number of ghost particles this rank received for its stencils (0 before init or for NULL). */
 IFPM_MPI_API size_t ifpm_mpi_approx_ghosts(const ifpm_mpi_approx *a);
+
+/** @brief Dimension of the approximator's particles (0 for NULL). */
+IFPM_MPI_API size_t ifpm_mpi_approx_dim(const ifpm_mpi_approx *a);
+
+/**
+ * @brief Make a check done outside the library collective, as the library's own are. Collective.
+ *
+ * For bindings and callers that check their arguments (array lengths, say) before a collective
+ * call: a rank that returned early would leave the others waiting in it. Every rank passes its
+ * own verdict; all get the code of the lowest rank that failed, and its message
+ * "where: rank R: reason" in ifpm_mpi_last_error().
+ * @param a the approximator whose communicator the ranks agree over
+ * @param code IFPM_SUCCESS, or this rank's error code
+ * @param where the checking function's name (NULL: "ifpm_mpi_approx_agree")
+ * @param reason what this rank found when code is not IFPM_SUCCESS (NULL: ifpm_strerror(code))
+ * @return IFPM_SUCCESS if every rank passed IFPM_SUCCESS, else that rank's code on every rank;
+ *         IFPM_EINVAL for a NULL a (on its own rank).
+ */
+IFPM_MPI_API int ifpm_mpi_approx_agree(const ifpm_mpi_approx *a, int code, const char *where, const char *reason);
+
+/**
+ * @brief Code of the last error of an ifpm_mpi_* function in the calling thread.
+ * @return IFPM_SUCCESS if none yet; the same code on every rank after a collective failure
+ *         (the reason a NULL from ifpm_mpi_approx_alloc() has no other way to tell).
+ */
+IFPM_MPI_API int ifpm_mpi_last_errno(void);
 
 /**
  * @brief Message of the last error of an ifpm_mpi_* function in the calling thread.

@@ -12,6 +12,7 @@ namespace {
 
 constexpr int message_size = 1024;
 thread_local char message[message_size] = "";
+thread_local int last_code = IFPM_SUCCESS;
 
 }  // namespace
 
@@ -21,6 +22,7 @@ int fail(int code, const char *fmt, ...) {
   const int length = std::vsnprintf(message, message_size, fmt, args);
   va_end(args);
   if (length >= message_size) std::memcpy(message + message_size - 4, "...", 4);
+  last_code = code;
   return code;
 }
 
@@ -34,6 +36,7 @@ int agree(MPI_Comm comm, int code) {
   int shared_code = code;
   MPI_Bcast(&shared_code, 1, MPI_INT, first, comm);
   MPI_Bcast(message, message_size, MPI_CHAR, first, comm);
+  last_code = shared_code;
   return shared_code;
 }
 
@@ -41,4 +44,8 @@ int agree(MPI_Comm comm, int code) {
 
 extern "C" const char *ifpm_mpi_last_error(void) {
   return ifpm_mpi::message;
+}
+
+extern "C" int ifpm_mpi_last_errno(void) {
+  return ifpm_mpi::last_code;
 }

@@ -5,7 +5,7 @@ interface_checker_python = find_program(get_option('python_interpreter'), 'pytho
 test('fortran_interface', interface_checker_python,
   args : [files('../../tools/check_fortran_interface.py'),
           meson.project_source_root() / 'include' / 'ifpm',
-          files('../../bindings/fortran/ifpm.f90')],
+          files('../../bindings/fortran/ifpm.f90'), files('../../bindings/fortran/ifpm_mpi.f90')],
   suite : 'fortran')
 
 if fortran_ok
