@@ -1,4 +1,5 @@
-# libifpm_mpi against libifpm on the union, under mpirun with 1 to 4 ranks (suite 'mpi').
+# libifpm_mpi against libifpm on the union, under mpirun with 1 to 4 ranks (suite 'mpi'), and
+# its Fortran module and Python package against their serial counterparts with 1 to 3.
 # --oversubscribe: more ranks than cores is fine for correctness; OpenMPI refuses root
 # without the two OMPI_ALLOW_RUN_AS_ROOT variables (containers run tests as root).
 mpirun = find_program('mpirun', 'mpiexec', required : false)
@@ -10,4 +11,27 @@ if mpirun.found()
       env : ['OMPI_ALLOW_RUN_AS_ROOT=1', 'OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1', 'OMP_NUM_THREADS=1'],
       suite : ['mpi'], is_parallel : false, timeout : 120)
   endforeach
+
+  mpi_test_env = ['OMPI_ALLOW_RUN_AS_ROOT=1', 'OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1', 'OMP_NUM_THREADS=1']
+
+  # The module ifpm_mpi; the test program itself uses MPI's Fortran module (`use mpi`).
+  mpi_fortran_dep = dependency('', required : false)
+  if fortran_ok
+    mpi_fortran_dep = dependency('mpi', language : 'fortran', required : false)
+    # Debian's ompi-fort.pc leaves out the directory of mpi.mod, which mpifort --showme gives.
+    use_mpi = 'program uses_mpi\n  use mpi\nend program uses_mpi\n'
+    if mpi_fortran_dep.found() and not meson.get_compiler('fortran').compiles(use_mpi,
+        dependencies : mpi_fortran_dep, name : 'use mpi with pkg-config\'s flags')
+      mpi_fortran_dep = dependency('mpi', language : 'fortran', method : 'config-tool', required : false)
+    endif
+  endif
+  if mpi_fortran_dep.found()
+    test_mpi_fortran_exe = executable('test_mpi_fortran', 'test_mpi_fortran.f90',
+      dependencies : [ifpm_mpi_fortran_dep, mpi_fortran_dep])
+    foreach ranks : [1, 2, 3]
+      test('mpi_fortran_np' + ranks.to_string(), mpirun,
+        args : ['-np', ranks.to_string(), '--oversubscribe', test_mpi_fortran_exe],
+        env : mpi_test_env, suite : ['mpi', 'fortran'], is_parallel : false, timeout : 120)
+    endforeach
+  endif
 endif
