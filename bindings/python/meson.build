@@ -18,7 +18,7 @@ endif
 
 python_sources = files('ifpm/__init__.py', 'ifpm/_handle.py', 'ifpm/_library.py', 'ifpm/approx.py',
                        'ifpm/constants.py', 'ifpm/errors.py', 'ifpm/kernel.py', 'ifpm/particles.py',
-                       'ifpm/scene.py')
+                       'ifpm/scene.py', 'ifpm/mpi.py')
 if get_option('wheel')
   # pip install . (pyproject.toml): the package goes into the wheel's site-packages and
   # meson-python puts libifpm.so into .ifpm.mesonpy.libs beside it, where _library.py looks.

@@ -34,4 +34,25 @@ if mpirun.found()
         env : mpi_test_env, suite : ['mpi', 'fortran'], is_parallel : false, timeout : 120)
     endforeach
   endif
+
+  # The package's ifpm.mpi, when the interpreter has mpi4py (Debian: python3-mpi4py).
+  if python_ok
+    mpi4py_probe = run_command(ifpm_python, '-c', 'import mpi4py', check : false)
+    if mpi4py_probe.returncode() == 0
+      mpi_python_env = mpi_test_env + [
+        'IFPM_LIBRARY=' + libifpm.full_path(),
+        'IFPM_MPI_LIBRARY=' + libifpm_mpi.full_path(),
+        'PYTHONPATH=' + meson.project_source_root() / 'bindings' / 'python',
+        'PYTHONDONTWRITEBYTECODE=1',
+      ]
+      foreach ranks : [1, 2, 3]
+        test('mpi_python_np' + ranks.to_string(), mpirun,
+          args : ['-np', ranks.to_string(), '--oversubscribe', ifpm_python.full_path(), files('test_mpi.py')],
+          env : mpi_python_env, depends : [libifpm, libifpm_mpi],
+          suite : ['mpi', 'python'], is_parallel : false, timeout : 120)
+      endforeach
+    else
+      message('ifpm.mpi tests: ' + get_option('python_interpreter') + ' has no mpi4py (python3-mpi4py), skipped')
+    endif
+  endif
 endif

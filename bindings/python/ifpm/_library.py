@@ -14,6 +14,11 @@ Search order (the first that exists wins):
 The functions of ifpm_scene.h are declared when the library has them (HAS_SCENE): the scene
 engine is optional in the build. Every other function is required.
 
+libifpm_mpi.so (ifpm.mpi) is found the same way, from ``$IFPM_MPI_LIBRARY``, the wheel's
+``libifpm_mpi.so.*``, ``src/mpi/`` of the build tree, ``libifpm_mpi.so.0`` in the prefix and
+the loader's search, but only when ifpm.mpi first needs it (load_mpi_library()): a build without
+MPI has none.
+
 Every function gets ``argtypes`` and ``restype``: without a ``restype`` a pointer return would
 be truncated to a C int. Handles are typed pointers, so passing a kernel where a particle set
 is expected fails in ctypes instead of in the library.
@@ -27,7 +32,20 @@ import sysconfig
 import numpy as np
 
 _PACKAGE_DIR = pathlib.Path(__file__).resolve().parent
-_SONAME = "libifpm.so.0"
+
+
+class _Library:
+    """Where one of the project's shared libraries is looked for."""
+
+    def __init__(self, name, variable, build_subdir):
+        self.name = name  # "ifpm": libifpm.so, libifpm.so.0
+        self.variable = variable  # the environment variable naming its path
+        self.build_subdir = build_subdir  # its directory in a build tree
+        self.soname = f"lib{name}.so.0"
+
+
+LIBIFPM = _Library("ifpm", "IFPM_LIBRARY", "src")
+LIBIFPM_MPI = _Library("ifpm_mpi", "IFPM_MPI_LIBRARY", "src/mpi")
 
 
 def _installed_libdir():
@@ -40,40 +58,40 @@ def _installed_libdir():
     return pathlib.Path(_installed.LIBDIR) if _installed.LIBDIR else None
 
 
-def _candidates():
-    """Paths to try, in order, after $IFPM_LIBRARY."""
+def _candidates(library):
+    """Paths to try, in order, after the library's environment variable."""
     # meson-python names the directory after the project and keeps the library's full name.
-    paths = sorted((_PACKAGE_DIR.parent / ".ifpm.mesonpy.libs").glob("libifpm.so.*"))
+    paths = sorted((_PACKAGE_DIR.parent / ".ifpm.mesonpy.libs").glob(f"lib{library.name}.so.*"))
     build_dir = os.environ.get("IFPM_BUILD_DIR")
     if build_dir:
-        paths.append(pathlib.Path(build_dir) / "src" / "libifpm.so")
+        paths.append(pathlib.Path(build_dir) / library.build_subdir / f"lib{library.name}.so")
     ancestors = _PACKAGE_DIR.parents
     if len(ancestors) > 2:
         source_root = ancestors[2]  # <root>/bindings/python/ifpm
-        paths.append(source_root / "build" / "src" / "libifpm.so")
+        paths.append(source_root / "build" / library.build_subdir / f"lib{library.name}.so")
     # Next to the package first, so that a copied or DESTDIR-staged tree uses its own library.
     if len(ancestors) > 3:
         prefix = ancestors[3]  # PREFIX/lib/python3/dist-packages/ifpm
         multiarch = sysconfig.get_config_var("MULTIARCH")
         if multiarch:
-            paths.append(prefix / "lib" / multiarch / _SONAME)
-        paths.append(prefix / "lib64" / _SONAME)
-        paths.append(prefix / "lib" / _SONAME)
+            paths.append(prefix / "lib" / multiarch / library.soname)
+        paths.append(prefix / "lib64" / library.soname)
+        paths.append(prefix / "lib" / library.soname)
     installed = _installed_libdir()
     if installed is not None:
-        paths.append(installed / _SONAME)
+        paths.append(installed / library.soname)
     return paths
 
 
-def _load():
-    explicit = os.environ.get("IFPM_LIBRARY")
+def _load(library=LIBIFPM):
+    explicit = os.environ.get(library.variable)
     if explicit:
         try:
             return ctypes.CDLL(explicit), explicit
         except OSError as error:
-            raise ImportError(f"ifpm: cannot load IFPM_LIBRARY={explicit}: {error}") from error
+            raise ImportError(f"ifpm: cannot load {library.variable}={explicit}: {error}") from error
     tried = []
-    for path in _candidates():
+    for path in _candidates(library):
         if not path.is_file():
             tried.append(f"{path} (absent)")
             continue
@@ -81,15 +99,15 @@ def _load():
             return ctypes.CDLL(str(path)), str(path)
         except OSError as error:
             tried.append(f"{path} ({error})")
-    for name in (ctypes.util.find_library("ifpm"), _SONAME):
+    for name in (ctypes.util.find_library(library.name), library.soname):
         if name is None:
             continue
         try:
             return ctypes.CDLL(name), name
         except OSError as error:
             tried.append(f"{name} ({error})")
-    raise ImportError("ifpm: libifpm.so not found; set IFPM_LIBRARY to its path. Tried:\n  "
-                      + "\n  ".join(tried))
+    raise ImportError(f"ifpm: lib{library.name}.so not found; set {library.variable} to its path. "
+                      "Tried:\n  " + "\n  ".join(tried))
 
 
 lib, library_path = _load()
@@ -293,3 +311,50 @@ APPROX_TYPE_OBJECTS = {name: approx_type_p.in_dll(lib, "ifpm_approx_" + name)
 def address(pointer):
     """Integer address held by a ctypes pointer (0 for NULL), to compare type objects."""
     return ctypes.cast(pointer, ctypes.c_void_p).value or 0
+
+
+class MpiApproxStruct(_Opaque):
+    pass
+
+
+mpi_approx_p = ctypes.POINTER(MpiApproxStruct)
+
+# ifpm_mpi.h, but ifpm_mpi_approx_alloc: mpi4py's communicator reaches C as its Fortran handle
+# (comm.py2f(), an MPI_Fint), the same integer for every MPI, where an MPI_Comm is a pointer in
+# OpenMPI and an int in MPICH.
+MPI_PROTOTYPES = {
+    "ifpm_mpi_approx_alloc_fcomm": (mpi_approx_p, [_c_int, approx_type_p, _c_size_t, kernel_p]),
+    "ifpm_mpi_approx_free": (None, [mpi_approx_p]),
+    "ifpm_mpi_approx_set_param": (_c_int, [mpi_approx_p, _c_int, _c_double]),
+    "ifpm_mpi_approx_init": (_c_int, [mpi_approx_p, _c_size_t, doubles_in_or_null, doubles_in_or_null]),
+    "ifpm_mpi_approx_apply": (_c_int, [mpi_approx_p, doubles_in_or_null, doubles_out, doubles_out]),
+    "ifpm_mpi_approx_diagnostics": (_c_int, [mpi_approx_p, doubles_out, unsigneds_out]),
+    "ifpm_mpi_approx_local_size": (_c_size_t, [mpi_approx_p]),
+    "ifpm_mpi_approx_owned": (_c_size_t, [mpi_approx_p]),
+    "ifpm_mpi_approx_ghosts": (_c_size_t, [mpi_approx_p]),
+    "ifpm_mpi_approx_dim": (_c_size_t, [mpi_approx_p]),
+    "ifpm_mpi_approx_agree": (_c_int, [mpi_approx_p, _c_int, _c_char_p, _c_char_p]),
+    "ifpm_mpi_last_errno": (_c_int, []),
+    "ifpm_mpi_last_error": (_c_char_p, []),
+}
+
+_mpi_library = None
+
+
+def load_mpi_library():
+    """libifpm_mpi, loaded on the first call, with MPI_PROTOTYPES declared: (ctypes library, path).
+
+    ImportError if it is not found (a build without MPI has none) or lacks a function. It needs
+    libifpm.so.0, which the loader finds already loaded: the one of this package."""
+    global _mpi_library
+    if _mpi_library is None:
+        mpi_lib, path = _load(LIBIFPM_MPI)
+        try:
+            for name, (restype, argtypes) in MPI_PROTOTYPES.items():
+                function = getattr(mpi_lib, name)
+                function.restype = restype
+                function.argtypes = argtypes
+        except AttributeError as missing:
+            raise ImportError(f"ifpm.mpi: {path} is not a compatible libifpm_mpi ({missing})") from None
+        _mpi_library = mpi_lib, path
+    return _mpi_library
