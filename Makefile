@@ -25,11 +25,12 @@ export CLANG
 BUILD_PACKAGES = gcc g++ make meson ninja-build pkg-config libgsl-dev libnanoflann-dev \
                  libcmocka-dev gfortran python3 python3-numpy libinih-dev libmuparser-dev
 # libomp-dev: LLVM's OpenMP runtime and its Archer tool for the ThreadSanitizer build.
-# libopenmpi-dev, openmpi-bin: libifpm_mpi and its tests under mpirun (suite mpi); cmake,
+# libopenmpi-dev, openmpi-bin: libifpm_mpi and its tests under mpirun (suite mpi), with
+# python3-mpi4py for those of the Python package's ifpm.mpi; cmake,
 # python3-mesonpy, python3-venv, python3-pip, patchelf: the CMake and pip install tests.
 # python3-vtk9: VTK's own reader checks the scene engine's .vtp frames (tests/scene/
 # test_vtk_reader.py); 45 MB to download, 227 MB installed with its libraries (Qt5 among them).
-CHECK_PACKAGES = $(BUILD_PACKAGES) clang libclang-rt-14-dev libomp-dev libopenmpi-dev openmpi-bin cmake \
+CHECK_PACKAGES = $(BUILD_PACKAGES) clang libclang-rt-14-dev libomp-dev libopenmpi-dev openmpi-bin python3-mpi4py cmake \
                  python3-mesonpy python3-venv python3-pip patchelf python3-vtk9
 DEMO_PACKAGES = $(BUILD_PACKAGES) gnuplot-nox
 DOC_PACKAGES = $(BUILD_PACKAGES) doxygen

@@ -41,8 +41,8 @@ if fortran_ok
     version : meson.project_version())
 endif
 
-# Module ifpm_mpi over libifpm_mpi, when MPI is found too: libifpm_mpi_fortran.a, its source and
-# its ifpm_mpi.mod beside ifpm's. The module uses ifpm and no MPI module (the communicator is an
+# Module ifpm_mpi over libifpm_mpi, when MPI is found too: libifpm_mpi_fortran.a, its source, its
+# ifpm_mpi.mod beside ifpm's and pkg-config ifpm-mpi-fortran. The module uses ifpm and no MPI module (the communicator is an
 # integer handle), so it builds with the plain compiler; programs using it link MPI themselves.
 # Sets ifpm_mpi_fortran_dep when built.
 if fortran_ok and mpi_dep.found()
@@ -59,4 +59,13 @@ if fortran_ok and mpi_dep.found()
   install_data(ifpm_mpi_fortran_source, install_dir : get_option('includedir') / 'ifpm' / 'fortran')
   meson.add_install_script('install_module.sh', meson.current_build_dir() / 'libifpm_mpi_fortran.a.p', module_dir,
                            'ifpm_mpi')
+  # MPI's own flags are left to the compiler wrapper: mpifort app.f90 $(pkg-config ... ifpm-mpi-fortran).
+  import('pkgconfig').generate(name : 'ifpm-mpi-fortran',
+    filebase : 'ifpm-mpi-fortran',
+    description : 'Fortran module ifpm_mpi (ISO_C_BINDING) of libifpm_mpi, for ' + compiler_name + ' ' +
+      fortran_compiler.version(),
+    libraries : ['-L${libdir}', '-lifpm_mpi_fortran', '-lifpm_fortran', '-lifpm_mpi', '-lifpm'],
+    extra_cflags : ['-I${prefix}' / module_dir],
+    requires : [],
+    version : meson.project_version())
 endif

@@ -696,8 +696,8 @@ IFPM_MPI_EXPORT size_t ifpm_mpi_approx_ghosts(const ifpm_mpi_approx *a) {
   return a && a->initialised ? a->plan.ghosts.size() : 0;
 }
 
-IFPM_MPI_EXPORT ifpm_mpi_approx *ifpm_mpi_approx_alloc_fcomm(MPI_Fint comm, const ifpm_approx_type *T, size_t dim,
-                                                             const ifpm_kernel *k) {
+IFPM_MPI_EXPORT ifpm_mpi_approx *ifpm_mpi_approx_alloc_fcomm(MPI_Fint comm, const ifpm_approx_type *T,
+                                                             size_t dim, const ifpm_kernel *k) {
   const MPI_Comm c_comm = MPI_Comm_f2c(comm);
   // OpenMPI's MPI_Comm_f2c gives a null pointer, not MPI_COMM_NULL, for a handle it does not
   // know; MPI_Comm() is that null handle whichever type MPI_Comm is.
@@ -712,9 +712,11 @@ IFPM_MPI_EXPORT size_t ifpm_mpi_approx_dim(const ifpm_mpi_approx *a) {
   return a ? a->dim : 0;
 }
 
-IFPM_MPI_EXPORT int ifpm_mpi_approx_agree(const ifpm_mpi_approx *a, int code, const char *where, const char *reason) {
+IFPM_MPI_EXPORT int ifpm_mpi_approx_agree(const ifpm_mpi_approx *a, int code, const char *where,
+                                          const char *reason) {
   if (!where) where = "ifpm_mpi_approx_agree";
   if (!a) return fail(IFPM_EINVAL, "%s: a is NULL", where);
-  if (code != IFPM_SUCCESS) fail(code, "%s: rank %d: %s", where, a->rank, reason ? reason : ifpm_strerror(code));
+  if (code != IFPM_SUCCESS)
+    fail(code, "%s: rank %d: %s", where, a->rank, reason ? reason : ifpm_strerror(code));
   return agree(a->comm, code);
 }

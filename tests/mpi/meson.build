@@ -31,7 +31,7 @@ if mpirun.found()
     foreach ranks : [1, 2, 3]
       test('mpi_fortran_np' + ranks.to_string(), mpirun,
         args : ['-np', ranks.to_string(), '--oversubscribe', test_mpi_fortran_exe],
-        env : mpi_test_env, suite : ['mpi', 'fortran'], is_parallel : false, timeout : 120)
+        env : mpi_test_env, suite : ['mpi'], is_parallel : false, timeout : 120)
     endforeach
   endif
 
@@ -49,7 +49,7 @@ if mpirun.found()
         test('mpi_python_np' + ranks.to_string(), mpirun,
           args : ['-np', ranks.to_string(), '--oversubscribe', ifpm_python.full_path(), files('test_mpi.py')],
           env : mpi_python_env, depends : [libifpm, libifpm_mpi],
-          suite : ['mpi', 'python'], is_parallel : false, timeout : 120)
+          suite : ['mpi'], is_parallel : false, timeout : 120)
       endforeach
     else
       message('ifpm.mpi tests: ' + get_option('python_interpreter') + ' has no mpi4py (python3-mpi4py), skipped')
