@@ -371,6 +371,69 @@ static void run_errors(void) {
   end_case("errors_strict_names_lowest_degenerate_particle");
 }
 
+/* The entry points of the bindings: a sub-communicator (even and odd ranks) by its Fortran
+ * handle gives the answer of the same communicator passed as MPI_Comm; ifpm_mpi_approx_agree
+ * spreads one rank's verdict; ifpm_mpi_last_errno keeps the code. */
+static void run_binding_entry_points(void) {
+  const size_t dim = 2, n = 50;
+  double x[2 * 50], f[50], value_c[50], grad_c[2 * 50], value_f[50], grad_f[2 * 50];
+  char expected[160];
+  begin_case("bindings_fortran_handle_agree_errno");
+  MPI_Comm half;
+  MPI_Comm_split(MPI_COMM_WORLD, rank % 2, rank, &half);
+  int half_rank, half_size;
+  MPI_Comm_rank(half, &half_rank);
+  MPI_Comm_size(half, &half_size);
+  lcg_state = 77 + (unsigned long long)rank; /* each rank its own particles */
+  for (size_t i = 0; i < dim * n; ++i) x[i] = uniform();
+  for (size_t i = 0; i < n; ++i) f[i] = field(&x[2 * i], dim);
+  ifpm_kernel *k = ifpm_kernel_alloc(ifpm_kernel_cubic_spline, dim, 0.2);
+  ifpm_mpi_approx *by_c = ifpm_mpi_approx_alloc(half, ifpm_approx_fpm, dim, k);
+  ifpm_mpi_approx *by_f = ifpm_mpi_approx_alloc_fcomm(MPI_Comm_c2f(half), ifpm_approx_fpm, dim, k);
+  CHECK(by_c && by_f, "alloc: %s", ifpm_mpi_last_error());
+  CHECK(ifpm_mpi_approx_dim(by_f) == dim && ifpm_mpi_approx_dim(NULL) == 0, "ifpm_mpi_approx_dim");
+  CHECK(ifpm_mpi_approx_init(by_c, n, x, NULL) == IFPM_SUCCESS, "init: %s", ifpm_mpi_last_error());
+  CHECK(ifpm_mpi_approx_init(by_f, n, x, NULL) == IFPM_SUCCESS, "init: %s", ifpm_mpi_last_error());
+  CHECK(ifpm_mpi_approx_apply(by_c, f, value_c, grad_c) == IFPM_SUCCESS, "apply: %s", ifpm_mpi_last_error());
+  CHECK(ifpm_mpi_approx_apply(by_f, f, value_f, grad_f) == IFPM_SUCCESS, "apply: %s", ifpm_mpi_last_error());
+  for (size_t i = 0; i < n; ++i)
+    CHECK(
+        value_f[i] == value_c[i] && grad_f[2 * i] == grad_c[2 * i] && grad_f[2 * i + 1] == grad_c[2 * i + 1],
+        "particle %zu: the Fortran handle's answer differs", i);
+  unsigned long owned = ifpm_mpi_approx_owned(by_f), owned_in_half = 0;
+  MPI_Allreduce(&owned, &owned_in_half, 1, MPI_UNSIGNED_LONG, MPI_SUM, half);
+  CHECK(owned_in_half == n * (size_t)half_size, "the half owns %lu particles", owned_in_half);
+
+  CHECK(ifpm_mpi_approx_agree(by_f, IFPM_SUCCESS, "caller_check", NULL) == IFPM_SUCCESS, "all passed");
+  int code = ifpm_mpi_approx_agree(by_f, half_rank == half_size - 1 ? IFPM_EBADLEN : IFPM_SUCCESS,
+                                   "caller_check", half_rank == half_size - 1 ? "n is 3, must be 4" : NULL);
+  snprintf(expected, sizeof expected, "caller_check: rank %d: n is 3, must be 4", half_size - 1);
+  CHECK(code == IFPM_EBADLEN && ifpm_mpi_last_errno() == IFPM_EBADLEN, "agree: code %d", code);
+  CHECK(strcmp(ifpm_mpi_last_error(), expected) == 0, "message \"%s\", expected \"%s\"",
+        ifpm_mpi_last_error(), expected);
+  code = ifpm_mpi_approx_agree(by_f, half_rank == 0 ? IFPM_EDOM : IFPM_SUCCESS, NULL, NULL);
+  snprintf(expected, sizeof expected, "ifpm_mpi_approx_agree: rank 0: %s", ifpm_strerror(IFPM_EDOM));
+  CHECK(code == IFPM_EDOM && strcmp(ifpm_mpi_last_error(), expected) == 0,
+        "agree without where and reason: %d \"%s\"", code, ifpm_mpi_last_error());
+  CHECK(ifpm_mpi_approx_agree(NULL, IFPM_SUCCESS, "caller_check", NULL) == IFPM_EINVAL, "agree over NULL");
+
+  CHECK(!ifpm_mpi_approx_alloc_fcomm(-5, ifpm_approx_ifpm, dim, NULL) &&
+            ifpm_mpi_last_errno() == IFPM_EINVAL &&
+            strstr(ifpm_mpi_last_error(), "comm -5 is not a Fortran communicator handle"),
+        "handle -5: \"%s\"", ifpm_mpi_last_error());
+  CHECK(!ifpm_mpi_approx_alloc_fcomm(MPI_Comm_c2f(MPI_COMM_NULL), ifpm_approx_ifpm, dim, NULL) &&
+            strstr(ifpm_mpi_last_error(), "MPI_COMM_NULL"),
+        "MPI_COMM_NULL's handle: \"%s\"", ifpm_mpi_last_error());
+  CHECK(!ifpm_mpi_approx_alloc_fcomm(MPI_Comm_c2f(half), NULL, dim, NULL) &&
+            ifpm_mpi_last_errno() == IFPM_EINVAL,
+        "NULL type: code %d", ifpm_mpi_last_errno());
+  ifpm_mpi_approx_free(by_c);
+  ifpm_mpi_approx_free(by_f);
+  ifpm_kernel_free(k);
+  MPI_Comm_free(&half);
+  end_case("bindings_fortran_handle_agree_errno");
+}
+
 int main(int argc, char **argv) {
   MPI_Init(&argc, &argv);
   MPI_Comm_rank(MPI_COMM_WORLD, &rank);
@@ -379,10 +442,12 @@ int main(int argc, char **argv) {
     if (rank == 0) fprintf(stderr, "test_mpi: at most 64 ranks\n");
     MPI_Abort(MPI_COMM_WORLD, 2);
   }
-  const int planned = 3 * 3 * 6 + 3 + 6 + 7; /* layouts, FPM's widened supports, order 2, errors */
+  /* layouts, FPM's widened supports, order 2, errors, the bindings' entry points */
+  const int planned = 3 * 3 * 6 + 3 + 6 + 7 + 1;
   if (rank == 0) printf("[==========] Running %d test(s).\n", planned);
   run_layouts();
   run_errors();
+  run_binding_entry_points();
   if (rank == 0) printf("[==========] %d test(s) run.\n", cases_run);
   MPI_Finalize();
   return cases_failed > 0 || cases_run != planned;
