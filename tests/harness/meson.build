@@ -1,5 +1,6 @@
 # Tests of make check's own tools (suite 'harness'): tools/test_summary.py counts synthetic
-# meson logs, tools/run-checks.sh runs against a stand-in meson.
+# meson logs, tools/run-checks.sh runs against a stand-in meson, tools/check_fortran_interface.py
+# against edited copies of ifpm_mpi.h and ifpm_mpi.f90.
 harness_python = find_program(get_option('python_interpreter'))
 test('test_summary', harness_python,
   args : [files('test_summary_test.py'), files('../../tools/test_summary.py')],
@@ -7,3 +8,7 @@ test('test_summary', harness_python,
 test('test_run_checks', harness_python,
   args : [files('run_checks_test.py'), files('../../tools/run-checks.sh')],
   suite : ['harness'], timeout : 180)
+test('test_check_fortran_interface', harness_python,
+  args : [files('check_fortran_interface_test.py'), files('../../tools/check_fortran_interface.py'),
+          meson.project_source_root()],
+  suite : ['harness'], timeout : 60)
