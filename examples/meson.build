@@ -38,3 +38,6 @@ if get_option('tests')
     args : ['--quick', '--check', '--no-plots', '--out', meson.current_build_dir() / 'accuracy_cost_quick'],
     suite : ['examples'], timeout : 60)
 endif
+# apply_cost: apply_many's k fields in one pass and order 2's init, against one field and order 1
+# (doc/benchmarks.md, "Several fields in one pass" and "Order 2").
+apply_cost = executable('apply_cost', 'apply_cost.c', dependencies : [ifpm_dep, m_dep])

@@ -13,8 +13,23 @@
 // A plan of order 2 stores 1 + dim + dim(dim+1)/2 weights per entry (value, gradient, Hessian
 // upper triangle). Its value and gradient are summed exactly as at order 1 (the Hessian weights
 // are skipped, not summed), its Hessian or the Hessian's trace in passes of their own.
+//
+// The pass is bound by instructions, not memory (about 18 entries per particle in 2D), so it is
+// built twice: for baseline x86-64 (what the library targets) and for AVX2 (4 doubles per
+// register), chosen at run time once per process (IFPM_SIMD=baseline forces the first). Both
+// paths do the same multiplications and additions in the same order in every lane, and neither
+// fuses a multiply with an add (AVX2 without FMA), so their results are equal bit for bit.
 #include <algorithm>
+#include <cstdlib>
+#include <cstring>
 #include <vector>
+
+#if defined(__x86_64__) && defined(__GNUC__)
+#include <immintrin.h>
+#define IFPM_APPLY_AVX2 1
+#else
+#define IFPM_APPLY_AVX2 0
+#endif
 
 #include "approx/method.hpp"
 
@@ -29,11 +44,36 @@ constexpr std::size_t max_chunk = 4;
 // triangle (out), or its trace (out).
 enum class Output { value_gradient, hessian, trace };
 
-// The calling thread's gathered copy of f, one buffer whatever the chunk size.
+// Doubles after the gathered copy of f that the AVX2 pass may read: it loads the FIELDS values
+// of a slot as one 4-double register, so the last slot's load reaches up to 3 doubles past it.
+constexpr std::size_t gather_padding = 4;
+
+// The calling thread's gathered copy of f, one buffer whatever the chunk size, with
+// gather_padding zeros after its `size` values.
 double *gather_buffer(std::size_t size) {
   thread_local std::vector<double> gathered;
-  if (gathered.size() < size) gathered.resize(size);
+  if (gathered.size() < size + gather_padding) gathered.resize(size + gather_padding);
+  std::fill(gathered.begin() + static_cast<std::ptrdiff_t>(size),
+            gathered.begin() + static_cast<std::ptrdiff_t>(size + gather_padding), 0.0);
   return gathered.data();
+}
+
+// The pass apply runs: the baseline x86-64 one, or the AVX2 one where the CPU has AVX2.
+enum class Simd { baseline, avx2 };
+
+// Decided once per process: the CPU's AVX2, unless the environment variable IFPM_SIMD is
+// "baseline" (which lets the tests compare the two paths, and a user rule the AVX2 one out).
+Simd simd_path() {
+  static const Simd path = [] {
+    const char *request = std::getenv("IFPM_SIMD");
+    if (request && std::strcmp(request, "baseline") == 0) return Simd::baseline;
+#if IFPM_APPLY_AVX2
+    __builtin_cpu_init();
+    if (__builtin_cpu_supports("avx2")) return Simd::avx2;
+#endif
+    return Simd::baseline;
+  }();
+  return path;
 }
 
 // Weights read per entry for each output: [FIRST, FIRST + COUNT) of the stride.
@@ -46,8 +86,32 @@ constexpr std::size_t summed_components() {
   return OUT == Output::value_gradient ? DIM + 1 : OUT == Output::hessian ? hessian_components(DIM) : 1;
 }
 
+// Writes target i's sums (sum[c][s] for field first_field + c) into the k-field outputs.
+template <std::size_t DIM, std::size_t FIELDS, Output OUT, std::size_t COUNT>
+inline void write_target(const double (&reference)[FIELDS], const double (&sum)[FIELDS][COUNT], std::size_t i,
+                         std::size_t k, std::size_t first_field, double *out, double *out2) {
+  for (std::size_t c = 0; c < FIELDS; ++c) {
+    const std::size_t row = i * k + first_field + c;
+    if constexpr (OUT == Output::value_gradient) {
+      if (out) out[row] = reference[c] + sum[c][0];
+      if (out2)
+        for (std::size_t d = 0; d < DIM; ++d) out2[row * DIM + d] = sum[c][1 + d];
+    } else {
+      for (std::size_t s = 0; s < COUNT; ++s) out[row * COUNT + s] = sum[c][s];
+    }
+  }
+}
+
+// The sum of the diagonal weights of an upper triangle (xx, yy, zz), in this order from 0.
+template <std::size_t DIM>
+inline double trace_weight(const double *w) {
+  double trace = 0;
+  for (std::size_t a = 0, diagonal = 0; a < DIM; diagonal += DIM - a, ++a) trace += w[diagonal];
+  return trace;
+}
+
 // One pass over a block for FIELDS fields gathered as sorted_f[slot * FIELDS + c]; writes
-// fields [first_field, first_field + FIELDS) of the k-field outputs.
+// fields [first_field, first_field + FIELDS) of the k-field outputs. Baseline x86-64.
 template <std::size_t DIM, std::size_t ORDER, bool DIFFERENCED, std::size_t FIELDS, Output OUT>
 void apply_block(const StencilBlock &block, const index_t *target_order, const double *sorted_f,
                  std::size_t k, std::size_t first_field, double *out, double *out2) {
@@ -65,9 +129,8 @@ void apply_block(const StencilBlock &block, const index_t *target_order, const d
       const double *fj = &sorted_f[block.neighbours[e] * FIELDS];
       const double *w = &block.weights[e * stride + first];
       if constexpr (OUT == Output::trace) {
-        double trace_weight = 0;  // the diagonal of the upper triangle: xx, yy, zz
-        for (std::size_t a = 0, diagonal = 0; a < DIM; diagonal += DIM - a, ++a) trace_weight += w[diagonal];
-        for (std::size_t c = 0; c < FIELDS; ++c) sum[c][0] += trace_weight * (fj[c] - reference[c]);
+        const double trace = trace_weight<DIM>(w);
+        for (std::size_t c = 0; c < FIELDS; ++c) sum[c][0] += trace * (fj[c] - reference[c]);
       } else {
         for (std::size_t c = 0; c < FIELDS; ++c) {
           const double difference = fj[c] - reference[c];
@@ -75,18 +138,84 @@ void apply_block(const StencilBlock &block, const index_t *target_order, const d
         }
       }
     }
-    for (std::size_t c = 0; c < FIELDS; ++c) {
-      const std::size_t row = i * k + first_field + c;
-      if constexpr (OUT == Output::value_gradient) {
-        if (out) out[row] = reference[c] + sum[c][0];
-        if (out2)
-          for (std::size_t d = 0; d < DIM; ++d) out2[row * DIM + d] = sum[c][1 + d];
-      } else {
-        for (std::size_t s = 0; s < count; ++s) out[row * count + s] = sum[c][s];
-      }
-    }
+    write_target<DIM, FIELDS, OUT>(reference, sum, i, k, first_field, out, out2);
   }
 }
+
+#if IFPM_APPLY_AVX2
+// apply_block for AVX2: the same products and sums in the same order, four at a time.
+//  - One field: an entry's weights side by side (value and gradient: 2 to 4 lanes, a 3D
+//    Hessian's 6 in two registers), times the field's difference broadcast; a trace (one weight
+//    per entry) stays scalar.
+//  - Two to four fields: their differences side by side (one 4-double load from the gathered
+//    copy; lanes past FIELDS hold the next slot's values or the padding, and are not written),
+//    times each weight broadcast, one register per weight.
+// Separate multiply and add instructions (no FMA in the target), as in the baseline code.
+template <std::size_t DIM, std::size_t ORDER, bool DIFFERENCED, std::size_t FIELDS, Output OUT>
+__attribute__((target("avx2"))) void apply_block_avx2(const StencilBlock &block, const index_t *target_order,
+                                                      const double *sorted_f, std::size_t k,
+                                                      std::size_t first_field, double *out, double *out2) {
+  constexpr std::size_t stride = plan_components(DIM, ORDER);
+  constexpr std::size_t first = first_component<DIM, OUT>(), count = summed_components<DIM, OUT>();
+  constexpr std::size_t registers = FIELDS == 1 ? (count + 3) / 4 : count;
+  // One field: the lanes of the last register of weights that are loaded (the next entry's
+  // weights and the end of the array stay unread).
+  constexpr long long tail = static_cast<long long>(count - 4 * (registers - 1));
+  const __m256i tail_mask =
+      _mm256_setr_epi64x(tail > 0 ? -1 : 0, tail > 1 ? -1 : 0, tail > 2 ? -1 : 0, tail > 3 ? -1 : 0);
+  for (std::size_t p = 0; p < block.count; ++p) {
+    const std::size_t slot = block.first_slot + p;
+    const std::size_t i = target_order[slot];
+    const std::size_t reference_slot = block.reference.empty() ? slot : block.reference[p];
+    double reference[FIELDS], sum[FIELDS][count] = {};
+    for (std::size_t c = 0; c < FIELDS; ++c)
+      reference[c] = DIFFERENCED ? sorted_f[reference_slot * FIELDS + c] : 0.0;
+    const std::size_t begin = block.offsets[p], end = block.offsets[p + 1];
+    if constexpr (FIELDS == 1 && OUT == Output::trace) {
+      for (std::size_t e = begin; e < end; ++e)
+        sum[0][0] += trace_weight<DIM>(&block.weights[e * stride + first]) *
+                     (sorted_f[block.neighbours[e]] - reference[0]);
+    } else if constexpr (FIELDS == 1) {
+      __m256d acc[registers];
+      for (std::size_t r = 0; r < registers; ++r) acc[r] = _mm256_setzero_pd();
+      for (std::size_t e = begin; e < end; ++e) {
+        const __m256d difference = _mm256_set1_pd(sorted_f[block.neighbours[e]] - reference[0]);
+        const double *w = &block.weights[e * stride + first];
+        for (std::size_t r = 0; r < registers; ++r) {
+          const __m256d weights = r + 1 < registers || tail == 4 ? _mm256_loadu_pd(w + 4 * r)
+                                                                 : _mm256_maskload_pd(w + 4 * r, tail_mask);
+          acc[r] = _mm256_add_pd(acc[r], _mm256_mul_pd(weights, difference));
+        }
+      }
+      alignas(32) double lanes[4 * registers];
+      for (std::size_t r = 0; r < registers; ++r) _mm256_store_pd(&lanes[4 * r], acc[r]);
+      for (std::size_t s = 0; s < count; ++s) sum[0][s] = lanes[s];
+    } else {
+      const __m256d reference_lanes =
+          DIFFERENCED ? _mm256_loadu_pd(&sorted_f[reference_slot * FIELDS]) : _mm256_setzero_pd();
+      __m256d acc[registers];
+      for (std::size_t r = 0; r < registers; ++r) acc[r] = _mm256_setzero_pd();
+      for (std::size_t e = begin; e < end; ++e) {
+        const __m256d fj = _mm256_loadu_pd(&sorted_f[block.neighbours[e] * FIELDS]);
+        // f_j - 0 is f_j to the bit, so a plan that is not differenced skips the subtraction.
+        const __m256d difference = DIFFERENCED ? _mm256_sub_pd(fj, reference_lanes) : fj;
+        const double *w = &block.weights[e * stride + first];
+        if constexpr (OUT == Output::trace) {
+          acc[0] = _mm256_add_pd(acc[0], _mm256_mul_pd(_mm256_set1_pd(trace_weight<DIM>(w)), difference));
+        } else {
+          for (std::size_t s = 0; s < count; ++s)
+            acc[s] = _mm256_add_pd(acc[s], _mm256_mul_pd(_mm256_broadcast_sd(&w[s]), difference));
+        }
+      }
+      alignas(32) double lanes[count][4];
+      for (std::size_t s = 0; s < count; ++s) _mm256_store_pd(lanes[s], acc[s]);
+      for (std::size_t c = 0; c < FIELDS; ++c)
+        for (std::size_t s = 0; s < count; ++s) sum[c][s] = lanes[s][c];
+    }
+    write_target<DIM, FIELDS, OUT>(reference, sum, i, k, first_field, out, out2);
+  }
+}
+#endif
 
 template <std::size_t DIM, std::size_t ORDER, bool DIFFERENCED, std::size_t FIELDS, Output OUT>
 void apply_chunk(const ifpm_approx &a, std::size_t k, std::size_t first_field, const double *f, double *out,
@@ -94,15 +223,24 @@ void apply_chunk(const ifpm_approx &a, std::size_t k, std::size_t first_field, c
   const std::vector<StencilBlock> &blocks = a.plan.blocks;
   const std::vector<index_t> &order = a.plan.order;
   double *sorted_f = gather_buffer(order.size() * FIELDS);
+  [[maybe_unused]] const bool avx2 = simd_path() == Simd::avx2;
 #pragma omp parallel num_threads(thread_count(a.settings, blocks.size()))
   {
 #pragma omp for schedule(static)
     for (std::size_t s = 0; s < order.size(); ++s)
       for (std::size_t c = 0; c < FIELDS; ++c) sorted_f[s * FIELDS + c] = f[order[s] * k + first_field + c];
 #pragma omp for schedule(static)
-    for (std::size_t b = 0; b < blocks.size(); ++b)
+    for (std::size_t b = 0; b < blocks.size(); ++b) {
+#if IFPM_APPLY_AVX2
+      if (avx2) {
+        apply_block_avx2<DIM, ORDER, DIFFERENCED, FIELDS, OUT>(blocks[b], a.plan.targets_order(), sorted_f, k,
+                                                               first_field, out, out2);
+        continue;
+      }
+#endif
       apply_block<DIM, ORDER, DIFFERENCED, FIELDS, OUT>(blocks[b], a.plan.targets_order(), sorted_f, k,
                                                         first_field, out, out2);
+    }
   }
 }
 
