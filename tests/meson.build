@@ -11,6 +11,7 @@ unit_tests = {
   'test_errors' : ['unit'],
   'test_threads' : ['unit', 'threads'],
   'test_apply_many' : ['unit', 'threads'],
+  'test_simd_paths' : ['unit'],
   'test_targets' : ['unit'],
   'test_order2' : ['unit'],
   'test_laplacian' : ['unit'],

@@ -1,0 +1,182 @@
+/* Apply's two passes, baseline x86-64 and AVX2, give the same bytes: the program computes every
+   output of a set of plans in-process (the default: AVX2 where the CPU has it) and compares them
+   with those of a copy of itself run with IFPM_SIMD=baseline (which writes them to its stdout
+   with --dump). Covered: sph, fpm and ifpm, dims 1-3, orders 1 and 2, k = 1..5 fields (value
+   and gradient), the Hessian and the Hessian's trace (the order-2 Laplacian), and plans at
+   targets that are no particles (weights relative to the nearest source). */
+#define _POSIX_C_SOURCE 200809L /* popen, readlink, unsetenv */
+#include <unistd.h>
+
+#include "ifpm_test.h"
+
+enum { N = 400, TARGETS = 150, MAX_FIELDS = 5 };
+
+/* All outputs, appended in a fixed order, and where each case begins (for the failure message). */
+typedef struct {
+  unsigned char *bytes;
+  size_t size, capacity;
+  size_t case_start[256];
+  char case_name[256][80];
+  size_t cases;
+} Outputs;
+
+static void append(Outputs *o, const void *data, size_t size) {
+  if (o->size + size > o->capacity) {
+    o->capacity = 2 * (o->size + size);
+    o->bytes = realloc(o->bytes, o->capacity);
+    assert_non_null(o->bytes);
+  }
+  memcpy(o->bytes + o->size, data, size);
+  o->size += size;
+}
+
+static void begin_case(Outputs *o, const char *method, size_t dim, int order, const char *what) {
+  assert_true(o->cases < 256);
+  o->case_start[o->cases] = o->size;
+  snprintf(o->case_name[o->cases], sizeof o->case_name[0], "%s %zuD order %d %s", method, dim, order, what);
+  ++o->cases;
+}
+
+/* k fields at the n sources: smooth, different per field, of both signs. */
+static double *fields(const double *x, size_t n, size_t dim, size_t k) {
+  double *f = malloc(n * k * sizeof *f);
+  for (size_t i = 0; i < n; ++i)
+    for (size_t c = 0; c < k; ++c)
+      f[i * k + c] =
+          sin(3.0 * x[i * dim] + (double)c) * (1.0 + (double)c * x[i * dim + dim - 1]) - 0.3 * (double)c;
+  return f;
+}
+
+/* Every apply of one plan (rows outputs, sources values per field) appended to o. */
+static void apply_all(Outputs *o, const ifpm_approx *a, const char *method, size_t dim, int order,
+                      const char *at, const double *x, size_t rows) {
+  const size_t hessian = dim * (dim + 1) / 2;
+  double *value = malloc(rows * MAX_FIELDS * sizeof *value);
+  double *grad = malloc(rows * MAX_FIELDS * dim * sizeof *grad);
+  for (size_t k = 1; k <= MAX_FIELDS; ++k) {
+    double *f = fields(x, N, dim, k);
+    char what[40];
+    snprintf(what, sizeof what, "%s, k = %zu", at, k);
+    begin_case(o, method, dim, order, what);
+    IFPM_ASSERT_OK(ifpm_approx_apply_many(a, k, f, value, grad));
+    append(o, value, rows * k * sizeof *value);
+    append(o, grad, rows * k * dim * sizeof *grad);
+    free(f);
+  }
+  if (order == 2) {
+    double *f = fields(x, N, dim, 1), *hess = malloc(rows * hessian * sizeof *hess);
+    char what[40];
+    snprintf(what, sizeof what, "%s, Hessian", at);
+    begin_case(o, method, dim, order, what);
+    IFPM_ASSERT_OK(ifpm_approx_apply_hessian(a, f, hess));
+    append(o, hess, rows * hessian * sizeof *hess);
+    snprintf(what, sizeof what, "%s, Hessian trace", at);
+    begin_case(o, method, dim, order, what);
+    IFPM_ASSERT_OK(ifpm_approx_apply_laplacian(a, f, value));
+    append(o, value, rows * sizeof *value);
+    free(f), free(hess);
+  }
+  free(value), free(grad);
+}
+
+/* The outputs of every method, dim and order, at the particles and at targets. */
+static Outputs compute_outputs(void) {
+  static const char *const methods[] = {"sph", "fpm", "ifpm"};
+  Outputs o = {0};
+  for (size_t dim = 1; dim <= 3; ++dim) {
+    double *x = test_random_points(N, dim, 1.0, 77 + dim);
+    double *targets = test_random_points(TARGETS, dim, 1.0, 177 + dim);
+    const double spacing = pow(1.0 / N, 1.0 / (double)dim);
+    ifpm_particles *p = test_particles(dim, N, x, pow(spacing, (double)dim));
+    ifpm_kernel *kernel = ifpm_kernel_alloc(ifpm_kernel_cubic_spline, dim, 1.5 * spacing);
+    for (int m = 0; m < 3; ++m)
+      for (int order = 1; order <= 2; ++order) {
+        if (order == 2 && m == 0) continue; /* sph refuses order 2 */
+        ifpm_approx *a = ifpm_approx_alloc(ifpm_approx_type_by_name(methods[m]), dim, kernel);
+        assert_non_null(a);
+        IFPM_ASSERT_OK(ifpm_approx_set_param(a, IFPM_PARAM_THREADS, 1));
+        IFPM_ASSERT_OK(ifpm_approx_set_param(a, IFPM_PARAM_ORDER, order));
+        if (order == 2)
+          IFPM_ASSERT_OK(ifpm_approx_set_param(a, IFPM_PARAM_LAPLACIAN, IFPM_LAPLACIAN_HESSIAN_TRACE));
+        IFPM_ASSERT_OK(ifpm_approx_init(a, p));
+        apply_all(&o, a, methods[m], dim, order, "particles", x, N);
+        IFPM_ASSERT_OK(ifpm_approx_init_targets(a, p, targets, TARGETS));
+        apply_all(&o, a, methods[m], dim, order, "targets", x, TARGETS);
+        ifpm_approx_free(a);
+      }
+    ifpm_kernel_free(kernel);
+    ifpm_particles_free(p);
+    free(x), free(targets);
+  }
+  return o;
+}
+
+static char self_path[4096];
+
+/* The baseline pass's outputs, from a copy of this program run with IFPM_SIMD=baseline. */
+static unsigned char *baseline_outputs(size_t *size) {
+  char command[sizeof self_path + 64];
+  snprintf(command, sizeof command, "IFPM_SIMD=baseline '%s' --dump", self_path);
+  FILE *child = popen(command, "r");
+  assert_non_null(child);
+  size_t capacity = 1 << 20;
+  unsigned char *bytes = malloc(capacity);
+  *size = 0;
+  for (size_t got; (got = fread(bytes + *size, 1, capacity - *size, child)) > 0;) {
+    *size += got;
+    if (*size == capacity) bytes = realloc(bytes, capacity *= 2);
+    assert_non_null(bytes);
+  }
+  assert_int_equal(pclose(child), 0);
+  return bytes;
+}
+
+static void test_avx2_equals_baseline_bit_for_bit(void **state) {
+  (void)state;
+#if defined(__x86_64__) && defined(__GNUC__)
+  __builtin_cpu_init();
+  if (!__builtin_cpu_supports("avx2")) skip(); /* both runs would take the baseline pass */
+#else
+  skip(); /* the AVX2 pass is built for x86-64 only */
+#endif
+  Outputs mine = compute_outputs();
+  size_t size = 0;
+  unsigned char *baseline = baseline_outputs(&size);
+  assert_int_equal(size, mine.size);
+  for (size_t c = 0; c < mine.cases; ++c) {
+    const size_t end = c + 1 < mine.cases ? mine.case_start[c + 1] : mine.size;
+    for (size_t b = mine.case_start[c]; b < end; b += sizeof(double))
+      if (memcmp(mine.bytes + b, baseline + b, sizeof(double)) != 0) {
+        double avx2_value, baseline_value;
+        memcpy(&avx2_value, mine.bytes + b, sizeof(double));
+        memcpy(&baseline_value, baseline + b, sizeof(double));
+        fail_msg("%s: output %zu is %.17g on the AVX2 pass, %.17g on the baseline one", mine.case_name[c],
+                 (b - mine.case_start[c]) / sizeof(double), avx2_value, baseline_value);
+      }
+  }
+  /* The comparison covered what it should: 3 dims x 2 placements x (5 plans x 5 k + 2 plans of
+     order 2 x Hessian and trace). */
+  assert_int_equal(mine.cases, 3 * 2 * (5 * 5 + 2 * 2));
+  free(mine.bytes);
+  free(baseline);
+}
+
+int main(int argc, char **argv) {
+  if (argc == 2 && strcmp(argv[1], "--dump") == 0) { /* the baseline copy */
+    Outputs o = compute_outputs();
+    const int written = fwrite(o.bytes, 1, o.size, stdout) == o.size;
+    free(o.bytes);
+    return written ? 0 : 1;
+  }
+  /* This process takes the default pass, whatever the caller's environment says. */
+  unsetenv("IFPM_SIMD");
+  const ssize_t length = readlink("/proc/self/exe", self_path, sizeof self_path - 1);
+  if (length > 0)
+    self_path[length] = '\0';
+  else
+    snprintf(self_path, sizeof self_path, "%s", argv[0]);
+  const struct CMUnitTest tests[] = {
+      cmocka_unit_test(test_avx2_equals_baseline_bit_for_bit),
+  };
+  return cmocka_run_group_tests(tests, NULL, NULL);
+}
