@@ -17,6 +17,7 @@
 // entries themselves: the 1/2 of a diagonal Taylor term sits in P, not in c.
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <vector>
 
@@ -26,8 +27,14 @@
 
 namespace {
 
+// Two doubles per operation (the vector extension of GCC and Clang): GCC leaves the loop over
+// the weights' components scalar, so the pairs are spelled out. Each lane does the scalar
+// code's multiplications and additions in its order, so the results are the same bits.
+using double_pair = double __attribute__((vector_size(16)));
+
 // The entry of the stencil nearest to y (the lowest slot among equals).
-ifpm::index_t nearest_of(const ifpm_particles &p, const double *y, const std::vector<ifpm::index_t> &stencil) {
+ifpm::index_t nearest_of(const ifpm_particles &p, const double *y,
+                         const std::vector<ifpm::index_t> &stencil) {
   ifpm::index_t best = stencil[0];
   double best_dist2 = std::numeric_limits<double>::infinity();
   for (ifpm::index_t j : stencil) {
@@ -41,13 +48,33 @@ ifpm::index_t nearest_of(const ifpm_particles &p, const double *y, const std::ve
   return best;
 }
 
+// moment = sum_s phi_s P_s^T over the stencil's entries (phi and P m per entry): each entry of
+// the moment summed over s in stencil order from 0, as accumulating neighbour by neighbour would,
+// but a few rows at a time in local sums the compiler keeps in registers (accumulating into
+// moment itself stored and reloaded all m^2 entries per neighbour).
+template <std::size_t M>
+void accumulate_moments(const double *phi, const double *taylor, std::size_t entries, double *moment) {
+  constexpr std::size_t rows = M % 3 == 0 ? 3 : M % 2 == 0 ? 2 : 1;  // m = 2, 3, 4 (order 1), 3, 6, 10
+  for (std::size_t first_row = 0; first_row < M; first_row += rows) {
+    double sum[rows][M] = {};
+    for (std::size_t s = 0; s < entries; ++s)
+      for (std::size_t r = 0; r < rows; ++r) {
+        const double coefficient = phi[s * M + first_row + r];
+        for (std::size_t l = 0; l < M; ++l) sum[r][l] += coefficient * taylor[s * M + l];
+      }
+    for (std::size_t r = 0; r < rows; ++r)
+      for (std::size_t l = 0; l < M; ++l) moment[(first_row + r) * M + l] = sum[r][l];
+  }
+}
+
 // The moment system of one target over its stencil: moment (m x m) and, per stencil entry, the
-// basis phi(x_j) V_j / (norm V_max). Returns the neighbours' weight relative to the target's
-// own, sum_{j != self} w(x_j) V_j / (w(0) V_self) (all entries at a target that is no particle):
-// the support repair's measure of how much the gradient rows rest on.
+// basis phi(x_j) V_j / (norm V_max) (and in taylor P(x_j)). Returns the neighbours' weight
+// relative to the target's own, sum_{j != self} w(x_j) V_j / (w(0) V_self) (all entries at a
+// target that is no particle): the support repair's measure of how much the gradient rows rest on.
 template <std::size_t DIM, std::size_t ORDER>
 double form_system(const ifpm_particles &p, const ifpm_kernel &kernel, const double *xi, ifpm::index_t self,
-                   const std::vector<ifpm::index_t> &stencil, std::vector<double> &basis, double *moment) {
+                   const std::vector<ifpm::index_t> &stencil, std::vector<double> &basis,
+                   std::vector<double> &taylor, double *moment) {
   constexpr std::size_t dim = DIM, m = ifpm::plan_components(DIM, ORDER);
   const double inverse_h = kernel.inverse_h;
   // A c = B is homogeneous in the basis, so the kernel's norm and the largest volume of the
@@ -56,40 +83,36 @@ double form_system(const ifpm_particles &p, const ifpm_kernel &kernel, const dou
   for (ifpm::index_t j : stencil) largest_volume = std::max(largest_volume, p.volumes[j]);
   const double inverse_volume = 1.0 / largest_volume;
   if (basis.size() < stencil.size() * m) basis.resize(2 * stencil.size() * m);
-  for (std::size_t e = 0; e < m * m; ++e) moment[e] = 0.0;
+  if (taylor.size() < stencil.size() * m) taylor.resize(2 * stencil.size() * m);
   double neighbour_weight = 0, own_weight = 0;
   for (std::size_t s = 0; s < stencil.size(); ++s) {
     const double *xj = &p.positions[stencil[s] * dim];
-    double r[3], grad[3], offset[3];
+    double r[3], grad[3];
+    double *phi = &basis[s * m], *P = &taylor[s * m];  // P(x_j) = [1, o, (o_a o_b, o_a^2 / 2)]
+    P[0] = 1.0;
     for (std::size_t d = 0; d < dim; ++d) {
       r[d] = xj[d] - xi[d];
-      offset[d] = r[d] * inverse_h;
+      P[1 + d] = r[d] * inverse_h;
     }
     const double volume = p.volumes[stencil[s]] * inverse_volume;
-    double *phi = &basis[s * m];
     if constexpr (ORDER == 1) {
       phi[0] = kernel.shape_in<DIM>(r, grad) * volume;  // W / norm, and h dW/dx_d / norm
       for (std::size_t d = 0; d < dim; ++d) phi[1 + d] = grad[d] * volume;
-      for (std::size_t k = 0; k < m; ++k) {
-        moment[k * m] += phi[k];
-        for (std::size_t d = 0; d < dim; ++d) moment[k * m + 1 + d] += phi[k] * offset[d];
-      }
     } else {
       double curvature[ifpm::hessian_components(DIM)];  // h^2 d2W/dx_a dx_b / norm
       phi[0] = kernel.shape_hessian_in<DIM>(r, grad, curvature) * volume;
       for (std::size_t d = 0; d < dim; ++d) phi[1 + d] = grad[d] * volume;
-      for (std::size_t e = 0; e < ifpm::hessian_components(DIM); ++e) phi[1 + dim + e] = curvature[e] * volume;
-      double taylor[m];  // P(x_j)
-      taylor[0] = 1.0;
-      for (std::size_t d = 0; d < dim; ++d) taylor[1 + d] = offset[d];
+      for (std::size_t e = 0; e < ifpm::hessian_components(DIM); ++e)
+        phi[1 + dim + e] = curvature[e] * volume;
+      const double *offset = &P[1];
       for (std::size_t a = 0, e = 1 + dim; a < dim; ++a)
         for (std::size_t b = a; b < dim; ++b, ++e)
-          taylor[e] = a == b ? 0.5 * offset[a] * offset[a] : offset[a] * offset[b];
-      for (std::size_t k = 0; k < m; ++k)
-        for (std::size_t l = 0; l < m; ++l) moment[k * m + l] += phi[k] * taylor[l];
+          P[e] = a == b ? 0.5 * offset[a] * offset[a] : offset[a] * offset[b];
     }
     (stencil[s] == self ? own_weight : neighbour_weight) += phi[0];
   }
+  // P_0 = 1: the first column sums phi itself (phi * 1 is phi to the bit).
+  accumulate_moments<m>(basis.data(), taylor.data(), stencil.size(), moment);
   // A particle is in its own stencil (at distance 0), with w(0) > 0 for every kernel here.
   return self == ifpm::no_source ? std::numeric_limits<double>::infinity() : neighbour_weight / own_weight;
 }
@@ -98,7 +121,8 @@ double form_system(const ifpm_particles &p, const ifpm_kernel &kernel, const dou
 // repeated multiplication so that a support rebuilt later is the one tried, to the bit.
 ifpm_kernel widened_kernel(const ifpm_kernel &own, int widening) {
   ifpm_kernel kernel = own;
-  for (int w = 0; w < widening; ++w) kernel = ifpm::make_kernel(kernel.type, kernel.dim, kernel.h * ifpm::support_widening);
+  for (int w = 0; w < widening; ++w)
+    kernel = ifpm::make_kernel(kernel.type, kernel.dim, kernel.h * ifpm::support_widening);
   return kernel;
 }
 
@@ -124,7 +148,8 @@ void fpm_build(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
 
   ifpm::LocalSolver solver(m, m, dim);
   std::vector<ifpm::index_t> stencil;
-  std::vector<double> basis(64 * m);  // m per stencil entry: phi_k(x_j) V_j, grown as needed
+  // m per stencil entry, grown as needed: phi_k(x_j) V_j, and the Taylor terms P_l(x_j)
+  std::vector<double> basis(64 * m), taylor(64 * m);
   double moment[m * m], inverse[m * m];
 
   std::vector<double> nearest_dist2;
@@ -141,7 +166,8 @@ void fpm_build(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
       input.radius_search->within(xi, kernel.support, stencil);
       cond = std::numeric_limits<double>::infinity();
       if (stencil.size() <= own) return true;
-      const double neighbour_weight = form_system<DIM, ORDER>(p, kernel, xi, self, stencil, basis, moment);
+      const double neighbour_weight =
+          form_system<DIM, ORDER>(p, kernel, xi, self, stencil, basis, taylor, moment);
       cond = solver.invert(moment, inverse);
       return stencil.size() <= m || neighbour_weight < sparse_weight;
     };
@@ -191,14 +217,25 @@ void fpm_build(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
     const auto reference_entry = std::find(stencil.begin(), stencil.end(), reference);
     const std::size_t reference_slot = static_cast<std::size_t>(reference_entry - stencil.begin());
     if (reference_entry != stencil.end()) stencil.erase(reference_entry);
+    // Each w_c = sum_k A^-1_ck phi_k is summed over k in order from 0, two components c at a
+    // time from the inverse's columns in pairs of rows (the same bits as c by c).
+    constexpr std::size_t pairs = (m + 1) / 2;
+    double_pair column[m][pairs];  // column k of the inverse, a 0 after the last row of an odd m
+    for (std::size_t k = 0; k < m; ++k)
+      for (std::size_t c = 0; c < pairs; ++c)
+        column[k][c] =
+            double_pair{inverse[2 * c * m + k], 2 * c + 1 < m ? inverse[(2 * c + 1) * m + k] : 0.0};
     double *w = block.append(stencil.data(), stencil.size());
     for (std::size_t s = 0; s < stencil.size(); ++s, w += m) {
       const double *phi = &basis[(s < reference_slot ? s : s + 1) * m];
-      for (std::size_t c = 0; c < m; ++c) {
-        double sum = 0;
-        for (std::size_t k = 0; k < m; ++k) sum += inverse[c * m + k] * phi[k];
-        w[c] = c == 0 ? sum : c <= dim ? sum * inverse_h : sum * inverse_h * inverse_h;
-      }
+      double_pair pair_sum[pairs] = {};
+      for (std::size_t k = 0; k < m; ++k)
+        for (std::size_t c = 0; c < pairs; ++c) pair_sum[c] += column[k][c] * phi[k];
+      double sum[2 * pairs];
+      std::memcpy(sum, pair_sum, sizeof sum);
+      w[0] = sum[0];
+      for (std::size_t c = 1; c <= dim; ++c) w[c] = sum[c] * inverse_h;
+      for (std::size_t c = dim + 1; c < m; ++c) w[c] = sum[c] * inverse_h * inverse_h;
     }
     ifpm::finish_target(input, block, cond, flags, reference);
   }

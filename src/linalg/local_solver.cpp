@@ -118,66 +118,80 @@ LocalSolver::LocalSolver(std::size_t m, std::size_t max_rows, std::size_t gradie
     : m_(m),
       max_rows_(std::max(m, max_rows)),
       hessian_first_(1 + std::min(gradient_columns, m - 1)),
-      lu_(m * m),
-      inverse_(m * m),
       u_(max_rows_ * m),
       v_(m * m),
       s_(m),
       row_scale_(m),
-      column_scale_(m),
-      permutation_(m) {}
+      column_scale_(m) {}
 
 namespace {
 
-// LocalSolver::invert for a fixed order M, so that the compiler unrolls these tiny loops.
+// LocalSolver::invert for a fixed order M, so that the compiler unrolls these tiny loops. Its
+// work arrays are local: the compiler then knows they overlap nothing (the members they were
+// before made it reload every entry after every store).
 template <std::size_t M>
-double invert_fixed(const double *matrix, double *inverse, double *lu_, double *inverse_, double *row_scale_,
-                    double *column_scale_, std::size_t *permutation_) {
-  constexpr std::size_t m_ = M;
+double invert_fixed(const double *matrix, double *inverse) {
   const double infinity = std::numeric_limits<double>::infinity();
-  for (std::size_t e = 0; e < m_ * m_; ++e)
+  double lu[M * M], solution[M * M], row_scale[M], column_scale[M];
+  std::size_t permutation[M];
+  for (std::size_t e = 0; e < M * M; ++e)
     if (!std::isfinite(matrix[e])) return infinity;
-  for (std::size_t r = 0; r < m_; ++r) {
+  for (std::size_t r = 0; r < M; ++r) {
     double largest = 0;
-    for (std::size_t c = 0; c < m_; ++c) largest = std::max(largest, std::fabs(matrix[r * m_ + c]));
+    for (std::size_t c = 0; c < M; ++c) largest = std::max(largest, std::fabs(matrix[r * M + c]));
     if (!(largest > 0)) return infinity;  // a zero row
-    row_scale_[r] = power_of_two_scale(largest);
-    for (std::size_t c = 0; c < m_; ++c) lu_[r * m_ + c] = matrix[r * m_ + c] * row_scale_[r];
+    row_scale[r] = power_of_two_scale(largest);
+    for (std::size_t c = 0; c < M; ++c) lu[r * M + c] = matrix[r * M + c] * row_scale[r];
   }
-  if (!column_scales(lu_, m_, m_, column_scale_)) return infinity;
-  for (std::size_t r = 0; r < m_; ++r)
-    for (std::size_t c = 0; c < m_; ++c) lu_[r * m_ + c] *= column_scale_[c];
-  const double norm = norm1(lu_, m_, m_);
+  if (!column_scales(lu, M, M, column_scale)) return infinity;
+  for (std::size_t r = 0; r < M; ++r)
+    for (std::size_t c = 0; c < M; ++c) lu[r * M + c] *= column_scale[c];
+  const double norm = norm1(lu, M, M);
   // A pivot below eps * ||A|| means the matrix is singular to working precision: stop before
   // dividing by it.
   const double tiny = std::numeric_limits<double>::epsilon() * norm;
-  if (!lu_factorise(lu_, m_, permutation_, tiny)) return infinity;
-  // The inverse from the factors P A' = L U, column by column from the unit vectors.
-  for (std::size_t k = 0; k < m_; ++k) {
-    double unit[M] = {}, x[M];
-    unit[k] = 1.0;
-    lu_solve(lu_, m_, permutation_, unit, x);
-    for (std::size_t r = 0; r < m_; ++r) inverse_[r * m_ + k] = x[r];
+  if (!lu_factorise(lu, M, permutation, tiny)) return infinity;
+  // The inverse from the factors P A' = L U: lu_solve's substitutions for the M unit vectors,
+  // done for all of them at once (row r of the solution holds its entry of every column), so
+  // that each step is one row operation the compiler vectorises. Every column sees the same
+  // operations in the same order as a solve of its own, so the inverse is the same to the bit.
+  for (std::size_t r = 0; r < M; ++r) {  // L Y = P I
+    double y[M];
+    for (std::size_t k = 0; k < M; ++k) y[k] = permutation[r] == k ? 1.0 : 0.0;
+    for (std::size_t c = 0; c < r; ++c) {
+      const double factor = lu[r * M + c];
+      for (std::size_t k = 0; k < M; ++k) y[k] -= factor * solution[c * M + k];
+    }
+    for (std::size_t k = 0; k < M; ++k) solution[r * M + k] = y[k];
   }
-  const double cond = norm * norm1(inverse_, m_, m_);
+  for (std::size_t r = M; r-- > 0;) {  // U X = Y, X in place of Y
+    double x[M];
+    for (std::size_t k = 0; k < M; ++k) x[k] = solution[r * M + k];
+    for (std::size_t c = r + 1; c < M; ++c) {
+      const double factor = lu[r * M + c];
+      for (std::size_t k = 0; k < M; ++k) x[k] -= factor * solution[c * M + k];
+    }
+    const double pivot = lu[r * M + r];
+    for (std::size_t k = 0; k < M; ++k) solution[r * M + k] = x[k] / pivot;
+  }
+  const double cond = norm * norm1(solution, M, M);
   if (!std::isfinite(cond)) return infinity;
-  for (std::size_t r = 0; r < m_; ++r)  // A^-1 = C A'^-1 R
-    for (std::size_t c = 0; c < m_; ++c)
-      inverse[r * m_ + c] = column_scale_[r] * inverse_[r * m_ + c] * row_scale_[c];
+  for (std::size_t r = 0; r < M; ++r)  // A^-1 = C A'^-1 R
+    for (std::size_t c = 0; c < M; ++c)
+      inverse[r * M + c] = column_scale[r] * solution[r * M + c] * row_scale[c];
   return cond;
 }
 
 }  // namespace
 
 double LocalSolver::invert(const double *matrix, double *inverse) {
-  double *work[] = {lu_.data(), inverse_.data(), row_scale_.data(), column_scale_.data()};
   switch (m_) {  // 1..4 (order 1), 3, 6, 10 (order 2)
-    case 1: return invert_fixed<1>(matrix, inverse, work[0], work[1], work[2], work[3], permutation_.data());
-    case 2: return invert_fixed<2>(matrix, inverse, work[0], work[1], work[2], work[3], permutation_.data());
-    case 3: return invert_fixed<3>(matrix, inverse, work[0], work[1], work[2], work[3], permutation_.data());
-    case 4: return invert_fixed<4>(matrix, inverse, work[0], work[1], work[2], work[3], permutation_.data());
-    case 6: return invert_fixed<6>(matrix, inverse, work[0], work[1], work[2], work[3], permutation_.data());
-    default: return invert_fixed<10>(matrix, inverse, work[0], work[1], work[2], work[3], permutation_.data());
+    case 1: return invert_fixed<1>(matrix, inverse);
+    case 2: return invert_fixed<2>(matrix, inverse);
+    case 3: return invert_fixed<3>(matrix, inverse);
+    case 4: return invert_fixed<4>(matrix, inverse);
+    case 6: return invert_fixed<6>(matrix, inverse);
+    default: return invert_fixed<10>(matrix, inverse);
   }
 }
 

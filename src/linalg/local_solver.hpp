@@ -20,7 +20,8 @@ class LocalSolver {
   // least-squares system may have; gradient_columns: the columns after the value that share the
   // gradient's scale in pseudo_inverse (m - 1 by default); the columns after them (an order-2
   // system's Hessian) share a scale of their own.
-  LocalSolver(std::size_t m, std::size_t max_rows, std::size_t gradient_columns = static_cast<std::size_t>(-1));
+  LocalSolver(std::size_t m, std::size_t max_rows,
+              std::size_t gradient_columns = static_cast<std::size_t>(-1));
 
   // Inverts the m x m row-major matrix into inverse (m x m, row-major) by LU with partial
   // pivoting, after equilibrating rows and columns by powers of two (exact): A' = R A C,
@@ -42,8 +43,7 @@ class LocalSolver {
   void jacobi_svd(std::size_t rows);
 
   std::size_t m_, max_rows_, hessian_first_;
-  std::vector<double> lu_, inverse_, u_, v_, s_, row_scale_, column_scale_;
-  std::vector<std::size_t> permutation_;
+  std::vector<double> u_, v_, s_, row_scale_, column_scale_;  // pseudo_inverse's work arrays
 };
 
 }  // namespace ifpm
