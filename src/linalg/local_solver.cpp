@@ -11,13 +11,15 @@
 namespace ifpm {
 namespace {
 
-double norm1(const double *a, std::size_t rows, std::size_t cols) {
+// The 1-norm (largest column sum of |a|) of an M x M matrix, the columns summed side by side
+// row after row (a loop that vectorises), each from row 0 down.
+template <std::size_t M>
+double norm1_fixed(const double *a) {
+  double column[M] = {};
+  for (std::size_t r = 0; r < M; ++r)
+    for (std::size_t c = 0; c < M; ++c) column[c] += std::fabs(a[r * M + c]);
   double largest = 0;
-  for (std::size_t c = 0; c < cols; ++c) {
-    double column = 0;
-    for (std::size_t r = 0; r < rows; ++r) column += std::fabs(a[r * cols + c]);
-    largest = std::max(largest, column);
-  }
+  for (std::size_t c = 0; c < M; ++c) largest = std::max(largest, column[c]);
   return largest;
 }
 
@@ -146,7 +148,7 @@ double invert_fixed(const double *matrix, double *inverse) {
   if (!column_scales(lu, M, M, column_scale)) return infinity;
   for (std::size_t r = 0; r < M; ++r)
     for (std::size_t c = 0; c < M; ++c) lu[r * M + c] *= column_scale[c];
-  const double norm = norm1(lu, M, M);
+  const double norm = norm1_fixed<M>(lu);
   // A pivot below eps * ||A|| means the matrix is singular to working precision: stop before
   // dividing by it.
   const double tiny = std::numeric_limits<double>::epsilon() * norm;
@@ -174,7 +176,7 @@ double invert_fixed(const double *matrix, double *inverse) {
     const double pivot = lu[r * M + r];
     for (std::size_t k = 0; k < M; ++k) solution[r * M + k] = x[k] / pivot;
   }
-  const double cond = norm * norm1(solution, M, M);
+  const double cond = norm * norm1_fixed<M>(solution);
   if (!std::isfinite(cond)) return infinity;
   for (std::size_t r = 0; r < M; ++r)  // A^-1 = C A'^-1 R
     for (std::size_t c = 0; c < M; ++c)
