@@ -161,44 +161,46 @@ __attribute__((target("avx2"))) void apply_block_avx2(const StencilBlock &block,
   // One field: the lanes of the last register of weights that are loaded (the next entry's
   // weights and the end of the array stay unread).
   constexpr long long tail = static_cast<long long>(count - 4 * (registers - 1));
-  const __m256i tail_mask =
+  [[maybe_unused]] const __m256i tail_mask =
       _mm256_setr_epi64x(tail > 0 ? -1 : 0, tail > 1 ? -1 : 0, tail > 2 ? -1 : 0, tail > 3 ? -1 : 0);
   for (std::size_t p = 0; p < block.count; ++p) {
     const std::size_t slot = block.first_slot + p;
     const std::size_t i = target_order[slot];
     const std::size_t reference_slot = block.reference.empty() ? slot : block.reference[p];
-    double reference[FIELDS], sum[FIELDS][count] = {};
-    for (std::size_t c = 0; c < FIELDS; ++c)
-      reference[c] = DIFFERENCED ? sorted_f[reference_slot * FIELDS + c] : 0.0;
     const std::size_t begin = block.offsets[p], end = block.offsets[p + 1];
-    if constexpr (FIELDS == 1 && OUT == Output::trace) {
-      for (std::size_t e = begin; e < end; ++e)
-        sum[0][0] += trace_weight<DIM>(&block.weights[e * stride + first]) *
-                     (sorted_f[block.neighbours[e]] - reference[0]);
-    } else if constexpr (FIELDS == 1) {
-      __m256d acc[registers];
-      for (std::size_t r = 0; r < registers; ++r) acc[r] = _mm256_setzero_pd();
-      for (std::size_t e = begin; e < end; ++e) {
-        const __m256d difference = _mm256_set1_pd(sorted_f[block.neighbours[e]] - reference[0]);
-        const double *w = &block.weights[e * stride + first];
-        for (std::size_t r = 0; r < registers; ++r) {
-          const __m256d weights = r + 1 < registers || tail == 4 ? _mm256_loadu_pd(w + 4 * r)
-                                                                 : _mm256_maskload_pd(w + 4 * r, tail_mask);
-          acc[r] = _mm256_add_pd(acc[r], _mm256_mul_pd(weights, difference));
+    if constexpr (FIELDS == 1) {
+      const double reference[1] = {DIFFERENCED ? sorted_f[reference_slot] : 0.0};
+      double sum[1][count] = {};
+      if constexpr (OUT == Output::trace) {
+        for (std::size_t e = begin; e < end; ++e)
+          sum[0][0] += trace_weight<DIM>(&block.weights[e * stride + first]) *
+                       (sorted_f[block.neighbours[e]] - reference[0]);
+      } else {
+        __m256d acc[registers];
+        for (std::size_t r = 0; r < registers; ++r) acc[r] = _mm256_setzero_pd();
+        for (std::size_t e = begin; e < end; ++e) {
+          const __m256d difference = _mm256_set1_pd(sorted_f[block.neighbours[e]] - reference[0]);
+          const double *w = &block.weights[e * stride + first];
+          for (std::size_t r = 0; r < registers; ++r) {
+            const __m256d weights = r + 1 < registers || tail == 4 ? _mm256_loadu_pd(w + 4 * r)
+                                                                   : _mm256_maskload_pd(w + 4 * r, tail_mask);
+            acc[r] = _mm256_add_pd(acc[r], _mm256_mul_pd(weights, difference));
+          }
         }
+        alignas(32) double lanes[4 * registers];
+        for (std::size_t r = 0; r < registers; ++r) _mm256_store_pd(&lanes[4 * r], acc[r]);
+        for (std::size_t s = 0; s < count; ++s) sum[0][s] = lanes[s];
       }
-      alignas(32) double lanes[4 * registers];
-      for (std::size_t r = 0; r < registers; ++r) _mm256_store_pd(&lanes[4 * r], acc[r]);
-      for (std::size_t s = 0; s < count; ++s) sum[0][s] = lanes[s];
+      write_target<DIM, 1, OUT>(reference, sum, i, k, first_field, out, out2);
     } else {
-      const __m256d reference_lanes =
+      const __m256d reference =
           DIFFERENCED ? _mm256_loadu_pd(&sorted_f[reference_slot * FIELDS]) : _mm256_setzero_pd();
       __m256d acc[registers];
       for (std::size_t r = 0; r < registers; ++r) acc[r] = _mm256_setzero_pd();
       for (std::size_t e = begin; e < end; ++e) {
         const __m256d fj = _mm256_loadu_pd(&sorted_f[block.neighbours[e] * FIELDS]);
         // f_j - 0 is f_j to the bit, so a plan that is not differenced skips the subtraction.
-        const __m256d difference = DIFFERENCED ? _mm256_sub_pd(fj, reference_lanes) : fj;
+        const __m256d difference = DIFFERENCED ? _mm256_sub_pd(fj, reference) : fj;
         const double *w = &block.weights[e * stride + first];
         if constexpr (OUT == Output::trace) {
           acc[0] = _mm256_add_pd(acc[0], _mm256_mul_pd(_mm256_set1_pd(trace_weight<DIM>(w)), difference));
@@ -207,12 +209,21 @@ __attribute__((target("avx2"))) void apply_block_avx2(const StencilBlock &block,
             acc[s] = _mm256_add_pd(acc[s], _mm256_mul_pd(_mm256_broadcast_sd(&w[s]), difference));
         }
       }
+      // write_target's outputs, read from the lanes: the value f_ref + sum added lane by lane.
+      if constexpr (OUT == Output::value_gradient) acc[0] = _mm256_add_pd(reference, acc[0]);
       alignas(32) double lanes[count][4];
       for (std::size_t s = 0; s < count; ++s) _mm256_store_pd(lanes[s], acc[s]);
-      for (std::size_t c = 0; c < FIELDS; ++c)
-        for (std::size_t s = 0; s < count; ++s) sum[c][s] = lanes[s][c];
+      for (std::size_t c = 0; c < FIELDS; ++c) {
+        const std::size_t row = i * k + first_field + c;
+        if constexpr (OUT == Output::value_gradient) {
+          if (out) out[row] = lanes[0][c];
+          if (out2)
+            for (std::size_t d = 0; d < DIM; ++d) out2[row * DIM + d] = lanes[1 + d][c];
+        } else {
+          for (std::size_t s = 0; s < count; ++s) out[row * count + s] = lanes[s][c];
+        }
+      }
     }
-    write_target<DIM, FIELDS, OUT>(reference, sum, i, k, first_field, out, out2);
   }
 }
 #endif
