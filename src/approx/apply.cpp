@@ -150,7 +150,9 @@ void apply_block(const StencilBlock &block, const index_t *target_order, const d
 //  - Two to four fields: their differences side by side (one 4-double load from the gathered
 //    copy; lanes past FIELDS hold the next slot's values or the padding, and are not written),
 //    times each weight broadcast, one register per weight.
-// Separate multiply and add instructions (no FMA in the target), as in the baseline code.
+// Separate multiply and add instructions (no FMA in the target), as in the baseline code. The
+// loops over the entries are unrolled twice (a tenth fewer instructions; each sum still takes
+// the entries one after the other).
 template <std::size_t DIM, std::size_t ORDER, bool DIFFERENCED, std::size_t FIELDS, Output OUT>
 __attribute__((target("avx2"))) void apply_block_avx2(const StencilBlock &block, const index_t *target_order,
                                                       const double *sorted_f, std::size_t k,
@@ -178,6 +180,7 @@ __attribute__((target("avx2"))) void apply_block_avx2(const StencilBlock &block,
       } else {
         __m256d acc[registers];
         for (std::size_t r = 0; r < registers; ++r) acc[r] = _mm256_setzero_pd();
+#pragma GCC unroll 2
         for (std::size_t e = begin; e < end; ++e) {
           const __m256d difference = _mm256_set1_pd(sorted_f[block.neighbours[e]] - reference[0]);
           const double *w = &block.weights[e * stride + first];
@@ -197,6 +200,7 @@ __attribute__((target("avx2"))) void apply_block_avx2(const StencilBlock &block,
           DIFFERENCED ? _mm256_loadu_pd(&sorted_f[reference_slot * FIELDS]) : _mm256_setzero_pd();
       __m256d acc[registers];
       for (std::size_t r = 0; r < registers; ++r) acc[r] = _mm256_setzero_pd();
+#pragma GCC unroll 2
       for (std::size_t e = begin; e < end; ++e) {
         const __m256d fj = _mm256_loadu_pd(&sorted_f[block.neighbours[e] * FIELDS]);
         // f_j - 0 is f_j to the bit, so a plan that is not differenced skips the subtraction.
