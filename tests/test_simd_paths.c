@@ -1,9 +1,10 @@
-/* Apply's two passes, baseline x86-64 and AVX2, give the same bytes: the program computes every
-   output of a set of plans in-process (the default: AVX2 where the CPU has it) and compares them
-   with those of a copy of itself run with IFPM_SIMD=baseline (which writes them to its stdout
-   with --dump). Covered: sph, fpm and ifpm, dims 1-3, orders 1 and 2, k = 1..5 fields (value
-   and gradient), the Hessian and the Hessian's trace (the order-2 Laplacian), and plans at
-   targets that are no particles (weights relative to the nearest source). */
+/* The two builds of the hot loops, baseline x86-64 and AVX2 (apply's stencil pass, FPM's moment
+   and weight loops), give the same bytes: the program builds a set of plans and computes every
+   output in-process (the default: AVX2 where the CPU has it) and compares them with those of a
+   copy of itself run with IFPM_SIMD=baseline (which writes them to its stdout with --dump).
+   Covered: sph, fpm and ifpm, dims 1-3, orders 1 and 2, k = 1..5 fields (value and gradient),
+   the Hessian and the Hessian's trace (the order-2 Laplacian), and plans at targets that are no
+   particles (weights relative to the nearest source). */
 #define _POSIX_C_SOURCE 200809L /* popen, readlink, unsetenv */
 #include <unistd.h>
 

@@ -16,22 +16,18 @@
 //
 // The pass is bound by instructions, not memory (about 18 entries per particle in 2D), so it is
 // built twice: for baseline x86-64 (what the library targets) and for AVX2 (4 doubles per
-// register), chosen at run time once per process (IFPM_SIMD=baseline forces the first). Both
-// paths do the same multiplications and additions in the same order in every lane, and neither
-// fuses a multiply with an add (AVX2 without FMA), so their results are equal bit for bit.
+// register), chosen at run time once per process (core/simd.hpp; IFPM_SIMD=baseline forces the
+// first). Both do the same multiplications and additions in the same order in every lane, and
+// neither fuses a multiply with an add (AVX2 without FMA), so their results are equal bit for bit.
 #include <algorithm>
-#include <cstdlib>
-#include <cstring>
 #include <vector>
 
-#if defined(__x86_64__) && defined(__GNUC__)
-#include <immintrin.h>
-#define IFPM_APPLY_AVX2 1
-#else
-#define IFPM_APPLY_AVX2 0
-#endif
-
 #include "approx/method.hpp"
+#include "core/simd.hpp"
+
+#if IFPM_HAVE_AVX2_BUILD
+#include <immintrin.h>
+#endif
 
 namespace ifpm {
 namespace {
@@ -56,24 +52,6 @@ double *gather_buffer(std::size_t size) {
   std::fill(gathered.begin() + static_cast<std::ptrdiff_t>(size),
             gathered.begin() + static_cast<std::ptrdiff_t>(size + gather_padding), 0.0);
   return gathered.data();
-}
-
-// The pass apply runs: the baseline x86-64 one, or the AVX2 one where the CPU has AVX2.
-enum class Simd { baseline, avx2 };
-
-// Decided once per process: the CPU's AVX2, unless the environment variable IFPM_SIMD is
-// "baseline" (which lets the tests compare the two paths, and a user rule the AVX2 one out).
-Simd simd_path() {
-  static const Simd path = [] {
-    const char *request = std::getenv("IFPM_SIMD");
-    if (request && std::strcmp(request, "baseline") == 0) return Simd::baseline;
-#if IFPM_APPLY_AVX2
-    __builtin_cpu_init();
-    if (__builtin_cpu_supports("avx2")) return Simd::avx2;
-#endif
-    return Simd::baseline;
-  }();
-  return path;
 }
 
 // Weights read per entry for each output: [FIRST, FIRST + COUNT) of the stride.
@@ -142,7 +120,7 @@ void apply_block(const StencilBlock &block, const index_t *target_order, const d
   }
 }
 
-#if IFPM_APPLY_AVX2
+#if IFPM_HAVE_AVX2_BUILD
 // apply_block for AVX2: the same products and sums in the same order, four at a time.
 //  - One field: an entry's weights side by side (value and gradient: 2 to 4 lanes, a 3D
 //    Hessian's 6 in two registers), times the field's difference broadcast; a trace (one weight
@@ -238,7 +216,7 @@ void apply_chunk(const ifpm_approx &a, std::size_t k, std::size_t first_field, c
   const std::vector<StencilBlock> &blocks = a.plan.blocks;
   const std::vector<index_t> &order = a.plan.order;
   double *sorted_f = gather_buffer(order.size() * FIELDS);
-  [[maybe_unused]] const bool avx2 = simd_path() == Simd::avx2;
+  [[maybe_unused]] const bool avx2 = use_avx2();
 #pragma omp parallel num_threads(thread_count(a.settings, blocks.size()))
   {
 #pragma omp for schedule(static)
@@ -246,7 +224,7 @@ void apply_chunk(const ifpm_approx &a, std::size_t k, std::size_t first_field, c
       for (std::size_t c = 0; c < FIELDS; ++c) sorted_f[s * FIELDS + c] = f[order[s] * k + first_field + c];
 #pragma omp for schedule(static)
     for (std::size_t b = 0; b < blocks.size(); ++b) {
-#if IFPM_APPLY_AVX2
+#if IFPM_HAVE_AVX2_BUILD
       if (avx2) {
         apply_block_avx2<DIM, ORDER, DIFFERENCED, FIELDS, OUT>(blocks[b], a.plan.targets_order(), sorted_f, k,
                                                                first_field, out, out2);

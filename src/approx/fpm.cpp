@@ -23,14 +23,16 @@
 
 #include "approx/method.hpp"
 #include "approx/support_repair.hpp"
+#include "core/simd.hpp"
 #include "linalg/local_solver.hpp"
 
 namespace {
 
-// Two doubles per operation (the vector extension of GCC and Clang): GCC leaves the loop over
-// the weights' components scalar, so the pairs are spelled out. Each lane does the scalar
-// code's multiplications and additions in its order, so the results are the same bits.
+// Two or four doubles per operation (the vector extension of GCC and Clang): GCC leaves the
+// loop over the weights' components scalar, so the lanes are spelled out. Each lane does the
+// scalar code's multiplications and additions in its order, so the results are the same bits.
 using double_pair = double __attribute__((vector_size(16)));
+using double_quad = double __attribute__((vector_size(32)));  // in the AVX2 build only
 
 // The entry of the stencil nearest to y (the lowest slot among equals).
 ifpm::index_t nearest_of(const ifpm_particles &p, const double *y,
@@ -53,7 +55,8 @@ ifpm::index_t nearest_of(const ifpm_particles &p, const double *y,
 // but a few rows at a time in local sums the compiler keeps in registers (accumulating into
 // moment itself stored and reloaded all m^2 entries per neighbour).
 template <std::size_t M>
-void accumulate_moments(const double *phi, const double *taylor, std::size_t entries, double *moment) {
+[[gnu::always_inline]] inline void accumulate_moments(const double *phi, const double *taylor,
+                                                      std::size_t entries, double *moment) {
   constexpr std::size_t rows = M % 3 == 0 ? 3 : M % 2 == 0 ? 2 : 1;  // m = 2, 3, 4 (order 1), 3, 6, 10
   for (std::size_t first_row = 0; first_row < M; first_row += rows) {
     double sum[rows][M] = {};
@@ -66,6 +69,48 @@ void accumulate_moments(const double *phi, const double *taylor, std::size_t ent
       for (std::size_t l = 0; l < M; ++l) moment[(first_row + r) * M + l] = sum[r][l];
   }
 }
+
+// The weights of the stencil's entries, m per entry (w, after the reference's entry is left
+// out): w_c = sum_k A^-1_ck phi_k, summed over k in order from 0 as a dot product would be, but
+// LANES components c at a time from the inverse's columns (the same bits as c by c); the
+// gradient rows carry the factor h back out.
+template <std::size_t M, std::size_t DIM, class Vector>
+[[gnu::always_inline]] inline void entry_weights(const double *inverse, const double *basis,
+                                                 std::size_t entries, std::size_t reference_slot,
+                                                 double inverse_h, double *w) {
+  constexpr std::size_t lanes = sizeof(Vector) / sizeof(double), groups = (M + lanes - 1) / lanes;
+  Vector column[M][groups] = {};  // column k of the inverse, zeros after its last row
+  for (std::size_t k = 0; k < M; ++k)
+    for (std::size_t g = 0; g < groups; ++g)
+      for (std::size_t l = 0; l < lanes; ++l)
+        column[k][g][l] = g * lanes + l < M ? inverse[(g * lanes + l) * M + k] : 0.0;
+  for (std::size_t s = 0; s < entries; ++s, w += M) {
+    const double *phi = &basis[(s < reference_slot ? s : s + 1) * M];
+    Vector lane_sum[groups] = {};
+    for (std::size_t k = 0; k < M; ++k)
+      for (std::size_t g = 0; g < groups; ++g) lane_sum[g] += column[k][g] * phi[k];
+    double sum[groups * lanes];
+    std::memcpy(sum, lane_sum, sizeof sum);
+    w[0] = sum[0];
+    for (std::size_t c = 1; c <= DIM; ++c) w[c] = sum[c] * inverse_h;
+    for (std::size_t c = DIM + 1; c < M; ++c) w[c] = sum[c] * inverse_h * inverse_h;
+  }
+}
+
+#if IFPM_HAVE_AVX2_BUILD
+// accumulate_moments and entry_weights built for AVX2 (core/simd.hpp), four doubles per operation.
+template <std::size_t M>
+__attribute__((target("avx2"))) void accumulate_moments_avx2(const double *phi, const double *taylor,
+                                                             std::size_t entries, double *moment) {
+  accumulate_moments<M>(phi, taylor, entries, moment);
+}
+template <std::size_t M, std::size_t DIM>
+__attribute__((target("avx2"))) void entry_weights_avx2(const double *inverse, const double *basis,
+                                                        std::size_t entries, std::size_t reference_slot,
+                                                        double inverse_h, double *w) {
+  entry_weights<M, DIM, double_quad>(inverse, basis, entries, reference_slot, inverse_h, w);
+}
+#endif
 
 // The moment system of one target over its stencil: moment (m x m) and, per stencil entry, the
 // basis phi(x_j) V_j / (norm V_max) (and in taylor P(x_j)). Returns the neighbours' weight
@@ -112,7 +157,12 @@ double form_system(const ifpm_particles &p, const ifpm_kernel &kernel, const dou
     (stencil[s] == self ? own_weight : neighbour_weight) += phi[0];
   }
   // P_0 = 1: the first column sums phi itself (phi * 1 is phi to the bit).
-  accumulate_moments<m>(basis.data(), taylor.data(), stencil.size(), moment);
+#if IFPM_HAVE_AVX2_BUILD
+  if (ifpm::use_avx2())
+    accumulate_moments_avx2<m>(basis.data(), taylor.data(), stencil.size(), moment);
+  else
+#endif
+    accumulate_moments<m>(basis.data(), taylor.data(), stencil.size(), moment);
   // A particle is in its own stencil (at distance 0), with w(0) > 0 for every kernel here.
   return self == ifpm::no_source ? std::numeric_limits<double>::infinity() : neighbour_weight / own_weight;
 }
@@ -217,26 +267,13 @@ void fpm_build(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
     const auto reference_entry = std::find(stencil.begin(), stencil.end(), reference);
     const std::size_t reference_slot = static_cast<std::size_t>(reference_entry - stencil.begin());
     if (reference_entry != stencil.end()) stencil.erase(reference_entry);
-    // Each w_c = sum_k A^-1_ck phi_k is summed over k in order from 0, two components c at a
-    // time from the inverse's columns in pairs of rows (the same bits as c by c).
-    constexpr std::size_t pairs = (m + 1) / 2;
-    double_pair column[m][pairs];  // column k of the inverse, a 0 after the last row of an odd m
-    for (std::size_t k = 0; k < m; ++k)
-      for (std::size_t c = 0; c < pairs; ++c)
-        column[k][c] =
-            double_pair{inverse[2 * c * m + k], 2 * c + 1 < m ? inverse[(2 * c + 1) * m + k] : 0.0};
     double *w = block.append(stencil.data(), stencil.size());
-    for (std::size_t s = 0; s < stencil.size(); ++s, w += m) {
-      const double *phi = &basis[(s < reference_slot ? s : s + 1) * m];
-      double_pair pair_sum[pairs] = {};
-      for (std::size_t k = 0; k < m; ++k)
-        for (std::size_t c = 0; c < pairs; ++c) pair_sum[c] += column[k][c] * phi[k];
-      double sum[2 * pairs];
-      std::memcpy(sum, pair_sum, sizeof sum);
-      w[0] = sum[0];
-      for (std::size_t c = 1; c <= dim; ++c) w[c] = sum[c] * inverse_h;
-      for (std::size_t c = dim + 1; c < m; ++c) w[c] = sum[c] * inverse_h * inverse_h;
-    }
+#if IFPM_HAVE_AVX2_BUILD
+    if (ifpm::use_avx2())
+      entry_weights_avx2<m, dim>(inverse, basis.data(), stencil.size(), reference_slot, inverse_h, w);
+    else
+#endif
+      entry_weights<m, dim, double_pair>(inverse, basis.data(), stencil.size(), reference_slot, inverse_h, w);
     ifpm::finish_target(input, block, cond, flags, reference);
   }
 }
