@@ -121,6 +121,19 @@ void apply_block(const StencilBlock &block, const index_t *target_order, const d
 }
 
 #if IFPM_HAVE_AVX2_BUILD
+// acc[r] += (the weights w[4r .. 4r + 3]) * difference for a field summed alone; the last
+// register has TAIL weights, read MASKED or as 4 doubles (the caller knows they are readable).
+template <std::size_t REGISTERS, std::size_t TAIL, bool MASKED>
+__attribute__((target("avx2"))) inline void add_weights(__m256d *acc, const double *w, __m256d difference,
+                                                        __m256i tail_mask) {
+  for (std::size_t r = 0; r < REGISTERS; ++r) {
+    const __m256d weights = MASKED && r + 1 == REGISTERS && TAIL < 4
+                                ? _mm256_maskload_pd(w + 4 * r, tail_mask)
+                                : _mm256_loadu_pd(w + 4 * r);
+    acc[r] = _mm256_add_pd(acc[r], _mm256_mul_pd(weights, difference));
+  }
+}
+
 // apply_block for AVX2: the same products and sums in the same order, four at a time.
 //  - One field: an entry's weights side by side (value and gradient: 2 to 4 lanes, a 3D
 //    Hessian's 6 in two registers), times the field's difference broadcast; a trace (one weight
@@ -140,9 +153,16 @@ __attribute__((target("avx2"))) void apply_block_avx2(const StencilBlock &block,
   constexpr std::size_t registers = FIELDS == 1 ? (count + 3) / 4 : count;
   // One field: the lanes of the last register of weights that are loaded (the next entry's
   // weights and the end of the array stay unread).
-  constexpr long long tail = static_cast<long long>(count - 4 * (registers - 1));
+  constexpr std::size_t tail = count - 4 * (registers - 1);
   [[maybe_unused]] const __m256i tail_mask =
       _mm256_setr_epi64x(tail > 0 ? -1 : 0, tail > 1 ? -1 : 0, tail > 2 ? -1 : 0, tail > 3 ? -1 : 0);
+  // One field: the entries before whole_entries have 4 doubles readable in their last register
+  // (the next entry's weights), so only the block's last one or two take the masked load, which
+  // made the whole pass slower than the baseline one on this machine (Zen 5).
+  constexpr std::size_t read_past_entry = first + 4 * registers;
+  const std::size_t weights_size = block.neighbours.size() * stride;
+  [[maybe_unused]] const std::size_t whole_entries =
+      weights_size >= read_past_entry ? (weights_size - read_past_entry) / stride + 1 : 0;
   for (std::size_t p = 0; p < block.count; ++p) {
     const std::size_t slot = block.first_slot + p;
     const std::size_t i = target_order[slot];
@@ -158,16 +178,16 @@ __attribute__((target("avx2"))) void apply_block_avx2(const StencilBlock &block,
       } else {
         __m256d acc[registers];
         for (std::size_t r = 0; r < registers; ++r) acc[r] = _mm256_setzero_pd();
+        const std::size_t whole_end = std::min(end, std::max(begin, whole_entries));
 #pragma GCC unroll 2
-        for (std::size_t e = begin; e < end; ++e) {
-          const __m256d difference = _mm256_set1_pd(sorted_f[block.neighbours[e]] - reference[0]);
-          const double *w = &block.weights[e * stride + first];
-          for (std::size_t r = 0; r < registers; ++r) {
-            const __m256d weights = r + 1 < registers || tail == 4 ? _mm256_loadu_pd(w + 4 * r)
-                                                                   : _mm256_maskload_pd(w + 4 * r, tail_mask);
-            acc[r] = _mm256_add_pd(acc[r], _mm256_mul_pd(weights, difference));
-          }
-        }
+        for (std::size_t e = begin; e < whole_end; ++e)
+          add_weights<registers, tail, false>(acc, &block.weights[e * stride + first],
+                                              _mm256_set1_pd(sorted_f[block.neighbours[e]] - reference[0]),
+                                              tail_mask);
+        for (std::size_t e = whole_end; e < end; ++e)
+          add_weights<registers, tail, true>(acc, &block.weights[e * stride + first],
+                                             _mm256_set1_pd(sorted_f[block.neighbours[e]] - reference[0]),
+                                             tail_mask);
         alignas(32) double lanes[4 * registers];
         for (std::size_t r = 0; r < registers; ++r) _mm256_store_pd(&lanes[4 * r], acc[r]);
         for (std::size_t s = 0; s < count; ++s) sum[0][s] = lanes[s];
