@@ -35,8 +35,7 @@ using double_pair = double __attribute__((vector_size(16)));
 using double_quad = double __attribute__((vector_size(32)));  // in the AVX2 build only
 
 // The entry of the stencil nearest to y (the lowest slot among equals).
-ifpm::index_t nearest_of(const ifpm_particles &p, const double *y,
-                         const std::vector<ifpm::index_t> &stencil) {
+ifpm::index_t nearest_of(const ifpm_particles &p, const double *y, const std::vector<ifpm::index_t> &stencil) {
   ifpm::index_t best = stencil[0];
   double best_dist2 = std::numeric_limits<double>::infinity();
   for (ifpm::index_t j : stencil) {
@@ -147,8 +146,7 @@ double form_system(const ifpm_particles &p, const ifpm_kernel &kernel, const dou
       double curvature[ifpm::hessian_components(DIM)];  // h^2 d2W/dx_a dx_b / norm
       phi[0] = kernel.shape_hessian_in<DIM>(r, grad, curvature) * volume;
       for (std::size_t d = 0; d < dim; ++d) phi[1 + d] = grad[d] * volume;
-      for (std::size_t e = 0; e < ifpm::hessian_components(DIM); ++e)
-        phi[1 + dim + e] = curvature[e] * volume;
+      for (std::size_t e = 0; e < ifpm::hessian_components(DIM); ++e) phi[1 + dim + e] = curvature[e] * volume;
       const double *offset = &P[1];
       for (std::size_t a = 0, e = 1 + dim; a < dim; ++a)
         for (std::size_t b = a; b < dim; ++b, ++e)
@@ -171,8 +169,7 @@ double form_system(const ifpm_particles &p, const ifpm_kernel &kernel, const dou
 // repeated multiplication so that a support rebuilt later is the one tried, to the bit.
 ifpm_kernel widened_kernel(const ifpm_kernel &own, int widening) {
   ifpm_kernel kernel = own;
-  for (int w = 0; w < widening; ++w)
-    kernel = ifpm::make_kernel(kernel.type, kernel.dim, kernel.h * ifpm::support_widening);
+  for (int w = 0; w < widening; ++w) kernel = ifpm::make_kernel(kernel.type, kernel.dim, kernel.h * ifpm::support_widening);
   return kernel;
 }
 
