@@ -271,6 +271,54 @@ static void test_convergence_on_random_particles(void **state) {
     }
 }
 
+/* The worst gradient error over n random particles of FPM of order 2 at h = 1.2 dx, with the
+   support repair on or off; *widened counts the particles it widened. */
+static double worst_fpm_gradient(size_t dim, size_t n, int repair, double stencil_cond, size_t *widened) {
+  double *x = test_random_points(n, dim, 1.0, 900 + dim);
+  const double dx = pow(1.0 / (double)n, 1.0 / (double)dim);
+  ifpm_particles *p = test_particles(dim, n, x, pow(dx, (double)dim));
+  ifpm_approx *a = order2_approx("fpm", dim, 1.2 * dx);
+  IFPM_ASSERT_OK(ifpm_approx_set_param(a, IFPM_PARAM_SUPPORT_REPAIR, repair));
+  IFPM_ASSERT_OK(ifpm_approx_set_param(a, IFPM_PARAM_STENCIL_COND, stencil_cond));
+  IFPM_ASSERT_OK(ifpm_approx_init(a, p));
+  double *f = malloc(n * sizeof *f), *grad = malloc(n * dim * sizeof *grad);
+  unsigned *flags = malloc(n * sizeof *flags);
+  double exact_grad[3], exact_hess[6], worst = 0;
+  for (size_t i = 0; i < n; ++i) f[i] = smooth_at(&x[i * dim], dim, exact_grad, exact_hess);
+  IFPM_ASSERT_OK(ifpm_approx_apply(a, f, NULL, grad));
+  IFPM_ASSERT_OK(ifpm_approx_diagnostics(a, NULL, flags));
+  *widened = 0;
+  for (size_t i = 0; i < n; ++i) {
+    smooth_at(&x[i * dim], dim, exact_grad, exact_hess);
+    for (size_t d = 0; d < dim; ++d) worst = fmax(worst, fabs(grad[i * dim + d] - exact_grad[d]));
+    *widened += (flags[i] & IFPM_FLAG_SUPPORT_WIDENED) != 0;
+  }
+  ifpm_approx_free(a);
+  ifpm_particles_free(p);
+  free(x), free(f), free(grad), free(flags);
+  return worst;
+}
+
+/* At order 2 FPM's repair retries systems above 10 STENCIL_COND (fpm.cpp says why): it makes
+   the worst gradient better than no repair on random 2D and 3D sets and widens few particles.
+   Measured when written (worst error, repair off / on, particles widened): 2D 0.831 / 0.00152,
+   100 of 8000; 3D 0.231 / 0.217, 92 of 4000. Retried above STENCIL_COND itself (the earlier
+   rule), 2D widened 820 of 8000 (worst 0.00738), which this case fails. */
+static void test_order_two_repair_helps(void **state) {
+  (void)state;
+  for (size_t dim = 2; dim <= 3; ++dim) {
+    const size_t n = dim == 2 ? 8000 : 4000;
+    size_t widened_off, widened_on;
+    const double off = worst_fpm_gradient(dim, n, 0, 100, &widened_off);
+    const double on = worst_fpm_gradient(dim, n, 1, 100, &widened_on);
+    print_message("FPM order 2, %zuD, %zu random: worst gradient error %.3g without repair, %.3g with (%zu widened)\n",
+                  dim, n, off, on, widened_on);
+    assert_int_equal(widened_off, 0);
+    if (!(on < off)) fail_msg("%zuD: the repair made the worst gradient %.3g, %.3g without it", dim, on, off);
+    if (!(widened_on * 20 < n)) fail_msg("%zuD: the repair widened %zu of %zu particles", dim, widened_on, n);
+  }
+}
+
 /* Order 1 is untouched by the order-2 code: an approximator set to order 2 and back to 1 plans
    exactly what a fresh one does. (test_paper's tables check order 1's values.) */
 static void test_order_one_round_trip_is_order_one(void **state) {
@@ -531,6 +579,7 @@ int main(void) {
       cmocka_unit_test(test_exact_for_quadratics_on_a_grid),
       cmocka_unit_test(test_exact_for_quadratics_at_targets),
       cmocka_unit_test(test_convergence_on_random_particles),
+      cmocka_unit_test(test_order_two_repair_helps),
       cmocka_unit_test(test_order_one_round_trip_is_order_one),
       cmocka_unit_test(test_apply_many_equals_separate_applies),
       cmocka_unit_test(test_owned_first_rows_equal_a_full_init),

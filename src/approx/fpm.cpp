@@ -184,13 +184,23 @@ ifpm_kernel widened_kernel(const ifpm_kernel &own, int widening) {
 // of the paper's sets stay below 52.
 constexpr double sparse_weight = 0.25;
 
+// At order 2 a system is retried above min(order2_repair_factor STENCIL_COND, COND_MAX). The
+// scaled order-2 system of the same support reads 6-7 times the order-1 one (interior medians
+// on 20000 random points: 22 against 3.8 in 2D, 25 against 3.6 in 3D; 99th percentiles 306 and
+// 88.5), and a uniform grid's boundary nodes reach 376 in 3D. Retried above 100, 18% of 10^4
+// random 3D particles were widened, for a gradient error twice that without any repair (max
+// 0.108 against 0.056); above 1000, 1.3% are, max error 0.035, in a 13th of the init time.
+// In 2D (10^5 random) the maximum error is 0.00022 against 0.00116 at 100, in half the time.
+constexpr double order2_repair_factor = 10;
+
 template <std::size_t DIM, std::size_t ORDER>
 void fpm_build(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
   const ifpm_particles &p = input.particles;
   constexpr std::size_t dim = DIM, m = ifpm::plan_components(DIM, ORDER);
   const double cond_max = input.settings.cond_max;
   const bool repair = input.settings.support_repair;
-  const double repair_cond = std::min(input.settings.stencil_cond, cond_max);
+  const double repair_cond =
+      std::min(input.settings.stencil_cond * (ORDER == 2 ? order2_repair_factor : 1.0), cond_max);
   block.start(m, 20);
 
   ifpm::LocalSolver solver(m, m, dim);
