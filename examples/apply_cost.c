@@ -9,7 +9,8 @@
  * OpenMP's default (set OMP_NUM_THREADS). The variants of a comparison run in turn within each
  * repeat, alternating which goes first; a time is the median over the repeats and a ratio the
  * median of the ratios within each repeat, so that a slow spell of a shared machine touches both
- * sides of a ratio. IFPM_SIMD=baseline selects apply's baseline x86-64 pass (README). */
+ * sides of a ratio. IFPM_SIMD=baseline selects apply's baseline x86-64 pass, IFPM_SIMD=avx2 its
+ * AVX2 one (README). */
 #define _POSIX_C_SOURCE 200809L /* clock_gettime */
 #include <math.h>
 #include <stdbool.h>

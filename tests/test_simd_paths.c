@@ -1,7 +1,8 @@
-/* The two builds of the hot loops, baseline x86-64 and AVX2 (apply's stencil pass, FPM's moment
-   and weight loops), give the same bytes: the program builds a set of plans and computes every
-   output in-process (the default: AVX2 where the CPU has it) and compares them with those of a
-   copy of itself run with IFPM_SIMD=baseline (which writes them to its stdout with --dump).
+/* The builds of the hot loops, baseline x86-64, AVX2 (apply's stencil pass, FPM's moment and
+   weight loops) and AVX-512VL (apply's pass for several fields), give the same bytes: the program
+   builds a set of plans and computes every output in-process (the default: the highest level the
+   CPU has) and compares them with those of copies of itself run with IFPM_SIMD=baseline and
+   IFPM_SIMD=avx2 (which write them to their stdout with --dump).
    Covered: sph, fpm and ifpm, dims 1-3, orders 1 and 2, k = 1..5 fields (value and gradient),
    the Hessian and the Hessian's trace (the order-2 Laplacian), and plans at targets that are no
    particles (weights relative to the nearest source). */
@@ -114,10 +115,10 @@ static Outputs compute_outputs(void) {
 
 static char self_path[4096];
 
-/* The baseline pass's outputs, from a copy of this program run with IFPM_SIMD=baseline. */
-static unsigned char *baseline_outputs(size_t *size) {
+/* The outputs of a copy of this program run with IFPM_SIMD=level. */
+static unsigned char *outputs_at_level(const char *level, size_t *size) {
   char command[sizeof self_path + 64];
-  snprintf(command, sizeof command, "IFPM_SIMD=baseline '%s' --dump", self_path);
+  snprintf(command, sizeof command, "IFPM_SIMD=%s '%s' --dump", level, self_path);
   FILE *child = popen(command, "r");
   assert_non_null(child);
   size_t capacity = 1 << 20;
@@ -132,34 +133,53 @@ static unsigned char *baseline_outputs(size_t *size) {
   return bytes;
 }
 
-static void test_avx2_equals_baseline_bit_for_bit(void **state) {
-  (void)state;
-#if defined(__x86_64__) && defined(__GNUC__)
-  __builtin_cpu_init();
-  if (!__builtin_cpu_supports("avx2")) skip(); /* both runs would take the baseline pass */
-#else
-  skip(); /* the AVX2 pass is built for x86-64 only */
-#endif
+/* This process's outputs (the default level) are the same bytes as those at `level`. */
+static void assert_default_equals(const char *level) {
   Outputs mine = compute_outputs();
   size_t size = 0;
-  unsigned char *baseline = baseline_outputs(&size);
+  unsigned char *theirs = outputs_at_level(level, &size);
   assert_int_equal(size, mine.size);
   for (size_t c = 0; c < mine.cases; ++c) {
     const size_t end = c + 1 < mine.cases ? mine.case_start[c + 1] : mine.size;
     for (size_t b = mine.case_start[c]; b < end; b += sizeof(double))
-      if (memcmp(mine.bytes + b, baseline + b, sizeof(double)) != 0) {
-        double avx2_value, baseline_value;
-        memcpy(&avx2_value, mine.bytes + b, sizeof(double));
-        memcpy(&baseline_value, baseline + b, sizeof(double));
-        fail_msg("%s: output %zu is %.17g on the AVX2 pass, %.17g on the baseline one", mine.case_name[c],
-                 (b - mine.case_start[c]) / sizeof(double), avx2_value, baseline_value);
+      if (memcmp(mine.bytes + b, theirs + b, sizeof(double)) != 0) {
+        double default_value, level_value;
+        memcpy(&default_value, mine.bytes + b, sizeof(double));
+        memcpy(&level_value, theirs + b, sizeof(double));
+        fail_msg("%s: output %zu is %.17g on the default pass, %.17g with IFPM_SIMD=%s", mine.case_name[c],
+                 (b - mine.case_start[c]) / sizeof(double), default_value, level_value, level);
       }
   }
   /* The comparison covered what it should: 3 dims x 2 placements x (5 plans x 5 k + 2 plans of
      order 2 x Hessian and trace). */
   assert_int_equal(mine.cases, 3 * 2 * (5 * 5 + 2 * 2));
   free(mine.bytes);
-  free(baseline);
+  free(theirs);
+}
+
+/* The default pass (AVX2 or AVX-512) against the baseline one. */
+static void test_default_equals_baseline_bit_for_bit(void **state) {
+  (void)state;
+#if defined(__x86_64__) && defined(__GNUC__)
+  __builtin_cpu_init();
+  if (!__builtin_cpu_supports("avx2")) skip(); /* both runs would take the baseline pass */
+#else
+  skip(); /* the AVX2 and AVX-512 passes are built for x86-64 only */
+#endif
+  assert_default_equals("baseline");
+}
+
+/* The AVX-512 pass against the AVX2 one (which the test above compares with the baseline). */
+static void test_avx512_equals_avx2_bit_for_bit(void **state) {
+  (void)state;
+#if defined(__x86_64__) && defined(__GNUC__)
+  __builtin_cpu_init();
+  if (!__builtin_cpu_supports("avx512f") || !__builtin_cpu_supports("avx512vl"))
+    skip(); /* both runs would take the AVX2 (or the baseline) pass */
+#else
+  skip();
+#endif
+  assert_default_equals("avx2");
 }
 
 int main(int argc, char **argv) {
@@ -177,7 +197,8 @@ int main(int argc, char **argv) {
   else
     snprintf(self_path, sizeof self_path, "%s", argv[0]);
   const struct CMUnitTest tests[] = {
-      cmocka_unit_test(test_avx2_equals_baseline_bit_for_bit),
+      cmocka_unit_test(test_default_equals_baseline_bit_for_bit),
+      cmocka_unit_test(test_avx512_equals_avx2_bit_for_bit),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

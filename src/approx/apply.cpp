@@ -16,9 +16,11 @@
 //
 // The pass is bound by instructions, not memory (about 18 entries per particle in 2D), so it is
 // built twice: for baseline x86-64 (what the library targets) and for AVX2 (4 doubles per
-// register), chosen at run time once per process (core/simd.hpp; IFPM_SIMD=baseline forces the
-// first). Both do the same multiplications and additions in the same order in every lane, and
-// neither fuses a multiply with an add (AVX2 without FMA), so their results are equal bit for bit.
+// register), and its part for several fields a third time for AVX-512VL (still 4 doubles per
+// register), chosen at run time once per process (core/simd.hpp; IFPM_SIMD=baseline or avx2
+// caps the choice). All do the same multiplications and additions in the same order in every
+// lane, and none fuses a multiply with an add (AVX2 has no FMA; the AVX-512 build, which has, is
+// compiled with contraction off), so their results are equal bit for bit.
 #include <algorithm>
 #include <vector>
 
@@ -134,13 +136,64 @@ __attribute__((target("avx2"))) inline void add_weights(__m256d *acc, const doub
   }
 }
 
+// Two to four fields of one target: their differences side by side (one 4-double load from the
+// gathered copy; lanes past FIELDS hold the next slot's values or the padding, and are not
+// written), times each weight broadcast, one register per weight. Separate multiply and add
+// instructions, as in the baseline code; the loop over the entries is unrolled twice (a tenth
+// fewer instructions; each sum still takes the entries one after the other).
+//
+// One source for two builds: this function has the AVX2 target and is always inlined, and an
+// inlined body is compiled for its caller's target (which must include the callee's). Inlined
+// in apply_block_avx2 it is AVX2 code; in apply_block_avx512 it is AVX-512VL code, whose multiply
+// takes the broadcast weight as its memory operand (vmulpd's m64{1to4}) instead of after a
+// vbroadcastsd: one instruction fewer per weight and entry.
+template <std::size_t DIM, std::size_t ORDER, bool DIFFERENCED, std::size_t FIELDS, Output OUT>
+__attribute__((target("avx2"), always_inline)) inline void apply_target_fields(
+    const StencilBlock &block, const double *sorted_f, std::size_t i, std::size_t reference_slot,
+    std::size_t begin, std::size_t end, std::size_t k, std::size_t first_field, double *out, double *out2) {
+  static_assert(FIELDS > 1 && FIELDS <= 4, "the fields of a slot are one 4-double load");
+  constexpr std::size_t stride = plan_components(DIM, ORDER);
+  constexpr std::size_t first = first_component<DIM, OUT>(), count = summed_components<DIM, OUT>();
+  const __m256d reference =
+      DIFFERENCED ? _mm256_loadu_pd(&sorted_f[reference_slot * FIELDS]) : _mm256_setzero_pd();
+  __m256d acc[count];
+  for (std::size_t r = 0; r < count; ++r) acc[r] = _mm256_setzero_pd();
+#pragma GCC unroll 2
+  for (std::size_t e = begin; e < end; ++e) {
+    const __m256d fj = _mm256_loadu_pd(&sorted_f[block.neighbours[e] * FIELDS]);
+    // f_j - 0 is f_j to the bit, so a plan that is not differenced skips the subtraction.
+    const __m256d difference = DIFFERENCED ? _mm256_sub_pd(fj, reference) : fj;
+    const double *w = &block.weights[e * stride + first];
+    if constexpr (OUT == Output::trace) {
+      acc[0] = _mm256_add_pd(acc[0], _mm256_mul_pd(_mm256_set1_pd(trace_weight<DIM>(w)), difference));
+    } else {
+      // set1 of a double in memory (not the builtin _mm256_broadcast_sd): what AVX-512 folds
+      // into the multiply, and a vbroadcastsd on AVX2 as before.
+      for (std::size_t s = 0; s < count; ++s)
+        acc[s] = _mm256_add_pd(acc[s], _mm256_mul_pd(_mm256_set1_pd(w[s]), difference));
+    }
+  }
+  // write_target's outputs, read from the lanes: the value f_ref + sum added lane by lane.
+  if constexpr (OUT == Output::value_gradient) acc[0] = _mm256_add_pd(reference, acc[0]);
+  alignas(32) double lanes[count][4];
+  for (std::size_t s = 0; s < count; ++s) _mm256_store_pd(lanes[s], acc[s]);
+  for (std::size_t c = 0; c < FIELDS; ++c) {
+    const std::size_t row = i * k + first_field + c;
+    if constexpr (OUT == Output::value_gradient) {
+      if (out) out[row] = lanes[0][c];
+      if (out2)
+        for (std::size_t d = 0; d < DIM; ++d) out2[row * DIM + d] = lanes[1 + d][c];
+    } else {
+      for (std::size_t s = 0; s < count; ++s) out[row * count + s] = lanes[s][c];
+    }
+  }
+}
+
 // apply_block for AVX2: the same products and sums in the same order, four at a time.
 //  - One field: an entry's weights side by side (value and gradient: 2 to 4 lanes, a 3D
 //    Hessian's 6 in two registers), times the field's difference broadcast; a trace (one weight
 //    per entry) stays scalar.
-//  - Two to four fields: their differences side by side (one 4-double load from the gathered
-//    copy; lanes past FIELDS hold the next slot's values or the padding, and are not written),
-//    times each weight broadcast, one register per weight.
+//  - Two to four fields: apply_target_fields.
 // Separate multiply and add instructions (no FMA in the target), as in the baseline code. The
 // loops over the entries are unrolled twice (a tenth fewer instructions; each sum still takes
 // the entries one after the other).
@@ -150,7 +203,7 @@ __attribute__((target("avx2"))) void apply_block_avx2(const StencilBlock &block,
                                                       std::size_t first_field, double *out, double *out2) {
   constexpr std::size_t stride = plan_components(DIM, ORDER);
   constexpr std::size_t first = first_component<DIM, OUT>(), count = summed_components<DIM, OUT>();
-  constexpr std::size_t registers = FIELDS == 1 ? (count + 3) / 4 : count;
+  constexpr std::size_t registers = (count + 3) / 4;  // one field
   // One field: the lanes of the last register of weights that are loaded (the next entry's
   // weights and the end of the array stay unread).
   constexpr std::size_t tail = count - 4 * (registers - 1);
@@ -194,40 +247,40 @@ __attribute__((target("avx2"))) void apply_block_avx2(const StencilBlock &block,
       }
       write_target<DIM, 1, OUT>(reference, sum, i, k, first_field, out, out2);
     } else {
-      const __m256d reference =
-          DIFFERENCED ? _mm256_loadu_pd(&sorted_f[reference_slot * FIELDS]) : _mm256_setzero_pd();
-      __m256d acc[registers];
-      for (std::size_t r = 0; r < registers; ++r) acc[r] = _mm256_setzero_pd();
-#pragma GCC unroll 2
-      for (std::size_t e = begin; e < end; ++e) {
-        const __m256d fj = _mm256_loadu_pd(&sorted_f[block.neighbours[e] * FIELDS]);
-        // f_j - 0 is f_j to the bit, so a plan that is not differenced skips the subtraction.
-        const __m256d difference = DIFFERENCED ? _mm256_sub_pd(fj, reference) : fj;
-        const double *w = &block.weights[e * stride + first];
-        if constexpr (OUT == Output::trace) {
-          acc[0] = _mm256_add_pd(acc[0], _mm256_mul_pd(_mm256_set1_pd(trace_weight<DIM>(w)), difference));
-        } else {
-          for (std::size_t s = 0; s < count; ++s)
-            acc[s] = _mm256_add_pd(acc[s], _mm256_mul_pd(_mm256_broadcast_sd(&w[s]), difference));
-        }
-      }
-      // write_target's outputs, read from the lanes: the value f_ref + sum added lane by lane.
-      if constexpr (OUT == Output::value_gradient) acc[0] = _mm256_add_pd(reference, acc[0]);
-      alignas(32) double lanes[count][4];
-      for (std::size_t s = 0; s < count; ++s) _mm256_store_pd(lanes[s], acc[s]);
-      for (std::size_t c = 0; c < FIELDS; ++c) {
-        const std::size_t row = i * k + first_field + c;
-        if constexpr (OUT == Output::value_gradient) {
-          if (out) out[row] = lanes[0][c];
-          if (out2)
-            for (std::size_t d = 0; d < DIM; ++d) out2[row * DIM + d] = lanes[1 + d][c];
-        } else {
-          for (std::size_t s = 0; s < count; ++s) out[row * count + s] = lanes[s][c];
-        }
-      }
+      apply_target_fields<DIM, ORDER, DIFFERENCED, FIELDS, OUT>(block, sorted_f, i, reference_slot, begin,
+                                                                end, k, first_field, out, out2);
     }
   }
 }
+
+// apply_block for two to four fields on AVX-512VL, on 256-bit registers (apply_target_fields).
+// AVX-512F has FMA instructions, and a multiply followed by an add could be contracted into one,
+// which rounds once instead of twice: contraction is off for this function (with Clang, to the
+// end of the file). With GCC's fp-contract=fast here instead, the library has about 560 vfmadd
+// and tests/test_simd_paths.c fails; with off, it has none.
+#if defined(__clang__)
+#pragma clang fp contract(off)
+#else
+#pragma GCC push_options
+#pragma GCC optimize("fp-contract=off")
+#endif
+template <std::size_t DIM, std::size_t ORDER, bool DIFFERENCED, std::size_t FIELDS, Output OUT>
+__attribute__((target("avx512f,avx512vl"))) void apply_block_avx512(const StencilBlock &block,
+                                                                    const index_t *target_order,
+                                                                    const double *sorted_f, std::size_t k,
+                                                                    std::size_t first_field, double *out,
+                                                                    double *out2) {
+  for (std::size_t p = 0; p < block.count; ++p) {
+    const std::size_t slot = block.first_slot + p;
+    const std::size_t reference_slot = block.reference.empty() ? slot : block.reference[p];
+    apply_target_fields<DIM, ORDER, DIFFERENCED, FIELDS, OUT>(
+        block, sorted_f, target_order[slot], reference_slot, block.offsets[p], block.offsets[p + 1], k,
+        first_field, out, out2);
+  }
+}
+#if !defined(__clang__)
+#pragma GCC pop_options
+#endif
 #endif
 
 template <std::size_t DIM, std::size_t ORDER, bool DIFFERENCED, std::size_t FIELDS, Output OUT>
@@ -236,7 +289,7 @@ void apply_chunk(const ifpm_approx &a, std::size_t k, std::size_t first_field, c
   const std::vector<StencilBlock> &blocks = a.plan.blocks;
   const std::vector<index_t> &order = a.plan.order;
   double *sorted_f = gather_buffer(order.size() * FIELDS);
-  [[maybe_unused]] const bool avx2 = use_avx2();
+  [[maybe_unused]] const bool avx2 = use_avx2(), avx512 = FIELDS > 1 && use_avx512();
 #pragma omp parallel num_threads(thread_count(a.settings, blocks.size()))
   {
 #pragma omp for schedule(static)
@@ -245,6 +298,13 @@ void apply_chunk(const ifpm_approx &a, std::size_t k, std::size_t first_field, c
 #pragma omp for schedule(static)
     for (std::size_t b = 0; b < blocks.size(); ++b) {
 #if IFPM_HAVE_AVX2_BUILD
+      if constexpr (FIELDS > 1) {
+        if (avx512) {
+          apply_block_avx512<DIM, ORDER, DIFFERENCED, FIELDS, OUT>(blocks[b], a.plan.targets_order(),
+                                                                   sorted_f, k, first_field, out, out2);
+          continue;
+        }
+      }
       if (avx2) {
         apply_block_avx2<DIM, ORDER, DIFFERENCED, FIELDS, OUT>(blocks[b], a.plan.targets_order(), sorted_f, k,
                                                                first_field, out, out2);

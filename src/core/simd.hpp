@@ -1,7 +1,10 @@
-// Which build of the hot loops runs: baseline x86-64 (what the library targets) or AVX2, where
-// apply's stencil pass and FPM's moment and weight loops are built a second time. Both builds
-// do the same multiplications and additions in the same order in every lane and neither fuses
-// a multiply with an add (the AVX2 target has no FMA), so their results are the same bits.
+// Which build of the hot loops runs: baseline x86-64 (what the library targets), AVX2, where
+// apply's stencil pass and FPM's moment and weight loops are built a second time, or AVX-512VL,
+// where apply's pass for several fields is built a third time (on 256-bit registers: its
+// multiply takes a weight broadcast from memory as an operand). All builds do the same
+// multiplications and additions in the same order in every lane and none fuses a multiply with
+// an add (the AVX2 target has no FMA; the AVX-512 functions are compiled with contraction off),
+// so their results are the same bits.
 #ifndef IFPM_CORE_SIMD_HPP
 #define IFPM_CORE_SIMD_HPP
 
@@ -16,21 +19,39 @@
 
 namespace ifpm {
 
-// True where the AVX2 builds run: decided once per process from the CPU, unless the
-// environment variable IFPM_SIMD is "baseline" (which lets the tests compare the two builds,
-// and a user rule the AVX2 one out). Inline: one decision for every file that asks.
-inline bool use_avx2() {
-  static const bool avx2 = [] {
-    const char *request = std::getenv("IFPM_SIMD");
-    if (request && std::strcmp(request, "baseline") == 0) return false;
+// The builds, in the order of what they need of the CPU: each level needs the ones before it.
+enum class SimdLevel { baseline, avx2, avx512 };
+
+// The highest level the CPU has, decided once per process, capped by the environment variable
+// IFPM_SIMD: "baseline" or "avx2" (which lets the tests compare the builds, and a user rule the
+// later ones out; any other value caps nothing). Inline: one decision for every file that asks.
+inline SimdLevel simd_level() {
+  static const SimdLevel level = [] {
+    SimdLevel cap = SimdLevel::avx512;
+    if (const char *request = std::getenv("IFPM_SIMD")) {
+      if (std::strcmp(request, "baseline") == 0) cap = SimdLevel::baseline;
+      if (std::strcmp(request, "avx2") == 0) cap = SimdLevel::avx2;
+    }
+    SimdLevel cpu = SimdLevel::baseline;
 #if IFPM_HAVE_AVX2_BUILD
     __builtin_cpu_init();
-    return __builtin_cpu_supports("avx2") != 0;
-#else
-    return false;
+    if (__builtin_cpu_supports("avx2")) cpu = SimdLevel::avx2;
+    if (cpu == SimdLevel::avx2 && __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl"))
+      cpu = SimdLevel::avx512;
 #endif
+    return cpu < cap ? cpu : cap;
   }();
-  return avx2;
+  return level;
+}
+
+// True where the AVX2 builds run (AVX-512 CPUs included).
+inline bool use_avx2() {
+  return simd_level() >= SimdLevel::avx2;
+}
+
+// True where apply's AVX-512VL build of the several-field pass runs.
+inline bool use_avx512() {
+  return simd_level() == SimdLevel::avx512;
 }
 
 }  // namespace ifpm
