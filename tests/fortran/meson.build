@@ -9,8 +9,13 @@ test('fortran_interface', interface_checker_python,
   suite : 'fortran')
 
 if fortran_ok
+  # Module test_checks: the case verdicts test_fortran and tests/mpi's test_mpi_fortran share.
+  test_checks_lib = static_library('test_checks', 'test_checks.f90',
+    override_options : ['fortran_std=f2008'])
+  test_checks_dep = declare_dependency(link_with : test_checks_lib,
+    include_directories : test_checks_lib.private_dir_include())
   test_fortran = executable('test_fortran', 'test_fortran.f90',
-    dependencies : ifpm_fortran_dep,
+    dependencies : [ifpm_fortran_dep, test_checks_dep],
     override_options : ['fortran_std=f2008'])
   # The argument is the version the library must report.
   test('test_fortran', test_fortran, args : [meson.project_version()], suite : 'fortran')

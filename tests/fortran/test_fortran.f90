@@ -9,6 +9,7 @@
 module test_support
   use, intrinsic :: iso_c_binding, only: c_ptr, c_int, c_double, c_size_t
   use ifpm, only: ifpm_c_string, ifpm_scene_stop
+  use test_checks, only: check, check_near, case_ok, case_detail
   implicit none
   private
   public :: check, check_near, check_text, case_done, failures, handler_calls, handler_code, &
@@ -16,8 +17,6 @@ module test_support
     progress_step, progress_total_steps, progress_t
 
   integer :: failures = 0
-  logical :: case_ok = .true.
-  character(len=512) :: case_detail = ""
   integer :: handler_calls = 0
   integer(c_int) :: handler_code = -1
   character(len=:), allocatable :: handler_reason
@@ -58,37 +57,6 @@ contains
     progress_t = t
     if (step == stop_step) stop_status = ifpm_scene_stop(user)
   end subroutine stop_scene_at_step
-
-  subroutine check(condition, what)
-    logical, intent(in) :: condition
-    character(len=*), intent(in) :: what
-
-    if (condition .or. .not. case_ok) return
-    case_ok = .false.
-    case_detail = what
-  end subroutine check
-
-  ! |got - expected| <= tolerance, elementwise; names the first failing index.
-  subroutine check_near(got, expected, tolerance, what)
-    real(c_double), intent(in) :: got(:), expected(:)
-    real(c_double), intent(in) :: tolerance
-    character(len=*), intent(in) :: what
-    character(len=256) :: detail
-    integer :: i
-
-    if (size(got) /= size(expected)) then
-      call check(.false., what // ": sizes differ")
-      return
-    end if
-    do i = 1, size(got)
-      if (.not. abs(got(i) - expected(i)) <= tolerance) then  ! NaN fails too
-        write (detail, '(a, "(", i0, ") = ", es24.16, ", expected ", es24.16, " +- ", es8.1)') &
-          what, i, got(i), expected(i), tolerance
-        call check(.false., trim(detail))
-        return
-      end if
-    end do
-  end subroutine check_near
 
   subroutine check_text(text, part, what)
     character(len=*), intent(in) :: text, part, what

@@ -27,7 +27,7 @@ if mpirun.found()
   endif
   if mpi_fortran_dep.found()
     test_mpi_fortran_exe = executable('test_mpi_fortran', 'test_mpi_fortran.f90',
-      dependencies : [ifpm_mpi_fortran_dep, mpi_fortran_dep])
+      dependencies : [ifpm_mpi_fortran_dep, mpi_fortran_dep, test_checks_dep])
     foreach ranks : [1, 2, 3]
       test('mpi_fortran_np' + ranks.to_string(), mpirun,
         args : ['-np', ranks.to_string(), '--oversubscribe', test_mpi_fortran_exe],

@@ -11,47 +11,15 @@
 module mpi_test_support
   use, intrinsic :: iso_c_binding, only: c_double
   use mpi
+  use test_checks, only: check, check_near, case_ok, case_detail
   implicit none
   private
   public :: check, check_near, case_done, failures, rank, ranks
 
   integer :: rank = 0, ranks = 1
   integer :: failures = 0
-  logical :: case_ok = .true.
-  character(len=512) :: case_detail = ""
 
 contains
-
-  subroutine check(condition, what)
-    logical, intent(in) :: condition
-    character(len=*), intent(in) :: what
-
-    if (condition .or. .not. case_ok) return
-    case_ok = .false.
-    case_detail = what
-  end subroutine check
-
-  ! |got - expected| <= tolerance, elementwise; names the first failing index.
-  subroutine check_near(got, expected, tolerance, what)
-    real(c_double), intent(in) :: got(:), expected(:)
-    real(c_double), intent(in) :: tolerance
-    character(len=*), intent(in) :: what
-    character(len=256) :: detail
-    integer :: i
-
-    if (size(got) /= size(expected)) then
-      call check(.false., what // ": sizes differ")
-      return
-    end if
-    do i = 1, size(got)
-      if (.not. abs(got(i) - expected(i)) <= tolerance) then  ! NaN fails too
-        write (detail, '(a, "(", i0, ") = ", es24.16, ", expected ", es24.16, " +- ", es8.1)') &
-          what, i, got(i), expected(i), tolerance
-        call check(.false., trim(detail))
-        return
-      end if
-    end do
-  end subroutine check_near
 
   ! The case failed if it failed on any rank; rank 0 reports it, with the lowest failing
   ! rank's reason.
