@@ -22,33 +22,9 @@
 
 #include <ifpm/ifpm.h>
 
+#include "bench_timing.h"
+
 enum { MAX_REPEATS = 51, APPLIES = 4, FIELDS = 3 };
-
-static double now(void) {
-  struct timespec t;
-  clock_gettime(CLOCK_MONOTONIC, &t);
-  return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
-}
-
-static int compare_doubles(const void *a, const void *b) {
-  const double x = *(const double *)a, y = *(const double *)b;
-  return (x > y) - (x < y);
-}
-
-static double median(const double *values, size_t count) {
-  double sorted[MAX_REPEATS];
-  memcpy(sorted, values, count * sizeof *values);
-  qsort(sorted, count, sizeof *sorted, compare_doubles);
-  return count % 2 ? sorted[count / 2] : 0.5 * (sorted[count / 2 - 1] + sorted[count / 2]);
-}
-
-/* SplitMix64 in [0, 1): the same points on every platform. */
-static double uniform(uint64_t *state) {
-  uint64_t z = (*state += 0x9E3779B97F4A7C15ull);
-  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-  return (double)((z ^ (z >> 31)) >> 11) * 0x1.0p-53;
-}
 
 static void check(int status, const char *what) {
   if (status != IFPM_SUCCESS) {
@@ -75,7 +51,7 @@ static Cloud make_cloud(size_t n) {
              NULL};
   if (!c.x || !c.f || !c.value || !c.grad) check(IFPM_ENOMEM, "malloc");
   uint64_t state = 12345;
-  for (size_t e = 0; e < 2 * n; ++e) c.x[e] = uniform(&state);
+  for (size_t e = 0; e < 2 * n; ++e) c.x[e] = bench_uniform(&state);
   for (size_t i = 0; i < n; ++i)
     for (size_t k = 0; k < FIELDS; ++k)
       c.f[i * FIELDS + k] = sin(3.0 * c.x[2 * i] + (double)k) + c.x[2 * i + 1];
@@ -144,15 +120,15 @@ int main(int argc, char **argv) {
     for (size_t r = 0; r < repeats; ++r) {
       for (int turn = 0; turn < 2; ++turn) {
         const size_t fields = (turn + r) % 2 ? FIELDS : 1;
-        const double start = now();
+        const double start = bench_now();
         apply_fields(a, &c, fields, first_field);
-        (fields == 1 ? one : three)[r] = now() - start;
+        (fields == 1 ? one : three)[r] = bench_now() - start;
       }
       ratio[r] = three[r] / one[r];
     }
     printf("| k = 1 apply | k = 3 apply_many | ratio |\n|---|---|---|\n");
-    printf("| %.2f ms | %.2f ms | %.2f |\n", 1e3 * median(one, repeats), 1e3 * median(three, repeats),
-           median(ratio, repeats));
+    printf("| %.2f ms | %.2f ms | %.2f |\n", 1e3 * bench_median(one, repeats), 1e3 * bench_median(three, repeats),
+           bench_median(ratio, repeats));
     ifpm_approx_free(a);
   } else if (strcmp(mode, "order") == 0) {
     double time[2][MAX_REPEATS], ratio[MAX_REPEATS];
@@ -160,17 +136,17 @@ int main(int argc, char **argv) {
       for (int turn = 0; turn < 2; ++turn) {
         const int order = (turn + (int)r) % 2 ? 2 : 1;
         ifpm_approx *a = make_fpm(&c, order);
-        const double start = now();
+        const double start = bench_now();
         check(ifpm_approx_init(a, c.particles), "ifpm_approx_init");
         apply_fields(a, &c, 1, first_field);
-        time[order - 1][r] = now() - start;
+        time[order - 1][r] = bench_now() - start;
         ifpm_approx_free(a);
       }
       ratio[r] = time[1][r] / time[0][r];
     }
     printf("| order 1 init + apply | order 2 init + apply | ratio |\n|---|---|---|\n");
-    printf("| %.3f s | %.3f s | %.2f |\n", median(time[0], repeats), median(time[1], repeats),
-           median(ratio, repeats));
+    printf("| %.3f s | %.3f s | %.2f |\n", bench_median(time[0], repeats), bench_median(time[1], repeats),
+           bench_median(ratio, repeats));
   } else {
     fprintf(stderr, "apply_cost: unknown mode %s\n", mode);
     return 2;

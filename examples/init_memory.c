@@ -28,27 +28,11 @@
 #include <time.h>
 
 #include <ifpm/ifpm.h>
+
+#include "bench_timing.h"
 #include <sys/resource.h>
 
 enum { MAX_REPEATS = 101 };
-
-static int compare_doubles(const void *a, const void *b) {
-  const double x = *(const double *)a, y = *(const double *)b;
-  return (x > y) - (x < y);
-}
-
-static double median(const double *values, size_t count) {
-  double sorted[MAX_REPEATS];
-  for (size_t k = 0; k < count; ++k) sorted[k] = values[k];
-  qsort(sorted, count, sizeof *sorted, compare_doubles);
-  return count % 2 ? sorted[count / 2] : 0.5 * (sorted[count / 2 - 1] + sorted[count / 2]);
-}
-
-static double now(void) {
-  struct timespec t;
-  clock_gettime(CLOCK_MONOTONIC, &t);
-  return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
-}
 
 static struct rusage usage(void) {
   struct rusage u;
@@ -115,9 +99,9 @@ static double seconds_of(struct timeval t) {
 
 static Cost init(ifpm_approx *a, const ifpm_particles *p) {
   const struct rusage before = usage();
-  const double start = now();
+  const double start = bench_now();
   if (ifpm_approx_init(a, p)) fail("ifpm_approx_init");
-  const double end = now();
+  const double end = bench_now();
   const struct rusage after = usage();
   const double system = seconds_of(after.ru_stime) - seconds_of(before.ru_stime);
   Cost c = {end - start, seconds_of(after.ru_utime) - seconds_of(before.ru_utime) + system, system,
@@ -146,9 +130,9 @@ static void add(Series *s, Cost c) {
 }
 
 static void print_series(const char *name, const Series *s, Cost first) {
-  const double t = median(s->seconds, s->count), cpu = median(s->cpu_seconds, s->count);
+  const double t = bench_median(s->seconds, s->count), cpu = bench_median(s->cpu_seconds, s->count);
   printf("| %s | %.3f s | %.3f s | %.3f s | %.0f | %.2f | %.2f |\n", name, t, cpu,
-         median(s->system_seconds, s->count), median(s->faults, s->count), first.seconds / t,
+         bench_median(s->system_seconds, s->count), bench_median(s->faults, s->count), first.seconds / t,
          first.cpu_seconds / cpu);
 }
 
@@ -196,9 +180,9 @@ int main(int argc, char **argv) {
   for (size_t i = 0; i < n; ++i) f[i] = sin(3.0 * x[2 * i]) * cos(2.0 * x[2 * i + 1]);
   double apply_seconds[MAX_REPEATS];
   for (size_t r = 0; r < repeats; ++r) {
-    const double start = now();
+    const double start = bench_now();
     if (ifpm_approx_apply(a, f, value, grad)) fail("ifpm_approx_apply");
-    apply_seconds[r] = now() - start;
+    apply_seconds[r] = bench_now() - start;
   }
   free(f), free(value), free(grad);
   ifpm_approx_free(a);
@@ -207,21 +191,21 @@ int main(int argc, char **argv) {
   print_series("fresh approximator", &fresh, first);
   print_series("re-init after a move of 0.1 dx", &moved, first);
   printf("\nre-init after a move / fresh approximator: %.2f (time), %.2f (CPU)\n",
-         median(moved.seconds, moved.count) / median(fresh.seconds, fresh.count),
-         median(moved.cpu_seconds, moved.count) / median(fresh.cpu_seconds, fresh.count));
+         bench_median(moved.seconds, moved.count) / bench_median(fresh.seconds, fresh.count),
+         bench_median(moved.cpu_seconds, moved.count) / bench_median(fresh.cpu_seconds, fresh.count));
   printf("\napply (value and gradient, the re-initialised plan): %.1f ms\n",
-         1e3 * median(apply_seconds, repeats));
+         1e3 * bench_median(apply_seconds, repeats));
 
   Series small = {0};
   const Cost large_first = fresh_init(p, n, threads);
   for (size_t r = 0; r < repeats; ++r) add(&small, fresh_init(q, quarter, threads));
   const Cost large_last = fresh_init(p, n, threads);
-  const double t_small = median(small.seconds, small.count),
-               cpu_small = median(small.cpu_seconds, small.count);
+  const double t_small = bench_median(small.seconds, small.count),
+               cpu_small = bench_median(small.cpu_seconds, small.count);
   printf(
       "\nscaling (fresh approximators): t(%zu) = %.3f s first, %.3f s last; t(%zu) = %.3f s (%.0f faults); "
       "t(4n)/t(n) = %.2f first, %.2f last; in CPU time %.2f first, %.2f last\n",
-      n, large_first.seconds, large_last.seconds, quarter, t_small, median(small.faults, small.count),
+      n, large_first.seconds, large_last.seconds, quarter, t_small, bench_median(small.faults, small.count),
       large_first.seconds / t_small, large_last.seconds / t_small, large_first.cpu_seconds / cpu_small,
       large_last.cpu_seconds / cpu_small);
 
@@ -243,12 +227,12 @@ int main(int argc, char **argv) {
   if (!f || !value || !grad) fail("fields");
   for (size_t i = 0; i < n; ++i) f[i] = sin(3.0 * x[2 * i]) * cos(2.0 * x[2 * i + 1]);
   for (size_t r = 0; r < repeats; ++r) {
-    double start = now();
+    double start = bench_now();
     if (ifpm_approx_apply(a1, f, value, grad)) fail("ifpm_approx_apply");
-    apply_one[r] = now() - start;
-    start = now();
+    apply_one[r] = bench_now() - start;
+    start = bench_now();
     if (ifpm_approx_apply(a2, f, value, grad)) fail("ifpm_approx_apply");
-    apply_two[r] = now() - start;
+    apply_two[r] = bench_now() - start;
   }
   free(f), free(value), free(grad);
   ifpm_approx_free(a1);
@@ -257,16 +241,16 @@ int main(int argc, char **argv) {
     add(&one_fresh, fresh_init(p, n, 1));
     add(&two_fresh, fresh_init(p, n, 2));
   }
-  const double t1 = median(one.seconds, one.count), t2 = median(two.seconds, two.count);
-  const double f1 = median(one_fresh.seconds, one_fresh.count),
-               f2 = median(two_fresh.seconds, two_fresh.count);
+  const double t1 = bench_median(one.seconds, one.count), t2 = bench_median(two.seconds, two.count);
+  const double f1 = bench_median(one_fresh.seconds, one_fresh.count),
+               f2 = bench_median(two_fresh.seconds, two_fresh.count);
   printf(
       "threads: re-init 1 thread %.3f s (%.0f faults), 2 threads %.3f s (%.0f faults, %.3f s CPU): %.2fx; "
       "fresh 1 thread %.3f s (%.0f faults), 2 threads %.3f s (%.0f faults, %.3f s CPU): %.2fx\n",
-      t1, median(one.faults, one.count), t2, median(two.faults, two.count),
-      median(two.cpu_seconds, two.count), t1 / t2, f1, median(one_fresh.faults, one_fresh.count), f2,
-      median(two_fresh.faults, two_fresh.count), median(two_fresh.cpu_seconds, two_fresh.count), f1 / f2);
-  const double apply1 = median(apply_one, repeats), apply2 = median(apply_two, repeats);
+      t1, bench_median(one.faults, one.count), t2, bench_median(two.faults, two.count),
+      bench_median(two.cpu_seconds, two.count), t1 / t2, f1, bench_median(one_fresh.faults, one_fresh.count), f2,
+      bench_median(two_fresh.faults, two_fresh.count), bench_median(two_fresh.cpu_seconds, two_fresh.count), f1 / f2);
+  const double apply1 = bench_median(apply_one, repeats), apply2 = bench_median(apply_two, repeats);
   printf("threads: apply 1 thread %.1f ms, 2 threads %.1f ms: %.2fx\n", 1e3 * apply1, 1e3 * apply2,
          apply1 / apply2);
   ifpm_particles_free(q);

@@ -22,33 +22,9 @@
 
 #include <ifpm/ifpm.h>
 
+#include "bench_timing.h"
+
 enum { MAX_REPEATS = 51 };
-
-static double now(void) {
-  struct timespec t;
-  clock_gettime(CLOCK_MONOTONIC, &t);
-  return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
-}
-
-static int compare_doubles(const void *a, const void *b) {
-  const double x = *(const double *)a, y = *(const double *)b;
-  return (x > y) - (x < y);
-}
-
-static double median(const double *values, size_t count) {
-  double sorted[MAX_REPEATS];
-  memcpy(sorted, values, count * sizeof *values);
-  qsort(sorted, count, sizeof *sorted, compare_doubles);
-  return count % 2 ? sorted[count / 2] : 0.5 * (sorted[count / 2 - 1] + sorted[count / 2]);
-}
-
-/* SplitMix64 in [0, 1): the same points on every platform. */
-static double uniform(uint64_t *state) {
-  uint64_t z = (*state += 0x9E3779B97F4A7C15ull);
-  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-  return (double)((z ^ (z >> 31)) >> 11) * 0x1.0p-53;
-}
 
 static void die(const char *what) {
   fprintf(stderr, "supports_cost: %s: %s\n", what, ifpm_last_error());
@@ -95,9 +71,9 @@ static result run(const variant *v, const double *x, size_t n, double volume, co
       ifpm_approx_set_param(a, IFPM_PARAM_SUPPORT_REPAIR, v->repair))
     die(v->label);
   double *value = malloc(n * sizeof *value), *grad = malloc(2 * n * sizeof *grad);
-  const double start = now();
+  const double start = bench_now();
   if (ifpm_approx_init(a, p) || ifpm_approx_apply(a, f, value, grad)) die(v->label);
-  result r = {now() - start, 0, 0, 0, ifpm_approx_count_flagged(a), ifpm_approx_stencil_entries(a)};
+  result r = {bench_now() - start, 0, 0, 0, ifpm_approx_count_flagged(a), ifpm_approx_stencil_entries(a)};
   for (size_t i = 0; i < n; ++i) {
     r.value_rms += (value[i] - f[i]) * (value[i] - f[i]);
     const double ex = grad[2 * i] - exact[2 * i], ey = grad[2 * i + 1] - exact[2 * i + 1];
@@ -132,7 +108,7 @@ static void compare(const variant *variants, size_t count, long repeats, const d
   printf("|---|---|---|---|---|---|---|---|\n");
   for (size_t v = 0; v < count; ++v)
     printf("| %s | %.3f s | %.2f | %.3g | %.3g | %.3g | %zu | %.1f |\n", variants[v].label,
-           median(seconds[v], (size_t)repeats), median(ratios[v], (size_t)repeats), last[v].value_rms, last[v].rms,
+           bench_median(seconds[v], (size_t)repeats), bench_median(ratios[v], (size_t)repeats), last[v].value_rms, last[v].rms,
            last[v].max, last[v].flagged, (double)last[v].entries / (double)n);
   printf("\n");
 }
@@ -175,7 +151,7 @@ int main(int argc, char **argv) {
   }
   double *x = malloc(2 * n * sizeof *x), *f = malloc(n * sizeof *f), *exact = malloc(2 * n * sizeof *exact);
   uint64_t seed = 2024;
-  for (size_t e = 0; e < 2 * n; ++e) x[e] = uniform(&seed);
+  for (size_t e = 0; e < 2 * n; ++e) x[e] = bench_uniform(&seed);
   field(x, n, 0, f, exact);
   const double dx = 1.0 / sqrt((double)n);
 
