@@ -232,9 +232,8 @@ int check_apply(const char *fn, const ifpm_approx *a, size_t k, const double *f)
   if (k > most || rows > most / k)
     return IFPM_RAISE(IFPM_EINVAL, "%s: k = %zu fields of %zu particles overflow size_t", fn, k, rows);
   const size_t values = a->plan.sources * k;  // f is given at the sources
-  if (int rc = ifpm::check_finite(fn, "f", f, values)) return rc;
   double largest = 0;
-  for (size_t i = 0; i < values; ++i) largest = std::max(largest, std::fabs(f[i]));
+  if (int rc = ifpm::check_finite_largest(fn, "f", f, values, &largest)) return rc;
   if (largest > std::numeric_limits<double>::max() / (4.0 * (1.0 + a->plan.weight_bound)))
     return IFPM_RAISE(IFPM_EDOM, "%s: max |f| = %g would overflow with this plan (weights sum to %g)",
                       fn, largest, a->plan.weight_bound);
@@ -284,8 +283,9 @@ IFPM_API int ifpm_approx_apply_laplacian(const ifpm_approx *a, const double *f, 
     IFPM_REQUIRE_NONNULL(fn, a);
     IFPM_REQUIRE_NONNULL(fn, f);
     IFPM_REQUIRE_NONNULL(fn, lap);
+    double largest = 0;
     if (a->initialised)  // f before the stencil: a bad field costs no build
-      if (int rc = ifpm::check_finite(fn, "f", f, a->plan.sources)) return rc;
+      if (int rc = ifpm::check_finite_largest(fn, "f", f, a->plan.sources, &largest)) return rc;
     const ifpm::LaplacianStencil *stencil = nullptr;
     if (int rc = laplacian_of(fn, a, stencil)) return rc;
     if (stencil == nullptr) {  // HESSIAN_TRACE: the trace of the order-2 plan's Hessian, at any row
@@ -293,8 +293,6 @@ IFPM_API int ifpm_approx_apply_laplacian(const ifpm_approx *a, const double *f, 
       ifpm::apply_plan_hessian_trace(*a, 1, f, lap);
       return IFPM_SUCCESS;
     }
-    double largest = 0;
-    for (size_t i = 0; i < a->plan.sources; ++i) largest = std::max(largest, std::fabs(f[i]));
     if (!std::isfinite(stencil->weight_bound) ||
         largest > std::numeric_limits<double>::max() / (2.0 * (1.0 + stencil->weight_bound)))
       return IFPM_RAISE(IFPM_EDOM, "%s: max |f| = %g would overflow with this Laplacian (weights sum to %g)", fn,

@@ -3,8 +3,10 @@
 #ifndef IFPM_CORE_CHECKS_HPP
 #define IFPM_CORE_CHECKS_HPP
 
+#include <algorithm>
 #include <cmath>
 #include <cstddef>
+#include <limits>
 
 #include "core/error.hpp"
 
@@ -31,6 +33,25 @@ inline int check_finite(const char *function, const char *name, const double *x,
     if (!std::isfinite(x[i]))
       return IFPM_RAISE(IFPM_EDOM, "%s: %s[%zu] is %s", function, name, i,
                         std::isnan(x[i]) ? "NaN" : "Inf");
+  return IFPM_SUCCESS;
+}
+
+// All n entries finite (else the message of check_finite) and *largest = max |x[i]|, in one
+// pass over x: apply's argument check reads each field once, as the stencil pass does. x * 0
+// is NaN exactly for Inf and NaN, and a sum with a NaN in it stays NaN. The simd reductions let
+// the compiler reorder max and sum into vector lanes (neither order changes these results);
+// the first bad entry is looked up only on failure.
+inline int check_finite_largest(const char *function, const char *name, const double *x, std::size_t n,
+                                double *largest) {
+  double most = 0;
+  double probe = 0;
+#pragma omp simd reduction(max : most) reduction(+ : probe)
+  for (std::size_t i = 0; i < n; ++i) {
+    most = std::max(most, std::fabs(x[i]));
+    probe += x[i] * 0.0;
+  }
+  if (probe != 0) return check_finite(function, name, x, n);
+  *largest = most;
   return IFPM_SUCCESS;
 }
 
