@@ -26,16 +26,17 @@ BUILD_PACKAGES = gcc g++ make meson ninja-build pkg-config libgsl-dev libnanofla
                  libcmocka-dev gfortran python3 python3-numpy libinih-dev libmuparser-dev
 # libomp-dev: LLVM's OpenMP runtime and its Archer tool for the ThreadSanitizer build.
 # libopenmpi-dev, openmpi-bin: libifpm_mpi and its tests under mpirun (suite mpi), with
-# python3-mpi4py for those of the Python package's ifpm.mpi; cmake,
+# python3-mpi4py for those of the Python package's ifpm.mpi; python3-scipy for the numpy/scipy
+# FPM (examples/fpm_peer.py) checked against the library and timed by make bench; cmake,
 # python3-mesonpy, python3-venv, python3-pip, patchelf: the CMake and pip install tests.
 # python3-vtk9: VTK's own reader checks the scene engine's .vtp frames (tests/scene/
 # test_vtk_reader.py); 45 MB to download, 227 MB installed with its libraries (Qt5 among them).
 # build-essential (dpkg-dev), debhelper, dh-python, lintian: test_debian builds the Debian
 # packages (debian/) and checks them.
-CHECK_PACKAGES = $(BUILD_PACKAGES) clang libclang-rt-14-dev libomp-dev libopenmpi-dev openmpi-bin python3-mpi4py cmake \
+CHECK_PACKAGES = $(BUILD_PACKAGES) clang libclang-rt-14-dev libomp-dev libopenmpi-dev openmpi-bin python3-mpi4py python3-scipy cmake \
                  python3-mesonpy python3-venv python3-pip patchelf python3-vtk9 \
                  build-essential debhelper dh-python lintian
-DEMO_PACKAGES = $(BUILD_PACKAGES) gnuplot-nox
+DEMO_PACKAGES = $(BUILD_PACKAGES) gnuplot-nox python3-scipy
 DOC_PACKAGES = $(BUILD_PACKAGES) doxygen
 
 MESON_OPTIONS = --buildtype=release --werror -Dpython_interpreter=$(PYTHON)
@@ -92,6 +93,8 @@ bench: all
 	./$(BUILD)/examples/accuracy_cost --out out
 	mkdir -p out
 	./$(BUILD)/examples/supports_cost 1000000 5 tests/data/plate_with_hole.nodes | tee out/supports_cost.md
+	IFPM_LIBRARY=$(BUILD)/src/libifpm.so PYTHONPATH=bindings/python OMP_NUM_THREADS=1 \
+	  $(PYTHON) examples/fpm_peer.py 200000 3 | tee out/fpm_peer.txt
 
 doc: $(BUILD)/build.ninja
 	@sh tools/install-deps.sh $(DOC_PACKAGES)
