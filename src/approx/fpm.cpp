@@ -24,6 +24,7 @@
 #include "approx/method.hpp"
 #include "approx/support_repair.hpp"
 #include "core/simd.hpp"
+#include "kernels/shapes.hpp"
 #include "linalg/local_solver.hpp"
 
 namespace {
@@ -115,10 +116,11 @@ __attribute__((target("avx2"))) void entry_weights_avx2(const double *inverse, c
 // basis phi(x_j) V_j / (norm V_max) (and in taylor P(x_j)). Returns the neighbours' weight
 // relative to the target's own, sum_{j != self} w(x_j) V_j / (w(0) V_self) (all entries at a
 // target that is no particle): the support repair's measure of how much the gradient rows rest on.
-template <std::size_t DIM, std::size_t ORDER>
-double form_system(const ifpm_particles &p, const ifpm_kernel &kernel, const double *xi, ifpm::index_t self,
-                   const std::vector<ifpm::index_t> &stencil, std::vector<double> &basis,
-                   std::vector<double> &taylor, double *moment) {
+// shape_of is the kernel type's shape (kernels/shapes.hpp); avx2: use the AVX2 build of the sums.
+template <std::size_t DIM, std::size_t ORDER, class Shape>
+double form_system(const ifpm_particles &p, const ifpm_kernel &kernel, const Shape &shape_of, bool avx2,
+                   const double *xi, ifpm::index_t self, const std::vector<ifpm::index_t> &stencil,
+                   std::vector<double> &basis, std::vector<double> &taylor, double *moment) {
   constexpr std::size_t dim = DIM, m = ifpm::plan_components(DIM, ORDER);
   const double inverse_h = kernel.inverse_h;
   // A c = B is homogeneous in the basis, so the kernel's norm and the largest volume of the
@@ -140,11 +142,11 @@ double form_system(const ifpm_particles &p, const ifpm_kernel &kernel, const dou
     }
     const double volume = p.volumes[stencil[s]] * inverse_volume;
     if constexpr (ORDER == 1) {
-      phi[0] = kernel.shape_in<DIM>(r, grad) * volume;  // W / norm, and h dW/dx_d / norm
+      phi[0] = kernel.shape_in<DIM>(shape_of, r, grad) * volume;  // W / norm, and h dW/dx_d / norm
       for (std::size_t d = 0; d < dim; ++d) phi[1 + d] = grad[d] * volume;
     } else {
       double curvature[ifpm::hessian_components(DIM)];  // h^2 d2W/dx_a dx_b / norm
-      phi[0] = kernel.shape_hessian_in<DIM>(r, grad, curvature) * volume;
+      phi[0] = kernel.shape_hessian_in<DIM>(shape_of, r, grad, curvature) * volume;
       for (std::size_t d = 0; d < dim; ++d) phi[1 + d] = grad[d] * volume;
       for (std::size_t e = 0; e < ifpm::hessian_components(DIM); ++e) phi[1 + dim + e] = curvature[e] * volume;
       const double *offset = &P[1];
@@ -156,9 +158,11 @@ double form_system(const ifpm_particles &p, const ifpm_kernel &kernel, const dou
   }
   // P_0 = 1: the first column sums phi itself (phi * 1 is phi to the bit).
 #if IFPM_HAVE_AVX2_BUILD
-  if (ifpm::use_avx2())
+  if (avx2)
     accumulate_moments_avx2<m>(basis.data(), taylor.data(), stencil.size(), moment);
   else
+#else
+  (void)avx2;
 #endif
     accumulate_moments<m>(basis.data(), taylor.data(), stencil.size(), moment);
   // A particle is in its own stencil (at distance 0), with w(0) > 0 for every kernel here.
@@ -193,8 +197,8 @@ constexpr double sparse_weight = 0.25;
 // In 2D (10^5 random) the maximum error is 0.00022 against 0.00116 at 100, in half the time.
 constexpr double order2_repair_factor = 10;
 
-template <std::size_t DIM, std::size_t ORDER>
-void fpm_build(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
+template <std::size_t DIM, std::size_t ORDER, class Shape>
+void fpm_build(const ifpm::BuildInput &input, const Shape &shape_of, ifpm::StencilBlock &block) {
   const ifpm_particles &p = input.particles;
   constexpr std::size_t dim = DIM, m = ifpm::plan_components(DIM, ORDER);
   const double cond_max = input.settings.cond_max;
@@ -202,6 +206,7 @@ void fpm_build(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
   const double repair_cond =
       std::min(input.settings.stencil_cond * (ORDER == 2 ? order2_repair_factor : 1.0), cond_max);
   block.start(m, 20);
+  const bool avx2 = ifpm::use_avx2();  // decided once per process; asked once per block
 
   ifpm::LocalSolver solver(m, m, dim);
   std::vector<ifpm::index_t> stencil;
@@ -224,7 +229,7 @@ void fpm_build(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
       cond = std::numeric_limits<double>::infinity();
       if (stencil.size() <= own) return true;
       const double neighbour_weight =
-          form_system<DIM, ORDER>(p, kernel, xi, self, stencil, basis, taylor, moment);
+          form_system<DIM, ORDER>(p, kernel, shape_of, avx2, xi, self, stencil, basis, taylor, moment);
       cond = solver.invert(moment, inverse);
       return stencil.size() <= m || neighbour_weight < sparse_weight;
     };
@@ -276,7 +281,7 @@ void fpm_build(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
     if (reference_entry != stencil.end()) stencil.erase(reference_entry);
     double *w = block.append(stencil.data(), stencil.size());
 #if IFPM_HAVE_AVX2_BUILD
-    if (ifpm::use_avx2())
+    if (avx2)
       entry_weights_avx2<m, dim>(inverse, basis.data(), stencil.size(), reference_slot, inverse_h, w);
     else
 #endif
@@ -287,11 +292,13 @@ void fpm_build(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
 
 void fpm_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
   const bool second = input.settings.order == 2;
-  switch (input.particles.dim) {
-    case 1: second ? fpm_build<1, 2>(input, block) : fpm_build<1, 1>(input, block); break;
-    case 2: second ? fpm_build<2, 2>(input, block) : fpm_build<2, 1>(input, block); break;
-    default: second ? fpm_build<3, 2>(input, block) : fpm_build<3, 1>(input, block); break;
-  }
+  ifpm::with_shape(input.kernel->type, [&](const auto &shape) {  // the kernel's shape inlined
+    switch (input.particles.dim) {
+      case 1: second ? fpm_build<1, 2>(input, shape, block) : fpm_build<1, 1>(input, shape, block); break;
+      case 2: second ? fpm_build<2, 2>(input, shape, block) : fpm_build<2, 1>(input, shape, block); break;
+      default: second ? fpm_build<3, 2>(input, shape, block) : fpm_build<3, 1>(input, shape, block); break;
+    }
+  });
 }
 
 const ifpm_approx_type fpm_type = {"fpm", true, true, fpm_build_block};

@@ -5,11 +5,12 @@
 #include <vector>
 
 #include "approx/method.hpp"
+#include "kernels/shapes.hpp"
 
 namespace {
 
-template <std::size_t DIM>
-void sph_build(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
+template <std::size_t DIM, class Shape>
+void sph_build(const ifpm::BuildInput &input, const Shape &shape_of, ifpm::StencilBlock &block) {
   const ifpm_particles &p = input.particles;
   constexpr std::size_t dim = DIM;
   block.start(dim + 1, 20);
@@ -24,7 +25,7 @@ void sph_build(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
       double r[3], grad[3];
       for (std::size_t d = 0; d < dim; ++d) r[d] = xi[d] - xj[d];
       const double volume = p.volumes[j];
-      w[0] = kernel.eval_in<DIM>(r, grad) * volume;
+      w[0] = kernel.eval_in<DIM>(shape_of, r, grad) * volume;
       for (std::size_t d = 0; d < dim; ++d) w[1 + d] = grad[d] * volume;
       w += dim + 1;
     }
@@ -35,11 +36,13 @@ void sph_build(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
 }
 
 void sph_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
-  switch (input.particles.dim) {
-    case 1: return sph_build<1>(input, block);
-    case 2: return sph_build<2>(input, block);
-    default: return sph_build<3>(input, block);
-  }
+  ifpm::with_shape(input.kernel->type, [&](const auto &shape_of) {  // the shape inlined
+    switch (input.particles.dim) {
+      case 1: return sph_build<1>(input, shape_of, block);
+      case 2: return sph_build<2>(input, shape_of, block);
+      default: return sph_build<3>(input, shape_of, block);
+    }
+  });
 }
 
 const ifpm_approx_type sph_type = {"sph", true, false, sph_build_block};

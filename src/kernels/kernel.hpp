@@ -19,6 +19,19 @@ struct ifpm_kernel_type {
   void (*shape2)(std::size_t dim, double q, double *w, double *dwdq, double *d2wdq2);
 };
 
+namespace ifpm {
+// A kernel type's shape called through its pointers: what the kernel handle's shape_in() and
+// friends use unless the caller passes a shape it knows (kernels/shapes.hpp inlines the
+// built-in ones).
+struct IndirectShape {
+  const ifpm_kernel_type *type;
+  void of(std::size_t dim, double q, double *w, double *dwdq) const { type->shape(dim, q, w, dwdq); }
+  void of2(std::size_t dim, double q, double *w, double *dwdq, double *d2wdq2) const {
+    type->shape2(dim, q, w, dwdq, d2wdq2);
+  }
+};
+}  // namespace ifpm
+
 struct ifpm_kernel {
   const ifpm_kernel_type *type;
   std::size_t dim;
@@ -52,12 +65,18 @@ struct ifpm_kernel {
   // builders' inner loops unroll (the same arithmetic, so the same results).
   template <std::size_t DIM>
   double shape_in(const double *r, double *dshape) const {
+    return shape_in<DIM>(ifpm::IndirectShape{type}, r, dshape);
+  }
+  // shape_in() with the type's shape given as an object (IndirectShape or kernels/shapes.hpp's),
+  // which the compiler can inline.
+  template <std::size_t DIM, class Shape>
+  double shape_in(const Shape &shape_of, const double *r, double *dshape) const {
     double r2 = 0;
     for (std::size_t d = 0; d < DIM; ++d) r2 += r[d] * r[d];
     const double dist = std::sqrt(r2);
     const double q = dist * inverse_h;
     double w = 0, dwdq = 0;
-    if (q < type->support_q) type->shape(DIM, q, &w, &dwdq);
+    if (q < type->support_q) shape_of.of(DIM, q, &w, &dwdq);
     if (dshape) {
       const double radial = dist > 0 ? dwdq / dist : 0.0;
       for (std::size_t d = 0; d < DIM; ++d) dshape[d] = radial * r[d];
@@ -66,7 +85,11 @@ struct ifpm_kernel {
   }
   template <std::size_t DIM>
   double eval_in(const double *r, double *grad) const {
-    const double w = shape_in<DIM>(r, grad);
+    return eval_in<DIM>(ifpm::IndirectShape{type}, r, grad);
+  }
+  template <std::size_t DIM, class Shape>
+  double eval_in(const Shape &shape_of, const double *r, double *grad) const {
+    const double w = shape_in<DIM>(shape_of, r, grad);
     if (grad)
       for (std::size_t d = 0; d < DIM; ++d) grad[d] *= gradient_norm;
     return norm * w;
@@ -78,12 +101,16 @@ struct ifpm_kernel {
   // and w'' delta_ab at r = 0 (where w'/q tends to w''(0)). dshape may be null.
   template <std::size_t DIM>
   double shape_hessian_in(const double *r, double *dshape, double *d2shape) const {
+    return shape_hessian_in<DIM>(ifpm::IndirectShape{type}, r, dshape, d2shape);
+  }
+  template <std::size_t DIM, class Shape>
+  double shape_hessian_in(const Shape &shape_of, const double *r, double *dshape, double *d2shape) const {
     double r2 = 0;
     for (std::size_t d = 0; d < DIM; ++d) r2 += r[d] * r[d];
     const double dist = std::sqrt(r2);
     const double q = dist * inverse_h;
     double w = 0, dwdq = 0, d2wdq2 = 0;
-    if (q < type->support_q) type->shape2(DIM, q, &w, &dwdq, &d2wdq2);
+    if (q < type->support_q) shape_of.of2(DIM, q, &w, &dwdq, &d2wdq2);
     double u[DIM];
     for (std::size_t d = 0; d < DIM; ++d) u[d] = dist > 0 ? r[d] / dist : 0.0;
     if (dshape) {  // as shape_in() computes it, to the bit

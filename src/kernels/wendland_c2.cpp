@@ -3,6 +3,7 @@
 #include <cmath>
 
 #include "kernels/kernel.hpp"
+#include "kernels/shapes.hpp"
 
 namespace {
 
@@ -14,25 +15,8 @@ double wendland_sigma(std::size_t dim) {
   }
 }
 
-void wendland_shape(std::size_t dim, double q, double *w, double *dwdq) {
-  const double s = 1.0 - 0.5 * q;
-  if (dim == 1) {
-    *w = s * s * s * (1.5 * q + 1.0);
-    *dwdq = -3.0 * q * s * s;
-  } else {
-    const double s3 = s * s * s;
-    *w = s3 * s * (2.0 * q + 1.0);
-    *dwdq = -5.0 * q * s3;
-  }
-}
-
-void wendland_shape2(std::size_t dim, double q, double *w, double *dwdq, double *d2wdq2) {
-  wendland_shape(dim, q, w, dwdq);
-  const double s = 1.0 - 0.5 * q;
-  *d2wdq2 = dim == 1 ? 3.0 * s * (1.5 * q - 1.0) : 5.0 * s * s * (2.0 * q - 1.0);
-}
-
-const ifpm_kernel_type wendland_c2_type = {"wendland_c2", 2.0, wendland_sigma, wendland_shape, wendland_shape2};
+const ifpm_kernel_type wendland_c2_type = {"wendland_c2", 2.0, wendland_sigma, ifpm::shapes::wendland,
+                                           ifpm::shapes::wendland2};
 
 }  // namespace
 
