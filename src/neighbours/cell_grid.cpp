@@ -58,22 +58,51 @@ class CellGrid final : public GridSearch {
   }
 
   void within(const double *query, double radius, std::vector<index_t> &out) const override {
-    out.clear();
-    for_each_within(query, radius, [&](std::size_t slot, double) { out.push_back(sorted_index_[slot]); });
+    const double radius2 = radius * radius;
+    std::size_t found = 0;
+    // Branch-free: every candidate's index is written and kept only if it is within (the test
+    // is true for about a third of the candidates, in no pattern a branch predictor learns).
+    // The vector is used to its capacity, which it keeps from query to query.
+    out.resize(std::max<std::size_t>(out.capacity(), 64));
+    for_each_row(query, radius, [&](std::size_t first, std::size_t last) {
+      if (out.size() < found + (last - first)) out.resize(2 * (found + (last - first)));
+      index_t *kept = out.data();
+      for (std::size_t s = first; s < last; ++s) {
+        kept[found] = sorted_index_[s];
+        found += squared_distance(s, query) < radius2;
+      }
+    });
+    out.resize(found);
   }
 
   void squared_distances_within(const double *query, double radius, std::size_t exclude,
                                 std::vector<double> &out) const override {
     out.clear();
-    for_each_within(query, radius, [&](std::size_t slot, double dist2) {
-      if (sorted_index_[slot] != exclude) out.push_back(dist2);
+    const double radius2 = radius * radius;
+    for_each_row(query, radius, [&](std::size_t first, std::size_t last) {
+      for (std::size_t s = first; s < last; ++s) {
+        const double dist2 = squared_distance(s, query);
+        if (dist2 < radius2 && sorted_index_[s] != exclude) out.push_back(dist2);
+      }
     });
   }
 
  private:
-  // Calls visit(slot, dist2) for every point with dist2 = |x - query|^2 < radius^2.
-  template <class Visit>
-  void for_each_within(const double *query, double radius, Visit &&visit) const {
+  // |x_s - query|^2 of the point in sorted slot s.
+  double squared_distance(std::size_t s, const double *query) const {
+    double dist2 = 0;
+    for (int d = 0; d < DIM; ++d) {
+      const double r = sorted_points_[s * DIM + d] - query[d];
+      dist2 += r * r;
+    }
+    return dist2;
+  }
+
+  // Calls row(first, last) for the sorted slots [first, last) of every row of cells that may hold
+  // points within radius of query, rows in increasing order (z, then y), so that the points are
+  // visited in the grid's order: by cell, then by index within a cell.
+  template <class Row>
+  void for_each_row(const double *query, double radius, Row &&row) const {
     const double radius2 = radius * radius;
     long from[3] = {0, 0, 0}, to[3] = {0, 0, 0};
     const long last_cell[3] = {static_cast<long>(count_[0]) - 1, static_cast<long>(count_[1]) - 1,
@@ -86,22 +115,34 @@ class CellGrid final : public GridSearch {
       to[d] = static_cast<long>(std::min(std::floor((query[d] - lo_[d] + radius) / cell_ + 1e-7), 4e18));
       to[d] = std::min(last_cell[d], to[d]);
     }
-    for (long z = DIM > 2 ? from[2] : 0; z <= (DIM > 2 ? to[2] : 0); ++z)
+    // The distance from the query to a band of cells along axis d (0 inside it), less the same
+    // margin: a row's cells along x are cut to the chord the sphere leaves at its nearest point
+    // (the corner cells of the 3^dim hold no neighbour for most queries).
+    auto band_gap = [&](int d, long cell) {
+      const double offset = (query[d] - lo_[d]) / cell_;
+      const double gap = std::max(static_cast<double>(cell) - offset, offset - static_cast<double>(cell + 1));
+      return std::max(gap - 1e-7, 0.0) * cell_;
+    };
+    for (long z = DIM > 2 ? from[2] : 0; z <= (DIM > 2 ? to[2] : 0); ++z) {
+      const double gap_z = DIM > 2 ? band_gap(2, z) : 0.0;
       for (long y = DIM > 1 ? from[1] : 0; y <= (DIM > 1 ? to[1] : 0); ++y) {
-        const std::size_t row = (static_cast<std::size_t>(z) * (DIM > 1 ? count_[1] : 1) +
-                                 static_cast<std::size_t>(y)) * count_[0];
-        // cells from[0]..to[0] of a row are contiguous in the sorted arrays
-        const std::size_t first = cell_start_[row + static_cast<std::size_t>(from[0])];
-        const std::size_t last = cell_start_[row + static_cast<std::size_t>(to[0]) + 1];
-        for (std::size_t s = first; s < last; ++s) {
-          double dist2 = 0;
-          for (int d = 0; d < DIM; ++d) {
-            const double r = sorted_points_[s * DIM + d] - query[d];
-            dist2 += r * r;
-          }
-          if (dist2 < radius2) visit(s, dist2);
+        long row_from = from[0], row_to = to[0];
+        if (DIM > 1) {
+          const double gap_y = band_gap(1, y);
+          const double chord2 = radius2 - gap_y * gap_y - gap_z * gap_z;
+          if (!(chord2 > 0)) continue;
+          const double chord = std::sqrt(chord2);
+          row_from = std::max(row_from, static_cast<long>(std::floor((query[0] - lo_[0] - chord) / cell_ - 1e-7)));
+          row_to = std::min(row_to, static_cast<long>(std::floor((query[0] - lo_[0] + chord) / cell_ + 1e-7)));
+          if (row_from > row_to) continue;
         }
+        const std::size_t row_start = (static_cast<std::size_t>(z) * (DIM > 1 ? count_[1] : 1) +
+                                       static_cast<std::size_t>(y)) * count_[0];
+        // cells row_from..row_to of a row are contiguous in the sorted arrays
+        row(cell_start_[row_start + static_cast<std::size_t>(row_from)],
+            cell_start_[row_start + static_cast<std::size_t>(row_to) + 1]);
       }
+    }
   }
 
   std::size_t cell_index(const double *x) const {

@@ -14,9 +14,25 @@ namespace {
 
 using Words = std::vector<std::uint64_t, large_allocator<std::uint64_t>>;
 
-// Spreads the low bits of v so that `stride - 1` zero bits separate consecutive ones.
+// Spreads the low bits of v so that `stride - 1` zero bits separate consecutive ones. In 2D and
+// 3D by shifts and masks (the bit loop was 5 % of a 2D FPM init's instructions).
 std::uint64_t spread_bits(std::uint64_t v, std::size_t stride, std::size_t bits) {
-  if (stride == 1) return bits >= 64 ? v : v & ((std::uint64_t{1} << bits) - 1);
+  if (bits < 64) v &= (std::uint64_t{1} << bits) - 1;
+  if (stride == 1) return v;
+  if (stride == 2 && bits <= 32) {
+    v = (v | v << 16) & 0x0000ffff0000ffffu;
+    v = (v | v << 8) & 0x00ff00ff00ff00ffu;
+    v = (v | v << 4) & 0x0f0f0f0f0f0f0f0fu;
+    v = (v | v << 2) & 0x3333333333333333u;
+    return (v | v << 1) & 0x5555555555555555u;
+  }
+  if (stride == 3 && bits <= 21) {
+    v = (v | v << 32) & 0x001f00000000ffffu;
+    v = (v | v << 16) & 0x001f0000ff0000ffu;
+    v = (v | v << 8) & 0x100f00f00f00f00fu;
+    v = (v | v << 4) & 0x10c30c30c30c30c3u;
+    return (v | v << 2) & 0x1249249249249249u;
+  }
   std::uint64_t out = 0;
   for (std::size_t b = 0; b < bits; ++b) out |= ((v >> b) & 1u) << (b * stride);
   return out;
