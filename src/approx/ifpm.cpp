@@ -317,6 +317,163 @@ bool choose_lower_truncation(const ifpm_particles &p, const double *xi, double r
   return true;
 }
 
+// ||C||_1 ||C^+||_1 of a least-squares fit over `rows` scaled rows of C (fill_system()), pinv
+// its pseudo-inverse (m x rows, row-major): the 1-norm condition number that
+// LocalSolver::invert() estimates for a square system.
+double ls_cond(const double *system, const double *pinv, std::size_t rows, std::size_t m) {
+  double system_norm = 0, solution_norm = 0;
+  for (std::size_t c = 0; c < m; ++c) {
+    double sum = 0;
+    for (std::size_t r = 0; r < rows; ++r) sum += std::fabs(system[r * m + c]);
+    system_norm = std::max(system_norm, sum);
+  }
+  for (std::size_t r = 0; r < rows; ++r) {
+    double sum = 0;
+    for (std::size_t c = 0; c < m; ++c) sum += std::fabs(pinv[c * rows + r]);
+    solution_norm = std::max(solution_norm, sum);
+  }
+  const double cond = system_norm * solution_norm;
+  return std::isfinite(cond) ? cond : std::numeric_limits<double>::infinity();
+}
+
+// The largest 1-norm of a Hessian row of the weights of a fit (solution: m x columns, row-major,
+// over the first `rows` columns, offsets over scale), in units of reference^-2. Apply's Hessian
+// errs by up to about this gain times eps |f| / reference^2 from the rounding of f alone,
+// whatever cond says: a stencil whose points all lie near x_i (random points on a line come
+// within 1e-5 spacings of each other at 10^5 points) has a well-conditioned scaled system, but
+// its Hessian rows carry 1 / scale^2 with the scale far below the spacing.
+double hessian_gain(const double *solution, std::size_t columns, std::size_t rows, std::size_t m,
+                    std::size_t dim, double scale, double reference) {
+  double gain = 0;
+  for (std::size_t e = dim + 1; e < m; ++e) {
+    double sum = 0;
+    for (std::size_t s = 0; s < rows; ++s) sum += std::fabs(solution[e * columns + s]);
+    gain = std::max(gain, sum);
+  }
+  const double ratio = reference / scale;
+  return gain * ratio * ratio;
+}
+
+// Order 2 repairs a stencil whose hessian_gain() exceeds this (1D, 2D, 3D; reference: the
+// distance to the farthest of the candidate_count(m) nearest). See the top of the file.
+// Measured on the nearest sets that pass STENCIL_COND (grids: every interior one): 1D random
+// points median 234, 99th percentile 1e4, the largest 6e6 (near-coincident neighbours); 2D random
+// median 127, 99th percentile 874; 3D random median 92, 99th percentile 358; a 2D grid's 32 to 72,
+// a 3D grid's 22. The limits keep apply's rounding of a Hessian within a third to a half of
+// 100 eps max|f| / spacing^2 (the reference is about 6 spacings in 1D, 2.8 in 2D, 2.1 in 3D) and
+// leave every grid stencil as it is.
+constexpr double hessian_gain_limit[3] = {1000, 400, 250};
+
+// Relative difference of distances below which two candidates are equidistant from x_i (a
+// shell of a lattice): far above the rounding of grid coordinates, far below what random
+// points produce but once in 10^9.
+constexpr double shell_tolerance = 1e-9;
+
+// Order 2's nearest stencil: the m nearest candidates (scratch.nearest, the candidate_count(m)
+// nearest, with their squared distances in scratch.dist2), completed by every candidate as near
+// as the m-th (a lattice's nearest m cut a shell of equidistant particles, and which of them are
+// taken would be decided by index: the whole shell keeps the stencil symmetric), fitted exactly
+// (m points) or by least squares (a completed shell). Writes its weights and returns true when
+// its cond is at most repair_above and its hessian_gain() at most the limit; sets cond either way
+// (the nearest set's, +Inf if singular or too small).
+bool order_two_nearest(const ifpm_particles &p, const double *xi, double repair_above, double fallback_cond,
+                       IfpmScratch &scratch, ifpm::StencilBlock &block, double &cond, std::size_t &rows_out) {
+  const std::size_t dim = p.dim, m = (dim + 1) * (dim + 2) / 2;
+  const std::vector<index_t> &candidates = scratch.nearest;
+  cond = std::numeric_limits<double>::infinity();
+  if (candidates.size() < m) return false;
+  std::size_t rows = m;
+  const double shell = scratch.dist2[m - 1] * (1 + 2 * shell_tolerance);
+  while (rows < candidates.size() && scratch.dist2[rows] <= shell) ++rows;
+  rows_out = rows;
+  std::vector<index_t> &stencil = scratch.chosen;
+  stencil.assign(candidates.begin(), candidates.begin() + static_cast<std::ptrdiff_t>(rows));
+  const double scale = fill_system(p, xi, stencil, rows, m, scratch.chosen_system.data());
+  if (rows == m) {
+    cond = scratch.solver.invert(scratch.chosen_system.data(), scratch.chosen_inverse.data());
+  } else if (scratch.solver.pseudo_inverse(scratch.chosen_system.data(), rows, fallback_cond,
+                                           scratch.chosen_inverse.data()) == m) {
+    cond = ls_cond(scratch.chosen_system.data(), scratch.chosen_inverse.data(), rows, m);
+  }
+  if (!(cond <= repair_above)) return false;
+  const double reference = std::sqrt(scratch.dist2.back());
+  if (!(hessian_gain(scratch.chosen_inverse.data(), rows, rows, m, dim, scale, reference) <=
+        hessian_gain_limit[dim - 1]))
+    return false;
+  append_weights(block, stencil, scratch.chosen_inverse.data(), rows, m, dim, scale);
+  return true;
+}
+
+// Order 2's repair 1: the least-squares fit over the k nearest candidates (scratch.nearest,
+// squared distances in scratch.dist2) for the smallest k above first_rows that cuts no shell
+// (shell_tolerance) and whose fit has ls_cond() <= repair_above and hessian_gain() <= the
+// limit: the fewest, nearest points that meet both, so that the truncation error of a smooth
+// field grows least. The k are screened by the normal equations M X = C^T (M = C^T C accumulated
+// one candidate at a time, offsets over the farthest candidate's distance, X = C^+ when M is
+// positive definite: a screen with cond <= repair_above loses at most cond^2 eps); the fit
+// chosen is solved by the SVD. Writes scratch.chosen and the weights; returns false (nothing
+// written) when no k passes.
+bool order_two_least_squares(const ifpm_particles &p, const double *xi, double repair_above,
+                             double fallback_cond, std::size_t first_rows, IfpmScratch &scratch,
+                             ifpm::StencilBlock &block) {
+  const std::size_t dim = p.dim, m = (dim + 1) * (dim + 2) / 2;
+  const std::vector<index_t> &candidates = scratch.nearest;
+  const std::size_t count = candidates.size();
+  if (count <= first_rows) return false;
+  const double scale = farthest_distance(p, xi, candidates);
+  if (!(scale > 0)) return false;
+  const double reference = std::sqrt(scratch.dist2.back());
+  double gram[100] = {}, factor[100], column_sum[10] = {};
+  double *rows = scratch.system.data(), *solution = scratch.inverse.data();  // count x m, m x count
+  std::size_t chosen_rows = 0;
+  for (std::size_t k = 0; k < count && chosen_rows == 0; ++k) {
+    double o[3] = {};
+    for (std::size_t d = 0; d < dim; ++d) o[d] = (p.positions[candidates[k] * dim + d] - xi[d]) / scale;
+    double *row = &rows[k * m];
+    taylor_row(o, dim, m, row);
+    for (std::size_t a = 0; a < m; ++a) {
+      column_sum[a] += std::fabs(row[a]);
+      for (std::size_t b = 0; b <= a; ++b) gram[a * m + b] += row[a] * row[b];
+    }
+    const std::size_t used = k + 1;
+    if (used <= first_rows || used < m) continue;
+    if (used < count && scratch.dist2[used] <= scratch.dist2[k] * (1 + 2 * shell_tolerance)) continue;
+    for (std::size_t a = 0; a < m; ++a)
+      for (std::size_t b = 0; b <= a; ++b) factor[a * m + b] = factor[b * m + a] = gram[a * m + b];
+    for (std::size_t c = 0; c < m; ++c)
+      for (std::size_t s = 0; s < used; ++s) solution[c * used + s] = rows[s * m + c];
+    if (!cholesky_solve(factor, m, solution, used)) continue;
+    // In the k nearest's own scale (fill_system()) the offsets are `stretch` times longer, the
+    // gradient columns of C stretch times larger and the Hessian columns stretch^2 (C^+'s rows
+    // the inverse): the cond order_two_nearest() would see.
+    if (!(scratch.dist2[k] > 0)) continue;
+    const double stretch = scale / std::sqrt(scratch.dist2[k]);
+    double column_factor[10];
+    for (std::size_t c = 0; c < m; ++c)
+      column_factor[c] = c == 0 ? 1 : c <= dim ? stretch : stretch * stretch;
+    double system_norm = 0, solution_norm = 0;
+    for (std::size_t c = 0; c < m; ++c) system_norm = std::max(system_norm, column_sum[c] * column_factor[c]);
+    for (std::size_t s = 0; s < used; ++s) {
+      double sum = 0;
+      for (std::size_t c = 0; c < m; ++c) sum += std::fabs(solution[c * used + s]) / column_factor[c];
+      solution_norm = std::max(solution_norm, sum);
+    }
+    if (!(system_norm * solution_norm <= repair_above)) continue;
+    if (!(hessian_gain(solution, used, used, m, dim, scale, reference) <= hessian_gain_limit[dim - 1]))
+      continue;
+    chosen_rows = used;
+  }
+  if (chosen_rows == 0) return false;
+  std::vector<index_t> &stencil = scratch.chosen;
+  stencil.assign(candidates.begin(), candidates.begin() + static_cast<std::ptrdiff_t>(chosen_rows));
+  const double fit_scale = fill_system(p, xi, stencil, chosen_rows, m, scratch.chosen_system.data());
+  if (scratch.solver.pseudo_inverse(scratch.chosen_system.data(), chosen_rows, fallback_cond,
+                                    scratch.chosen_inverse.data()) != m)
+    return false;
+  append_weights(block, stencil, scratch.chosen_inverse.data(), chosen_rows, m, dim, fit_scale);
+  return true;
+}
+
 // Greedy affinely independent subset of the candidates, nearest first (Gram-Schmidt on the
 // directions from the first point taken). Returns true when m points were found.
 bool choose_independent(const ifpm_particles &p, const double *xi, const std::vector<index_t> &candidates,
@@ -419,13 +576,26 @@ void ifpm_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) 
     const index_t reference = self != ifpm::no_source ? self : scratch.nearest[0];
 
     double cond = std::numeric_limits<double>::infinity();
-    if (scratch.nearest.size() == m) {
+    if (second_order) {
+      nearest(candidate_count(m), scratch.nearest);
+      std::size_t nearest_rows = 0;
+      if (order_two_nearest(p, xi, repair_above, input.settings.fallback_cond(), scratch, block, cond,
+                            nearest_rows)) {
+        ifpm::finish_target(input, block, cond, IFPM_FLAG_OK, reference);
+        continue;
+      }
+      if (order_two_least_squares(p, xi, repair_above, input.settings.fallback_cond(), nearest_rows, scratch,
+                                  block)) {
+        ifpm::finish_target(input, block, cond, IFPM_FLAG_STENCIL_REPAIRED, reference);
+        continue;
+      }
+    } else if (scratch.nearest.size() == m) {
       const double scale = fill_system(p, xi, scratch.nearest, m, m, scratch.system.data());
       cond = scratch.solver.invert(scratch.system.data(), scratch.inverse.data());
       if (cond <= repair_above) {
         // The search is for a particle's own stencil; a target that is no particle keeps the
         // nearest fit, which passes through a source it coincides with.
-        if (!second_order && self != ifpm::no_source && input.settings.stencil_search) {
+        if (self != ifpm::no_source && input.settings.stencil_search) {
           const double length =
               truncation_length(p, xi, scratch.nearest.data(), m, scratch.inverse.data(), m, scale);
           const double extrapolating = search_above[dim - 1] * nearest_distance(p, xi, scratch.nearest);
