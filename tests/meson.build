@@ -14,6 +14,7 @@ unit_tests = {
   'test_simd_paths' : ['unit'],
   'test_targets' : ['unit'],
   'test_order2' : ['unit'],
+  'test_ifpm_order2' : ['unit'],
   'test_laplacian' : ['unit'],
   'test_supports' : ['unit'],
   'test_stability' : ['stability'],

@@ -362,7 +362,7 @@ double hessian_gain(const double *solution, std::size_t columns, std::size_t row
 // a 3D grid's 22. The limits keep apply's rounding of a Hessian within a third to a half of
 // 100 eps max|f| / spacing^2 (the reference is about 6 spacings in 1D, 2.8 in 2D, 2.1 in 3D) and
 // leave every grid stencil as it is.
-constexpr double hessian_gain_limit[3] = {1000, 400, 250};
+constexpr double hessian_gain_limit[3] = {300, 400, 250};
 
 // Relative difference of distances below which two candidates are equidistant from x_i (a
 // shell of a lattice): far above the rounding of grid coordinates, far below what random
