@@ -191,13 +191,14 @@ static double *cell_grid(size_t dim, size_t side, size_t *n) {
 }
 
 /* Grids: quadratics exact everywhere; the nearest m of an interior node cut a shell of
-   equidistant neighbours (4 of the 8 nearest in 2D, 10 of 18 in 3D), and the whole shell is
-   fitted, so that no row but the outer layer's (whose shells are one-sided) is repaired and the
-   Hessian of a smooth field converges at second order in the interior (symmetric stencils).
-   Measured when written (interior: 0.2 from the faces; sides 20 and 40 in 2D, 10 and 20 in 3D):
-   interior Hessian RMS 2D 1.0e-2 -> 2.5e-3, 3D 3.3e-2 -> 8.3e-3 (order 2.00 both); repaired
-   2D 4 and 4 (the corners), 3D 488 and 2168 (the outer layer). With the nearest m taken by index,
-   2D 0.163 -> 0.082 (order 0.99), 43 and 137 repaired. */
+   equidistant neighbours (2 of the 4 diagonals in 2D, 4 of the 12 edge neighbours in 3D), and the
+   whole shell joins the stencil (2D: the average of the exact fits over the choices, 3D: least
+   squares), so that no row but the outer layer's in 3D (whose shells are one-sided) is repaired
+   and the Hessian of a smooth field converges at second order in the interior (symmetric
+   stencils). Measured when written (interior: 0.2 from the faces; sides 20 and 40 in 2D, 10 and
+   20 in 3D): interior Hessian RMS 2D 1.0e-2 -> 2.5e-3, 3D 3.3e-2 -> 8.3e-3 (order 2.00 both);
+   repaired 2D none, 3D 488 and 2168 (the outer layer). With the nearest m taken by index, 2D
+   0.163 -> 0.082 (order 0.99), 43 and 137 repaired. */
 static void test_grids_fit_whole_shells(void **state) {
   (void)state;
   const size_t sides[2][2] = {{20, 40}, {10, 20}};
@@ -214,11 +215,11 @@ static void test_grids_fit_whole_shells(void **state) {
       const plan_errors q = measure(a, dim, n, x, quadratic_at, 0);
       assert_quadratic_contract(what, &q, 1.0 / (double)side);
       assert_int_equal(q.not_full, 0);
-      /* only the outer layer's rows may be repaired (their shells are one-sided) */
+      /* only the outer layer's rows may be repaired (their shells are one-sided; 2D: none) */
       size_t boundary = n, inner = 1;
       for (size_t d = 0; d < dim; ++d) inner *= side - 2;
       boundary -= inner;
-      IFPM_ASSERT_AT_MOST(q.repaired, boundary);
+      IFPM_ASSERT_AT_MOST(q.repaired, dim == 2 ? 0 : boundary);
       const plan_errors s = measure(a, dim, n, x, smooth_at, 0.2);
       rms[level] = s.hess_rms_interior;
       ifpm_approx_free(a);

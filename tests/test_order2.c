@@ -142,8 +142,10 @@ static void test_exact_for_quadratics_on_random_particles(void **state) {
     }
 }
 
-/* A grid: every node of a face or corner, and IFPM's nearest six of an interior node, four of
-   which lie on one circle (a conic: the minimal quadratic set is singular there and repaired). */
+/* A grid: every node of a face or corner, and IFPM's nearest six of an interior node, which cut
+   the shell of four diagonal neighbours (two choices of two put six points on one conic, a
+   singular set: IFPM averages the fits of the four others, tests/test_ifpm_order2.c); in 3D the
+   nodes of a face, whose shells are one-sided, are repaired. */
 static void test_exact_for_quadratics_on_a_grid(void **state) {
   (void)state;
   const size_t side[3] = {30, 20, 9};
@@ -156,8 +158,8 @@ static void test_exact_for_quadratics_on_a_grid(void **state) {
       ifpm_approx *a = order2_approx(methods[method], dim, 1.2 * dx);
       IFPM_ASSERT_OK(ifpm_approx_init(a, p));
       assert_exact_for_quadratics("grid", a, dim, x, n, x, n);
-      if (method == 1 && dim >= 2)
-        assert_true(ifpm_approx_count_flagged(a) > 0); /* the repairs were exercised */
+      if (method == 1 && dim == 2) assert_int_equal(ifpm_approx_count_flagged(a), 0);
+      if (method == 1 && dim == 3) assert_true(ifpm_approx_count_flagged(a) > 0); /* repairs exercised */
       ifpm_approx_free(a);
       ifpm_particles_free(p);
       free(x);

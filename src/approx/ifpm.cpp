@@ -44,11 +44,35 @@
 // Order 2 (IFPM_PARAM_ORDER = 2): the quadratic Taylor fit through the m = (dim+1)(dim+2)/2
 // (3, 6, 10) nearest other particles, the smallest set that determines it,
 //   C = [1, o, o_a o_b (a < b), o_a^2 / 2],  o = (x_j - x_i)/L,  c = [f_i, L grad f_i, L^2 H_ab],
-// f_i an unknown as at order 1. Points on a conic (2D) or a quadric (3D) make C singular: a
-// regular grid's six nearest neighbours of a node are such a set, so the repair chain matters
-// more than at order 1. Repair 1 is the least-squares fit over 4m nearest candidates; repair 2
-// the nearest unisolvent set (greedy: a candidate is taken when its row of C is independent of
-// the rows taken, nearest first); repair 3 the truncated fit.
+// f_i an unknown as at order 1. Where the m-th nearest ties with the next ones (a lattice: a
+// 1D grid's 3 nearest take one of the two second neighbours, a 2D grid node's 6 nearest 2 of the
+// 4 diagonal neighbours, a 3D node's 10 nearest 4 of 12), the whole shell of equidistant
+// candidates joins the stencil, which stays symmetric and independent of how the particles are
+// numbered (the index would otherwise pick, one-sided, and in 2D often two opposite diagonals,
+// six points on one conic, which make C singular): the average of the exact fits over the
+// choices of the shell's points (1D: 2, 2D: 6, of which the 4 regular ones are averaged), or
+// for more choices (3D: 495) the least-squares fit over the shell. A grid's interior Hessian then
+// converges at second order instead of first, and in 1D and 2D the gradient of the averaged
+// fits is as accurate as order 1's central differences (accuracy_cost: gradient MSE o2/o1 1.01
+// on the 1D grid of 10^5 + 1 points, 1.04 on the 2D grid of 10^4, against 1 and 4.0 before).
+//
+// cond of the scaled system does not see every bad stencil: the Hessian rows of the weights carry
+// 1/L^2, and random points on a line often have their three nearest others all within a small
+// fraction of the spacing (at 10^5 points two come within 1e-5 spacings), a well-conditioned
+// scaled system whose Hessian amplifies the rounding of f by (spacing / L)^2. So the nearest
+// set must also pass hessian_gain(): its Hessian rows' 1-norm in units of the distance to the
+// 4m-th nearest candidate (a local spacing), below hessian_gain_limit. Repairs (STENCIL_REPAIRED):
+//  1. the least-squares fit over the k nearest candidates, for the smallest k (cutting no shell)
+//     whose fit passes cond <= STENCIL_COND and the gain limit: the nearest points that do, so
+//     that a smooth field's truncation error grows least;
+//  2. the least-squares fit over all 4m candidates (as long as they determine a quadratic);
+//  3. the nearest unisolvent set (greedy: a candidate is taken when its row of C is independent
+//     of the rows taken, nearest first);
+//  4. the truncated fit (ILL_CONDITIONED | REDUCED_ORDER).
+// Measured on x^2 (accuracy_cost --check, 1D random, 10^3 + 1 / 10^4 + 1 / 10^5 + 1 points):
+// the largest Hessian error went from 1.8e-7 / 1.1e-5 / 4.5e-3, with nothing flagged, to
+// 2.6e-9 / 3.5e-7 / 4.9e-5 (allowed: 1e-9 relative plus 100 eps max|f| / spacing^2, 2.4e-8 /
+// 2.2e-6 / 2.2e-4; doc/stability.md).
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -359,8 +383,10 @@ double hessian_gain(const double *solution, std::size_t columns, std::size_t row
 // Measured on the nearest sets that pass STENCIL_COND (grids: every interior one): 1D random
 // points median 234, 99th percentile 1e4, the largest 6e6 (near-coincident neighbours); 2D random
 // median 127, 99th percentile 874; 3D random median 92, 99th percentile 358; a 2D grid's 32 to 72,
-// a 3D grid's 22. The limits keep apply's rounding of a Hessian within a third to a half of
-// 100 eps max|f| / spacing^2 (the reference is about 6 spacings in 1D, 2.8 in 2D, 2.1 in 3D) and
+// a 3D grid's 22. A gain g bounds apply's rounding of a Hessian by about g eps max|f| / reference^2,
+// the reference some 6 spacings in 1D, 2.8 in 2D and 2.1 in 3D: the limits keep that at 0.08
+// (1D: half of the particles repaired; at 1000, a third, the largest error of a quadratic came
+// within a factor 2 of 100 eps max|f| / spacing^2) and 0.5 (2D, 3D) of that tolerance, and
 // leave every grid stencil as it is.
 constexpr double hessian_gain_limit[3] = {300, 400, 250};
 
@@ -369,38 +395,92 @@ constexpr double hessian_gain_limit[3] = {300, 400, 250};
 // points produce but once in 10^9.
 constexpr double shell_tolerance = 1e-9;
 
+// A cut shell is completed by averaging the exact fits through the nearer points and each
+// choice of the shell's points, when there are at most this many choices (1D: 2, a 2D grid's
+// interior: 6); by least squares over the whole shell otherwise (a 3D grid's interior: 495).
+constexpr std::size_t max_shell_choices = 8;
+
+std::size_t binomial(std::size_t n, std::size_t k) {
+  std::size_t value = 1;
+  for (std::size_t j = 1; j <= k; ++j) value = value * (n - k + j) / j;
+  return value;
+}
+
 // Order 2's nearest stencil: the m nearest candidates (scratch.nearest, the candidate_count(m)
-// nearest, with their squared distances in scratch.dist2), completed by every candidate as near
-// as the m-th (a lattice's nearest m cut a shell of equidistant particles, and which of them are
-// taken would be decided by index: the whole shell keeps the stencil symmetric), fitted exactly
-// (m points) or by least squares (a completed shell). Writes its weights and returns true when
-// its cond is at most repair_above and its hessian_gain() at most the limit; sets cond either way
-// (the nearest set's, +Inf if singular or too small).
+// nearest, with their squared distances in scratch.dist2), fitted exactly. When the m-th nearest
+// ties with the next (a lattice: its nearest m cut a shell of equidistant particles, and the
+// index would pick which of them are taken), the whole shell joins the stencil, which stays
+// symmetric: the average of the exact fits over the choices of the shell's points that pass
+// repair_above (a choice on a conic is singular), or the least-squares fit over the nearer points
+// and the whole shell when there are more than max_shell_choices. Writes its weights and returns
+// true when its cond is at most repair_above and its hessian_gain() at most the limit; sets cond
+// either way (the largest of the fits averaged; +Inf if singular or too few candidates) and
+// rows_out to the size of the stencil.
 bool order_two_nearest(const ifpm_particles &p, const double *xi, double repair_above, double fallback_cond,
                        IfpmScratch &scratch, ifpm::StencilBlock &block, double &cond, std::size_t &rows_out) {
   const std::size_t dim = p.dim, m = (dim + 1) * (dim + 2) / 2;
   const std::vector<index_t> &candidates = scratch.nearest;
   cond = std::numeric_limits<double>::infinity();
+  rows_out = 0;
   if (candidates.size() < m) return false;
-  std::size_t rows = m;
-  const double shell = scratch.dist2[m - 1] * (1 + 2 * shell_tolerance);
-  while (rows < candidates.size() && scratch.dist2[rows] <= shell) ++rows;
+  std::size_t rows = m, inner = m - 1;
+  const double shell = scratch.dist2[m - 1];
+  while (rows < candidates.size() && scratch.dist2[rows] <= shell * (1 + 2 * shell_tolerance)) ++rows;
+  while (inner > 0 && scratch.dist2[inner - 1] >= shell * (1 - 2 * shell_tolerance)) --inner;
   rows_out = rows;
   std::vector<index_t> &stencil = scratch.chosen;
   stencil.assign(candidates.begin(), candidates.begin() + static_cast<std::ptrdiff_t>(rows));
-  const double scale = fill_system(p, xi, stencil, rows, m, scratch.chosen_system.data());
+  double *solution = scratch.chosen_inverse.data();
+  double scale = 1;
   if (rows == m) {
-    cond = scratch.solver.invert(scratch.chosen_system.data(), scratch.chosen_inverse.data());
-  } else if (scratch.solver.pseudo_inverse(scratch.chosen_system.data(), rows, fallback_cond,
-                                           scratch.chosen_inverse.data()) == m) {
-    cond = ls_cond(scratch.chosen_system.data(), scratch.chosen_inverse.data(), rows, m);
+    scale = fill_system(p, xi, stencil, m, m, scratch.chosen_system.data());
+    cond = scratch.solver.invert(scratch.chosen_system.data(), solution);
+  } else if (binomial(rows - inner, m - inner) <= max_shell_choices) {
+    // Each choice: the inner points and m - inner of the shell's, nearest first in the stencil.
+    // All share the scale (the shell's distance), so their weights average as they are.
+    solution = scratch.inverse.data();
+    std::fill(solution, solution + m * rows, 0.0);
+    std::vector<index_t> &choice = scratch.chosen_from;
+    const std::size_t need = m - inner, shell_size = rows - inner;
+    std::size_t pick[10], position[10], fits = 0;
+    for (std::size_t j = 0; j < need; ++j) pick[j] = j;
+    double largest = 0;
+    while (true) {
+      choice.assign(stencil.begin(), stencil.begin() + static_cast<std::ptrdiff_t>(inner));
+      for (std::size_t s = 0; s < inner; ++s) position[s] = s;
+      for (std::size_t j = 0; j < need; ++j) {
+        choice.push_back(stencil[inner + pick[j]]);
+        position[inner + j] = inner + pick[j];
+      }
+      scale = fill_system(p, xi, choice, m, m, scratch.chosen_system.data());
+      const double choice_cond =
+          scratch.solver.invert(scratch.chosen_system.data(), scratch.chosen_inverse.data());
+      if (choice_cond <= repair_above) {
+        for (std::size_t c = 0; c < m; ++c)
+          for (std::size_t s = 0; s < m; ++s)
+            solution[c * rows + position[s]] += scratch.chosen_inverse[c * m + s];
+        largest = std::max(largest, choice_cond);
+        ++fits;
+      }
+      std::size_t k = need;  // next choice in lexicographic order
+      while (k > 0 && pick[k - 1] == shell_size - need + (k - 1)) --k;
+      if (k == 0) break;
+      ++pick[k - 1];
+      for (std::size_t j = k; j < need; ++j) pick[j] = pick[j - 1] + 1;
+    }
+    if (fits == 0) return false;
+    for (std::size_t e = 0; e < m * rows; ++e) solution[e] /= static_cast<double>(fits);
+    cond = largest;
+  } else {
+    scale = fill_system(p, xi, stencil, rows, m, scratch.chosen_system.data());
+    if (scratch.solver.pseudo_inverse(scratch.chosen_system.data(), rows, fallback_cond, solution) == m)
+      cond = ls_cond(scratch.chosen_system.data(), solution, rows, m);
   }
   if (!(cond <= repair_above)) return false;
   const double reference = std::sqrt(scratch.dist2.back());
-  if (!(hessian_gain(scratch.chosen_inverse.data(), rows, rows, m, dim, scale, reference) <=
-        hessian_gain_limit[dim - 1]))
+  if (!(hessian_gain(solution, rows, rows, m, dim, scale, reference) <= hessian_gain_limit[dim - 1]))
     return false;
-  append_weights(block, stencil, scratch.chosen_inverse.data(), rows, m, dim, scale);
+  append_weights(block, stencil, solution, rows, m, dim, scale);
   return true;
 }
 
@@ -423,31 +503,27 @@ bool order_two_least_squares(const ifpm_particles &p, const double *xi, double r
   const double scale = farthest_distance(p, xi, candidates);
   if (!(scale > 0)) return false;
   const double reference = std::sqrt(scratch.dist2.back());
-  double gram[100] = {}, factor[100], column_sum[10] = {};
   double *rows = scratch.system.data(), *solution = scratch.inverse.data();  // count x m, m x count
-  std::size_t chosen_rows = 0;
-  for (std::size_t k = 0; k < count && chosen_rows == 0; ++k) {
+  for (std::size_t k = 0; k < count; ++k) {
     double o[3] = {};
     for (std::size_t d = 0; d < dim; ++d) o[d] = (p.positions[candidates[k] * dim + d] - xi[d]) / scale;
-    double *row = &rows[k * m];
-    taylor_row(o, dim, m, row);
-    for (std::size_t a = 0; a < m; ++a) {
-      column_sum[a] += std::fabs(row[a]);
-      for (std::size_t b = 0; b <= a; ++b) gram[a * m + b] += row[a] * row[b];
-    }
-    const std::size_t used = k + 1;
-    if (used <= first_rows || used < m) continue;
-    if (used < count && scratch.dist2[used] <= scratch.dist2[k] * (1 + 2 * shell_tolerance)) continue;
+    taylor_row(o, dim, m, &rows[k * m]);
+  }
+  // Whether the fit over the `used` nearest passes, given M's lower triangle and C's column sums
+  // over them.
+  auto passes = [&](std::size_t used, const double *gram, const double *column_sum) {
+    const std::size_t last = used - 1;
+    if (!(scratch.dist2[last] > 0)) return false;
+    double factor[100];
     for (std::size_t a = 0; a < m; ++a)
       for (std::size_t b = 0; b <= a; ++b) factor[a * m + b] = factor[b * m + a] = gram[a * m + b];
     for (std::size_t c = 0; c < m; ++c)
       for (std::size_t s = 0; s < used; ++s) solution[c * used + s] = rows[s * m + c];
-    if (!cholesky_solve(factor, m, solution, used)) continue;
+    if (!cholesky_solve(factor, m, solution, used)) return false;
     // In the k nearest's own scale (fill_system()) the offsets are `stretch` times longer, the
     // gradient columns of C stretch times larger and the Hessian columns stretch^2 (C^+'s rows
     // the inverse): the cond order_two_nearest() would see.
-    if (!(scratch.dist2[k] > 0)) continue;
-    const double stretch = scale / std::sqrt(scratch.dist2[k]);
+    const double stretch = scale / std::sqrt(scratch.dist2[last]);
     double column_factor[10];
     for (std::size_t c = 0; c < m; ++c)
       column_factor[c] = c == 0 ? 1 : c <= dim ? stretch : stretch * stretch;
@@ -458,10 +534,27 @@ bool order_two_least_squares(const ifpm_particles &p, const double *xi, double r
       for (std::size_t c = 0; c < m; ++c) sum += std::fabs(solution[c * used + s]) / column_factor[c];
       solution_norm = std::max(solution_norm, sum);
     }
-    if (!(system_norm * solution_norm <= repair_above)) continue;
-    if (!(hessian_gain(solution, used, used, m, dim, scale, reference) <= hessian_gain_limit[dim - 1]))
-      continue;
-    chosen_rows = used;
+    return system_norm * solution_norm <= repair_above &&
+           hessian_gain(solution, used, used, m, dim, scale, reference) <= hessian_gain_limit[dim - 1];
+  };
+  auto accumulate = [&](std::size_t k, double *gram, double *column_sum) {
+    const double *row = &rows[k * m];
+    for (std::size_t a = 0; a < m; ++a) {
+      column_sum[a] += std::fabs(row[a]);
+      for (std::size_t b = 0; b <= a; ++b) gram[a * m + b] += row[a] * row[b];
+    }
+  };
+  double gram[100] = {}, column_sum[10] = {};
+  std::size_t chosen_rows = 0;
+  for (std::size_t k = 0; k < count; ++k) {
+    accumulate(k, gram, column_sum);
+    const std::size_t used = k + 1;
+    if (used <= first_rows || used < m) continue;
+    if (used < count && scratch.dist2[used] <= scratch.dist2[k] * (1 + 2 * shell_tolerance)) continue;
+    if (passes(used, gram, column_sum)) {
+      chosen_rows = used;
+      break;
+    }
   }
   if (chosen_rows == 0) return false;
   std::vector<index_t> &stencil = scratch.chosen;
