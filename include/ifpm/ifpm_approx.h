@@ -34,7 +34,9 @@ IFPM_API extern const ifpm_approx_type *ifpm_approx_sph;
 IFPM_API extern const ifpm_approx_type *ifpm_approx_fpm;
 /** IFPM (the paper), eq. (11)/(12): Taylor fit through the dim+1 nearest other particles, or in
     2D and 3D where those lie to one side a nearby stencil that extrapolates less
-    (IFPM_PARAM_STENCIL_SEARCH); order 2: a quadratic fit through the (dim+1)(dim+2)/2 nearest. */
+    (IFPM_PARAM_STENCIL_SEARCH); order 2: a quadratic fit through the (dim+1)(dim+2)/2 nearest
+    (a lattice's equidistant shell completed symmetrically), repaired where its system or the
+    rounding its Hessian rows amplify is too large (doc/stability.md). */
 IFPM_API extern const ifpm_approx_type *ifpm_approx_ifpm;
 
 /**
@@ -242,7 +244,7 @@ IFPM_API int ifpm_approx_laplacian_diagnostics(const ifpm_approx *a, double *dia
 enum {
   IFPM_FLAG_OK = 0,                    /**< the method's own system was solved as such */
   IFPM_FLAG_ILL_CONDITIONED = 1u << 0, /**< condition number above COND_MAX: fallback used */
-  IFPM_FLAG_STENCIL_REPAIRED = 1u << 1,/**< IFPM: the nearest set was above STENCIL_COND or singular, another was chosen; alone, the answer is still of full order (strict mode accepts it) */
+  IFPM_FLAG_STENCIL_REPAIRED = 1u << 1,/**< IFPM: the nearest set was above STENCIL_COND or singular (order 2: or its Hessian amplified rounding beyond a limit), another was chosen; alone, the answer is still of full order (strict mode accepts it) */
   IFPM_FLAG_REDUCED_ORDER = 1u << 2,   /**< gradient could not be recovered: value only */
   IFPM_FLAG_ISOLATED = 1u << 3,        /**< no neighbour besides itself */
   IFPM_FLAG_EXTRAPOLATED = 1u << 4,    /**< a target outside the sources' bounding box (ifpm_approx_init_targets()); alone, still of full order */
