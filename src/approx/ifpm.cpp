@@ -71,7 +71,7 @@
 //  4. the truncated fit (ILL_CONDITIONED | REDUCED_ORDER).
 // Measured on x^2 (accuracy_cost --check, 1D random, 10^3 + 1 / 10^4 + 1 / 10^5 + 1 points):
 // the largest Hessian error went from 1.8e-7 / 1.1e-5 / 4.5e-3, with nothing flagged, to
-// 2.6e-9 / 3.5e-7 / 4.9e-5 (allowed: 1e-9 relative plus 100 eps max|f| / spacing^2, 2.4e-8 /
+// 1.2e-9 / 1.3e-7 / 3.8e-5 (allowed: 1e-9 relative plus 100 eps max|f| / spacing^2, 2.4e-8 /
 // 2.2e-6 / 2.2e-4; doc/stability.md).
 #include <algorithm>
 #include <cmath>
@@ -437,7 +437,9 @@ bool order_two_nearest(const ifpm_particles &p, const double *xi, double repair_
     cond = scratch.solver.invert(scratch.chosen_system.data(), solution);
   } else if (binomial(rows - inner, m - inner) <= max_shell_choices) {
     // Each choice: the inner points and m - inner of the shell's, nearest first in the stencil.
-    // All share the scale (the shell's distance), so their weights average as they are.
+    // Their scales (the shell's distance) agree to shell_tolerance; each solution is brought to
+    // the stencil's scale exactly (gradient rows times scale / its own, Hessian rows squared).
+    scale = farthest_distance(p, xi, stencil);
     solution = scratch.inverse.data();
     std::fill(solution, solution + m * rows, 0.0);
     std::vector<index_t> &choice = scratch.chosen_from;
@@ -452,13 +454,15 @@ bool order_two_nearest(const ifpm_particles &p, const double *xi, double repair_
         choice.push_back(stencil[inner + pick[j]]);
         position[inner + j] = inner + pick[j];
       }
-      scale = fill_system(p, xi, choice, m, m, scratch.chosen_system.data());
+      const double ratio = scale / fill_system(p, xi, choice, m, m, scratch.chosen_system.data());
       const double choice_cond =
           scratch.solver.invert(scratch.chosen_system.data(), scratch.chosen_inverse.data());
       if (choice_cond <= repair_above) {
-        for (std::size_t c = 0; c < m; ++c)
+        for (std::size_t c = 0; c < m; ++c) {
+          const double to_scale = c == 0 ? 1 : c <= dim ? ratio : ratio * ratio;
           for (std::size_t s = 0; s < m; ++s)
-            solution[c * rows + position[s]] += scratch.chosen_inverse[c * m + s];
+            solution[c * rows + position[s]] += to_scale * scratch.chosen_inverse[c * m + s];
+        }
         largest = std::max(largest, choice_cond);
         ++fits;
       }
