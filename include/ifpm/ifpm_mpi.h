@@ -95,6 +95,24 @@ IFPM_MPI_API int ifpm_mpi_approx_init(ifpm_mpi_approx *a, size_t n_local, const 
 IFPM_MPI_API int ifpm_mpi_approx_apply(const ifpm_mpi_approx *a, const double *f, double *value, double *grad);
 
 /**
+ * @brief Apply the plan to k fields at once, as ifpm_approx_apply_many(). Collective.
+ *
+ * Fields are particle-major, field c at this rank's particle i is f[i*k + c]; the results
+ * equal, bit for bit, k calls of ifpm_mpi_approx_apply() on the separated fields, and cost one
+ * exchange of k values per particle (each way) instead of k exchanges.
+ * @param a an initialised approximator
+ * @param k number of fields, >= 1, the same on every rank
+ * @param f n_local*k finite values, in the order and split of init
+ * @param value output, n_local*k values, value[i*k + c] (may be NULL)
+ * @param grad output, n_local*k*dim components, grad[(i*k + c)*dim + d] (may be NULL)
+ * @return IFPM_SUCCESS; IFPM_EINVAL for k = 0, NULL f with n_local > 0, or k (dim + 1) values
+ *         of the particles one rank exchanges with another beyond an MPI count (2^31 - 1);
+ *         IFPM_ESTATE before init; IFPM_EDOM naming the rank and the first NaN/Inf as
+ *         f[i*k+c], or as ifpm_approx_apply_many(). Nothing is written on failure.
+ */
+IFPM_MPI_API int ifpm_mpi_approx_apply_many(const ifpm_mpi_approx *a, size_t k, const double *f, double *value, double *grad);
+
+/**
  * @brief Condition numbers and flags of the last init, as ifpm_approx_diagnostics(). Collective.
  * @param cond output, n_local values (may be NULL)
  * @param flags output, n_local values (may be NULL)
@@ -110,6 +128,27 @@ IFPM_MPI_API size_t ifpm_mpi_approx_owned(const ifpm_mpi_approx *a);
 
 /** @brief Number of ghost particles this rank received for its stencils (0 before init or for NULL). */
 IFPM_MPI_API size_t ifpm_mpi_approx_ghosts(const ifpm_mpi_approx *a);
+
+/**
+ * @brief Number of particles this rank sends to other ranks as their ghosts in each apply.
+ *
+ * A particle within the halo of several ranks counts once for each. Not collective.
+ * @return the count of the last init's halo exchange; 0 before init or for NULL.
+ */
+IFPM_MPI_API size_t ifpm_mpi_approx_halo_size(const ifpm_mpi_approx *a);
+
+/**
+ * @brief Bytes this rank sends to other ranks in one ifpm_mpi_approx_apply_many() of k fields.
+ *
+ * k = 1 is ifpm_mpi_approx_apply(). The sum of the payloads of apply's three exchanges, counted
+ * from the last init's plan: f to the owners of this rank's particles held elsewhere (8k bytes
+ * each), f to other ranks' ghosts (8k bytes per ifpm_mpi_approx_halo_size()), value and gradient
+ * back to the callers of this rank's owned particles passed elsewhere (8k(dim + 1) bytes each).
+ * What stays on the rank and MPI's own headers and count exchanges are not counted. Not
+ * collective.
+ * @return the bytes; 0 before init or for NULL.
+ */
+IFPM_MPI_API size_t ifpm_mpi_approx_apply_bytes(const ifpm_mpi_approx *a, size_t k);
 
 /** @brief Dimension of the approximator's particles (0 for NULL). */
 IFPM_MPI_API size_t ifpm_mpi_approx_dim(const ifpm_mpi_approx *a);

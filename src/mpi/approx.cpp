@@ -120,7 +120,9 @@ double box_gap(const double *p, const double *lo, const double *hi, std::size_t 
 }
 
 // The unknowns of IFPM's fit: dim+1 at order 1, (dim+1)(dim+2)/2 at order 2.
-std::size_t ifpm_unknowns(std::size_t dim, int order) { return order == 2 ? (dim + 1) * (dim + 2) / 2 : dim + 1; }
+std::size_t ifpm_unknowns(std::size_t dim, int order) {
+  return order == 2 ? (dim + 1) * (dim + 2) / 2 : dim + 1;
+}
 
 // IFPM's repair (src/approx/ifpm.cpp) asks for the max(4m, 12) nearest particles (m unknowns)
 // and, for degenerate sets, walks 4x further each time while fewer than 1024m were asked:
@@ -524,52 +526,98 @@ void return_to_callers(const ifpm_mpi_approx &a, const std::vector<double> &owne
     std::copy(&recv[s * width], &recv[(s + 1) * width], &caller_rows[plan.caller_in_send_order[s] * width]);
 }
 
-int apply_plan(const ifpm_mpi_approx &a, const double *f, double *value, double *grad) {
-  static const char *fn = "ifpm_mpi_approx_apply";
+// The largest count of items this rank sends or receives to or from one rank in an exchange.
+int largest_count(const Exchange &e) {
+  int most = 0;
+  for (std::size_t r = 0; r < e.send_counts.size(); ++r)
+    most = std::max({most, e.send_counts[r], e.recv_counts[r]});
+  return most;
+}
+
+// Applies the plan to k fields, particle-major (f[i*k + c]): one exchange of k values per
+// particle each way, then libifpm's apply_many (bit-equal to k applies) on the local set.
+// k_may_differ: k is the caller's, to be checked the same on every rank.
+int apply_plan(const ifpm_mpi_approx &a, const char *fn, std::size_t k, bool k_may_differ, const double *f,
+               double *value, double *grad) {
   const Plan &plan = a.plan;
   const std::size_t dim = a.dim;
   int code = IFPM_SUCCESS;
   if (!a.initialised)
     code = fail(IFPM_ESTATE, "%s: rank %d: not initialised", fn, a.rank);
+  else if (k == 0)
+    code = fail(IFPM_EINVAL, "%s: rank %d: k is 0, at least one field is needed", fn, a.rank);
   else if (plan.n_local > 0 && f == nullptr)
     code = fail(IFPM_EINVAL, "%s: rank %d: f is NULL", fn, a.rank);
-  for (std::size_t i = 0; code == IFPM_SUCCESS && i < plan.n_local; ++i)
+  else {
+    // MPI counts are ints: k (dim + 1) doubles per particle must fit for the largest message.
+    const std::size_t most =
+        static_cast<std::size_t>(std::max(largest_count(plan.to_owners), largest_count(plan.halo)));
+    const std::size_t int_max = static_cast<std::size_t>(std::numeric_limits<int>::max());
+    if (k > int_max / (dim + 1) || most * k * (dim + 1) > int_max)
+      code = fail(IFPM_EINVAL,
+                  "%s: rank %d: k = %zu fields of %zu particles exceed an MPI message (2^31 - 1 values)", fn,
+                  a.rank, k, most);
+  }
+  if (k_may_differ) {
+    // k decides every message's size: a rank with another k would leave the exchanges unmatched.
+    unsigned long long k_range[2] = {k, ~static_cast<unsigned long long>(k)};  // max k, ~min k
+    MPI_Allreduce(MPI_IN_PLACE, k_range, 2, MPI_UNSIGNED_LONG_LONG, MPI_MAX, a.comm);
+    if (code == IFPM_SUCCESS && k_range[0] != ~k_range[1])
+      code = fail(IFPM_EINVAL, "%s: rank %d: k is %zu, while another rank passed %llu", fn, a.rank, k,
+                  k_range[0] != k ? k_range[0] : ~k_range[1]);
+  }
+  for (std::size_t i = 0; code == IFPM_SUCCESS && i < plan.n_local * k; ++i)
     if (!std::isfinite(f[i]))
-      code = fail(IFPM_EDOM, "%s: rank %d: f[%zu] is %s", fn, a.rank, i, std::isnan(f[i]) ? "NaN" : "Inf");
+      code = k == 1 ? fail(IFPM_EDOM, "%s: rank %d: f[%zu] is %s", fn, a.rank, i,
+                           std::isnan(f[i]) ? "NaN" : "Inf")
+                    : fail(IFPM_EDOM, "%s: rank %d: f[%zu*%zu+%zu] is %s", fn, a.rank, i / k, k, i % k,
+                           std::isnan(f[i]) ? "NaN" : "Inf");
   if ((code = agree(a.comm, code)) != IFPM_SUCCESS) return code;
 
-  // The caller's values to the owners, the owners' to the ghosts.
-  std::vector<double> send(plan.n_local), received(plan.to_owners.received), owned_f(plan.owned.size());
-  for (std::size_t s = 0; s < plan.n_local; ++s) send[s] = f[plan.caller_in_send_order[s]];
-  transfer(a.comm, plan.to_owners, send.data(), received.data(), 1);
-  for (std::size_t j = 0; j < received.size(); ++j) owned_f[plan.owned_of_received[j]] = received[j];
-  send.resize(plan.halo_sends.size());
-  for (std::size_t s = 0; s < send.size(); ++s) send[s] = owned_f[plan.halo_sends[s]];
-  received.resize(plan.halo.received);
-  transfer(a.comm, plan.halo, send.data(), received.data(), 1);
-  std::vector<double> local_f(plan.owned.size() + plan.ghosts.size());
-  for (std::size_t o = 0; o < owned_f.size(); ++o) local_f[plan.owned_slot[o]] = owned_f[o];
-  for (std::size_t j = 0; j < received.size(); ++j)
-    local_f[plan.ghost_slot[plan.ghost_of_received[j]]] = received[j];
+  // The caller's values to the owners, the owners' to the ghosts: k values per particle.
+  const int fields = static_cast<int>(k);
+  auto copy_fields = [k](const double *from, std::size_t i, double *to, std::size_t j) {
+    std::copy(from + i * k, from + (i + 1) * k, to + j * k);
+  };
+  std::vector<double> send(plan.n_local * k), received(plan.to_owners.received * k),
+      owned_f(plan.owned.size() * k);
+  for (std::size_t s = 0; s < plan.n_local; ++s) copy_fields(f, plan.caller_in_send_order[s], send.data(), s);
+  transfer(a.comm, plan.to_owners, send.data(), received.data(), fields);
+  for (std::size_t j = 0; j < plan.to_owners.received; ++j)
+    copy_fields(received.data(), j, owned_f.data(), plan.owned_of_received[j]);
+  send.resize(plan.halo_sends.size() * k);
+  for (std::size_t s = 0; s < plan.halo_sends.size(); ++s)
+    copy_fields(owned_f.data(), plan.halo_sends[s], send.data(), s);
+  received.resize(plan.halo.received * k);
+  transfer(a.comm, plan.halo, send.data(), received.data(), fields);
+  std::vector<double> local_f((plan.owned.size() + plan.ghosts.size()) * k);
+  for (std::size_t o = 0; o < plan.owned.size(); ++o)
+    copy_fields(owned_f.data(), o, local_f.data(), plan.owned_slot[o]);
+  for (std::size_t j = 0; j < plan.halo.received; ++j)
+    copy_fields(received.data(), j, local_f.data(), plan.ghost_slot[plan.ghost_of_received[j]]);
 
-  std::vector<double> row_value(plan.rows), row_grad(plan.rows * dim);
-  if (plan.local &&
-      ifpm_approx_apply(plan.local.get(), local_f.data(), row_value.data(), row_grad.data()) != IFPM_SUCCESS)
+  std::vector<double> row_value(plan.rows * k), row_grad(plan.rows * k * dim);
+  if (plan.local && ifpm_approx_apply_many(plan.local.get(), k, local_f.data(), row_value.data(),
+                                           row_grad.data()) != IFPM_SUCCESS)
     code = fail(ifpm_last_errno(), "%s: rank %d: %s", fn, a.rank, ifpm_last_error());
   if ((code = agree(a.comm, code)) != IFPM_SUCCESS) return code;
 
-  const int width = static_cast<int>(dim + 1);
+  // Per owned particle and field: the value, then its dim gradient components.
+  const std::size_t width = k * (dim + 1);
   std::vector<double> owned_rows(plan.owned.size() * width), caller_rows;
-  for (std::size_t o = 0; o < plan.owned.size(); ++o) {
-    owned_rows[o * width] = row_value[plan.owned_slot[o]];
-    std::copy(&row_grad[plan.owned_slot[o] * dim], &row_grad[(plan.owned_slot[o] + 1) * dim],
-              &owned_rows[o * width + 1]);
-  }
-  return_to_callers(a, owned_rows, width, caller_rows);
-  for (std::size_t i = 0; i < plan.n_local; ++i) {
-    if (value) value[i] = caller_rows[i * width];
-    if (grad) std::copy(&caller_rows[i * width + 1], &caller_rows[(i + 1) * width], &grad[i * dim]);
-  }
+  for (std::size_t o = 0; o < plan.owned.size(); ++o)
+    for (std::size_t c = 0; c < k; ++c) {
+      const std::size_t row = plan.owned_slot[o] * k + c;
+      owned_rows[o * width + c * (dim + 1)] = row_value[row];
+      std::copy(&row_grad[row * dim], &row_grad[(row + 1) * dim], &owned_rows[o * width + c * (dim + 1) + 1]);
+    }
+  return_to_callers(a, owned_rows, static_cast<int>(width), caller_rows);
+  for (std::size_t i = 0; i < plan.n_local; ++i)
+    for (std::size_t c = 0; c < k; ++c) {
+      const double *row = &caller_rows[i * width + c * (dim + 1)];
+      if (value) value[i * k + c] = row[0];
+      if (grad) std::copy(row + 1, row + 1 + dim, &grad[(i * k + c) * dim]);
+    }
   return IFPM_SUCCESS;
 }
 
@@ -640,7 +688,8 @@ IFPM_MPI_EXPORT int ifpm_mpi_approx_set_param(ifpm_mpi_approx *a, ifpm_param key
   });
   // Automatic supports need each particle's k-th neighbour, which the halo does not bound yet.
   if (code == IFPM_SUCCESS && key == IFPM_PARAM_SUPPORT_NEIGHBOURS && value != 0)
-    code = fail(IFPM_EINVAL, "%s: rank %d: SUPPORT_NEIGHBOURS is not available over MPI yet (0 only)", fn, a->rank);
+    code = fail(IFPM_EINVAL, "%s: rank %d: SUPPORT_NEIGHBOURS is not available over MPI yet (0 only)", fn,
+                a->rank);
   if ((code = agree(a->comm, code)) != IFPM_SUCCESS) return code;
   if (key == IFPM_PARAM_STRICT)
     a->strict = value != 0;
@@ -660,7 +709,14 @@ IFPM_MPI_EXPORT int ifpm_mpi_approx_apply(const ifpm_mpi_approx *a, const double
                                           double *grad) {
   static const char *fn = "ifpm_mpi_approx_apply";
   if (!a) return fail(IFPM_EINVAL, "%s: a is NULL", fn);
-  return guarded(fn, [&] { return apply_plan(*a, f, value, grad); });
+  return guarded(fn, [&] { return apply_plan(*a, fn, 1, false, f, value, grad); });
+}
+
+IFPM_MPI_EXPORT int ifpm_mpi_approx_apply_many(const ifpm_mpi_approx *a, size_t k, const double *f,
+                                               double *value, double *grad) {
+  static const char *fn = "ifpm_mpi_approx_apply_many";
+  if (!a) return fail(IFPM_EINVAL, "%s: a is NULL", fn);
+  return guarded(fn, [&] { return apply_plan(*a, fn, k, true, f, value, grad); });
 }
 
 IFPM_MPI_EXPORT int ifpm_mpi_approx_diagnostics(const ifpm_mpi_approx *a, double *cond, unsigned *flags) {
@@ -694,6 +750,23 @@ IFPM_MPI_EXPORT size_t ifpm_mpi_approx_owned(const ifpm_mpi_approx *a) {
 
 IFPM_MPI_EXPORT size_t ifpm_mpi_approx_ghosts(const ifpm_mpi_approx *a) {
   return a && a->initialised ? a->plan.ghosts.size() : 0;
+}
+
+IFPM_MPI_EXPORT size_t ifpm_mpi_approx_halo_size(const ifpm_mpi_approx *a) {
+  return a && a->initialised ? a->plan.halo_sends.size() : 0;
+}
+
+IFPM_MPI_EXPORT size_t ifpm_mpi_approx_apply_bytes(const ifpm_mpi_approx *a, size_t k) {
+  if (!(a && a->initialised)) return 0;
+  // Items this rank sends to, and receives from, other ranks between the callers and the owners
+  // (the Alltoallv's own block stays in the process).
+  const Exchange &e = a->plan.to_owners;
+  std::size_t to_others = 0, from_others = 0;
+  for (int r = 0; r < a->size; ++r)
+    if (r != a->rank) to_others += e.send_counts[r], from_others += e.recv_counts[r];
+  // f to the owners and to the ghosts (k values each), value and gradient back to the callers.
+  const std::size_t values = k * (to_others + a->plan.halo_sends.size() + (a->dim + 1) * from_others);
+  return values * sizeof(double);
 }
 
 IFPM_MPI_EXPORT ifpm_mpi_approx *ifpm_mpi_approx_alloc_fcomm(MPI_Fint comm, const ifpm_approx_type *T,

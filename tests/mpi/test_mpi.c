@@ -371,6 +371,158 @@ static void run_errors(void) {
   end_case("errors_strict_names_lowest_degenerate_particle");
 }
 
+/* apply_many of k fields against k separate MPI applies (bit for bit) and against the serial
+ * apply_many on the union (1e-13), for each method in 2D on a random split. */
+static void compare_apply_many(const char *method, const Layout *l, double h, size_t k) {
+  const size_t dim = l->dim, n = l->n, mine = l->count[rank], first = l->first[rank];
+  const ifpm_approx_type *T = ifpm_approx_type_by_name(method);
+  ifpm_kernel *kernel = ifpm_kernel_alloc(ifpm_kernel_cubic_spline, dim, h);
+  double *f = malloc(n * k * sizeof(double)), *value = malloc(n * k * sizeof(double));
+  double *grad = malloc(n * k * dim * sizeof(double));
+  for (size_t i = 0; i < n; ++i)
+    for (size_t c = 0; c < k; ++c) f[i * k + c] = field(&l->x[i * dim], dim) * (double)(c + 1) + (double)c * l->x[i * dim];
+
+  ifpm_approx *serial = ifpm_approx_alloc(T, dim, kernel);
+  ifpm_particles *p = ifpm_particles_alloc(dim, n);
+  ifpm_particles_set_positions(p, l->x);
+  CHECK(ifpm_approx_init(serial, p) == IFPM_SUCCESS, "serial init: %s", ifpm_last_error());
+  CHECK(ifpm_approx_apply_many(serial, k, f, value, grad) == IFPM_SUCCESS, "serial apply_many");
+  const double value_scale = max_abs(value, n * k), grad_scale = max_abs(grad, n * k * dim);
+
+  ifpm_mpi_approx *a = ifpm_mpi_approx_alloc(MPI_COMM_WORLD, T, dim, kernel);
+  CHECK(ifpm_mpi_approx_init(a, mine, mine ? &l->x[first * dim] : NULL, NULL) == IFPM_SUCCESS, "init: %s",
+        ifpm_mpi_last_error());
+  double *v = malloc((mine * k + 1) * sizeof(double)), *g = malloc((mine * k * dim + 1) * sizeof(double));
+  double *f1 = malloc((mine + 1) * sizeof(double)), *v1 = malloc((mine + 1) * sizeof(double));
+  double *g1 = malloc((mine * dim + 1) * sizeof(double));
+  CHECK(ifpm_mpi_approx_apply_many(a, k, mine ? &f[first * k] : NULL, v, g) == IFPM_SUCCESS, "apply_many: %s",
+        ifpm_mpi_last_error());
+  for (size_t i = 0; i < mine; ++i) {
+    const size_t u = first + i;
+    for (size_t c = 0; c < k; ++c) {
+      CHECK(fabs(v[i * k + c] - value[u * k + c]) <= 1e-13 * value_scale,
+            "%s: field %zu, value of union particle %zu: %.17g, serial %.17g", method, c, u, v[i * k + c],
+            value[u * k + c]);
+      for (size_t d = 0; d < dim; ++d)
+        CHECK(fabs(g[(i * k + c) * dim + d] - grad[(u * k + c) * dim + d]) <= 1e-13 * grad_scale,
+              "%s: field %zu, grad[%zu] of union particle %zu: %.17g, serial %.17g", method, c, d, u,
+              g[(i * k + c) * dim + d], grad[(u * k + c) * dim + d]);
+    }
+  }
+  for (size_t c = 0; c < k; ++c) {
+    for (size_t i = 0; i < mine; ++i) f1[i] = f[(first + i) * k + c];
+    CHECK(ifpm_mpi_approx_apply(a, f1, v1, g1) == IFPM_SUCCESS, "apply of field %zu", c);
+    for (size_t i = 0; i < mine; ++i) {
+      CHECK(v1[i] == v[i * k + c], "%s: field %zu, particle %zu: apply %.17g, apply_many %.17g", method, c, i, v1[i],
+            v[i * k + c]);
+      for (size_t d = 0; d < dim; ++d)
+        CHECK(g1[i * dim + d] == g[(i * k + c) * dim + d], "%s: field %zu, particle %zu: grad[%zu] differs", method,
+              c, i, d);
+    }
+  }
+  /* value or grad alone gives the same numbers */
+  double *v_only = malloc((mine * k + 1) * sizeof(double));
+  CHECK(ifpm_mpi_approx_apply_many(a, k, mine ? &f[first * k] : NULL, v_only, NULL) == IFPM_SUCCESS,
+        "apply_many, value only");
+  for (size_t i = 0; i < mine * k; ++i) CHECK(v_only[i] == v[i], "value-only apply_many differs at %zu", i);
+  ifpm_mpi_approx_free(a);
+  ifpm_approx_free(serial);
+  ifpm_particles_free(p);
+  ifpm_kernel_free(kernel);
+  free(f), free(value), free(grad), free(v), free(g), free(f1), free(v1), free(g1), free(v_only);
+}
+
+/* The traffic queries: every ghost received is a halo item sent by its owner, and with all the
+ * particles passed on the last rank apply's bytes follow from the owned and halo counts. */
+static void check_traffic(void) {
+  const size_t dim = 2, n = 400;
+  lcg_state = 123;
+  Layout l = random_points(dim, n);
+  for (int r = 0; r < size; ++r) l.first[r] = 0, l.count[r] = 0;
+  l.count[size - 1] = n;
+  ifpm_kernel *kernel = ifpm_kernel_alloc(ifpm_kernel_cubic_spline, dim, 1.2 * spacing(dim, n));
+  ifpm_mpi_approx *a = ifpm_mpi_approx_alloc(MPI_COMM_WORLD, ifpm_approx_fpm, dim, kernel);
+  CHECK(ifpm_mpi_approx_halo_size(a) == 0 && ifpm_mpi_approx_apply_bytes(a, 1) == 0, "before init");
+  CHECK(ifpm_mpi_approx_halo_size(NULL) == 0 && ifpm_mpi_approx_apply_bytes(NULL, 1) == 0, "NULL");
+  const size_t mine = l.count[rank];
+  CHECK(ifpm_mpi_approx_init(a, mine, mine ? l.x : NULL, NULL) == IFPM_SUCCESS, "init: %s", ifpm_mpi_last_error());
+  unsigned long long counts[2] = {ifpm_mpi_approx_halo_size(a), ifpm_mpi_approx_ghosts(a)};
+  MPI_Allreduce(MPI_IN_PLACE, counts, 2, MPI_UNSIGNED_LONG_LONG, MPI_SUM, MPI_COMM_WORLD);
+  CHECK(counts[0] == counts[1], "%llu halo items sent, %llu ghosts received", counts[0], counts[1]);
+  CHECK(size == 1 || counts[1] > 0, "ranks that share a border have ghosts");
+  const size_t owned = ifpm_mpi_approx_owned(a), halo = ifpm_mpi_approx_halo_size(a);
+  /* The last rank sends f for the particles others own; the others send back dim + 1 values. */
+  const size_t expected = rank == size - 1 ? 8 * (n - owned + halo) : 8 * (halo + (dim + 1) * owned);
+  CHECK(ifpm_mpi_approx_apply_bytes(a, 1) == expected, "apply bytes %zu, expected %zu", ifpm_mpi_approx_apply_bytes(a, 1),
+        expected);
+  CHECK(ifpm_mpi_approx_apply_bytes(a, 3) == 3 * expected, "apply_many bytes of 3 fields");
+  CHECK(size > 1 || (halo == 0 && expected == 0), "one rank exchanges nothing");
+  ifpm_mpi_approx_free(a);
+  ifpm_kernel_free(kernel);
+  free(l.x);
+}
+
+static void run_apply_many(void) {
+  char name[128];
+  const size_t dim = 2, n = 300;
+  for (int mi = 0; mi < 3; ++mi) {
+    lcg_state = 211;
+    Layout l = random_points(dim, n);
+    split_randomly(&l);
+    snprintf(name, sizeof name, "apply_many_%s_2d_random_split", methods[mi]);
+    begin_case(name), compare_apply_many(methods[mi], &l, 1.3 * spacing(dim, n), 3), end_case(name);
+    free(l.x);
+  }
+  begin_case("apply_many_k_1_and_grid_3d");
+  Layout l = grid(3, 8, 1);
+  compare_apply_many("ifpm", &l, 1.3 / 8, 1);
+  compare_apply_many("fpm", &l, 1.3 / 8, 5);
+  free(l.x);
+  end_case("apply_many_k_1_and_grid_3d");
+
+  begin_case("apply_many_errors");
+  const size_t k = 3, m = 40;
+  double x[2 * 40], f[3 * 40], v[3 * 40], g[3 * 40 * 2];
+  char expected[160];
+  lcg_state = 31 + (unsigned long long)rank;
+  for (size_t i = 0; i < dim * m; ++i) x[i] = uniform();
+  for (size_t i = 0; i < k * m; ++i) f[i] = (double)i;
+  ifpm_kernel *kernel = ifpm_kernel_alloc(ifpm_kernel_cubic_spline, dim, 0.3);
+  ifpm_mpi_approx *a = ifpm_mpi_approx_alloc(MPI_COMM_WORLD, ifpm_approx_fpm, dim, kernel);
+  CHECK(ifpm_mpi_approx_apply_many(a, k, f, v, g) == IFPM_ESTATE, "apply_many before init");
+  CHECK(ifpm_mpi_approx_apply_many(NULL, k, f, v, g) == IFPM_EINVAL, "NULL a");
+  CHECK(ifpm_mpi_approx_init(a, m, x, NULL) == IFPM_SUCCESS, "init: %s", ifpm_mpi_last_error());
+  for (size_t i = 0; i < k * m; ++i) v[i] = -7;
+  for (size_t i = 0; i < k * m * dim; ++i) g[i] = -7;
+  CHECK(ifpm_mpi_approx_apply_many(a, 0, f, v, g) == IFPM_EINVAL, "k = 0");
+  CHECK(strstr(ifpm_mpi_last_error(), "k is 0") != NULL, "message \"%s\"", ifpm_mpi_last_error());
+  CHECK(ifpm_mpi_approx_apply_many(a, (size_t)-1, f, v, g) == IFPM_EINVAL, "k = SIZE_MAX");
+  CHECK(strstr(ifpm_mpi_last_error(), "exceed an MPI message") != NULL, "message \"%s\"", ifpm_mpi_last_error());
+  CHECK(ifpm_mpi_approx_apply_many(a, rank == size - 1 ? 2 : 3, f, v, g) == (size > 1 ? IFPM_EINVAL : IFPM_SUCCESS),
+        "k = 2 on the last rank: %s", ifpm_mpi_last_error());
+  for (size_t i = 0; i < k * m; ++i) v[i] = -7;
+  for (size_t i = 0; i < k * m * dim; ++i) g[i] = -7;
+  CHECK(ifpm_mpi_approx_apply_many(a, k, rank == 0 ? NULL : f, v, g) == IFPM_EINVAL, "NULL f on rank 0");
+  /* NaN in field 2 of particle 5 on the last rank: every rank fails, nothing is written. */
+  f[5 * k + 2] = rank == size - 1 ? NAN : f[5 * k + 2];
+  CHECK(ifpm_mpi_approx_apply_many(a, k, f, v, g) == IFPM_EDOM, "NaN in one field");
+  snprintf(expected, sizeof expected, "ifpm_mpi_approx_apply_many: rank %d: f[5*3+2] is NaN", size - 1);
+  CHECK(strcmp(ifpm_mpi_last_error(), expected) == 0, "message \"%s\", expected \"%s\"", ifpm_mpi_last_error(),
+        expected);
+  for (size_t i = 0; i < k * m; ++i) CHECK(v[i] == -7, "value[%zu] written on failure", i);
+  for (size_t i = 0; i < k * m * dim; ++i) CHECK(g[i] == -7, "grad[%zu] written on failure", i);
+  f[5 * k + 2] = 17;
+  CHECK(ifpm_mpi_approx_apply_many(a, k, f, v, g) == IFPM_SUCCESS, "apply_many after a failure: %s",
+        ifpm_mpi_last_error());
+  ifpm_mpi_approx_free(a);
+  ifpm_kernel_free(kernel);
+  end_case("apply_many_errors");
+
+  begin_case("halo_size_and_apply_bytes");
+  check_traffic();
+  end_case("halo_size_and_apply_bytes");
+}
+
 /* The entry points of the bindings: a sub-communicator (even and odd ranks) by its Fortran
  * handle gives the answer of the same communicator passed as MPI_Comm; ifpm_mpi_approx_agree
  * spreads one rank's verdict; ifpm_mpi_last_errno keeps the code. */
@@ -442,11 +594,13 @@ int main(int argc, char **argv) {
     if (rank == 0) fprintf(stderr, "test_mpi: at most 64 ranks\n");
     MPI_Abort(MPI_COMM_WORLD, 2);
   }
-  /* layouts, FPM's widened supports, order 2, errors, the bindings' entry points */
-  const int planned = 3 * 3 * 6 + 3 + 6 + 7 + 1;
+  /* layouts, FPM's widened supports, order 2, errors, apply_many and the traffic queries, the
+     bindings' entry points */
+  const int planned = 3 * 3 * 6 + 3 + 6 + 7 + 6 + 1;
   if (rank == 0) printf("[==========] Running %d test(s).\n", planned);
   run_layouts();
   run_errors();
+  run_apply_many();
   run_binding_entry_points();
   if (rank == 0) printf("[==========] %d test(s) run.\n", cases_run);
   MPI_Finalize();
