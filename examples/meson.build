@@ -42,3 +42,16 @@ endif
 # apply_cost: apply_many's k fields in one pass and order 2's init, against one field and order 1
 # (doc/benchmarks.md, "Several fields in one pass" and "Order 2").
 apply_cost = executable('apply_cost', 'apply_cost.c', dependencies : [ifpm_dep, m_dep])
+# mpi_scaling: weak scaling of libifpm_mpi, init and apply on P ranks with n particles each
+# (doc/benchmarks.md, "Distributed weak scaling"). Built when MPI is found; the quick run is
+# the mpi suite's.
+if mpi_dep.found()
+  mpi_scaling = executable('mpi_scaling', 'mpi_scaling.c', dependencies : [ifpm_mpi_dep, m_dep])
+  mpirun_for_examples = find_program('mpirun', 'mpiexec', required : false)
+  if get_option('tests') and mpirun_for_examples.found()
+    test('mpi_scaling_quick', mpirun_for_examples,
+      args : ['-np', '2', '--oversubscribe', mpi_scaling, '2000', '1', 'random'],
+      env : ['OMPI_ALLOW_RUN_AS_ROOT=1', 'OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1', 'OMP_NUM_THREADS=1'],
+      suite : ['mpi'], is_parallel : false, timeout : 60)
+  endif
+endif

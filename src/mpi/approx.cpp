@@ -169,6 +169,14 @@ struct CountWithin {
 
 }  // namespace
 
+// Apply's arrays, kept from call to call: fresh ones of a few MB each call cost more in page
+// faults (glibc returns them to the system on free) than the apply itself (measured: 20000
+// particles, k = 3 fields, 17 ms a call instead of 1.5 ms).
+struct ApplyBuffers {
+  std::vector<double> send, received, owned_f, local_f, row_value, row_grad, owned_rows, caller_rows,
+      back_send, back_received;
+};
+
 struct ifpm_mpi_approx {
   MPI_Comm comm = MPI_COMM_NULL;
   int rank = 0, size = 1;
@@ -179,6 +187,8 @@ struct ifpm_mpi_approx {
   bool strict = false;
   bool initialised = false;
   Plan plan;
+  // Calls on one approximator are collective, so never concurrent: apply may reuse these.
+  mutable ApplyBuffers buffers;
 };
 
 namespace {
@@ -516,7 +526,9 @@ int init_plan(ifpm_mpi_approx &a, std::size_t n_local, const double *x, const do
 void return_to_callers(const ifpm_mpi_approx &a, const std::vector<double> &owned_rows, int width,
                        std::vector<double> &caller_rows) {
   const Plan &plan = a.plan;
-  std::vector<double> send(plan.owned_of_received.size() * width), recv(plan.n_local * width);
+  std::vector<double> &send = a.buffers.back_send, &recv = a.buffers.back_received;
+  send.resize(plan.owned_of_received.size() * width);
+  recv.resize(plan.n_local * width);
   for (std::size_t j = 0; j < plan.owned_of_received.size(); ++j)
     std::copy(&owned_rows[plan.owned_of_received[j] * width],
               &owned_rows[(plan.owned_of_received[j] + 1) * width], &send[j * width]);
@@ -579,8 +591,11 @@ int apply_plan(const ifpm_mpi_approx &a, const char *fn, std::size_t k, bool k_m
   auto copy_fields = [k](const double *from, std::size_t i, double *to, std::size_t j) {
     std::copy(from + i * k, from + (i + 1) * k, to + j * k);
   };
-  std::vector<double> send(plan.n_local * k), received(plan.to_owners.received * k),
-      owned_f(plan.owned.size() * k);
+  ApplyBuffers &buffers = a.buffers;
+  std::vector<double> &send = buffers.send, &received = buffers.received, &owned_f = buffers.owned_f;
+  send.resize(plan.n_local * k);
+  received.resize(plan.to_owners.received * k);
+  owned_f.resize(plan.owned.size() * k);
   for (std::size_t s = 0; s < plan.n_local; ++s) copy_fields(f, plan.caller_in_send_order[s], send.data(), s);
   transfer(a.comm, plan.to_owners, send.data(), received.data(), fields);
   for (std::size_t j = 0; j < plan.to_owners.received; ++j)
@@ -590,13 +605,16 @@ int apply_plan(const ifpm_mpi_approx &a, const char *fn, std::size_t k, bool k_m
     copy_fields(owned_f.data(), plan.halo_sends[s], send.data(), s);
   received.resize(plan.halo.received * k);
   transfer(a.comm, plan.halo, send.data(), received.data(), fields);
-  std::vector<double> local_f((plan.owned.size() + plan.ghosts.size()) * k);
+  std::vector<double> &local_f = buffers.local_f;
+  local_f.resize((plan.owned.size() + plan.ghosts.size()) * k);
   for (std::size_t o = 0; o < plan.owned.size(); ++o)
     copy_fields(owned_f.data(), o, local_f.data(), plan.owned_slot[o]);
   for (std::size_t j = 0; j < plan.halo.received; ++j)
     copy_fields(received.data(), j, local_f.data(), plan.ghost_slot[plan.ghost_of_received[j]]);
 
-  std::vector<double> row_value(plan.rows * k), row_grad(plan.rows * k * dim);
+  std::vector<double> &row_value = buffers.row_value, &row_grad = buffers.row_grad;
+  row_value.resize(plan.rows * k);
+  row_grad.resize(plan.rows * k * dim);
   if (plan.local && ifpm_approx_apply_many(plan.local.get(), k, local_f.data(), row_value.data(),
                                            row_grad.data()) != IFPM_SUCCESS)
     code = fail(ifpm_last_errno(), "%s: rank %d: %s", fn, a.rank, ifpm_last_error());
@@ -604,7 +622,8 @@ int apply_plan(const ifpm_mpi_approx &a, const char *fn, std::size_t k, bool k_m
 
   // Per owned particle and field: the value, then its dim gradient components.
   const std::size_t width = k * (dim + 1);
-  std::vector<double> owned_rows(plan.owned.size() * width), caller_rows;
+  std::vector<double> &owned_rows = buffers.owned_rows, &caller_rows = buffers.caller_rows;
+  owned_rows.resize(plan.owned.size() * width);
   for (std::size_t o = 0; o < plan.owned.size(); ++o)
     for (std::size_t c = 0; c < k; ++c) {
       const std::size_t row = plan.owned_slot[o] * k + c;

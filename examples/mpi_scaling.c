@@ -1,0 +1,195 @@
+/* Weak scaling of libifpm_mpi: P ranks with n particles each against one rank with n.
+ *
+ *   mpirun -np 1 ./mpi_scaling [n_per_rank] [repeats] [spatial|random] [baseline_file]
+ *   mpirun -np 2 ./mpi_scaling [n_per_rank] [repeats] [spatial|random] [baseline_file]
+ *
+ * The union is a uniform random 2D cloud of P*n points in [0, P] x [0, 1] (density n per unit
+ * area, mean spacing dx = 1/sqrt(n) whatever P), FPM with the cubic spline, h = 1.2 dx.
+ * Each rank draws its own n points (SplitMix64 seeded by the rank):
+ *   spatial  rank r draws them in the strip [r, r + 1] x [0, 1], so the ranks' sets already
+ *            lie where the bisection puts them and few particles move to another owner;
+ *   random   rank r draws them anywhere in [0, P] x [0, 1], so about (P - 1)/P of them move
+ *            to another owner in init, and their f and results cross ranks in every apply.
+ * Init and apply are timed separately: MPI_Barrier, then the call, then the slowest rank's
+ * time (MPI_MAX); the median of `repeats` runs (apply: 4x as many). apply_many of k = 2 fields
+ * is timed as apply is. With one rank the serial libifpm on the same points is timed too: the
+ * cost of the distributed layer itself.
+ *
+ * baseline_file: a run with one rank writes its medians there; a run with more ranks and the
+ * same n and split reads them and prints t(P ranks, P n) / t(1 rank, n). Run each rank with one
+ * thread (OMP_NUM_THREADS=1) so that P ranks use P cores as one rank uses one.
+ *
+ * Printed: ghosts per rank against owned, halo items sent, and the bytes each rank sends per
+ * apply (ifpm_mpi_approx_apply_bytes, counted from the exchange sizes). */
+#define _POSIX_C_SOURCE 200809L /* clock_gettime */
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include <ifpm/ifpm.h>
+#include <ifpm/ifpm_mpi.h>
+
+#include "bench_timing.h"
+
+enum { FIELDS = 2 };
+
+static int rank, size;
+
+/* The slowest rank's time of each call of `call`, after a barrier; median over repeats. */
+#define TIME_COLLECTIVE(result, repeats, call)                                        \
+  do {                                                                                \
+    double times_[BENCH_MAX_REPEATS];                                                 \
+    for (int r_ = 0; r_ < (repeats); ++r_) {                                          \
+      MPI_Barrier(MPI_COMM_WORLD);                                                    \
+      const double start_ = bench_now();                                              \
+      if ((call) != IFPM_SUCCESS) {                                                   \
+        if (rank == 0) fprintf(stderr, "mpi_scaling: %s\n", ifpm_mpi_last_error());   \
+        MPI_Abort(MPI_COMM_WORLD, 1);                                                 \
+      }                                                                               \
+      double elapsed_ = bench_now() - start_;                                         \
+      MPI_Allreduce(MPI_IN_PLACE, &elapsed_, 1, MPI_DOUBLE, MPI_MAX, MPI_COMM_WORLD); \
+      times_[r_] = elapsed_;                                                          \
+    }                                                                                 \
+    (result) = bench_median(times_, (size_t)(repeats));                               \
+  } while (0)
+
+/* min, max and sum over the ranks of a per-rank count */
+static void spread(double mine, double *lo, double *hi, double *sum) {
+  MPI_Allreduce(&mine, lo, 1, MPI_DOUBLE, MPI_MIN, MPI_COMM_WORLD);
+  MPI_Allreduce(&mine, hi, 1, MPI_DOUBLE, MPI_MAX, MPI_COMM_WORLD);
+  MPI_Allreduce(&mine, sum, 1, MPI_DOUBLE, MPI_SUM, MPI_COMM_WORLD);
+}
+
+static double serial_time(const ifpm_approx_type *T, const ifpm_kernel *kernel, size_t n, const double *x,
+                          const double *f, int repeats, double *apply_time) {
+  double times[BENCH_MAX_REPEATS];
+  ifpm_approx *a = ifpm_approx_alloc(T, 2, kernel);
+  ifpm_particles *p = ifpm_particles_alloc(2, n);
+  double *value = malloc(n * sizeof *value), *grad = malloc(2 * n * sizeof *grad);
+  ifpm_particles_set_positions(p, x);
+  for (int r = 0; r < repeats; ++r) {
+    const double start = bench_now();
+    if (ifpm_approx_init(a, p) != IFPM_SUCCESS) fprintf(stderr, "mpi_scaling: %s\n", ifpm_last_error());
+    times[r] = bench_now() - start;
+  }
+  const double init = bench_median(times, (size_t)repeats);
+  for (int r = 0; r < 4 * repeats; ++r) {
+    const double start = bench_now();
+    ifpm_approx_apply(a, f, value, grad);
+    times[r] = bench_now() - start;
+  }
+  *apply_time = bench_median(times, (size_t)(4 * repeats));
+  free(value), free(grad);
+  ifpm_particles_free(p);
+  ifpm_approx_free(a);
+  return init;
+}
+
+int main(int argc, char **argv) {
+  MPI_Init(&argc, &argv);
+  MPI_Comm_rank(MPI_COMM_WORLD, &rank);
+  MPI_Comm_size(MPI_COMM_WORLD, &size);
+  const size_t n = argc > 1 ? (size_t)strtoull(argv[1], NULL, 10) : 1000000;
+  int repeats = argc > 2 ? atoi(argv[2]) : 5;
+  const char *split = argc > 3 ? argv[3] : "spatial";
+  const char *baseline = argc > 4 ? argv[4] : NULL;
+  const int spatial = strcmp(split, "spatial") == 0;
+  if (n < 16 || repeats < 1 || (!spatial && strcmp(split, "random") != 0)) {
+    if (rank == 0)
+      fprintf(stderr, "usage: mpi_scaling [n_per_rank >= 16] [repeats] [spatial|random] [baseline_file]\n");
+    MPI_Finalize();
+    return 2;
+  }
+  if (4 * repeats > BENCH_MAX_REPEATS) repeats = BENCH_MAX_REPEATS / 4;
+
+  /* This rank's n points of the union's uniform cloud in [0, P] x [0, 1]. */
+  uint64_t state = 0x5EEDull + 0x9E3779B97F4A7C15ull * (uint64_t)rank;
+  double *x = malloc(2 * n * sizeof *x), *f = malloc(FIELDS * n * sizeof *f);
+  double *value = malloc(FIELDS * n * sizeof *value), *grad = malloc(2 * FIELDS * n * sizeof *grad);
+  for (size_t i = 0; i < n; ++i) {
+    x[2 * i] = spatial ? rank + bench_uniform(&state) : size * bench_uniform(&state);
+    x[2 * i + 1] = bench_uniform(&state);
+    f[FIELDS * i] = x[2 * i] + 2 * x[2 * i + 1]; /* linear: FPM's gradient is exact */
+    f[FIELDS * i + 1] = sin(x[2 * i]) * x[2 * i + 1];
+  }
+  double *f_first = malloc(n * sizeof *f_first);
+  for (size_t i = 0; i < n; ++i) f_first[i] = f[FIELDS * i];
+
+  const double dx = 1 / sqrt((double)n), h = 1.2 * dx;
+  ifpm_kernel *kernel = ifpm_kernel_alloc(ifpm_kernel_cubic_spline, 2, h);
+  ifpm_mpi_approx *a = ifpm_mpi_approx_alloc(MPI_COMM_WORLD, ifpm_approx_fpm, 2, kernel);
+
+  double t_init, t_apply, t_many;
+  TIME_COLLECTIVE(t_init, repeats, ifpm_mpi_approx_init(a, n, x, NULL));
+  TIME_COLLECTIVE(t_apply, 4 * repeats, ifpm_mpi_approx_apply(a, f_first, value, grad));
+  TIME_COLLECTIVE(t_many, 4 * repeats, ifpm_mpi_approx_apply_many(a, FIELDS, f, value, grad));
+
+  /* The linear field's gradient (field 0 of the last apply_many): exact up to rounding. */
+  double error = 0;
+  for (size_t i = 0; i < n; ++i)
+    error = fmax(error, fmax(fabs(grad[2 * FIELDS * i] - 1), fabs(grad[2 * FIELDS * i + 1] - 2)));
+  MPI_Allreduce(MPI_IN_PLACE, &error, 1, MPI_DOUBLE, MPI_MAX, MPI_COMM_WORLD);
+  unsigned *flags = malloc(n * sizeof *flags);
+  ifpm_mpi_approx_diagnostics(a, NULL, flags);
+  double widened = 0;
+  for (size_t i = 0; i < n; ++i) widened += (flags[i] & IFPM_FLAG_SUPPORT_WIDENED) != 0;
+  MPI_Allreduce(MPI_IN_PLACE, &widened, 1, MPI_DOUBLE, MPI_SUM, MPI_COMM_WORLD);
+
+  double owned_lo, owned_hi, owned_sum, ghost_lo, ghost_hi, ghost_sum, halo_lo, halo_hi, halo_sum;
+  double bytes_lo, bytes_hi, bytes_sum, many_lo, many_hi, many_sum;
+  spread((double)ifpm_mpi_approx_owned(a), &owned_lo, &owned_hi, &owned_sum);
+  spread((double)ifpm_mpi_approx_ghosts(a), &ghost_lo, &ghost_hi, &ghost_sum);
+  spread((double)ifpm_mpi_approx_halo_size(a), &halo_lo, &halo_hi, &halo_sum);
+  spread((double)ifpm_mpi_approx_apply_bytes(a, 1), &bytes_lo, &bytes_hi, &bytes_sum);
+  spread((double)ifpm_mpi_approx_apply_bytes(a, FIELDS), &many_lo, &many_hi, &many_sum);
+
+  double serial_init = 0, serial_apply = 0;
+  if (size == 1) serial_init = serial_time(ifpm_approx_fpm, kernel, n, x, f_first, repeats, &serial_apply);
+
+  if (rank == 0) {
+    const char *threads = getenv("OMP_NUM_THREADS");
+    printf(
+        "mpi_scaling: FPM 2D, cubic spline, h = 1.2 dx, %d rank(s) x %zu particles (%s split), "
+        "OMP_NUM_THREADS=%s, medians of %d (apply %d)\n",
+        size, n, split, threads ? threads : "(unset)", repeats, 4 * repeats);
+    printf("  init            %10.4f s\n", t_init);
+    printf("  apply           %10.4f s\n", t_apply);
+    printf("  apply_many k=%d  %10.4f s (%.2fx one apply)\n", FIELDS, t_many, t_many / t_apply);
+    if (size == 1)
+      printf("  serial libifpm  init %.4f s, apply %.4f s (the distributed layer: init %.2fx, apply %.2fx)\n",
+             serial_init, serial_apply, t_init / serial_init, t_apply / serial_apply);
+    printf("  owned per rank  %.0f .. %.0f\n", owned_lo, owned_hi);
+    printf("  ghosts per rank %.0f .. %.0f (%.3f%% .. %.3f%% of owned)\n", ghost_lo, ghost_hi,
+           100 * ghost_lo / owned_hi, 100 * ghost_hi / owned_lo);
+    printf("  halo items sent %.0f .. %.0f per rank\n", halo_lo, halo_hi);
+    printf("  bytes sent per apply        %.0f .. %.0f per rank, %.0f in all\n", bytes_lo, bytes_hi,
+           bytes_sum);
+    printf("  bytes sent per apply_many   %.0f .. %.0f per rank, %.0f in all\n", many_lo, many_hi, many_sum);
+    printf("  supports widened %.0f; max |grad f - (1, 2)| = %.1e for f = x + 2y\n", widened, error);
+    if (baseline && size == 1) {
+      FILE *out = fopen(baseline, "w");
+      if (out) {
+        fprintf(out, "%zu %s %.9g %.9g %.9g\n", n, split, t_init, t_apply, t_many);
+        fclose(out);
+      }
+    } else if (baseline) {
+      FILE *in = fopen(baseline, "r");
+      size_t base_n = 0;
+      char base_split[16] = "";
+      double b_init = 0, b_apply = 0, b_many = 0;
+      if (in && fscanf(in, "%zu %15s %lf %lf %lf", &base_n, base_split, &b_init, &b_apply, &b_many) == 5 &&
+          base_n == n && strcmp(base_split, split) == 0)
+        printf("  weak scaling t(%d ranks, %d n) / t(1 rank, n): init %.2f, apply %.2f, apply_many %.2f\n",
+               size, size, t_init / b_init, t_apply / b_apply, t_many / b_many);
+      else
+        printf("  no one-rank baseline for n = %zu, %s split in %s\n", n, split, baseline);
+      if (in) fclose(in);
+    }
+  }
+  ifpm_mpi_approx_free(a);
+  ifpm_kernel_free(kernel);
+  free(x), free(f), free(f_first), free(value), free(grad), free(flags);
+  MPI_Finalize();
+  return 0;
+}
