@@ -11,9 +11,10 @@
  *   random   rank r draws them anywhere in [0, P] x [0, 1], so about (P - 1)/P of them move
  *            to another owner in init, and their f and results cross ranks in every apply.
  * Init and apply are timed separately: MPI_Barrier, then the call, then the slowest rank's
- * time (MPI_MAX); the median of `repeats` runs (apply: 4x as many). apply_many of k = 2 fields
- * is timed as apply is. With one rank the serial libifpm on the same points is timed too: the
- * cost of the distributed layer itself.
+ * wall and CPU time (MPI_MAX); the median of `repeats` runs (apply: 4x as many). apply_many of
+ * k = 2 fields is timed as apply is. With one rank the serial libifpm on the same points is
+ * timed too (CPU): the cost of the distributed layer itself. On a machine shared with other
+ * work, wall time measures the load as much as the code; CPU time does not.
  *
  * baseline_file: a run with one rank writes its medians there; a run with more ranks and the
  * same n and split reads them and prints t(P ranks, P n) / t(1 rank, n). Run each rank with one
@@ -36,22 +37,36 @@ enum { FIELDS = 2 };
 
 static int rank, size;
 
-/* The slowest rank's time of each call of `call`, after a barrier; median over repeats. */
-#define TIME_COLLECTIVE(result, repeats, call)                                        \
-  do {                                                                                \
-    double times_[BENCH_MAX_REPEATS];                                                 \
-    for (int r_ = 0; r_ < (repeats); ++r_) {                                          \
-      MPI_Barrier(MPI_COMM_WORLD);                                                    \
-      const double start_ = bench_now();                                              \
-      if ((call) != IFPM_SUCCESS) {                                                   \
-        if (rank == 0) fprintf(stderr, "mpi_scaling: %s\n", ifpm_mpi_last_error());   \
-        MPI_Abort(MPI_COMM_WORLD, 1);                                                 \
-      }                                                                               \
-      double elapsed_ = bench_now() - start_;                                         \
-      MPI_Allreduce(MPI_IN_PLACE, &elapsed_, 1, MPI_DOUBLE, MPI_MAX, MPI_COMM_WORLD); \
-      times_[r_] = elapsed_;                                                          \
-    }                                                                                 \
-    (result) = bench_median(times_, (size_t)(repeats));                               \
+/* This process's CPU time: what a rank computes, without the time another process of this
+ * machine holds its core (a loaded machine inflates wall time, not this; MPI's busy waiting
+ * in a collective counts as CPU time, as it would hold a core of its own). */
+static double cpu_now(void) {
+  struct timespec t;
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+  return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
+}
+
+typedef struct {
+  double wall, cpu; /* medians over the repeats of the slowest rank's time */
+} Timing;
+
+/* The slowest rank's wall and CPU time of each call of `call`, after a barrier; medians. */
+#define TIME_COLLECTIVE(result, repeats, call)                                       \
+  do {                                                                               \
+    double walls_[BENCH_MAX_REPEATS], cpus_[BENCH_MAX_REPEATS];                      \
+    for (int r_ = 0; r_ < (repeats); ++r_) {                                         \
+      MPI_Barrier(MPI_COMM_WORLD);                                                   \
+      const double start_ = bench_now(), cpu_start_ = cpu_now();                     \
+      if ((call) != IFPM_SUCCESS) {                                                  \
+        if (rank == 0) fprintf(stderr, "mpi_scaling: %s\n", ifpm_mpi_last_error());  \
+        MPI_Abort(MPI_COMM_WORLD, 1);                                                \
+      }                                                                              \
+      double elapsed_[2] = {bench_now() - start_, cpu_now() - cpu_start_};           \
+      MPI_Allreduce(MPI_IN_PLACE, elapsed_, 2, MPI_DOUBLE, MPI_MAX, MPI_COMM_WORLD); \
+      walls_[r_] = elapsed_[0], cpus_[r_] = elapsed_[1];                             \
+    }                                                                                \
+    (result).wall = bench_median(walls_, (size_t)(repeats));                         \
+    (result).cpu = bench_median(cpus_, (size_t)(repeats));                           \
   } while (0)
 
 /* min, max and sum over the ranks of a per-rank count */
@@ -69,15 +84,15 @@ static double serial_time(const ifpm_approx_type *T, const ifpm_kernel *kernel, 
   double *value = malloc(n * sizeof *value), *grad = malloc(2 * n * sizeof *grad);
   ifpm_particles_set_positions(p, x);
   for (int r = 0; r < repeats; ++r) {
-    const double start = bench_now();
+    const double start = cpu_now();
     if (ifpm_approx_init(a, p) != IFPM_SUCCESS) fprintf(stderr, "mpi_scaling: %s\n", ifpm_last_error());
-    times[r] = bench_now() - start;
+    times[r] = cpu_now() - start;
   }
   const double init = bench_median(times, (size_t)repeats);
   for (int r = 0; r < 4 * repeats; ++r) {
-    const double start = bench_now();
+    const double start = cpu_now();
     ifpm_approx_apply(a, f, value, grad);
-    times[r] = bench_now() - start;
+    times[r] = cpu_now() - start;
   }
   *apply_time = bench_median(times, (size_t)(4 * repeats));
   free(value), free(grad);
@@ -120,7 +135,7 @@ int main(int argc, char **argv) {
   ifpm_kernel *kernel = ifpm_kernel_alloc(ifpm_kernel_cubic_spline, 2, h);
   ifpm_mpi_approx *a = ifpm_mpi_approx_alloc(MPI_COMM_WORLD, ifpm_approx_fpm, 2, kernel);
 
-  double t_init, t_apply, t_many;
+  Timing t_init, t_apply, t_many;
   TIME_COLLECTIVE(t_init, repeats, ifpm_mpi_approx_init(a, n, x, NULL));
   TIME_COLLECTIVE(t_apply, 4 * repeats, ifpm_mpi_approx_apply(a, f_first, value, grad));
   TIME_COLLECTIVE(t_many, 4 * repeats, ifpm_mpi_approx_apply_many(a, FIELDS, f, value, grad));
@@ -153,12 +168,16 @@ int main(int argc, char **argv) {
         "mpi_scaling: FPM 2D, cubic spline, h = 1.2 dx, %d rank(s) x %zu particles (%s split), "
         "OMP_NUM_THREADS=%s, medians of %d (apply %d)\n",
         size, n, split, threads ? threads : "(unset)", repeats, 4 * repeats);
-    printf("  init            %10.4f s\n", t_init);
-    printf("  apply           %10.4f s\n", t_apply);
-    printf("  apply_many k=%d  %10.4f s (%.2fx one apply)\n", FIELDS, t_many, t_many / t_apply);
+    printf("                  wall (s)    CPU (s)\n");
+    printf("  init            %8.4f   %8.4f\n", t_init.wall, t_init.cpu);
+    printf("  apply           %8.4f   %8.4f\n", t_apply.wall, t_apply.cpu);
+    printf("  apply_many k=%d  %8.4f   %8.4f (%.2fx one apply's CPU)\n", FIELDS, t_many.wall, t_many.cpu,
+           t_many.cpu / t_apply.cpu);
     if (size == 1)
-      printf("  serial libifpm  init %.4f s, apply %.4f s (the distributed layer: init %.2fx, apply %.2fx)\n",
-             serial_init, serial_apply, t_init / serial_init, t_apply / serial_apply);
+      printf(
+          "  serial libifpm  init %.4f s, apply %.4f s CPU (the distributed layer: init %.2fx, apply "
+          "%.2fx)\n",
+          serial_init, serial_apply, t_init.cpu / serial_init, t_apply.cpu / serial_apply);
     printf("  owned per rank  %.0f .. %.0f\n", owned_lo, owned_hi);
     printf("  ghosts per rank %.0f .. %.0f (%.3f%% .. %.3f%% of owned)\n", ghost_lo, ghost_hi,
            100 * ghost_lo / owned_hi, 100 * ghost_hi / owned_lo);
@@ -170,19 +189,26 @@ int main(int argc, char **argv) {
     if (baseline && size == 1) {
       FILE *out = fopen(baseline, "w");
       if (out) {
-        fprintf(out, "%zu %s %.9g %.9g %.9g\n", n, split, t_init, t_apply, t_many);
+        fprintf(out, "%zu %s %.9g %.9g %.9g %.9g %.9g %.9g\n", n, split, t_init.wall, t_apply.wall,
+                t_many.wall, t_init.cpu, t_apply.cpu, t_many.cpu);
         fclose(out);
       }
     } else if (baseline) {
       FILE *in = fopen(baseline, "r");
       size_t base_n = 0;
       char base_split[16] = "";
-      double b_init = 0, b_apply = 0, b_many = 0;
-      if (in && fscanf(in, "%zu %15s %lf %lf %lf", &base_n, base_split, &b_init, &b_apply, &b_many) == 5 &&
-          base_n == n && strcmp(base_split, split) == 0)
-        printf("  weak scaling t(%d ranks, %d n) / t(1 rank, n): init %.2f, apply %.2f, apply_many %.2f\n",
-               size, size, t_init / b_init, t_apply / b_apply, t_many / b_many);
-      else
+      Timing b_init, b_apply, b_many;
+      if (in &&
+          fscanf(in, "%zu %15s %lf %lf %lf %lf %lf %lf", &base_n, base_split, &b_init.wall, &b_apply.wall,
+                 &b_many.wall, &b_init.cpu, &b_apply.cpu, &b_many.cpu) == 8 &&
+          base_n == n && strcmp(base_split, split) == 0) {
+        printf(
+            "  weak scaling t(%d ranks, %d n) / t(1 rank, n), wall: init %.2f, apply %.2f, apply_many %.2f\n",
+            size, size, t_init.wall / b_init.wall, t_apply.wall / b_apply.wall, t_many.wall / b_many.wall);
+        printf(
+            "  weak scaling t(%d ranks, %d n) / t(1 rank, n), CPU:  init %.2f, apply %.2f, apply_many %.2f\n",
+            size, size, t_init.cpu / b_init.cpu, t_apply.cpu / b_apply.cpu, t_many.cpu / b_many.cpu);
+      } else
         printf("  no one-rank baseline for n = %zu, %s split in %s\n", n, split, baseline);
       if (in) fclose(in);
     }

@@ -467,9 +467,15 @@ int init_plan(ifpm_mpi_approx &a, std::size_t n_local, const double *x, const do
     bool widened = false;
     for (unsigned flags : plan.owned_flags) widened = widened || (flags & IFPM_FLAG_SUPPORT_WIDENED);
     if (!all_ranks(a.comm, !widened)) {
+      // The wider halo holds the narrow one: a rank that received no new ghost (one rank
+      // alone, say) has the same local set, and keeps the plan built on it.
+      const std::size_t narrow_ghosts = plan.ghosts.size();
       exchange_halo(a, plan, support * ifpm::widest_support_factor());
-      order_local_set(a, plan, local_x, local_volume);
-      code = build_local(a, plan, local_x, local_volume);
+      code = IFPM_SUCCESS;
+      if (plan.ghosts.size() != narrow_ghosts) {
+        order_local_set(a, plan, local_x, local_volume);
+        code = build_local(a, plan, local_x, local_volume);
+      }
       if ((code = agree(a.comm, code)) != IFPM_SUCCESS) return code;
     }
   } else {
