@@ -94,6 +94,39 @@ class AgainstSerial(unittest.TestCase):
         self.compare("fpm", 14, with_volumes=False, empty_rank=1 if SIZE > 1 else None,
                      cond_max=1e6, threads=1)
 
+    def test_fpm_2d_several_fields(self):
+        # f (n_local, k): one exchange of k fields, against the serial k-field apply on the
+        # union (1e-13) and against k single distributed applies (bit for bit)
+        x, _, union_x, _, mine = local_particles(15)
+        kernel = ifpm.Kernel("cubic_spline", DIM, 0.12)
+        fields = lambda points: np.stack([field(points), points[:, 0] * points[:, 1], 3 * field(points)], axis=1)
+        with ifpm.Approximator("fpm", ifpm.Particles(union_x), kernel=kernel) as serial:
+            serial_value, serial_grad = serial.apply(fields(union_x))
+        with ifpm.mpi.Approximator(COMM, "fpm", DIM, kernel) as approx:
+            approx.init(x)
+            value, grad = approx.apply(fields(x))
+            singles = [approx.apply(fields(x)[:, c]) for c in range(3)]
+            halo_size, ghosts = approx.halo_size, approx.ghosts
+            bytes_one, bytes_three = approx.apply_bytes(), approx.apply_bytes(3)
+        halo_total, ghost_total = COMM.allreduce(halo_size), COMM.allreduce(ghosts)
+
+        self.assertEqual(value.shape, (x.shape[0], 3))
+        self.assertEqual(grad.shape, (x.shape[0], 3, DIM))
+        np.testing.assert_allclose(value, serial_value[mine], rtol=0,
+                                   atol=TOLERANCE * np.abs(serial_value).max())
+        np.testing.assert_allclose(grad, serial_grad[mine], rtol=0, atol=TOLERANCE * np.abs(serial_grad).max())
+        for c, (single_value, single_grad) in enumerate(singles):
+            np.testing.assert_array_equal(value[:, c], single_value)
+            np.testing.assert_array_equal(grad[:, c, :], single_grad)
+        # every ghost a rank received is a halo item its owner sent
+        self.assertEqual(halo_total, ghost_total)
+        self.assertEqual(bytes_three, 3 * bytes_one)
+        if SIZE == 1:
+            self.assertEqual((halo_size, bytes_one), (0, 0))
+        else:
+            self.assertGreaterEqual(bytes_one, 8 * halo_size)
+            self.assertGreater(COMM.allreduce(bytes_one), 0)
+
 
 class Errors(unittest.TestCase):
     """A failure on one rank is the same ifpm.Error on every rank."""
@@ -149,6 +182,23 @@ class Errors(unittest.TestCase):
         self.assertEqual(error.code, ifpm.EBADLEN)
         last_size = 40 + SIZE - 1  # the particles of the last rank (setUp)
         self.assertIn(f"rank {SIZE - 1}: f has {last_size - 1} values, expected {last_size}", error.message)
+
+    def test_fields_differ_on_one_rank(self):
+        # k fields on every rank but the last: the exchanges would not match, so it is EINVAL
+        # on every rank (with one rank, k = 0 is refused alike)
+        approx = ifpm.mpi.Approximator(COMM, "fpm", DIM, self.kernel)
+        approx.init(self.x)
+        k = (0 if SIZE == 1 else 2) if RANK == SIZE - 1 else 3
+        error = self.raised_everywhere(lambda: approx.apply(np.ones((self.x.shape[0], k))))
+        f = np.ones((self.x.shape[0], 3))
+        if RANK == SIZE - 1:
+            f[5, 2] = np.nan
+        nan_error = self.raised_everywhere(lambda: approx.apply(f))
+        approx.close()
+        self.assertEqual(error.code, ifpm.EINVAL)
+        self.assertIn("ifpm_mpi_approx_apply_many: rank ", error.message)
+        self.assertEqual(nan_error.code, ifpm.EDOM)
+        self.assertIn(f"rank {SIZE - 1}: f[5*3+2] is NaN", nan_error.message)
 
     def test_nan_position_on_one_rank(self):
         approx = ifpm.mpi.Approximator(COMM, "ifpm", DIM)

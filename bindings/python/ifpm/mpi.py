@@ -6,6 +6,7 @@
     a = ifpm.mpi.Approximator(MPI.COMM_WORLD, "fpm", 2, k)
     a.init(x_local)                   # (n_local, dim): the particles this rank holds
     value, grad = a.apply(f_local)    # (n_local,), (n_local, dim), in this rank's order
+    value, grad = a.apply(v_local)    # k fields (n_local, k): (n_local, k), (n_local, k, dim)
     cond, flags = a.diagnostics()     # (n_local,) float64, (n_local,) uint32
     a.close()                         # collective, like every call here
 
@@ -21,7 +22,7 @@ both (ImportError otherwise). libifpm_mpi is found as ifpm._library describes
 """
 import numpy as np
 
-from ._handle import Handle, as_doubles, as_vector
+from ._handle import Handle, as_doubles, as_index, as_vector
 from ._library import APPROX_TYPE_OBJECTS, load_mpi_library
 from .approx import APPROX_TYPES, _LAPLACIAN_VALUES, _param_key
 from .constants import EBADLEN, EINVAL, PARAM_LAPLACIAN, SUCCESS
@@ -129,20 +130,40 @@ class Approximator(Handle):
         self._check(self._lib.ifpm_mpi_approx_init(self.handle, points.shape[0], points, volumes))
 
     def apply(self, f):
-        """value (n_local,) and gradient (n_local, dim) of the field f (n_local,), given in the
-        order and split of init. Collective. Nothing is written on failure."""
+        """value and gradient of the field f, given in the order and split of init. Collective.
+
+        f (n_local,): one field; returns value (n_local,) and gradient (n_local, dim).
+        f (n_local, k): k fields in one exchange (a velocity is (n_local, dim)); returns value
+        (n_local, k) and gradient (n_local, k, dim), grad[i, c, d] = d f_c / d x_d, equal to k
+        single applies. k must be the same on every rank (1 for a 1-D f). Nothing is written
+        on failure."""
         where = "ifpm.mpi.Approximator.apply"
         n = self.local_size
-        code, reason = SUCCESS, None
+        code, reason, field, k = SUCCESS, None, None, 1
         try:
-            field = as_vector(as_doubles(f, where, "f"), n, where, "f")
+            field = as_doubles(f, where, "f")
+            if field.ndim == 2:
+                if field.shape[0] != n:
+                    raise Error(EBADLEN, f"f has {field.shape[0]} rows, expected {n}")
+                k = field.shape[1]
+                field = np.ascontiguousarray(field)
+            else:
+                field = as_vector(field, n, where, "f")
         except Error as error:
             code, reason, field = error.code, error.message, None
         self._agree(code, where, reason)
-        value = np.empty(n)
-        grad = np.empty((n, self.dim))
-        self._check(self._lib.ifpm_mpi_approx_apply(self.handle, field, value, grad))
+        value = np.empty((n, k))
+        grad = np.empty((n, k, self.dim))
+        # One entry point for both shapes: the library checks that every rank passed the same k.
+        self._check(self._lib.ifpm_mpi_approx_apply_many(self.handle, k, field, value, grad))
+        if field.ndim == 1:
+            return value.reshape(n), grad.reshape(n, self.dim)
         return value, grad
+
+    def apply_bytes(self, k=1):
+        """Bytes this rank sends to other ranks in one apply of k fields, counted from the
+        last init's exchanges (0 before init). Not collective."""
+        return self._lib.ifpm_mpi_approx_apply_bytes(self.handle, as_index(k, "ifpm.mpi.Approximator.apply_bytes", "k"))
 
     def diagnostics(self):
         """Per particle this rank passed to init: condition number (n_local,) float64 of the
@@ -167,6 +188,12 @@ class Approximator(Handle):
     def ghosts(self):
         """Number of ghost particles this rank received for its stencils (0 before init)."""
         return self._lib.ifpm_mpi_approx_ghosts(self.handle)
+
+    @property
+    def halo_size(self):
+        """Number of particles this rank sends to other ranks as their ghosts in each apply,
+        once per receiving rank (0 before init)."""
+        return self._lib.ifpm_mpi_approx_halo_size(self.handle)
 
     def close(self):
         """Free the approximator now (collective); closing twice is harmless. After
