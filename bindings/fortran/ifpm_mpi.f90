@@ -73,6 +73,20 @@ module ifpm_mpi
       integer(c_int) :: status
     end function ifpm_mpi_approx_apply
 
+    !> k fields at once, f(k, n_local) (field c of particle i at f(c, i)); value: c_loc of a
+    !> (k, n_local) array or c_null_ptr; grad: c_loc of a (dim, k, n_local) array or c_null_ptr.
+    !> One exchange of k values per particle; k the same on every rank.
+    function ifpm_mpi_approx_apply_many(a, k, f, value, grad) bind(C, name="ifpm_mpi_approx_apply_many") &
+        result(status)
+      import :: c_ptr, c_size_t, c_double, c_int
+      type(c_ptr), value :: a
+      integer(c_size_t), value :: k
+      real(c_double), intent(in) :: f(*)
+      type(c_ptr), value :: value
+      type(c_ptr), value :: grad
+      integer(c_int) :: status
+    end function ifpm_mpi_approx_apply_many
+
     !> cond: c_loc of n_local doubles or c_null_ptr; flags: c_loc of n_local integer(c_int)
     !> or c_null_ptr.
     function ifpm_mpi_approx_diagnostics(a, cond, flags) bind(C, name="ifpm_mpi_approx_diagnostics") &
@@ -104,6 +118,23 @@ module ifpm_mpi
       type(c_ptr), value :: a
       integer(c_size_t) :: n
     end function ifpm_mpi_approx_ghosts
+
+    !> Particles this rank sends to other ranks as their ghosts in each apply, once per
+    !> receiving rank (0 before init). Not collective.
+    function ifpm_mpi_approx_halo_size(a) bind(C, name="ifpm_mpi_approx_halo_size") result(n)
+      import :: c_ptr, c_size_t
+      type(c_ptr), value :: a
+      integer(c_size_t) :: n
+    end function ifpm_mpi_approx_halo_size
+
+    !> Bytes this rank sends to other ranks in one apply of k fields (k = 1: apply), counted
+    !> from the last init's exchanges (0 before init). Not collective.
+    function ifpm_mpi_approx_apply_bytes(a, k) bind(C, name="ifpm_mpi_approx_apply_bytes") result(bytes)
+      import :: c_ptr, c_size_t
+      type(c_ptr), value :: a
+      integer(c_size_t), value :: k
+      integer(c_size_t) :: bytes
+    end function ifpm_mpi_approx_apply_bytes
 
     function ifpm_mpi_approx_dim(a) bind(C, name="ifpm_mpi_approx_dim") result(dim)
       import :: c_ptr, c_size_t
@@ -231,6 +262,47 @@ contains
     if (present(grad)) grad_ptr = c_loc(grad)
     rc = ifpm_mpi_approx_apply(a, f, value_ptr, grad_ptr)
   end subroutine ifpm_mpi_apply_f
+
+  !> Apply an initialised approximator to k fields at once, f(k, n_local) (a velocity v(dim,
+  !> n_local) is k = dim), in the order and split of init: value(k, n_local) and grad(dim, k,
+  !> n_local), each optional; grad(d, c, i) is the derivative of field c along x_d. Equal, bit
+  !> for bit, to k calls of ifpm_mpi_apply_f, with one exchange instead of k. Collective; k =
+  !> size(f, 1) the same on every rank. rc: IFPM_SUCCESS or the library's code on every rank;
+  !> IFPM_EBADLEN on every rank if on any a size differs. Nothing is written on failure.
+  subroutine ifpm_mpi_apply_many_f(a, f, value, grad, rc)
+    type(c_ptr), intent(in) :: a
+    real(c_double), intent(in), contiguous :: f(:, :)
+    real(c_double), intent(inout), optional, target, contiguous :: value(:, :)
+    real(c_double), intent(inout), optional, target, contiguous :: grad(:, :, :)
+    integer(c_int), intent(out) :: rc
+    type(c_ptr) :: value_ptr, grad_ptr
+    integer(c_size_t) :: n, k
+    character(len=160) :: reason
+
+    ! Before init n is 0 on every rank and the library reports IFPM_ESTATE.
+    n = ifpm_mpi_approx_local_size(a)
+    k = size(f, 1, kind=c_size_t)
+    reason = ""
+    if (size(f, 2, kind=c_size_t) /= n) then
+      write (reason, '("size(f, 2) is ", i0, ", must be ", i0, ", the particles of init")') size(f, 2), n
+    else if (present(value)) then
+      if (any(shape(value, kind=c_size_t) /= [k, n])) &
+        write (reason, '("shape(value) is ", i0, " x ", i0, ", must be ", i0, " x ", i0)') &
+          size(value, 1), size(value, 2), k, n
+    end if
+    if (present(grad) .and. reason == "") then
+      if (any(shape(grad, kind=c_size_t) /= [ifpm_mpi_approx_dim(a), k, n])) &
+        write (reason, '("shape(grad) is ", i0, " x ", i0, " x ", i0, ", must be ", i0, " x ", i0, " x ", i0)') &
+          size(grad, 1), size(grad, 2), size(grad, 3), ifpm_mpi_approx_dim(a), k, n
+    end if
+    rc = agree_sizes(a, "ifpm_mpi_apply_many_f", reason)
+    if (rc /= IFPM_SUCCESS) return
+    value_ptr = c_null_ptr
+    grad_ptr = c_null_ptr
+    if (present(value)) value_ptr = c_loc(value)
+    if (present(grad)) grad_ptr = c_loc(grad)
+    rc = ifpm_mpi_approx_apply_many(a, k, f, value_ptr, grad_ptr)
+  end subroutine ifpm_mpi_apply_many_f
 
   !> Diagnostics of the last init, for this rank's particles: cond(n_local) condition numbers
   !> and flags(n_local) IFPM_FLAG_* bits, each optional. Collective. rc: IFPM_SUCCESS or the

@@ -1,8 +1,8 @@
 ! Tests of the Fortran module ifpm_mpi under mpirun -np P (P = 1, 2, 3): SPH, FPM and IFPM in
 ! 2D on 300 random points split unevenly over the ranks, against the serial module ifpm on the
-! union; the communicator as `use mpi`'s integer handle; errors agreed by every rank (a
-! parameter refused on one rank, a wrapper's size check failing on one rank, an unknown
-! method, MPI_COMM_NULL). Every rank computes the serial answer on the whole union and checks
+! union, and FPM's apply_many of 3 fields; the communicator as `use mpi`'s integer handle;
+! errors agreed by every rank (a parameter refused on one rank, a wrapper's size check failing
+! on one rank, an unknown method, MPI_COMM_NULL). Every rank computes the serial answer on the whole union and checks
 ! its own particles; rank 0 prints one line per case for the verdict of all ranks,
 ! "[       OK ] name" or "[  FAILED  ] name: why" (the format tools/test_summary.py counts).
 ! stop 1 on every rank if any case failed.
@@ -72,6 +72,7 @@ program test_mpi_fortran
   call compare_with_serial("sph", .false.)
   call compare_with_serial("fpm", .true.)
   call compare_with_serial("ifpm", .false.)
+  call many_fields_against_serial()
   call bad_parameter_on_one_rank()
   call wrong_size_on_one_rank()
   call unknown_method()
@@ -191,6 +192,67 @@ contains
     call ifpm_kernel_free(kernel)
     call case_done(name)
   end subroutine compare_with_serial
+
+  ! ifpm_mpi_apply_many_f on 3 fields against the serial ifpm_apply_many_f on the union and
+  ! against 3 calls of ifpm_mpi_apply_f (bit for bit); a wrong grad shape on the last rank.
+  subroutine many_fields_against_serial()
+    integer, parameter :: k = 3
+    type(c_ptr) :: kernel, p, serial, a
+    real(c_double) :: fields(k, n), serial_value(k, n), serial_grad(dim, k, n)
+    real(c_double), allocatable :: value(:, :), grad(:, :, :), single_value(:), single_grad(:, :), bad_grad(:, :, :)
+    integer(c_int) :: rc, rc_bad
+    integer(c_size_t) :: last, halo_local, halo_total, ghosts_local, ghosts_total
+    integer :: c
+
+    last = first + count - 1
+    allocate(value(k, count), grad(dim, k, count), single_value(count), single_grad(dim, count))
+    allocate(bad_grad(dim, k, count + merge(1, 0, rank == ranks - 1)))
+    fields(1, :) = f
+    fields(2, :) = x(1, :) * x(2, :)
+    fields(3, :) = 3 * f - x(2, :)
+    kernel = ifpm_kernel_alloc_f("cubic_spline", dim, 0.12_c_double)
+    p = ifpm_particles_from_f(x)
+    serial = ifpm_approx_alloc_f("fpm", dim, kernel)
+    rc = ifpm_approx_init(serial, p)
+    call ifpm_apply_many_f(serial, fields, serial_value, serial_grad, rc)
+    call check(rc == IFPM_SUCCESS, "serial apply_many: " // ifpm_last_error_f())
+
+    a = ifpm_mpi_approx_alloc_f(MPI_COMM_WORLD, "fpm", dim, kernel)
+    call ifpm_mpi_init_f(a, x(:, first:last), rc)
+    call check(rc == IFPM_SUCCESS, "ifpm_mpi_init_f: " // ifpm_mpi_last_error_f())
+    call ifpm_mpi_apply_many_f(a, fields(:, first:last), value, grad, rc)
+    call check(rc == IFPM_SUCCESS, "ifpm_mpi_apply_many_f: " // ifpm_mpi_last_error_f())
+    call check_near(reshape(value, [k * count]), reshape(serial_value(:, first:last), [k * count]), &
+      tolerance * maxval(abs(serial_value)), "apply_many value")
+    call check_near(reshape(grad, [dim * k * count]), reshape(serial_grad(:, :, first:last), [dim * k * count]), &
+      tolerance * maxval(abs(serial_grad)), "apply_many grad")
+    do c = 1, k
+      call ifpm_mpi_apply_f(a, fields(c, first:last), single_value, single_grad, rc)
+      call check_near(single_value, value(c, :), 0.0_c_double, "apply_many value against a single apply")
+      call check_near(reshape(single_grad, [dim * count]), reshape(grad(:, c, :), [dim * count]), 0.0_c_double, &
+        "apply_many grad against a single apply")
+    end do
+    bad_grad = -7
+    call ifpm_mpi_apply_many_f(a, fields(:, first:last), grad=bad_grad, rc=rc_bad)
+    call check(rc_bad == IFPM_EBADLEN, "a wrong grad shape on the last rank: not IFPM_EBADLEN")
+    call check_near(reshape(bad_grad, [size(bad_grad)]), [(-7.0_c_double, c = 1, size(bad_grad))], 0.0_c_double, &
+      "grad after the failed apply_many")
+    call check(index(ifpm_mpi_last_error_f(), "ifpm_mpi_apply_many_f: rank ") == 1, &
+      "message: " // ifpm_mpi_last_error_f())
+    halo_local = ifpm_mpi_approx_halo_size(a)
+    ghosts_local = ifpm_mpi_approx_ghosts(a)
+    call MPI_Allreduce(halo_local, halo_total, 1, MPI_INTEGER8, MPI_SUM, MPI_COMM_WORLD, ierr)
+    call MPI_Allreduce(ghosts_local, ghosts_total, 1, MPI_INTEGER8, MPI_SUM, MPI_COMM_WORLD, ierr)
+    call check(halo_total == ghosts_total, "halo items sent are not the ghosts received")
+    call check(ifpm_mpi_approx_apply_bytes(a, 3_c_size_t) == 3 * ifpm_mpi_approx_apply_bytes(a, 1_c_size_t), &
+      "apply_bytes(3) is not 3 apply_bytes(1)")
+
+    call ifpm_mpi_approx_free(a)
+    call ifpm_approx_free(serial)
+    call ifpm_particles_free(p)
+    call ifpm_kernel_free(kernel)
+    call case_done("fpm_2d_many_fields_against_serial")
+  end subroutine many_fields_against_serial
 
   ! The last rank sets COND_MAX = -1: every rank gets IFPM_EINVAL and the message naming it.
   subroutine bad_parameter_on_one_rank()
