@@ -119,6 +119,15 @@ double box_gap(const double *p, const double *lo, const double *hi, std::size_t 
   return gap;
 }
 
+// Chebyshev distance between the boxes [lo, hi] and [other_lo, other_hi] (0 if they meet);
+// an empty box (lo = +inf, hi = -inf) is infinitely far.
+double boxes_gap(const double *lo, const double *hi, const double *other_lo, const double *other_hi,
+                 std::size_t dim) {
+  double gap = 0;
+  for (std::size_t d = 0; d < dim; ++d) gap = std::max({gap, other_lo[d] - hi[d], lo[d] - other_hi[d]});
+  return gap;
+}
+
 // The unknowns of IFPM's fit: dim+1 at order 1, (dim+1)(dim+2)/2 at order 2.
 std::size_t ifpm_unknowns(std::size_t dim, int order) {
   return order == 2 ? (dim + 1) * (dim + 2) / 2 : dim + 1;
@@ -268,6 +277,10 @@ void exchange_halo(const ifpm_mpi_approx &a, Plan &plan, double radius) {
     if (q == a.rank) continue;
     const double *lo = &boxes[2 * dim * q], *hi = lo + dim;
     if (!(lo[0] <= hi[0])) continue;  // a rank that owns nothing needs no ghosts
+    // Only the ranks whose box is within radius of this rank's box: the particle loop runs for
+    // the few neighbours, not all P ranks (O(n P) per init otherwise). Exact: each particle
+    // lies in this box, so its rounded gap to q's box is at least the boxes' rounded gap.
+    if (boxes_gap(box.data(), box.data() + dim, lo, hi, dim) > radius) continue;
     for (std::size_t o = 0; o < n_owned; ++o)
       if (box_gap(&plan.owned.x[o * dim], lo, hi, dim) <= radius) {
         plan.halo_sends.push_back(o);
