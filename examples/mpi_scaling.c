@@ -1,7 +1,7 @@
 /* Weak scaling of libifpm_mpi: P ranks with n particles each against one rank with n.
  *
- *   mpirun -np 1 ./mpi_scaling [n_per_rank] [repeats] [spatial|random] [baseline_file]
- *   mpirun -np 2 ./mpi_scaling [n_per_rank] [repeats] [spatial|random] [baseline_file]
+ *   mpirun -np 1 ./mpi_scaling [n_per_rank] [repeats] [spatial|random] [baseline_file] [repair]
+ *   mpirun -np 2 ./mpi_scaling [n_per_rank] [repeats] [spatial|random] [baseline_file] [repair]
  *
  * The union is a uniform random 2D cloud of P*n points in [0, P] x [0, 1] (density n per unit
  * area, mean spacing dx = 1/sqrt(n) whatever P), FPM with the cubic spline, h = 1.2 dx.
@@ -16,7 +16,11 @@
  * timed too (CPU): the cost of the distributed layer itself. On a machine shared with other
  * work, wall time measures the load as much as the code; CPU time does not.
  *
- * baseline_file: a run with one rank writes its medians there; a run with more ranks and the
+ * repair: IFPM_PARAM_SUPPORT_REPAIR, 1 (the default) or 0. With 1, random clouds always have
+ * some widened supports, and the distributed init then exchanges a 5.96x wider halo and builds
+ * a second time (doc/distributed.md); 0 shows the cost without that.
+ *
+ * baseline_file ("-" for none): a run with one rank writes its medians there; a run with more ranks and the
  * same n and split reads them and prints t(P ranks, P n) / t(1 rank, n). Run each rank with one
  * thread (OMP_NUM_THREADS=1) so that P ranks use P cores as one rank uses one.
  *
@@ -76,10 +80,11 @@ static void spread(double mine, double *lo, double *hi, double *sum) {
   MPI_Allreduce(&mine, sum, 1, MPI_DOUBLE, MPI_SUM, MPI_COMM_WORLD);
 }
 
-static double serial_time(const ifpm_approx_type *T, const ifpm_kernel *kernel, size_t n, const double *x,
-                          const double *f, int repeats, double *apply_time) {
+static double serial_time(const ifpm_approx_type *T, const ifpm_kernel *kernel, int repair, size_t n,
+                          const double *x, const double *f, int repeats, double *apply_time) {
   double times[BENCH_MAX_REPEATS];
   ifpm_approx *a = ifpm_approx_alloc(T, 2, kernel);
+  ifpm_approx_set_param(a, IFPM_PARAM_SUPPORT_REPAIR, repair);
   ifpm_particles *p = ifpm_particles_alloc(2, n);
   double *value = malloc(n * sizeof *value), *grad = malloc(2 * n * sizeof *grad);
   ifpm_particles_set_positions(p, x);
@@ -108,11 +113,14 @@ int main(int argc, char **argv) {
   const size_t n = argc > 1 ? (size_t)strtoull(argv[1], NULL, 10) : 1000000;
   int repeats = argc > 2 ? atoi(argv[2]) : 5;
   const char *split = argc > 3 ? argv[3] : "spatial";
-  const char *baseline = argc > 4 ? argv[4] : NULL;
+  const char *baseline = argc > 4 && strcmp(argv[4], "-") != 0 ? argv[4] : NULL;
+  const int repair = argc > 5 ? atoi(argv[5]) : 1;
   const int spatial = strcmp(split, "spatial") == 0;
-  if (n < 16 || repeats < 1 || (!spatial && strcmp(split, "random") != 0)) {
+  if (n < 16 || repeats < 1 || (!spatial && strcmp(split, "random") != 0) || (repair != 0 && repair != 1)) {
     if (rank == 0)
-      fprintf(stderr, "usage: mpi_scaling [n_per_rank >= 16] [repeats] [spatial|random] [baseline_file]\n");
+      fprintf(stderr,
+              "usage: mpi_scaling [n_per_rank >= 16] [repeats] [spatial|random] [baseline_file|-] [repair "
+              "0|1]\n");
     MPI_Finalize();
     return 2;
   }
@@ -134,6 +142,7 @@ int main(int argc, char **argv) {
   const double dx = 1 / sqrt((double)n), h = 1.2 * dx;
   ifpm_kernel *kernel = ifpm_kernel_alloc(ifpm_kernel_cubic_spline, 2, h);
   ifpm_mpi_approx *a = ifpm_mpi_approx_alloc(MPI_COMM_WORLD, ifpm_approx_fpm, 2, kernel);
+  ifpm_mpi_approx_set_param(a, IFPM_PARAM_SUPPORT_REPAIR, repair);
 
   Timing t_init, t_apply, t_many;
   TIME_COLLECTIVE(t_init, repeats, ifpm_mpi_approx_init(a, n, x, NULL));
@@ -160,14 +169,15 @@ int main(int argc, char **argv) {
   spread((double)ifpm_mpi_approx_apply_bytes(a, FIELDS), &many_lo, &many_hi, &many_sum);
 
   double serial_init = 0, serial_apply = 0;
-  if (size == 1) serial_init = serial_time(ifpm_approx_fpm, kernel, n, x, f_first, repeats, &serial_apply);
+  if (size == 1)
+    serial_init = serial_time(ifpm_approx_fpm, kernel, repair, n, x, f_first, repeats, &serial_apply);
 
   if (rank == 0) {
     const char *threads = getenv("OMP_NUM_THREADS");
     printf(
-        "mpi_scaling: FPM 2D, cubic spline, h = 1.2 dx, %d rank(s) x %zu particles (%s split), "
-        "OMP_NUM_THREADS=%s, medians of %d (apply %d)\n",
-        size, n, split, threads ? threads : "(unset)", repeats, 4 * repeats);
+        "mpi_scaling: FPM 2D, cubic spline, h = 1.2 dx, %d rank(s) x %zu particles (%s split), support "
+        "repair %d, OMP_NUM_THREADS=%s, medians of %d (apply %d)\n",
+        size, n, split, repair, threads ? threads : "(unset)", repeats, 4 * repeats);
     printf("                  wall (s)    CPU (s)\n");
     printf("  init            %8.4f   %8.4f\n", t_init.wall, t_init.cpu);
     printf("  apply           %8.4f   %8.4f\n", t_apply.wall, t_apply.cpu);
@@ -189,19 +199,20 @@ int main(int argc, char **argv) {
     if (baseline && size == 1) {
       FILE *out = fopen(baseline, "w");
       if (out) {
-        fprintf(out, "%zu %s %.9g %.9g %.9g %.9g %.9g %.9g\n", n, split, t_init.wall, t_apply.wall,
+        fprintf(out, "%zu %s/%d %.9g %.9g %.9g %.9g %.9g %.9g\n", n, split, repair, t_init.wall, t_apply.wall,
                 t_many.wall, t_init.cpu, t_apply.cpu, t_many.cpu);
         fclose(out);
       }
     } else if (baseline) {
       FILE *in = fopen(baseline, "r");
       size_t base_n = 0;
-      char base_split[16] = "";
+      char base_split[16] = "", split_key[16];
+      snprintf(split_key, sizeof split_key, "%s/%d", split, repair);
       Timing b_init, b_apply, b_many;
       if (in &&
           fscanf(in, "%zu %15s %lf %lf %lf %lf %lf %lf", &base_n, base_split, &b_init.wall, &b_apply.wall,
                  &b_many.wall, &b_init.cpu, &b_apply.cpu, &b_many.cpu) == 8 &&
-          base_n == n && strcmp(base_split, split) == 0) {
+          base_n == n && strcmp(base_split, split_key) == 0) {
         printf(
             "  weak scaling t(%d ranks, %d n) / t(1 rank, n), wall: init %.2f, apply %.2f, apply_many %.2f\n",
             size, size, t_init.wall / b_init.wall, t_apply.wall / b_apply.wall, t_many.wall / b_many.wall);
@@ -209,7 +220,7 @@ int main(int argc, char **argv) {
             "  weak scaling t(%d ranks, %d n) / t(1 rank, n), CPU:  init %.2f, apply %.2f, apply_many %.2f\n",
             size, size, t_init.cpu / b_init.cpu, t_apply.cpu / b_apply.cpu, t_many.cpu / b_many.cpu);
       } else
-        printf("  no one-rank baseline for n = %zu, %s split in %s\n", n, split, baseline);
+        printf("  no one-rank baseline for n = %zu, %s split, repair %d in %s\n", n, split, repair, baseline);
       if (in) fclose(in);
     }
   }
