@@ -104,8 +104,15 @@ struct Plan {
   // The local particle set given to libifpm: slots of the owned and the ghost particles, and
   // the number of rows (targets) its plan computes, owned particles among them.
   std::vector<std::size_t> owned_slot, ghost_slot;
-  std::size_t rows = 0;
+  std::size_t rows = 0, local_size = 0;
   std::unique_ptr<ifpm_approx, ApproxDeleter> local;
+  // FPM's widened supports (init_plan): the rows of this rank's widened particles, built
+  // again on the owned particles and the ghosts of the widest retry's halo; `local` keeps
+  // every other row, on the set within the support. ghost_slot is then npos for the ghosts
+  // that only `widened` reads. widened_owned: the owned index of each of its rows.
+  std::unique_ptr<ifpm_approx, ApproxDeleter> widened;
+  std::vector<std::size_t> widened_owned, widened_owned_slot, widened_ghost_slot;
+  std::size_t widened_size = 0;
   std::vector<double> owned_cond;
   std::vector<unsigned> owned_flags;
 };
@@ -183,7 +190,7 @@ struct CountWithin {
 // particles, k = 3 fields, 17 ms a call instead of 1.5 ms).
 struct ApplyBuffers {
   std::vector<double> send, received, owned_f, local_f, row_value, row_grad, owned_rows, caller_rows,
-      back_send, back_received;
+      back_send, back_received, widened_f, widened_value, widened_grad;
 };
 
 struct ifpm_mpi_approx {
@@ -344,6 +351,7 @@ void order_local_set(const ifpm_mpi_approx &a, Plan &plan, std::vector<double> &
       }
     }
   }
+  plan.local_size = n_owned + n_ghosts;
   x.resize((n_owned + n_ghosts) * dim);
   volume.resize(n_owned + n_ghosts);
   for (std::size_t o = 0; o < n_owned; ++o) {
@@ -385,13 +393,12 @@ bool all_ranks(MPI_Comm comm, bool mine) {
 }
 
 // Builds plan.local on the local set (x, volume); status, with the rank in the message.
-int build_local(const ifpm_mpi_approx &a, Plan &plan, const std::vector<double> &x,
-                const std::vector<double> &volume) {
+// A libifpm plan of the first `rows` particles of the set (x, volume), with its rows' cond
+// and flags; status, with the rank in the message.
+int build_approx(const ifpm_mpi_approx &a, const std::vector<double> &x, const std::vector<double> &volume,
+                 std::size_t rows, std::unique_ptr<ifpm_approx, ApproxDeleter> &approx,
+                 std::vector<double> &cond, std::vector<unsigned> &flags) {
   static const char *fn = "ifpm_mpi_approx_init";
-  plan.local.reset();
-  plan.owned_cond.assign(plan.owned.size(), 1.0);
-  plan.owned_flags.assign(plan.owned.size(), 0);
-  if (plan.rows == 0) return IFPM_SUCCESS;
   const std::size_t n = volume.size();
   std::unique_ptr<ifpm_approx, ApproxDeleter> local(ifpm_approx_alloc(a.type, a.dim, a.kernel.get()));
   ifpm_particles *p = local ? ifpm_particles_alloc(a.dim, n) : nullptr;
@@ -400,17 +407,76 @@ int build_local(const ifpm_mpi_approx &a, Plan &plan, const std::vector<double> 
     if (code == IFPM_SUCCESS) code = ifpm_approx_set_param(local.get(), param.first, param.second);
   if (code == IFPM_SUCCESS) code = ifpm_particles_set_positions(p, x.data());
   if (code == IFPM_SUCCESS) code = ifpm_particles_set_volumes(p, volume.data());
-  if (code == IFPM_SUCCESS) code = ifpm_approx_init_targets(local.get(), p, nullptr, plan.rows);
+  if (code == IFPM_SUCCESS) code = ifpm_approx_init_targets(local.get(), p, nullptr, rows);
   ifpm_particles_free(p);
   if (code != IFPM_SUCCESS) return fail(code, "%s: rank %d: %s", fn, a.rank, ifpm_last_error());
-  std::vector<double> cond(plan.rows);
-  std::vector<unsigned> flags(plan.rows);
+  cond.resize(rows);
+  flags.resize(rows);
   ifpm_approx_diagnostics(local.get(), cond.data(), flags.data());
+  approx = std::move(local);
+  return IFPM_SUCCESS;
+}
+
+int build_local(const ifpm_mpi_approx &a, Plan &plan, const std::vector<double> &x,
+                const std::vector<double> &volume) {
+  plan.local.reset();
+  plan.owned_cond.assign(plan.owned.size(), 1.0);
+  plan.owned_flags.assign(plan.owned.size(), 0);
+  if (plan.rows == 0) return IFPM_SUCCESS;
+  std::unique_ptr<ifpm_approx, ApproxDeleter> local;
+  std::vector<double> cond;
+  std::vector<unsigned> flags;
+  if (int code = build_approx(a, x, volume, plan.rows, local, cond, flags)) return code;
   for (std::size_t o = 0; o < plan.owned.size(); ++o) {
     plan.owned_cond[o] = cond[plan.owned_slot[o]];
     plan.owned_flags[o] = flags[plan.owned_slot[o]];
   }
   plan.local = std::move(local);
+  return IFPM_SUCCESS;
+}
+
+// After exchange_halo() at the widest retry's radius, with plan.local built on the narrower
+// halo (whose ghosts' gids are narrow_gids): maps the narrow set's ghosts into the new ghost
+// list, and builds plan.widened for the owned particles whose support FPM widened, on the
+// owned particles and all the ghosts, those particles first (FPM's sums do not depend on the
+// order). Their rows, cond and flags replace the narrow plan's, which read an incomplete set.
+int build_widened(const ifpm_mpi_approx &a, Plan &plan, const std::vector<std::uint64_t> &narrow_gids,
+                  const std::vector<std::size_t> &narrow_ghost_slot) {
+  const std::size_t dim = a.dim, n_owned = plan.owned.size(), n_ghosts = plan.ghosts.size();
+  const std::size_t npos = static_cast<std::size_t>(-1);
+  std::vector<std::size_t> ghost_slot(n_ghosts, npos);
+  for (std::size_t g = 0, narrow = 0; g < n_ghosts && narrow < narrow_gids.size(); ++g)
+    if (plan.ghosts.gid[g] == narrow_gids[narrow]) ghost_slot[g] = narrow_ghost_slot[narrow++];
+  plan.ghost_slot = std::move(ghost_slot);
+
+  plan.widened.reset();
+  plan.widened_owned.clear();
+  for (std::size_t o = 0; o < n_owned; ++o)
+    if (plan.owned_flags[o] & IFPM_FLAG_SUPPORT_WIDENED) plan.widened_owned.push_back(o);
+  if (plan.widened_owned.empty()) return IFPM_SUCCESS;
+  plan.widened_owned_slot.assign(n_owned, npos);
+  std::size_t slot = 0;
+  for (std::size_t o : plan.widened_owned) plan.widened_owned_slot[o] = slot++;
+  for (std::size_t o = 0; o < n_owned; ++o)
+    if (plan.widened_owned_slot[o] == npos) plan.widened_owned_slot[o] = slot++;
+  plan.widened_ghost_slot.resize(n_ghosts);
+  std::iota(plan.widened_ghost_slot.begin(), plan.widened_ghost_slot.end(), n_owned);
+  plan.widened_size = n_owned + n_ghosts;
+  std::vector<double> x(plan.widened_size * dim), volume(plan.widened_size);
+  for (std::size_t o = 0; o < n_owned; ++o) {
+    std::copy(&plan.owned.x[o * dim], &plan.owned.x[(o + 1) * dim], &x[plan.widened_owned_slot[o] * dim]);
+    volume[plan.widened_owned_slot[o]] = plan.owned.volume[o];
+  }
+  std::copy(plan.ghosts.x.begin(), plan.ghosts.x.end(), x.begin() + n_owned * dim);
+  std::copy(plan.ghosts.volume.begin(), plan.ghosts.volume.end(), volume.begin() + n_owned);
+  std::vector<double> cond;
+  std::vector<unsigned> flags;
+  if (int code = build_approx(a, x, volume, plan.widened_owned.size(), plan.widened, cond, flags))
+    return code;
+  for (std::size_t r = 0; r < plan.widened_owned.size(); ++r) {
+    plan.owned_cond[plan.widened_owned[r]] = cond[r];
+    plan.owned_flags[plan.widened_owned[r]] = flags[r];
+  }
   return IFPM_SUCCESS;
 }
 
@@ -480,15 +546,15 @@ int init_plan(ifpm_mpi_approx &a, std::size_t n_local, const double *x, const do
     bool widened = false;
     for (unsigned flags : plan.owned_flags) widened = widened || (flags & IFPM_FLAG_SUPPORT_WIDENED);
     if (!all_ranks(a.comm, !widened)) {
-      // The wider halo holds the narrow one: a rank that received no new ghost (one rank
-      // alone, say) has the same local set, and keeps the plan built on it.
-      const std::size_t narrow_ghosts = plan.ghosts.size();
+      // The wider halo holds the narrow one. Every row but the widened ones is complete on
+      // the narrow set and is kept; the widened rows are built again on the wider set. A rank
+      // that received no new ghost (one rank alone, say) keeps its plan whole.
+      const std::vector<std::uint64_t> narrow_gids = plan.ghosts.gid;
+      const std::vector<std::size_t> narrow_ghost_slot = plan.ghost_slot;
       exchange_halo(a, plan, support * ifpm::widest_support_factor());
       code = IFPM_SUCCESS;
-      if (plan.ghosts.size() != narrow_ghosts) {
-        order_local_set(a, plan, local_x, local_volume);
-        code = build_local(a, plan, local_x, local_volume);
-      }
+      if (plan.ghosts.size() != narrow_gids.size())
+        code = build_widened(a, plan, narrow_gids, narrow_ghost_slot);
       if ((code = agree(a.comm, code)) != IFPM_SUCCESS) return code;
     }
   } else {
@@ -624,12 +690,15 @@ int apply_plan(const ifpm_mpi_approx &a, const char *fn, std::size_t k, bool k_m
     copy_fields(owned_f.data(), plan.halo_sends[s], send.data(), s);
   received.resize(plan.halo.received * k);
   transfer(a.comm, plan.halo, send.data(), received.data(), fields);
+  const std::size_t npos = static_cast<std::size_t>(-1);
   std::vector<double> &local_f = buffers.local_f;
-  local_f.resize((plan.owned.size() + plan.ghosts.size()) * k);
+  local_f.resize(plan.local_size * k);
   for (std::size_t o = 0; o < plan.owned.size(); ++o)
     copy_fields(owned_f.data(), o, local_f.data(), plan.owned_slot[o]);
-  for (std::size_t j = 0; j < plan.halo.received; ++j)
-    copy_fields(received.data(), j, local_f.data(), plan.ghost_slot[plan.ghost_of_received[j]]);
+  for (std::size_t j = 0; j < plan.halo.received; ++j) {
+    const std::size_t slot = plan.ghost_slot[plan.ghost_of_received[j]];
+    if (slot != npos) copy_fields(received.data(), j, local_f.data(), slot);
+  }
 
   std::vector<double> &row_value = buffers.row_value, &row_grad = buffers.row_grad;
   row_value.resize(plan.rows * k);
@@ -637,7 +706,27 @@ int apply_plan(const ifpm_mpi_approx &a, const char *fn, std::size_t k, bool k_m
   if (plan.local && ifpm_approx_apply_many(plan.local.get(), k, local_f.data(), row_value.data(),
                                            row_grad.data()) != IFPM_SUCCESS)
     code = fail(ifpm_last_errno(), "%s: rank %d: %s", fn, a.rank, ifpm_last_error());
+  std::vector<double> &widened_value = buffers.widened_value, &widened_grad = buffers.widened_grad;
+  if (code == IFPM_SUCCESS && plan.widened) {
+    std::vector<double> &widened_f = buffers.widened_f;
+    widened_f.resize(plan.widened_size * k);
+    for (std::size_t o = 0; o < plan.owned.size(); ++o)
+      copy_fields(owned_f.data(), o, widened_f.data(), plan.widened_owned_slot[o]);
+    for (std::size_t j = 0; j < plan.halo.received; ++j)
+      copy_fields(received.data(), j, widened_f.data(), plan.widened_ghost_slot[plan.ghost_of_received[j]]);
+    widened_value.resize(plan.widened_owned.size() * k);
+    widened_grad.resize(plan.widened_owned.size() * k * dim);
+    if (ifpm_approx_apply_many(plan.widened.get(), k, widened_f.data(), widened_value.data(),
+                               widened_grad.data()) != IFPM_SUCCESS)
+      code = fail(ifpm_last_errno(), "%s: rank %d: %s", fn, a.rank, ifpm_last_error());
+  }
   if ((code = agree(a.comm, code)) != IFPM_SUCCESS) return code;
+  if (plan.widened)  // the widened particles' rows, in place of the narrow plan's
+    for (std::size_t r = 0; r < plan.widened_owned.size(); ++r) {
+      const std::size_t row = plan.owned_slot[plan.widened_owned[r]];
+      std::copy(&widened_value[r * k], &widened_value[(r + 1) * k], &row_value[row * k]);
+      std::copy(&widened_grad[r * k * dim], &widened_grad[(r + 1) * k * dim], &row_grad[row * k * dim]);
+    }
 
   // Per owned particle and field: the value, then its dim gradient components.
   const std::size_t width = k * (dim + 1);
