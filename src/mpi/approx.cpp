@@ -104,8 +104,15 @@ struct Plan {
   // The local particle set given to libifpm: slots of the owned and the ghost particles, and
   // the number of rows (targets) its plan computes, owned particles among them.
   std::vector<std::size_t> owned_slot, ghost_slot;
-  std::size_t rows = 0;
+  std::size_t rows = 0, local_size = 0;
   std::unique_ptr<ifpm_approx, ApproxDeleter> local;
+  // FPM's widened supports (init_plan): the rows of this rank's widened particles, built
+  // again on the owned particles and the ghosts of the widest retry's halo; `local` keeps
+  // every other row, on the set within the support. ghost_slot is then npos for the ghosts
+  // that only `widened` reads. widened_owned: the owned index of each of its rows.
+  std::unique_ptr<ifpm_approx, ApproxDeleter> widened;
+  std::vector<std::size_t> widened_owned, widened_owned_slot, widened_ghost_slot;
+  std::size_t widened_size = 0;
   std::vector<double> owned_cond;
   std::vector<unsigned> owned_flags;
 };
@@ -119,8 +126,19 @@ double box_gap(const double *p, const double *lo, const double *hi, std::size_t 
   return gap;
 }
 
+// Chebyshev distance between the boxes [lo, hi] and [other_lo, other_hi] (0 if they meet);
+// an empty box (lo = +inf, hi = -inf) is infinitely far.
+double boxes_gap(const double *lo, const double *hi, const double *other_lo, const double *other_hi,
+                 std::size_t dim) {
+  double gap = 0;
+  for (std::size_t d = 0; d < dim; ++d) gap = std::max({gap, other_lo[d] - hi[d], lo[d] - other_hi[d]});
+  return gap;
+}
+
 // The unknowns of IFPM's fit: dim+1 at order 1, (dim+1)(dim+2)/2 at order 2.
-std::size_t ifpm_unknowns(std::size_t dim, int order) { return order == 2 ? (dim + 1) * (dim + 2) / 2 : dim + 1; }
+std::size_t ifpm_unknowns(std::size_t dim, int order) {
+  return order == 2 ? (dim + 1) * (dim + 2) / 2 : dim + 1;
+}
 
 // IFPM's repair (src/approx/ifpm.cpp) asks for the max(4m, 12) nearest particles (m unknowns)
 // and, for degenerate sets, walks 4x further each time while fewer than 1024m were asked:
@@ -167,6 +185,14 @@ struct CountWithin {
 
 }  // namespace
 
+// Apply's arrays, kept from call to call: fresh ones of a few MB each call cost more in page
+// faults (glibc returns them to the system on free) than the apply itself (measured: 20000
+// particles, k = 3 fields, 17 ms a call instead of 1.5 ms).
+struct ApplyBuffers {
+  std::vector<double> send, received, owned_f, local_f, row_value, row_grad, owned_rows, caller_rows,
+      back_send, back_received, widened_f, widened_value, widened_grad;
+};
+
 struct ifpm_mpi_approx {
   MPI_Comm comm = MPI_COMM_NULL;
   int rank = 0, size = 1;
@@ -177,6 +203,8 @@ struct ifpm_mpi_approx {
   bool strict = false;
   bool initialised = false;
   Plan plan;
+  // Calls on one approximator are collective, so never concurrent: apply may reuse these.
+  mutable ApplyBuffers buffers;
 };
 
 namespace {
@@ -256,6 +284,10 @@ void exchange_halo(const ifpm_mpi_approx &a, Plan &plan, double radius) {
     if (q == a.rank) continue;
     const double *lo = &boxes[2 * dim * q], *hi = lo + dim;
     if (!(lo[0] <= hi[0])) continue;  // a rank that owns nothing needs no ghosts
+    // Only the ranks whose box is within radius of this rank's box: the particle loop runs for
+    // the few neighbours, not all P ranks (O(n P) per init otherwise). Exact: each particle
+    // lies in this box, so its rounded gap to q's box is at least the boxes' rounded gap.
+    if (boxes_gap(box.data(), box.data() + dim, lo, hi, dim) > radius) continue;
     for (std::size_t o = 0; o < n_owned; ++o)
       if (box_gap(&plan.owned.x[o * dim], lo, hi, dim) <= radius) {
         plan.halo_sends.push_back(o);
@@ -319,6 +351,7 @@ void order_local_set(const ifpm_mpi_approx &a, Plan &plan, std::vector<double> &
       }
     }
   }
+  plan.local_size = n_owned + n_ghosts;
   x.resize((n_owned + n_ghosts) * dim);
   volume.resize(n_owned + n_ghosts);
   for (std::size_t o = 0; o < n_owned; ++o) {
@@ -360,13 +393,12 @@ bool all_ranks(MPI_Comm comm, bool mine) {
 }
 
 // Builds plan.local on the local set (x, volume); status, with the rank in the message.
-int build_local(const ifpm_mpi_approx &a, Plan &plan, const std::vector<double> &x,
-                const std::vector<double> &volume) {
+// A libifpm plan of the first `rows` particles of the set (x, volume), with its rows' cond
+// and flags; status, with the rank in the message.
+int build_approx(const ifpm_mpi_approx &a, const std::vector<double> &x, const std::vector<double> &volume,
+                 std::size_t rows, std::unique_ptr<ifpm_approx, ApproxDeleter> &approx,
+                 std::vector<double> &cond, std::vector<unsigned> &flags) {
   static const char *fn = "ifpm_mpi_approx_init";
-  plan.local.reset();
-  plan.owned_cond.assign(plan.owned.size(), 1.0);
-  plan.owned_flags.assign(plan.owned.size(), 0);
-  if (plan.rows == 0) return IFPM_SUCCESS;
   const std::size_t n = volume.size();
   std::unique_ptr<ifpm_approx, ApproxDeleter> local(ifpm_approx_alloc(a.type, a.dim, a.kernel.get()));
   ifpm_particles *p = local ? ifpm_particles_alloc(a.dim, n) : nullptr;
@@ -375,17 +407,76 @@ int build_local(const ifpm_mpi_approx &a, Plan &plan, const std::vector<double> 
     if (code == IFPM_SUCCESS) code = ifpm_approx_set_param(local.get(), param.first, param.second);
   if (code == IFPM_SUCCESS) code = ifpm_particles_set_positions(p, x.data());
   if (code == IFPM_SUCCESS) code = ifpm_particles_set_volumes(p, volume.data());
-  if (code == IFPM_SUCCESS) code = ifpm_approx_init_targets(local.get(), p, nullptr, plan.rows);
+  if (code == IFPM_SUCCESS) code = ifpm_approx_init_targets(local.get(), p, nullptr, rows);
   ifpm_particles_free(p);
   if (code != IFPM_SUCCESS) return fail(code, "%s: rank %d: %s", fn, a.rank, ifpm_last_error());
-  std::vector<double> cond(plan.rows);
-  std::vector<unsigned> flags(plan.rows);
+  cond.resize(rows);
+  flags.resize(rows);
   ifpm_approx_diagnostics(local.get(), cond.data(), flags.data());
+  approx = std::move(local);
+  return IFPM_SUCCESS;
+}
+
+int build_local(const ifpm_mpi_approx &a, Plan &plan, const std::vector<double> &x,
+                const std::vector<double> &volume) {
+  plan.local.reset();
+  plan.owned_cond.assign(plan.owned.size(), 1.0);
+  plan.owned_flags.assign(plan.owned.size(), 0);
+  if (plan.rows == 0) return IFPM_SUCCESS;
+  std::unique_ptr<ifpm_approx, ApproxDeleter> local;
+  std::vector<double> cond;
+  std::vector<unsigned> flags;
+  if (int code = build_approx(a, x, volume, plan.rows, local, cond, flags)) return code;
   for (std::size_t o = 0; o < plan.owned.size(); ++o) {
     plan.owned_cond[o] = cond[plan.owned_slot[o]];
     plan.owned_flags[o] = flags[plan.owned_slot[o]];
   }
   plan.local = std::move(local);
+  return IFPM_SUCCESS;
+}
+
+// After exchange_halo() at the widest retry's radius, with plan.local built on the narrower
+// halo (whose ghosts' gids are narrow_gids): maps the narrow set's ghosts into the new ghost
+// list, and builds plan.widened for the owned particles whose support FPM widened, on the
+// owned particles and all the ghosts, those particles first (FPM's sums do not depend on the
+// order). Their rows, cond and flags replace the narrow plan's, which read an incomplete set.
+int build_widened(const ifpm_mpi_approx &a, Plan &plan, const std::vector<std::uint64_t> &narrow_gids,
+                  const std::vector<std::size_t> &narrow_ghost_slot) {
+  const std::size_t dim = a.dim, n_owned = plan.owned.size(), n_ghosts = plan.ghosts.size();
+  const std::size_t npos = static_cast<std::size_t>(-1);
+  std::vector<std::size_t> ghost_slot(n_ghosts, npos);
+  for (std::size_t g = 0, narrow = 0; g < n_ghosts && narrow < narrow_gids.size(); ++g)
+    if (plan.ghosts.gid[g] == narrow_gids[narrow]) ghost_slot[g] = narrow_ghost_slot[narrow++];
+  plan.ghost_slot = std::move(ghost_slot);
+
+  plan.widened.reset();
+  plan.widened_owned.clear();
+  for (std::size_t o = 0; o < n_owned; ++o)
+    if (plan.owned_flags[o] & IFPM_FLAG_SUPPORT_WIDENED) plan.widened_owned.push_back(o);
+  if (plan.widened_owned.empty()) return IFPM_SUCCESS;
+  plan.widened_owned_slot.assign(n_owned, npos);
+  std::size_t slot = 0;
+  for (std::size_t o : plan.widened_owned) plan.widened_owned_slot[o] = slot++;
+  for (std::size_t o = 0; o < n_owned; ++o)
+    if (plan.widened_owned_slot[o] == npos) plan.widened_owned_slot[o] = slot++;
+  plan.widened_ghost_slot.resize(n_ghosts);
+  std::iota(plan.widened_ghost_slot.begin(), plan.widened_ghost_slot.end(), n_owned);
+  plan.widened_size = n_owned + n_ghosts;
+  std::vector<double> x(plan.widened_size * dim), volume(plan.widened_size);
+  for (std::size_t o = 0; o < n_owned; ++o) {
+    std::copy(&plan.owned.x[o * dim], &plan.owned.x[(o + 1) * dim], &x[plan.widened_owned_slot[o] * dim]);
+    volume[plan.widened_owned_slot[o]] = plan.owned.volume[o];
+  }
+  std::copy(plan.ghosts.x.begin(), plan.ghosts.x.end(), x.begin() + n_owned * dim);
+  std::copy(plan.ghosts.volume.begin(), plan.ghosts.volume.end(), volume.begin() + n_owned);
+  std::vector<double> cond;
+  std::vector<unsigned> flags;
+  if (int code = build_approx(a, x, volume, plan.widened_owned.size(), plan.widened, cond, flags))
+    return code;
+  for (std::size_t r = 0; r < plan.widened_owned.size(); ++r) {
+    plan.owned_cond[plan.widened_owned[r]] = cond[r];
+    plan.owned_flags[plan.widened_owned[r]] = flags[r];
+  }
   return IFPM_SUCCESS;
 }
 
@@ -455,9 +546,15 @@ int init_plan(ifpm_mpi_approx &a, std::size_t n_local, const double *x, const do
     bool widened = false;
     for (unsigned flags : plan.owned_flags) widened = widened || (flags & IFPM_FLAG_SUPPORT_WIDENED);
     if (!all_ranks(a.comm, !widened)) {
+      // The wider halo holds the narrow one. Every row but the widened ones is complete on
+      // the narrow set and is kept; the widened rows are built again on the wider set. A rank
+      // that received no new ghost (one rank alone, say) keeps its plan whole.
+      const std::vector<std::uint64_t> narrow_gids = plan.ghosts.gid;
+      const std::vector<std::size_t> narrow_ghost_slot = plan.ghost_slot;
       exchange_halo(a, plan, support * ifpm::widest_support_factor());
-      order_local_set(a, plan, local_x, local_volume);
-      code = build_local(a, plan, local_x, local_volume);
+      code = IFPM_SUCCESS;
+      if (plan.ghosts.size() != narrow_gids.size())
+        code = build_widened(a, plan, narrow_gids, narrow_ghost_slot);
       if ((code = agree(a.comm, code)) != IFPM_SUCCESS) return code;
     }
   } else {
@@ -514,7 +611,9 @@ int init_plan(ifpm_mpi_approx &a, std::size_t n_local, const double *x, const do
 void return_to_callers(const ifpm_mpi_approx &a, const std::vector<double> &owned_rows, int width,
                        std::vector<double> &caller_rows) {
   const Plan &plan = a.plan;
-  std::vector<double> send(plan.owned_of_received.size() * width), recv(plan.n_local * width);
+  std::vector<double> &send = a.buffers.back_send, &recv = a.buffers.back_received;
+  send.resize(plan.owned_of_received.size() * width);
+  recv.resize(plan.n_local * width);
   for (std::size_t j = 0; j < plan.owned_of_received.size(); ++j)
     std::copy(&owned_rows[plan.owned_of_received[j] * width],
               &owned_rows[(plan.owned_of_received[j] + 1) * width], &send[j * width]);
@@ -524,52 +623,128 @@ void return_to_callers(const ifpm_mpi_approx &a, const std::vector<double> &owne
     std::copy(&recv[s * width], &recv[(s + 1) * width], &caller_rows[plan.caller_in_send_order[s] * width]);
 }
 
-int apply_plan(const ifpm_mpi_approx &a, const double *f, double *value, double *grad) {
-  static const char *fn = "ifpm_mpi_approx_apply";
+// The largest count of items this rank sends or receives to or from one rank in an exchange.
+int largest_count(const Exchange &e) {
+  int most = 0;
+  for (std::size_t r = 0; r < e.send_counts.size(); ++r)
+    most = std::max({most, e.send_counts[r], e.recv_counts[r]});
+  return most;
+}
+
+// Applies the plan to k fields, particle-major (f[i*k + c]): one exchange of k values per
+// particle each way, then libifpm's apply_many (bit-equal to k applies) on the local set.
+// k_may_differ: k is the caller's, to be checked the same on every rank.
+int apply_plan(const ifpm_mpi_approx &a, const char *fn, std::size_t k, bool k_may_differ, const double *f,
+               double *value, double *grad) {
   const Plan &plan = a.plan;
   const std::size_t dim = a.dim;
   int code = IFPM_SUCCESS;
   if (!a.initialised)
     code = fail(IFPM_ESTATE, "%s: rank %d: not initialised", fn, a.rank);
+  else if (k == 0)
+    code = fail(IFPM_EINVAL, "%s: rank %d: k is 0, at least one field is needed", fn, a.rank);
   else if (plan.n_local > 0 && f == nullptr)
     code = fail(IFPM_EINVAL, "%s: rank %d: f is NULL", fn, a.rank);
-  for (std::size_t i = 0; code == IFPM_SUCCESS && i < plan.n_local; ++i)
+  else {
+    // MPI counts are ints: k (dim + 1) doubles per particle must fit for the largest message.
+    const std::size_t most =
+        static_cast<std::size_t>(std::max(largest_count(plan.to_owners), largest_count(plan.halo)));
+    const std::size_t int_max = static_cast<std::size_t>(std::numeric_limits<int>::max());
+    if (k > int_max / (dim + 1) || most * k * (dim + 1) > int_max)
+      code = fail(IFPM_EINVAL,
+                  "%s: rank %d: k = %zu fields of %zu particles exceed an MPI message (2^31 - 1 values)", fn,
+                  a.rank, k, most);
+  }
+  if (k_may_differ) {
+    // k decides every message's size: a rank with another k would leave the exchanges unmatched.
+    unsigned long long k_range[2] = {k, ~static_cast<unsigned long long>(k)};  // max k, ~min k
+    MPI_Allreduce(MPI_IN_PLACE, k_range, 2, MPI_UNSIGNED_LONG_LONG, MPI_MAX, a.comm);
+    if (code == IFPM_SUCCESS && k_range[0] != ~k_range[1])
+      code = fail(IFPM_EINVAL, "%s: rank %d: k is %zu, while another rank passed %llu", fn, a.rank, k,
+                  k_range[0] != k ? k_range[0] : ~k_range[1]);
+  }
+  for (std::size_t i = 0; code == IFPM_SUCCESS && i < plan.n_local * k; ++i)
     if (!std::isfinite(f[i]))
-      code = fail(IFPM_EDOM, "%s: rank %d: f[%zu] is %s", fn, a.rank, i, std::isnan(f[i]) ? "NaN" : "Inf");
+      code = k == 1 ? fail(IFPM_EDOM, "%s: rank %d: f[%zu] is %s", fn, a.rank, i,
+                           std::isnan(f[i]) ? "NaN" : "Inf")
+                    : fail(IFPM_EDOM, "%s: rank %d: f[%zu*%zu+%zu] is %s", fn, a.rank, i / k, k, i % k,
+                           std::isnan(f[i]) ? "NaN" : "Inf");
   if ((code = agree(a.comm, code)) != IFPM_SUCCESS) return code;
 
-  // The caller's values to the owners, the owners' to the ghosts.
-  std::vector<double> send(plan.n_local), received(plan.to_owners.received), owned_f(plan.owned.size());
-  for (std::size_t s = 0; s < plan.n_local; ++s) send[s] = f[plan.caller_in_send_order[s]];
-  transfer(a.comm, plan.to_owners, send.data(), received.data(), 1);
-  for (std::size_t j = 0; j < received.size(); ++j) owned_f[plan.owned_of_received[j]] = received[j];
-  send.resize(plan.halo_sends.size());
-  for (std::size_t s = 0; s < send.size(); ++s) send[s] = owned_f[plan.halo_sends[s]];
-  received.resize(plan.halo.received);
-  transfer(a.comm, plan.halo, send.data(), received.data(), 1);
-  std::vector<double> local_f(plan.owned.size() + plan.ghosts.size());
-  for (std::size_t o = 0; o < owned_f.size(); ++o) local_f[plan.owned_slot[o]] = owned_f[o];
-  for (std::size_t j = 0; j < received.size(); ++j)
-    local_f[plan.ghost_slot[plan.ghost_of_received[j]]] = received[j];
+  // The caller's values to the owners, the owners' to the ghosts: k values per particle.
+  const int fields = static_cast<int>(k);
+  auto copy_fields = [k](const double *from, std::size_t i, double *to, std::size_t j) {
+    std::copy(from + i * k, from + (i + 1) * k, to + j * k);
+  };
+  ApplyBuffers &buffers = a.buffers;
+  std::vector<double> &send = buffers.send, &received = buffers.received, &owned_f = buffers.owned_f;
+  send.resize(plan.n_local * k);
+  received.resize(plan.to_owners.received * k);
+  owned_f.resize(plan.owned.size() * k);
+  for (std::size_t s = 0; s < plan.n_local; ++s) copy_fields(f, plan.caller_in_send_order[s], send.data(), s);
+  transfer(a.comm, plan.to_owners, send.data(), received.data(), fields);
+  for (std::size_t j = 0; j < plan.to_owners.received; ++j)
+    copy_fields(received.data(), j, owned_f.data(), plan.owned_of_received[j]);
+  send.resize(plan.halo_sends.size() * k);
+  for (std::size_t s = 0; s < plan.halo_sends.size(); ++s)
+    copy_fields(owned_f.data(), plan.halo_sends[s], send.data(), s);
+  received.resize(plan.halo.received * k);
+  transfer(a.comm, plan.halo, send.data(), received.data(), fields);
+  const std::size_t npos = static_cast<std::size_t>(-1);
+  std::vector<double> &local_f = buffers.local_f;
+  local_f.resize(plan.local_size * k);
+  for (std::size_t o = 0; o < plan.owned.size(); ++o)
+    copy_fields(owned_f.data(), o, local_f.data(), plan.owned_slot[o]);
+  for (std::size_t j = 0; j < plan.halo.received; ++j) {
+    const std::size_t slot = plan.ghost_slot[plan.ghost_of_received[j]];
+    if (slot != npos) copy_fields(received.data(), j, local_f.data(), slot);
+  }
 
-  std::vector<double> row_value(plan.rows), row_grad(plan.rows * dim);
-  if (plan.local &&
-      ifpm_approx_apply(plan.local.get(), local_f.data(), row_value.data(), row_grad.data()) != IFPM_SUCCESS)
+  std::vector<double> &row_value = buffers.row_value, &row_grad = buffers.row_grad;
+  row_value.resize(plan.rows * k);
+  row_grad.resize(plan.rows * k * dim);
+  if (plan.local && ifpm_approx_apply_many(plan.local.get(), k, local_f.data(), row_value.data(),
+                                           row_grad.data()) != IFPM_SUCCESS)
     code = fail(ifpm_last_errno(), "%s: rank %d: %s", fn, a.rank, ifpm_last_error());
+  std::vector<double> &widened_value = buffers.widened_value, &widened_grad = buffers.widened_grad;
+  if (code == IFPM_SUCCESS && plan.widened) {
+    std::vector<double> &widened_f = buffers.widened_f;
+    widened_f.resize(plan.widened_size * k);
+    for (std::size_t o = 0; o < plan.owned.size(); ++o)
+      copy_fields(owned_f.data(), o, widened_f.data(), plan.widened_owned_slot[o]);
+    for (std::size_t j = 0; j < plan.halo.received; ++j)
+      copy_fields(received.data(), j, widened_f.data(), plan.widened_ghost_slot[plan.ghost_of_received[j]]);
+    widened_value.resize(plan.widened_owned.size() * k);
+    widened_grad.resize(plan.widened_owned.size() * k * dim);
+    if (ifpm_approx_apply_many(plan.widened.get(), k, widened_f.data(), widened_value.data(),
+                               widened_grad.data()) != IFPM_SUCCESS)
+      code = fail(ifpm_last_errno(), "%s: rank %d: %s", fn, a.rank, ifpm_last_error());
+  }
   if ((code = agree(a.comm, code)) != IFPM_SUCCESS) return code;
+  if (plan.widened)  // the widened particles' rows, in place of the narrow plan's
+    for (std::size_t r = 0; r < plan.widened_owned.size(); ++r) {
+      const std::size_t row = plan.owned_slot[plan.widened_owned[r]];
+      std::copy(&widened_value[r * k], &widened_value[(r + 1) * k], &row_value[row * k]);
+      std::copy(&widened_grad[r * k * dim], &widened_grad[(r + 1) * k * dim], &row_grad[row * k * dim]);
+    }
 
-  const int width = static_cast<int>(dim + 1);
-  std::vector<double> owned_rows(plan.owned.size() * width), caller_rows;
-  for (std::size_t o = 0; o < plan.owned.size(); ++o) {
-    owned_rows[o * width] = row_value[plan.owned_slot[o]];
-    std::copy(&row_grad[plan.owned_slot[o] * dim], &row_grad[(plan.owned_slot[o] + 1) * dim],
-              &owned_rows[o * width + 1]);
-  }
-  return_to_callers(a, owned_rows, width, caller_rows);
-  for (std::size_t i = 0; i < plan.n_local; ++i) {
-    if (value) value[i] = caller_rows[i * width];
-    if (grad) std::copy(&caller_rows[i * width + 1], &caller_rows[(i + 1) * width], &grad[i * dim]);
-  }
+  // Per owned particle and field: the value, then its dim gradient components.
+  const std::size_t width = k * (dim + 1);
+  std::vector<double> &owned_rows = buffers.owned_rows, &caller_rows = buffers.caller_rows;
+  owned_rows.resize(plan.owned.size() * width);
+  for (std::size_t o = 0; o < plan.owned.size(); ++o)
+    for (std::size_t c = 0; c < k; ++c) {
+      const std::size_t row = plan.owned_slot[o] * k + c;
+      owned_rows[o * width + c * (dim + 1)] = row_value[row];
+      std::copy(&row_grad[row * dim], &row_grad[(row + 1) * dim], &owned_rows[o * width + c * (dim + 1) + 1]);
+    }
+  return_to_callers(a, owned_rows, static_cast<int>(width), caller_rows);
+  for (std::size_t i = 0; i < plan.n_local; ++i)
+    for (std::size_t c = 0; c < k; ++c) {
+      const double *row = &caller_rows[i * width + c * (dim + 1)];
+      if (value) value[i * k + c] = row[0];
+      if (grad) std::copy(row + 1, row + 1 + dim, &grad[(i * k + c) * dim]);
+    }
   return IFPM_SUCCESS;
 }
 
@@ -640,7 +815,8 @@ IFPM_MPI_EXPORT int ifpm_mpi_approx_set_param(ifpm_mpi_approx *a, ifpm_param key
   });
   // Automatic supports need each particle's k-th neighbour, which the halo does not bound yet.
   if (code == IFPM_SUCCESS && key == IFPM_PARAM_SUPPORT_NEIGHBOURS && value != 0)
-    code = fail(IFPM_EINVAL, "%s: rank %d: SUPPORT_NEIGHBOURS is not available over MPI yet (0 only)", fn, a->rank);
+    code = fail(IFPM_EINVAL, "%s: rank %d: SUPPORT_NEIGHBOURS is not available over MPI yet (0 only)", fn,
+                a->rank);
   if ((code = agree(a->comm, code)) != IFPM_SUCCESS) return code;
   if (key == IFPM_PARAM_STRICT)
     a->strict = value != 0;
@@ -660,7 +836,14 @@ IFPM_MPI_EXPORT int ifpm_mpi_approx_apply(const ifpm_mpi_approx *a, const double
                                           double *grad) {
   static const char *fn = "ifpm_mpi_approx_apply";
   if (!a) return fail(IFPM_EINVAL, "%s: a is NULL", fn);
-  return guarded(fn, [&] { return apply_plan(*a, f, value, grad); });
+  return guarded(fn, [&] { return apply_plan(*a, fn, 1, false, f, value, grad); });
+}
+
+IFPM_MPI_EXPORT int ifpm_mpi_approx_apply_many(const ifpm_mpi_approx *a, size_t k, const double *f,
+                                               double *value, double *grad) {
+  static const char *fn = "ifpm_mpi_approx_apply_many";
+  if (!a) return fail(IFPM_EINVAL, "%s: a is NULL", fn);
+  return guarded(fn, [&] { return apply_plan(*a, fn, k, true, f, value, grad); });
 }
 
 IFPM_MPI_EXPORT int ifpm_mpi_approx_diagnostics(const ifpm_mpi_approx *a, double *cond, unsigned *flags) {
@@ -694,6 +877,23 @@ IFPM_MPI_EXPORT size_t ifpm_mpi_approx_owned(const ifpm_mpi_approx *a) {
 
 IFPM_MPI_EXPORT size_t ifpm_mpi_approx_ghosts(const ifpm_mpi_approx *a) {
   return a && a->initialised ? a->plan.ghosts.size() : 0;
+}
+
+IFPM_MPI_EXPORT size_t ifpm_mpi_approx_halo_size(const ifpm_mpi_approx *a) {
+  return a && a->initialised ? a->plan.halo_sends.size() : 0;
+}
+
+IFPM_MPI_EXPORT size_t ifpm_mpi_approx_apply_bytes(const ifpm_mpi_approx *a, size_t k) {
+  if (!(a && a->initialised)) return 0;
+  // Items this rank sends to, and receives from, other ranks between the callers and the owners
+  // (the Alltoallv's own block stays in the process).
+  const Exchange &e = a->plan.to_owners;
+  std::size_t to_others = 0, from_others = 0;
+  for (int r = 0; r < a->size; ++r)
+    if (r != a->rank) to_others += e.send_counts[r], from_others += e.recv_counts[r];
+  // f to the owners and to the ghosts (k values each), value and gradient back to the callers.
+  const std::size_t values = k * (to_others + a->plan.halo_sends.size() + (a->dim + 1) * from_others);
+  return values * sizeof(double);
 }
 
 IFPM_MPI_EXPORT ifpm_mpi_approx *ifpm_mpi_approx_alloc_fcomm(MPI_Fint comm, const ifpm_approx_type *T,
