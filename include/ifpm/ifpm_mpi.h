@@ -108,7 +108,7 @@ IFPM_MPI_API int ifpm_mpi_approx_apply(const ifpm_mpi_approx *a, const double *f
  * @return IFPM_SUCCESS; IFPM_EINVAL for k = 0, NULL f with n_local > 0, or k (dim + 1) values
  *         of the particles one rank exchanges with another beyond an MPI count (2^31 - 1);
  *         IFPM_ESTATE before init; IFPM_EDOM naming the rank and the first NaN/Inf as
- *         f[i*k+c], or as ifpm_approx_apply_many(). Nothing is written on failure.
+ *         f[i*k + c] (its flat index, as ifpm_approx_apply_many()). Nothing is written on failure.
  */
 IFPM_MPI_API int ifpm_mpi_approx_apply_many(const ifpm_mpi_approx *a, size_t k, const double *f, double *value, double *grad);
 

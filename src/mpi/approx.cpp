@@ -507,7 +507,7 @@ int init_plan(ifpm_mpi_approx &a, std::size_t n_local, const double *x, const do
     code = fail(IFPM_EINVAL, "%s: rank %d: x is NULL with n_local = %zu", fn, a.rank, n_local);
   for (std::size_t i = 0; code == IFPM_SUCCESS && i < n_local * a.dim; ++i)
     if (!std::isfinite(x[i]))
-      code = fail(IFPM_EDOM, "%s: rank %d: x[%zu*%zu+%zu] is %s", fn, a.rank, i / a.dim, a.dim, i % a.dim,
+      code = fail(IFPM_EDOM, "%s: rank %d: x[%zu*%zu+%zu] is %s", fn, a.rank, a.dim, i / a.dim, i % a.dim,
                   std::isnan(x[i]) ? "NaN" : "Inf");
   for (std::size_t i = 0; code == IFPM_SUCCESS && volumes && i < n_local; ++i)
     if (!(std::isfinite(volumes[i]) && volumes[i] > 0))
@@ -665,10 +665,8 @@ int apply_plan(const ifpm_mpi_approx &a, const char *fn, std::size_t k, bool k_m
   }
   for (std::size_t i = 0; code == IFPM_SUCCESS && i < plan.n_local * k; ++i)
     if (!std::isfinite(f[i]))
-      code = k == 1 ? fail(IFPM_EDOM, "%s: rank %d: f[%zu] is %s", fn, a.rank, i,
-                           std::isnan(f[i]) ? "NaN" : "Inf")
-                    : fail(IFPM_EDOM, "%s: rank %d: f[%zu*%zu+%zu] is %s", fn, a.rank, i / k, k, i % k,
-                           std::isnan(f[i]) ? "NaN" : "Inf");
+      // The flat index, as libifpm's ifpm_approx_apply_many() names it.
+      code = fail(IFPM_EDOM, "%s: rank %d: f[%zu] is %s", fn, a.rank, i, std::isnan(f[i]) ? "NaN" : "Inf");
   if ((code = agree(a.comm, code)) != IFPM_SUCCESS) return code;
 
   // The caller's values to the owners, the owners' to the ghosts: k values per particle.

@@ -302,7 +302,7 @@ static void run_errors(void) {
   x[2 * 3 + 1] = rank == last ? NAN : x[2 * 3 + 1];
   int code = ifpm_mpi_approx_init(a, n, x, NULL);
   CHECK(code == IFPM_EDOM, "NaN on rank %d: code %d", last, code);
-  snprintf(expected, sizeof expected, "rank %d: x[3*2+1] is NaN", last);
+  snprintf(expected, sizeof expected, "rank %d: x[2*3+1] is NaN", last);
   CHECK(strstr(ifpm_mpi_last_error(), expected) != NULL, "message \"%s\", expected \"%s\"", ifpm_mpi_last_error(), expected);
   x[2 * 3 + 1] = 0.5;
   end_case("errors_nan_position_on_last_rank");
@@ -506,7 +506,7 @@ static void run_apply_many(void) {
   /* NaN in field 2 of particle 5 on the last rank: every rank fails, nothing is written. */
   f[5 * k + 2] = rank == size - 1 ? NAN : f[5 * k + 2];
   CHECK(ifpm_mpi_approx_apply_many(a, k, f, v, g) == IFPM_EDOM, "NaN in one field");
-  snprintf(expected, sizeof expected, "ifpm_mpi_approx_apply_many: rank %d: f[5*3+2] is NaN", size - 1);
+  snprintf(expected, sizeof expected, "ifpm_mpi_approx_apply_many: rank %d: f[17] is NaN", size - 1);
   CHECK(strcmp(ifpm_mpi_last_error(), expected) == 0, "message \"%s\", expected \"%s\"", ifpm_mpi_last_error(),
         expected);
   for (size_t i = 0; i < k * m; ++i) CHECK(v[i] == -7, "value[%zu] written on failure", i);

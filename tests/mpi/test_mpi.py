@@ -198,7 +198,7 @@ class Errors(unittest.TestCase):
         self.assertEqual(error.code, ifpm.EINVAL)
         self.assertIn("ifpm_mpi_approx_apply_many: rank ", error.message)
         self.assertEqual(nan_error.code, ifpm.EDOM)
-        self.assertIn(f"rank {SIZE - 1}: f[5*3+2] is NaN", nan_error.message)
+        self.assertIn(f"rank {SIZE - 1}: f[17] is NaN", nan_error.message)
 
     def test_nan_position_on_one_rank(self):
         approx = ifpm.mpi.Approximator(COMM, "ifpm", DIM)
