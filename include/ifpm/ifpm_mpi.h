@@ -84,6 +84,10 @@ IFPM_MPI_API int ifpm_mpi_approx_init(ifpm_mpi_approx *a, size_t n_local, const 
 
 /**
  * @brief Apply the plan to a field. Collective.
+ *
+ * Unlike ifpm_approx_apply(), not for concurrent calls on one approximator from several threads
+ * (a collective on one communicator cannot be concurrent anyway): apply keeps its work arrays
+ * in a between calls, so that it allocates nothing after the first.
  * @param a an initialised approximator
  * @param f n_local finite values, in the order and split of init
  * @param value output, n_local values (may be NULL)
