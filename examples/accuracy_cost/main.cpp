@@ -44,7 +44,8 @@ const char *usage_text =
     "  --check            compare the paper's 1D rows with its Table 4 and the Fig. 4 slope\n"
     "                     with -4, and check order 2 and the Laplacians (exact Hessian of the\n"
     "                     quadratic, order 2's gradient below order 1's, errors falling with n);\n"
-    "                     exit status 1 if any differs\n"
+    "                     exit status 1 if any differs (a comparison with no rows in this\n"
+    "                     run, e.g. Table 4 without 1D, is reported as not run)\n"
     "  --targets          measure the speed targets of doc/benchmarks.md instead of the sweep\n"
     "                     (uses --threads, --repeats and --max-n)\n"
     "  --help             this text\n";

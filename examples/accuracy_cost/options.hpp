@@ -29,7 +29,7 @@ struct Options {
   bool quick = false;
   bool plots = true;
   bool targets = false;
-  bool check = false;       // compare the paper's 1D rows with Table 4 (exit status 1 if not)
+  bool check = false;       // compare with Table 4 and check order 2 (exit status 1 if any differs)
   std::string plot_script;  // gnuplot script; default: the one next to the sources
 };
 

@@ -14,6 +14,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <map>
 #include <new>
 #include <optional>
@@ -599,37 +600,67 @@ const PrintedMse table4[] = {
     {10001, "ifpm", "x2", 1.0006e-8, 5e-13},
 };
 
-// --check: the paper's 1D rows against Table 4, FPM and IFPM exact for 1 and x up to rounding
-// (MSE <= 1e-24, as the paper's ~1e-28 entries are noise), and the Fig. 4 slope within 0.15 of -4.
-int check_against_paper(const std::vector<Row> &rows, const LogLogFit &fig4, int &compared) {
-  int failed = 0;
-  auto verdict = [&](bool agrees) {
+// The tally of --check: comparisons made, those that differ, and the comparisons that had no
+// rows in this run (a --dim, --method, --max-n or --quick selection without them), which are
+// reported as not run and do not fail.
+struct CheckTally {
+  int compared = 0, failed = 0, not_run = 0;
+  const char *verdict(bool agrees) {
     ++compared;
     if (!agrees) ++failed;
     return agrees ? "ok" : "DIFFERS";
-  };
+  }
+  void report_not_run(const char *what, const char *why) {
+    ++not_run;
+    std::printf("check: %s: not run (%s)\n", what, why);
+  }
+};
+
+// --check: the paper's 1D rows against Table 4, FPM and IFPM exact for 1 and x up to rounding
+// (MSE <= 1e-24, as the paper's ~1e-28 entries are noise), and the Fig. 4 slope within 0.15 of -4.
+void check_against_paper(const std::vector<Row> &rows, const LogLogFit &fig4, CheckTally &tally) {
   std::printf("\n");
+  std::size_t table4_found = 0;
   for (const PrintedMse &expected : table4)
     for (const Row &row : rows)
       if (row.series == Series::paper_1d && row.n == expected.n && row.method == expected.method &&
-          row.function == expected.function)
+          row.function == expected.function) {
+        ++table4_found;
         std::printf("check: n = %zu, %s, f = %s: MSE %.6g, Table 4 %.6g: %s\n", row.n, row.method.c_str(),
                     row.function.c_str(), row.errors.mse_value, expected.mse,
-                    verdict(std::fabs(row.errors.mse_value - expected.mse) <= expected.half_unit));
+                    tally.verdict(std::fabs(row.errors.mse_value - expected.mse) <= expected.half_unit));
+      }
+  const std::size_t table4_size = std::size(table4);
+  if (table4_found == 0) {
+    tally.report_not_run("Table 4", "the paper's 1D series is not in this run");
+  } else if (table4_found < table4_size) {
+    // Each entry has one row at most: the rest are sizes, methods or functions left out.
+    char what[64];
+    std::snprintf(what, sizeof what, "Table 4, %zu of its %zu entries", table4_size - table4_found,
+                  table4_size);
+    tally.report_not_run(what, "their n, method or f is not in this run");
+  }
+  int exact_found = 0;
   for (const Row &row : rows)
     if (row.series == Series::paper_1d && row.n <= 10001 && row.method != "sph" &&
-        (row.function == "one" || row.function == "x"))
+        (row.function == "one" || row.function == "x")) {
+      ++exact_found;
       std::printf("check: n = %zu, %s, f = %s: MSE %.3g, rounding noise (<= 1e-24): %s\n", row.n,
                   row.method.c_str(), row.function.c_str(), row.errors.mse_value,
-                  verdict(row.errors.mse_value <= 1e-24));
-  if (fig4.valid)
+                  tally.verdict(row.errors.mse_value <= 1e-24));
+    }
+  if (exact_found == 0)
+    tally.report_not_run("FPM and IFPM exact for 1 and x", "no FPM or IFPM row of the paper's 1D series");
+  // The slope needs two sizes. Rows whose MSE is not positive are left out of the fit
+  // (is_fig4_row): with two or more sizes present, a fit that cannot be made differs.
+  int fig4_sizes = 0;
+  for (const Row &row : rows)
+    if (row.series == Series::paper_1d && row.method == "ifpm" && row.function == "x2") ++fig4_sizes;
+  if (fig4_sizes >= 2)
     std::printf("check: Fig. 4 slope %.3f, the paper's -4 within 0.15: %s\n", fig4.slope,
-                verdict(std::fabs(fig4.slope + 4.0) <= 0.15));
-  if (compared == 0) {
-    std::printf("check: nothing to compare: the paper's 1D series was not part of this run\n");
-    ++failed;
-  }
-  return failed;
+                tally.verdict(fig4.valid && std::fabs(fig4.slope + 4.0) <= 0.15));
+  else
+    tally.report_not_run("Fig. 4 slope", "fewer than two sizes of IFPM on x^2 in the paper's 1D series");
 }
 
 // A series of operator rows: one method and operator on one kind of particle set and field, n varying.
@@ -668,54 +699,63 @@ LogLogFit interior_slope(const std::vector<const OperatorRow *> &rows) {
 //   already: order 2 changes it little there, either way);
 // - each consistent Laplacian's interior RMS error on the smooth field falls with n at least at
 //   half the rate of its order p in h (slope <= -p / (2 dim) in log-log against n: the smallest
-//   sizes are not yet asymptotic). Brookshaw's form has no order here (operator_order()): its
-//   errors are printed, not asserted.
-// Returns the number of comparisons that failed; adds the number made to `compared`.
-int check_operators(const std::vector<OperatorRow> &rows, int &compared) {
-  int failed = 0;
-  auto verdict = [&](bool agrees) {
-    ++compared;
-    if (!agrees) ++failed;
-    return agrees ? "ok" : "DIFFERS";
-  };
+//   sizes are not yet asymptotic; a series needs two sizes with interior particles). Brookshaw's
+//   form has no order here (operator_order()): its errors are printed, not asserted.
+// Each of the three that has no rows in this run is reported as not run.
+void check_operators(const std::vector<OperatorRow> &rows, CheckTally &tally) {
+  int exact_found = 0, gradient_found = 0, slope_found = 0;
   for (const OperatorRow &row : rows) {
     if (row.order != 2 || (row.function != "quadratic" && row.function != "x2")) continue;
+    ++exact_found;
     const double tolerance = 1e-9 * row.exact_scale + row.rounding;
     std::printf(
         "check: %s %zuD %s n = %zu, %s order 2, f = %s: %s largest error %.3g (exact %.3g), "
         "exact within %.3g: %s\n",
         series_name(row.series), row.dim, layout_name(row.layout), row.n, row.method.c_str(),
         row.function.c_str(), operator_name(row.op), row.operator_errors.max, row.exact_scale, tolerance,
-        verdict(row.operator_errors.max <= tolerance));
+        tally.verdict(row.operator_errors.max <= tolerance));
   }
   for (const auto &[key, series] : smooth_series(rows)) {
     if (key.op == Operator::hessian) {
       const OperatorRow &largest = *series.back();
       if (!largest.order1 || key.layout != Layout::random) continue;
+      ++gradient_found;
       std::printf("check: %zuD %s n = %zu, %s, smooth: gradient MSE order 2 %.3g, order 1 %.3g, lower: %s\n",
                   key.dim, layout_name(key.layout), largest.n, key.method.c_str(), largest.errors.mse_grad,
                   largest.order1->errors.mse_grad,
-                  verdict(largest.errors.mse_grad < largest.order1->errors.mse_grad));
+                  tally.verdict(largest.errors.mse_grad < largest.order1->errors.mse_grad));
       continue;
     }
+    // A slope needs two sizes with interior particles; with those present, an error that is not
+    // positive and finite leaves no fit and differs.
+    const auto sizes_with_interior = std::count_if(series.begin(), series.end(), [](const OperatorRow *row) {
+      return row->operator_errors.interior > 0;
+    });
+    if (sizes_with_interior < 2) continue;
     const LogLogFit fit = interior_slope(series);
-    if (!fit.valid) continue;
     const int order = operator_order(key.op);
     const double bound = -static_cast<double>(order) / (2.0 * static_cast<double>(key.dim));
     if (order == 0) {
+      if (!fit.valid) continue;
       std::printf(
           "check: %zuD %s, %s %s, smooth: interior RMS error ~ n^%.2f (no order with h a fixed "
           "multiple of the spacing: not asserted)\n",
           key.dim, layout_name(key.layout), key.method.c_str(), operator_name(key.op), fit.slope);
       continue;
     }
+    ++slope_found;
     std::printf(
         "check: %zuD %s, %s %s, smooth: interior RMS error ~ n^%.2f over n = %zu..%zu, order %d "
         "(at most n^%.2f): %s\n",
         key.dim, layout_name(key.layout), key.method.c_str(), operator_name(key.op), fit.slope,
-        series.front()->n, series.back()->n, order, bound, verdict(fit.slope <= bound));
+        series.front()->n, series.back()->n, order, bound, tally.verdict(fit.valid && fit.slope <= bound));
   }
-  return failed;
+  if (exact_found == 0) tally.report_not_run("order 2 exact on quadratics", "no order-2 row of a quadratic");
+  if (gradient_found == 0)
+    tally.report_not_run("order 2's gradient below order 1's",
+                         "no order-2 series of the smooth field on random particles");
+  if (slope_found == 0)
+    tally.report_not_run("the Laplacians' order in n", "no series of a consistent Laplacian over two sizes");
 }
 
 // A number for the markdown tables: two significant digits.
@@ -1071,10 +1111,13 @@ int run_sweep(const Options &options) {
   print_operator_summaries(operator_rows, options);
   int check_status = 0;
   if (options.check) {
-    int compared = 0;
-    const int failed = check_against_paper(rows, fig4, compared) + check_operators(operator_rows, compared);
-    std::printf("check: %d of %d agree\n", compared - failed, compared);
-    check_status = failed ? 1 : 0;
+    CheckTally tally;
+    check_against_paper(rows, fig4, tally);
+    check_operators(operator_rows, tally);
+    std::printf("check: %d of %d agree", tally.compared - tally.failed, tally.compared);
+    if (tally.not_run) std::printf("; %d not run (see above)", tally.not_run);
+    std::printf("\n");
+    check_status = tally.failed ? 1 : 0;
   }
 
   if (options.plots) {
