@@ -38,6 +38,12 @@ if get_option('tests')
   test('accuracy_cost_quick', accuracy_cost,
     args : ['--quick', '--check', '--no-plots', '--out', meson.current_build_dir() / 'accuracy_cost_quick'],
     suite : ['examples'], timeout : 60)
+  # Without the paper's 1D series its comparisons are reported as not run and do not fail; the 2D
+  # order-2 and Laplacian comparisons still assert.
+  test('accuracy_cost_quick_2d', accuracy_cost,
+    args : ['--quick', '--check', '--no-plots', '--dim', '2', '--out',
+            meson.current_build_dir() / 'accuracy_cost_quick_2d'],
+    suite : ['examples'], timeout : 60)
 endif
 # apply_cost: apply_many's k fields in one pass and order 2's init, against one field and order 1
 # (doc/benchmarks.md, "Several fields in one pass" and "Order 2").
