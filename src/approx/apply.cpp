@@ -92,6 +92,12 @@ inline double trace_weight(const double *w) {
 
 // One pass over a block for FIELDS fields gathered as sorted_f[slot * FIELDS + c]; writes
 // fields [first_field, first_field + FIELDS) of the k-field outputs. Baseline x86-64.
+//
+// Every pass, on every build, sums a stencil in pairs: the entries begin, begin + 2, ... into one
+// partial sum and begin + 1, begin + 3, ... into another, each in entry order from +0, then the
+// first partial sum plus the second (and, for the value of a differenced plan, f_ref plus that).
+// The AVX-512 pass keeps the two entries of a pair in the two halves of one 512-bit register;
+// the other passes follow its order, so that every pass and every field count give the same bits.
 template <std::size_t DIM, std::size_t ORDER, bool DIFFERENCED, std::size_t FIELDS, Output OUT>
 void apply_block(const StencilBlock &block, const index_t *target_order, const double *sorted_f,
                  std::size_t k, std::size_t first_field, double *out, double *out2) {
@@ -102,22 +108,32 @@ void apply_block(const StencilBlock &block, const index_t *target_order, const d
     const std::size_t i = target_order[slot];  // the caller's index
     // The source the weights are relative to: the target itself in a full init.
     const std::size_t reference_slot = block.reference.empty() ? slot : block.reference[p];
-    double reference[FIELDS], sum[FIELDS][count] = {};
+    double reference[FIELDS], sum[FIELDS][count] = {}, odd_sum[FIELDS][count] = {};
     for (std::size_t c = 0; c < FIELDS; ++c)
       reference[c] = DIFFERENCED ? sorted_f[reference_slot * FIELDS + c] : 0.0;
-    for (std::size_t e = block.offsets[p]; e < block.offsets[p + 1]; ++e) {
+    // Entry e's products added to partial (the even or the odd entries' sums).
+    const auto add_entry = [&](std::size_t e, double(&partial)[FIELDS][count]) {
       const double *fj = &sorted_f[block.neighbours[e] * FIELDS];
       const double *w = &block.weights[e * stride + first];
       if constexpr (OUT == Output::trace) {
         const double trace = trace_weight<DIM>(w);
-        for (std::size_t c = 0; c < FIELDS; ++c) sum[c][0] += trace * (fj[c] - reference[c]);
+        for (std::size_t c = 0; c < FIELDS; ++c) partial[c][0] += trace * (fj[c] - reference[c]);
       } else {
         for (std::size_t c = 0; c < FIELDS; ++c) {
           const double difference = fj[c] - reference[c];
-          for (std::size_t s = 0; s < count; ++s) sum[c][s] += w[s] * difference;
+          for (std::size_t s = 0; s < count; ++s) partial[c][s] += w[s] * difference;
         }
       }
+    };
+    const std::size_t begin = block.offsets[p], end = block.offsets[p + 1];
+    std::size_t e = begin;
+    for (; e + 1 < end; e += 2) {
+      add_entry(e, sum);
+      add_entry(e + 1, odd_sum);
     }
+    if (e < end) add_entry(e, sum);
+    for (std::size_t c = 0; c < FIELDS; ++c)
+      for (std::size_t s = 0; s < count; ++s) sum[c][s] += odd_sum[c][s];
     write_target<DIM, FIELDS, OUT>(reference, sum, i, k, first_field, out, out2);
   }
 }
@@ -136,47 +152,15 @@ __attribute__((target("avx2"))) inline void add_weights(__m256d *acc, const doub
   }
 }
 
-// Two to four fields of one target: their differences side by side (one 4-double load from the
-// gathered copy; lanes past FIELDS hold the next slot's values or the padding, and are not
-// written), times each weight broadcast, one register per weight. Separate multiply and add
-// instructions, as in the baseline code; the loop over the entries is unrolled twice (a tenth
-// fewer instructions; each sum still takes the entries one after the other).
-//
-// One source for two builds: this function has the AVX2 target and is always inlined, and an
-// inlined body is compiled for its caller's target (which must include the callee's). Inlined
-// in apply_block_avx2 it is AVX2 code; in apply_block_avx512 it is AVX-512VL code, whose multiply
-// takes the broadcast weight as its memory operand (vmulpd's m64{1to4}) instead of after a
-// vbroadcastsd: one instruction fewer per weight and entry.
-template <std::size_t DIM, std::size_t ORDER, bool DIFFERENCED, std::size_t FIELDS, Output OUT>
-__attribute__((target("avx2"), always_inline)) inline void apply_target_fields(
-    const StencilBlock &block, const double *sorted_f, std::size_t i, std::size_t reference_slot,
-    std::size_t begin, std::size_t end, std::size_t k, std::size_t first_field, double *out, double *out2) {
-  static_assert(FIELDS > 1 && FIELDS <= 4, "the fields of a slot are one 4-double load");
-  constexpr std::size_t stride = plan_components(DIM, ORDER);
-  constexpr std::size_t first = first_component<DIM, OUT>(), count = summed_components<DIM, OUT>();
-  const __m256d reference =
-      DIFFERENCED ? _mm256_loadu_pd(&sorted_f[reference_slot * FIELDS]) : _mm256_setzero_pd();
-  __m256d acc[count];
-  for (std::size_t r = 0; r < count; ++r) acc[r] = _mm256_setzero_pd();
-#pragma GCC unroll 2
-  for (std::size_t e = begin; e < end; ++e) {
-    const __m256d fj = _mm256_loadu_pd(&sorted_f[block.neighbours[e] * FIELDS]);
-    // f_j - 0 is f_j to the bit, so a plan that is not differenced skips the subtraction.
-    const __m256d difference = DIFFERENCED ? _mm256_sub_pd(fj, reference) : fj;
-    const double *w = &block.weights[e * stride + first];
-    if constexpr (OUT == Output::trace) {
-      acc[0] = _mm256_add_pd(acc[0], _mm256_mul_pd(_mm256_set1_pd(trace_weight<DIM>(w)), difference));
-    } else {
-      // set1 of a double in memory (not the builtin _mm256_broadcast_sd): what AVX-512 folds
-      // into the multiply, and a vbroadcastsd on AVX2 as before.
-      for (std::size_t s = 0; s < count; ++s)
-        acc[s] = _mm256_add_pd(acc[s], _mm256_mul_pd(_mm256_set1_pd(w[s]), difference));
-    }
-  }
-  // write_target's outputs, read from the lanes: the value f_ref + sum added lane by lane.
-  if constexpr (OUT == Output::value_gradient) acc[0] = _mm256_add_pd(reference, acc[0]);
-  alignas(32) double lanes[count][4];
-  for (std::size_t s = 0; s < count; ++s) _mm256_store_pd(lanes[s], acc[s]);
+// write_target for the passes that keep the sums of two to four fields side by side in 256-bit
+// registers (sum[s] lane c: weight s, field first_field + c); the value is f_ref + sum.
+template <std::size_t DIM, std::size_t FIELDS, Output OUT, std::size_t COUNT>
+__attribute__((target("avx2"))) inline void write_lanes(__m256d reference, __m256d (&sum)[COUNT], std::size_t i,
+                                                        std::size_t k, std::size_t first_field, double *out,
+                                                        double *out2) {
+  if constexpr (OUT == Output::value_gradient) sum[0] = _mm256_add_pd(reference, sum[0]);
+  alignas(32) double lanes[COUNT][4];
+  for (std::size_t s = 0; s < COUNT; ++s) _mm256_store_pd(lanes[s], sum[s]);
   for (std::size_t c = 0; c < FIELDS; ++c) {
     const std::size_t row = i * k + first_field + c;
     if constexpr (OUT == Output::value_gradient) {
@@ -184,19 +168,63 @@ __attribute__((target("avx2"), always_inline)) inline void apply_target_fields(
       if (out2)
         for (std::size_t d = 0; d < DIM; ++d) out2[row * DIM + d] = lanes[1 + d][c];
     } else {
-      for (std::size_t s = 0; s < count; ++s) out[row * count + s] = lanes[s][c];
+      for (std::size_t s = 0; s < COUNT; ++s) out[row * COUNT + s] = lanes[s][c];
     }
   }
 }
 
+// partial[s] += (entry e's weight s) * (its differences, two to four fields side by side): one
+// 4-double load from the gathered copy (lanes past FIELDS hold the next slot's values or the
+// padding, and are not written), times each weight broadcast.
+template <std::size_t DIM, std::size_t ORDER, bool DIFFERENCED, std::size_t FIELDS, Output OUT>
+__attribute__((target("avx2"), always_inline)) inline void add_entry_fields(const StencilBlock &block,
+                                                                            const double *sorted_f,
+                                                                            __m256d reference, std::size_t e,
+                                                                            __m256d *partial) {
+  constexpr std::size_t stride = plan_components(DIM, ORDER);
+  constexpr std::size_t first = first_component<DIM, OUT>(), count = summed_components<DIM, OUT>();
+  const __m256d fj = _mm256_loadu_pd(&sorted_f[block.neighbours[e] * FIELDS]);
+  // f_j - 0 is f_j to the bit, so a plan that is not differenced skips the subtraction.
+  const __m256d difference = DIFFERENCED ? _mm256_sub_pd(fj, reference) : fj;
+  const double *w = &block.weights[e * stride + first];
+  if constexpr (OUT == Output::trace) {
+    partial[0] = _mm256_add_pd(partial[0], _mm256_mul_pd(_mm256_set1_pd(trace_weight<DIM>(w)), difference));
+  } else {
+    for (std::size_t s = 0; s < count; ++s)
+      partial[s] = _mm256_add_pd(partial[s], _mm256_mul_pd(_mm256_set1_pd(w[s]), difference));
+  }
+}
+
+// Two to four fields of one target on AVX2: one register per weight and partial sum (the even
+// and the odd entries, apply_block's order).
+template <std::size_t DIM, std::size_t ORDER, bool DIFFERENCED, std::size_t FIELDS, Output OUT>
+__attribute__((target("avx2"))) inline void apply_target_fields(const StencilBlock &block, const double *sorted_f,
+                                                                std::size_t i, std::size_t reference_slot,
+                                                                std::size_t begin, std::size_t end, std::size_t k,
+                                                                std::size_t first_field, double *out,
+                                                                double *out2) {
+  static_assert(FIELDS > 1 && FIELDS <= 4, "the fields of a slot are one 4-double load");
+  constexpr std::size_t count = summed_components<DIM, OUT>();
+  const __m256d reference =
+      DIFFERENCED ? _mm256_loadu_pd(&sorted_f[reference_slot * FIELDS]) : _mm256_setzero_pd();
+  __m256d sum[count], odd_sum[count];
+  for (std::size_t s = 0; s < count; ++s) sum[s] = odd_sum[s] = _mm256_setzero_pd();
+  std::size_t e = begin;
+  for (; e + 1 < end; e += 2) {
+    add_entry_fields<DIM, ORDER, DIFFERENCED, FIELDS, OUT>(block, sorted_f, reference, e, sum);
+    add_entry_fields<DIM, ORDER, DIFFERENCED, FIELDS, OUT>(block, sorted_f, reference, e + 1, odd_sum);
+  }
+  if (e < end) add_entry_fields<DIM, ORDER, DIFFERENCED, FIELDS, OUT>(block, sorted_f, reference, e, sum);
+  for (std::size_t s = 0; s < count; ++s) sum[s] = _mm256_add_pd(sum[s], odd_sum[s]);
+  write_lanes<DIM, FIELDS, OUT>(reference, sum, i, k, first_field, out, out2);
+}
+
 // apply_block for AVX2: the same products and sums in the same order, four at a time.
 //  - One field: an entry's weights side by side (value and gradient: 2 to 4 lanes, a 3D
-//    Hessian's 6 in two registers), times the field's difference broadcast; a trace (one weight
-//    per entry) stays scalar.
+//    Hessian's 6 in two registers), times the field's difference broadcast, in two sets of
+//    registers (the even and the odd entries); a trace (one weight per entry) stays scalar.
 //  - Two to four fields: apply_target_fields.
-// Separate multiply and add instructions (no FMA in the target), as in the baseline code. The
-// loops over the entries are unrolled twice (a tenth fewer instructions; each sum still takes
-// the entries one after the other).
+// Separate multiply and add instructions (no FMA in the target), as in the baseline code.
 template <std::size_t DIM, std::size_t ORDER, bool DIFFERENCED, std::size_t FIELDS, Output OUT>
 __attribute__((target("avx2"))) void apply_block_avx2(const StencilBlock &block, const index_t *target_order,
                                                       const double *sorted_f, std::size_t k,
@@ -224,25 +252,45 @@ __attribute__((target("avx2"))) void apply_block_avx2(const StencilBlock &block,
     if constexpr (FIELDS == 1) {
       const double reference[1] = {DIFFERENCED ? sorted_f[reference_slot] : 0.0};
       double sum[1][count] = {};
+      const auto difference = [&](std::size_t e) { return sorted_f[block.neighbours[e]] - reference[0]; };
       if constexpr (OUT == Output::trace) {
-        for (std::size_t e = begin; e < end; ++e)
-          sum[0][0] += trace_weight<DIM>(&block.weights[e * stride + first]) *
-                       (sorted_f[block.neighbours[e]] - reference[0]);
+        double odd_sum = 0;
+        const auto product = [&](std::size_t e) {
+          return trace_weight<DIM>(&block.weights[e * stride + first]) * difference(e);
+        };
+        std::size_t e = begin;
+        for (; e + 1 < end; e += 2) {
+          sum[0][0] += product(e);
+          odd_sum += product(e + 1);
+        }
+        if (e < end) sum[0][0] += product(e);
+        sum[0][0] += odd_sum;
       } else {
-        __m256d acc[registers];
-        for (std::size_t r = 0; r < registers; ++r) acc[r] = _mm256_setzero_pd();
+        __m256d acc[registers], odd_acc[registers];
+        for (std::size_t r = 0; r < registers; ++r) acc[r] = odd_acc[r] = _mm256_setzero_pd();
         const std::size_t whole_end = std::min(end, std::max(begin, whole_entries));
-#pragma GCC unroll 2
-        for (std::size_t e = begin; e < whole_end; ++e)
+        std::size_t e = begin;
+        for (; e + 1 < whole_end; e += 2) {
           add_weights<registers, tail, false>(acc, &block.weights[e * stride + first],
-                                              _mm256_set1_pd(sorted_f[block.neighbours[e]] - reference[0]),
-                                              tail_mask);
-        for (std::size_t e = whole_end; e < end; ++e)
-          add_weights<registers, tail, true>(acc, &block.weights[e * stride + first],
-                                             _mm256_set1_pd(sorted_f[block.neighbours[e]] - reference[0]),
-                                             tail_mask);
+                                              _mm256_set1_pd(difference(e)), tail_mask);
+          add_weights<registers, tail, false>(odd_acc, &block.weights[(e + 1) * stride + first],
+                                              _mm256_set1_pd(difference(e + 1)), tail_mask);
+        }
+        // The last entry of an odd count, or the block's last entries (the masked load).
+        for (; e < end; ++e) {
+          const double *w = &block.weights[e * stride + first];
+          const __m256d d = _mm256_set1_pd(difference(e));
+          if ((e - begin) % 2 == 0) {
+            if (e < whole_end)
+              add_weights<registers, tail, false>(acc, w, d, tail_mask);
+            else
+              add_weights<registers, tail, true>(acc, w, d, tail_mask);
+          } else {
+            add_weights<registers, tail, true>(odd_acc, w, d, tail_mask);
+          }
+        }
         alignas(32) double lanes[4 * registers];
-        for (std::size_t r = 0; r < registers; ++r) _mm256_store_pd(&lanes[4 * r], acc[r]);
+        for (std::size_t r = 0; r < registers; ++r) _mm256_store_pd(&lanes[4 * r], _mm256_add_pd(acc[r], odd_acc[r]));
         for (std::size_t s = 0; s < count; ++s) sum[0][s] = lanes[s];
       }
       write_target<DIM, 1, OUT>(reference, sum, i, k, first_field, out, out2);
@@ -253,32 +301,138 @@ __attribute__((target("avx2"))) void apply_block_avx2(const StencilBlock &block,
   }
 }
 
-// apply_block for two to four fields on AVX-512VL, on 256-bit registers (apply_target_fields).
+// apply_block for two to four fields on AVX-512: the entries of a pair in one 512-bit register,
+// entry e's differences (one 4-double load) in the low 4 lanes and entry e + 1's in the high 4,
+// times its weight s in the low lanes and e + 1's weight s in the high ones (permuted from one
+// or two loads of the pair's weights, which lie side by side), so that a pair costs one multiply
+// and one add per weight. The low lanes sum the even entries, the high lanes the odd ones, and
+// the two halves are added at the end: apply_block's order.
+//
 // AVX-512F has FMA instructions, and a multiply followed by an add could be contracted into one,
 // which rounds once instead of twice: contraction is off for this function (with Clang, to the
-// end of the file). With GCC's fp-contract=fast here instead, the library has about 560 vfmadd
+// end of the file). With GCC's fp-contract=fast here instead, the library has hundreds of vfmadd
 // and tests/test_simd_paths.c fails; with off, it has none.
 #if defined(__clang__)
 #pragma clang fp contract(off)
 #else
 #pragma GCC push_options
 #pragma GCC optimize("fp-contract=off")
+// GCC 12's AVX-512 intrinsics (permute, insert, extract) start from _mm512_undefined_pd(), which
+// its -Wmaybe-uninitialized takes for a read of an uninitialised value.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
 #endif
+// The pair's weights: lanes 0-3 weight s of the first entry, lanes 4-7 weight s of the second,
+// for the index pair_index[s]. They lie side by side from w: `window` doubles, one 8-double load
+// or two. MASKED reads only those (a masked 512-bit load made the pass more than twice as slow
+// on this machine, Zen 5, so only a block's last pairs take it); otherwise the loads read up to
+// the 16th double from w, which the caller knows to be in the block's weights.
+template <std::size_t WINDOW, bool MASKED>
+__attribute__((target("avx512f,avx512vl"), always_inline)) inline void load_pair_weights(const double *w,
+                                                                                       __m512d &low,
+                                                                                       __m512d &high) {
+  static_assert(WINDOW <= 16, "a pair's weights are two 8-double loads at most");
+  constexpr __mmask8 low_mask = WINDOW >= 8 ? 0xff : static_cast<__mmask8>((1u << WINDOW) - 1);
+  constexpr __mmask8 high_mask = WINDOW <= 8 ? 0 : static_cast<__mmask8>((1u << (WINDOW - 8)) - 1);
+  low = MASKED && WINDOW < 8 ? _mm512_maskz_loadu_pd(low_mask, w) : _mm512_loadu_pd(w);
+  if constexpr (WINDOW > 8) high = MASKED && WINDOW < 16 ? _mm512_maskz_loadu_pd(high_mask, w + 8) : _mm512_loadu_pd(w + 8);
+  else high = low;
+}
+
+template <std::size_t WINDOW>
+__attribute__((target("avx512f,avx512vl"), always_inline)) inline __m512d pair_weight(__m512i index, __m512d low,
+                                                                                    __m512d high) {
+  if constexpr (WINDOW <= 8)
+    return _mm512_permutexvar_pd(index, low);
+  else
+    return _mm512_permutex2var_pd(low, index, high);
+}
+
+// pair_sum[s] += (the pair's weight s) * difference (the pair's differences); a trace sums the
+// diagonal weights first, in trace_weight's order.
+template <std::size_t DIM, Output OUT, std::size_t WINDOW, bool MASKED, std::size_t COUNT, std::size_t READ>
+__attribute__((target("avx512f,avx512vl"), always_inline)) inline void add_pair(__m512d (&pair_sum)[COUNT],
+                                                                              const __m512i (&pair_index)[READ],
+                                                                              const double *w, __m512d difference) {
+  __m512d low, high;
+  load_pair_weights<WINDOW, MASKED>(w, low, high);
+  if constexpr (OUT == Output::trace) {
+    __m512d trace = _mm512_setzero_pd();
+    for (std::size_t s = 0; s < READ; ++s) trace = _mm512_add_pd(trace, pair_weight<WINDOW>(pair_index[s], low, high));
+    pair_sum[0] = _mm512_add_pd(pair_sum[0], _mm512_mul_pd(trace, difference));
+  } else {
+    for (std::size_t s = 0; s < COUNT; ++s)
+      pair_sum[s] = _mm512_add_pd(pair_sum[s], _mm512_mul_pd(pair_weight<WINDOW>(pair_index[s], low, high), difference));
+  }
+}
+
 template <std::size_t DIM, std::size_t ORDER, bool DIFFERENCED, std::size_t FIELDS, Output OUT>
 __attribute__((target("avx512f,avx512vl"))) void apply_block_avx512(const StencilBlock &block,
                                                                     const index_t *target_order,
                                                                     const double *sorted_f, std::size_t k,
                                                                     std::size_t first_field, double *out,
                                                                     double *out2) {
+  static_assert(FIELDS > 1 && FIELDS <= 4, "the fields of a slot are one 4-double load");
+  constexpr std::size_t stride = plan_components(DIM, ORDER);
+  constexpr std::size_t first = first_component<DIM, OUT>(), count = summed_components<DIM, OUT>();
+  // The weights read per entry (a trace's are the Hessian's diagonal ones) and the doubles from
+  // a pair's first weight to its last.
+  constexpr std::size_t read = OUT == Output::trace ? DIM : count;
+  constexpr std::size_t window = stride + (OUT == Output::trace ? hessian_components(DIM) : count);
+  // pair_index[s]: lanes 0-3 take weight s of the first entry, lanes 4-7 weight s of the second.
+  __m512i pair_index[read];
+  for (std::size_t s = 0, diagonal = 0; s < read; ++s) {
+    const long long component = static_cast<long long>(OUT == Output::trace ? diagonal : s);
+    const long long second = component + static_cast<long long>(stride);
+    pair_index[s] = _mm512_set_epi64(second, second, second, second, component, component, component, component);
+    diagonal += DIM - s;  // the upper triangle's next diagonal weight
+  }
+  // Pairs that begin before whole_entries can read 8 (two loads: 16) doubles from their first weight.
+  constexpr std::size_t loaded = window <= 8 ? 8 : 16;
+  const std::size_t weights_size = block.neighbours.size() * stride;
+  const std::size_t whole_entries = weights_size >= first + loaded ? (weights_size - first - loaded) / stride + 1 : 0;
   for (std::size_t p = 0; p < block.count; ++p) {
     const std::size_t slot = block.first_slot + p;
     const std::size_t reference_slot = block.reference.empty() ? slot : block.reference[p];
-    apply_target_fields<DIM, ORDER, DIFFERENCED, FIELDS, OUT>(
-        block, sorted_f, target_order[slot], reference_slot, block.offsets[p], block.offsets[p + 1], k,
-        first_field, out, out2);
+    const std::size_t begin = block.offsets[p], end = block.offsets[p + 1];
+    const __m256d reference =
+        DIFFERENCED ? _mm256_loadu_pd(&sorted_f[reference_slot * FIELDS]) : _mm256_setzero_pd();
+    const __m512d reference_pair = _mm512_broadcast_f64x4(reference);
+    __m512d pair_sum[count];
+    for (std::size_t s = 0; s < count; ++s) pair_sum[s] = _mm512_setzero_pd();
+    std::size_t e = begin;
+    for (; e + 1 < end; e += 2) {
+      const __m512d fj = _mm512_insertf64x4(
+          _mm512_castpd256_pd512(_mm256_loadu_pd(&sorted_f[block.neighbours[e] * FIELDS])),
+          _mm256_loadu_pd(&sorted_f[block.neighbours[e + 1] * FIELDS]), 1);
+      const __m512d difference = DIFFERENCED ? _mm512_sub_pd(fj, reference_pair) : fj;
+      const double *w = &block.weights[e * stride + first];
+      if (e < whole_entries)
+        add_pair<DIM, OUT, window, false>(pair_sum, pair_index, w, difference);
+      else
+        add_pair<DIM, OUT, window, true>(pair_sum, pair_index, w, difference);
+    }
+    if (e < end) {  // the last entry of an odd count: the low lanes alone
+      const __m512d fj = _mm512_zextpd256_pd512(_mm256_loadu_pd(&sorted_f[block.neighbours[e] * FIELDS]));
+      const __m512d difference = DIFFERENCED ? _mm512_sub_pd(fj, reference_pair) : fj;
+      const double *w = &block.weights[e * stride + first];
+      if constexpr (OUT == Output::trace) {
+        pair_sum[0] = _mm512_mask_add_pd(pair_sum[0], 0x0f, pair_sum[0],
+                                         _mm512_mul_pd(_mm512_set1_pd(trace_weight<DIM>(w)), difference));
+      } else {
+        for (std::size_t s = 0; s < count; ++s)
+          pair_sum[s] =
+              _mm512_mask_add_pd(pair_sum[s], 0x0f, pair_sum[s], _mm512_mul_pd(_mm512_set1_pd(w[s]), difference));
+      }
+    }
+    __m256d sum[count];  // the even entries' sums plus the odd ones'
+    for (std::size_t s = 0; s < count; ++s)
+      sum[s] = _mm256_add_pd(_mm512_castpd512_pd256(pair_sum[s]), _mm512_extractf64x4_pd(pair_sum[s], 1));
+    write_lanes<DIM, FIELDS, OUT>(reference, sum, target_order[slot], k, first_field, out, out2);
   }
 }
 #if !defined(__clang__)
+#pragma GCC diagnostic pop
 #pragma GCC pop_options
 #endif
 #endif
