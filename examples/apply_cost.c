@@ -72,10 +72,10 @@ static ifpm_approx *make_fpm(const Cloud *c, int order) {
   return a;
 }
 
-/* One field (the first of f) by ifpm_approx_apply, or `fields` by ifpm_approx_apply_many. */
-static void apply_fields(const ifpm_approx *a, const Cloud *c, size_t fields, double *first_field) {
+/* One field (first_field, the first of f) by ifpm_approx_apply, or `fields` by
+   ifpm_approx_apply_many. */
+static void apply_fields(const ifpm_approx *a, const Cloud *c, size_t fields, const double *first_field) {
   if (fields == 1) {
-    for (size_t i = 0; i < c->n; ++i) first_field[i] = c->f[i * FIELDS];
     check(ifpm_approx_apply(a, first_field, c->value, c->grad), "ifpm_approx_apply");
   } else {
     check(ifpm_approx_apply_many(a, fields, c->f, c->value, c->grad), "ifpm_approx_apply_many");
@@ -98,7 +98,10 @@ int main(int argc, char **argv) {
     return 2;
   }
   Cloud c = make_cloud(n);
+  /* The first field on its own, copied here and not in the timed applies. */
   double *first_field = malloc(n * sizeof(double));
+  if (!first_field) check(IFPM_ENOMEM, "malloc");
+  for (size_t i = 0; i < n; ++i) first_field[i] = c.f[i * FIELDS];
   if (strcmp(mode, "count") == 0) { /* callgrind --toggle-collect='ifpm_approx_apply*' */
     ifpm_approx *a = make_fpm(&c, 1);
     check(ifpm_approx_init(a, c.particles), "ifpm_approx_init");
