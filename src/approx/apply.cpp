@@ -6,6 +6,12 @@
 // apply allocates nothing after its first call in a thread, and concurrent calls on one const
 // approximator never share it.
 //
+// The order of a stencil's sum, on every build and for every output: the entries in pairs from
+// the first, the first entry of each pair into one partial sum and the second into another (each
+// from +0, in entry order), then the first partial sum plus the second, and for a value f_ref
+// plus that. It is the AVX-512 pass's order (one pair per 512-bit register), and it halves the
+// chain of dependent additions of the other passes.
+//
 // Several fields (apply_many) are taken in chunks of up to max_chunk fields: one pass over the
 // weights per chunk, each field summed in the same order as a single apply, so that the
 // results equal k separate applies bit for bit.
@@ -14,13 +20,15 @@
 // upper triangle). Its value and gradient are summed exactly as at order 1 (the Hessian weights
 // are skipped, not summed), its Hessian or the Hessian's trace in passes of their own.
 //
-// The pass is bound by instructions, not memory (about 18 entries per particle in 2D), so it is
-// built twice: for baseline x86-64 (what the library targets) and for AVX2 (4 doubles per
-// register), and its part for several fields a third time for AVX-512VL (still 4 doubles per
-// register), chosen at run time once per process (core/simd.hpp; IFPM_SIMD=baseline or avx2
-// caps the choice). All do the same multiplications and additions in the same order in every
-// lane, and none fuses a multiply with an add (AVX2 has no FMA; the AVX-512 build, which has, is
-// compiled with contraction off), so their results are equal bit for bit.
+// The pass is bound by instructions and by the writes of the outputs (each target's rows lie
+// anywhere in the caller's numbering) more than by reading the weights (about 18 entries per
+// particle in 2D), so it is built twice: for baseline x86-64 (what the library targets) and for
+// AVX2 (4 doubles per register), and its part for several fields a third time for AVX-512VL
+// (two entries of 4 doubles per 512-bit register), chosen at run time once per process
+// (core/simd.hpp; IFPM_SIMD=baseline or avx2 caps the choice). All do the same multiplications
+// and additions in the same order in every lane, and none fuses a multiply with an add (AVX2 has
+// no FMA; the AVX-512 build, which has, is compiled with contraction off), so their results are
+// equal bit for bit.
 #include <algorithm>
 #include <vector>
 

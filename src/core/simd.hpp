@@ -1,7 +1,7 @@
 // Which build of the hot loops runs: baseline x86-64 (what the library targets), AVX2, where
 // apply's stencil pass and FPM's moment and weight loops are built a second time, or AVX-512VL,
-// where apply's pass for several fields is built a third time (on 256-bit registers: its
-// multiply takes a weight broadcast from memory as an operand). All builds do the same
+// where apply's pass for several fields is built a third time (two stencil entries per 512-bit
+// register; every build sums a stencil in that pass's order). All builds do the same
 // multiplications and additions in the same order in every lane and none fuses a multiply with
 // an add (the AVX2 target has no FMA; the AVX-512 functions are compiled with contraction off),
 // so their results are the same bits.
