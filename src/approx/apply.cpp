@@ -135,7 +135,8 @@ void apply_block(const StencilBlock &block, const index_t *target_order, const d
     };
     const std::size_t begin = block.offsets[p], end = block.offsets[p + 1];
     std::size_t e = begin;
-    for (; e + 1 < end; e += 2) {
+    const std::size_t pairs_end = begin + (end - begin) / 2 * 2;
+    for (; e < pairs_end; e += 2) {
       add_entry(e, sum);
       add_entry(e + 1, odd_sum);
     }
@@ -251,7 +252,8 @@ __attribute__((target("avx2"))) inline void apply_target_fields(const StencilBlo
   __m256d sum[count], odd_sum[count];
   for (std::size_t s = 0; s < count; ++s) sum[s] = odd_sum[s] = _mm256_setzero_pd();
   std::size_t e = begin;
-  for (; e + 1 < end; e += 2) {
+  const std::size_t pairs_end = begin + (end - begin) / 2 * 2;
+  for (; e < pairs_end; e += 2) {
     add_entry_fields<DIM, ORDER, DIFFERENCED, FIELDS, OUT>(block, sorted_f, reference, e, sum);
     add_entry_fields<DIM, ORDER, DIFFERENCED, FIELDS, OUT>(block, sorted_f, reference, e + 1, odd_sum);
   }
@@ -300,7 +302,8 @@ __attribute__((target("avx2"))) void apply_block_avx2(const StencilBlock &block,
           return trace_weight<DIM>(&block.weights[e * stride + first]) * difference(e);
         };
         std::size_t e = begin;
-        for (; e + 1 < end; e += 2) {
+        const std::size_t pairs_end = begin + (end - begin) / 2 * 2;
+        for (; e < pairs_end; e += 2) {
           sum[0][0] += product(e);
           odd_sum += product(e + 1);
         }
@@ -311,24 +314,25 @@ __attribute__((target("avx2"))) void apply_block_avx2(const StencilBlock &block,
         for (std::size_t r = 0; r < registers; ++r) acc[r] = odd_acc[r] = _mm256_setzero_pd();
         const std::size_t whole_end = std::min(end, std::max(begin, whole_entries));
         std::size_t e = begin;
-        for (; e + 1 < whole_end; e += 2) {
+        const std::size_t pairs_end = begin + (whole_end - begin) / 2 * 2;
+        for (; e < pairs_end; e += 2) {
           add_weights<registers, tail, false>(acc, &block.weights[e * stride + first],
                                               _mm256_set1_pd(difference(e)), tail_mask);
           add_weights<registers, tail, false>(odd_acc, &block.weights[(e + 1) * stride + first],
                                               _mm256_set1_pd(difference(e + 1)), tail_mask);
         }
-        // The last entry of an odd count, or the block's last entries (the masked load).
-        for (; e < end; ++e) {
+        if (e < whole_end) {  // the last entry of an odd count (a first one of a pair)
+          add_weights<registers, tail, false>(acc, &block.weights[e * stride + first],
+                                              _mm256_set1_pd(difference(e)), tail_mask);
+          ++e;
+        }
+        for (; e < end; ++e) {  // the block's last entries: the masked load
           const double *w = &block.weights[e * stride + first];
           const __m256d d = _mm256_set1_pd(difference(e));
-          if ((e - begin) % 2 == 0) {
-            if (e < whole_end)
-              add_weights<registers, tail, false>(acc, w, d, tail_mask);
-            else
-              add_weights<registers, tail, true>(acc, w, d, tail_mask);
-          } else {
+          if ((e - begin) % 2 == 0)
+            add_weights<registers, tail, true>(acc, w, d, tail_mask);
+          else
             add_weights<registers, tail, true>(odd_acc, w, d, tail_mask);
-          }
         }
         alignas(32) double lanes[4 * registers];
         for (std::size_t r = 0; r < registers; ++r) _mm256_store_pd(&lanes[4 * r], _mm256_add_pd(acc[r], odd_acc[r]));
@@ -442,7 +446,8 @@ __attribute__((target("avx512f,avx512vl"))) void apply_block_avx512(const Stenci
     __m512d pair_sum[count];
     for (std::size_t s = 0; s < count; ++s) pair_sum[s] = _mm512_setzero_pd();
     std::size_t e = begin;
-    for (; e + 1 < end; e += 2) {
+    const std::size_t pairs_end = begin + (end - begin) / 2 * 2;
+    for (; e < pairs_end; e += 2) {
       const __m512d fj = _mm512_insertf64x4(
           _mm512_castpd256_pd512(_mm256_loadu_pd(&sorted_f[block.neighbours[e] * FIELDS])),
           _mm256_loadu_pd(&sorted_f[block.neighbours[e + 1] * FIELDS]), 1);
