@@ -411,6 +411,16 @@ __attribute__((target("avx512f,avx512vl"), always_inline)) inline void add_pair(
   }
 }
 
+// The differences of entries e (low 4 lanes) and e + 1 (high 4 lanes), two to four fields each.
+template <bool DIFFERENCED, std::size_t FIELDS>
+__attribute__((target("avx512f,avx512vl"), always_inline)) inline __m512d pair_differences(
+    const double *sorted_f, const StencilBlock &block, std::size_t e, __m512d reference_pair) {
+  const __m512d fj =
+      _mm512_insertf64x4(_mm512_castpd256_pd512(_mm256_loadu_pd(&sorted_f[block.neighbours[e] * FIELDS])),
+                         _mm256_loadu_pd(&sorted_f[block.neighbours[e + 1] * FIELDS]), 1);
+  return DIFFERENCED ? _mm512_sub_pd(fj, reference_pair) : fj;
+}
+
 template <std::size_t DIM, std::size_t ORDER, bool DIFFERENCED, std::size_t FIELDS, Output OUT>
 __attribute__((target("avx512f,avx512vl"))) void apply_block_avx512(const StencilBlock &block,
                                                                     const index_t *target_order,
@@ -447,17 +457,14 @@ __attribute__((target("avx512f,avx512vl"))) void apply_block_avx512(const Stenci
     for (std::size_t s = 0; s < count; ++s) pair_sum[s] = _mm512_setzero_pd();
     std::size_t e = begin;
     const std::size_t pairs_end = begin + (end - begin) / 2 * 2;
-    for (; e < pairs_end; e += 2) {
-      const __m512d fj = _mm512_insertf64x4(
-          _mm512_castpd256_pd512(_mm256_loadu_pd(&sorted_f[block.neighbours[e] * FIELDS])),
-          _mm256_loadu_pd(&sorted_f[block.neighbours[e + 1] * FIELDS]), 1);
-      const __m512d difference = DIFFERENCED ? _mm512_sub_pd(fj, reference_pair) : fj;
-      const double *w = &block.weights[e * stride + first];
-      if (e < whole_entries)
-        add_pair<DIM, OUT, window, false>(pair_sum, pair_index, w, difference);
-      else
-        add_pair<DIM, OUT, window, true>(pair_sum, pair_index, w, difference);
-    }
+    // The pairs before whole_end read their weights unmasked, the block's last ones masked.
+    const std::size_t whole_end = std::min(pairs_end, std::max(begin, whole_entries));
+    for (; e < whole_end; e += 2)
+      add_pair<DIM, OUT, window, false>(pair_sum, pair_index, &block.weights[e * stride + first],
+                                        pair_differences<DIFFERENCED, FIELDS>(sorted_f, block, e, reference_pair));
+    for (; e < pairs_end; e += 2)
+      add_pair<DIM, OUT, window, true>(pair_sum, pair_index, &block.weights[e * stride + first],
+                                       pair_differences<DIFFERENCED, FIELDS>(sorted_f, block, e, reference_pair));
     if (e < end) {  // the last entry of an odd count: the low lanes alone
       const __m512d fj = _mm512_zextpd256_pd512(_mm256_loadu_pd(&sorted_f[block.neighbours[e] * FIELDS]));
       const __m512d difference = DIFFERENCED ? _mm512_sub_pd(fj, reference_pair) : fj;
