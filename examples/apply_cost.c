@@ -130,8 +130,8 @@ int main(int argc, char **argv) {
       ratio[r] = three[r] / one[r];
     }
     printf("| k = 1 apply | k = 3 apply_many | ratio |\n|---|---|---|\n");
-    printf("| %.2f ms | %.2f ms | %.2f |\n", 1e3 * bench_median(one, repeats), 1e3 * bench_median(three, repeats),
-           bench_median(ratio, repeats));
+    printf("| %.2f ms | %.2f ms | %.2f |\n", 1e3 * bench_median(one, repeats),
+           1e3 * bench_median(three, repeats), bench_median(ratio, repeats));
     ifpm_approx_free(a);
   } else if (strcmp(mode, "order") == 0) {
     double time[2][MAX_REPEATS], ratio[MAX_REPEATS];

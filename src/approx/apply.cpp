@@ -179,9 +179,9 @@ __attribute__((target("avx2"))) inline void store_fields(double *row, __m256d v)
 // lie anywhere in memory (the caller's numbering), and at 10^6 random 2D points writing them is
 // about 40 % of the time of three fields in one pass (doc/benchmarks.md).
 template <std::size_t DIM, std::size_t FIELDS, Output OUT, std::size_t COUNT>
-__attribute__((target("avx2"))) inline void write_lanes(__m256d reference, __m256d (&sum)[COUNT], std::size_t i,
-                                                        std::size_t k, std::size_t first_field, double *out,
-                                                        double *out2) {
+__attribute__((target("avx2"))) inline void write_lanes(__m256d reference, __m256d (&sum)[COUNT],
+                                                        std::size_t i, std::size_t k, std::size_t first_field,
+                                                        double *out, double *out2) {
   const std::size_t first_row = i * k + first_field;
   if constexpr (OUT == Output::value_gradient && DIM <= 2) {
     if (out) store_fields<FIELDS>(&out[first_row], _mm256_add_pd(reference, sum[0]));
@@ -240,11 +240,9 @@ __attribute__((target("avx2"), always_inline)) inline void add_entry_fields(cons
 // Two to four fields of one target on AVX2: one register per weight and partial sum (the even
 // and the odd entries, apply_block's order).
 template <std::size_t DIM, std::size_t ORDER, bool DIFFERENCED, std::size_t FIELDS, Output OUT>
-__attribute__((target("avx2"))) inline void apply_target_fields(const StencilBlock &block, const double *sorted_f,
-                                                                std::size_t i, std::size_t reference_slot,
-                                                                std::size_t begin, std::size_t end, std::size_t k,
-                                                                std::size_t first_field, double *out,
-                                                                double *out2) {
+__attribute__((target("avx2"))) inline void apply_target_fields(
+    const StencilBlock &block, const double *sorted_f, std::size_t i, std::size_t reference_slot,
+    std::size_t begin, std::size_t end, std::size_t k, std::size_t first_field, double *out, double *out2) {
   static_assert(FIELDS > 1 && FIELDS <= 4, "the fields of a slot are one 4-double load");
   constexpr std::size_t count = summed_components<DIM, OUT>();
   const __m256d reference =
@@ -335,7 +333,8 @@ __attribute__((target("avx2"))) void apply_block_avx2(const StencilBlock &block,
             add_weights<registers, tail, true>(odd_acc, w, d, tail_mask);
         }
         alignas(32) double lanes[4 * registers];
-        for (std::size_t r = 0; r < registers; ++r) _mm256_store_pd(&lanes[4 * r], _mm256_add_pd(acc[r], odd_acc[r]));
+        for (std::size_t r = 0; r < registers; ++r)
+          _mm256_store_pd(&lanes[4 * r], _mm256_add_pd(acc[r], odd_acc[r]));
         for (std::size_t s = 0; s < count; ++s) sum[0][s] = lanes[s];
       }
       write_target<DIM, 1, OUT>(reference, sum, i, k, first_field, out, out2);
@@ -374,19 +373,22 @@ __attribute__((target("avx2"))) void apply_block_avx2(const StencilBlock &block,
 // the 16th double from w, which the caller knows to be in the block's weights.
 template <std::size_t WINDOW, bool MASKED>
 __attribute__((target("avx512f,avx512vl"), always_inline)) inline void load_pair_weights(const double *w,
-                                                                                       __m512d &low,
-                                                                                       __m512d &high) {
+                                                                                         __m512d &low,
+                                                                                         __m512d &high) {
   static_assert(WINDOW <= 16, "a pair's weights are two 8-double loads at most");
   constexpr __mmask8 low_mask = WINDOW >= 8 ? 0xff : static_cast<__mmask8>((1u << WINDOW) - 1);
   constexpr __mmask8 high_mask = WINDOW <= 8 ? 0 : static_cast<__mmask8>((1u << (WINDOW - 8)) - 1);
   low = MASKED && WINDOW < 8 ? _mm512_maskz_loadu_pd(low_mask, w) : _mm512_loadu_pd(w);
-  if constexpr (WINDOW > 8) high = MASKED && WINDOW < 16 ? _mm512_maskz_loadu_pd(high_mask, w + 8) : _mm512_loadu_pd(w + 8);
-  else high = low;
+  if constexpr (WINDOW > 8)
+    high = MASKED && WINDOW < 16 ? _mm512_maskz_loadu_pd(high_mask, w + 8) : _mm512_loadu_pd(w + 8);
+  else
+    high = low;
 }
 
 template <std::size_t WINDOW>
-__attribute__((target("avx512f,avx512vl"), always_inline)) inline __m512d pair_weight(__m512i index, __m512d low,
-                                                                                    __m512d high) {
+__attribute__((target("avx512f,avx512vl"), always_inline)) inline __m512d pair_weight(__m512i index,
+                                                                                      __m512d low,
+                                                                                      __m512d high) {
   if constexpr (WINDOW <= 8)
     return _mm512_permutexvar_pd(index, low);
   else
@@ -396,18 +398,19 @@ __attribute__((target("avx512f,avx512vl"), always_inline)) inline __m512d pair_w
 // pair_sum[s] += (the pair's weight s) * difference (the pair's differences); a trace sums the
 // diagonal weights first, in trace_weight's order.
 template <std::size_t DIM, Output OUT, std::size_t WINDOW, bool MASKED, std::size_t COUNT, std::size_t READ>
-__attribute__((target("avx512f,avx512vl"), always_inline)) inline void add_pair(__m512d (&pair_sum)[COUNT],
-                                                                              const __m512i (&pair_index)[READ],
-                                                                              const double *w, __m512d difference) {
+__attribute__((target("avx512f,avx512vl"), always_inline)) inline void add_pair(
+    __m512d (&pair_sum)[COUNT], const __m512i (&pair_index)[READ], const double *w, __m512d difference) {
   __m512d low, high;
   load_pair_weights<WINDOW, MASKED>(w, low, high);
   if constexpr (OUT == Output::trace) {
     __m512d trace = _mm512_setzero_pd();
-    for (std::size_t s = 0; s < READ; ++s) trace = _mm512_add_pd(trace, pair_weight<WINDOW>(pair_index[s], low, high));
+    for (std::size_t s = 0; s < READ; ++s)
+      trace = _mm512_add_pd(trace, pair_weight<WINDOW>(pair_index[s], low, high));
     pair_sum[0] = _mm512_add_pd(pair_sum[0], _mm512_mul_pd(trace, difference));
   } else {
     for (std::size_t s = 0; s < COUNT; ++s)
-      pair_sum[s] = _mm512_add_pd(pair_sum[s], _mm512_mul_pd(pair_weight<WINDOW>(pair_index[s], low, high), difference));
+      pair_sum[s] = _mm512_add_pd(pair_sum[s],
+                                  _mm512_mul_pd(pair_weight<WINDOW>(pair_index[s], low, high), difference));
   }
 }
 
@@ -439,13 +442,15 @@ __attribute__((target("avx512f,avx512vl"))) void apply_block_avx512(const Stenci
   for (std::size_t s = 0, diagonal = 0; s < read; ++s) {
     const long long component = static_cast<long long>(OUT == Output::trace ? diagonal : s);
     const long long second = component + static_cast<long long>(stride);
-    pair_index[s] = _mm512_set_epi64(second, second, second, second, component, component, component, component);
+    pair_index[s] =
+        _mm512_set_epi64(second, second, second, second, component, component, component, component);
     diagonal += DIM - s;  // the upper triangle's next diagonal weight
   }
   // Pairs that begin before whole_entries can read 8 (two loads: 16) doubles from their first weight.
   constexpr std::size_t loaded = window <= 8 ? 8 : 16;
   const std::size_t weights_size = block.neighbours.size() * stride;
-  const std::size_t whole_entries = weights_size >= first + loaded ? (weights_size - first - loaded) / stride + 1 : 0;
+  const std::size_t whole_entries =
+      weights_size >= first + loaded ? (weights_size - first - loaded) / stride + 1 : 0;
   for (std::size_t p = 0; p < block.count; ++p) {
     const std::size_t slot = block.first_slot + p;
     const std::size_t reference_slot = block.reference.empty() ? slot : block.reference[p];
@@ -460,11 +465,13 @@ __attribute__((target("avx512f,avx512vl"))) void apply_block_avx512(const Stenci
     // The pairs before whole_end read their weights unmasked, the block's last ones masked.
     const std::size_t whole_end = std::min(pairs_end, std::max(begin, whole_entries));
     for (; e < whole_end; e += 2)
-      add_pair<DIM, OUT, window, false>(pair_sum, pair_index, &block.weights[e * stride + first],
-                                        pair_differences<DIFFERENCED, FIELDS>(sorted_f, block, e, reference_pair));
+      add_pair<DIM, OUT, window, false>(
+          pair_sum, pair_index, &block.weights[e * stride + first],
+          pair_differences<DIFFERENCED, FIELDS>(sorted_f, block, e, reference_pair));
     for (; e < pairs_end; e += 2)
-      add_pair<DIM, OUT, window, true>(pair_sum, pair_index, &block.weights[e * stride + first],
-                                       pair_differences<DIFFERENCED, FIELDS>(sorted_f, block, e, reference_pair));
+      add_pair<DIM, OUT, window, true>(
+          pair_sum, pair_index, &block.weights[e * stride + first],
+          pair_differences<DIFFERENCED, FIELDS>(sorted_f, block, e, reference_pair));
     if (e < end) {  // the last entry of an odd count: the low lanes alone
       const __m512d fj = _mm512_zextpd256_pd512(_mm256_loadu_pd(&sorted_f[block.neighbours[e] * FIELDS]));
       const __m512d difference = DIFFERENCED ? _mm512_sub_pd(fj, reference_pair) : fj;
@@ -474,8 +481,8 @@ __attribute__((target("avx512f,avx512vl"))) void apply_block_avx512(const Stenci
                                          _mm512_mul_pd(_mm512_set1_pd(trace_weight<DIM>(w)), difference));
       } else {
         for (std::size_t s = 0; s < count; ++s)
-          pair_sum[s] =
-              _mm512_mask_add_pd(pair_sum[s], 0x0f, pair_sum[s], _mm512_mul_pd(_mm512_set1_pd(w[s]), difference));
+          pair_sum[s] = _mm512_mask_add_pd(pair_sum[s], 0x0f, pair_sum[s],
+                                           _mm512_mul_pd(_mm512_set1_pd(w[s]), difference));
       }
     }
     __m256d sum[count];  // the even entries' sums plus the odd ones'
