@@ -87,6 +87,23 @@ static inline double test_linear_at(const double *x, size_t dim) {
 }
 
 /* A set of n particles at x with uniform volume v (v <= 0: keep the default 1). */
+/* f = sin(2x + 0.5) cos(1.5y) exp(0.7z) on the first dim coordinates, its gradient and Hessian
+   (upper triangle, row by row): the smooth field of the order-2 tests. */
+static inline double test_smooth_at(const double *x, size_t dim, double *grad, double *hess) {
+  const double X = x[0], Y = dim > 1 ? x[1] : 0, Z = dim > 2 ? x[2] : 0;
+  const double s = sin(2 * X + 0.5), c = cos(2 * X + 0.5), cy = cos(1.5 * Y), sy = sin(1.5 * Y),
+               ez = exp(0.7 * Z);
+  const double g[3] = {2 * c * cy * ez, -1.5 * s * sy * ez, 0.7 * s * cy * ez};
+  const double H[3][3] = {{-4 * s * cy * ez, -3 * c * sy * ez, 1.4 * c * cy * ez},
+                          {-3 * c * sy * ez, -2.25 * s * cy * ez, -1.05 * s * sy * ez},
+                          {1.4 * c * cy * ez, -1.05 * s * sy * ez, 0.49 * s * cy * ez}};
+  for (size_t a = 0, e = 0; a < dim; ++a) {
+    grad[a] = g[a];
+    for (size_t b = a; b < dim; ++b, ++e) hess[e] = H[a][b];
+  }
+  return s * cy * ez;
+}
+
 static inline ifpm_particles *test_particles(size_t dim, size_t n, const double *x, double v) {
   ifpm_particles *p = ifpm_particles_alloc(dim, n);
   assert_non_null(p);

@@ -27,22 +27,6 @@ static double quadratic_at(const double *x, size_t dim, double *grad, double *he
   return f;
 }
 
-/* f = sin(2x + 0.5) cos(1.5y) exp(0.7z), its gradient and Hessian. */
-static double smooth_at(const double *x, size_t dim, double *grad, double *hess) {
-  const double X = x[0], Y = dim > 1 ? x[1] : 0, Z = dim > 2 ? x[2] : 0;
-  const double s = sin(2 * X + 0.5), c = cos(2 * X + 0.5), cy = cos(1.5 * Y), sy = sin(1.5 * Y),
-               ez = exp(0.7 * Z);
-  const double g[3] = {2 * c * cy * ez, -1.5 * s * sy * ez, 0.7 * s * cy * ez};
-  const double H[3][3] = {{-4 * s * cy * ez, -3 * c * sy * ez, 1.4 * c * cy * ez},
-                          {-3 * c * sy * ez, -2.25 * s * cy * ez, -1.05 * s * sy * ez},
-                          {1.4 * c * cy * ez, -1.05 * s * sy * ez, 0.49 * s * cy * ez}};
-  for (size_t a = 0, e = 0; a < dim; ++a) {
-    grad[a] = g[a];
-    for (size_t b = a; b < dim; ++b, ++e) hess[e] = H[a][b];
-  }
-  return s * cy * ez;
-}
-
 /* An IFPM approximator of order 2 initialised on the n points x (caller frees both). */
 static ifpm_approx *order2_plan(size_t dim, size_t n, const double *x, ifpm_particles **p) {
   *p = test_particles(dim, n, x, 0);
@@ -220,7 +204,7 @@ static void test_grids_fit_whole_shells(void **state) {
       for (size_t d = 0; d < dim; ++d) inner *= side - 2;
       boundary -= inner;
       IFPM_ASSERT_AT_MOST(q.repaired, dim == 2 ? 0 : boundary);
-      const plan_errors s = measure(a, dim, n, x, smooth_at, 0.2);
+      const plan_errors s = measure(a, dim, n, x, test_smooth_at, 0.2);
       rms[level] = s.hess_rms_interior;
       ifpm_approx_free(a);
       ifpm_particles_free(p);
@@ -249,7 +233,7 @@ static void test_grid_numbering_does_not_matter(void **state) {
   ifpm_approx *a = order2_plan(dim, n, x, &p), *b = order2_plan(dim, n, y, &q);
   double *f = malloc(n * sizeof *f), *g = malloc(n * sizeof *g), *ha = malloc(n * nh * sizeof *ha),
          *hb = malloc(n * nh * sizeof *hb), grad[3], hess[6];
-  for (size_t i = 0; i < n; ++i) f[i] = smooth_at(&x[i * dim], dim, grad, hess);
+  for (size_t i = 0; i < n; ++i) f[i] = test_smooth_at(&x[i * dim], dim, grad, hess);
   for (size_t i = 0; i < n; ++i) g[i] = f[perm[i]];
   IFPM_ASSERT_OK(ifpm_approx_apply_hessian(a, f, ha));
   IFPM_ASSERT_OK(ifpm_approx_apply_hessian(b, g, hb));

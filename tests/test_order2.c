@@ -191,22 +191,6 @@ static void test_exact_for_quadratics_at_targets(void **state) {
     }
 }
 
-/* f = sin(2x + 0.5) cos(1.5y) exp(0.7z), its gradient and Hessian. */
-static double smooth_at(const double *x, size_t dim, double *grad, double *hess) {
-  const double X = x[0], Y = dim > 1 ? x[1] : 0, Z = dim > 2 ? x[2] : 0;
-  const double s = sin(2 * X + 0.5), c = cos(2 * X + 0.5), cy = cos(1.5 * Y), sy = sin(1.5 * Y),
-               ez = exp(0.7 * Z);
-  const double g[3] = {2 * c * cy * ez, -1.5 * s * sy * ez, 0.7 * s * cy * ez};
-  const double H[3][3] = {{-4 * s * cy * ez, -3 * c * sy * ez, 1.4 * c * cy * ez},
-                          {-3 * c * sy * ez, -2.25 * s * cy * ez, -1.05 * s * sy * ez},
-                          {1.4 * c * cy * ez, -1.05 * s * sy * ez, 0.49 * s * cy * ez}};
-  for (size_t a = 0, e = 0; a < dim; ++a) {
-    grad[a] = g[a];
-    for (size_t b = a; b < dim; ++b, ++e) hess[e] = H[a][b];
-  }
-  return s * cy * ez;
-}
-
 /* Root-mean-square errors of the gradient (err[0]) and Hessian (err[1]) over all particles and
    over the interior [0.2, 0.8]^dim (err[2], err[3]) of n random particles. */
 static void smooth_errors(const char *method, size_t dim, size_t n, double err[4]) {
@@ -219,13 +203,13 @@ static void smooth_errors(const char *method, size_t dim, size_t n, double err[4
   double *f = malloc(n * sizeof *f), *grad = malloc(n * dim * sizeof *grad),
          *hess = malloc(n * nh * sizeof *hess);
   double exact_grad[3], exact_hess[6];
-  for (size_t i = 0; i < n; ++i) f[i] = smooth_at(&x[i * dim], dim, exact_grad, exact_hess);
+  for (size_t i = 0; i < n; ++i) f[i] = test_smooth_at(&x[i * dim], dim, exact_grad, exact_hess);
   IFPM_ASSERT_OK(ifpm_approx_apply(a, f, NULL, grad));
   IFPM_ASSERT_OK(ifpm_approx_apply_hessian(a, f, hess));
   double sum[4] = {0, 0, 0, 0};
   size_t count[2] = {0, 0};
   for (size_t i = 0; i < n; ++i) {
-    smooth_at(&x[i * dim], dim, exact_grad, exact_hess);
+    test_smooth_at(&x[i * dim], dim, exact_grad, exact_hess);
     double grad_error = 0, hess_error = 0;
     for (size_t d = 0; d < dim; ++d) grad_error = fmax(grad_error, fabs(grad[i * dim + d] - exact_grad[d]));
     for (size_t e = 0; e < nh; ++e) hess_error = fmax(hess_error, fabs(hess[i * nh + e] - exact_hess[e]));
@@ -286,12 +270,12 @@ static double worst_fpm_gradient(size_t dim, size_t n, int repair, double stenci
   double *f = malloc(n * sizeof *f), *grad = malloc(n * dim * sizeof *grad);
   unsigned *flags = malloc(n * sizeof *flags);
   double exact_grad[3], exact_hess[6], worst = 0;
-  for (size_t i = 0; i < n; ++i) f[i] = smooth_at(&x[i * dim], dim, exact_grad, exact_hess);
+  for (size_t i = 0; i < n; ++i) f[i] = test_smooth_at(&x[i * dim], dim, exact_grad, exact_hess);
   IFPM_ASSERT_OK(ifpm_approx_apply(a, f, NULL, grad));
   IFPM_ASSERT_OK(ifpm_approx_diagnostics(a, NULL, flags));
   *widened = 0;
   for (size_t i = 0; i < n; ++i) {
-    smooth_at(&x[i * dim], dim, exact_grad, exact_hess);
+    test_smooth_at(&x[i * dim], dim, exact_grad, exact_hess);
     for (size_t d = 0; d < dim; ++d) worst = fmax(worst, fabs(grad[i * dim + d] - exact_grad[d]));
     *widened += (flags[i] & IFPM_FLAG_SUPPORT_WIDENED) != 0;
   }
