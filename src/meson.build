@@ -40,8 +40,8 @@ libifpm = library('ifpm', library_sources,
 
 ifpm_dep = declare_dependency(link_with : libifpm, include_directories : public_include)
 
-subdir('cli')
-
 if mpi_dep.found()
   subdir('mpi')
 endif
+
+subdir('cli')  # after mpi: ifpm-scene links libifpm_mpi when MPI is found

@@ -665,6 +665,26 @@ module ifpm
       integer(c_int) :: status
     end function ifpm_scene_effect_stats
 
+    !> d: c_loc of an ifpm_scene_distribution, a C struct of callbacks with no Fortran type
+    !> here (C only): from Fortran, distribute a scene with ifpm_mpi_scene_distribute_fcomm
+    !> (module ifpm_mpi); c_null_ptr runs it on this process alone.
+    function ifpm_scene_set_distribution(s, d) bind(C, name="ifpm_scene_set_distribution") result(status)
+      import :: c_ptr, c_int
+      type(c_ptr), value :: s
+      type(c_ptr), value :: d
+      integer(c_int) :: status
+    end function ifpm_scene_set_distribution
+
+    !> setup_bytes, step_bytes: c_loc of integer(c_size_t) variables, or c_null_ptr.
+    function ifpm_scene_exchanged_bytes(s, setup_bytes, step_bytes) bind(C, name="ifpm_scene_exchanged_bytes") &
+        result(status)
+      import :: c_ptr, c_int
+      type(c_ptr), value :: s
+      type(c_ptr), value :: setup_bytes
+      type(c_ptr), value :: step_bytes
+      integer(c_int) :: status
+    end function ifpm_scene_exchanged_bytes
+
     function ifpm_scene_stop(s) bind(C, name="ifpm_scene_stop") result(status)
       import :: c_ptr, c_int
       type(c_ptr), value :: s

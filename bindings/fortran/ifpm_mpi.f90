@@ -33,6 +33,16 @@ module ifpm_mpi
       type(c_ptr) :: a
     end function ifpm_mpi_approx_alloc_fcomm
 
+    !> Collective over comm (a Fortran handle: MPI_COMM_WORLD, comm%MPI_VAL); s an ifpm_scene
+    !> (module ifpm) not started: its derivatives run distributed over the ranks.
+    function ifpm_mpi_scene_distribute_fcomm(s, comm) bind(C, name="ifpm_mpi_scene_distribute_fcomm") &
+        result(status)
+      import :: c_ptr, c_int
+      type(c_ptr), value :: s
+      integer(c_int), value :: comm
+      integer(c_int) :: status
+    end function ifpm_mpi_scene_distribute_fcomm
+
     !> Collective (frees the duplicated communicator); c_null_ptr is a no-op.
     subroutine ifpm_mpi_approx_free(a) bind(C, name="ifpm_mpi_approx_free")
       import :: c_ptr

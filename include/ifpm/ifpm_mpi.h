@@ -25,6 +25,7 @@
 #include <mpi.h>
 #include <stddef.h>
 #include <ifpm/ifpm_approx.h>
+#include <ifpm/ifpm_scene.h>
 
 /** Marks a function as part of the exported ABI of libifpm_mpi.so. */
 #if defined(IFPM_BUILDING_MPI_LIBRARY) && defined(__GNUC__)
@@ -168,6 +169,33 @@ IFPM_MPI_API size_t ifpm_mpi_approx_dim(const ifpm_mpi_approx *a);
  *         IFPM_EINVAL for a NULL a (on its own rank).
  */
 IFPM_MPI_API int ifpm_mpi_approx_agree(const ifpm_mpi_approx *a, int code, const char *where, const char *reason);
+
+/**
+ * @brief Run a scene distributed over the ranks of comm (before it starts). Collective.
+ *
+ * Every rank loads the same scene (same file, same overrides) and calls this; then
+ * ifpm_scene_start(), ifpm_scene_step() and ifpm_scene_run() are collective over comm. Each
+ * rank plans and applies the gradient and Laplacian rows of its contiguous block of the
+ * particles, and MPI_Allgatherv gives every rank the whole derivative: the particles and the
+ * field stay replicated (O(n) memory per rank), the results equal one process's to rounding.
+ * Only rank 0 writes the files of [output]; failures are agreed over the ranks, with the same
+ * message on all (doc/distributed.md, "Scenes over MPI"). comm is duplicated; the duplicate is
+ * freed with the scene. On one rank this changes nothing.
+ * @param s the scene, not started
+ * @param comm the communicator
+ * @return IFPM_SUCCESS; IFPM_EINVAL for MPI_COMM_NULL or a NULL s on any rank; IFPM_ESTATE if
+ *         the scene has started on any rank; IFPM_ENOMEM. The same status on every rank, the
+ *         reason in ifpm_mpi_last_error().
+ */
+IFPM_MPI_API int ifpm_mpi_scene_distribute(ifpm_scene *s, MPI_Comm comm);
+
+/**
+ * @brief ifpm_mpi_scene_distribute() for a Fortran communicator handle (MPI_Comm_f2c()).
+ *
+ * For bindings: Fortran's MPI_COMM_WORLD, mpi4py's comm.py2f(). A handle that names no
+ * communicator is IFPM_EINVAL on its own rank alone.
+ */
+IFPM_MPI_API int ifpm_mpi_scene_distribute_fcomm(ifpm_scene *s, MPI_Fint comm);
 
 /**
  * @brief Code of the last error of an ifpm_mpi_* function in the calling thread.

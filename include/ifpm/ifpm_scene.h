@@ -316,6 +316,63 @@ IFPM_API double ifpm_scene_step_seconds(const ifpm_scene *s);
 /** @brief Wall-clock seconds ifpm_scene_start() took: particles, neighbour search, plans (0 if not started). */
 IFPM_API double ifpm_scene_setup_seconds(const ifpm_scene *s);
 
+/**
+ * @brief The collective operations of processes that run one scene together, each its part of
+ *        the derivatives' rows (ifpm_scene_set_distribution()).
+ *
+ * The scene holds no communicator itself (libifpm has no MPI dependency): libifpm_mpi's
+ * ifpm_mpi_scene_distribute() fills this over an MPI communicator. C only: Fortran and Python
+ * call ifpm_mpi_scene_distribute_fcomm() (module ifpm_mpi) instead of building one.
+ */
+typedef struct {
+  /** this process, 0 to size - 1 */
+  size_t rank;
+  /** processes that run the scene, >= 1 */
+  size_t size;
+  /** every process passes counts[rank] doubles in block; all receive every process's block,
+   *  rank 0's first, in all (sum of counts doubles). Returns IFPM_SUCCESS or an error code */
+  int (*allgather)(void *user, const double *block, const size_t *counts, double *all);
+  /** every process passes its status and, when it is not IFPM_SUCCESS, its message (a
+   *  NUL-terminated string of at most capacity bytes); all return the status of the lowest
+   *  rank that failed, its message copied into message (IFPM_SUCCESS if none failed) */
+  int (*agree)(void *user, int status, char *message, size_t capacity);
+  /** passed to the callbacks */
+  void *user;
+  /** called with user when the scene is freed or another distribution is set (may be NULL) */
+  void (*free_user)(void *user);
+} ifpm_scene_distribution;
+
+/**
+ * @brief Run the scene's derivatives distributed over the processes of d (before it starts).
+ *
+ * Every process loads the same scene and calls this with its own rank. Particles, field,
+ * sources, boundary and time stepping stay replicated (each process holds all n particles:
+ * O(n) memory per process); each process plans and applies the gradient and Laplacian rows of
+ * its block of the particles only, and d->allgather gives every process the whole derivative.
+ * Errors of the start, the steps and the output are agreed over the processes (d->agree): all
+ * fail alike with the same message. Only rank 0 writes the files of [output]. Results equal
+ * those of one process to rounding (1e-13 relative per step).
+ * @param s the scene, not started
+ * @param d the operations, copied; NULL runs on this process alone again (as does size 1,
+ *        whose callbacks are not called)
+ * @return IFPM_SUCCESS; IFPM_EINVAL for NULL s, size 0, rank >= size or, with size > 1, a NULL
+ *         allgather or agree;
+ *         IFPM_ESTATE after ifpm_scene_start(). On failure d->free_user is not called.
+ */
+IFPM_API int ifpm_scene_set_distribution(ifpm_scene *s, const ifpm_scene_distribution *d);
+
+/**
+ * @brief Bytes this process received from the others in the distribution's allgathers.
+ *
+ * The payload only (8 bytes a value; MPI's own headers are not counted); 0 on one process.
+ * @param s the scene
+ * @param setup_bytes output (may be NULL): during ifpm_scene_start() (the Laplacian's diagonal and flags)
+ * @param step_bytes output (may be NULL): during the steps and ifpm_scene_rhs() so far (a failed
+ *        step counts nothing, as for the other statistics)
+ * @return IFPM_SUCCESS; IFPM_EINVAL for NULL s.
+ */
+IFPM_API int ifpm_scene_exchanged_bytes(const ifpm_scene *s, size_t *setup_bytes, size_t *step_bytes);
+
 /** @brief 1 if the scene gives an exact solution (output.exact), else 0. */
 IFPM_API int ifpm_scene_has_exact(const ifpm_scene *s);
 

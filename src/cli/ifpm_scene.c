@@ -8,6 +8,10 @@
  * once per method (sph, fpm, ifpm) without writing files and prints their errors side by side.
  * Ctrl-C (SIGINT) stops a run after the current step, with that step's output written and
  * the summary printed.
+ * Built with MPI (libifpm_mpi), `mpirun -np P ifpm-scene FILE` runs the scene's derivatives
+ * distributed over the P ranks (ifpm_mpi_scene_distribute(), doc/distributed.md): rank 0
+ * alone writes the files, the progress bar, the summary (with the bytes exchanged per step)
+ * and the messages; every rank exits with the same status.
  * Exit status: 0 success, 1 the scene failed, 2 bad command line, 130 interrupted. */
 #define _POSIX_C_SOURCE 200809L
 
@@ -21,6 +25,12 @@
 #include <ifpm/ifpm_scene.h>
 #include <ifpm/ifpm_version.h>
 #include <signal.h>
+#ifdef IFPM_SCENE_MPI
+#include <ifpm/ifpm_mpi.h>
+#endif
+
+/* This process's rank and the processes that run the scene (0 and 1 without MPI). */
+static int world_rank = 0, world_size = 1;
 
 enum { MAX_SETS = 64, KEY_SIZE = 128 };
 
@@ -99,7 +109,7 @@ static int parse_arguments(int argc, char **argv, struct options *options) {
 static ifpm_scene *load_scene(const struct options *options, const char *const *extra) {
   ifpm_scene *scene = ifpm_scene_load_file(options->file);
   if (!scene) {
-    fprintf(stderr, "ifpm-scene: %s\n", ifpm_last_error());
+    if (world_rank == 0) fprintf(stderr, "ifpm-scene: %s\n", ifpm_last_error());
     return NULL;
   }
   const char *keys[MAX_SETS + 8], *values[MAX_SETS + 8];
@@ -113,10 +123,18 @@ static ifpm_scene *load_scene(const struct options *options, const char *const *
     values[count] = extra[2 * k + 1];
   }
   if (ifpm_scene_set_many(scene, count, keys, values) != IFPM_SUCCESS) {
-    fprintf(stderr, "ifpm-scene: %s\n", ifpm_last_error());
+    if (world_rank == 0) fprintf(stderr, "ifpm-scene: %s\n", ifpm_last_error());
     ifpm_scene_free(scene);
     return NULL;
   }
+#ifdef IFPM_SCENE_MPI
+  /* Every rank loaded the same file with the same overrides: the same scene, or the same error. */
+  if (world_size > 1 && ifpm_mpi_scene_distribute(scene, MPI_COMM_WORLD) != IFPM_SUCCESS) {
+    if (world_rank == 0) fprintf(stderr, "ifpm-scene: %s\n", ifpm_mpi_last_error());
+    ifpm_scene_free(scene);
+    return NULL;
+  }
+#endif
   return scene;
 }
 
@@ -220,6 +238,13 @@ static void print_summary(ifpm_scene *scene, const char *file) {
   printf("stepping   %.4f s (%.3g ms per step), setup %.4f s\n", ifpm_scene_step_seconds(scene),
          steps ? 1e3 * ifpm_scene_step_seconds(scene) / (double)steps : 0.0, ifpm_scene_setup_seconds(scene));
 
+  if (world_size > 1) {
+    size_t setup_bytes = 0, step_bytes = 0;
+    ifpm_scene_exchanged_bytes(scene, &setup_bytes, &step_bytes);
+    printf("processes  %d (MPI): rank 0 received %zu bytes per step (%zu in the set-up)\n", world_size,
+           steps ? step_bytes / steps : 0, setup_bytes);
+  }
+
   if (ifpm_scene_has_exact(scene)) {
     double l2, linf, boundary_linf;
     if (ifpm_scene_errors(scene, &l2, &linf, &boundary_linf) == IFPM_SUCCESS)
@@ -250,21 +275,21 @@ static int run_once(const struct options *options) {
   sigaction(SIGINT, &action, &previous);
   int status = ifpm_scene_start(scene);
   if (status == IFPM_SUCCESS) {
-    struct progress_bar bar = {scene, !options->quiet && isatty(fileno(stderr)), -1};
+    struct progress_bar bar = {scene, world_rank == 0 && !options->quiet && isatty(fileno(stderr)), -1};
     status = ifpm_scene_run(scene, draw_progress, &bar);
     if (bar.show && status != IFPM_SUCCESS) fputc('\n', stderr);
   }
   sigaction(SIGINT, &previous, NULL);
   if (status != IFPM_SUCCESS) {
-    fprintf(stderr, "ifpm-scene: %s\n", ifpm_last_error());
+    if (world_rank == 0) fprintf(stderr, "ifpm-scene: %s\n", ifpm_last_error());
     ifpm_scene_free(scene);
     return 1;
   }
-  if (interrupted)
+  if (interrupted && world_rank == 0)
     fprintf(stderr,
             "ifpm-scene: interrupted at t = %.6g (step %zu of %zu); the output of that step is written\n",
             ifpm_scene_time(scene), ifpm_scene_steps_taken(scene), ifpm_scene_total_steps(scene));
-  if (!options->quiet) print_summary(scene, options->file);
+  if (!options->quiet && world_rank == 0) print_summary(scene, options->file);
   ifpm_scene_free(scene);
   return interrupted ? 130 : 0;
 }
@@ -313,7 +338,19 @@ static int compare_methods(const struct options *options) {
 
 int main(int argc, char **argv) {
   struct options options;
-  const int status = parse_arguments(argc, argv, &options);
+  int status = parse_arguments(argc, argv, &options);
   if (status != 0) return status;
-  return options.compare ? compare_methods(&options) : run_once(&options);
+#ifdef IFPM_SCENE_MPI
+  MPI_Init(&argc, &argv);
+  MPI_Comm_rank(MPI_COMM_WORLD, &world_rank);
+  MPI_Comm_size(MPI_COMM_WORLD, &world_size);
+  /* --compare prints on rank 0 only: the other ranks' output goes nowhere. */
+  if (world_rank != 0 && options.compare && !freopen("/dev/null", "w", stdout)) status = 1;
+#endif
+  if (status == 0) status = options.compare ? compare_methods(&options) : run_once(&options);
+#ifdef IFPM_SCENE_MPI
+  /* A scene fails alike on every rank (the library agrees on it), so every rank gets here. */
+  MPI_Finalize();
+#endif
+  return status;
 }

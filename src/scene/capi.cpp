@@ -9,6 +9,7 @@
 #include "core/checks.hpp"
 #include "core/guard.hpp"
 #include "scene/config.hpp"
+#include "scene/distribution.hpp"
 #include "scene/engine.hpp"
 #include "scene/ini_source.hpp"
 #include "scene/output.hpp"
@@ -20,6 +21,8 @@ struct ifpm_scene {
   ifpm::scene::IniText text;
   std::vector<ifpm::scene::Override> overrides;
   ifpm::scene::Config config;
+  // Before the engine, which refers to it: destroyed after it.
+  std::unique_ptr<ifpm::scene::Distribution> distribution = std::make_unique<ifpm::scene::Distribution>();
   std::unique_ptr<ifpm::scene::Engine> engine;
   std::unique_ptr<ifpm::scene::OutputWriter> output;
   bool stop_requested = false;  // by ifpm_scene_stop(), during ifpm_scene_run()
@@ -48,9 +51,23 @@ ifpm_scene *make_scene(ifpm::scene::IniText text) {
 
 void ensure_started(ifpm_scene &s) {
   if (s.engine) return;
-  auto engine = std::make_unique<ifpm::scene::Engine>(s.config);
+  auto engine = std::make_unique<ifpm::scene::Engine>(s.config, *s.distribution);
   s.output = std::make_unique<ifpm::scene::OutputWriter>(s.config.vtk, s.config.csv);
   s.engine = std::move(engine);
+}
+
+// Rank 0 writes; every process gets its verdict, so that a file rank 0 cannot write stops all.
+void write_output(ifpm_scene &s) {
+  int status = IFPM_SUCCESS;
+  std::string message;
+  if (s.distribution->rank() == 0) {
+    try {
+      s.output->write(*s.engine);
+    } catch (const SceneError &error) {
+      status = error.code(), message = error.what();
+    }
+  }
+  s.distribution->agree(status, message);
 }
 
 bool valid_effect(int effect) {
@@ -170,7 +187,7 @@ IFPM_API int ifpm_scene_write_output(ifpm_scene *s) {
   return scene_guarded(fn, [&]() -> int {
     IFPM_REQUIRE_NONNULL(fn, s);
     REQUIRE_STARTED(fn, s);
-    s->output->write(*s->engine);
+    write_output(*s);
     return IFPM_SUCCESS;
   });
 }
@@ -183,16 +200,17 @@ IFPM_API int ifpm_scene_run(ifpm_scene *s, ifpm_scene_progress_t *progress, void
     ifpm::scene::Engine &engine = *s->engine;
     const std::size_t every = s->config.every;
     s->stop_requested = false;
-    if (engine.steps_taken() == 0) s->output->write(engine);
+    if (engine.steps_taken() == 0) write_output(*s);
     while (engine.steps_taken() < engine.total_steps()) {
       engine.step();
       const std::size_t step = engine.steps_taken();
       const bool written = step % every == 0 || step == engine.total_steps();
-      if (written) s->output->write(engine);
+      if (written) write_output(*s);
       if (progress) progress(step, engine.total_steps(), engine.time(), user);
-      if (s->stop_requested) {  // the state it stops at is on file, for a later run to go on from
+      // A request on any process stops all at this step (one agreement per step when distributed).
+      if (s->distribution->any(s->stop_requested)) {  // the state it stops at is on file
         s->stop_requested = false;
-        if (!written) s->output->write(engine);
+        if (!written) write_output(*s);
         break;
       }
     }
@@ -350,6 +368,34 @@ IFPM_API double ifpm_scene_step_seconds(const ifpm_scene *s) {
 
 IFPM_API double ifpm_scene_setup_seconds(const ifpm_scene *s) {
   return s && s->engine ? s->engine->setup_seconds() : 0.0;
+}
+
+IFPM_API int ifpm_scene_set_distribution(ifpm_scene *s, const ifpm_scene_distribution *d) {
+  static const char *fn = "ifpm_scene_set_distribution";
+  return scene_guarded(fn, [&]() -> int {
+    IFPM_REQUIRE_NONNULL(fn, s);
+    if (s->engine) return IFPM_RAISE(IFPM_ESTATE, "%s: the scene has already started", fn);
+    if (d == nullptr) {
+      s->distribution = std::make_unique<ifpm::scene::Distribution>();
+      return IFPM_SUCCESS;
+    }
+    if (d->size == 0 || d->rank >= d->size)
+      return IFPM_RAISE(IFPM_EINVAL, "%s: rank %zu of %zu processes", fn, d->rank, d->size);
+    if (d->size > 1 && (!d->allgather || !d->agree))
+      return IFPM_RAISE(IFPM_EINVAL, "%s: allgather and agree are required for more than one process", fn);
+    s->distribution = std::make_unique<ifpm::scene::Distribution>(*d);
+    return IFPM_SUCCESS;
+  });
+}
+
+IFPM_API int ifpm_scene_exchanged_bytes(const ifpm_scene *s, size_t *setup_bytes, size_t *step_bytes) {
+  static const char *fn = "ifpm_scene_exchanged_bytes";
+  return scene_guarded(fn, [&]() -> int {
+    IFPM_REQUIRE_NONNULL(fn, s);
+    if (setup_bytes) *setup_bytes = s->engine ? s->engine->setup_bytes() : 0;
+    if (step_bytes) *step_bytes = s->engine ? s->engine->total_counts().exchanged_bytes : 0;
+    return IFPM_SUCCESS;
+  });
 }
 
 IFPM_API int ifpm_scene_has_exact(const ifpm_scene *s) {

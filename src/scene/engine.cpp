@@ -39,8 +39,9 @@ std::vector<std::size_t> all_indices(std::size_t n) {
 
 }  // namespace
 
-Engine::Engine(const Config &config)
+Engine::Engine(const Config &config, const Distribution &distribution)
     : config_(config),
+      distribution_(distribution),
       layout_(make_layout(config_)),
       regions_(classify(config_, layout_)),
       points_(layout_.positions, layout_.dim, all_indices(layout_.n)) {
@@ -52,7 +53,8 @@ Engine::Engine(const Config &config)
   if (config_.boundary != BoundaryKind::none)
     for (std::size_t b : regions_.band) fixed_[b] = true;
   if (need_gradient || need_laplacian)
-    operators_ = std::make_unique<Operators>(config_, layout_, fixed_, need_gradient, need_laplacian);
+    operators_ =
+        std::make_unique<Operators>(config_, layout_, fixed_, need_gradient, need_laplacian, distribution_);
   if (config_.source)
     source_ = std::make_unique<FieldExpression>(*config_.source, config_.where("effects.source"), points_);
   if (config_.exact)
@@ -109,6 +111,7 @@ OperatorCounts Engine::total_counts() const {
     total.gradient_applications += effect.counts.gradient_applications;
     total.laplacian_applications += effect.counts.laplacian_applications;
     total.stencil_applications += effect.counts.stencil_applications;
+    total.exchanged_bytes += effect.counts.exchanged_bytes;
   }
   return total;
 }

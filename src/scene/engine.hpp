@@ -44,8 +44,9 @@ struct ErrorNorms {
 
 class Engine {
  public:
-  // Builds everything the scene needs and sets the initial field; throws SceneError.
-  explicit Engine(const Config &config);
+  // Builds everything the scene needs and sets the initial field; throws SceneError (alike
+  // on every process of distribution, which must outlive the engine).
+  Engine(const Config &config, const Distribution &distribution);
 
   // One step; throws SceneError (IFPM_EDOM when the field diverged) leaving everything as it was.
   void step();
@@ -72,6 +73,9 @@ class Engine {
   std::size_t total_steps() const { return total_steps_; }
   double step_seconds() const { return step_seconds_; }
   double setup_seconds() const { return setup_seconds_; }
+  const Distribution &distribution() const { return distribution_; }
+  // Bytes received from the other processes while starting, and in the steps and rhs since.
+  std::size_t setup_bytes() const { return operators_ ? operators_->setup_bytes() : 0; }
 
  private:
   double stable_step() const;
@@ -84,6 +88,7 @@ class Engine {
   void axpy(double a, const std::vector<double> &x, const std::vector<double> &y, std::vector<double> &out);
 
   const Config config_;
+  const Distribution &distribution_;
   ParticleLayout layout_;
   Regions regions_;
   std::vector<bool> fixed_;  // the band, when a boundary condition sets it

@@ -5,6 +5,6 @@ muparser = dependency('muparser')
 
 scene_sources = files(
   'ini_source.cpp', 'config.cpp', 'expression.cpp', 'layout.cpp', 'boundary.cpp',
-  'operators.cpp', 'engine.cpp', 'output.cpp', 'capi.cpp',
+  'operators.cpp', 'distribution.cpp', 'engine.cpp', 'output.cpp', 'capi.cpp',
 )
 scene_deps = [inih, muparser]

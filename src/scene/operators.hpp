@@ -17,6 +17,12 @@
 // sets cost nothing. Without such particles one approximator serves gradient and Laplacian.
 // Only what is asked for is built: no gradient approximator without a gradient or div_grad,
 // no Laplacian stencil without a pair-form Laplacian.
+// Over several processes (Distribution) each plans only its block of an approximator's rows
+// (the serial plan's rows, in their order, split in contiguous blocks) and the blocks'
+// results are gathered. Its local plan is on every particle (all are replicated), ordered so
+// that its rows come out equal to the serial plan's: kernel methods put the block first
+// (their weights do not depend on the particles' order), IFPM keeps the serial order, whose
+// ranks break its distance ties, and computes the rows before the block too, discarding them.
 #ifndef IFPM_SCENE_OPERATORS_HPP
 #define IFPM_SCENE_OPERATORS_HPP
 
@@ -27,6 +33,7 @@
 #include <ifpm/ifpm_approx.h>
 
 #include "scene/config.hpp"
+#include "scene/distribution.hpp"
 #include "scene/layout.hpp"
 
 namespace ifpm::scene {
@@ -35,6 +42,7 @@ struct OperatorCounts {
   std::size_t gradient_applications = 0;   // ifpm_approx_apply calls, one gradient of a field each
   std::size_t laplacian_applications = 0;  // of either form
   std::size_t stencil_applications = 0;    // of the pair-form Laplacian
+  std::size_t exchanged_bytes = 0;         // received from the other processes' blocks
 };
 
 struct ApproxFree {
@@ -42,11 +50,22 @@ struct ApproxFree {
 };
 using ApproxHandle = std::unique_ptr<ifpm_approx, ApproxFree>;
 
+// This process's part of a serial plan on the particles `serial_order` whose rows are the first
+// `serial_rows` of them: rows [first, last) of those, from a local plan on the particles `set`
+// whose rows are its first `rows` slots, of which the first `skip` are other processes'.
+struct RowBlock {
+  ApproxHandle approx;  // null when the block is empty
+  std::vector<std::size_t> set;
+  std::size_t rows = 0, skip = 0, first = 0, last = 0, serial_rows = 0;
+  std::vector<double> set_values, row_values;  // scratch: a field in set order, the plan's rows
+};
+
 class Operators {
  public:
   // fixed[i]: particle i's value is set by a boundary condition (its Laplacian is not needed).
+  // Planned here and agreed over distribution's processes: they all throw alike.
   Operators(const Config &config, const ParticleLayout &layout, const std::vector<bool> &fixed,
-            bool need_gradient, bool need_laplacian);
+            bool need_gradient, bool need_laplacian, const Distribution &distribution);
   ~Operators();
   Operators(const Operators &) = delete;
   Operators &operator=(const Operators &) = delete;
@@ -64,25 +83,33 @@ class Operators {
   // What the constructor built: gradient approximators and pair-form Laplacians (0 or 1 each).
   std::size_t approximator_builds() const { return approximator_builds_; }
   std::size_t stencil_builds() const { return stencil_builds_; }
+  // Bytes received from the other processes while planning (the Laplacian's diagonal and flags).
+  std::size_t setup_bytes() const { return setup_bytes_; }
 
  private:
-  void apply(const double *f, double *grad);
+  void plan(RowBlock &block, const Config &config, const ifpm_kernel *kernel, const ParticleLayout &layout,
+            const std::vector<std::size_t> &serial_order, std::size_t serial_rows, ifpm_laplacian laplacian,
+            const std::string &where);
+  // The gradients of k fields (f particle-major, in layout order) at the block's rows:
+  // (last - first) rows of k*dim values, in the plan's scratch.
+  const double *block_gradient(const double *f, std::size_t k);
 
+  const Distribution &distribution_;
   std::size_t n_, dim_;
   bool div_grad_ = false, pair_laplacian_ = false;
-  ApproxHandle gradient_approx_;
-  // The pair-form Laplacian's approximator (gradient_approx_ itself when no particle is fixed),
-  // planned on the particles in laplacian_order_ (free first), its rows the first `free_` of them.
-  ApproxHandle own_laplacian_approx_;
-  const ifpm_approx *laplacian_approx_ = nullptr;
+  RowBlock gradient_;
+  // The pair-form Laplacian's plan (gradient_ itself when no particle is fixed), on the
+  // particles in laplacian_order_ (free first), its rows the first `free_` of them.
+  RowBlock own_laplacian_;
+  RowBlock *laplacian_ = nullptr;
   std::vector<std::size_t> laplacian_order_;  // empty: the layout's own order
   std::size_t free_ = 0;
   double largest_diagonal_ = 0;
   std::size_t inconsistent_ = 0;
-  std::size_t approximator_builds_ = 0, stencil_builds_ = 0;
-  // free-first copies of u and of the Laplacian's rows; div(grad u) scratch
-  std::vector<double> ordered_u_, ordered_lap_;
-  std::vector<double> first_gradient_, second_gradient_;
+  std::size_t approximator_builds_ = 0, stencil_builds_ = 0, setup_bytes_ = 0;
+  // the Laplacian's rows (in laplacian_order_); div(grad u) scratch
+  std::vector<double> ordered_lap_, block_lap_;
+  std::vector<double> first_gradient_;
 };
 
 }  // namespace ifpm::scene

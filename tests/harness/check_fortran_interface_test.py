@@ -47,7 +47,9 @@ class MpiModule(unittest.TestCase):
         self.assertRegex(out, r"\d+ IFPM_MPI_API functions.*ifpm_mpi\.f90 matches")
 
     def test_communicator_of_the_wrong_kind(self):
-        self.edit(self.module, "integer(c_int), value :: comm", "integer(c_size_t), value :: comm")
+        # alloc_fcomm's comm (the one followed by T): other _fcomm twins pass one too
+        self.edit(self.module, "integer(c_int), value :: comm\n      type(c_ptr), value :: T",
+                  "integer(c_size_t), value :: comm\n      type(c_ptr), value :: T")
         code, out = self.check()
         self.assertEqual(code, 1)
         self.assertIn("ifpm_mpi_approx_alloc_fcomm: argument 1 (MPI_Fint comm; Fortran comm): C MPI_Fint "
