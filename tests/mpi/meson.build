@@ -14,6 +14,15 @@ if mpirun.found()
 
   mpi_test_env = ['OMPI_ALLOW_RUN_AS_ROOT=1', 'OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1', 'OMP_NUM_THREADS=1']
 
+  # Scenes over MPI against one process (ifpm_mpi_scene_distribute), on the example scenes.
+  test_mpi_scene_exe = executable('test_mpi_scene', 'test_mpi_scene.c', dependencies : [ifpm_mpi_dep, m_dep])
+  foreach ranks : [1, 2, 3]
+    test('mpi_scene_np' + ranks.to_string(), mpirun,
+      args : ['-np', ranks.to_string(), '--oversubscribe', test_mpi_scene_exe,
+              meson.project_source_root() / 'examples' / 'scenes', meson.current_build_dir() / 'scene_output'],
+      env : mpi_test_env, suite : ['mpi', 'scene'], is_parallel : false, timeout : 120)
+  endforeach
+
   # The module ifpm_mpi; the test program itself uses MPI's Fortran module (`use mpi`).
   mpi_fortran_dep = dependency('', required : false)
   if fortran_ok
