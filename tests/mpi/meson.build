@@ -22,6 +22,13 @@ if mpirun.found()
               meson.project_source_root() / 'examples' / 'scenes', meson.current_build_dir() / 'scene_output'],
       env : mpi_test_env, suite : ['mpi', 'scene'], is_parallel : false, timeout : 120)
   endforeach
+  # The command: ifpm-scene under mpirun against ifpm-scene alone.
+  if python_ok
+    test('mpi_scene_cli', ifpm_python,
+      args : [files('test_scene_cli_mpi.py'), mpirun.full_path(), ifpm_scene_exe.full_path(),
+              meson.project_source_root() / 'examples' / 'scenes', meson.current_build_dir() / 'scene_cli_output'],
+      env : mpi_test_env, depends : [ifpm_scene_exe], suite : ['mpi', 'scene'], is_parallel : false, timeout : 180)
+  endif
 
   # The module ifpm_mpi; the test program itself uses MPI's Fortran module (`use mpi`).
   mpi_fortran_dep = dependency('', required : false)
