@@ -236,6 +236,65 @@ class Errors(unittest.TestCase):
         self.assertIn("python3-mpi4py", str(caught.exception))
 
 
+HEAT = """
+[scene]
+dim = 2
+method = {method}
+[particles]
+layout = grid
+n = 17 17
+lo = 0 0
+hi = 1 1
+[field]
+initial = sin(pi*x) * sin(pi*y)
+[effects]
+diffusion = 1
+[boundary]
+dirichlet = 0
+[time]
+t_end = 0.01
+integrator = rk2
+[output]
+exact = exp(-2*pi^2*t) * sin(pi*x) * sin(pi*y)
+"""
+
+
+class Scenes(unittest.TestCase):
+    """ifpm.mpi.distribute(scene, comm) against the same scene on this process alone."""
+
+    def compare(self, method):
+        with ifpm.Scene.from_string(HEAT.format(method=method)) as serial:
+            serial.run()
+            serial_u, serial_errors, serial_bytes = serial.field(), serial.errors(), serial.exchanged_bytes()
+        with ifpm.Scene.from_string(HEAT.format(method=method)) as scene:
+            ifpm.mpi.distribute(scene, COMM)
+            scene.run()
+            u, errors, (setup_bytes, step_bytes) = scene.field(), scene.errors(), scene.exchanged_bytes()
+            rhs = scene.operation_counts()["rhs_evaluations"]
+        self.assertEqual(serial_bytes, (0, 0))
+        np.testing.assert_allclose(u, serial_u, rtol=0, atol=1e-12 * np.abs(serial_u).max())
+        np.testing.assert_allclose(errors, serial_errors, rtol=1e-12)
+        # 17 x 17 particles, the 64 of the band fixed: 225 Laplacian rows, the others' sent here
+        free = 17 * 17 - 64
+        others = free - (free * (RANK + 1) // SIZE - free * RANK // SIZE)
+        self.assertEqual(step_bytes, 8 * others * rhs)
+        self.assertEqual(setup_bytes, 16 * others)
+
+    def test_fpm(self):
+        self.compare("fpm")
+
+    def test_ifpm(self):
+        self.compare("ifpm")
+
+    def test_started_scene_refused_on_every_rank(self):
+        with ifpm.Scene.from_string(HEAT.format(method="sph")) as scene:
+            if RANK == SIZE - 1:
+                scene.start()
+            with self.assertRaises(ifpm.Error) as raised:
+                ifpm.mpi.distribute(scene, COMM)
+        self.assertIn(f"rank {SIZE - 1}: the scene has already started", str(raised.exception))
+
+
 class Loading(unittest.TestCase):
     def test_one_libifpm_in_the_process(self):
         # libifpm_mpi's libifpm.so.0 must be the package's own: one copy, one set of type objects.

@@ -282,6 +282,9 @@ SCENE_PROTOTYPES = {
     "ifpm_scene_get_exact": (_c_int, [scene_p, doubles_out]),
     "ifpm_scene_errors": (_c_int, [scene_p, _double_p, _double_p, _double_p]),
     "ifpm_scene_operation_counts": (_c_int, [scene_p, ctypes.POINTER(SceneCountsStruct)]),
+    # the struct of C callbacks: from Python, ifpm.mpi.distribute() fills it (in libifpm_mpi)
+    "ifpm_scene_set_distribution": (_c_int, [scene_p, ctypes.c_void_p]),
+    "ifpm_scene_exchanged_bytes": (_c_int, [scene_p, _size_t_p, _size_t_p]),
 }
 
 
@@ -337,6 +340,7 @@ MPI_PROTOTYPES = {
     "ifpm_mpi_approx_apply_bytes": (_c_size_t, [mpi_approx_p, _c_size_t]),
     "ifpm_mpi_approx_dim": (_c_size_t, [mpi_approx_p]),
     "ifpm_mpi_approx_agree": (_c_int, [mpi_approx_p, _c_int, _c_char_p, _c_char_p]),
+    "ifpm_mpi_scene_distribute_fcomm": (_c_int, [scene_p, _c_int]),
     "ifpm_mpi_last_errno": (_c_int, []),
     "ifpm_mpi_last_error": (_c_char_p, []),
 }

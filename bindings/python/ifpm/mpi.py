@@ -222,5 +222,18 @@ class Approximator(Handle):
                 f"owned={self.owned} ghosts={self.ghosts}>")
 
 
+def distribute(scene, comm):
+    """Run an ifpm.Scene (not started) distributed over an mpi4py communicator
+    (ifpm_mpi_scene_distribute): every rank loads the same scene and calls this, then start(),
+    step() and run() are collective; each rank plans and applies its block of the derivatives'
+    rows, the field stays replicated, results equal one process's to rounding, rank 0 alone
+    writes [output]. Raises the same ifpm.Error on every rank if any refuses."""
+    _mpi4py()
+    mpi_lib, _ = load_mpi_library()
+    status = mpi_lib.ifpm_mpi_scene_distribute_fcomm(scene.handle, comm.py2f())
+    if status != SUCCESS:
+        raise Error(status, _last_error(mpi_lib))
+
+
 def _last_error(lib):
     return lib.ifpm_mpi_last_error().decode(errors="replace")

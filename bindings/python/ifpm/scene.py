@@ -188,6 +188,13 @@ class Scene(Handle):
         """Wall-clock seconds start() took (0 until started)."""
         return lib.ifpm_scene_setup_seconds(self.handle)
 
+    def exchanged_bytes(self):
+        """Bytes this process received from the others when distributed (ifpm.mpi.distribute):
+        (during start(), during the steps and rhs() since); (0, 0) on one process."""
+        setup, step = ctypes.c_size_t(0), ctypes.c_size_t(0)
+        check(lib.ifpm_scene_exchanged_bytes(self.handle, ctypes.byref(setup), ctypes.byref(step)))
+        return setup.value, step.value
+
     @property
     def has_exact(self):
         """True if the scene gives an exact solution (output.exact)."""
