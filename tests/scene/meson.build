@@ -4,7 +4,7 @@ scene_test_env = ['OMP_NUM_THREADS=1']
 scenes_dir = meson.project_source_root() / 'examples' / 'scenes'
 
 test_scene_exe = executable('test_scene', 'test_scene.c',
-  dependencies : [ifpm_dep, cmocka, m_dep],
+  dependencies : [ifpm_dep, cmocka, m_dep, dependency('threads')],  # threads: the distribution hook's test
   c_args : ['-DIFPM_SCENES_DIR="' + scenes_dir + '"'])
 test('scene', test_scene_exe, args : ['--skip', 'shipped_*'],
   suite : ['scene'], env : scene_test_env, timeout : 120)

@@ -8,6 +8,7 @@
 #define _POSIX_C_SOURCE 200809L
 
 #include <dirent.h>
+#include <pthread.h>
 #include <math.h>
 #include <setjmp.h>
 #include <stdarg.h>
@@ -989,6 +990,166 @@ static void api_misuse(void **state) {
   ifpm_scene_free(scene);
 }
 
+/* ---- the distribution hook, over threads ------------------------------------------------- */
+
+/* ifpm_scene_distribution's collectives between THREADS threads of this process, one scene
+ * each: what libifpm_mpi does over MPI, here without it, so that the hook is tested in builds
+ * without MPI too. */
+enum { THREADS = 3, MESSAGE_SIZE = 1024 };
+static pthread_barrier_t distribution_barrier;
+static double *gathered;
+static size_t gathered_capacity;
+static int statuses[THREADS];
+static char messages[THREADS][MESSAGE_SIZE];
+static int freed_users;
+
+static int thread_allgather(void *user, const double *block, const size_t *counts, double *all) {
+  const size_t rank = (size_t)(uintptr_t)user;
+  size_t offset = 0, total = 0;
+  for (size_t r = 0; r < THREADS; ++r) total += counts[r];
+  for (size_t r = 0; r < rank; ++r) offset += counts[r];
+  if (rank == 0 && total > gathered_capacity) {
+    free(gathered);
+    gathered = malloc(total * sizeof *gathered);
+    gathered_capacity = total;
+  }
+  pthread_barrier_wait(&distribution_barrier);
+  memcpy(gathered + offset, block, counts[rank] * sizeof *block);
+  pthread_barrier_wait(&distribution_barrier);
+  memcpy(all, gathered, total * sizeof *all);
+  pthread_barrier_wait(&distribution_barrier);
+  return IFPM_SUCCESS;
+}
+
+static int thread_agree(void *user, int status, char *message, size_t capacity) {
+  const size_t rank = (size_t)(uintptr_t)user;
+  statuses[rank] = status;
+  snprintf(messages[rank], MESSAGE_SIZE, "%s", status != IFPM_SUCCESS ? message : "");
+  pthread_barrier_wait(&distribution_barrier);
+  int agreed = IFPM_SUCCESS;
+  for (size_t r = 0; r < THREADS && agreed == IFPM_SUCCESS; ++r)
+    if (statuses[r] != IFPM_SUCCESS) {
+      agreed = statuses[r];
+      snprintf(message, capacity, "%s", messages[r]);
+    }
+  pthread_barrier_wait(&distribution_barrier);
+  return agreed;
+}
+
+static void thread_free_user(void *user) {
+  (void)user;
+  __atomic_add_fetch(&freed_users, 1, __ATOMIC_SEQ_CST);
+}
+
+struct thread_run {
+  size_t rank;
+  const char *csv; /* this thread's output file */
+  int status;
+  char message[MESSAGE_SIZE];
+  size_t steps, step_bytes;
+  double u[4096];
+};
+
+static const char *distributed_scene =
+    "[scene]\ndim = 2\nmethod = fpm\n[particles]\nlayout = grid\nn = 17 17\nlo = 0 0\nhi = 1 1\n"
+    "[field]\ninitial = sin(pi*x) * sin(pi*y)\n[effects]\ndiffusion = 1\n[boundary]\ndirichlet = 0\n"
+    "[time]\nt_end = 0.005\nintegrator = rk2\n";
+
+static void *run_thread(void *argument) {
+  struct thread_run *run = argument;
+  ifpm_scene *scene = ifpm_scene_load_string(distributed_scene, "threads.ini");
+  const ifpm_scene_distribution d = {run->rank, THREADS, thread_allgather, thread_agree,
+                                     (void *)(uintptr_t)run->rank, thread_free_user};
+  run->status = scene ? ifpm_scene_set_distribution(scene, &d) : IFPM_EINVAL;
+  if (run->status == IFPM_SUCCESS) run->status = ifpm_scene_set(scene, "output.csv", run->csv);
+  if (run->status == IFPM_SUCCESS) run->status = ifpm_scene_run(scene, NULL, NULL);
+  snprintf(run->message, MESSAGE_SIZE, "%s", run->status != IFPM_SUCCESS ? ifpm_last_error() : "");
+  if (run->status == IFPM_SUCCESS) {
+    run->steps = ifpm_scene_steps_taken(scene);
+    ifpm_scene_get_field(scene, run->u);
+    ifpm_scene_exchanged_bytes(scene, NULL, &run->step_bytes);
+  }
+  ifpm_scene_free(scene);
+  return NULL;
+}
+
+static void run_threads(struct thread_run *runs, const char *const *csv) {
+  pthread_barrier_init(&distribution_barrier, NULL, THREADS);
+  pthread_t threads[THREADS];
+  for (size_t r = 0; r < THREADS; ++r) {
+    memset(&runs[r], 0, sizeof runs[r]);
+    runs[r].rank = r, runs[r].csv = csv[r];
+    assert_int_equal(pthread_create(&threads[r], NULL, run_thread, &runs[r]), 0);
+  }
+  for (size_t r = 0; r < THREADS; ++r) pthread_join(threads[r], NULL);
+  pthread_barrier_destroy(&distribution_barrier);
+}
+
+static void distribution_over_threads(void **state) {
+  (void)state;
+  /* one process, for reference */
+  ifpm_scene *serial = ifpm_scene_load_string(distributed_scene, "threads.ini");
+  assert_non_null(serial);
+  ASSERT_OK(ifpm_scene_run(serial, NULL, NULL));
+  const size_t n = ifpm_scene_size(serial), steps = ifpm_scene_steps_taken(serial);
+  assert_true(n == 289 && steps > 1);
+  double u[289], largest = 0;
+  ASSERT_OK(ifpm_scene_get_field(serial, u));
+  size_t setup_bytes = 1, step_bytes = 1;
+  ASSERT_OK(ifpm_scene_exchanged_bytes(serial, &setup_bytes, &step_bytes));
+  assert_true(setup_bytes == 0 && step_bytes == 0);
+  ifpm_scene_free(serial);
+  for (size_t i = 0; i < n; ++i) largest = fmax(largest, fabs(u[i]));
+
+  /* three threads: the serial field, the others' rows received, rank 0's file alone written */
+  const char *csv[THREADS] = {"threads_rank0.csv", "threads_rank1.csv", "threads_rank2.csv"};
+  for (size_t r = 0; r < THREADS; ++r) remove(csv[r]);
+  freed_users = 0;
+  struct thread_run runs[THREADS];
+  run_threads(runs, csv);
+  for (size_t r = 0; r < THREADS; ++r) {
+    if (runs[r].status != IFPM_SUCCESS) fail_msg("rank %zu: %s", r, runs[r].message);
+    assert_int_equal(runs[r].steps, steps);
+    for (size_t i = 0; i < n; ++i)
+      if (!(fabs(runs[r].u[i] - u[i]) <= 1e-12 * largest))
+        fail_msg("rank %zu: u[%zu] = %.17g, one process %.17g", r, i, runs[r].u[i], u[i]);
+    /* 225 free rows in blocks of 75: two stages of 150 others' rows a step */
+    assert_int_equal(runs[r].step_bytes, steps * 2 * 150 * 8);
+    assert_int_equal(access(csv[r], F_OK) == 0, r == 0);
+  }
+  assert_int_equal(freed_users, THREADS);
+  remove(csv[0]);
+
+  /* rank 0 cannot write its file: every rank fails with its message */
+  const char *bad[THREADS] = {"/proc/ifpm-no-such-directory/u.csv", "threads_rank1.csv", "threads_rank2.csv"};
+  run_threads(runs, bad);
+  for (size_t r = 0; r < THREADS; ++r) {
+    assert_int_equal(runs[r].status, IFPM_EINVAL);
+    if (!strstr(runs[r].message, "/proc/ifpm-no-such-directory"))
+      fail_msg("rank %zu: message '%s'", r, runs[r].message);
+  }
+  free(gathered);
+  gathered = NULL, gathered_capacity = 0;
+
+  /* the arguments */
+  ifpm_scene *scene = ifpm_scene_load_string(distributed_scene, "threads.ini");
+  ifpm_scene_distribution d = {0, 0, thread_allgather, thread_agree, NULL, NULL};
+  assert_int_equal(ifpm_scene_set_distribution(NULL, &d), IFPM_EINVAL);
+  assert_int_equal(ifpm_scene_set_distribution(scene, &d), IFPM_EINVAL); /* size 0 */
+  d.size = 2, d.rank = 2;
+  assert_int_equal(ifpm_scene_set_distribution(scene, &d), IFPM_EINVAL);
+  assert_non_null(strstr(ifpm_last_error(), "rank 2 of 2"));
+  d.rank = 1, d.agree = NULL;
+  assert_int_equal(ifpm_scene_set_distribution(scene, &d), IFPM_EINVAL);
+  d.size = 1, d.rank = 0; /* one process needs no callbacks */
+  ASSERT_OK(ifpm_scene_set_distribution(scene, &d));
+  ASSERT_OK(ifpm_scene_set_distribution(scene, NULL));
+  assert_int_equal(ifpm_scene_exchanged_bytes(NULL, NULL, NULL), IFPM_EINVAL);
+  ASSERT_OK(ifpm_scene_start(scene));
+  assert_int_equal(ifpm_scene_set_distribution(scene, NULL), IFPM_ESTATE);
+  ifpm_scene_free(scene);
+}
+
 /* ---- output files ----------------------------------------------------------------------- */
 
 static int count_lines(const char *path) {
@@ -1246,6 +1407,7 @@ int main(int argc, char **argv) {
       cmocka_unit_test(divergence_is_reported),
       cmocka_unit_test(failed_step_changes_nothing),
       cmocka_unit_test(api_misuse),
+      cmocka_unit_test(distribution_over_threads),
       cmocka_unit_test(output_files),
       cmocka_unit_test(run_stops_when_asked),
   };
