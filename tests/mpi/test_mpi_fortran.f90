@@ -2,7 +2,7 @@
 ! 2D on 300 random points split unevenly over the ranks, against the serial module ifpm on the
 ! union, and FPM's apply_many of 3 fields; the communicator as `use mpi`'s integer handle;
 ! errors agreed by every rank (a parameter refused on one rank, a wrapper's size check failing
-! on one rank, an unknown method, MPI_COMM_NULL). Every rank computes the serial answer on the whole union and checks
+! on one rank, an unknown method, MPI_COMM_NULL); a scene distributed against one process. Every rank computes the serial answer on the whole union and checks
 ! its own particles; rank 0 prints one line per case for the verdict of all ranks,
 ! "[       OK ] name" or "[  FAILED  ] name: why" (the format tools/test_summary.py counts).
 ! stop 1 on every rank if any case failed.
@@ -77,6 +77,7 @@ program test_mpi_fortran
   call wrong_size_on_one_rank()
   call unknown_method()
   call null_communicator()
+  call scene_distributed()
 
   if (rank == 0 .and. failures > 0) print '(i0, " case(s) failed")', failures
   call MPI_Finalize(ierr)
@@ -339,5 +340,35 @@ contains
     call check(index(ifpm_mpi_last_error_f(), "comm -5 is not") > 0, "message: " // ifpm_mpi_last_error_f())
     call case_done("null_communicator")
   end subroutine null_communicator
+
+  ! A scene distributed with ifpm_mpi_scene_distribute_fcomm gives the field of one process.
+  subroutine scene_distributed()
+    character(len=*), parameter :: nl = new_line("a")
+    character(len=*), parameter :: heat = "[scene]" // nl // "dim = 2" // nl // "method = fpm" // nl // &
+        "[particles]" // nl // "layout = grid" // nl // "n = 17 17" // nl // "lo = 0 0" // nl // &
+        "hi = 1 1" // nl // "[field]" // nl // "initial = sin(pi*x) * sin(pi*y)" // nl // &
+        "[effects]" // nl // "diffusion = 1" // nl // "[boundary]" // nl // "dirichlet = 0" // nl // &
+        "[time]" // nl // "t_end = 0.005" // nl // "integrator = rk2" // nl
+    type(c_ptr) :: serial, scene
+    real(c_double) :: serial_u(17 * 17), u(17 * 17)
+    integer(c_int) :: rc
+
+    serial = ifpm_scene_load_string_f(heat)
+    scene = ifpm_scene_load_string_f(heat)
+    call check(c_associated(serial) .and. c_associated(scene), "load: " // ifpm_last_error_f())
+    rc = ifpm_scene_run(serial, c_null_funptr, c_null_ptr)
+    call check(rc == IFPM_SUCCESS, "serial run: " // ifpm_last_error_f())
+    rc = ifpm_mpi_scene_distribute_fcomm(scene, MPI_COMM_WORLD)
+    call check(rc == IFPM_SUCCESS, "ifpm_mpi_scene_distribute_fcomm: " // ifpm_mpi_last_error_f())
+    rc = ifpm_scene_run(scene, c_null_funptr, c_null_ptr)
+    call check(rc == IFPM_SUCCESS, "distributed run: " // ifpm_last_error_f())
+    call check(ifpm_scene_steps_taken(scene) == ifpm_scene_steps_taken(serial), "steps differ")
+    rc = ifpm_scene_get_field(serial, serial_u)
+    rc = ifpm_scene_get_field(scene, u)
+    call check_near(u, serial_u, 1e-12_c_double * maxval(abs(serial_u)), "field")
+    call ifpm_scene_free(serial)
+    call ifpm_scene_free(scene)
+    call case_done("scene_distributed")
+  end subroutine scene_distributed
 
 end program test_mpi_fortran
