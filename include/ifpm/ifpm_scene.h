@@ -349,9 +349,12 @@ typedef struct {
  * sources, boundary and time stepping stay replicated (each process holds all n particles:
  * O(n) memory per process); each process plans and applies the gradient and Laplacian rows of
  * its block of the particles only, and d->allgather gives every process the whole derivative.
- * Errors of the start, the steps and the output are agreed over the processes (d->agree): all
- * fail alike with the same message. Only rank 0 writes the files of [output]. Results equal
- * those of one process to rounding (1e-13 relative per step).
+ * ifpm_scene_start(), ifpm_scene_step(), ifpm_scene_run(), ifpm_scene_rhs() and
+ * ifpm_scene_write_output() are then collective: call them in the same order on every process.
+ * Their errors are agreed over the processes (d->agree): all fail alike with the same message;
+ * a stop request (ifpm_scene_stop()) on any process ends the run at the same step on all.
+ * Only rank 0 writes the files of [output]. Results equal those of one process to rounding
+ * (1e-13 relative per step; IFPM's bit for bit).
  * @param s the scene, not started
  * @param d the operations, copied; NULL runs on this process alone again (as does size 1,
  *        whose callbacks are not called)

@@ -69,6 +69,8 @@ void Operators::plan(RowBlock &block, const Config &config, const ifpm_kernel *k
     block.set.insert(block.set.end(), serial_order.begin() + last, serial_order.end());
     block.rows = last - first, block.skip = 0;
   }
+  block.in_layout_order = true;
+  for (std::size_t k = 0; k < n_; ++k) block.in_layout_order = block.in_layout_order && block.set[k] == k;
   if (first == last) return;  // more processes than rows: nothing here
   std::vector<double> positions(n_ * dim_), volumes(n_);
   for (std::size_t k = 0; k < n_; ++k) {
@@ -165,14 +167,17 @@ Operators::~Operators() = default;
 const double *Operators::block_gradient(const double *f, std::size_t k) {
   RowBlock &block = gradient_;
   if (!block.approx) return nullptr;
-  block.set_values.resize(n_ * k);
-  for (std::size_t slot = 0; slot < n_; ++slot)
-    std::copy_n(&f[block.set[slot] * k], k, &block.set_values[slot * k]);
+  const double *set_f = f;
+  if (!block.in_layout_order) {
+    block.set_values.resize(n_ * k);
+    for (std::size_t slot = 0; slot < n_; ++slot)
+      std::copy_n(&f[block.set[slot] * k], k, &block.set_values[slot * k]);
+    set_f = block.set_values.data();
+  }
   block.row_values.resize(block.rows * k * dim_);
-  const int status = k == 1 ? ifpm_approx_apply(block.approx.get(), block.set_values.data(), nullptr,
-                                                block.row_values.data())
-                            : ifpm_approx_apply_many(block.approx.get(), k, block.set_values.data(), nullptr,
-                                                     block.row_values.data());
+  const int status =
+      k == 1 ? ifpm_approx_apply(block.approx.get(), set_f, nullptr, block.row_values.data())
+             : ifpm_approx_apply_many(block.approx.get(), k, set_f, nullptr, block.row_values.data());
   if (status == IFPM_EDOM) throw FieldDiverged(ifpm_last_error());
   check(status, "the scene's approximator");
   return block.row_values.data() + block.skip * k * dim_;
@@ -193,11 +198,14 @@ void Operators::laplacian(const double *u, double *lap, OperatorCounts &counts) 
     }
     RowBlock &block = *laplacian_;
     if (block.approx) {
-      block.set_values.resize(n_);
-      for (std::size_t slot = 0; slot < n_; ++slot) block.set_values[slot] = u[block.set[slot]];
+      const double *set_u = u;
+      if (!block.in_layout_order) {
+        block.set_values.resize(n_);
+        for (std::size_t slot = 0; slot < n_; ++slot) block.set_values[slot] = u[block.set[slot]];
+        set_u = block.set_values.data();
+      }
       block.row_values.resize(block.rows);
-      const int status =
-          ifpm_approx_apply_laplacian(block.approx.get(), block.set_values.data(), block.row_values.data());
+      const int status = ifpm_approx_apply_laplacian(block.approx.get(), set_u, block.row_values.data());
       if (status == IFPM_EDOM) throw FieldDiverged(ifpm_last_error());
       check(status, "the scene's Laplacian");
       std::copy_n(block.row_values.data() + block.skip, block_lap_.size(), block_lap_.data());

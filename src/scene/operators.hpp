@@ -57,6 +57,7 @@ struct RowBlock {
   ApproxHandle approx;  // null when the block is empty
   std::vector<std::size_t> set;
   std::size_t rows = 0, skip = 0, first = 0, last = 0, serial_rows = 0;
+  bool in_layout_order = false;                // set[k] == k: fields need no reordering
   std::vector<double> set_values, row_values;  // scratch: a field in set order, the plan's rows
 };
 
