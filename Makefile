@@ -55,13 +55,15 @@ $(BUILD)/build.ninja:
 
 # gcc's ASan and UBSan work with its libgomp, and gfortran instruments the Fortran tests too.
 # -O1, as ASan's own documentation advises: the same reports, and the stage's heaviest tests
-# (test_order2's convergence runs) take 1.5x less CPU time than at -O0.
+# (test_order2's convergence runs) take 1.5x less CPU time than at -O0. No MPI: its suite does
+# not run under ASan (OpenMPI is not instrumented and keeps memory to its exit), and without it
+# ifpm-scene is the serial command there.
 SANITIZER_ARGS = -Dcpp_args=-fsanitize=float-divide-by-zero -Dc_args=-fsanitize=float-divide-by-zero \
   -Dcpp_link_args=-fsanitize=float-divide-by-zero -Dc_link_args=-fsanitize=float-divide-by-zero
 $(ASAN_BUILD)/build.ninja:
 	meson setup $(ASAN_BUILD) --buildtype=debug -Doptimization=1 --werror -Dpython_interpreter=$(PYTHON) \
 	  -Db_sanitize=address,undefined -Db_lundef=false -Dopenmp=enabled -Dfortran=enabled \
-	  -Dpython=enabled $(SANITIZER_ARGS)
+	  -Dpython=enabled -Dmpi=disabled $(SANITIZER_ARGS)
 
 # ThreadSanitizer needs LLVM's OpenMP runtime (libomp, clang's -fopenmp), not gcc's libgomp:
 # libgomp's synchronisation is invisible to TSan, which then reports false races between the

@@ -32,6 +32,15 @@
 /* This process's rank and the processes that run the scene (0 and 1 without MPI). */
 static int world_rank = 0, world_size = 1;
 
+#ifdef IFPM_SCENE_MPI
+/* Whether an MPI launcher started this process (OpenMPI's mpirun, PMIx, or MPICH's Hydra set
+   these). Started on its own, the command stays serial and does not initialise MPI: a
+   singleton MPI_Init costs about 0.3 s and leaves OpenMPI's runtime memory to the exit. */
+static int launched_by_mpi(void) {
+  return getenv("OMPI_COMM_WORLD_SIZE") != NULL || getenv("PMIX_RANK") != NULL || getenv("PMI_RANK") != NULL;
+}
+#endif
+
 enum { MAX_SETS = 64, KEY_SIZE = 128 };
 
 struct options {
@@ -341,16 +350,19 @@ int main(int argc, char **argv) {
   int status = parse_arguments(argc, argv, &options);
   if (status != 0) return status;
 #ifdef IFPM_SCENE_MPI
-  MPI_Init(&argc, &argv);
-  MPI_Comm_rank(MPI_COMM_WORLD, &world_rank);
-  MPI_Comm_size(MPI_COMM_WORLD, &world_size);
-  /* --compare prints on rank 0 only: the other ranks' output goes nowhere. */
-  if (world_rank != 0 && options.compare && !freopen("/dev/null", "w", stdout)) status = 1;
+  const int use_mpi = launched_by_mpi();
+  if (use_mpi) {
+    MPI_Init(&argc, &argv);
+    MPI_Comm_rank(MPI_COMM_WORLD, &world_rank);
+    MPI_Comm_size(MPI_COMM_WORLD, &world_size);
+    /* --compare prints on rank 0 only: the other ranks' output goes nowhere. */
+    if (world_rank != 0 && options.compare && !freopen("/dev/null", "w", stdout)) status = 1;
+  }
 #endif
   if (status == 0) status = options.compare ? compare_methods(&options) : run_once(&options);
 #ifdef IFPM_SCENE_MPI
   /* A scene fails alike on every rank (the library agrees on it), so every rank gets here. */
-  MPI_Finalize();
+  if (use_mpi) MPI_Finalize();
 #endif
   return status;
 }
