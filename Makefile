@@ -58,8 +58,11 @@ $(BUILD)/build.ninja:
 # (test_order2's convergence runs) take 1.5x less CPU time than at -O0. No MPI: its suite does
 # not run under ASan (OpenMPI is not instrumented and keeps memory to its exit), and without it
 # ifpm-scene is the serial command there.
-SANITIZER_ARGS = -Dcpp_args=-fsanitize=float-divide-by-zero -Dc_args=-fsanitize=float-divide-by-zero \
-  -Dcpp_link_args=-fsanitize=float-divide-by-zero -Dc_link_args=-fsanitize=float-divide-by-zero
+# float-divide-by-zero and float-cast-overflow (a double out of an integer's range converted to
+# it) are not part of gcc's -fsanitize=undefined; clang's fuzz build has the second anyway.
+SANITIZE_FLOAT = -fsanitize=float-divide-by-zero,float-cast-overflow
+SANITIZER_ARGS = -Dcpp_args=$(SANITIZE_FLOAT) -Dc_args=$(SANITIZE_FLOAT) \
+  -Dcpp_link_args=$(SANITIZE_FLOAT) -Dc_link_args=$(SANITIZE_FLOAT)
 $(ASAN_BUILD)/build.ninja:
 	meson setup $(ASAN_BUILD) --buildtype=debug -Doptimization=1 --werror -Dpython_interpreter=$(PYTHON) \
 	  -Db_sanitize=address,undefined -Db_lundef=false -Dopenmp=enabled -Dfortran=enabled \

@@ -160,6 +160,34 @@ static void test_targets_outside_the_cloud(void **state) {
   ifpm_particles_free(p);
 }
 
+/* Targets as far from the cloud as the library accepts (a span whose square is finite):
+   flagged, finite, for every method. */
+static void test_targets_at_the_edge_of_the_range(void **state) {
+  (void)state;
+  const size_t n = 500, dim = 2;
+  double *x;
+  ifpm_particles *p = unit_box_particles(dim, n, 5, &x);
+  const double y[] = {1e150, 0.5, -1e150, -1e150, 0.5, 3e153};
+  const size_t m = 3;
+  double f[500], value[3], grad[6];
+  unsigned flags[3];
+  for (size_t i = 0; i < n; ++i) f[i] = test_linear_at(&x[i * dim], dim);
+  for (int method = 0; method < 3; ++method) {
+    ifpm_approx *a = alloc_approx(methods[method], dim, n, 2.0);
+    IFPM_ASSERT_OK(ifpm_approx_init_targets(a, p, y, m));
+    IFPM_ASSERT_OK(ifpm_approx_apply(a, f, value, grad));
+    IFPM_ASSERT_OK(ifpm_approx_diagnostics(a, NULL, flags));
+    for (size_t t = 0; t < m; ++t) {
+      assert_true(isfinite(value[t]) && isfinite(grad[2 * t]) && isfinite(grad[2 * t + 1]));
+      assert_true(flags[t] & IFPM_FLAG_EXTRAPOLATED);
+      if (method < 2) assert_true(flags[t] & IFPM_FLAG_ISOLATED); /* no source in the support */
+    }
+    ifpm_approx_free(a);
+  }
+  free(x);
+  ifpm_particles_free(p);
+}
+
 /* apply_many on a target plan equals its single applies bit for bit. Targets at the particles'
    own positions: SPH and FPM give a full init's values to rounding (the stencils are the same
    sets); IFPM's fit at a point takes the nearest sources, the coincident particle first, so it
@@ -248,6 +276,7 @@ int main(void) {
       cmocka_unit_test(test_owned_first_rows_equal_a_full_init),
       cmocka_unit_test(test_linear_field_at_random_targets),
       cmocka_unit_test(test_targets_outside_the_cloud),
+      cmocka_unit_test(test_targets_at_the_edge_of_the_range),
       cmocka_unit_test(test_many_fields_and_targets_at_the_particles),
       cmocka_unit_test(test_errors),
   };

@@ -45,11 +45,18 @@ inline int check_finite_largest(const char *function, const char *name, const do
                                 double *largest) {
   double most = 0;
   double probe = 0;
+#if defined(__clang__)  // clang warns where instrumentation (TSan, fuzzing) keeps it scalar
+#pragma clang diagnostic push
+#pragma clang diagnostic ignored "-Wpass-failed"
+#endif
 #pragma omp simd reduction(max : most) reduction(+ : probe)
   for (std::size_t i = 0; i < n; ++i) {
     most = std::max(most, std::fabs(x[i]));
     probe += x[i] * 0.0;
   }
+#if defined(__clang__)
+#pragma clang diagnostic pop
+#endif
   if (probe != 0) return check_finite(function, name, x, n);
   *largest = most;
   return IFPM_SUCCESS;

@@ -98,6 +98,15 @@ class CellGrid final : public GridSearch {
     return dist2;
   }
 
+  // floor(v) as a cell index clamped to [lowest, highest], clamped before the conversion: a
+  // query far from the grid (a target at 1e80) gives cell coordinates no long holds.
+  static long cell_floor(double v, long lowest, long highest) {
+    const double cell = std::floor(v);
+    if (!(cell > static_cast<double>(lowest))) return lowest;
+    if (cell >= static_cast<double>(highest)) return highest;
+    return static_cast<long>(cell);
+  }
+
   // Calls row(first, last) for the sorted slots [first, last) of every row of cells that may hold
   // points within radius of query, rows in increasing order (z, then y), so that the points are
   // visited in the grid's order: by cell, then by index within a cell.
@@ -110,10 +119,10 @@ class CellGrid final : public GridSearch {
     // The cells [x - r, x + r] meets, with a margin far above rounding (an extra cell costs a
     // scan and no result, since every point is tested; a missing one would lose a neighbour).
     // At the radius the grid was sized for that is the query's cell and one either side.
+    // A range that misses the grid comes out empty (from > to).
     for (int d = 0; d < DIM; ++d) {
-      from[d] = static_cast<long>(std::max(std::floor((query[d] - lo_[d] - radius) / cell_ - 1e-7), 0.0));
-      to[d] = static_cast<long>(std::min(std::floor((query[d] - lo_[d] + radius) / cell_ + 1e-7), 4e18));
-      to[d] = std::min(last_cell[d], to[d]);
+      from[d] = cell_floor((query[d] - lo_[d] - radius) / cell_ - 1e-7, 0, last_cell[d] + 1);
+      to[d] = cell_floor((query[d] - lo_[d] + radius) / cell_ + 1e-7, -1, last_cell[d]);
     }
     // The distance from the query to a band of cells along axis d (0 inside it), less the same
     // margin: a row's cells along x are cut to the chord the sphere leaves at its nearest point
@@ -132,8 +141,8 @@ class CellGrid final : public GridSearch {
           const double chord2 = radius2 - gap_y * gap_y - gap_z * gap_z;
           if (!(chord2 > 0)) continue;
           const double chord = std::sqrt(chord2);
-          row_from = std::max(row_from, static_cast<long>(std::floor((query[0] - lo_[0] - chord) / cell_ - 1e-7)));
-          row_to = std::min(row_to, static_cast<long>(std::floor((query[0] - lo_[0] + chord) / cell_ + 1e-7)));
+          row_from = cell_floor((query[0] - lo_[0] - chord) / cell_ - 1e-7, from[0], to[0] + 1);
+          row_to = cell_floor((query[0] - lo_[0] + chord) / cell_ + 1e-7, from[0] - 1, to[0]);
           if (row_from > row_to) continue;
         }
         const std::size_t row_start = (static_cast<std::size_t>(z) * (DIM > 1 ? count_[1] : 1) +
