@@ -12,8 +12,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-static int rank, size;
-static int cases_run, cases_failed;
+#include "mpi_cases.h"
 
 /* Deterministic: every rank draws the same numbers. */
 static unsigned long long lcg_state;
@@ -22,31 +21,6 @@ static double uniform(void) {
   return (double)(lcg_state >> 11) / 9007199254740992.0;
 }
 
-static int fails_here;
-#define CHECK(cond, ...)                                        \
-  do {                                                          \
-    if (!(cond)) {                                              \
-      if (fails_here++ < 5) {                                   \
-        fprintf(stderr, "rank %d: %s:%d: ", rank, __FILE__, __LINE__); \
-        fprintf(stderr, __VA_ARGS__);                           \
-        fputc('\n', stderr);                                    \
-      }                                                         \
-    }                                                           \
-  } while (0)
-
-static void begin_case(const char *name) {
-  fails_here = 0;
-  if (rank == 0) printf("[ RUN      ] %s\n", name);
-}
-
-static void end_case(const char *name) {
-  int failed = fails_here > 0;
-  MPI_Allreduce(MPI_IN_PLACE, &failed, 1, MPI_INT, MPI_LOR, MPI_COMM_WORLD);
-  ++cases_run;
-  cases_failed += failed;
-  if (rank == 0) printf(failed ? "[  FAILED  ] %s\n" : "[       OK ] %s\n", name);
-  fflush(stdout);
-}
 
 /* A union of n particles in dim dimensions and its split: rank r holds particles
  * [first[r], first[r] + count[r]) of the union. */

@@ -15,34 +15,7 @@
 #include <ifpm/ifpm_mpi.h>
 #include <sys/stat.h>
 
-static int rank, size;
-static int cases_run, cases_failed, fails_here;
-
-#define CHECK(cond, ...)                                               \
-  do {                                                                 \
-    if (!(cond)) {                                                     \
-      if (fails_here++ < 5) {                                          \
-        fprintf(stderr, "rank %d: %s:%d: ", rank, __FILE__, __LINE__); \
-        fprintf(stderr, __VA_ARGS__);                                  \
-        fputc('\n', stderr);                                           \
-      }                                                                \
-    }                                                                  \
-  } while (0)
-
-static void begin_case(const char *name) {
-  fails_here = 0;
-  if (rank == 0) printf("[ RUN      ] %s\n", name);
-  fflush(stdout);
-}
-
-static void end_case(const char *name) {
-  int failed = fails_here > 0;
-  MPI_Allreduce(MPI_IN_PLACE, &failed, 1, MPI_INT, MPI_LOR, MPI_COMM_WORLD);
-  ++cases_run;
-  cases_failed += failed;
-  if (rank == 0) printf(failed ? "[  FAILED  ] %s\n" : "[       OK ] %s\n", name);
-  fflush(stdout);
-}
+#include "mpi_cases.h"
 
 enum { MAX_SETS = 8 };
 /* What the step's gathers carry per rhs: the pair-form Laplacian's rows (one value per free
