@@ -26,11 +26,12 @@
  *
  * Printed: ghosts per rank against owned, halo items sent, and the bytes each rank sends per
  * apply (ifpm_mpi_approx_apply_bytes, counted from the exchange sizes). */
-#define _POSIX_C_SOURCE 200809L /* clock_gettime */
+#define _POSIX_C_SOURCE 200809L /* clock_gettime, getrusage */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/resource.h>
 
 #include <ifpm/ifpm.h>
 #include <ifpm/ifpm_mpi.h>
@@ -50,27 +51,40 @@ static double cpu_now(void) {
   return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
 }
 
+/* Minor page faults of this process so far: fresh memory touched, 12 us a page on the benchmark
+ * machine. */
+static double minor_faults(void) {
+  struct rusage u;
+  getrusage(RUSAGE_SELF, &u);
+  return (double)u.ru_minflt;
+}
+
 typedef struct {
   double wall, cpu; /* medians over the repeats of the slowest rank's time */
+  double faults;    /* median over the repeats of the most minor page faults of a rank */
 } Timing;
 
 /* The slowest rank's wall and CPU time of each call of `call`, after a barrier; medians. */
 #define TIME_COLLECTIVE(result, repeats, call)                                       \
   do {                                                                               \
     double walls_[BENCH_MAX_REPEATS], cpus_[BENCH_MAX_REPEATS];                      \
+    double faults_[BENCH_MAX_REPEATS];                                               \
     for (int r_ = 0; r_ < (repeats); ++r_) {                                         \
       MPI_Barrier(MPI_COMM_WORLD);                                                   \
       const double start_ = bench_now(), cpu_start_ = cpu_now();                     \
+      const double faults_start_ = minor_faults();                                   \
       if ((call) != IFPM_SUCCESS) {                                                  \
         if (rank == 0) fprintf(stderr, "mpi_scaling: %s\n", ifpm_mpi_last_error());  \
         MPI_Abort(MPI_COMM_WORLD, 1);                                                \
       }                                                                              \
-      double elapsed_[2] = {bench_now() - start_, cpu_now() - cpu_start_};           \
-      MPI_Allreduce(MPI_IN_PLACE, elapsed_, 2, MPI_DOUBLE, MPI_MAX, MPI_COMM_WORLD); \
-      walls_[r_] = elapsed_[0], cpus_[r_] = elapsed_[1];                             \
+      double elapsed_[3] = {bench_now() - start_, cpu_now() - cpu_start_,            \
+                            minor_faults() - faults_start_};                         \
+      MPI_Allreduce(MPI_IN_PLACE, elapsed_, 3, MPI_DOUBLE, MPI_MAX, MPI_COMM_WORLD); \
+      walls_[r_] = elapsed_[0], cpus_[r_] = elapsed_[1], faults_[r_] = elapsed_[2];  \
     }                                                                                \
     (result).wall = bench_median(walls_, (size_t)(repeats));                         \
     (result).cpu = bench_median(cpus_, (size_t)(repeats));                           \
+    (result).faults = bench_median(faults_, (size_t)(repeats));                      \
   } while (0)
 
 /* min, max and sum over the ranks of a per-rank count */
@@ -179,7 +193,7 @@ int main(int argc, char **argv) {
         "repair %d, OMP_NUM_THREADS=%s, medians of %d (apply %d)\n",
         size, n, split, repair, threads ? threads : "(unset)", repeats, 4 * repeats);
     printf("                  wall (s)    CPU (s)\n");
-    printf("  init            %8.4f   %8.4f\n", t_init.wall, t_init.cpu);
+    printf("  init            %8.4f   %8.4f (%.0f minor page faults)\n", t_init.wall, t_init.cpu, t_init.faults);
     printf("  apply           %8.4f   %8.4f\n", t_apply.wall, t_apply.cpu);
     printf("  apply_many k=%d  %8.4f   %8.4f (%.2fx one apply's CPU)\n", FIELDS, t_many.wall, t_many.cpu,
            t_many.cpu / t_apply.cpu);

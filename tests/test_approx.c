@@ -234,6 +234,57 @@ static void test_reinit_after_move(void **state) {
   ifpm_particles_free(p);
 }
 
+/* ifpm_approx_clear forgets the plan (apply, diagnostics and the Laplacian refuse with
+   IFPM_ESTATE and write nothing, the counts read 0), keeps the parameters, and the next init
+   gives the bits of a fresh approximator's; NULL and a never-initialised approximator are no-ops. */
+static void test_clear_forgets_the_plan(void **state) {
+  (void)state;
+  ifpm_approx_clear(NULL);
+  point_set s = make_set(2, 400, LAYOUT_RANDOM, 23);
+  ifpm_particles *p = test_particles(2, s.n, s.x, 1.0 / (double)s.n);
+  ifpm_kernel *k = ifpm_kernel_alloc(ifpm_kernel_cubic_spline, 2, 1.3 * s.spacing);
+  double *f = malloc(s.n * sizeof *f), *value = malloc(s.n * sizeof *value);
+  double *grad = malloc(2 * s.n * sizeof *grad), *fresh_value = malloc(s.n * sizeof *fresh_value);
+  double *fresh_grad = malloc(2 * s.n * sizeof *fresh_grad);
+  for (size_t i = 0; i < s.n; ++i) f[i] = sin(3 * s.x[2 * i]) * cos(2 * s.x[2 * i + 1]);
+
+  ifpm_approx *fresh = ifpm_approx_alloc(ifpm_approx_fpm, 2, k);
+  IFPM_ASSERT_OK(ifpm_approx_set_param(fresh, IFPM_PARAM_COND_MAX, 1e6));
+  IFPM_ASSERT_OK(ifpm_approx_init(fresh, p));
+  IFPM_ASSERT_OK(ifpm_approx_apply(fresh, f, fresh_value, fresh_grad));
+
+  ifpm_approx *a = ifpm_approx_alloc(ifpm_approx_fpm, 2, k);
+  ifpm_approx_clear(a); /* nothing to forget yet */
+  IFPM_ASSERT_OK(ifpm_approx_set_param(a, IFPM_PARAM_COND_MAX, 1e6));
+  for (int round = 0; round < 3; ++round) {
+    IFPM_ASSERT_OK(ifpm_approx_init(a, p));
+    assert_int_equal(ifpm_approx_size(a), s.n);
+    ifpm_approx_clear(a);
+    assert_int_equal(ifpm_approx_size(a), 0);
+    assert_int_equal(ifpm_approx_sources(a), 0);
+    assert_int_equal(ifpm_approx_stencil_entries(a), 0);
+    for (size_t i = 0; i < s.n; ++i) value[i] = -7.0;
+    assert_int_equal(ifpm_approx_apply(a, f, value, grad), IFPM_ESTATE);
+    assert_int_equal(ifpm_approx_diagnostics(a, NULL, NULL), IFPM_ESTATE);
+    assert_int_equal(ifpm_approx_apply_laplacian(a, f, value), IFPM_ESTATE);
+    for (size_t i = 0; i < s.n; ++i) assert_true(value[i] == -7.0);
+  }
+  double cond_max = 0;
+  IFPM_ASSERT_OK(ifpm_approx_get_param(a, IFPM_PARAM_COND_MAX, &cond_max));
+  IFPM_ASSERT_NEAR(cond_max, 1e6, 0);
+  IFPM_ASSERT_OK(ifpm_approx_init(a, p));
+  IFPM_ASSERT_OK(ifpm_approx_apply(a, f, value, grad));
+  assert_memory_equal(value, fresh_value, s.n * sizeof *value);
+  assert_memory_equal(grad, fresh_grad, 2 * s.n * sizeof *grad);
+  ifpm_approx_clear(a);
+  ifpm_approx_clear(a); /* twice is harmless */
+  free(f), free(value), free(grad), free(fresh_value), free(fresh_grad), free(s.x);
+  ifpm_approx_free(a);
+  ifpm_approx_free(fresh);
+  ifpm_kernel_free(k);
+  ifpm_particles_free(p);
+}
+
 static void test_names_and_parameters(void **state) {
   (void)state;
   assert_ptr_equal(ifpm_approx_type_by_name("sph"), ifpm_approx_sph);
@@ -346,6 +397,7 @@ int main(void) {
       cmocka_unit_test(test_apply_optional_outputs),
       cmocka_unit_test(test_fpm_with_every_kernel),
       cmocka_unit_test(test_reinit_after_move),
+      cmocka_unit_test(test_clear_forgets_the_plan),
       cmocka_unit_test(test_names_and_parameters),
       cmocka_unit_test(test_diagnostics_of_a_regular_set),
   };

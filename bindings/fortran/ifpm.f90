@@ -346,6 +346,12 @@ module ifpm
       type(c_ptr), value :: a
     end subroutine ifpm_approx_free
 
+    !> Forget the plan but keep its memory for the next init (see ifpm_approx.h).
+    subroutine ifpm_approx_clear(a) bind(C, name="ifpm_approx_clear")
+      import :: c_ptr
+      type(c_ptr), value :: a
+    end subroutine ifpm_approx_clear
+
     function ifpm_approx_name(a) bind(C, name="ifpm_approx_name") result(name)
       import :: c_ptr
       type(c_ptr), value :: a

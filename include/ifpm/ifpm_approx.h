@@ -63,6 +63,19 @@ IFPM_API ifpm_approx *ifpm_approx_alloc(const ifpm_approx_type *T, size_t dim, c
 /** @brief Free an approximator and its plan; NULL is a no-op. */
 IFPM_API void ifpm_approx_free(ifpm_approx *a);
 
+/**
+ * @brief Forget the plan but keep its memory for the next init.
+ *
+ * Afterwards a is as after ifpm_approx_alloc() with the same parameters (apply and diagnostics
+ * return IFPM_ESTATE until the next init), except that it holds one plan's worth of memory, the
+ * cleared plan's, which the next init builds in without faulting in fresh pages. Memory held
+ * drops from up to two plans' worth to one. For a code that keeps a spare approximator beside
+ * the one in use (to fall back to the plan in use if a new init fails elsewhere, as libifpm_mpi
+ * does), clearing the spare before its init keeps both at one plan each. NULL is a no-op.
+ * Cannot fail. Complexity O(blocks of the plan).
+ */
+IFPM_API void ifpm_approx_clear(ifpm_approx *a);
+
 /** @brief Name of the method, "sph", "fpm" or "ifpm" (NULL if a is NULL). */
 IFPM_API const char *ifpm_approx_name(const ifpm_approx *a);
 

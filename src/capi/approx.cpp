@@ -98,6 +98,16 @@ IFPM_API ifpm_approx *ifpm_approx_alloc(const ifpm_approx_type *T, size_t dim, c
 
 IFPM_API void ifpm_approx_free(ifpm_approx *a) { delete a; }
 
+IFPM_API void ifpm_approx_clear(ifpm_approx *a) {
+  if (!a) return;
+  // The plan's chunks replace the spare (an older plan's), which is freed: the approximator then
+  // holds one plan's worth, resident for the next init. Nothing here allocates or throws.
+  if (a->plan.arena) a->spare_arena = std::move(a->plan.arena);
+  a->plan = ifpm::Plan{};
+  a->laplacian.reset({});
+  a->initialised = false;
+}
+
 IFPM_API const char *ifpm_approx_name(const ifpm_approx *a) { return a ? a->type->name : nullptr; }
 
 IFPM_API size_t ifpm_approx_dim(const ifpm_approx *a) { return a ? a->dim : 0; }

@@ -193,6 +193,26 @@ struct ApplyBuffers {
       back_send, back_received, widened_f, widened_value, widened_grad;
 };
 
+// libifpm approximators cleared (ifpm_approx_clear) after their plan was replaced, holding that
+// plan's memory: init builds in them, so that a re-init (a time step of moving particles) faults
+// in no fresh pages for its libifpm plans while the plan in use stays intact until every rank
+// has succeeded. Fresh approximators made a 10^6-particle FPM init 1.6-2x slower (page faults
+// of a 530 MB plan). One spare per plan role keeps the memory at one plan's worth per role.
+struct SpareApproximators {
+  std::unique_ptr<ifpm_approx, ApproxDeleter> local, widened;
+};
+
+// Init's temporary arrays, kept from init to init for the same reason as the spares: glibc
+// gives arrays of several MB back to the system on free, and a fresh one faults its pages in
+// again (27 600 minor faults per init of 10^6 particles on one rank, about 0.3 s, before they
+// were kept). Every user sizes and fills them afresh.
+struct InitScratch {
+  std::vector<double> send_x, send_v, recv_x, recv_v, local_x, local_volume, widened_x, widened_volume, cond;
+  std::vector<std::uint64_t> send_g, recv_g, gid;
+  std::vector<std::size_t> by_gid, ghost_slot;
+  std::vector<unsigned> flags;
+};
+
 struct ifpm_mpi_approx {
   MPI_Comm comm = MPI_COMM_NULL;
   int rank = 0, size = 1;
@@ -203,6 +223,11 @@ struct ifpm_mpi_approx {
   bool strict = false;
   bool initialised = false;
   Plan plan;
+  // The plan before it (its arrays' memory) and its libifpm approximators, cleared: the next
+  // init builds in them. Init's arrays likewise.
+  Plan spare_plan;
+  SpareApproximators spares;
+  InitScratch scratch;
   // Calls on one approximator are collective, so never concurrent: apply may reuse these.
   mutable ApplyBuffers buffers;
 };
@@ -216,8 +241,9 @@ bool is_ifpm(const ifpm_mpi_approx &a) {
 }
 
 // Moves every particle to its owner; fills plan's caller -> owner maps and plan.owned.
-void distribute(const ifpm_mpi_approx &a, Plan &plan, const double *x, const double *volumes,
+void distribute(ifpm_mpi_approx &a, Plan &plan, const double *x, const double *volumes,
                 const std::vector<std::uint64_t> &gid) {
+  InitScratch &s = a.scratch;
   const std::size_t n = plan.n_local, dim = a.dim;
   const std::vector<int> owner = ifpm_mpi::bisection_owners(a.comm, dim, n, x, gid.data());
   std::vector<int> counts(a.size, 0);
@@ -228,13 +254,16 @@ void distribute(const ifpm_mpi_approx &a, Plan &plan, const double *x, const dou
   for (std::size_t i = 0; i < n; ++i) plan.caller_in_send_order[next[owner[i]]++] = i;
   plan.to_owners = make_exchange(a.comm, counts);
 
-  std::vector<double> send_x(n * dim), send_v(n), recv_x, recv_v;
-  std::vector<std::uint64_t> send_g(n), recv_g;
-  for (std::size_t s = 0; s < n; ++s) {
-    const std::size_t i = plan.caller_in_send_order[s];
-    std::copy(x + i * dim, x + (i + 1) * dim, &send_x[s * dim]);
-    send_v[s] = volumes ? volumes[i] : 1.0;
-    send_g[s] = gid[i];
+  std::vector<double> &send_x = s.send_x, &send_v = s.send_v, &recv_x = s.recv_x, &recv_v = s.recv_v;
+  std::vector<std::uint64_t> &send_g = s.send_g, &recv_g = s.recv_g;
+  send_x.resize(n * dim);
+  send_v.resize(n);
+  send_g.resize(n);
+  for (std::size_t k = 0; k < n; ++k) {
+    const std::size_t i = plan.caller_in_send_order[k];
+    std::copy(x + i * dim, x + (i + 1) * dim, &send_x[k * dim]);
+    send_v[k] = volumes ? volumes[i] : 1.0;
+    send_g[k] = gid[i];
   }
   const std::size_t received = plan.to_owners.received;
   recv_x.resize(received * dim);
@@ -244,7 +273,8 @@ void distribute(const ifpm_mpi_approx &a, Plan &plan, const double *x, const dou
   transfer(a.comm, plan.to_owners, send_v.data(), recv_v.data(), 1);
   transfer(a.comm, plan.to_owners, send_g.data(), recv_g.data(), 1);
 
-  std::vector<std::size_t> by_gid(received);
+  std::vector<std::size_t> &by_gid = s.by_gid;
+  by_gid.resize(received);
   std::iota(by_gid.begin(), by_gid.end(), 0);
   std::sort(by_gid.begin(), by_gid.end(),
             [&](std::size_t p, std::size_t q) { return recv_g[p] < recv_g[q]; });
@@ -263,7 +293,8 @@ void distribute(const ifpm_mpi_approx &a, Plan &plan, const double *x, const dou
 
 // Sends every owned particle within Chebyshev distance radius of another rank's owned box to
 // that rank; fills plan's halo maps and plan.ghosts.
-void exchange_halo(const ifpm_mpi_approx &a, Plan &plan, double radius) {
+void exchange_halo(ifpm_mpi_approx &a, Plan &plan, double radius) {
+  InitScratch &s = a.scratch;
   const std::size_t dim = a.dim, n_owned = plan.owned.size();
   std::vector<double> box(2 * dim, 0.0), boxes(2 * dim * a.size);
   for (std::size_t d = 0; d < dim; ++d) {
@@ -296,19 +327,26 @@ void exchange_halo(const ifpm_mpi_approx &a, Plan &plan, double radius) {
   }
   plan.halo = make_exchange(a.comm, counts);
   const std::size_t sent = plan.halo_sends.size(), received = plan.halo.received;
-  std::vector<double> send_x(sent * dim), send_v(sent), recv_x(received * dim), recv_v(received);
-  std::vector<std::uint64_t> send_g(sent), recv_g(received);
-  for (std::size_t s = 0; s < sent; ++s) {
-    const std::size_t o = plan.halo_sends[s];
-    std::copy(&plan.owned.x[o * dim], &plan.owned.x[(o + 1) * dim], &send_x[s * dim]);
-    send_v[s] = plan.owned.volume[o];
-    send_g[s] = plan.owned.gid[o];
+  std::vector<double> &send_x = s.send_x, &send_v = s.send_v, &recv_x = s.recv_x, &recv_v = s.recv_v;
+  std::vector<std::uint64_t> &send_g = s.send_g, &recv_g = s.recv_g;
+  send_x.resize(sent * dim);
+  send_v.resize(sent);
+  send_g.resize(sent);
+  recv_x.resize(received * dim);
+  recv_v.resize(received);
+  recv_g.resize(received);
+  for (std::size_t k = 0; k < sent; ++k) {
+    const std::size_t o = plan.halo_sends[k];
+    std::copy(&plan.owned.x[o * dim], &plan.owned.x[(o + 1) * dim], &send_x[k * dim]);
+    send_v[k] = plan.owned.volume[o];
+    send_g[k] = plan.owned.gid[o];
   }
   transfer(a.comm, plan.halo, send_x.data(), recv_x.data(), static_cast<int>(dim));
   transfer(a.comm, plan.halo, send_v.data(), recv_v.data(), 1);
   transfer(a.comm, plan.halo, send_g.data(), recv_g.data(), 1);
 
-  std::vector<std::size_t> by_gid(received);
+  std::vector<std::size_t> &by_gid = s.by_gid;
+  by_gid.resize(received);
   std::iota(by_gid.begin(), by_gid.end(), 0);
   std::sort(by_gid.begin(), by_gid.end(),
             [&](std::size_t p, std::size_t q) { return recv_g[p] < recv_g[q]; });
@@ -392,15 +430,28 @@ bool all_ranks(MPI_Comm comm, bool mine) {
   return value != 0;
 }
 
-// Builds plan.local on the local set (x, volume); status, with the rank in the message.
+// Forgets approx's plan and keeps the approximator, with that plan's memory, as the spare to
+// build in next, unless there is one already. Cannot fail.
+void keep_spare(std::unique_ptr<ifpm_approx, ApproxDeleter> &spare, std::unique_ptr<ifpm_approx, ApproxDeleter> &approx) {
+  if (!approx) return;
+  ifpm_approx_clear(approx.get());
+  if (!spare) spare = std::move(approx);
+  approx.reset();
+}
+
 // A libifpm plan of the first `rows` particles of the set (x, volume), with its rows' cond
 // and flags; status, with the rank in the message.
+// Built in `spare` if it holds an approximator (it is then taken), else in a new one; approx
+// receives it, on failure too (keep_spare() gives it back).
 int build_approx(const ifpm_mpi_approx &a, const std::vector<double> &x, const std::vector<double> &volume,
-                 std::size_t rows, std::unique_ptr<ifpm_approx, ApproxDeleter> &approx,
-                 std::vector<double> &cond, std::vector<unsigned> &flags) {
+                 std::size_t rows, std::unique_ptr<ifpm_approx, ApproxDeleter> &spare,
+                 std::unique_ptr<ifpm_approx, ApproxDeleter> &approx, std::vector<double> &cond,
+                 std::vector<unsigned> &flags) {
   static const char *fn = "ifpm_mpi_approx_init";
   const std::size_t n = volume.size();
-  std::unique_ptr<ifpm_approx, ApproxDeleter> local(ifpm_approx_alloc(a.type, a.dim, a.kernel.get()));
+  std::unique_ptr<ifpm_approx, ApproxDeleter> local =
+      spare ? std::move(spare)
+            : std::unique_ptr<ifpm_approx, ApproxDeleter>(ifpm_approx_alloc(a.type, a.dim, a.kernel.get()));
   ifpm_particles *p = local ? ifpm_particles_alloc(a.dim, n) : nullptr;
   int code = p ? IFPM_SUCCESS : ifpm_last_errno();
   for (const auto &param : a.params)
@@ -409,29 +460,27 @@ int build_approx(const ifpm_mpi_approx &a, const std::vector<double> &x, const s
   if (code == IFPM_SUCCESS) code = ifpm_particles_set_volumes(p, volume.data());
   if (code == IFPM_SUCCESS) code = ifpm_approx_init_targets(local.get(), p, nullptr, rows);
   ifpm_particles_free(p);
+  approx = std::move(local);
   if (code != IFPM_SUCCESS) return fail(code, "%s: rank %d: %s", fn, a.rank, ifpm_last_error());
   cond.resize(rows);
   flags.resize(rows);
-  ifpm_approx_diagnostics(local.get(), cond.data(), flags.data());
-  approx = std::move(local);
+  ifpm_approx_diagnostics(approx.get(), cond.data(), flags.data());
   return IFPM_SUCCESS;
 }
 
-int build_local(const ifpm_mpi_approx &a, Plan &plan, const std::vector<double> &x,
-                const std::vector<double> &volume) {
-  plan.local.reset();
+// Builds plan.local on the local set (x, volume); status, with the rank in the message.
+int build_local(ifpm_mpi_approx &a, Plan &plan, const std::vector<double> &x, const std::vector<double> &volume) {
+  keep_spare(a.spares.local, plan.local);  // an earlier attempt of this init (IFPM's halo grows)
   plan.owned_cond.assign(plan.owned.size(), 1.0);
   plan.owned_flags.assign(plan.owned.size(), 0);
   if (plan.rows == 0) return IFPM_SUCCESS;
-  std::unique_ptr<ifpm_approx, ApproxDeleter> local;
-  std::vector<double> cond;
-  std::vector<unsigned> flags;
-  if (int code = build_approx(a, x, volume, plan.rows, local, cond, flags)) return code;
+  std::vector<double> &cond = a.scratch.cond;
+  std::vector<unsigned> &flags = a.scratch.flags;
+  if (int code = build_approx(a, x, volume, plan.rows, a.spares.local, plan.local, cond, flags)) return code;
   for (std::size_t o = 0; o < plan.owned.size(); ++o) {
     plan.owned_cond[o] = cond[plan.owned_slot[o]];
     plan.owned_flags[o] = flags[plan.owned_slot[o]];
   }
-  plan.local = std::move(local);
   return IFPM_SUCCESS;
 }
 
@@ -440,16 +489,17 @@ int build_local(const ifpm_mpi_approx &a, Plan &plan, const std::vector<double> 
 // list, and builds plan.widened for the owned particles whose support FPM widened, on the
 // owned particles and all the ghosts, those particles first (FPM's sums do not depend on the
 // order). Their rows, cond and flags replace the narrow plan's, which read an incomplete set.
-int build_widened(const ifpm_mpi_approx &a, Plan &plan, const std::vector<std::uint64_t> &narrow_gids,
+int build_widened(ifpm_mpi_approx &a, Plan &plan, const std::vector<std::uint64_t> &narrow_gids,
                   const std::vector<std::size_t> &narrow_ghost_slot) {
   const std::size_t dim = a.dim, n_owned = plan.owned.size(), n_ghosts = plan.ghosts.size();
   const std::size_t npos = static_cast<std::size_t>(-1);
-  std::vector<std::size_t> ghost_slot(n_ghosts, npos);
+  std::vector<std::size_t> &ghost_slot = a.scratch.ghost_slot;
+  ghost_slot.assign(n_ghosts, npos);
   for (std::size_t g = 0, narrow = 0; g < n_ghosts && narrow < narrow_gids.size(); ++g)
     if (plan.ghosts.gid[g] == narrow_gids[narrow]) ghost_slot[g] = narrow_ghost_slot[narrow++];
-  plan.ghost_slot = std::move(ghost_slot);
+  plan.ghost_slot.swap(ghost_slot);
 
-  plan.widened.reset();
+  keep_spare(a.spares.widened, plan.widened);
   plan.widened_owned.clear();
   for (std::size_t o = 0; o < n_owned; ++o)
     if (plan.owned_flags[o] & IFPM_FLAG_SUPPORT_WIDENED) plan.widened_owned.push_back(o);
@@ -462,16 +512,18 @@ int build_widened(const ifpm_mpi_approx &a, Plan &plan, const std::vector<std::u
   plan.widened_ghost_slot.resize(n_ghosts);
   std::iota(plan.widened_ghost_slot.begin(), plan.widened_ghost_slot.end(), n_owned);
   plan.widened_size = n_owned + n_ghosts;
-  std::vector<double> x(plan.widened_size * dim), volume(plan.widened_size);
+  std::vector<double> &x = a.scratch.widened_x, &volume = a.scratch.widened_volume;
+  x.resize(plan.widened_size * dim);
+  volume.resize(plan.widened_size);
   for (std::size_t o = 0; o < n_owned; ++o) {
     std::copy(&plan.owned.x[o * dim], &plan.owned.x[(o + 1) * dim], &x[plan.widened_owned_slot[o] * dim]);
     volume[plan.widened_owned_slot[o]] = plan.owned.volume[o];
   }
   std::copy(plan.ghosts.x.begin(), plan.ghosts.x.end(), x.begin() + n_owned * dim);
   std::copy(plan.ghosts.volume.begin(), plan.ghosts.volume.end(), volume.begin() + n_owned);
-  std::vector<double> cond;
-  std::vector<unsigned> flags;
-  if (int code = build_approx(a, x, volume, plan.widened_owned.size(), plan.widened, cond, flags))
+  std::vector<double> &cond = a.scratch.cond;
+  std::vector<unsigned> &flags = a.scratch.flags;
+  if (int code = build_approx(a, x, volume, plan.widened_owned.size(), a.spares.widened, plan.widened, cond, flags))
     return code;
   for (std::size_t r = 0; r < plan.widened_owned.size(); ++r) {
     plan.owned_cond[plan.widened_owned[r]] = cond[r];
@@ -526,13 +578,27 @@ int init_plan(ifpm_mpi_approx &a, std::size_t n_local, const double *x, const do
     return fail(IFPM_EINVAL, "%s: %llu particles in all, at most %u are supported", fn, total,
                 std::numeric_limits<std::uint32_t>::max() - 1);
 
-  Plan plan;
+  // Built in the spare plan's arrays. Whatever happens, `plan` (on success: the plan it
+  // replaced) becomes the spare again, its libifpm approximators cleared.
+  Plan plan = std::move(a.spare_plan);
+  struct KeepSpares {
+    ifpm_mpi_approx &a;
+    Plan &plan;
+    ~KeepSpares() {
+      keep_spare(a.spares.local, plan.local);
+      keep_spare(a.spares.widened, plan.widened);
+      a.spare_plan = std::move(plan);
+    }
+  } keep_spares{a, plan};
   plan.n_local = n_local;
-  std::vector<std::uint64_t> gid(n_local);
+  plan.rows = plan.local_size = plan.widened_size = 0;
+  plan.widened_owned.clear();
+  std::vector<std::uint64_t> &gid = a.scratch.gid;
+  gid.resize(n_local);
   for (std::size_t i = 0; i < n_local; ++i) gid[i] = offsets[a.rank] + i;
   distribute(a, plan, x, volumes, gid);
 
-  std::vector<double> local_x, local_volume;
+  std::vector<double> &local_x = a.scratch.local_x, &local_volume = a.scratch.local_volume;
   if (!is_ifpm(a)) {
     // Kernel methods read exactly the particles within the kernel's support, and a particle
     // whose support FPM's repair widened (SUPPORT_WIDENED) up to its widest retry: where any
@@ -602,7 +668,7 @@ int init_plan(ifpm_mpi_approx &a, std::size_t n_local, const double *x, const do
     }
     if ((code = agree(a.comm, code)) != IFPM_SUCCESS) return code;
   }
-  a.plan = std::move(plan);
+  std::swap(a.plan, plan);
   a.initialised = true;
   return IFPM_SUCCESS;
 }

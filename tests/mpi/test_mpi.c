@@ -345,6 +345,49 @@ static void run_errors(void) {
   end_case("errors_strict_names_lowest_degenerate_particle");
 }
 
+/* Re-inits of one approximator (each builds in the libifpm memory the plan before it left):
+   the bits of a fresh approximator's, and a failure after every rank has built its libifpm plan
+   (strict mode on collinear particles) keeps the plan in use, bit for bit. */
+static void run_reinit(void) {
+  begin_case("reinit_builds_again_and_a_late_failure_keeps_the_plan");
+  const size_t dim = 2, n = 80;
+  double x1[2 * 80], x2[2 * 80], line[2 * 80], f[80];
+  double v1[80], g1[160], v2[80], g2[160], v[80], g[160], fresh_v[80], fresh_g[160];
+  lcg_state = 17u + (unsigned)rank;
+  for (size_t i = 0; i < n; ++i) {
+    x1[2 * i] = (double)rank + uniform(), x1[2 * i + 1] = uniform();
+    f[i] = sin(2 * x1[2 * i]) + x1[2 * i + 1];
+  }
+  const double spacing = 1.0 / sqrt((double)n);
+  for (size_t e = 0; e < dim * n; ++e) x2[e] = x1[e] + 0.1 * spacing * (uniform() - 0.5);
+  /* Every rank's particles on one line: IFPM's repair finds no full-rank set anywhere. */
+  for (size_t i = 0; i < n; ++i) line[2 * i] = (double)rank + uniform(), line[2 * i + 1] = 0.5;
+
+  ifpm_mpi_approx *a = ifpm_mpi_approx_alloc(MPI_COMM_WORLD, ifpm_approx_ifpm, dim, NULL);
+  CHECK(ifpm_mpi_approx_init(a, n, x1, NULL) == IFPM_SUCCESS, "init on x1: %s", ifpm_mpi_last_error());
+  CHECK(ifpm_mpi_approx_apply(a, f, v1, g1) == IFPM_SUCCESS, "apply on x1");
+  CHECK(ifpm_mpi_approx_init(a, n, x2, NULL) == IFPM_SUCCESS, "init on x2: %s", ifpm_mpi_last_error());
+  CHECK(ifpm_mpi_approx_apply(a, f, v2, g2) == IFPM_SUCCESS, "apply on x2");
+  ifpm_mpi_approx *fresh = ifpm_mpi_approx_alloc(MPI_COMM_WORLD, ifpm_approx_ifpm, dim, NULL);
+  CHECK(ifpm_mpi_approx_init(fresh, n, x2, NULL) == IFPM_SUCCESS, "fresh init on x2");
+  CHECK(ifpm_mpi_approx_apply(fresh, f, fresh_v, fresh_g) == IFPM_SUCCESS, "fresh apply on x2");
+  CHECK(memcmp(v2, fresh_v, sizeof v2) == 0 && memcmp(g2, fresh_g, sizeof g2) == 0,
+        "re-init on x2 differs from a fresh approximator's init");
+  CHECK(memcmp(v1, v2, sizeof v1) != 0, "the move changed nothing (the case tests nothing)");
+
+  CHECK(ifpm_mpi_approx_set_param(a, IFPM_PARAM_STRICT, 1) == IFPM_SUCCESS, "strict");
+  CHECK(ifpm_mpi_approx_init(a, n, line, NULL) == IFPM_ESING, "strict init on a line: %s", ifpm_mpi_last_error());
+  CHECK(ifpm_mpi_approx_apply(a, f, v, g) == IFPM_SUCCESS, "apply after the failed init");
+  CHECK(memcmp(v, v2, sizeof v) == 0 && memcmp(g, g2, sizeof g) == 0, "the failed init changed the plan in use");
+  CHECK(ifpm_mpi_approx_set_param(a, IFPM_PARAM_STRICT, 0) == IFPM_SUCCESS, "strict off");
+  CHECK(ifpm_mpi_approx_init(a, n, x1, NULL) == IFPM_SUCCESS, "init on x1 again");
+  CHECK(ifpm_mpi_approx_apply(a, f, v, g) == IFPM_SUCCESS, "apply on x1 again");
+  CHECK(memcmp(v, v1, sizeof v) == 0 && memcmp(g, g1, sizeof g) == 0, "x1 again differs from the first init");
+  ifpm_mpi_approx_free(fresh);
+  ifpm_mpi_approx_free(a);
+  end_case("reinit_builds_again_and_a_late_failure_keeps_the_plan");
+}
+
 /* apply_many of k fields against k separate MPI applies (bit for bit) and against the serial
  * apply_many on the union (1e-13), for each method in 2D on a random split. */
 static void compare_apply_many(const char *method, const Layout *l, double h, size_t k) {
@@ -568,12 +611,13 @@ int main(int argc, char **argv) {
     if (rank == 0) fprintf(stderr, "test_mpi: at most 64 ranks\n");
     MPI_Abort(MPI_COMM_WORLD, 2);
   }
-  /* layouts, FPM's widened supports, order 2, errors, apply_many and the traffic queries, the
-     bindings' entry points */
-  const int planned = 3 * 3 * 6 + 3 + 6 + 7 + 6 + 1;
+  /* layouts, FPM's widened supports, order 2, errors, re-init, apply_many and the traffic
+     queries, the bindings' entry points */
+  const int planned = 3 * 3 * 6 + 3 + 6 + 7 + 1 + 6 + 1;
   if (rank == 0) printf("[==========] Running %d test(s).\n", planned);
   run_layouts();
   run_errors();
+  run_reinit();
   run_apply_many();
   run_binding_entry_points();
   if (rank == 0) printf("[==========] %d test(s) run.\n", cases_run);

@@ -636,6 +636,24 @@ class Objects(unittest.TestCase):
         np.testing.assert_allclose(value, f, rtol=0, atol=1e-11)  # |f| ~ 300: a few ulps of the fit
         np.testing.assert_allclose(grad, np.tile([2.0, -1.0], (50, 1)), rtol=0, atol=1e-10)
 
+    def test_clear_then_init_gives_the_same_plan(self):
+        rng = np.random.default_rng(8)
+        particles = ifpm.Particles(rng.random((80, 2)))
+        kernel = ifpm.Kernel("cubic_spline", 2, 0.15)
+        approx = ifpm.Approximator("fpm", particles, kernel, cond_max=1e6)
+        f = np.sin(3 * particles.positions[:, 0])
+        value, grad = approx.apply(f)
+        approx.clear()
+        self.assertEqual(approx.n, 0)
+        with self.assertRaises(ifpm.Error) as caught:
+            approx.apply(f)
+        self.assertEqual(caught.exception.code, ifpm.ESTATE)
+        self.assertEqual(approx.get_param("cond_max"), 1e6)
+        approx.init(particles)
+        again_value, again_grad = approx.apply(f)
+        np.testing.assert_array_equal(again_value, value)
+        np.testing.assert_array_equal(again_grad, grad)
+
     def test_with_closes_and_close_is_idempotent(self):
         with ifpm.Particles(PAPER_X) as particles, ifpm.Kernel("cubic_spline", 1, 1.0) as kernel:
             with ifpm.Approximator("sph", particles, kernel=kernel) as approx:

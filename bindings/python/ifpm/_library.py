@@ -230,6 +230,7 @@ PROTOTYPES = {
     "ifpm_approx_type_by_name": (approx_type_p, [_c_char_p]),
     "ifpm_approx_alloc": (approx_p, [approx_type_p, _c_size_t, kernel_p]),
     "ifpm_approx_free": (None, [approx_p]),
+    "ifpm_approx_clear": (None, [approx_p]),
     "ifpm_approx_name": (_c_char_p, [approx_p]),
     "ifpm_approx_dim": (_c_size_t, [approx_p]),
     "ifpm_approx_set_param": (_c_int, [approx_p, _c_int, _c_double]),

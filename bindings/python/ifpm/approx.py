@@ -7,8 +7,8 @@ import numpy as np
 
 from ._handle import Handle, as_doubles, as_index, as_vector
 from ._library import APPROX_TYPE_OBJECTS, lib
-from .constants import (EBADLEN, EINVAL, LAPLACIAN_NAMES, PARAM_COND_MAX, PARAM_LAPLACIAN, PARAM_NAMES,
-                        PARAM_ORDER, PARAM_STENCIL_COND, PARAM_STRICT, PARAM_SUPPORT_FACTOR,
+from .constants import (EBADLEN, EINVAL, ESTATE, LAPLACIAN_NAMES, PARAM_COND_MAX, PARAM_LAPLACIAN,
+                        PARAM_NAMES, PARAM_ORDER, PARAM_STENCIL_COND, PARAM_STRICT, PARAM_SUPPORT_FACTOR,
                         PARAM_STENCIL_SEARCH, PARAM_SUPPORT_NEIGHBOURS, PARAM_SUPPORT_REPAIR, PARAM_THREADS)
 from .errors import Error, check, error_from_null
 from .kernel import Kernel
@@ -115,14 +115,27 @@ class Approximator(Handle):
             check(lib.ifpm_approx_init(self.handle, particles.handle))
         self.particles = particles
 
+    def clear(self):
+        """Forget the plan but keep its memory for the next init(): apply() and the other
+        queries raise until then, and the approximator holds one plan's worth of memory
+        instead of up to two."""
+        lib.ifpm_approx_clear(self.handle)
+        self.particles = None
+
+    def _require_plan(self, where):
+        """Error(ESTATE) after clear() until init(), before f is checked against a size of 0."""
+        if self.particles is None:
+            raise Error(ESTATE, f"{where}: no plan since clear(); call init() first")
+
     def apply(self, f):
         """value and gradient of the field f at the particles.
 
         f (n,): one field; returns value (n,) and gradient (n, dim).
         f (n, k): k fields in one pass (a velocity is (n, dim)); returns value (n, k) and
         gradient (n, k, dim), grad[i, c, d] = d f_c / d x_d, equal to k single applies."""
-        n, rows = self.sources, self.n
         where = "Approximator.apply"
+        self._require_plan(where)
+        n, rows = self.sources, self.n
         field = as_doubles(f, where, "f")
         if field.ndim == 1:
             field = as_vector(field, n, where, "f")
@@ -145,10 +158,12 @@ class Approximator(Handle):
         """The Hessian of the field f (n,) from a plan of order 2: (rows, dim(dim+1)/2), upper
         triangle row by row (1D xx; 2D xx xy yy; 3D xx xy xz yy yz zz). Error(EINVAL) at order 1."""
         where = "Approximator.hessian"
+        self._require_plan(where)
         field = as_vector(as_doubles(f, where, "f"), self.sources, where, "f")
         hess = np.empty((self.n, self.dim * (self.dim + 1) // 2))
         check(lib.ifpm_approx_apply_hessian(self.handle, field, hess))
         return hess
+
     def laplacian(self, f):
         """The Laplacian (PARAM_LAPLACIAN) of the field f (n,) at the rows: (m,), m = self.n.
 
@@ -156,6 +171,7 @@ class Approximator(Handle):
         the positive stencil), not at init. Not defined for a plan at target points
         (Error(EINVAL)); owned=m plans give the first m rows of a full init's."""
         where = "Approximator.laplacian"
+        self._require_plan(where)
         field = as_vector(as_doubles(f, where, "f"), self.sources, where, "f")
         lap = np.empty(self.n)
         check(lib.ifpm_approx_apply_laplacian(self.handle, field, lap))
