@@ -211,6 +211,7 @@ struct InitScratch {
   std::vector<std::uint64_t> send_g, recv_g, gid;
   std::vector<std::size_t> by_gid, ghost_slot;
   std::vector<unsigned> flags;
+  std::vector<char> near;
 };
 
 struct ifpm_mpi_approx {
@@ -432,7 +433,8 @@ bool all_ranks(MPI_Comm comm, bool mine) {
 
 // Forgets approx's plan and keeps the approximator, with that plan's memory, as the spare to
 // build in next, unless there is one already. Cannot fail.
-void keep_spare(std::unique_ptr<ifpm_approx, ApproxDeleter> &spare, std::unique_ptr<ifpm_approx, ApproxDeleter> &approx) {
+void keep_spare(std::unique_ptr<ifpm_approx, ApproxDeleter> &spare,
+                std::unique_ptr<ifpm_approx, ApproxDeleter> &approx) {
   if (!approx) return;
   ifpm_approx_clear(approx.get());
   if (!spare) spare = std::move(approx);
@@ -469,7 +471,8 @@ int build_approx(const ifpm_mpi_approx &a, const std::vector<double> &x, const s
 }
 
 // Builds plan.local on the local set (x, volume); status, with the rank in the message.
-int build_local(ifpm_mpi_approx &a, Plan &plan, const std::vector<double> &x, const std::vector<double> &volume) {
+int build_local(ifpm_mpi_approx &a, Plan &plan, const std::vector<double> &x,
+                const std::vector<double> &volume) {
   keep_spare(a.spares.local, plan.local);  // an earlier attempt of this init (IFPM's halo grows)
   plan.owned_cond.assign(plan.owned.size(), 1.0);
   plan.owned_flags.assign(plan.owned.size(), 0);
@@ -484,11 +487,95 @@ int build_local(ifpm_mpi_approx &a, Plan &plan, const std::vector<double> &x, co
   return IFPM_SUCCESS;
 }
 
+// Marks (near[o] for owned particle o, near[n_owned + g] for ghost g) the particles of the local
+// set within `radius` of a widened owned particle: all that a widened row can read, its widest
+// retry being that radius. The widened particles are binned in cells of side radius over the
+// set's box, and each particle is tested against those of the 3^dim cells around its own. A box
+// too large for the cells (far outliers) marks every particle, which is also exact.
+void mark_near_widened(const Plan &plan, std::size_t dim, double radius, std::vector<char> &near) {
+  const std::size_t n_owned = plan.owned.size(), n = n_owned + plan.ghosts.size();
+  auto position = [&](std::size_t i) {
+    return i < n_owned ? &plan.owned.x[i * dim] : &plan.ghosts.x[(i - n_owned) * dim];
+  };
+  near.assign(n, 0);
+  double lo[3], hi[3];
+  std::size_t cells[3], total = 1;
+  for (std::size_t d = 0; d < dim; ++d) lo[d] = hi[d] = position(0)[d];
+  for (std::size_t i = 1; i < n; ++i)
+    for (std::size_t d = 0; d < dim; ++d)
+      lo[d] = std::min(lo[d], position(i)[d]), hi[d] = std::max(hi[d], position(i)[d]);
+  for (std::size_t d = 0; d < dim; ++d) {
+    const double extent = (hi[d] - lo[d]) / radius;
+    if (!(extent < 4.0 * static_cast<double>(n) + 16)) {
+      std::fill(near.begin(), near.end(), 1);
+      return;
+    }
+    cells[d] = static_cast<std::size_t>(extent) + 1;
+    total *= cells[d];
+    if (total > 4 * n + 16) {
+      std::fill(near.begin(), near.end(), 1);
+      return;
+    }
+  }
+  auto cell_of = [&](const double *p, std::size_t d) {
+    return std::min(cells[d] - 1, static_cast<std::size_t>((p[d] - lo[d]) / radius));
+  };
+  auto index_of = [&](const std::size_t *c) {
+    std::size_t index = 0;
+    for (std::size_t d = dim; d-- > 0;) index = index * cells[d] + c[d];
+    return index;
+  };
+  // The widened particles of each cell, in compressed rows.
+  std::vector<std::size_t> first(total + 1, 0), members(plan.widened_owned.size());
+  std::vector<std::size_t> cell(plan.widened_owned.size());
+  for (std::size_t w = 0; w < plan.widened_owned.size(); ++w) {
+    std::size_t c[3];
+    for (std::size_t d = 0; d < dim; ++d) c[d] = cell_of(&plan.owned.x[plan.widened_owned[w] * dim], d);
+    cell[w] = index_of(c);
+    ++first[cell[w] + 1];
+  }
+  for (std::size_t c = 0; c < total; ++c) first[c + 1] += first[c];
+  std::vector<std::size_t> next(first.begin(), first.end() - 1);
+  for (std::size_t w = 0; w < plan.widened_owned.size(); ++w)
+    members[next[cell[w]]++] = plan.widened_owned[w];
+  const double reach2 = radius * radius * (1 + 1e-9);  // rounding of the distances: keep more
+  for (std::size_t i = 0; i < n; ++i) {
+    const double *p = position(i);
+    std::size_t c[3] = {0, 0, 0}, from[3] = {0, 0, 0}, to[3] = {0, 0, 0};
+    for (std::size_t d = 0; d < dim; ++d) {
+      c[d] = cell_of(p, d);
+      from[d] = c[d] > 0 ? c[d] - 1 : 0;
+      to[d] = std::min(cells[d] - 1, c[d] + 1);
+    }
+    std::size_t at[3] = {from[0], from[1], from[2]};
+    for (bool more = true; more && !near[i];) {
+      const std::size_t k = index_of(at);
+      for (std::size_t m = first[k]; m < first[k + 1] && !near[i]; ++m) {
+        const double *q = &plan.owned.x[members[m] * dim];
+        double dist2 = 0;
+        for (std::size_t d = 0; d < dim; ++d) dist2 += (p[d] - q[d]) * (p[d] - q[d]);
+        near[i] = dist2 <= reach2;
+      }
+      more = false;  // the next cell of the 3^dim block, odometer order
+      for (std::size_t d = 0; d < dim && !more; ++d) {
+        if (at[d] < to[d]) {
+          ++at[d];
+          more = true;
+        } else {
+          at[d] = from[d];
+        }
+      }
+    }
+  }
+}
+
 // After exchange_halo() at the widest retry's radius, with plan.local built on the narrower
 // halo (whose ghosts' gids are narrow_gids): maps the narrow set's ghosts into the new ghost
 // list, and builds plan.widened for the owned particles whose support FPM widened, on the
-// owned particles and all the ghosts, those particles first (FPM's sums do not depend on the
-// order). Their rows, cond and flags replace the narrow plan's, which read an incomplete set.
+// particles within the widest retry's radius of one of them (mark_near_widened), those
+// particles first (FPM's sums do not depend on the order). Their rows, cond and flags replace
+// the narrow plan's, which read an incomplete set. widened_owned_slot and widened_ghost_slot
+// are npos for the particles the widened plan does not read.
 int build_widened(ifpm_mpi_approx &a, Plan &plan, const std::vector<std::uint64_t> &narrow_gids,
                   const std::vector<std::size_t> &narrow_ghost_slot) {
   const std::size_t dim = a.dim, n_owned = plan.owned.size(), n_ghosts = plan.ghosts.size();
@@ -504,26 +591,36 @@ int build_widened(ifpm_mpi_approx &a, Plan &plan, const std::vector<std::uint64_
   for (std::size_t o = 0; o < n_owned; ++o)
     if (plan.owned_flags[o] & IFPM_FLAG_SUPPORT_WIDENED) plan.widened_owned.push_back(o);
   if (plan.widened_owned.empty()) return IFPM_SUCCESS;
+  std::vector<char> &near = a.scratch.near;
+  mark_near_widened(plan, dim, plan.halo_radius, near);
   plan.widened_owned_slot.assign(n_owned, npos);
+  plan.widened_ghost_slot.assign(n_ghosts, npos);
   std::size_t slot = 0;
   for (std::size_t o : plan.widened_owned) plan.widened_owned_slot[o] = slot++;
   for (std::size_t o = 0; o < n_owned; ++o)
-    if (plan.widened_owned_slot[o] == npos) plan.widened_owned_slot[o] = slot++;
-  plan.widened_ghost_slot.resize(n_ghosts);
-  std::iota(plan.widened_ghost_slot.begin(), plan.widened_ghost_slot.end(), n_owned);
-  plan.widened_size = n_owned + n_ghosts;
+    if (near[o] && plan.widened_owned_slot[o] == npos) plan.widened_owned_slot[o] = slot++;
+  for (std::size_t g = 0; g < n_ghosts; ++g)
+    if (near[n_owned + g]) plan.widened_ghost_slot[g] = slot++;
+  plan.widened_size = slot;
   std::vector<double> &x = a.scratch.widened_x, &volume = a.scratch.widened_volume;
   x.resize(plan.widened_size * dim);
   volume.resize(plan.widened_size);
   for (std::size_t o = 0; o < n_owned; ++o) {
-    std::copy(&plan.owned.x[o * dim], &plan.owned.x[(o + 1) * dim], &x[plan.widened_owned_slot[o] * dim]);
-    volume[plan.widened_owned_slot[o]] = plan.owned.volume[o];
+    const std::size_t at = plan.widened_owned_slot[o];
+    if (at == npos) continue;
+    std::copy(&plan.owned.x[o * dim], &plan.owned.x[(o + 1) * dim], &x[at * dim]);
+    volume[at] = plan.owned.volume[o];
   }
-  std::copy(plan.ghosts.x.begin(), plan.ghosts.x.end(), x.begin() + n_owned * dim);
-  std::copy(plan.ghosts.volume.begin(), plan.ghosts.volume.end(), volume.begin() + n_owned);
+  for (std::size_t g = 0; g < n_ghosts; ++g) {
+    const std::size_t at = plan.widened_ghost_slot[g];
+    if (at == npos) continue;
+    std::copy(&plan.ghosts.x[g * dim], &plan.ghosts.x[(g + 1) * dim], &x[at * dim]);
+    volume[at] = plan.ghosts.volume[g];
+  }
   std::vector<double> &cond = a.scratch.cond;
   std::vector<unsigned> &flags = a.scratch.flags;
-  if (int code = build_approx(a, x, volume, plan.widened_owned.size(), a.spares.widened, plan.widened, cond, flags))
+  if (int code =
+          build_approx(a, x, volume, plan.widened_owned.size(), a.spares.widened, plan.widened, cond, flags))
     return code;
   for (std::size_t r = 0; r < plan.widened_owned.size(); ++r) {
     plan.owned_cond[plan.widened_owned[r]] = cond[r];
@@ -775,9 +872,12 @@ int apply_plan(const ifpm_mpi_approx &a, const char *fn, std::size_t k, bool k_m
     std::vector<double> &widened_f = buffers.widened_f;
     widened_f.resize(plan.widened_size * k);
     for (std::size_t o = 0; o < plan.owned.size(); ++o)
-      copy_fields(owned_f.data(), o, widened_f.data(), plan.widened_owned_slot[o]);
-    for (std::size_t j = 0; j < plan.halo.received; ++j)
-      copy_fields(received.data(), j, widened_f.data(), plan.widened_ghost_slot[plan.ghost_of_received[j]]);
+      if (plan.widened_owned_slot[o] != npos)
+        copy_fields(owned_f.data(), o, widened_f.data(), plan.widened_owned_slot[o]);
+    for (std::size_t j = 0; j < plan.halo.received; ++j) {
+      const std::size_t slot = plan.widened_ghost_slot[plan.ghost_of_received[j]];
+      if (slot != npos) copy_fields(received.data(), j, widened_f.data(), slot);
+    }
     widened_value.resize(plan.widened_owned.size() * k);
     widened_grad.resize(plan.widened_owned.size() * k * dim);
     if (ifpm_approx_apply_many(plan.widened.get(), k, widened_f.data(), widened_value.data(),
