@@ -1,7 +1,8 @@
 // Distributed approximators on libifpm's public API: balance the particles (decomposition.cpp),
 // give each rank the ghosts its stencils reach, build one libifpm plan per rank with
 // ifpm_approx_init_targets(), and move fields and results between the caller's split and the
-// owners with MPI_Alltoallv. doc/distributed.md explains the halos and the ties.
+// owners by point-to-point messages between the ranks that share items. doc/distributed.md
+// explains the halos and the ties.
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -25,9 +26,11 @@ using ifpm_mpi::fail;
 
 namespace {
 
-// An MPI_Alltoallv pattern, in items; transfer() scales it to `width` values per item.
+// Who sends how many items to whom, in items; transfer() scales it to `width` values per item.
+// senders and receivers: the other ranks this one receives from and sends to (nonzero counts).
 struct Exchange {
   std::vector<int> send_counts, send_displs, recv_counts, recv_displs;
+  std::vector<int> senders, receivers;
   std::size_t received = 0;
 };
 
@@ -44,6 +47,13 @@ Exchange make_exchange(MPI_Comm comm, std::vector<int> send_counts) {
     e.recv_displs[r] = e.recv_displs[r - 1] + e.recv_counts[r - 1];
   }
   e.received = size ? static_cast<std::size_t>(e.recv_displs[size - 1] + e.recv_counts[size - 1]) : 0;
+  int rank = 0;
+  MPI_Comm_rank(comm, &rank);
+  for (std::size_t r = 0; r < size; ++r) {
+    if (static_cast<int>(r) == rank) continue;
+    if (e.recv_counts[r] > 0) e.senders.push_back(static_cast<int>(r));
+    if (e.send_counts[r] > 0) e.receivers.push_back(static_cast<int>(r));
+  }
   return e;
 }
 
@@ -59,18 +69,32 @@ MPI_Datatype mpi_type<std::uint64_t>() {
 }
 
 // Sends `width` values per item along e (backwards: the reverse direction, receivers send).
+// Point to point with the ranks that share items only, a rank's own items copied: a halo
+// touches a few neighbouring ranks, and MPI_Alltoallv (used before) costs O(P) per call
+// whatever the counts (doc/distributed.md, the cost model).
 template <class T>
 void transfer(MPI_Comm comm, const Exchange &e, const T *send, T *recv, int width, bool backwards = false) {
-  auto scaled = [width](const std::vector<int> &v) {
-    std::vector<int> s(v);
-    for (int &c : s) c *= width;
-    return s;
-  };
-  const std::vector<int> sc = scaled(backwards ? e.recv_counts : e.send_counts);
-  const std::vector<int> sd = scaled(backwards ? e.recv_displs : e.send_displs);
-  const std::vector<int> rc = scaled(backwards ? e.send_counts : e.recv_counts);
-  const std::vector<int> rd = scaled(backwards ? e.send_displs : e.recv_displs);
-  MPI_Alltoallv(send, sc.data(), sd.data(), mpi_type<T>(), recv, rc.data(), rd.data(), mpi_type<T>(), comm);
+  const std::vector<int> &send_counts = backwards ? e.recv_counts : e.send_counts;
+  const std::vector<int> &send_displs = backwards ? e.recv_displs : e.send_displs;
+  const std::vector<int> &recv_counts = backwards ? e.send_counts : e.recv_counts;
+  const std::vector<int> &recv_displs = backwards ? e.send_displs : e.recv_displs;
+  const std::vector<int> &from = backwards ? e.receivers : e.senders;
+  const std::vector<int> &to = backwards ? e.senders : e.receivers;
+  constexpr int tag = 0x1f9a;  // the approximator's communicator is its own (MPI_Comm_dup)
+  std::vector<MPI_Request> requests;
+  requests.reserve(from.size() + to.size());
+  for (int r : from)
+    MPI_Irecv(recv + static_cast<std::size_t>(recv_displs[r]) * width, recv_counts[r] * width, mpi_type<T>(),
+              r, tag, comm, &requests.emplace_back());
+  for (int r : to)
+    MPI_Isend(send + static_cast<std::size_t>(send_displs[r]) * width, send_counts[r] * width, mpi_type<T>(),
+              r, tag, comm, &requests.emplace_back());
+  int rank = 0;
+  MPI_Comm_rank(comm, &rank);
+  std::copy(send + static_cast<std::size_t>(send_displs[rank]) * width,
+            send + static_cast<std::size_t>(send_displs[rank] + send_counts[rank]) * width,
+            recv + static_cast<std::size_t>(recv_displs[rank]) * width);
+  MPI_Waitall(static_cast<int>(requests.size()), requests.data(), MPI_STATUSES_IGNORE);
 }
 
 struct ApproxDeleter {
@@ -241,6 +265,16 @@ bool is_ifpm(const ifpm_mpi_approx &a) {
   return a.type == ifpm_approx_ifpm;
 }
 
+// by_gid: the indices of gid in increasing gid order. Received items usually arrive in that
+// order already (a rank's own particles, or one sender's, keep their order), and the check
+// costs a pass where the sort of 10^6 sorted items took ~40 ms.
+void order_by_gid(const std::vector<std::uint64_t> &gid, std::vector<std::size_t> &by_gid) {
+  by_gid.resize(gid.size());
+  std::iota(by_gid.begin(), by_gid.end(), 0);
+  if (!std::is_sorted(gid.begin(), gid.end()))
+    std::sort(by_gid.begin(), by_gid.end(), [&](std::size_t p, std::size_t q) { return gid[p] < gid[q]; });
+}
+
 // Moves every particle to its owner; fills plan's caller -> owner maps and plan.owned.
 void distribute(ifpm_mpi_approx &a, Plan &plan, const double *x, const double *volumes,
                 const std::vector<std::uint64_t> &gid) {
@@ -275,10 +309,7 @@ void distribute(ifpm_mpi_approx &a, Plan &plan, const double *x, const double *v
   transfer(a.comm, plan.to_owners, send_g.data(), recv_g.data(), 1);
 
   std::vector<std::size_t> &by_gid = s.by_gid;
-  by_gid.resize(received);
-  std::iota(by_gid.begin(), by_gid.end(), 0);
-  std::sort(by_gid.begin(), by_gid.end(),
-            [&](std::size_t p, std::size_t q) { return recv_g[p] < recv_g[q]; });
+  order_by_gid(recv_g, by_gid);
   plan.owned_of_received.resize(received);
   plan.owned.x.resize(received * dim);
   plan.owned.volume.resize(received);
@@ -347,10 +378,7 @@ void exchange_halo(ifpm_mpi_approx &a, Plan &plan, double radius) {
   transfer(a.comm, plan.halo, send_g.data(), recv_g.data(), 1);
 
   std::vector<std::size_t> &by_gid = s.by_gid;
-  by_gid.resize(received);
-  std::iota(by_gid.begin(), by_gid.end(), 0);
-  std::sort(by_gid.begin(), by_gid.end(),
-            [&](std::size_t p, std::size_t q) { return recv_g[p] < recv_g[q]; });
+  order_by_gid(recv_g, by_gid);
   plan.ghost_of_received.resize(received);
   plan.ghosts.x.resize(received * dim);
   plan.ghosts.volume.resize(received);
