@@ -2,9 +2,9 @@
 // quantisation of the coordinates (a curve's key must map them onto a fixed grid, which merges
 // nearby points and depends on the bounding box), its cuts are axis-aligned planes, so each
 // rank's region is a box and the halo test "inside another rank's box grown by the radius" is
-// exact, and the median search is a fixed number of small MPI_Allreduce calls (8 histograms of
-// the next key byte per level, all rank groups of a level at once, and a bisection over the few
-// points that share the median's key) without moving any particle before the end.
+// exact, and the median search is a fixed number of small MPI_Allreduce calls (16 histograms per
+// level, of the median's coordinate and then of the gids of the points at it, all rank groups of
+// a level at once) without moving any particle before the end.
 #include "decomposition.hpp"
 
 #include <algorithm>
@@ -25,6 +25,41 @@ std::uint64_t ordered_key(double v) {
 struct Group {
   int first, end;  // ranks [first, end)
 };
+
+// For each group g (of goal.size()), the smallest value v among its items with
+// count(value <= v) >= goal[g], found a byte at a time from the top: a 256-bin histogram of
+// the next byte of the items that share the bytes found so far, summed over the ranks (8
+// passes over the items and 8 MPI_Allreduce; it was a bisection of 64 passes and calls, 0.15 s
+// of a two-rank init at 10^6 particles per rank). below[g] returns count(value < v). A group
+// with fewer than goal items gets all ones (the largest value) and keeps its items below.
+template <class GroupOf, class ValueOf>
+std::vector<std::uint64_t> smallest_reaching(MPI_Comm comm, std::size_t items, GroupOf group_of,
+                                             ValueOf value_of, const std::vector<unsigned long long> &goal,
+                                             std::vector<unsigned long long> &below) {
+  const std::size_t g_count = goal.size();
+  std::vector<std::uint64_t> found(g_count, 0);
+  std::vector<unsigned long long> histogram(g_count * 256);
+  below.assign(g_count, 0);
+  for (int shift = 56; shift >= 0; shift -= 8) {
+    std::fill(histogram.begin(), histogram.end(), 0);
+    for (std::size_t i = 0; i < items; ++i) {
+      const std::size_t g = group_of(i);
+      const std::uint64_t v = value_of(i);
+      // The bytes above `shift` agree with those found (none at the top: no shift by 64).
+      if (shift == 56 || (v >> (shift + 8)) == (found[g] >> (shift + 8)))
+        ++histogram[g * 256 + ((v >> shift) & 255)];
+    }
+    MPI_Allreduce(MPI_IN_PLACE, histogram.data(), static_cast<int>(histogram.size()), MPI_UNSIGNED_LONG_LONG,
+                  MPI_SUM, comm);
+    for (std::size_t g = 0; g < g_count; ++g) {
+      std::uint64_t byte = 0;
+      while (byte < 255 && below[g] + histogram[g * 256 + byte] < goal[g])
+        below[g] += histogram[g * 256 + byte++];
+      found[g] |= byte << shift;
+    }
+  }
+  return found;
+}
 
 }  // namespace
 
@@ -74,59 +109,18 @@ std::vector<int> bisection_owners(MPI_Comm comm, std::size_t dim, std::size_t n,
     std::vector<unsigned long long> goal(wanted);
     for (std::size_t g = 0; g < g_count; ++g) goal[g] = std::max<unsigned long long>(goal[g], 1);
 
-    // cut_key: the smallest key v of each group with count(key <= v) >= goal, a byte at a time
-    // from the top: a 256-bin histogram of the next byte among the keys that share the bytes
-    // found so far (8 passes over the points; it was 64 passes of one bit, 0.15 s of a
-    // two-rank init at 10^6 particles per rank). below[g] counts the keys under the prefix.
-    std::vector<std::uint64_t> cut_key(g_count, 0);
-    std::vector<unsigned long long> below(g_count, 0), histogram(g_count * 256);
-    for (int shift = 56; shift >= 0; shift -= 8) {
-      std::fill(histogram.begin(), histogram.end(), 0);
-      for (std::size_t i = 0; i < n; ++i) {
-        const std::size_t g = group_of[i];
-        // The bytes above `shift` agree with the prefix (the shift by 64 is avoided at the top).
-        if (shift == 56 || (key[i] >> (shift + 8)) == (cut_key[g] >> (shift + 8)))
-          ++histogram[g * 256 + ((key[i] >> shift) & 255)];
-      }
-      MPI_Allreduce(MPI_IN_PLACE, histogram.data(), static_cast<int>(histogram.size()),
-                    MPI_UNSIGNED_LONG_LONG, MPI_SUM, comm);
-      for (std::size_t g = 0; g < g_count; ++g) {
-        std::uint64_t byte = 0;
-        while (byte < 255 && below[g] + histogram[g * 256 + byte] < goal[g])
-          below[g] += histogram[g * 256 + byte++];
-        cut_key[g] |= byte << shift;
-      }
-    }
-    // below[g] now counts the keys under cut_key: the points at the cut's key are the ones whose
-    // gid decides, few in all (usually one), so their gids are bisected on their own.
+    // cut_key, then among the points at it cut_gid (few in all, usually one point per group).
+    std::vector<unsigned long long> below(g_count);
+    const std::vector<std::uint64_t> cut_key = smallest_reaching(
+        comm, n, [&](std::size_t i) { return group_of[i]; }, [&](std::size_t i) { return key[i]; }, goal,
+        below);
     std::vector<std::size_t> at_cut;
     for (std::size_t i = 0; i < n; ++i)
       if (key[i] == cut_key[group_of[i]]) at_cut.push_back(i);
     for (std::size_t g = 0; g < g_count; ++g) goal[g] = std::max<unsigned long long>(goal[g] - below[g], 1);
-    // The smallest gid v of each group with count(gid <= v among at_cut) >= goal, by bisection
-    // over all 64-bit values, every group in the same MPI_Allreduce.
-    std::vector<std::uint64_t> cut_gid(g_count, 0), high(g_count, std::numeric_limits<std::uint64_t>::max());
-    std::vector<unsigned long long> counted(g_count);
-    for (;;) {
-      bool open = false;
-      for (std::size_t g = 0; g < g_count; ++g) open |= cut_gid[g] < high[g];
-      if (!open) break;
-      std::fill(counted.begin(), counted.end(), 0);
-      for (std::size_t i : at_cut) {
-        const std::size_t g = group_of[i];
-        if (gid[i] <= cut_gid[g] + (high[g] - cut_gid[g]) / 2) ++counted[g];
-      }
-      MPI_Allreduce(MPI_IN_PLACE, counted.data(), static_cast<int>(g_count), MPI_UNSIGNED_LONG_LONG, MPI_SUM,
-                    comm);
-      for (std::size_t g = 0; g < g_count; ++g) {
-        if (cut_gid[g] == high[g]) continue;
-        const std::uint64_t mid = cut_gid[g] + (high[g] - cut_gid[g]) / 2;
-        if (counted[g] >= goal[g])
-          high[g] = mid;
-        else
-          cut_gid[g] = mid + 1;
-      }
-    }
+    const std::vector<std::uint64_t> cut_gid = smallest_reaching(
+        comm, at_cut.size(), [&](std::size_t j) { return group_of[at_cut[j]]; },
+        [&](std::size_t j) { return gid[at_cut[j]]; }, goal, below);
 
     std::vector<Group> next;
     std::vector<std::size_t> left_of(g_count), right_of(g_count);
