@@ -79,7 +79,9 @@ IFPM_MPI_API int ifpm_mpi_approx_set_param(ifpm_mpi_approx *a, ifpm_param key, d
  *         2^32 particles or more; IFPM_EDOM naming the rank and the first NaN/Inf coordinate
  *         or bad volume, or as ifpm_approx_init(); IFPM_ESING in strict mode, naming the rank
  *         and local index of the lowest degenerate particle of the union; IFPM_ENOMEM.
- *         A previous plan is kept if init fails.
+ *         A previous plan is kept if init fails. Memory: a re-init (particles that moved)
+ *         builds in the memory of the plan before the current one, so an approximator
+ *         initialised more than once holds up to two plans' worth until freed.
  */
 IFPM_MPI_API int ifpm_mpi_approx_init(ifpm_mpi_approx *a, size_t n_local, const double *x, const double *volumes);
 
