@@ -217,6 +217,13 @@ struct ApplyBuffers {
       back_send, back_received, widened_f, widened_value, widened_grad;
 };
 
+// SUPPORT_NEIGHBOURS (0: off) and SUPPORT_FACTOR, as libifpm's approximators get them (read off
+// a libifpm approximator at alloc and at set_param).
+struct AutomaticSupports {
+  std::size_t neighbours = 0;
+  double factor = 0;
+};
+
 // libifpm approximators cleared (ifpm_approx_clear) after their plan was replaced, holding that
 // plan's memory: init builds in them, so that a re-init (a time step of moving particles) faults
 // in no fresh pages for its libifpm plans while the plan in use stays intact until every rank
@@ -246,6 +253,7 @@ struct ifpm_mpi_approx {
   std::unique_ptr<ifpm_kernel, KernelDeleter> kernel;
   std::vector<std::pair<ifpm_param, double>> params;  // in the order set, STRICT excluded
   bool strict = false;
+  AutomaticSupports automatic;
   bool initialised = false;
   Plan plan;
   // The plan before it (its arrays' memory) and its libifpm approximators, cleared: the next
@@ -657,6 +665,30 @@ int build_widened(ifpm_mpi_approx &a, Plan &plan, const std::vector<std::uint64_
   return IFPM_SUCCESS;
 }
 
+// The largest automatic support of this rank's owned particles: SUPPORT_FACTOR times the
+// distance to the k-th nearest other particle of the local set (the union's, once halo_holds()
+// said so), or the kernel's support where k particles coincide with it, as libifpm.
+double largest_automatic_support(const ifpm_mpi_approx &a, const Plan &plan, const std::vector<double> &x,
+                                 const AutomaticSupports &automatic) {
+  if (plan.owned.size() == 0) return 0;
+  const std::size_t n = x.size() / a.dim, k = automatic.neighbours;
+  Cloud cloud{x.data(), n, a.dim};
+  Tree tree(static_cast<int>(a.dim), cloud, nanoflann::KDTreeSingleIndexAdaptorParams(16));
+  tree.buildIndex();
+  std::vector<std::size_t> index(k + 1);
+  std::vector<double> dist2(k + 1);
+  double largest = 0;
+  for (std::size_t o = 0; o < plan.owned.size(); ++o) {
+    // The k + 1 nearest include the particle itself (distance 0) unless k others coincide with
+    // it, where the k-th distance is 0 either way.
+    tree.knnSearch(&x[plan.owned_slot[o] * a.dim], k + 1, index.data(), dist2.data());
+    const double distance = std::sqrt(dist2[k]);
+    largest =
+        std::max(largest, distance > 0 ? automatic.factor * distance : ifpm_kernel_support(a.kernel.get()));
+  }
+  return largest;
+}
+
 // The first halo radius of IFPM: three mean spacings of the union's bounding box (over its
 // axes of nonzero extent), so that a regular set's dim+1 nearest fit at once.
 double first_ifpm_radius(const ifpm_mpi_approx &a, std::size_t n, const double *x, unsigned long long total) {
@@ -729,9 +761,33 @@ int init_plan(ifpm_mpi_approx &a, std::size_t n_local, const double *x, const do
     // whose support FPM's repair widened (SUPPORT_WIDENED) up to its widest retry: where any
     // rank has one, every rank builds again on a halo that wide. A particle that was not
     // widened reads the same particles either way, so it is built the same.
-    const double support = ifpm_kernel_support(a.kernel.get());
-    exchange_halo(a, plan, support);
-    order_local_set(a, plan, local_x, local_volume);
+    //
+    // Automatic supports (SUPPORT_NEIGHBOURS = k): a particle's support is SUPPORT_FACTOR times
+    // the distance to its k-th nearest other particle. The halo first grows, as IFPM's, until
+    // every owned particle's k nearest are provably local (then libifpm finds the union's k-th
+    // distance on the local set), then widens to the largest such support over the ranks.
+    double support = ifpm_kernel_support(a.kernel.get());
+    const AutomaticSupports &automatic = a.automatic;
+    if (automatic.neighbours > 0) {
+      if (automatic.neighbours > total - 1)
+        return fail(IFPM_EINVAL, "%s: SUPPORT_NEIGHBOURS = %zu needs more than %llu particles in all", fn,
+                    automatic.neighbours, total);
+      for (double radius = first_ifpm_radius(a, n_local, x, total);; radius *= 2) {
+        exchange_halo(a, plan, radius);
+        order_local_set(a, plan, local_x, local_volume);
+        if (all_ranks(a.comm,
+                      halo_holds(a, plan, local_x, total, [&](std::size_t) { return automatic.neighbours; })))
+          break;
+      }
+      double largest = largest_automatic_support(a, plan, local_x, automatic);
+      MPI_Allreduce(MPI_IN_PLACE, &largest, 1, MPI_DOUBLE, MPI_MAX, a.comm);
+      // libifpm rounds h_i = factor / support ratio * distance, then the support: a margin.
+      support = largest * (1 + 1e-6);
+    }
+    if (automatic.neighbours == 0 || support > plan.halo_radius) {
+      exchange_halo(a, plan, support);
+      order_local_set(a, plan, local_x, local_volume);
+    }
     code = build_local(a, plan, local_x, local_volume);
     if ((code = agree(a.comm, code)) != IFPM_SUCCESS) return code;
     bool widened = false;
@@ -976,6 +1032,10 @@ IFPM_MPI_EXPORT ifpm_mpi_approx *ifpm_mpi_approx_alloc(MPI_Comm comm, const ifpm
     if (!probe) return fail(ifpm_last_errno(), "%s: rank %d: %s", fn, a->rank, ifpm_last_error());
     a->type = T;
     a->dim = dim;
+    double neighbours = 0;
+    ifpm_approx_get_param(probe.get(), IFPM_PARAM_SUPPORT_NEIGHBOURS, &neighbours);
+    ifpm_approx_get_param(probe.get(), IFPM_PARAM_SUPPORT_FACTOR, &a->automatic.factor);
+    a->automatic.neighbours = static_cast<std::size_t>(neighbours);
     if (k) {
       a->kernel.reset(ifpm_kernel_alloc(ifpm_kernel_type_by_name(ifpm_kernel_name(k)), ifpm_kernel_dim(k),
                                         ifpm_kernel_h(k)));
@@ -1005,15 +1065,13 @@ IFPM_MPI_EXPORT int ifpm_mpi_approx_set_param(ifpm_mpi_approx *a, ifpm_param key
       return fail(ifpm_last_errno(), "%s: rank %d: %s", fn, a->rank, ifpm_last_error());
     return IFPM_SUCCESS;
   });
-  // Automatic supports need each particle's k-th neighbour, which the halo does not bound yet.
-  if (code == IFPM_SUCCESS && key == IFPM_PARAM_SUPPORT_NEIGHBOURS && value != 0)
-    code = fail(IFPM_EINVAL, "%s: rank %d: SUPPORT_NEIGHBOURS is not available over MPI yet (0 only)", fn,
-                a->rank);
   if ((code = agree(a->comm, code)) != IFPM_SUCCESS) return code;
   if (key == IFPM_PARAM_STRICT)
     a->strict = value != 0;
   else
     a->params.emplace_back(key, value);
+  if (key == IFPM_PARAM_SUPPORT_NEIGHBOURS) a->automatic.neighbours = static_cast<std::size_t>(value);
+  if (key == IFPM_PARAM_SUPPORT_FACTOR) a->automatic.factor = value;
   return IFPM_SUCCESS;
 }
 

@@ -105,8 +105,10 @@ static double max_abs(const double *v, size_t n) {
 
 /* Particles of the last compare() whose support the serial FPM widened. */
 static size_t serial_widened;
-/* IFPM_PARAM_ORDER of compare()'s serial and distributed approximators. */
+/* IFPM_PARAM_ORDER and IFPM_PARAM_SUPPORT_NEIGHBOURS of compare()'s serial and distributed
+   approximators. */
 static int compare_order = 1;
+static int compare_support_neighbours = 0;
 
 /* Distributed against serial on the union; returns nothing, records failures. */
 static void compare(const char *method, const Layout *l, double h) {
@@ -120,6 +122,9 @@ static void compare(const char *method, const Layout *l, double h) {
 
   ifpm_approx *serial = ifpm_approx_alloc(T, dim, k);
   CHECK(ifpm_approx_set_param(serial, IFPM_PARAM_ORDER, compare_order) == IFPM_SUCCESS, "serial order");
+  if (T != ifpm_approx_ifpm)
+    CHECK(ifpm_approx_set_param(serial, IFPM_PARAM_SUPPORT_NEIGHBOURS, compare_support_neighbours) == IFPM_SUCCESS,
+          "serial support neighbours");
   ifpm_particles *p = ifpm_particles_alloc(dim, n);
   ifpm_particles_set_positions(p, l->x);
   CHECK(ifpm_approx_init(serial, p) == IFPM_SUCCESS, "serial init: %s", ifpm_last_error());
@@ -132,6 +137,9 @@ static void compare(const char *method, const Layout *l, double h) {
   ifpm_mpi_approx *a = ifpm_mpi_approx_alloc(MPI_COMM_WORLD, T, dim, k);
   CHECK(a != NULL, "alloc: %s", ifpm_mpi_last_error());
   CHECK(ifpm_mpi_approx_set_param(a, IFPM_PARAM_ORDER, compare_order) == IFPM_SUCCESS, "order");
+  if (T != ifpm_approx_ifpm)
+    CHECK(ifpm_mpi_approx_set_param(a, IFPM_PARAM_SUPPORT_NEIGHBOURS, compare_support_neighbours) == IFPM_SUCCESS,
+          "support neighbours: %s", ifpm_mpi_last_error());
   double *v = malloc((mine + 1) * sizeof(double)), *g = malloc((mine + 1) * dim * sizeof(double));
   double *c = malloc((mine + 1) * sizeof(double));
   unsigned *fl = malloc((mine + 1) * sizeof(unsigned));
@@ -240,6 +248,21 @@ static void run_layouts(void) {
         free(l.x);
       }
 
+      if (strcmp(method, "ifpm") != 0) {
+        /* automatic supports: each particle's from its k-th nearest, on a cloud graded along x
+           (4x denser at x = 0), so that the supports differ by rank; the halo must first hold
+           the k nearest, then the largest support */
+        lcg_state = 81 + dim;
+        l = random_points(dim, nr);
+        for (size_t i = 0; i < l.n; ++i) l.x[i * dim] *= l.x[i * dim];
+        split_randomly(&l);
+        snprintf(name, sizeof name, "%s_%zud_automatic_supports", method, dim);
+        compare_support_neighbours = dim == 1 ? 4 : dim == 2 ? 10 : 24;
+        begin_case(name), compare(method, &l, spacing(dim, nr)), end_case(name);
+        compare_support_neighbours = 0;
+        free(l.x);
+      }
+
       lcg_state = 99 + dim;
       l = coincident(dim, nr / 2);
       snprintf(name, sizeof name, "%s_%zud_coincident_across_ranks", method, dim);
@@ -261,11 +284,14 @@ static void run_errors(void) {
   ifpm_mpi_approx *a = ifpm_mpi_approx_alloc(MPI_COMM_WORLD, ifpm_approx_fpm, dim, k);
   char expected[128];
 
-  begin_case("errors_support_neighbours_refused");
-  CHECK(ifpm_mpi_approx_set_param(a, IFPM_PARAM_SUPPORT_NEIGHBOURS, 9) == IFPM_EINVAL, "SUPPORT_NEIGHBOURS = 9");
-  CHECK(strstr(ifpm_mpi_last_error(), "not available over MPI") != NULL, "message \"%s\"", ifpm_mpi_last_error());
+  begin_case("errors_support_neighbours_beyond_the_union");
+  CHECK(ifpm_mpi_approx_set_param(a, IFPM_PARAM_SUPPORT_NEIGHBOURS, (double)(n * size)) == IFPM_SUCCESS,
+        "SUPPORT_NEIGHBOURS = %zu", n * size);
+  CHECK(ifpm_mpi_approx_init(a, n, x, NULL) == IFPM_EINVAL, "init with k = all particles");
+  snprintf(expected, sizeof expected, "SUPPORT_NEIGHBOURS = %zu needs more than %zu particles", n * size, n * size);
+  CHECK(strstr(ifpm_mpi_last_error(), expected) != NULL, "message \"%s\"", ifpm_mpi_last_error());
   CHECK(ifpm_mpi_approx_set_param(a, IFPM_PARAM_SUPPORT_NEIGHBOURS, 0) == IFPM_SUCCESS, "SUPPORT_NEIGHBOURS = 0");
-  end_case("errors_support_neighbours_refused");
+  end_case("errors_support_neighbours_beyond_the_union");
 
   begin_case("errors_apply_before_init");
   CHECK(ifpm_mpi_approx_apply(a, f, v, NULL) == IFPM_ESTATE, "apply before init");
@@ -611,9 +637,9 @@ int main(int argc, char **argv) {
     if (rank == 0) fprintf(stderr, "test_mpi: at most 64 ranks\n");
     MPI_Abort(MPI_COMM_WORLD, 2);
   }
-  /* layouts, FPM's widened supports, order 2, errors, re-init, apply_many and the traffic
+  /* layouts, FPM's widened supports, order 2, automatic supports, errors, re-init, apply_many and the traffic
      queries, the bindings' entry points */
-  const int planned = 3 * 3 * 6 + 3 + 6 + 7 + 1 + 6 + 1;
+  const int planned = 3 * 3 * 6 + 3 + 6 + 6 + 7 + 1 + 6 + 1;
   if (rank == 0) printf("[==========] Running %d test(s).\n", planned);
   run_layouts();
   run_errors();

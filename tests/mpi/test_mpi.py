@@ -88,6 +88,11 @@ class AgainstSerial(unittest.TestCase):
     def test_ifpm_2d(self):
         self.compare("ifpm", 13, with_volumes=False)
 
+    def test_fpm_2d_automatic_supports(self):
+        # each particle's support from its 10th nearest in the union (ifpm.Approximator's
+        # support_neighbours), with volumes
+        self.compare("fpm", 15, with_volumes=True, support_neighbours=10, support_factor=1.6)
+
     def test_fpm_2d_a_rank_with_no_particle(self):
         # the middle rank (rank 0 when alone) holds none: with one rank only, no particle at
         # all, which is an error; so it is rank 1 of 2 or 3, and no rank on a single one

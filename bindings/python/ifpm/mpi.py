@@ -46,7 +46,8 @@ class Approximator(Handle):
     "ifpm"; dim 1, 2 or 3; kernel an ifpm.Kernel (required by "sph" and "fpm", None for "ifpm"),
     all the same on every rank. Keyword parameters are those of ifpm.Approximator.set_param(),
     by name ("cond_max", "strict", "order", "stencil_cond", "laplacian", ...); the library's
-    defaults stand for the others. "support_neighbours" is refused (not available over MPI).
+    defaults stand for the others ("support_neighbours" and "support_factor" give automatic
+    supports, each particle's from its k-th nearest in the union).
     Construction plans nothing: init() does, with the particles each rank holds.
     """
 
