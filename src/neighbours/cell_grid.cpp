@@ -9,11 +9,70 @@
 #include <vector>
 
 #include "core/large_memory.hpp"
+#include "core/simd.hpp"
 #include "neighbours/bounding_box.hpp"
 #include "neighbours/search.hpp"
 
+#if IFPM_HAVE_AVX2_BUILD
+#include <immintrin.h>
+#endif
+
 namespace ifpm {
 namespace {
+
+#if IFPM_HAVE_AVX2_BUILD
+// For each 4-bit mask of kept lanes, the byte shuffle that moves those lanes' 32-bit indices to
+// the front, in lane order (the other bytes are zeroed, and never counted).
+struct KeepShuffles {
+  alignas(16) unsigned char bytes[16][16];
+  constexpr KeepShuffles() : bytes() {
+    for (int mask = 0; mask < 16; ++mask) {
+      int to = 0;
+      for (int lane = 0; lane < 4; ++lane) {
+        if (!(mask & (1 << lane))) continue;
+        for (int b = 0; b < 4; ++b) bytes[mask][4 * to + b] = static_cast<unsigned char>(4 * lane + b);
+        ++to;
+      }
+      for (int rest = 4 * to; rest < 16; ++rest) bytes[mask][rest] = 0x80;
+    }
+  }
+};
+constexpr KeepShuffles keep_shuffles;
+
+// CellGrid<2>::within's scan of the sorted slots [first, last), 4 candidates per step: the same
+// squared distances as the scalar loop ((x - qx)^2 + (y - qy)^2, no fused multiply-add: the
+// target has none), compared in the same way, and the kept indices written in slot order, so
+// the stencils are the same. kept must have room for last - first + 4 indices. The scalar loop
+// spent ~7 instructions per candidate, 21 % of a 2D FPM init at 10^6 particles (perf).
+__attribute__((target("avx2"))) std::size_t keep_within_2d_avx2(const double *points, const index_t *index,
+                                                                 std::size_t first, std::size_t last,
+                                                                 const double *query, double radius2,
+                                                                 index_t *kept) {
+  const __m256d qx = _mm256_set1_pd(query[0]), qy = _mm256_set1_pd(query[1]);
+  const __m256d limit = _mm256_set1_pd(radius2);
+  std::size_t found = 0, s = first;
+  for (; s + 4 <= last; s += 4) {
+    const __m256d a = _mm256_loadu_pd(points + 2 * s);        // x0 y0 x1 y1
+    const __m256d b = _mm256_loadu_pd(points + 2 * s + 4);    // x2 y2 x3 y3
+    const __m256d even = _mm256_permute2f128_pd(a, b, 0x20);  // x0 y0 x2 y2
+    const __m256d odd = _mm256_permute2f128_pd(a, b, 0x31);   // x1 y1 x3 y3
+    const __m256d dx = _mm256_sub_pd(_mm256_unpacklo_pd(even, odd), qx);  // x0 x1 x2 x3 - qx
+    const __m256d dy = _mm256_sub_pd(_mm256_unpackhi_pd(even, odd), qy);
+    const __m256d dist2 = _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy));
+    const int mask = _mm256_movemask_pd(_mm256_cmp_pd(dist2, limit, _CMP_LT_OQ));
+    const __m128i ids = _mm_loadu_si128(reinterpret_cast<const __m128i *>(index + s));
+    const __m128i order = _mm_load_si128(reinterpret_cast<const __m128i *>(keep_shuffles.bytes[mask]));
+    _mm_storeu_si128(reinterpret_cast<__m128i *>(kept + found), _mm_shuffle_epi8(ids, order));
+    found += static_cast<std::size_t>(__builtin_popcount(static_cast<unsigned>(mask)));
+  }
+  for (; s < last; ++s) {
+    const double rx = points[2 * s] - query[0], ry = points[2 * s + 1] - query[1];
+    kept[found] = index[s];
+    found += rx * rx + ry * ry < radius2;
+  }
+  return found;
+}
+#endif
 
 // The grid's arrays are as large as the points': on huge pages (large_memory.hpp).
 template <class T>
@@ -64,6 +123,19 @@ class CellGrid final : public GridSearch {
     // is true for about a third of the candidates, in no pattern a branch predictor learns).
     // The vector is used to its capacity, which it keeps from query to query.
     out.resize(std::max<std::size_t>(out.capacity(), 64));
+#if IFPM_HAVE_AVX2_BUILD
+    if constexpr (DIM == 2) {
+      if (use_avx2()) {
+        for_each_row(query, radius, [&](std::size_t first, std::size_t last) {
+          if (out.size() < found + (last - first) + 4) out.resize(2 * (found + (last - first) + 4));
+          found += keep_within_2d_avx2(sorted_points_.data(), sorted_index_.data(), first, last, query, radius2,
+                                       out.data() + found);
+        });
+        out.resize(found);
+        return;
+      }
+    }
+#endif
     for_each_row(query, radius, [&](std::size_t first, std::size_t last) {
       if (out.size() < found + (last - first)) out.resize(2 * (found + (last - first)));
       index_t *kept = out.data();
