@@ -64,6 +64,23 @@ double *gather_buffer(std::size_t size) {
   return gathered.data();
 }
 
+// How many slots ahead of the one it copies the gather asks for the caller's row of f (a read
+// prefetch). The rows of consecutive slots lie anywhere in f (the caller's numbering), and the
+// out-of-order window alone keeps too few of them in flight: at 10^6 random 2D points, three
+// fields (24 MB of f, out of cache after a pass has streamed the plan's 500 MB) took 6 to 7 ms to
+// gather, 3.3 ms with this (one field, 8 MB: 1.8 ms either way), so apply_many of 3 fields went
+// from 56.4 to 52.0 ms against 32 ms for one (doc/benchmarks.md). 64 and 128 did as well; 16,
+// half as well.
+constexpr std::size_t gather_prefetch_distance = 64;
+
+inline void prefetch_read(const double *p) {
+#if defined(__GNUC__)
+  __builtin_prefetch(p, 0, 0);
+#else
+  (void)p;
+#endif
+}
+
 // Weights read per entry for each output: [FIRST, FIRST + COUNT) of the stride.
 template <std::size_t DIM, Output OUT>
 constexpr std::size_t first_component() {
@@ -507,8 +524,14 @@ void apply_chunk(const ifpm_approx &a, std::size_t k, std::size_t first_field, c
 #pragma omp parallel num_threads(thread_count(a.settings, blocks.size()))
   {
 #pragma omp for schedule(static)
-    for (std::size_t s = 0; s < order.size(); ++s)
+    for (std::size_t s = 0; s < order.size(); ++s) {
+      if (s + gather_prefetch_distance < order.size()) {  // the row's first and last double
+        const double *ahead = &f[order[s + gather_prefetch_distance] * k + first_field];
+        prefetch_read(ahead);
+        if constexpr (FIELDS > 1) prefetch_read(ahead + FIELDS - 1);
+      }
       for (std::size_t c = 0; c < FIELDS; ++c) sorted_f[s * FIELDS + c] = f[order[s] * k + first_field + c];
+    }
 #pragma omp for schedule(static)
     for (std::size_t b = 0; b < blocks.size(); ++b) {
 #if IFPM_HAVE_AVX2_BUILD
