@@ -431,6 +431,35 @@ __attribute__((target("avx512f,avx512vl"), always_inline)) inline void add_pair(
   }
 }
 
+// write_lanes for the AVX-512 pass: in 1D and 2D, a target's value row and its gradient row
+// each as one masked store (2D, 3 fields: 2 stores instead of 4). Nearly every row misses the
+// cache (the caller's numbering scatters them), and fewer stores waiting on their lines took
+// apply_many of 3 fields from 52.9 to 50.7 ms at 10^6 random 2D points (doc/benchmarks.md).
+template <std::size_t DIM, std::size_t FIELDS, Output OUT, std::size_t COUNT>
+__attribute__((target("avx512f,avx512vl"), always_inline)) inline void write_rows_avx512(
+    __m256d reference, __m256d (&sum)[COUNT], std::size_t i, std::size_t k, std::size_t first_field, double *out,
+    double *out2) {
+  if constexpr (OUT == Output::value_gradient && DIM <= 2) {
+    constexpr __mmask8 row_mask = static_cast<__mmask8>((1u << FIELDS) - 1);
+    const std::size_t first_row = i * k + first_field;
+    if (out) _mm256_mask_storeu_pd(&out[first_row], row_mask, _mm256_add_pd(reference, sum[0]));
+    if (out2) {
+      if constexpr (DIM == 1) {
+        _mm256_mask_storeu_pd(&out2[first_row], row_mask, sum[1]);
+      } else {  // write_lanes' (x, y) of fields 0 and 1, then of fields 2 and 3, in one register
+        const __m256d even = _mm256_unpacklo_pd(sum[1], sum[2]), odd = _mm256_unpackhi_pd(sum[1], sum[2]);
+        const __m256d fields_01 = _mm256_permute2f128_pd(even, odd, 0x20);
+        const __m256d fields_23 = _mm256_permute2f128_pd(even, odd, 0x31);
+        constexpr __mmask8 gradient_mask = static_cast<__mmask8>((1u << (2 * FIELDS)) - 1);
+        _mm512_mask_storeu_pd(&out2[first_row * 2], gradient_mask,
+                              _mm512_insertf64x4(_mm512_castpd256_pd512(fields_01), fields_23, 1));
+      }
+    }
+  } else {
+    write_lanes<DIM, FIELDS, OUT>(reference, sum, i, k, first_field, out, out2);
+  }
+}
+
 // The differences of entries e (low 4 lanes) and e + 1 (high 4 lanes), two to four fields each.
 template <bool DIFFERENCED, std::size_t FIELDS>
 __attribute__((target("avx512f,avx512vl"), always_inline)) inline __m512d pair_differences(
@@ -505,7 +534,7 @@ __attribute__((target("avx512f,avx512vl"))) void apply_block_avx512(const Stenci
     __m256d sum[count];  // the even entries' sums plus the odd ones'
     for (std::size_t s = 0; s < count; ++s)
       sum[s] = _mm256_add_pd(_mm512_castpd512_pd256(pair_sum[s]), _mm512_extractf64x4_pd(pair_sum[s], 1));
-    write_lanes<DIM, FIELDS, OUT>(reference, sum, target_order[slot], k, first_field, out, out2);
+    write_rows_avx512<DIM, FIELDS, OUT>(reference, sum, target_order[slot], k, first_field, out, out2);
   }
 }
 #if !defined(__clang__)
