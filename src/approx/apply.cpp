@@ -437,8 +437,8 @@ __attribute__((target("avx512f,avx512vl"), always_inline)) inline void add_pair(
 // apply_many of 3 fields from 52.9 to 50.7 ms at 10^6 random 2D points (doc/benchmarks.md).
 template <std::size_t DIM, std::size_t FIELDS, Output OUT, std::size_t COUNT>
 __attribute__((target("avx512f,avx512vl"), always_inline)) inline void write_rows_avx512(
-    __m256d reference, __m256d (&sum)[COUNT], std::size_t i, std::size_t k, std::size_t first_field, double *out,
-    double *out2) {
+    __m256d reference, __m256d (&sum)[COUNT], std::size_t i, std::size_t k, std::size_t first_field,
+    double *out, double *out2) {
   if constexpr (OUT == Output::value_gradient && DIM <= 2) {
     constexpr __mmask8 row_mask = static_cast<__mmask8>((1u << FIELDS) - 1);
     const std::size_t first_row = i * k + first_field;
