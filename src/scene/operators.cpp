@@ -72,6 +72,11 @@ void Operators::plan(RowBlock &block, const Config &config, const ifpm_kernel *k
   block.in_layout_order = true;
   for (std::size_t k = 0; k < n_; ++k) block.in_layout_order = block.in_layout_order && block.set[k] == k;
   if (first == last) return;  // more processes than rows: nothing here
+  if (block.in_layout_order) {  // one process: the layout is the set, no copy
+    block.approx =
+        make_approximator(config, kernel, dim_, layout.positions, layout.volumes, block.rows, laplacian, where);
+    return;
+  }
   std::vector<double> positions(n_ * dim_), volumes(n_);
   for (std::size_t k = 0; k < n_; ++k) {
     const std::size_t i = block.set[k];
