@@ -129,6 +129,7 @@ program test_fortran
   call test_edom_nan_position()
   call test_ebadlen_dim_mismatch()
   call test_estate_apply_before_init()
+  call test_clear_forgets_the_plan()
   call test_esing_strict()
   call test_enomem()
   call test_wrapper_size_errors()
@@ -836,6 +837,32 @@ contains
     call ifpm_approx_free(a)
     call case_done("estate")
   end subroutine test_estate_apply_before_init
+
+  ! ifpm_approx_clear forgets the plan (apply is IFPM_ESTATE again), and the next init gives the
+  ! same values as the first.
+  subroutine test_clear_forgets_the_plan()
+    type(c_ptr) :: p, a
+    real(c_double), target :: first(4), again(4)
+    real(c_double), parameter :: f(4) = [1.0_c_double, 3.0_c_double, 4.0_c_double, 8.0_c_double]
+    integer(c_int) :: rc
+
+    p = ifpm_particles_from_f([0.0_c_double, 1.0_c_double, 1.5_c_double, 3.5_c_double])
+    a = ifpm_approx_alloc(ifpm_approx_ifpm, 1_c_size_t, c_null_ptr)
+    call check(ifpm_approx_init(a, p) == IFPM_SUCCESS, "init: " // ifpm_last_error_f())
+    call ifpm_apply_f(a, f, value=first, rc=rc)
+    call check(rc == IFPM_SUCCESS, "apply")
+    call ifpm_approx_clear(a)
+    call ifpm_apply_f(a, f, value=again, rc=rc)
+    call check(rc == IFPM_ESTATE, "apply after ifpm_approx_clear is IFPM_ESTATE")
+    call check(ifpm_approx_init(a, p) == IFPM_SUCCESS, "init again: " // ifpm_last_error_f())
+    call ifpm_apply_f(a, f, value=again, rc=rc)
+    ! The same bits: compared as 64-bit integers (an equality test of reals draws a warning).
+    call check(rc == IFPM_SUCCESS .and. all(transfer(again, 0_c_int64_t, 4) == transfer(first, 0_c_int64_t, 4)), &
+      "the same values after clear and init")
+    call ifpm_approx_free(a)
+    call ifpm_particles_free(p)
+    call case_done("clear")
+  end subroutine test_clear_forgets_the_plan
 
   ! Two particles 10 apart with h = 1: neither sees the other, FPM's moment matrix is singular.
   ! The support repair (tested here without it: this is the fallback's case) would widen the
