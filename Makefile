@@ -101,8 +101,12 @@ bench: all
 	IFPM_LIBRARY=$(BUILD)/src/libifpm.so PYTHONPATH=bindings/python OMP_NUM_THREADS=1 \
 	  $(PYTHON) examples/fpm_peer.py 200000 3 | tee out/fpm_peer.txt
 
-doc: $(BUILD)/build.ninja
+# Doxygen is installed before the build is configured (again), since meson adds the doc target
+# only where it finds doxygen.
+doc:
 	@sh tools/install-deps.sh $(DOC_PACKAGES)
+	@if [ -f $(BUILD)/build.ninja ]; then meson setup --reconfigure $(BUILD); \
+	 else meson setup $(BUILD) $(MESON_OPTIONS) --prefix=$(PREFIX); fi
 	meson compile -C $(BUILD) doc
 
 install: all

@@ -121,6 +121,7 @@ IFPM_MPI_API int ifpm_mpi_approx_apply_many(const ifpm_mpi_approx *a, size_t k, 
 
 /**
  * @brief Condition numbers and flags of the last init, as ifpm_approx_diagnostics(). Collective.
+ * @param a the approximator
  * @param cond output, n_local values (may be NULL)
  * @param flags output, n_local values (may be NULL)
  * @return IFPM_SUCCESS; IFPM_ESTATE before init.
