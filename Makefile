@@ -32,10 +32,11 @@ BUILD_PACKAGES = gcc g++ make meson ninja-build pkg-config libgsl-dev libnanofla
 # python3-vtk9: VTK's own reader checks the scene engine's .vtp frames (tests/scene/
 # test_vtk_reader.py); 45 MB to download, 227 MB installed with its libraries (Qt5 among them).
 # build-essential (dpkg-dev), debhelper, dh-python, lintian: test_debian builds the Debian
-# packages (debian/) and checks them.
+# packages (debian/) and checks them. doxygen: the reference must build without a warning
+# (test doxygen, suite harness).
 CHECK_PACKAGES = $(BUILD_PACKAGES) clang libclang-rt-14-dev libomp-dev libopenmpi-dev openmpi-bin python3-mpi4py python3-scipy cmake \
                  python3-mesonpy python3-venv python3-pip patchelf python3-vtk9 \
-                 build-essential debhelper dh-python lintian
+                 build-essential debhelper dh-python lintian doxygen
 DEMO_PACKAGES = $(BUILD_PACKAGES) gnuplot-nox python3-scipy
 DOC_PACKAGES = $(BUILD_PACKAGES) doxygen
 

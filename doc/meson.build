@@ -2,7 +2,7 @@
 doxygen = find_program('doxygen', required : false)
 if doxygen.found()
   extra_pages = []
-  foreach page : ['accuracy_cost.md', 'benchmarks.md', 'scenes.md']
+  foreach page : ['accuracy_cost.md', 'benchmarks.md', 'distributed.md', 'scenes.md']
     if import('fs').exists(page)
       extra_pages += [meson.current_source_dir() / page]
     endif
@@ -14,4 +14,7 @@ if doxygen.found()
   doxy_conf.set('EXTRA_PAGES', ' '.join(extra_pages))
   doxyfile = configure_file(input : 'Doxyfile.in', output : 'Doxyfile', configuration : doxy_conf)
   run_target('doc', command : [doxygen, doxyfile])
+  # The reference builds without a warning (the Doxyfile fails on warnings: an undocumented
+  # parameter or a broken reference fails make check, not only make doc).
+  test('doxygen', doxygen, args : [doxyfile], suite : 'harness', workdir : meson.current_build_dir())
 endif
