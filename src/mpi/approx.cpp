@@ -227,7 +227,7 @@ struct AutomaticSupports {
 // libifpm approximators cleared (ifpm_approx_clear) after their plan was replaced, holding that
 // plan's memory: init builds in them, so that a re-init (a time step of moving particles) faults
 // in no fresh pages for its libifpm plans while the plan in use stays intact until every rank
-// has succeeded. Fresh approximators made a 10^6-particle FPM init 1.6-2x slower (page faults
+// has succeeded. Fresh approximators made a 10^6-particle FPM init 1.25-1.8x slower (faults
 // of a 530 MB plan). One spare per plan role keeps the memory at one plan's worth per role.
 struct SpareApproximators {
   std::unique_ptr<ifpm_approx, ApproxDeleter> local, widened;
