@@ -101,6 +101,13 @@ bench: all
 	./$(BUILD)/examples/supports_cost 1000000 5 tests/data/plate_with_hole.nodes | tee out/supports_cost.md
 	IFPM_LIBRARY=$(BUILD)/src/libifpm.so PYTHONPATH=bindings/python OMP_NUM_THREADS=1 \
 	  $(PYTHON) examples/fpm_peer.py 200000 3 | tee out/fpm_peer.txt
+	./$(BUILD)/examples/accuracy_cost --targets | tee out/targets.md
+	./$(BUILD)/examples/init_memory 1000000 5 1 | tee out/init_memory.md
+	@if [ -x $(BUILD)/examples/mpi_scaling ]; then \
+	  export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 OMP_NUM_THREADS=1; \
+	  mpirun --oversubscribe -np 1 $(BUILD)/examples/mpi_scaling 1000000 5 spatial out/mpi_base.txt && \
+	  mpirun --oversubscribe -np 2 $(BUILD)/examples/mpi_scaling 1000000 5 spatial out/mpi_base.txt; \
+	fi | tee out/mpi_scaling.txt
 
 # Doxygen is installed before the build is configured (again), since meson adds the doc target
 # only where it finds doxygen.
