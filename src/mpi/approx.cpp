@@ -242,7 +242,9 @@ struct InitScratch {
   std::vector<std::uint64_t> send_g, recv_g, gid;
   std::vector<std::size_t> by_gid, ghost_slot;
   std::vector<unsigned> flags;
-  std::vector<char> near;
+  std::vector<char> near, candidate_near;
+  std::vector<double> centers_x;
+  std::vector<std::size_t> candidates;
 };
 
 struct ifpm_mpi_approx {
@@ -331,9 +333,93 @@ void distribute(ifpm_mpi_approx &a, Plan &plan, const double *x, const double *v
   }
 }
 
+// near[i] = 1 for the points i < n (point(i): dim coordinates) within `radius` of one of the m
+// centers (point-major), else 0. The centers are binned in cells of side radius over the box of
+// points and centers, and each point is tested against those of the 3^dim cells around its own.
+// A box too large for the cells (far outliers) marks every point, which is also exact for what
+// it is used for (a superset of what a row reads).
+template <class PointOf>
+void mark_near(std::size_t n, PointOf point, const double *centers, std::size_t m, std::size_t dim,
+               double radius, std::vector<char> &near) {
+  near.assign(n, 0);
+  if (n == 0 || m == 0) return;
+  double lo[3], hi[3];
+  std::size_t cells[3] = {1, 1, 1}, total = 1;
+  for (std::size_t d = 0; d < dim; ++d) lo[d] = hi[d] = centers[d];
+  auto extend = [&](const double *p) {
+    for (std::size_t d = 0; d < dim; ++d) lo[d] = std::min(lo[d], p[d]), hi[d] = std::max(hi[d], p[d]);
+  };
+  for (std::size_t i = 0; i < n; ++i) extend(point(i));
+  for (std::size_t c = 0; c < m; ++c) extend(&centers[c * dim]);
+  for (std::size_t d = 0; d < dim; ++d) {
+    const double extent = (hi[d] - lo[d]) / radius;
+    if (!(extent < 4.0 * static_cast<double>(n + m) + 16)) {
+      std::fill(near.begin(), near.end(), 1);
+      return;
+    }
+    cells[d] = static_cast<std::size_t>(extent) + 1;
+    total *= cells[d];
+    if (total > 4 * (n + m) + 16) {
+      std::fill(near.begin(), near.end(), 1);
+      return;
+    }
+  }
+  auto cell_of = [&](const double *p, std::size_t d) {
+    return std::min(cells[d] - 1, static_cast<std::size_t>((p[d] - lo[d]) / radius));
+  };
+  auto index_of = [&](const std::size_t *c) {
+    std::size_t index = 0;
+    for (std::size_t d = dim; d-- > 0;) index = index * cells[d] + c[d];
+    return index;
+  };
+  // The centers of each cell, in compressed rows.
+  std::vector<std::size_t> first(total + 1, 0), members(m), cell(m);
+  for (std::size_t c = 0; c < m; ++c) {
+    std::size_t at[3] = {0, 0, 0};
+    for (std::size_t d = 0; d < dim; ++d) at[d] = cell_of(&centers[c * dim], d);
+    cell[c] = index_of(at);
+    ++first[cell[c] + 1];
+  }
+  for (std::size_t c = 0; c < total; ++c) first[c + 1] += first[c];
+  std::vector<std::size_t> next(first.begin(), first.end() - 1);
+  for (std::size_t c = 0; c < m; ++c) members[next[cell[c]]++] = c;
+  const double reach2 = radius * radius * (1 + 1e-9);  // rounding of the distances: keep more
+  for (std::size_t i = 0; i < n; ++i) {
+    const double *p = point(i);
+    std::size_t from[3] = {0, 0, 0}, to[3] = {0, 0, 0};
+    for (std::size_t d = 0; d < dim; ++d) {
+      const std::size_t c = cell_of(p, d);
+      from[d] = c > 0 ? c - 1 : 0;
+      to[d] = std::min(cells[d] - 1, c + 1);
+    }
+    std::size_t at[3] = {from[0], from[1], from[2]};
+    for (bool more = true; more && !near[i];) {
+      const std::size_t k = index_of(at);
+      for (std::size_t e = first[k]; e < first[k + 1] && !near[i]; ++e) {
+        const double *q = &centers[members[e] * dim];
+        double dist2 = 0;
+        for (std::size_t d = 0; d < dim; ++d) dist2 += (p[d] - q[d]) * (p[d] - q[d]);
+        near[i] = dist2 <= reach2;
+      }
+      more = false;  // the next cell of the 3^dim block, odometer order
+      for (std::size_t d = 0; d < dim && !more; ++d) {
+        if (at[d] < to[d]) {
+          ++at[d];
+          more = true;
+        } else {
+          at[d] = from[d];
+        }
+      }
+    }
+  }
+}
+
 // Sends every owned particle within Chebyshev distance radius of another rank's owned box to
-// that rank; fills plan's halo maps and plan.ghosts.
-void exchange_halo(ifpm_mpi_approx &a, Plan &plan, double radius) {
+// that rank, and (wide_radius > 0) every owned particle within wide_radius of one of that
+// rank's widened particles (the owned ones flagged SUPPORT_WIDENED: FPM's widest retry reads
+// that far); fills plan's halo maps and plan.ghosts, and plan.halo_radius with the widest of
+// the two.
+void exchange_halo(ifpm_mpi_approx &a, Plan &plan, double radius, double wide_radius = 0) {
   InitScratch &s = a.scratch;
   const std::size_t dim = a.dim, n_owned = plan.owned.size();
   std::vector<double> box(2 * dim, 0.0), boxes(2 * dim * a.size);
@@ -348,19 +434,63 @@ void exchange_halo(ifpm_mpi_approx &a, Plan &plan, double radius) {
     }
   MPI_Allgather(box.data(), static_cast<int>(2 * dim), MPI_DOUBLE, boxes.data(), static_cast<int>(2 * dim),
                 MPI_DOUBLE, a.comm);
+  auto near_box = [&](int q, double r) {  // q owns something, its box within r of this one's
+    const double *lo = &boxes[2 * dim * q], *hi = lo + dim;
+    return lo[0] <= hi[0] && boxes_gap(box.data(), box.data() + dim, lo, hi, dim) <= r;
+  };
+
+  // The widened particles' positions, to the ranks whose box is within wide_radius of this
+  // one's (only they can own a particle that close to them).
+  Exchange centers;
+  std::vector<double> &centers_x = s.centers_x;
+  if (wide_radius > 0) {
+    std::vector<double> mine;
+    for (std::size_t o = 0; o < n_owned; ++o)
+      if (plan.owned_flags[o] & IFPM_FLAG_SUPPORT_WIDENED)
+        mine.insert(mine.end(), &plan.owned.x[o * dim], &plan.owned.x[(o + 1) * dim]);
+    std::vector<int> counts(a.size, 0);
+    std::vector<double> send;
+    for (int q = 0; q < a.size; ++q)
+      if (q != a.rank && near_box(q, wide_radius)) {
+        counts[q] = static_cast<int>(mine.size() / dim);
+        send.insert(send.end(), mine.begin(), mine.end());
+      }
+    centers = make_exchange(a.comm, counts);
+    centers_x.resize(centers.received * dim);
+    transfer(a.comm, centers, send.data(), centers_x.data(), static_cast<int>(dim));
+  }
 
   std::vector<int> counts(a.size, 0);
+  std::vector<char> &near = s.near;
   plan.halo_sends.clear();
   for (int q = 0; q < a.size; ++q) {
     if (q == a.rank) continue;
+    const int widened_of_q = wide_radius > 0 ? centers.recv_counts[q] : 0;
+    // Only the ranks whose box is within radius of this rank's box, or which sent widened
+    // particles: the particle loop runs for the few neighbours, not all P ranks (O(n P) per
+    // init otherwise). Exact: each particle lies in this box, so its rounded gap to q's box is
+    // at least the boxes' rounded gap.
+    const bool narrow = near_box(q, radius);
+    if (!narrow && widened_of_q == 0) continue;
     const double *lo = &boxes[2 * dim * q], *hi = lo + dim;
-    if (!(lo[0] <= hi[0])) continue;  // a rank that owns nothing needs no ghosts
-    // Only the ranks whose box is within radius of this rank's box: the particle loop runs for
-    // the few neighbours, not all P ranks (O(n P) per init otherwise). Exact: each particle
-    // lies in this box, so its rounded gap to q's box is at least the boxes' rounded gap.
-    if (boxes_gap(box.data(), box.data() + dim, lo, hi, dim) > radius) continue;
+    if (widened_of_q > 0) {
+      // Only the particles within wide_radius of q's box can be that close to q's widened
+      // particles (which lie in it): the cheap box test first, the distances for those alone.
+      std::vector<std::size_t> &candidates = s.candidates;
+      candidates.clear();
+      for (std::size_t o = 0; o < n_owned; ++o)
+        if (box_gap(&plan.owned.x[o * dim], lo, hi, dim) <= wide_radius) candidates.push_back(o);
+      std::vector<char> &candidate_near = s.candidate_near;
+      mark_near(
+          candidates.size(), [&](std::size_t i) { return &plan.owned.x[candidates[i] * dim]; },
+          &centers_x[static_cast<std::size_t>(centers.recv_displs[q]) * dim],
+          static_cast<std::size_t>(widened_of_q), dim, wide_radius, candidate_near);
+      near.assign(n_owned, 0);
+      for (std::size_t i = 0; i < candidates.size(); ++i) near[candidates[i]] = candidate_near[i];
+    }
     for (std::size_t o = 0; o < n_owned; ++o)
-      if (box_gap(&plan.owned.x[o * dim], lo, hi, dim) <= radius) {
+      if ((narrow && box_gap(&plan.owned.x[o * dim], lo, hi, dim) <= radius) ||
+          (widened_of_q > 0 && near[o])) {
         plan.halo_sends.push_back(o);
         ++counts[q];
       }
@@ -398,7 +528,7 @@ void exchange_halo(ifpm_mpi_approx &a, Plan &plan, double radius) {
     plan.ghosts.volume[g] = recv_v[j];
     plan.ghosts.gid[g] = recv_g[j];
   }
-  plan.halo_radius = radius;
+  plan.halo_radius = std::max(radius, wide_radius);
 }
 
 // Slots of the local particle set. Kernel methods: owned particles first, then the ghosts
@@ -523,88 +653,6 @@ int build_local(ifpm_mpi_approx &a, Plan &plan, const std::vector<double> &x,
   return IFPM_SUCCESS;
 }
 
-// Marks (near[o] for owned particle o, near[n_owned + g] for ghost g) the particles of the local
-// set within `radius` of a widened owned particle: all that a widened row can read, its widest
-// retry being that radius. The widened particles are binned in cells of side radius over the
-// set's box, and each particle is tested against those of the 3^dim cells around its own. A box
-// too large for the cells (far outliers) marks every particle, which is also exact.
-void mark_near_widened(const Plan &plan, std::size_t dim, double radius, std::vector<char> &near) {
-  const std::size_t n_owned = plan.owned.size(), n = n_owned + plan.ghosts.size();
-  auto position = [&](std::size_t i) {
-    return i < n_owned ? &plan.owned.x[i * dim] : &plan.ghosts.x[(i - n_owned) * dim];
-  };
-  near.assign(n, 0);
-  double lo[3], hi[3];
-  std::size_t cells[3], total = 1;
-  for (std::size_t d = 0; d < dim; ++d) lo[d] = hi[d] = position(0)[d];
-  for (std::size_t i = 1; i < n; ++i)
-    for (std::size_t d = 0; d < dim; ++d)
-      lo[d] = std::min(lo[d], position(i)[d]), hi[d] = std::max(hi[d], position(i)[d]);
-  for (std::size_t d = 0; d < dim; ++d) {
-    const double extent = (hi[d] - lo[d]) / radius;
-    if (!(extent < 4.0 * static_cast<double>(n) + 16)) {
-      std::fill(near.begin(), near.end(), 1);
-      return;
-    }
-    cells[d] = static_cast<std::size_t>(extent) + 1;
-    total *= cells[d];
-    if (total > 4 * n + 16) {
-      std::fill(near.begin(), near.end(), 1);
-      return;
-    }
-  }
-  auto cell_of = [&](const double *p, std::size_t d) {
-    return std::min(cells[d] - 1, static_cast<std::size_t>((p[d] - lo[d]) / radius));
-  };
-  auto index_of = [&](const std::size_t *c) {
-    std::size_t index = 0;
-    for (std::size_t d = dim; d-- > 0;) index = index * cells[d] + c[d];
-    return index;
-  };
-  // The widened particles of each cell, in compressed rows.
-  std::vector<std::size_t> first(total + 1, 0), members(plan.widened_owned.size());
-  std::vector<std::size_t> cell(plan.widened_owned.size());
-  for (std::size_t w = 0; w < plan.widened_owned.size(); ++w) {
-    std::size_t c[3];
-    for (std::size_t d = 0; d < dim; ++d) c[d] = cell_of(&plan.owned.x[plan.widened_owned[w] * dim], d);
-    cell[w] = index_of(c);
-    ++first[cell[w] + 1];
-  }
-  for (std::size_t c = 0; c < total; ++c) first[c + 1] += first[c];
-  std::vector<std::size_t> next(first.begin(), first.end() - 1);
-  for (std::size_t w = 0; w < plan.widened_owned.size(); ++w)
-    members[next[cell[w]]++] = plan.widened_owned[w];
-  const double reach2 = radius * radius * (1 + 1e-9);  // rounding of the distances: keep more
-  for (std::size_t i = 0; i < n; ++i) {
-    const double *p = position(i);
-    std::size_t c[3] = {0, 0, 0}, from[3] = {0, 0, 0}, to[3] = {0, 0, 0};
-    for (std::size_t d = 0; d < dim; ++d) {
-      c[d] = cell_of(p, d);
-      from[d] = c[d] > 0 ? c[d] - 1 : 0;
-      to[d] = std::min(cells[d] - 1, c[d] + 1);
-    }
-    std::size_t at[3] = {from[0], from[1], from[2]};
-    for (bool more = true; more && !near[i];) {
-      const std::size_t k = index_of(at);
-      for (std::size_t m = first[k]; m < first[k + 1] && !near[i]; ++m) {
-        const double *q = &plan.owned.x[members[m] * dim];
-        double dist2 = 0;
-        for (std::size_t d = 0; d < dim; ++d) dist2 += (p[d] - q[d]) * (p[d] - q[d]);
-        near[i] = dist2 <= reach2;
-      }
-      more = false;  // the next cell of the 3^dim block, odometer order
-      for (std::size_t d = 0; d < dim && !more; ++d) {
-        if (at[d] < to[d]) {
-          ++at[d];
-          more = true;
-        } else {
-          at[d] = from[d];
-        }
-      }
-    }
-  }
-}
-
 // After exchange_halo() at the widest retry's radius, with plan.local built on the narrower
 // halo (whose ghosts' gids are narrow_gids): maps the narrow set's ghosts into the new ghost
 // list, and builds plan.widened for the owned particles whose support FPM widened, on the
@@ -627,8 +675,18 @@ int build_widened(ifpm_mpi_approx &a, Plan &plan, const std::vector<std::uint64_
   for (std::size_t o = 0; o < n_owned; ++o)
     if (plan.owned_flags[o] & IFPM_FLAG_SUPPORT_WIDENED) plan.widened_owned.push_back(o);
   if (plan.widened_owned.empty()) return IFPM_SUCCESS;
+  // The particles the widened rows can read: within the widest retry of one of them.
+  std::vector<double> &centers = a.scratch.centers_x;
+  centers.clear();
+  for (std::size_t o : plan.widened_owned)
+    centers.insert(centers.end(), &plan.owned.x[o * dim], &plan.owned.x[(o + 1) * dim]);
   std::vector<char> &near = a.scratch.near;
-  mark_near_widened(plan, dim, plan.halo_radius, near);
+  mark_near(
+      n_owned + n_ghosts,
+      [&](std::size_t i) {
+        return i < n_owned ? &plan.owned.x[i * dim] : &plan.ghosts.x[(i - n_owned) * dim];
+      },
+      centers.data(), plan.widened_owned.size(), dim, plan.halo_radius, near);
   plan.widened_owned_slot.assign(n_owned, npos);
   plan.widened_ghost_slot.assign(n_ghosts, npos);
   std::size_t slot = 0;
@@ -793,12 +851,14 @@ int init_plan(ifpm_mpi_approx &a, std::size_t n_local, const double *x, const do
     bool widened = false;
     for (unsigned flags : plan.owned_flags) widened = widened || (flags & IFPM_FLAG_SUPPORT_WIDENED);
     if (!all_ranks(a.comm, !widened)) {
-      // The wider halo holds the narrow one. Every row but the widened ones is complete on
-      // the narrow set and is kept; the widened rows are built again on the wider set. A rank
-      // that received no new ghost (one rank alone, say) keeps its plan whole.
+      // The wider halo holds the narrow one: the narrow halo, and the particles within the
+      // widest retry of a widened particle, sent to its owner only. Every row but the widened
+      // ones is complete on the narrow set and is kept; the widened rows are built again on
+      // the wider set. A rank that received no new ghost (one rank alone, say) keeps its plan
+      // whole.
       const std::vector<std::uint64_t> narrow_gids = plan.ghosts.gid;
       const std::vector<std::size_t> narrow_ghost_slot = plan.ghost_slot;
-      exchange_halo(a, plan, support * ifpm::widest_support_factor());
+      exchange_halo(a, plan, support, support * ifpm::widest_support_factor());
       code = IFPM_SUCCESS;
       if (plan.ghosts.size() != narrow_gids.size())
         code = build_widened(a, plan, narrow_gids, narrow_ghost_slot);
