@@ -271,6 +271,15 @@ namespace {
 
 constexpr unsigned not_full_order = IFPM_FLAG_ILL_CONDITIONED | IFPM_FLAG_REDUCED_ORDER | IFPM_FLAG_ISOLATED;
 
+// The rows of a kernel method's narrow plan that may have read beyond the support: the ones
+// FPM's repair widened, and the degenerate ones, whose retries may have failed on the narrow
+// set for want of the ghosts beyond it (a particle alone near a rank border: ISOLATED on the
+// narrow set, widened on the union). Both are built again on the wide halo; a row that was
+// never retried reads the same particles either way.
+bool reads_beyond_support(unsigned flags) {
+  return (flags & (IFPM_FLAG_SUPPORT_WIDENED | not_full_order)) != 0;
+}
+
 bool is_ifpm(const ifpm_mpi_approx &a) {
   return a.type == ifpm_approx_ifpm;
 }
@@ -446,7 +455,7 @@ void exchange_halo(ifpm_mpi_approx &a, Plan &plan, double radius, double wide_ra
   if (wide_radius > 0) {
     std::vector<double> mine;
     for (std::size_t o = 0; o < n_owned; ++o)
-      if (plan.owned_flags[o] & IFPM_FLAG_SUPPORT_WIDENED)
+      if (reads_beyond_support(plan.owned_flags[o]))
         mine.insert(mine.end(), &plan.owned.x[o * dim], &plan.owned.x[(o + 1) * dim]);
     std::vector<int> counts(a.size, 0);
     std::vector<double> send;
@@ -673,7 +682,7 @@ int build_widened(ifpm_mpi_approx &a, Plan &plan, const std::vector<std::uint64_
   keep_spare(a.spares.widened, plan.widened);
   plan.widened_owned.clear();
   for (std::size_t o = 0; o < n_owned; ++o)
-    if (plan.owned_flags[o] & IFPM_FLAG_SUPPORT_WIDENED) plan.widened_owned.push_back(o);
+    if (reads_beyond_support(plan.owned_flags[o])) plan.widened_owned.push_back(o);
   if (plan.widened_owned.empty()) return IFPM_SUCCESS;
   // The particles the widened rows can read: within the widest retry of one of them.
   std::vector<double> &centers = a.scratch.centers_x;
@@ -849,7 +858,7 @@ int init_plan(ifpm_mpi_approx &a, std::size_t n_local, const double *x, const do
     code = build_local(a, plan, local_x, local_volume);
     if ((code = agree(a.comm, code)) != IFPM_SUCCESS) return code;
     bool widened = false;
-    for (unsigned flags : plan.owned_flags) widened = widened || (flags & IFPM_FLAG_SUPPORT_WIDENED);
+    for (unsigned flags : plan.owned_flags) widened = widened || reads_beyond_support(flags);
     if (!all_ranks(a.comm, !widened)) {
       // The wider halo holds the narrow one: the narrow halo, and the particles within the
       // widest retry of a widened particle, sent to its owner only. Every row but the widened

@@ -235,6 +235,25 @@ static void run_layouts(void) {
         free(l.x);
       }
 
+      if (strcmp(method, "fpm") == 0 && dim == 1) {
+        /* One particle alone at 0 between a sparse cluster on its left ([-100, -10], spacing 1)
+           and a dense one on its right (from 3, spacing 0.25), h = 0.5 (support 1): its
+           support is retried until it reaches the right cluster, 3 to 4.8 away, far past half
+           the widest retry (5.96); with 2 ranks the bisection puts it with the left cluster,
+           so the wide halo around it must bring the right cluster's first particles. */
+        l.dim = 1, l.n = 91 + 1 + 92;
+        l.x = malloc(l.n * sizeof(double));
+        for (size_t i = 0; i < 91; ++i) l.x[i] = -100.0 + (double)i;
+        l.x[91] = 0;
+        for (size_t j = 0; j < 92; ++j) l.x[92 + j] = 3.0 + 0.25 * (double)j;
+        split_evenly(&l);
+        snprintf(name, sizeof name, "%s_%zud_widest_retry_across_ranks", method, dim);
+        begin_case(name), compare(method, &l, 0.5);
+        CHECK(serial_widened >= 1, "%zu particles widened, the case needs the one at 0", serial_widened);
+        end_case(name);
+        free(l.x);
+      }
+
       if (strcmp(method, "sph") != 0) {
         /* order 2: IFPM reads (dim+1)(dim+2)/2 nearest, FPM a second-order system, both through
            the halo */
@@ -637,9 +656,10 @@ int main(int argc, char **argv) {
     if (rank == 0) fprintf(stderr, "test_mpi: at most 64 ranks\n");
     MPI_Abort(MPI_COMM_WORLD, 2);
   }
-  /* layouts, FPM's widened supports, order 2, automatic supports, errors, re-init, apply_many and the traffic
+  /* layouts, FPM's widened supports (and the widest retry across ranks), order 2, automatic supports, errors,
+     re-init, apply_many and the traffic
      queries, the bindings' entry points */
-  const int planned = 3 * 3 * 6 + 3 + 6 + 6 + 7 + 1 + 6 + 1;
+  const int planned = 3 * 3 * 6 + 3 + 1 + 6 + 6 + 7 + 1 + 6 + 1;
   if (rank == 0) printf("[==========] Running %d test(s).\n", planned);
   run_layouts();
   run_errors();
