@@ -425,9 +425,8 @@ void mark_near(std::size_t n, PointOf point, const double *centers, std::size_t 
 
 // Sends every owned particle within Chebyshev distance radius of another rank's owned box to
 // that rank, and (wide_radius > 0) every owned particle within wide_radius of one of that
-// rank's widened particles (the owned ones flagged SUPPORT_WIDENED: FPM's widest retry reads
-// that far); fills plan's halo maps and plan.ghosts, and plan.halo_radius with the widest of
-// the two.
+// rank's plan.widened_owned (whose rows may read that far: reads_beyond_support()); fills
+// plan's halo maps and plan.ghosts, and plan.halo_radius with the widest of the two.
 void exchange_halo(ifpm_mpi_approx &a, Plan &plan, double radius, double wide_radius = 0) {
   InitScratch &s = a.scratch;
   const std::size_t dim = a.dim, n_owned = plan.owned.size();
@@ -454,9 +453,8 @@ void exchange_halo(ifpm_mpi_approx &a, Plan &plan, double radius, double wide_ra
   std::vector<double> &centers_x = s.centers_x;
   if (wide_radius > 0) {
     std::vector<double> mine;
-    for (std::size_t o = 0; o < n_owned; ++o)
-      if (reads_beyond_support(plan.owned_flags[o]))
-        mine.insert(mine.end(), &plan.owned.x[o * dim], &plan.owned.x[(o + 1) * dim]);
+    for (std::size_t o : plan.widened_owned)
+      mine.insert(mine.end(), &plan.owned.x[o * dim], &plan.owned.x[(o + 1) * dim]);
     std::vector<int> counts(a.size, 0);
     std::vector<double> send;
     for (int q = 0; q < a.size; ++q)
@@ -665,7 +663,7 @@ int build_local(ifpm_mpi_approx &a, Plan &plan, const std::vector<double> &x,
 // After exchange_halo() at the widest retry's radius, with plan.local built on the narrower
 // halo (whose ghosts' gids are narrow_gids): maps the narrow set's ghosts into the new ghost
 // list, and builds plan.widened for the owned particles whose support FPM widened, on the
-// particles within the widest retry's radius of one of them (mark_near_widened), those
+// particles within the widest retry's radius of one of them (mark_near), those
 // particles first (FPM's sums do not depend on the order). Their rows, cond and flags replace
 // the narrow plan's, which read an incomplete set. widened_owned_slot and widened_ghost_slot
 // are npos for the particles the widened plan does not read.
@@ -680,9 +678,6 @@ int build_widened(ifpm_mpi_approx &a, Plan &plan, const std::vector<std::uint64_
   plan.ghost_slot.swap(ghost_slot);
 
   keep_spare(a.spares.widened, plan.widened);
-  plan.widened_owned.clear();
-  for (std::size_t o = 0; o < n_owned; ++o)
-    if (reads_beyond_support(plan.owned_flags[o])) plan.widened_owned.push_back(o);
   if (plan.widened_owned.empty()) return IFPM_SUCCESS;
   // The particles the widened rows can read: within the widest retry of one of them.
   std::vector<double> &centers = a.scratch.centers_x;
@@ -857,9 +852,10 @@ int init_plan(ifpm_mpi_approx &a, std::size_t n_local, const double *x, const do
     }
     code = build_local(a, plan, local_x, local_volume);
     if ((code = agree(a.comm, code)) != IFPM_SUCCESS) return code;
-    bool widened = false;
-    for (unsigned flags : plan.owned_flags) widened = widened || reads_beyond_support(flags);
-    if (!all_ranks(a.comm, !widened)) {
+    // The rows to build again on a wide halo (exchange_halo and build_widened read the list).
+    for (std::size_t o = 0; o < plan.owned.size(); ++o)
+      if (reads_beyond_support(plan.owned_flags[o])) plan.widened_owned.push_back(o);
+    if (!all_ranks(a.comm, plan.widened_owned.empty())) {
       // The wider halo holds the narrow one: the narrow halo, and the particles within the
       // widest retry of a widened particle, sent to its owner only. Every row but the widened
       // ones is complete on the narrow set and is kept; the widened rows are built again on
