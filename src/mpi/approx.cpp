@@ -576,23 +576,43 @@ void order_local_set(const ifpm_mpi_approx &a, Plan &plan, std::vector<double> &
   }
 }
 
+// A kd-tree over the local set (x, point-major), built on first use: the halo tests and the
+// automatic supports' k-th distances of one local set share it. x must not change meanwhile.
+class LocalTree {
+ public:
+  LocalTree(const std::vector<double> &x, std::size_t dim) : x_(x), cloud_{x.data(), x.size() / dim, dim} {}
+  LocalTree(const LocalTree &) = delete;
+  LocalTree &operator=(const LocalTree &) = delete;
+  std::size_t size() const { return cloud_.n; }
+  const double *point(std::size_t i) const { return &x_[i * cloud_.dim]; }
+  const Tree &tree() {
+    if (!tree_) {
+      tree_ = std::make_unique<Tree>(static_cast<int>(cloud_.dim), cloud_,
+                                     nanoflann::KDTreeSingleIndexAdaptorParams(16));
+      tree_->buildIndex();
+    }
+    return *tree_;
+  }
+
+ private:
+  const std::vector<double> &x_;
+  Cloud cloud_;
+  std::unique_ptr<Tree> tree_;
+};
+
 // Whether each owned particle's `needed(o)` nearest other particles in the union are provably
 // among the local set: they are when that many local particles lie closer than the halo
 // radius (shrunk by 1e-6 against rounding), since every particle of the union that close to an
 // owned particle is within the radius of this rank's box and was sent; or when the local set
 // is the whole union.
 template <class Needed>
-bool halo_holds(const ifpm_mpi_approx &a, const Plan &plan, const std::vector<double> &x,
-                unsigned long long total, Needed needed) {
-  const std::size_t n = x.size() / a.dim;
-  if (plan.owned.size() == 0 || n == total) return true;
-  Cloud cloud{x.data(), n, a.dim};
-  Tree tree(static_cast<int>(a.dim), cloud, nanoflann::KDTreeSingleIndexAdaptorParams(16));
-  tree.buildIndex();
+bool halo_holds(const Plan &plan, LocalTree &local, unsigned long long total, Needed needed) {
+  if (plan.owned.size() == 0 || local.size() == total) return true;
+  const Tree &tree = local.tree();
   const double r = plan.halo_radius * (1 - 1e-6);
   for (std::size_t o = 0; o < plan.owned.size(); ++o) {
     CountWithin counter{r * r, plan.owned_slot[o], needed(o)};
-    tree.findNeighbors(counter, &x[plan.owned_slot[o] * a.dim], nanoflann::SearchParams());
+    tree.findNeighbors(counter, local.point(plan.owned_slot[o]), nanoflann::SearchParams());
     if (counter.count < counter.goal) return false;
   }
   return true;
@@ -730,20 +750,18 @@ int build_widened(ifpm_mpi_approx &a, Plan &plan, const std::vector<std::uint64_
 // The largest automatic support of this rank's owned particles: SUPPORT_FACTOR times the
 // distance to the k-th nearest other particle of the local set (the union's, once halo_holds()
 // said so), or the kernel's support where k particles coincide with it, as libifpm.
-double largest_automatic_support(const ifpm_mpi_approx &a, const Plan &plan, const std::vector<double> &x,
+double largest_automatic_support(const ifpm_mpi_approx &a, const Plan &plan, LocalTree &local,
                                  const AutomaticSupports &automatic) {
   if (plan.owned.size() == 0) return 0;
-  const std::size_t n = x.size() / a.dim, k = automatic.neighbours;
-  Cloud cloud{x.data(), n, a.dim};
-  Tree tree(static_cast<int>(a.dim), cloud, nanoflann::KDTreeSingleIndexAdaptorParams(16));
-  tree.buildIndex();
+  const std::size_t k = automatic.neighbours;
+  const Tree &tree = local.tree();
   std::vector<std::size_t> index(k + 1);
   std::vector<double> dist2(k + 1);
   double largest = 0;
   for (std::size_t o = 0; o < plan.owned.size(); ++o) {
     // The k + 1 nearest include the particle itself (distance 0) unless k others coincide with
     // it, where the k-th distance is 0 either way.
-    tree.knnSearch(&x[plan.owned_slot[o] * a.dim], k + 1, index.data(), dist2.data());
+    tree.knnSearch(local.point(plan.owned_slot[o]), k + 1, index.data(), dist2.data());
     const double distance = std::sqrt(dist2[k]);
     largest =
         std::max(largest, distance > 0 ? automatic.factor * distance : ifpm_kernel_support(a.kernel.get()));
@@ -834,14 +852,16 @@ int init_plan(ifpm_mpi_approx &a, std::size_t n_local, const double *x, const do
       if (automatic.neighbours > total - 1)
         return fail(IFPM_EINVAL, "%s: SUPPORT_NEIGHBOURS = %zu needs more than %llu particles in all", fn,
                     automatic.neighbours, total);
+      std::unique_ptr<LocalTree> local;  // the last local set's, which the k-th distances read too
       for (double radius = first_ifpm_radius(a, n_local, x, total);; radius *= 2) {
         exchange_halo(a, plan, radius);
         order_local_set(a, plan, local_x, local_volume);
+        local = std::make_unique<LocalTree>(local_x, a.dim);
         if (all_ranks(a.comm,
-                      halo_holds(a, plan, local_x, total, [&](std::size_t) { return automatic.neighbours; })))
+                      halo_holds(plan, *local, total, [&](std::size_t) { return automatic.neighbours; })))
           break;
       }
-      double largest = largest_automatic_support(a, plan, local_x, automatic);
+      double largest = largest_automatic_support(a, plan, *local, automatic);
       MPI_Allreduce(MPI_IN_PLACE, &largest, 1, MPI_DOUBLE, MPI_MAX, a.comm);
       // libifpm rounds h_i = factor / support ratio * distance, then the support: a margin.
       support = largest * (1 + 1e-6);
@@ -881,13 +901,14 @@ int init_plan(ifpm_mpi_approx &a, std::size_t n_local, const double *x, const do
     for (;;) {
       exchange_halo(a, plan, radius);
       order_local_set(a, plan, local_x, local_volume);
-      if (all_ranks(a.comm, halo_holds(a, plan, local_x, total, [&](std::size_t) { return m; }))) {
+      LocalTree local(local_x, a.dim);  // both tests of this radius read it
+      if (all_ranks(a.comm, halo_holds(plan, local, total, [&](std::size_t) { return m; }))) {
         code = build_local(a, plan, local_x, local_volume);
         if ((code = agree(a.comm, code)) != IFPM_SUCCESS) return code;
         auto needed = [&](std::size_t o) {
           return (plan.owned_flags[o] & IFPM_FLAG_STENCIL_REPAIRED) ? reach : m;
         };
-        if (all_ranks(a.comm, halo_holds(a, plan, local_x, total, needed))) break;
+        if (all_ranks(a.comm, halo_holds(plan, local, total, needed))) break;
       }
       radius *= 2;
     }
