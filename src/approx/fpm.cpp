@@ -165,8 +165,12 @@ double form_system(const ifpm_particles &p, const ifpm_kernel &kernel, const Sha
   (void)avx2;
 #endif
     accumulate_moments<m>(basis.data(), taylor.data(), stencil.size(), moment);
-  // A particle is in its own stencil (at distance 0), with w(0) > 0 for every kernel here.
-  return self == ifpm::no_source ? std::numeric_limits<double>::infinity() : neighbour_weight / own_weight;
+  // A particle is in its own stencil (at distance 0), with w(0) > 0 for every kernel here,
+  // unless its support's square underflows or its weight does (fuzz_api: h and volumes far out
+  // of range). Then no ratio is formed (a float division by zero): +Inf, which the sparse test
+  // reads as the IEEE quotient would have been read, not sparse.
+  if (self == ifpm::no_source || !(own_weight > 0)) return std::numeric_limits<double>::infinity();
+  return neighbour_weight / own_weight;
 }
 
 // The kernel of the support repair's retry `widening` (0: the target's own), h widened by
