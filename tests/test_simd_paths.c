@@ -4,6 +4,7 @@
    CPU has) and compares them with those of copies of itself run with IFPM_SIMD=baseline and
    IFPM_SIMD=avx2 (which write them to their stdout with --dump).
    Covered: sph, fpm and ifpm, dims 1-3, orders 1 and 2, k = 1..5 fields (value and gradient),
+   FPM with each polynomial kernel,
    the Hessian and the Hessian's trace (the order-2 Laplacian), and plans at targets that are no
    particles (weights relative to the nearest source). */
 #define _POSIX_C_SOURCE 200809L /* popen, readlink, unsetenv */
@@ -107,6 +108,20 @@ static Outputs compute_outputs(void) {
         ifpm_approx_free(a);
       }
     ifpm_kernel_free(kernel);
+    /* FPM's AVX2 build evaluates the other polynomial shapes four entries at a time too. */
+    const ifpm_kernel_type *const other_shapes[] = {ifpm_kernel_wendland_c2, ifpm_kernel_quintic_spline};
+    for (int k = 0; k < 2; ++k) {
+      ifpm_kernel *other = ifpm_kernel_alloc(other_shapes[k], dim, 1.5 * spacing);
+      ifpm_approx *a = ifpm_approx_alloc(ifpm_approx_fpm, dim, other);
+      assert_non_null(a);
+      IFPM_ASSERT_OK(ifpm_approx_set_param(a, IFPM_PARAM_THREADS, 1));
+      IFPM_ASSERT_OK(ifpm_approx_init(a, p));
+      apply_all(&o, a, ifpm_kernel_name(other), dim, 1, "particles", x, N);
+      IFPM_ASSERT_OK(ifpm_approx_init_targets(a, p, targets, TARGETS));
+      apply_all(&o, a, ifpm_kernel_name(other), dim, 1, "targets", x, TARGETS);
+      ifpm_approx_free(a);
+      ifpm_kernel_free(other);
+    }
     ifpm_particles_free(p);
     free(x), free(targets);
   }
@@ -151,8 +166,8 @@ static void assert_default_equals(const char *level) {
       }
   }
   /* The comparison covered what it should: 3 dims x 2 placements x (5 plans x 5 k + 2 plans of
-     order 2 x Hessian and trace). */
-  assert_int_equal(mine.cases, 3 * 2 * (5 * 5 + 2 * 2));
+     order 2 x Hessian and trace + 2 other kernels' FPM plans x 5 k). */
+  assert_int_equal(mine.cases, 3 * 2 * (5 * 5 + 2 * 2 + 2 * 5));
   free(mine.bytes);
   free(theirs);
 }

@@ -24,6 +24,7 @@ namespace ifpm {
 // friends use unless the caller passes a shape it knows (kernels/shapes.hpp inlines the
 // built-in ones).
 struct IndirectShape {
+  static constexpr bool lanes = false;  // no vector form (kernels/shapes.hpp)
   const ifpm_kernel_type *type;
   void of(std::size_t dim, double q, double *w, double *dwdq) const { type->shape(dim, q, w, dwdq); }
   void of2(std::size_t dim, double q, double *w, double *dwdq, double *d2wdq2) const {

@@ -15,39 +15,36 @@
 namespace ifpm {
 namespace shapes {
 
+// The order-1 shapes are templates over Real: double, or a vector of doubles (the vector extension
+// of GCC and Clang) with which FPM's AVX2 build evaluates four stencil entries at once. Every
+// piece is computed and the one that applies selected, so the same source gives each lane the
+// scalar's operations in the scalar's order: the same bits.
+
 // Cubic B-spline, Monaghan (1992): support 2h.
-inline void cubic(std::size_t, double q, double *w, double *dwdq) {
-  if (q < 1.0) {
-    *w = 1.0 - 1.5 * q * q + 0.75 * q * q * q;
-    *dwdq = -3.0 * q + 2.25 * q * q;
-  } else {
-    const double s = 2.0 - q;
-    *w = 0.25 * s * s * s;
-    *dwdq = -0.75 * s * s;
-  }
+template <class Real>
+inline void cubic(std::size_t, Real q, Real *w, Real *dwdq) {
+  const Real s = 2.0 - q;
+  *w = q < 1.0 ? 1.0 - 1.5 * q * q + 0.75 * q * q * q : 0.25 * s * s * s;
+  *dwdq = q < 1.0 ? -3.0 * q + 2.25 * q * q : -0.75 * s * s;
 }
 inline void cubic2(std::size_t dim, double q, double *w, double *dwdq, double *d2wdq2) {
-  cubic(dim, q, w, dwdq);
+  cubic<double>(dim, q, w, dwdq);
   *d2wdq2 = q < 1.0 ? -3.0 + 4.5 * q : 1.5 * (2.0 - q);
 }
 
 // Quintic B-spline, Morris (1996): support 3h.
-inline void quintic(std::size_t, double q, double *w, double *dwdq) {
-  const double a = 3.0 - q, b = 2.0 - q, c = 1.0 - q;
-  const double a4 = a * a * a * a, b4 = b * b * b * b, c4 = c * c * c * c;
-  *w = a4 * a;
-  *dwdq = -5.0 * a4;
-  if (q < 2.0) {
-    *w -= 6.0 * b4 * b;
-    *dwdq += 30.0 * b4;
-  }
-  if (q < 1.0) {
-    *w += 15.0 * c4 * c;
-    *dwdq -= 75.0 * c4;
-  }
+template <class Real>
+inline void quintic(std::size_t, Real q, Real *w, Real *dwdq) {
+  const Real a = 3.0 - q, b = 2.0 - q, c = 1.0 - q;
+  const Real a4 = a * a * a * a, b4 = b * b * b * b, c4 = c * c * c * c;
+  Real value = a4 * a, slope = -5.0 * a4;
+  value = q < 2.0 ? value - 6.0 * b4 * b : value;
+  slope = q < 2.0 ? slope + 30.0 * b4 : slope;
+  *w = q < 1.0 ? value + 15.0 * c4 * c : value;
+  *dwdq = q < 1.0 ? slope - 75.0 * c4 : slope;
 }
 inline void quintic2(std::size_t dim, double q, double *w, double *dwdq, double *d2wdq2) {
-  quintic(dim, q, w, dwdq);
+  quintic<double>(dim, q, w, dwdq);
   const double a = 3.0 - q, b = 2.0 - q, c = 1.0 - q;
   *d2wdq2 = 20.0 * a * a * a;
   if (q < 2.0) *d2wdq2 -= 120.0 * b * b * b;
@@ -56,31 +53,38 @@ inline void quintic2(std::size_t dim, double q, double *w, double *dwdq, double 
 
 // Wendland C2 with r = q/2: psi_{3,1}(r) = (1-r)^4 (4r+1) in 2D and 3D, psi_{1,1}(r) =
 // (1-r)^3 (3r+1) in 1D.
-inline void wendland(std::size_t dim, double q, double *w, double *dwdq) {
-  const double s = 1.0 - 0.5 * q;
+template <class Real>
+inline void wendland(std::size_t dim, Real q, Real *w, Real *dwdq) {
+  const Real s = 1.0 - 0.5 * q;
   if (dim == 1) {
     *w = s * s * s * (1.5 * q + 1.0);
     *dwdq = -3.0 * q * s * s;
   } else {
-    const double s3 = s * s * s;
+    const Real s3 = s * s * s;
     *w = s3 * s * (2.0 * q + 1.0);
     *dwdq = -5.0 * q * s3;
   }
 }
 inline void wendland2(std::size_t dim, double q, double *w, double *dwdq, double *d2wdq2) {
-  wendland(dim, q, w, dwdq);
+  wendland<double>(dim, q, w, dwdq);
   const double s = 1.0 - 0.5 * q;
   *d2wdq2 = dim == 1 ? 3.0 * s * (1.5 * q - 1.0) : 5.0 * s * s * (2.0 * q - 1.0);
 }
 
 // The shapes as the plan builders call them (of, of2: ifpm_kernel_type's shape and shape2), one
 // type per inlined kernel; IndirectShape (kernel.hpp) serves any other through its pointers.
-#define IFPM_SHAPE(NAME, FIRST, SECOND)                                                           \
-  struct NAME {                                                                                   \
-    void of(std::size_t dim, double q, double *w, double *dwdq) const { FIRST(dim, q, w, dwdq); } \
-    void of2(std::size_t dim, double q, double *w, double *dwdq, double *d2wdq2) const {          \
-      SECOND(dim, q, w, dwdq, d2wdq2);                                                            \
-    }                                                                                             \
+// of_lanes: the order-1 shape of a vector of q (`lanes` says a shape has it).
+#define IFPM_SHAPE(NAME, FIRST, SECOND)                                                                 \
+  struct NAME {                                                                                         \
+    static constexpr bool lanes = true;                                                                 \
+    void of(std::size_t dim, double q, double *w, double *dwdq) const { FIRST<double>(dim, q, w, dwdq); } \
+    template <class Vector>                                                                             \
+    void of_lanes(std::size_t dim, Vector q, Vector *w, Vector *dwdq) const {                           \
+      FIRST<Vector>(dim, q, w, dwdq);                                                                   \
+    }                                                                                                   \
+    void of2(std::size_t dim, double q, double *w, double *dwdq, double *d2wdq2) const {                \
+      SECOND(dim, q, w, dwdq, d2wdq2);                                                                  \
+    }                                                                                                   \
   };
 IFPM_SHAPE(Cubic, cubic, cubic2)
 IFPM_SHAPE(Quintic, quintic, quintic2)
