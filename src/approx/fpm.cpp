@@ -24,20 +24,17 @@
 #include "approx/method.hpp"
 #include "approx/support_repair.hpp"
 #include "core/simd.hpp"
+#include "kernels/shape_lanes.hpp"
 #include "kernels/shapes.hpp"
 #include "linalg/local_solver.hpp"
 
-#if IFPM_HAVE_AVX2_BUILD
-#include <immintrin.h>
-#endif
-
 namespace {
 
-// Two or four doubles per operation (the vector extension of GCC and Clang): GCC leaves the
-// loop over the weights' components scalar, so the lanes are spelled out. Each lane does the
-// scalar code's multiplications and additions in its order, so the results are the same bits.
+// Two doubles per operation (the vector extension of GCC and Clang; four in the AVX2 build,
+// kernels/shape_lanes.hpp): GCC leaves the loop over the weights' components scalar, so the
+// lanes are spelled out. Each lane does the scalar code's multiplications and additions in its
+// order, so the results are the same bits.
 using double_pair = double __attribute__((vector_size(16)));
-using double_quad = double __attribute__((vector_size(32)));  // in the AVX2 build only
 
 // The entry of the stencil nearest to y (the lowest slot among equals).
 ifpm::index_t nearest_of(const ifpm_particles &p, const double *y, const std::vector<ifpm::index_t> &stencil) {
@@ -102,97 +99,29 @@ template <std::size_t M, std::size_t DIM, class Vector>
 }
 
 #if IFPM_HAVE_AVX2_BUILD
-// Four stencil entries' M components (v[k], lane l: entry l's component k) stored entry after
-// entry, M doubles each, at out: a transpose in registers.
-template <std::size_t M>
-__attribute__((target("avx2"))) inline void store_four_entries(const __m256d *v, double *out) {
-  const __m256d ab_even = _mm256_unpacklo_pd(v[0], v[1]), ab_odd = _mm256_unpackhi_pd(v[0], v[1]);
-  if constexpr (M == 2) {  // [a0 b0 a2 b2], [a1 b1 a3 b3]
-    _mm256_storeu_pd(out, _mm256_permute2f128_pd(ab_even, ab_odd, 0x20));
-    _mm256_storeu_pd(out + 4, _mm256_permute2f128_pd(ab_even, ab_odd, 0x31));
-  } else if constexpr (M == 3) {  // entry l: [a_l b_l], then c_l
-    _mm_storeu_pd(out, _mm256_castpd256_pd128(ab_even));
-    _mm_storeu_pd(out + 3, _mm256_castpd256_pd128(ab_odd));
-    _mm_storeu_pd(out + 6, _mm256_extractf128_pd(ab_even, 1));
-    _mm_storeu_pd(out + 9, _mm256_extractf128_pd(ab_odd, 1));
-    const __m128d c_low = _mm256_castpd256_pd128(v[2]), c_high = _mm256_extractf128_pd(v[2], 1);
-    _mm_store_sd(out + 2, c_low);
-    _mm_storeh_pd(out + 5, c_low);
-    _mm_store_sd(out + 8, c_high);
-    _mm_storeh_pd(out + 11, c_high);
-  } else {
-    static_assert(M == 4, "order 1: 2, 3 or 4 components");
-    const __m256d cd_even = _mm256_unpacklo_pd(v[2], v[3]), cd_odd = _mm256_unpackhi_pd(v[2], v[3]);
-    _mm256_storeu_pd(out, _mm256_permute2f128_pd(ab_even, cd_even, 0x20));
-    _mm256_storeu_pd(out + 4, _mm256_permute2f128_pd(ab_odd, cd_odd, 0x20));
-    _mm256_storeu_pd(out + 8, _mm256_permute2f128_pd(ab_even, cd_even, 0x31));
-    _mm256_storeu_pd(out + 12, _mm256_permute2f128_pd(ab_odd, cd_odd, 0x31));
-  }
-}
-
-// form_system's basis and Taylor terms at order 1, for a shape with a vector form
-// (kernels/shapes.hpp), four stencil entries at a time: the operations of kernel.shape_in() and
-// of form_system's scalar loop, lane by lane and in their order (squared distance, square root,
-// q, the shape where q is within the support, the radial slope where the distance is not 0), so
-// the same bits. The kernel evaluation was a third of FPM's init, its branch on q < 1 taken at
-// random from neighbour to neighbour. Positions and volumes are gathered by 32-bit index where
-// the set's coordinates fit one.
+// form_system's basis and Taylor terms at order 1 for a shape with a vector form, four stencil
+// entries at a time (kernels/shape_lanes.hpp): form_system's scalar loop lane by lane, so the
+// same bits.
 template <std::size_t DIM, class Shape>
 __attribute__((target("avx2"))) void order1_entries_avx2(const ifpm_particles &p, const ifpm_kernel &kernel,
                                                          const Shape &shape_of, const double *xi,
                                                          const std::vector<ifpm::index_t> &stencil,
                                                          double inverse_volume, double *basis, double *taylor) {
-  constexpr std::size_t m = DIM + 1, lanes = 4;
-  const double inverse_h = kernel.inverse_h, support_q = kernel.type->support_q;
-  const double_quad zero = {}, one = zero + 1.0;
-  const bool gather = p.n * DIM <= static_cast<std::size_t>(std::numeric_limits<int>::max());
-  for (std::size_t first = 0; first < stencil.size(); first += lanes) {
-    const std::size_t count = std::min(lanes, stencil.size() - first);
-    double_quad r[DIM], volume;
-    if (gather && count == lanes) {
-      const __m128i index = _mm_loadu_si128(reinterpret_cast<const __m128i *>(&stencil[first]));
-      const __m128i coordinate = _mm_mullo_epi32(index, _mm_set1_epi32(static_cast<int>(DIM)));
-      // the masked form with every lane set: GCC 12 warns of the plain one's undefined source
-      const __m256d none = _mm256_setzero_pd(), every = _mm256_castsi256_pd(_mm256_set1_epi64x(-1));
-      for (std::size_t d = 0; d < DIM; ++d)
-        r[d] = reinterpret_cast<double_quad>(_mm256_mask_i32gather_pd(none, &p.positions[d], coordinate, every, 8)) -
-               xi[d];
-      volume = reinterpret_cast<double_quad>(_mm256_mask_i32gather_pd(none, p.volumes.data(), index, every, 8));
-    } else {
-      for (std::size_t l = 0; l < lanes; ++l) {  // lanes past the stencil's end repeat its last entry
-        const ifpm::index_t j = stencil[first + std::min(l, count - 1)];
-        for (std::size_t d = 0; d < DIM; ++d) r[d][l] = p.positions[j * DIM + d] - xi[d];
-        volume[l] = p.volumes[j];
-      }
-    }
+  constexpr std::size_t m = DIM + 1;
+  const ifpm::double_lanes one = ifpm::double_lanes{} + 1.0;
+  for (std::size_t first = 0; first < stencil.size(); first += 4) {
+    const std::size_t count = std::min<std::size_t>(4, stencil.size() - first);
+    ifpm::double_lanes r[DIM], volume, grad[DIM], phi[m], taylor_terms[m];
+    ifpm::gather_offsets<DIM>(p, &stencil[first], count, xi, r, volume);
     volume = volume * inverse_volume;
-    double_quad r2 = r[0] * r[0];  // the scalar's 0 + r_0^2 is r_0^2 to the bit
-    for (std::size_t d = 1; d < DIM; ++d) r2 += r[d] * r[d];
-    const double_quad dist = reinterpret_cast<double_quad>(_mm256_sqrt_pd(reinterpret_cast<__m256d>(r2)));
-    const double_quad q = dist * inverse_h;
-    double_quad w, dwdq;
-    shape_of.of_lanes(DIM, q, &w, &dwdq);
-    const auto within = q < support_q, apart = dist > 0.0;
-    w = within ? w : zero;
-    dwdq = within ? dwdq : zero;
-    const double_quad radial = apart ? dwdq / (apart ? dist : one) : zero;
-    __m256d phi[m], taylor_terms[m];
-    phi[0] = reinterpret_cast<__m256d>(w * volume);
-    taylor_terms[0] = reinterpret_cast<__m256d>(one);
+    phi[0] = ifpm::shape_lanes<DIM>(kernel, shape_of, r, grad) * volume;
+    taylor_terms[0] = one;
     for (std::size_t d = 0; d < DIM; ++d) {
-      phi[1 + d] = reinterpret_cast<__m256d>((radial * r[d]) * volume);
-      taylor_terms[1 + d] = reinterpret_cast<__m256d>(r[d] * inverse_h);
+      phi[1 + d] = grad[d] * volume;
+      taylor_terms[1 + d] = r[d] * kernel.inverse_h;
     }
-    if (count == lanes) {
-      store_four_entries<m>(phi, &basis[first * m]);
-      store_four_entries<m>(taylor_terms, &taylor[first * m]);
-    } else {
-      for (std::size_t l = 0; l < count; ++l)
-        for (std::size_t k = 0; k < m; ++k) {
-          basis[(first + l) * m + k] = phi[k][l];
-          taylor[(first + l) * m + k] = taylor_terms[k][l];
-        }
-    }
+    ifpm::store_entries<m>(phi, count, &basis[first * m]);
+    ifpm::store_entries<m>(taylor_terms, count, &taylor[first * m]);
   }
 }
 
@@ -206,7 +135,7 @@ template <std::size_t M, std::size_t DIM>
 __attribute__((target("avx2"))) void entry_weights_avx2(const double *inverse, const double *basis,
                                                         std::size_t entries, std::size_t reference_slot,
                                                         double inverse_h, double *w) {
-  entry_weights<M, DIM, double_quad>(inverse, basis, entries, reference_slot, inverse_h, w);
+  entry_weights<M, DIM, ifpm::double_lanes>(inverse, basis, entries, reference_slot, inverse_h, w);
 }
 #endif
 

@@ -5,22 +5,50 @@
 #include <vector>
 
 #include "approx/method.hpp"
+#include "kernels/shape_lanes.hpp"
 #include "kernels/shapes.hpp"
 
 namespace {
+
+#if IFPM_HAVE_AVX2_BUILD
+// The weights of a stencil for a shape with a vector form, four entries at a time
+// (kernels/shape_lanes.hpp): sph_build's loop lane by lane, so the same bits.
+template <std::size_t DIM, class Shape>
+__attribute__((target("avx2"))) void sph_weights_avx2(const ifpm_particles &p, const ifpm_kernel &kernel,
+                                                      const Shape &shape_of, const double *xi,
+                                                      const std::vector<ifpm::index_t> &stencil, double *w) {
+  for (std::size_t first = 0; first < stencil.size(); first += 4) {
+    const std::size_t count = std::min<std::size_t>(4, stencil.size() - first);
+    ifpm::double_lanes r[DIM], volume, grad[DIM], weights[DIM + 1];
+    ifpm::gather_offsets<DIM, true>(p, &stencil[first], count, xi, r, volume);  // x_i - x_j
+    weights[0] = (kernel.norm * ifpm::shape_lanes<DIM>(kernel, shape_of, r, grad)) * volume;  // eval_in's W
+    for (std::size_t d = 0; d < DIM; ++d) weights[1 + d] = (grad[d] * kernel.gradient_norm) * volume;
+    ifpm::store_entries<DIM + 1>(weights, count, &w[first * (DIM + 1)]);
+  }
+}
+#endif
 
 template <std::size_t DIM, class Shape>
 void sph_build(const ifpm::BuildInput &input, const Shape &shape_of, ifpm::StencilBlock &block) {
   const ifpm_particles &p = input.particles;
   constexpr std::size_t dim = DIM;
   block.start(dim + 1, 20);
+  const bool avx2 = ifpm::use_avx2();  // decided once per process; asked once per block
   std::vector<ifpm::index_t> stencil;
   for (std::size_t t = block.first_slot; t < block.first_slot + block.count; ++t) {
     const double *xi = input.target(t);
     const ifpm_kernel kernel = input.kernel_of(t);  // gather: the target's own h
     input.radius_search->within(xi, kernel.support, stencil);
     double *w = block.append(stencil.data(), stencil.size());
-    for (ifpm::index_t j : stencil) {
+    bool four_at_a_time = false;  // sph_weights_avx2
+#if IFPM_HAVE_AVX2_BUILD
+    if constexpr (Shape::lanes) {
+      four_at_a_time = avx2;
+      if (avx2) sph_weights_avx2<DIM>(p, kernel, shape_of, xi, stencil, w);
+    }
+#endif
+    for (std::size_t s = 0; s < stencil.size() && !four_at_a_time; ++s) {
+      const ifpm::index_t j = stencil[s];
       const double *xj = &p.positions[j * dim];
       double r[3], grad[3];
       for (std::size_t d = 0; d < dim; ++d) r[d] = xi[d] - xj[d];
