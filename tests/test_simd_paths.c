@@ -4,7 +4,7 @@
    CPU has) and compares them with those of copies of itself run with IFPM_SIMD=baseline and
    IFPM_SIMD=avx2 (which write them to their stdout with --dump).
    Covered: sph, fpm and ifpm, dims 1-3, orders 1 and 2, k = 1..5 fields (value and gradient),
-   FPM with each polynomial kernel,
+   FPM with each polynomial kernel and on a set with singular and coincident supports,
    the Hessian and the Hessian's trace (the order-2 Laplacian), and plans at targets that are no
    particles (weights relative to the nearest source). */
 #define _POSIX_C_SOURCE 200809L /* popen, readlink, unsetenv */
@@ -123,6 +123,35 @@ static Outputs compute_outputs(void) {
       ifpm_kernel_free(other);
     }
     ifpm_particles_free(p);
+    /* Systems that fail: an eighth of the points on a line along x away from the rest (moments
+       with a zero row and column in 2D and 3D), an eighth on a diagonal line further away
+       (singular with no zero row), twenty more coincident with their predecessors. Four systems
+       are inverted at once on AVX2 CPUs, failing ones among them; their condition numbers and
+       flags are compared too. */
+    for (size_t i = 0; i < N / 4; ++i)
+      for (size_t d = 0; d < dim; ++d) {
+        const double along = x[i * dim];
+        x[i * dim + d] = i < N / 8 ? (d == 0 ? along : 3.0) : 6.0 + along;
+      }
+    for (size_t i = N / 4; i < N / 4 + 20; ++i)
+      for (size_t d = 0; d < dim; ++d) x[i * dim + d] = x[(i - 1) * dim + d];
+    p = test_particles(dim, N, x, pow(spacing, (double)dim));
+    kernel = ifpm_kernel_alloc(ifpm_kernel_cubic_spline, dim, 1.5 * spacing);
+    ifpm_approx *a = ifpm_approx_alloc(ifpm_approx_fpm, dim, kernel);
+    assert_non_null(a);
+    IFPM_ASSERT_OK(ifpm_approx_set_param(a, IFPM_PARAM_THREADS, 1));
+    IFPM_ASSERT_OK(ifpm_approx_init(a, p));
+    apply_all(&o, a, "fpm", dim, 1, "degenerate particles", x, N);
+    begin_case(&o, "fpm", dim, 1, "degenerate particles' cond and flags");
+    double cond[N], flags_as_doubles[N];
+    unsigned flags[N];
+    IFPM_ASSERT_OK(ifpm_approx_diagnostics(a, cond, flags));
+    for (size_t i = 0; i < N; ++i) flags_as_doubles[i] = flags[i];
+    append(&o, cond, sizeof cond);
+    append(&o, flags_as_doubles, sizeof flags_as_doubles);
+    ifpm_approx_free(a);
+    ifpm_kernel_free(kernel);
+    ifpm_particles_free(p);
     free(x), free(targets);
   }
   return o;
@@ -166,8 +195,9 @@ static void assert_default_equals(const char *level) {
       }
   }
   /* The comparison covered what it should: 3 dims x 2 placements x (5 plans x 5 k + 2 plans of
-     order 2 x Hessian and trace + 2 other kernels' FPM plans x 5 k). */
-  assert_int_equal(mine.cases, 3 * 2 * (5 * 5 + 2 * 2 + 2 * 5));
+     order 2 x Hessian and trace + 2 other kernels' FPM plans x 5 k) + 3 dims x 5 k of the
+     degenerate set and its diagnostics. */
+  assert_int_equal(mine.cases, 3 * 2 * (5 * 5 + 2 * 2 + 2 * 5) + 3 * (5 + 1));
   free(mine.bytes);
   free(theirs);
 }

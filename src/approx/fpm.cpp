@@ -235,6 +235,22 @@ constexpr double sparse_weight = 0.25;
 // In 2D (10^5 random) the maximum error is 0.00022 against 0.00116 at 100, in half the time.
 constexpr double order2_repair_factor = 10;
 
+// One support tried for a target: its stencil, basis, system, inverse and their verdicts.
+template <std::size_t M>
+struct Support {
+  std::vector<ifpm::index_t> stencil;
+  // M per stencil entry, grown as needed: phi_k(x_j) V_j, and the Taylor terms P_l(x_j)
+  std::vector<double> basis = std::vector<double>(64 * M), taylor = std::vector<double>(64 * M);
+  double moment[M * M], inverse[M * M];
+  double cond = std::numeric_limits<double>::infinity();
+  double neighbour_weight = 0;  // form_system's
+  bool formed = false;          // a system was formed (the stencil holds more than the target)
+};
+
+// Targets whose first supports are formed before any is inverted, so that their systems are
+// inverted together (LocalSolver::invert_several).
+constexpr std::size_t targets_together = 4;
+
 template <std::size_t DIM, std::size_t ORDER, class Shape>
 void fpm_build(const ifpm::BuildInput &input, const Shape &shape_of, ifpm::StencilBlock &block) {
   const ifpm_particles &p = input.particles;
@@ -247,84 +263,114 @@ void fpm_build(const ifpm::BuildInput &input, const Shape &shape_of, ifpm::Stenc
   const bool avx2 = ifpm::use_avx2();  // decided once per process; asked once per block
 
   ifpm::LocalSolver solver(m, m, dim);
-  std::vector<ifpm::index_t> stencil;
-  // m per stencil entry, grown as needed: phi_k(x_j) V_j, and the Taylor terms P_l(x_j)
-  std::vector<double> basis(64 * m), taylor(64 * m);
-  double moment[m * m], inverse[m * m];
-
+  Support<m> supports[targets_together];
   std::vector<double> nearest_dist2;
-  for (std::size_t t = block.first_slot; t < block.first_slot + block.count; ++t) {
-    const double *xi = input.target(t);
-    const ifpm::index_t self = input.self_of(t);
-    const std::size_t own = self == ifpm::no_source ? 0 : 1;  // the target's own entry in its stencil
-    const ifpm_kernel own_kernel = input.kernel_of(t);
-    ifpm_kernel kernel = own_kernel;
-    unsigned flags = IFPM_FLAG_OK;
-    double cond = std::numeric_limits<double>::infinity();
-    // One support tried: its stencil, system and inverse; whether it is too sparse.
-    auto attempt = [&]() {
-      input.radius_search->within(xi, kernel.support, stencil);
-      cond = std::numeric_limits<double>::infinity();
-      if (stencil.size() <= own) return true;
-      const double neighbour_weight =
-          form_system<DIM, ORDER>(p, kernel, shape_of, avx2, xi, self, stencil, basis, taylor, moment);
-      cond = solver.invert(moment, inverse);
-      return stencil.size() <= m || neighbour_weight < sparse_weight;
-    };
-    // The support repair: a support that is too sparse or too ill-conditioned is retried 1.25x
-    // wider, up to 8 times; the first that passes is kept, else the best tried (a support that
-    // is not sparse before one that is, then the lowest cond). Best, not widest: a boundary
-    // particle is one-sided whatever its support, and widening it only adds O(h) error.
-    int widening = 0, best = 0;
-    bool best_sparse = true, passed = false;
-    double best_cond = std::numeric_limits<double>::infinity();
-    for (;; ++widening) {
-      kernel = widened_kernel(own_kernel, widening);
-      const bool sparse = attempt();
-      passed = !sparse && cond <= repair_cond;
-      if (!repair || passed) break;
-      if (widening == 0 || (best_sparse && !sparse) || (best_sparse == sparse && cond < best_cond))
-        best = widening, best_sparse = sparse, best_cond = cond;
-      if (widening == ifpm::max_support_widenings) break;
+  // A support's stencil and system, within radius `kernel.support` of xi (not inverted).
+  auto form = [&](Support<m> &support, const ifpm_kernel &kernel, const double *xi, ifpm::index_t self,
+                  std::size_t own) {
+    input.radius_search->within(xi, kernel.support, support.stencil);
+    support.cond = std::numeric_limits<double>::infinity();
+    support.formed = support.stencil.size() > own;
+    if (support.formed)
+      support.neighbour_weight = form_system<DIM, ORDER>(p, kernel, shape_of, avx2, xi, self, support.stencil,
+                                                         support.basis, support.taylor, support.moment);
+  };
+  // Whether a tried support is too sparse.
+  auto sparse = [&](const Support<m> &support) {
+    return !support.formed || support.stencil.size() <= m || support.neighbour_weight < sparse_weight;
+  };
+  const std::size_t end = block.first_slot + block.count;
+  for (std::size_t group = block.first_slot; group < end; group += targets_together) {
+    const std::size_t members = std::min(targets_together, end - group);
+    // The first support of every target of the group, their systems inverted together.
+    const double *moments[targets_together];
+    double *inverses[targets_together], conds[targets_together];
+    std::size_t systems = 0, member_of[targets_together];
+    for (std::size_t g = 0; g < members; ++g) {
+      const ifpm::index_t self = input.self_of(group + g);
+      form(supports[g], input.kernel_of(group + g), input.target(group + g), self, self == ifpm::no_source ? 0 : 1);
+      if (!supports[g].formed) continue;
+      moments[systems] = supports[g].moment;
+      inverses[systems] = supports[g].inverse;
+      member_of[systems++] = g;
     }
-    if (repair && !passed && widening != best) {  // none passed, and the best was an earlier one
-      widening = best;
-      kernel = widened_kernel(own_kernel, widening);
-      attempt();
-    }
-    if (widening > 0) flags |= IFPM_FLAG_SUPPORT_WIDENED;
-    if (stencil.size() <= own) {  // empty stencil: value f_i, gradient 0
-      ifpm::index_t reference = self;
-      if (self == ifpm::no_source) {  // a point that is no particle: the nearest source's value
-        input.nearest_search->nearest(xi, 1, SIZE_MAX, stencil, nearest_dist2);
-        reference = stencil[0];
-      }
-      ifpm::finish_target(input, block, std::numeric_limits<double>::infinity(),
-                          flags | IFPM_FLAG_ISOLATED | IFPM_FLAG_REDUCED_ORDER, reference);
-      continue;
-    }
+    solver.invert_several(systems, moments, inverses, conds);
+    for (std::size_t k = 0; k < systems; ++k) supports[member_of[k]].cond = conds[k];
 
-    if (!(cond <= cond_max)) {
-      flags |= IFPM_FLAG_ILL_CONDITIONED;
-      if (solver.pseudo_inverse(moment, m, input.settings.fallback_cond(), inverse) < m)
-        flags |= IFPM_FLAG_REDUCED_ORDER;
-    }
-    // Weights of f_j - f_ref: c = A^-1 phi(x_j); the gradient rows carry the factor h back out.
-    // The reference is the particle itself, or at a point that is no particle the nearest
-    // source of the stencil; it contributes f_ref - f_ref = 0 and is left out of the stencil.
-    const double inverse_h = kernel.inverse_h;
-    const ifpm::index_t reference = self != ifpm::no_source ? self : nearest_of(p, xi, stencil);
-    const auto reference_entry = std::find(stencil.begin(), stencil.end(), reference);
-    const std::size_t reference_slot = static_cast<std::size_t>(reference_entry - stencil.begin());
-    if (reference_entry != stencil.end()) stencil.erase(reference_entry);
-    double *w = block.append(stencil.data(), stencil.size());
+    for (std::size_t g = 0; g < members; ++g) {
+      const std::size_t t = group + g;
+      Support<m> &support = supports[g];
+      std::vector<ifpm::index_t> &stencil = support.stencil;
+      const double *xi = input.target(t);
+      const ifpm::index_t self = input.self_of(t);
+      const std::size_t own = self == ifpm::no_source ? 0 : 1;  // the target's own entry in its stencil
+      const ifpm_kernel own_kernel = input.kernel_of(t);
+      ifpm_kernel kernel = own_kernel;
+      unsigned flags = IFPM_FLAG_OK;
+      // One support tried again (the first was above): its stencil, system and inverse.
+      auto attempt = [&]() {
+        form(support, kernel, xi, self, own);
+        if (support.formed) support.cond = solver.invert(support.moment, support.inverse);
+      };
+      // The support repair: a support that is too sparse or too ill-conditioned is retried 1.25x
+      // wider, up to 8 times; the first that passes is kept, else the best tried (a support that
+      // is not sparse before one that is, then the lowest cond). Best, not widest: a boundary
+      // particle is one-sided whatever its support, and widening it only adds O(h) error.
+      int widening = 0, best = 0;
+      bool best_sparse = true, passed = false;
+      double best_cond = std::numeric_limits<double>::infinity();
+      for (;; ++widening) {
+        kernel = widened_kernel(own_kernel, widening);
+        if (widening > 0) attempt();
+        const bool too_sparse = sparse(support);
+        passed = !too_sparse && support.cond <= repair_cond;
+        if (!repair || passed) break;
+        if (widening == 0 || (best_sparse && !too_sparse) || (best_sparse == too_sparse && support.cond < best_cond))
+          best = widening, best_sparse = too_sparse, best_cond = support.cond;
+        if (widening == ifpm::max_support_widenings) break;
+      }
+      if (repair && !passed && widening != best) {  // none passed, and the best was an earlier one
+        widening = best;
+        kernel = widened_kernel(own_kernel, widening);
+        attempt();
+      }
+      const double cond = support.cond;
+      if (widening > 0) flags |= IFPM_FLAG_SUPPORT_WIDENED;
+      if (stencil.size() <= own) {  // empty stencil: value f_i, gradient 0
+        ifpm::index_t reference = self;
+        if (self == ifpm::no_source) {  // a point that is no particle: the nearest source's value
+          input.nearest_search->nearest(xi, 1, SIZE_MAX, stencil, nearest_dist2);
+          reference = stencil[0];
+        }
+        ifpm::finish_target(input, block, std::numeric_limits<double>::infinity(),
+                            flags | IFPM_FLAG_ISOLATED | IFPM_FLAG_REDUCED_ORDER, reference);
+        continue;
+      }
+
+      if (!(cond <= cond_max)) {
+        flags |= IFPM_FLAG_ILL_CONDITIONED;
+        if (solver.pseudo_inverse(support.moment, m, input.settings.fallback_cond(), support.inverse) < m)
+          flags |= IFPM_FLAG_REDUCED_ORDER;
+      }
+      // Weights of f_j - f_ref: c = A^-1 phi(x_j); the gradient rows carry the factor h back out.
+      // The reference is the particle itself, or at a point that is no particle the nearest
+      // source of the stencil; it contributes f_ref - f_ref = 0 and is left out of the stencil.
+      const double inverse_h = kernel.inverse_h;
+      const ifpm::index_t reference = self != ifpm::no_source ? self : nearest_of(p, xi, stencil);
+      const auto reference_entry = std::find(stencil.begin(), stencil.end(), reference);
+      const std::size_t reference_slot = static_cast<std::size_t>(reference_entry - stencil.begin());
+      if (reference_entry != stencil.end()) stencil.erase(reference_entry);
+      double *w = block.append(stencil.data(), stencil.size());
 #if IFPM_HAVE_AVX2_BUILD
-    if (avx2)
-      entry_weights_avx2<m, dim>(inverse, basis.data(), stencil.size(), reference_slot, inverse_h, w);
-    else
+      if (avx2)
+        entry_weights_avx2<m, dim>(support.inverse, support.basis.data(), stencil.size(), reference_slot, inverse_h,
+                                   w);
+      else
 #endif
-      entry_weights<m, dim, double_pair>(inverse, basis.data(), stencil.size(), reference_slot, inverse_h, w);
-    ifpm::finish_target(input, block, cond, flags, reference);
+        entry_weights<m, dim, double_pair>(support.inverse, support.basis.data(), stencil.size(), reference_slot,
+                                           inverse_h, w);
+      ifpm::finish_target(input, block, cond, flags, reference);
+    }
   }
 }
 

@@ -6,7 +6,12 @@
 #include <cstring>
 #include <limits>
 
+#include "core/simd.hpp"
 #include "linalg/small_lu.hpp"
+
+#if IFPM_HAVE_AVX2_BUILD
+#include <immintrin.h>
+#endif
 
 namespace ifpm {
 namespace {
@@ -184,7 +189,141 @@ double invert_fixed(const double *matrix, double *inverse) {
   return cond;
 }
 
+#if IFPM_HAVE_AVX2_BUILD
+using double_lanes = double __attribute__((vector_size(32)));
+using mask_lanes = long long __attribute__((vector_size(32)));
+
+// power_of_two_scale of each lane: from the exponent bits where every lane is a normal number
+// with a representable reciprocal power, else lane by lane.
+__attribute__((target("avx2"))) inline double_lanes power_of_two_scale_lanes(double_lanes value) {
+  const mask_lanes bits = reinterpret_cast<mask_lanes>(value);
+  const mask_lanes biased = (bits >> 52) & 0x7ff, scale_biased = 2045 - biased;
+  const mask_lanes fast = (value > 0.0) & (biased != 0) & (biased != 0x7ff) & (scale_biased > 0) & (scale_biased < 0x7ff);
+  if (_mm256_movemask_pd(reinterpret_cast<__m256d>(fast)) == 0xf) return reinterpret_cast<double_lanes>(scale_biased << 52);
+  double_lanes scale;
+  for (int l = 0; l < 4; ++l) scale[l] = power_of_two_scale(value[l]);
+  return scale;
+}
+
+__attribute__((target("avx2"))) inline double_lanes fabs_lanes(double_lanes v) {
+  return reinterpret_cast<double_lanes>(_mm256_andnot_pd(_mm256_set1_pd(-0.0), reinterpret_cast<__m256d>(v)));
+}
+
+// std::max(a, b) lane by lane: b where a < b, else a (its operands here are never NaN).
+__attribute__((target("avx2"))) inline double_lanes max_lanes(double_lanes a, double_lanes b) { return a < b ? b : a; }
+
+// invert_fixed for `count` <= 4 systems at once, one per lane of every step (lanes past count
+// repeat system 0 and are not written): each lane does invert_fixed's operations in its order,
+// pivots chosen and rows swapped lane by lane, so every inverse and condition number is the
+// same bits as invert_fixed's. A lane that fails a test invert_fixed returns at goes on with
+// harmless numbers (a divisor of 1) and reports +Inf, its inverse not written. The M <= 4
+// systems of order 1 leave most of a 256-bit register idle one at a time, and the chain of
+// divisions of one system kept the core waiting: invert_fixed<3> was 15 % of a 2D FPM init.
+template <std::size_t M>
+__attribute__((target("avx2"))) void invert_four(std::size_t count, const double *const *matrices,
+                                                 double *const *inverses, double *conds) {
+  const double infinity = std::numeric_limits<double>::infinity();
+  const double_lanes zero = {}, one = zero + 1.0;
+  double_lanes lu[M][M], solution[M][M], row_scale[M], column_scale[M], permutation[M];
+  mask_lanes ok = zero == zero;  // every lane
+  for (std::size_t r = 0; r < M; ++r)
+    for (std::size_t c = 0; c < M; ++c)
+      for (std::size_t l = 0; l < 4; ++l) lu[r][c][l] = matrices[l < count ? l : 0][r * M + c];
+  for (std::size_t r = 0; r < M; ++r)
+    for (std::size_t c = 0; c < M; ++c) ok &= (lu[r][c] - lu[r][c]) == zero;  // finite
+  for (std::size_t r = 0; r < M; ++r) {
+    double_lanes largest = zero;
+    for (std::size_t c = 0; c < M; ++c) largest = max_lanes(largest, fabs_lanes(lu[r][c]));
+    ok &= largest > 0.0;  // not a zero row
+    row_scale[r] = power_of_two_scale_lanes(ok ? largest : one);
+    for (std::size_t c = 0; c < M; ++c) lu[r][c] = lu[r][c] * row_scale[r];
+  }
+  for (std::size_t c = 0; c < M; ++c) {  // column_scales
+    double_lanes largest = zero;
+    for (std::size_t r = 0; r < M; ++r) largest = max_lanes(largest, fabs_lanes(lu[r][c]));
+    ok &= largest > 0.0;
+    column_scale[c] = power_of_two_scale_lanes(ok ? largest : one);
+  }
+  for (std::size_t r = 0; r < M; ++r)
+    for (std::size_t c = 0; c < M; ++c) lu[r][c] *= column_scale[c];
+  double_lanes column_sum[M] = {}, norm = zero;  // norm1_fixed
+  for (std::size_t r = 0; r < M; ++r)
+    for (std::size_t c = 0; c < M; ++c) column_sum[c] += fabs_lanes(lu[r][c]);
+  for (std::size_t c = 0; c < M; ++c) norm = max_lanes(norm, column_sum[c]);
+  const double_lanes tiny = std::numeric_limits<double>::epsilon() * norm;
+  for (std::size_t r = 0; r < M; ++r) permutation[r] = zero + static_cast<double>(r);
+  for (std::size_t k = 0; k < M; ++k) {  // lu_factorise
+    double_lanes pivot_size = fabs_lanes(lu[k][k]), pivot_row = zero + static_cast<double>(k);
+    for (std::size_t r = k + 1; r < M; ++r) {
+      const mask_lanes larger = fabs_lanes(lu[r][k]) > pivot_size;
+      pivot_size = larger ? fabs_lanes(lu[r][k]) : pivot_size;
+      pivot_row = larger ? zero + static_cast<double>(r) : pivot_row;
+    }
+    ok &= pivot_size > tiny;
+    for (std::size_t r = k + 1; r < M; ++r) {  // rows k and the pivot's swapped where they differ
+      const mask_lanes swap = pivot_row == static_cast<double>(r);
+      for (std::size_t c = 0; c < M; ++c) {
+        const double_lanes row_k = lu[k][c];
+        lu[k][c] = swap ? lu[r][c] : row_k;
+        lu[r][c] = swap ? row_k : lu[r][c];
+      }
+      const double_lanes entry_k = permutation[k];
+      permutation[k] = swap ? permutation[r] : entry_k;
+      permutation[r] = swap ? entry_k : permutation[r];
+    }
+    const double_lanes pivot = ok ? lu[k][k] : one;
+    for (std::size_t r = k + 1; r < M; ++r) {
+      const double_lanes factor = lu[r][k] = lu[r][k] / pivot;
+      for (std::size_t c = k + 1; c < M; ++c) lu[r][c] -= factor * lu[k][c];
+    }
+  }
+  for (std::size_t r = 0; r < M; ++r) {  // L Y = P I
+    double_lanes y[M];
+    for (std::size_t k = 0; k < M; ++k) y[k] = permutation[r] == static_cast<double>(k) ? one : zero;
+    for (std::size_t c = 0; c < r; ++c)
+      for (std::size_t k = 0; k < M; ++k) y[k] -= lu[r][c] * solution[c][k];
+    for (std::size_t k = 0; k < M; ++k) solution[r][k] = y[k];
+  }
+  for (std::size_t r = M; r-- > 0;) {  // U X = Y, X in place of Y
+    double_lanes x[M];
+    for (std::size_t k = 0; k < M; ++k) x[k] = solution[r][k];
+    for (std::size_t c = r + 1; c < M; ++c)
+      for (std::size_t k = 0; k < M; ++k) x[k] -= lu[r][c] * solution[c][k];
+    const double_lanes pivot = ok ? lu[r][r] : one;
+    for (std::size_t k = 0; k < M; ++k) solution[r][k] = x[k] / pivot;
+  }
+  double_lanes solution_sum[M] = {}, solution_norm = zero;
+  for (std::size_t r = 0; r < M; ++r)
+    for (std::size_t c = 0; c < M; ++c) solution_sum[c] += fabs_lanes(solution[r][c]);
+  for (std::size_t c = 0; c < M; ++c) solution_norm = max_lanes(solution_norm, solution_sum[c]);
+  const double_lanes cond = norm * solution_norm;
+  ok &= (cond - cond) == zero;  // finite
+  for (std::size_t l = 0; l < count; ++l) {
+    conds[l] = ok[l] ? cond[l] : infinity;
+    if (!ok[l]) continue;
+    for (std::size_t r = 0; r < M; ++r)  // A^-1 = C A'^-1 R
+      for (std::size_t c = 0; c < M; ++c)
+        inverses[l][r * M + c] = column_scale[r][l] * solution[r][c][l] * row_scale[c][l];
+  }
+}
+#endif
+
 }  // namespace
+
+void LocalSolver::invert_several(std::size_t count, const double *const *matrices, double *const *inverses,
+                                 double *conds) {
+#if IFPM_HAVE_AVX2_BUILD
+  if (count > 1 && use_avx2()) {
+    switch (m_) {
+      case 2: return invert_four<2>(count, matrices, inverses, conds);
+      case 3: return invert_four<3>(count, matrices, inverses, conds);
+      case 4: return invert_four<4>(count, matrices, inverses, conds);
+      default: break;  // order 2: one at a time
+    }
+  }
+#endif
+  for (std::size_t i = 0; i < count; ++i) conds[i] = invert(matrices[i], inverses[i]);
+}
 
 double LocalSolver::invert(const double *matrix, double *inverse) {
   switch (m_) {  // 1..4 (order 1), 3, 6, 10 (order 2)

@@ -30,6 +30,10 @@ class LocalSolver {
   // +Inf (inverse not written) when a pivot vanishes to working precision.
   double invert(const double *matrix, double *inverse);
 
+  // invert() of count <= 4 matrices: conds[i] = invert(matrices[i], inverses[i]), the same bits,
+  // four at a time (one per lane) on AVX2 CPUs for m <= 4.
+  void invert_several(std::size_t count, const double *const *matrices, double *const *inverses, double *conds);
+
   // Pseudo-inverse of the rows x m row-major matrix (rows >= m) by SVD of the row- and column-
   // equilibrated matrix (for least squares: rows weighted by their largest entry; columns
   // 1..m-1 are gradient components and share one scale, so that the minimum-norm answer of
