@@ -84,7 +84,7 @@ int build_plan(ifpm_approx &a, const ifpm_particles &p, const double *targets, s
   const std::size_t block_count = (m + particles_per_block - 1) / particles_per_block;
   const int threads = thread_count(a.settings, block_count);
   std::vector<index_t> order = spatial_order(p.positions.data(), p.n, p.dim, threads);
-  ifpm_particles sorted{p.dim, p.n, std::vector<double>(p.n * p.dim), std::vector<double>(p.n), {}};
+  ifpm_particles sorted{p.dim, p.n, ParticleValues(p.n * p.dim), ParticleValues(p.n), {}};
 #pragma omp parallel for schedule(static) num_threads(threads)
   for (std::size_t s = 0; s < p.n; ++s) {
     for (std::size_t d = 0; d < p.dim; ++d) sorted.positions[s * p.dim + d] = p.positions[order[s] * p.dim + d];

@@ -87,7 +87,7 @@ IFPM_API int ifpm_particles_volumes_voronoi1d(ifpm_particles *p, double lo, doub
     if (p->dim != 1) return IFPM_RAISE(IFPM_EINVAL, "%s: p has dim %zu, must be 1", fn, p->dim);
     if (!(std::isfinite(lo) && std::isfinite(hi) && lo < hi))
       return IFPM_RAISE(IFPM_EDOM, "%s: [lo, hi] = [%g, %g] is not a finite interval", fn, lo, hi);
-    const std::vector<double> &x = p->positions;
+    const ifpm::ParticleValues &x = p->positions;
     for (size_t i = 0; i < p->n; ++i)
       if (x[i] < lo || x[i] > hi)
         return IFPM_RAISE(IFPM_EDOM, "%s: x[%zu] = %g lies outside [%g, %g]", fn, i, x[i], lo, hi);
@@ -96,7 +96,7 @@ IFPM_API int ifpm_particles_volumes_voronoi1d(ifpm_particles *p, double lo, doub
     std::vector<size_t> order(p->n);
     std::iota(order.begin(), order.end(), size_t{0});
     std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) { return x[a] < x[b]; });
-    std::vector<double> cell(p->n);
+    ifpm::ParticleValues cell(p->n);
     for (size_t k = 0; k < p->n; ++k) {
       const double left = k == 0 ? lo : 0.5 * (x[order[k - 1]] + x[order[k]]);
       const double right = k + 1 == p->n ? hi : 0.5 * (x[order[k]] + x[order[k + 1]]);
@@ -115,7 +115,7 @@ IFPM_API int ifpm_particles_set_smoothing_lengths(ifpm_particles *p, const doubl
   return guarded(fn, [&]() -> int {
     IFPM_REQUIRE_NONNULL(fn, p);
     if (h == nullptr) {
-      std::vector<double>().swap(p->smoothing_lengths);
+      ifpm::ParticleValues().swap(p->smoothing_lengths);
       return IFPM_SUCCESS;
     }
     // W ~ 1/h^dim, its gradient 1/h^(dim+1) and its Hessian 1/h^(dim+2) must stay finite, and
@@ -143,7 +143,7 @@ IFPM_API int ifpm_particles_volumes_from_density(ifpm_particles *p, const ifpm_k
     IFPM_REQUIRE_NONNULL(fn, k);
     if (k->dim != p->dim)
       return IFPM_RAISE(IFPM_EBADLEN, "%s: kernel has dim %zu, particles %zu", fn, k->dim, p->dim);
-    std::vector<double> volumes = ifpm::density_volumes(*p, *k);
+    ifpm::ParticleValues volumes = ifpm::density_volumes(*p, *k);
     for (size_t i = 0; i < p->n; ++i)
       if (!(std::isfinite(volumes[i]) && volumes[i] > 0))
         return IFPM_RAISE(IFPM_EDOM, "%s: the volume of particle %zu is %g (number density out of range)", fn, i,

@@ -5,14 +5,24 @@
 #include <cstddef>
 #include <vector>
 
+#include "core/large_memory.hpp"
+
 #include <ifpm/ifpm_particles.h>
+
+namespace ifpm {
+// Arrays as long as the particles: on huge pages from 2 MB on (large_memory.hpp). A std::vector
+// of the default allocator that large is mapped afresh by malloc at every allocation (above its
+// mmap threshold, at most 32 MB) and faulted in 4 KB at a time: init's sorted copy of 4x10^6 2D
+// particles and the Laplacian's copy cost 39 000 faults, 0.24 s of system time, per re-init.
+using ParticleValues = std::vector<double, large_allocator<double>>;
+}  // namespace ifpm
 
 struct ifpm_particles {
   std::size_t dim;
   std::size_t n;
-  std::vector<double> positions;  // n*dim, point-major
-  std::vector<double> volumes;    // n
-  std::vector<double> smoothing_lengths;  // n, or empty: kernel methods use the kernel's h
+  ifpm::ParticleValues positions;  // n*dim, point-major
+  ifpm::ParticleValues volumes;    // n
+  ifpm::ParticleValues smoothing_lengths;  // n, or empty: kernel methods use the kernel's h
 };
 
 #endif

@@ -12,9 +12,9 @@
 
 namespace ifpm {
 
-std::vector<double> density_volumes(const ifpm_particles &p, const ifpm_kernel &kernel) {
+ParticleValues density_volumes(const ifpm_particles &p, const ifpm_kernel &kernel) {
   const std::size_t n = p.n, dim = p.dim;
-  const std::vector<double> &h = p.smoothing_lengths;
+  const ParticleValues &h = p.smoothing_lengths;
   std::unique_ptr<RadiusSearch> search;
   if (h.empty()) {
     search = make_radius_search(p.positions.data(), n, dim, kernel.support);
@@ -23,7 +23,7 @@ std::vector<double> density_volumes(const ifpm_particles &p, const ifpm_kernel &
     search = make_variable_radius_search(p.positions.data(), n, dim, kernel.type->support_q * *smallest,
                                          kernel.type->support_q * *largest);
   }
-  std::vector<double> volumes(n);
+  ParticleValues volumes(n);
   std::atomic<bool> out_of_memory{false};
 #pragma omp parallel
   {

@@ -12,7 +12,7 @@ namespace ifpm {
 // V_i = 1 / sum_j W(x_i - x_j; h_i) over the particles within i's support, i included; h_i is
 // the particle's smoothing length if the set has them, else the kernel's. May throw
 // std::bad_alloc; a volume may be +Inf when the kernel's norm underflows (the caller checks).
-std::vector<double> density_volumes(const ifpm_particles &p, const ifpm_kernel &kernel);
+ParticleValues density_volumes(const ifpm_particles &p, const ifpm_kernel &kernel);
 
 }  // namespace ifpm
 

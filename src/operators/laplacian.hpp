@@ -19,13 +19,14 @@
 
 #include <ifpm/ifpm_approx.h>
 
+#include "core/particles.hpp"
 #include "operators/pair_laplacian.hpp"
 
 namespace ifpm {
 
 // What init keeps for the Laplacian: the sources in the caller's order and the plan's rows.
 struct LaplacianSources {
-  std::vector<double> positions, volumes;
+  ParticleValues positions, volumes;  // on huge pages, as the particles' (core/particles.hpp)
   std::vector<double> row_h;  // each row's smoothing length (automatic or the particles'), or empty
   std::size_t n = 0, rows = 0, dim = 0;
   bool at_particles = true;            // false: the plan's targets are points that are no particles
