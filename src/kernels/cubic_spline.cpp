@@ -14,7 +14,7 @@ double cubic_sigma(std::size_t dim) {
   }
 }
 
-const ifpm_kernel_type cubic_spline_type = {"cubic_spline", 2.0, cubic_sigma, ifpm::shapes::cubic<double>,
+const ifpm_kernel_type cubic_spline_type = {"cubic_spline", 2.0, cubic_sigma, ifpm::shapes::cubic,
                                             ifpm::shapes::cubic2};
 
 }  // namespace

@@ -14,7 +14,7 @@ double quintic_sigma(std::size_t dim) {
   }
 }
 
-const ifpm_kernel_type quintic_spline_type = {"quintic_spline", 3.0, quintic_sigma, ifpm::shapes::quintic<double>,
+const ifpm_kernel_type quintic_spline_type = {"quintic_spline", 3.0, quintic_sigma, ifpm::shapes::quintic,
                                               ifpm::shapes::quintic2};
 
 }  // namespace

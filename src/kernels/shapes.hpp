@@ -15,26 +15,30 @@
 namespace ifpm {
 namespace shapes {
 
-// The order-1 shapes are templates over Real: double, or a vector of doubles (the vector extension
-// of GCC and Clang) with which FPM's AVX2 build evaluates four stencil entries at once. Every
+// The order-1 shapes (NAME_of) are templates over Real: double, or a vector of doubles (the
+// vector extension of GCC and Clang) with which the AVX2 builds evaluate four stencil entries
+// at once (kernels/shape_lanes.hpp). Every
 // piece is computed and the one that applies selected, so the same source gives each lane the
-// scalar's operations in the scalar's order: the same bits.
+// scalar's operations in the scalar's order: the same bits. Always inlined, so that the lanes'
+// code is built for the AVX2 function that calls it; q by reference (a 32-byte vector by value
+// draws GCC's note on its ABI). NAME(dim, q, w, dwdq) is the double one, for the kernel types.
 
 // Cubic B-spline, Monaghan (1992): support 2h.
 template <class Real>
-inline void cubic(std::size_t, Real q, Real *w, Real *dwdq) {
+[[gnu::always_inline]] inline void cubic_of(std::size_t, const Real &q, Real *w, Real *dwdq) {
   const Real s = 2.0 - q;
   *w = q < 1.0 ? 1.0 - 1.5 * q * q + 0.75 * q * q * q : 0.25 * s * s * s;
   *dwdq = q < 1.0 ? -3.0 * q + 2.25 * q * q : -0.75 * s * s;
 }
+inline void cubic(std::size_t dim, double q, double *w, double *dwdq) { cubic_of<double>(dim, q, w, dwdq); }
 inline void cubic2(std::size_t dim, double q, double *w, double *dwdq, double *d2wdq2) {
-  cubic<double>(dim, q, w, dwdq);
+  cubic(dim, q, w, dwdq);
   *d2wdq2 = q < 1.0 ? -3.0 + 4.5 * q : 1.5 * (2.0 - q);
 }
 
 // Quintic B-spline, Morris (1996): support 3h.
 template <class Real>
-inline void quintic(std::size_t, Real q, Real *w, Real *dwdq) {
+[[gnu::always_inline]] inline void quintic_of(std::size_t, const Real &q, Real *w, Real *dwdq) {
   const Real a = 3.0 - q, b = 2.0 - q, c = 1.0 - q;
   const Real a4 = a * a * a * a, b4 = b * b * b * b, c4 = c * c * c * c;
   Real value = a4 * a, slope = -5.0 * a4;
@@ -43,8 +47,9 @@ inline void quintic(std::size_t, Real q, Real *w, Real *dwdq) {
   *w = q < 1.0 ? value + 15.0 * c4 * c : value;
   *dwdq = q < 1.0 ? slope - 75.0 * c4 : slope;
 }
+inline void quintic(std::size_t dim, double q, double *w, double *dwdq) { quintic_of<double>(dim, q, w, dwdq); }
 inline void quintic2(std::size_t dim, double q, double *w, double *dwdq, double *d2wdq2) {
-  quintic<double>(dim, q, w, dwdq);
+  quintic(dim, q, w, dwdq);
   const double a = 3.0 - q, b = 2.0 - q, c = 1.0 - q;
   *d2wdq2 = 20.0 * a * a * a;
   if (q < 2.0) *d2wdq2 -= 120.0 * b * b * b;
@@ -54,7 +59,7 @@ inline void quintic2(std::size_t dim, double q, double *w, double *dwdq, double 
 // Wendland C2 with r = q/2: psi_{3,1}(r) = (1-r)^4 (4r+1) in 2D and 3D, psi_{1,1}(r) =
 // (1-r)^3 (3r+1) in 1D.
 template <class Real>
-inline void wendland(std::size_t dim, Real q, Real *w, Real *dwdq) {
+[[gnu::always_inline]] inline void wendland_of(std::size_t dim, const Real &q, Real *w, Real *dwdq) {
   const Real s = 1.0 - 0.5 * q;
   if (dim == 1) {
     *w = s * s * s * (1.5 * q + 1.0);
@@ -65,8 +70,9 @@ inline void wendland(std::size_t dim, Real q, Real *w, Real *dwdq) {
     *dwdq = -5.0 * q * s3;
   }
 }
+inline void wendland(std::size_t dim, double q, double *w, double *dwdq) { wendland_of<double>(dim, q, w, dwdq); }
 inline void wendland2(std::size_t dim, double q, double *w, double *dwdq, double *d2wdq2) {
-  wendland<double>(dim, q, w, dwdq);
+  wendland(dim, q, w, dwdq);
   const double s = 1.0 - 0.5 * q;
   *d2wdq2 = dim == 1 ? 3.0 * s * (1.5 * q - 1.0) : 5.0 * s * s * (2.0 * q - 1.0);
 }
@@ -77,10 +83,10 @@ inline void wendland2(std::size_t dim, double q, double *w, double *dwdq, double
 #define IFPM_SHAPE(NAME, FIRST, SECOND)                                                                 \
   struct NAME {                                                                                         \
     static constexpr bool lanes = true;                                                                 \
-    void of(std::size_t dim, double q, double *w, double *dwdq) const { FIRST<double>(dim, q, w, dwdq); } \
+    void of(std::size_t dim, double q, double *w, double *dwdq) const { FIRST(dim, q, w, dwdq); }         \
     template <class Vector>                                                                             \
-    void of_lanes(std::size_t dim, Vector q, Vector *w, Vector *dwdq) const {                           \
-      FIRST<Vector>(dim, q, w, dwdq);                                                                   \
+    [[gnu::always_inline]] void of_lanes(std::size_t dim, const Vector &q, Vector *w, Vector *dwdq) const { \
+      FIRST##_of<Vector>(dim, q, w, dwdq);                                                              \
     }                                                                                                   \
     void of2(std::size_t dim, double q, double *w, double *dwdq, double *d2wdq2) const {                \
       SECOND(dim, q, w, dwdq, d2wdq2);                                                                  \

@@ -15,7 +15,7 @@ double wendland_sigma(std::size_t dim) {
   }
 }
 
-const ifpm_kernel_type wendland_c2_type = {"wendland_c2", 2.0, wendland_sigma, ifpm::shapes::wendland<double>,
+const ifpm_kernel_type wendland_c2_type = {"wendland_c2", 2.0, wendland_sigma, ifpm::shapes::wendland,
                                            ifpm::shapes::wendland2};
 
 }  // namespace
