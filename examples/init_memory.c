@@ -13,7 +13,9 @@
  *   fresh     a new approximator each time (the previous one freed first), REPEATS times;
  *   scaling   fresh inits at N, then N/4 REPEATS times, then N again: t(N)/t(N/4) with the
  *             large case run first and last;
- *   threads   1 and 2 threads, interleaved, REPEATS times each: re-init, fresh, and apply.
+ *   threads   1 and 2 threads, interleaved, REPEATS times each: re-init (after two untimed
+ *             inits of each approximator: its second init still builds in fresh memory, the
+ *             spare arena of its first plan exists from its third), fresh, and apply.
  * Every init is timed (wall clock, and CPU time: user + system, the system part being where
  * page faults are paid; on a loaded machine CPU time is the steadier figure) and its
  * minor page faults counted (getrusage ru_minflt before and after); the peak RSS growth over
@@ -218,6 +220,7 @@ int main(int argc, char **argv) {
 
   Series one = {0}, two = {0}, one_fresh = {0}, two_fresh = {0};
   ifpm_approx *a1 = fpm(n, 1), *a2 = fpm(n, 2);
+  for (int warm_up = 0; warm_up < 2; ++warm_up) init(a1, p), init(a2, p);
   for (size_t r = 0; r < repeats; ++r) {
     add(&one, init(a1, p));
     add(&two, init(a2, p));
