@@ -74,17 +74,20 @@ template <std::size_t M>
 // The weights of the stencil's entries, m per entry (w, after the reference's entry is left
 // out): w_c = sum_k A^-1_ck phi_k, summed over k in order from 0 as a dot product would be, but
 // LANES components c at a time from the inverse's columns (the same bits as c by c); the
-// gradient rows carry the factor h back out.
+// gradient rows carry the factor h back out. Returns the row's row_weight_bound (plan.hpp):
+// each component's |w| summed over the entries as they are written, which the block summed
+// again afterwards in a loop of its own (8 % of FPM's init instructions).
 template <std::size_t M, std::size_t DIM, class Vector>
-[[gnu::always_inline]] inline void entry_weights(const double *inverse, const double *basis,
-                                                 std::size_t entries, std::size_t reference_slot,
-                                                 double inverse_h, double *w) {
+[[gnu::always_inline]] inline double entry_weights(const double *inverse, const double *basis,
+                                                   std::size_t entries, std::size_t reference_slot,
+                                                   double inverse_h, double *w) {
   constexpr std::size_t lanes = sizeof(Vector) / sizeof(double), groups = (M + lanes - 1) / lanes;
   Vector column[M][groups] = {};  // column k of the inverse, zeros after its last row
   for (std::size_t k = 0; k < M; ++k)
     for (std::size_t g = 0; g < groups; ++g)
       for (std::size_t l = 0; l < lanes; ++l)
         column[k][g][l] = g * lanes + l < M ? inverse[(g * lanes + l) * M + k] : 0.0;
+  double magnitude[M] = {};  // sum of |w_c| over the entries, in their order
   for (std::size_t s = 0; s < entries; ++s, w += M) {
     const double *phi = &basis[(s < reference_slot ? s : s + 1) * M];
     Vector lane_sum[groups] = {};
@@ -95,7 +98,9 @@ template <std::size_t M, std::size_t DIM, class Vector>
     w[0] = sum[0];
     for (std::size_t c = 1; c <= DIM; ++c) w[c] = sum[c] * inverse_h;
     for (std::size_t c = DIM + 1; c < M; ++c) w[c] = sum[c] * inverse_h * inverse_h;
+    for (std::size_t c = 0; c < M; ++c) magnitude[c] += std::fabs(w[c]);
   }
+  return ifpm::row_weight_bound(magnitude, M);
 }
 
 #if IFPM_HAVE_AVX2_BUILD
@@ -132,10 +137,10 @@ __attribute__((target("avx2"))) void accumulate_moments_avx2(const double *phi, 
   accumulate_moments<M>(phi, taylor, entries, moment);
 }
 template <std::size_t M, std::size_t DIM>
-__attribute__((target("avx2"))) void entry_weights_avx2(const double *inverse, const double *basis,
-                                                        std::size_t entries, std::size_t reference_slot,
-                                                        double inverse_h, double *w) {
-  entry_weights<M, DIM, ifpm::double_lanes>(inverse, basis, entries, reference_slot, inverse_h, w);
+__attribute__((target("avx2"))) double entry_weights_avx2(const double *inverse, const double *basis,
+                                                          std::size_t entries, std::size_t reference_slot,
+                                                          double inverse_h, double *w) {
+  return entry_weights<M, DIM, ifpm::double_lanes>(inverse, basis, entries, reference_slot, inverse_h, w);
 }
 #endif
 
@@ -342,6 +347,7 @@ void fpm_build(const ifpm::BuildInput &input, const Shape &shape_of, ifpm::Stenc
           input.nearest_search->nearest(xi, 1, SIZE_MAX, stencil, nearest_dist2);
           reference = stencil[0];
         }
+        block.set_row_bound(0.0);  // no entry
         ifpm::finish_target(input, block, std::numeric_limits<double>::infinity(),
                             flags | IFPM_FLAG_ISOLATED | IFPM_FLAG_REDUCED_ORDER, reference);
         continue;
@@ -363,12 +369,12 @@ void fpm_build(const ifpm::BuildInput &input, const Shape &shape_of, ifpm::Stenc
       double *w = block.append(stencil.data(), stencil.size());
 #if IFPM_HAVE_AVX2_BUILD
       if (avx2)
-        entry_weights_avx2<m, dim>(support.inverse, support.basis.data(), stencil.size(), reference_slot, inverse_h,
-                                   w);
+        block.set_row_bound(entry_weights_avx2<m, dim>(support.inverse, support.basis.data(), stencil.size(),
+                                                       reference_slot, inverse_h, w));
       else
 #endif
-        entry_weights<m, dim, double_pair>(support.inverse, support.basis.data(), stencil.size(), reference_slot,
-                                           inverse_h, w);
+        block.set_row_bound(entry_weights<m, dim, double_pair>(support.inverse, support.basis.data(), stencil.size(),
+                                                               reference_slot, inverse_h, w));
       ifpm::finish_target(input, block, cond, flags, reference);
     }
   }

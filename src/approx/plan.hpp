@@ -57,7 +57,19 @@ struct BlockScratch {
   std::vector<double, uninitialised_allocator<double>> weights;
   std::vector<double> cond;
   std::vector<unsigned> flags;
+  std::vector<double> row_bound;  // StencilBlock::set_row_bound's, when the method gives them
 };
+
+// A row's share of the plan's weight bound from its components' sums of |weight| (in
+// component order): the first sum that is not finite, else the largest.
+inline double row_weight_bound(const double *component_sums, std::size_t components) {
+  double bound = 0;
+  for (std::size_t c = 0; c < components; ++c) {
+    if (!std::isfinite(component_sums[c])) return component_sums[c];
+    bound = std::max(bound, component_sums[c]);
+  }
+  return bound;
+}
 
 struct StencilBlock {
   std::size_t first_slot = 0, count = 0;  // target slots [first_slot, first_slot + count)
@@ -91,6 +103,7 @@ struct StencilBlock {
     s.weights.clear();
     s.cond.clear();
     s.flags.clear();
+    s.row_bound.clear();
     s.offsets.reserve(count + 1);
     s.cond.reserve(count);
     s.flags.reserve(count);
@@ -106,6 +119,13 @@ struct StencilBlock {
     s.neighbours.insert(s.neighbours.end(), j, j + count);
     s.weights.resize(s.weights.size() + count * stride);
     return &s.weights[s.weights.size() - count * stride];
+  }
+  // The current row's row_weight_bound, from a method that summed |weight| per component over
+  // the row's entries in their order as it wrote them (the sums finish_block forms otherwise).
+  // Given for every row of the block or for none.
+  void set_row_bound(double bound) {
+    if (scratch_->row_bound.empty()) scratch_->row_bound.reserve(count);
+    scratch_->row_bound.push_back(bound);
   }
   // Closes the current target's stencil, whose weights are relative to source slot `ref`.
   void finish_target(double particle_cond, unsigned particle_flags, index_t ref) {
@@ -124,19 +144,25 @@ struct StencilBlock {
   // and the block's arrays copied into one exactly sized piece of the arena.
   void finish_block() {
     const BlockScratch &s = *scratch_;
+    const bool bounds_given = s.row_bound.size() == count;
     weight_bound = 0;
-    for (std::size_t k = 0; k < count && std::isfinite(weight_bound); ++k)
-      for (std::size_t c = 0; c < stride; ++c) {
-        double sum = 0;
-        for (std::size_t e = s.offsets[k]; e < s.offsets[k + 1]; ++e)
-          sum += std::fabs(s.weights[e * stride + c]);
-        if (!std::isfinite(sum)) {
-          weight_bound = sum;
-          overflowed = k;
-          break;
-        }
-        weight_bound = std::max(weight_bound, sum);
+    for (std::size_t k = 0; k < count; ++k) {
+      double row = 0;
+      if (bounds_given) {
+        row = s.row_bound[k];
+      } else {
+        double sums[plan_components(3, 2)] = {};
+        for (std::size_t c = 0; c < stride; ++c)
+          for (std::size_t e = s.offsets[k]; e < s.offsets[k + 1]; ++e) sums[c] += std::fabs(s.weights[e * stride + c]);
+        row = row_weight_bound(sums, stride);
       }
+      if (!std::isfinite(row)) {
+        weight_bound = row;
+        overflowed = k;
+        break;
+      }
+      weight_bound = std::max(weight_bound, row);
+    }
     const std::size_t bytes =
         piece(s.offsets.size(), sizeof(std::size_t)) + piece(s.weights.size(), sizeof(double)) +
         piece(s.cond.size(), sizeof(double)) + piece(s.neighbours.size(), sizeof(index_t)) +
