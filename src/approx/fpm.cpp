@@ -290,10 +290,12 @@ void fpm_build(const ifpm::BuildInput &input, const Shape &shape_of, ifpm::Stenc
     // The first support of every target of the group, their systems inverted together.
     const double *moments[targets_together];
     double *inverses[targets_together], conds[targets_together];
+    ifpm_kernel own_kernels[targets_together];  // each target's kernel (its own h: made once)
     std::size_t systems = 0, member_of[targets_together];
     for (std::size_t g = 0; g < members; ++g) {
       const ifpm::index_t self = input.self_of(group + g);
-      form(supports[g], input.kernel_of(group + g), input.target(group + g), self, self == ifpm::no_source ? 0 : 1);
+      own_kernels[g] = input.kernel_of(group + g);
+      form(supports[g], own_kernels[g], input.target(group + g), self, self == ifpm::no_source ? 0 : 1);
       if (!supports[g].formed) continue;
       moments[systems] = supports[g].moment;
       inverses[systems] = supports[g].inverse;
@@ -309,7 +311,7 @@ void fpm_build(const ifpm::BuildInput &input, const Shape &shape_of, ifpm::Stenc
       const double *xi = input.target(t);
       const ifpm::index_t self = input.self_of(t);
       const std::size_t own = self == ifpm::no_source ? 0 : 1;  // the target's own entry in its stencil
-      const ifpm_kernel own_kernel = input.kernel_of(t);
+      const ifpm_kernel &own_kernel = own_kernels[g];
       ifpm_kernel kernel = own_kernel;
       unsigned flags = IFPM_FLAG_OK;
       // One support tried again (the first was above): its stencil, system and inverse.
