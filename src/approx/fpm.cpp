@@ -30,6 +30,9 @@
 
 namespace {
 
+using ifpm::combine_partials;  // every sum over a stencil's entries is in its order (plan.hpp)
+using ifpm::sum_lanes;
+
 // Two doubles per operation (the vector extension of GCC and Clang; four in the AVX2 build,
 // kernels/shape_lanes.hpp): GCC leaves the loop over the weights' components scalar, so the
 // lanes are spelled out. Each lane does the scalar code's multiplications and additions in its
@@ -51,32 +54,33 @@ ifpm::index_t nearest_of(const ifpm_particles &p, const double *y, const std::ve
   return best;
 }
 
-// moment = sum_s phi_s P_s^T over the stencil's entries (phi and P m per entry): each entry of
-// the moment summed over s in stencil order from 0, as accumulating neighbour by neighbour would,
-// but a few rows at a time in local sums the compiler keeps in registers (accumulating into
-// moment itself stored and reloaded all m^2 entries per neighbour).
+// moment = sum_s phi_s P_s^T over the stencil's entries (phi and P m per entry), in
+// combine_partials' order: each partial a few rows at a time in local sums the compiler keeps in registers.
 template <std::size_t M>
 [[gnu::always_inline]] inline void accumulate_moments(const double *phi, const double *taylor,
                                                       std::size_t entries, double *moment) {
   constexpr std::size_t rows = M % 3 == 0 ? 3 : M % 2 == 0 ? 2 : 1;  // m = 2, 3, 4 (order 1), 3, 6, 10
-  for (std::size_t first_row = 0; first_row < M; first_row += rows) {
-    double sum[rows][M] = {};
-    for (std::size_t s = 0; s < entries; ++s)
-      for (std::size_t r = 0; r < rows; ++r) {
-        const double coefficient = phi[s * M + first_row + r];
-        for (std::size_t l = 0; l < M; ++l) sum[r][l] += coefficient * taylor[s * M + l];
-      }
-    for (std::size_t r = 0; r < rows; ++r)
-      for (std::size_t l = 0; l < M; ++l) moment[(first_row + r) * M + l] = sum[r][l];
-  }
+  double partial[M * M][sum_lanes];
+  for (std::size_t lane = 0; lane < sum_lanes; ++lane)
+    for (std::size_t first_row = 0; first_row < M; first_row += rows) {
+      double sum[rows][M] = {};
+      for (std::size_t s = lane; s < entries; s += sum_lanes)
+        for (std::size_t r = 0; r < rows; ++r) {
+          const double coefficient = phi[s * M + first_row + r];
+          for (std::size_t l = 0; l < M; ++l) sum[r][l] += coefficient * taylor[s * M + l];
+        }
+      for (std::size_t r = 0; r < rows; ++r)
+        for (std::size_t l = 0; l < M; ++l) partial[(first_row + r) * M + l][lane] = sum[r][l];
+    }
+  for (std::size_t e = 0; e < M * M; ++e) moment[e] = combine_partials(partial[e]);
 }
 
 // The weights of the stencil's entries, m per entry (w, after the reference's entry is left
 // out): w_c = sum_k A^-1_ck phi_k, summed over k in order from 0 as a dot product would be, but
 // LANES components c at a time from the inverse's columns (the same bits as c by c); the
 // gradient rows carry the factor h back out. Returns the row's row_weight_bound (plan.hpp):
-// each component's |w| summed over the entries as they are written, which the block summed
-// again afterwards in a loop of its own (8 % of FPM's init instructions).
+// each component's |w| summed (RowMagnitudes) as the weights are written, entry s at its slot in
+// the basis (the reference's included).
 template <std::size_t M, std::size_t DIM, class Vector>
 [[gnu::always_inline]] inline double entry_weights(const double *inverse, const double *basis,
                                                    std::size_t entries, std::size_t reference_slot,
@@ -87,9 +91,10 @@ template <std::size_t M, std::size_t DIM, class Vector>
     for (std::size_t g = 0; g < groups; ++g)
       for (std::size_t l = 0; l < lanes; ++l)
         column[k][g][l] = g * lanes + l < M ? inverse[(g * lanes + l) * M + k] : 0.0;
-  double magnitude[M] = {};  // sum of |w_c| over the entries, in their order
+  ifpm::RowMagnitudes magnitudes;
   for (std::size_t s = 0; s < entries; ++s, w += M) {
-    const double *phi = &basis[(s < reference_slot ? s : s + 1) * M];
+    const std::size_t slot = s < reference_slot ? s : s + 1;
+    const double *phi = &basis[slot * M];
     Vector lane_sum[groups] = {};
     for (std::size_t k = 0; k < M; ++k)
       for (std::size_t g = 0; g < groups; ++g) lane_sum[g] += column[k][g] * phi[k];
@@ -98,36 +103,119 @@ template <std::size_t M, std::size_t DIM, class Vector>
     w[0] = sum[0];
     for (std::size_t c = 1; c <= DIM; ++c) w[c] = sum[c] * inverse_h;
     for (std::size_t c = DIM + 1; c < M; ++c) w[c] = sum[c] * inverse_h * inverse_h;
-    for (std::size_t c = 0; c < M; ++c) magnitude[c] += std::fabs(w[c]);
+    magnitudes.add(slot, w, M);
   }
-  return ifpm::row_weight_bound(magnitude, M);
+  return magnitudes.bound(M);
 }
 
 #if IFPM_HAVE_AVX2_BUILD
-// form_system's basis and Taylor terms at order 1 for a shape with a vector form, four stencil
-// entries at a time (kernels/shape_lanes.hpp): form_system's scalar loop lane by lane, so the
-// same bits.
+// Which of four 32-bit stencil indices (count <= 4 of them) equal `self`: all bits set in those lanes.
+__attribute__((target("avx2"))) inline __m256d lanes_equal(const ifpm::index_t *indices, std::size_t count,
+                                                           ifpm::index_t self) {
+  if (count == 4) {
+    const __m128i equal = _mm_cmpeq_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i *>(indices)),
+                                          _mm_set1_epi32(static_cast<int>(self)));
+    return _mm256_castsi256_pd(_mm256_cvtepi32_epi64(equal));
+  }
+  alignas(32) long long equal[4] = {};
+  for (std::size_t l = 0; l < count; ++l) equal[l] = indices[l] == self ? -1 : 0;
+  return _mm256_castsi256_pd(_mm256_load_si256(reinterpret_cast<const __m256i *>(equal)));
+}
+
+// form_system at order 1 for a shape with a vector form, four stencil entries at a time
+// (kernels/shape_lanes.hpp): the basis, the moments and the neighbours' and own weights, each
+// lane entry s of its step, so that a lane's sums are the partial sums of the order above. The
+// basis is stored four entries at a time, lane-major: entry 4g + l's phi_k
+// at basis[4m g + 4k + l], the lanes past the stencil's end zero.
 template <std::size_t DIM, class Shape>
-__attribute__((target("avx2"))) void order1_entries_avx2(const ifpm_particles &p, const ifpm_kernel &kernel,
-                                                         const Shape &shape_of, const double *xi,
-                                                         const std::vector<ifpm::index_t> &stencil,
-                                                         double inverse_volume, double *basis, double *taylor) {
+__attribute__((target("avx2"))) void order1_system_avx2(const ifpm_particles &p, const ifpm_kernel &kernel,
+                                                        const Shape &shape_of, const double *xi, ifpm::index_t self,
+                                                        const std::vector<ifpm::index_t> &stencil,
+                                                        double inverse_volume, double *basis, double *moment,
+                                                        double &own_weight, double &neighbour_weight) {
+  using ifpm::double_lanes;
   constexpr std::size_t m = DIM + 1;
-  const ifpm::double_lanes one = ifpm::double_lanes{} + 1.0;
-  for (std::size_t first = 0; first < stencil.size(); first += 4) {
-    const std::size_t count = std::min<std::size_t>(4, stencil.size() - first);
-    ifpm::double_lanes r[DIM], volume, grad[DIM], phi[m], taylor_terms[m];
+  const double_lanes zero = {};
+  double_lanes sum[m][m], own = zero, neighbours = zero;
+  for (std::size_t k = 0; k < m; ++k)
+    for (std::size_t l = 0; l < m; ++l) sum[k][l] = zero;
+  const std::size_t entries = stencil.size();
+  for (std::size_t first = 0; first < entries; first += 4, basis += 4 * m) {
+    const std::size_t count = std::min<std::size_t>(4, entries - first);
+    double_lanes r[DIM], volume, grad[DIM], phi[m], taylor_terms[m];
     ifpm::gather_offsets<DIM>(p, &stencil[first], count, xi, r, volume);
     volume = volume * inverse_volume;
     phi[0] = ifpm::shape_lanes<DIM>(kernel, shape_of, r, grad) * volume;
-    taylor_terms[0] = one;
     for (std::size_t d = 0; d < DIM; ++d) {
       phi[1 + d] = grad[d] * volume;
       taylor_terms[1 + d] = r[d] * kernel.inverse_h;
     }
-    ifpm::store_entries<m>(phi, count, &basis[first * m]);
-    ifpm::store_entries<m>(taylor_terms, count, &taylor[first * m]);
+    if (count < 4) {  // the lanes past the end (the last entry repeated) hold zeros
+      const double_lanes lane = {0.0, 1.0, 2.0, 3.0};
+      const auto inside = lane < static_cast<double>(count);
+      for (std::size_t k = 0; k < m; ++k) phi[k] = inside ? phi[k] : zero;
+    }
+#pragma GCC unroll 4
+    for (std::size_t k = 0; k < m; ++k) {
+      _mm256_storeu_pd(&basis[4 * k], reinterpret_cast<__m256d>(phi[k]));
+      sum[k][0] += phi[k];  // P_0 = 1: the scalar's phi * 1 is phi to the bit
+#pragma GCC unroll 4
+      for (std::size_t l = 1; l < m; ++l) sum[k][l] += phi[k] * taylor_terms[l];
+    }
+    const __m256d is_self = lanes_equal(&stencil[first], count, self), value = reinterpret_cast<__m256d>(phi[0]);
+    own += reinterpret_cast<double_lanes>(_mm256_and_pd(is_self, value));
+    neighbours += reinterpret_cast<double_lanes>(_mm256_andnot_pd(is_self, value));
   }
+  for (std::size_t k = 0; k < m; ++k)
+    for (std::size_t l = 0; l < m; ++l) moment[k * m + l] = ifpm::combine_lanes(sum[k][l]);
+  own_weight = ifpm::combine_lanes(own);
+  neighbour_weight = ifpm::combine_lanes(neighbours);
+}
+
+// entry_weights on order1_system_avx2's basis, four entries at a time: the same products and
+// sums per entry, the magnitudes' partials in the lanes (the reference's lane left out).
+template <std::size_t M, std::size_t DIM>
+__attribute__((target("avx2"))) double entry_weights_lanes_avx2(const double *inverse, const double *basis,
+                                                                std::size_t slots, std::size_t reference_slot,
+                                                                double inverse_h, double *w) {
+  using ifpm::double_lanes;
+  const double_lanes zero = {}, lane = {0.0, 1.0, 2.0, 3.0};
+  double_lanes magnitude[M];
+  for (std::size_t c = 0; c < M; ++c) magnitude[c] = zero;
+  for (std::size_t first = 0; first < slots; first += 4, basis += 4 * M) {
+    const std::size_t count = std::min<std::size_t>(4, slots - first);
+    double_lanes phi[M], weight[M];
+#pragma GCC unroll 4
+    for (std::size_t k = 0; k < M; ++k) phi[k] = reinterpret_cast<double_lanes>(_mm256_loadu_pd(&basis[4 * k]));
+#pragma GCC unroll 4
+    for (std::size_t c = 0; c < M; ++c) {
+      double_lanes lane_sum = zero;
+#pragma GCC unroll 4
+      for (std::size_t k = 0; k < M; ++k) lane_sum += inverse[c * M + k] * phi[k];
+      weight[c] = c == 0 ? lane_sum : lane_sum * inverse_h;
+    }
+    const bool holds_reference = first <= reference_slot && reference_slot < first + 4;
+    if (count == 4 && !holds_reference) {
+#pragma GCC unroll 4
+      for (std::size_t c = 0; c < M; ++c)
+        magnitude[c] += ifpm::absolute(weight[c]);
+      ifpm::store_four_entries<M>(weight, &w[(first > reference_slot ? first - 1 : first) * M]);
+      continue;
+    }
+    // the reference's lane adds nothing (the lanes past the end hold weights 0)
+    const auto kept = lane != static_cast<double>(reference_slot - first);
+#pragma GCC unroll 4
+    for (std::size_t c = 0; c < M; ++c)
+      magnitude[c] += kept ? ifpm::absolute(weight[c]) : zero;
+    for (std::size_t l = 0; l < count; ++l) {
+      const std::size_t slot = first + l;
+      if (slot == reference_slot) continue;
+      for (std::size_t c = 0; c < M; ++c) w[(slot > reference_slot ? slot - 1 : slot) * M + c] = weight[c][l];
+    }
+  }
+  double sums[M];
+  for (std::size_t c = 0; c < M; ++c) sums[c] = ifpm::combine_lanes(magnitude[c]);
+  return ifpm::row_weight_bound(sums, M);
 }
 
 // accumulate_moments and entry_weights built for AVX2 (core/simd.hpp), four doubles per operation.
@@ -144,11 +232,21 @@ __attribute__((target("avx2"))) double entry_weights_avx2(const double *inverse,
 }
 #endif
 
+// Whether FPM's order-1 system of this shape is formed four entries at a time
+// (order1_system_avx2, its basis lane-major) in a process whose CPU has AVX2.
+template <std::size_t ORDER, class Shape>
+constexpr bool system_in_lanes(bool avx2) {
+  if constexpr (IFPM_HAVE_AVX2_BUILD && ORDER == 1 && Shape::lanes) return avx2;
+  return false;
+}
+
 // The moment system of one target over its stencil: moment (m x m) and, per stencil entry, the
-// basis phi(x_j) V_j / (norm V_max) (and in taylor P(x_j)). Returns the neighbours' weight
-// relative to the target's own, sum_{j != self} w(x_j) V_j / (w(0) V_self) (all entries at a
-// target that is no particle): the support repair's measure of how much the gradient rows rest on.
-// shape_of is the kernel type's shape (kernels/shapes.hpp); avx2: use the AVX2 build of the sums.
+// basis phi(x_j) V_j / (norm V_max) (and in taylor P(x_j)), entry after entry, or lane-major
+// where system_in_lanes. Returns the neighbours' weight relative to the target's own,
+// sum_{j != self} w(x_j) V_j / (w(0) V_self) (all entries at a target that is no particle): the
+// support repair's measure of how much the gradient rows rest on. Every sum over the entries is
+// in the order of combine_partials. shape_of is the kernel type's shape (kernels/shapes.hpp);
+// avx2: use the AVX2 build of the sums.
 template <std::size_t DIM, std::size_t ORDER, class Shape>
 double form_system(const ifpm_particles &p, const ifpm_kernel &kernel, const Shape &shape_of, bool avx2,
                    const double *xi, ifpm::index_t self, const std::vector<ifpm::index_t> &stencil,
@@ -160,16 +258,21 @@ double form_system(const ifpm_particles &p, const ifpm_kernel &kernel, const Sha
   double largest_volume = 0;
   for (ifpm::index_t j : stencil) largest_volume = std::max(largest_volume, p.volumes[j]);
   const double inverse_volume = 1.0 / largest_volume;
-  if (basis.size() < stencil.size() * m) basis.resize(2 * stencil.size() * m);
-  if (taylor.size() < stencil.size() * m) taylor.resize(2 * stencil.size() * m);
-  bool four_at_a_time = false;  // order1_entries_avx2
+  const std::size_t padded = (stencil.size() + sum_lanes - 1) / sum_lanes * sum_lanes;  // whole steps
+  if (basis.size() < padded * m) basis.resize(2 * padded * m);
+  double own_weight = 0, neighbour_weight = 0;
 #if IFPM_HAVE_AVX2_BUILD
-  if constexpr (ORDER == 1 && Shape::lanes) {
-    four_at_a_time = avx2;
-    if (avx2) order1_entries_avx2<DIM>(p, kernel, shape_of, xi, stencil, inverse_volume, basis.data(), taylor.data());
+  if constexpr (system_in_lanes<ORDER, Shape>(true)) {
+    if (avx2) {
+      order1_system_avx2<DIM>(p, kernel, shape_of, xi, self, stencil, inverse_volume, basis.data(), moment,
+                              own_weight, neighbour_weight);
+      return self == ifpm::no_source || !(own_weight > 0) ? std::numeric_limits<double>::infinity()
+                                                          : neighbour_weight / own_weight;
+    }
   }
 #endif
-  for (std::size_t s = 0; s < stencil.size() && !four_at_a_time; ++s) {
+  if (taylor.size() < stencil.size() * m) taylor.resize(2 * stencil.size() * m);
+  for (std::size_t s = 0; s < stencil.size(); ++s) {
     const double *xj = &p.positions[stencil[s] * dim];
     double r[3], grad[3];
     double *phi = &basis[s * m], *P = &taylor[s * m];  // P(x_j) = [1, o, (o_a o_b, o_a^2 / 2)]
@@ -193,8 +296,11 @@ double form_system(const ifpm_particles &p, const ifpm_kernel &kernel, const Sha
           P[e] = a == b ? 0.5 * offset[a] * offset[a] : offset[a] * offset[b];
     }
   }
-  double neighbour_weight = 0, own_weight = 0;
-  for (std::size_t s = 0; s < stencil.size(); ++s) (stencil[s] == self ? own_weight : neighbour_weight) += basis[s * m];
+  double own_partial[sum_lanes] = {}, neighbour_partial[sum_lanes] = {};
+  for (std::size_t s = 0; s < stencil.size(); ++s)
+    (stencil[s] == self ? own_partial : neighbour_partial)[s % sum_lanes] += basis[s * m];
+  own_weight = combine_partials(own_partial);
+  neighbour_weight = combine_partials(neighbour_partial);
   // P_0 = 1: the first column sums phi itself (phi * 1 is phi to the bit).
 #if IFPM_HAVE_AVX2_BUILD
   if (avx2)
@@ -210,6 +316,24 @@ double form_system(const ifpm_particles &p, const ifpm_kernel &kernel, const Sha
   // reads as the IEEE quotient would have been read, not sparse.
   if (self == ifpm::no_source || !(own_weight > 0)) return std::numeric_limits<double>::infinity();
   return neighbour_weight / own_weight;
+}
+
+// entry_weights of the slots - 1 entries of a basis form_system formed (slots with the
+// reference's, at reference_slot; none left out if reference_slot = slots), in the build it
+// was formed for. Returns the row's weight bound.
+template <std::size_t DIM, std::size_t ORDER, class Shape>
+double write_weights(bool avx2, const double *inverse, const double *basis, std::size_t slots,
+                     std::size_t reference_slot, double inverse_h, double *w) {
+  constexpr std::size_t m = ifpm::plan_components(DIM, ORDER);
+  const std::size_t entries = reference_slot < slots ? slots - 1 : slots;
+#if IFPM_HAVE_AVX2_BUILD
+  if constexpr (system_in_lanes<ORDER, Shape>(true))
+    if (avx2) return entry_weights_lanes_avx2<m, DIM>(inverse, basis, slots, reference_slot, inverse_h, w);
+  if (avx2) return entry_weights_avx2<m, DIM>(inverse, basis, entries, reference_slot, inverse_h, w);
+#else
+  (void)avx2;
+#endif
+  return entry_weights<m, DIM, double_pair>(inverse, basis, entries, reference_slot, inverse_h, w);
 }
 
 // The kernel of the support repair's retry `widening` (0: the target's own), h widened by
@@ -349,7 +473,6 @@ void fpm_build(const ifpm::BuildInput &input, const Shape &shape_of, ifpm::Stenc
           input.nearest_search->nearest(xi, 1, SIZE_MAX, stencil, nearest_dist2);
           reference = stencil[0];
         }
-        block.set_row_bound(0.0);  // no entry
         ifpm::finish_target(input, block, std::numeric_limits<double>::infinity(),
                             flags | IFPM_FLAG_ISOLATED | IFPM_FLAG_REDUCED_ORDER, reference);
         continue;
@@ -367,16 +490,11 @@ void fpm_build(const ifpm::BuildInput &input, const Shape &shape_of, ifpm::Stenc
       const ifpm::index_t reference = self != ifpm::no_source ? self : nearest_of(p, xi, stencil);
       const auto reference_entry = std::find(stencil.begin(), stencil.end(), reference);
       const std::size_t reference_slot = static_cast<std::size_t>(reference_entry - stencil.begin());
+      const std::size_t slots = stencil.size();  // the basis's entries, the reference's included
       if (reference_entry != stencil.end()) stencil.erase(reference_entry);
       double *w = block.append(stencil.data(), stencil.size());
-#if IFPM_HAVE_AVX2_BUILD
-      if (avx2)
-        block.set_row_bound(entry_weights_avx2<m, dim>(support.inverse, support.basis.data(), stencil.size(),
-                                                       reference_slot, inverse_h, w));
-      else
-#endif
-        block.set_row_bound(entry_weights<m, dim, double_pair>(support.inverse, support.basis.data(), stencil.size(),
-                                                               reference_slot, inverse_h, w));
+      block.set_row_bound(write_weights<DIM, ORDER, Shape>(avx2, support.inverse, support.basis.data(), slots,
+                                                           reference_slot, inverse_h, w));
       ifpm::finish_target(input, block, cond, flags, reference);
     }
   }

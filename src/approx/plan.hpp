@@ -57,7 +57,6 @@ struct BlockScratch {
   std::vector<double, uninitialised_allocator<double>> weights;
   std::vector<double> cond;
   std::vector<unsigned> flags;
-  std::vector<double> row_bound;  // StencilBlock::set_row_bound's, when the method gives them
 };
 
 // A row's share of the plan's weight bound from its components' sums of |weight| (in
@@ -70,6 +69,33 @@ inline double row_weight_bound(const double *component_sums, std::size_t compone
   }
   return bound;
 }
+
+// The order in which the plan builders sum over a stencil's entries (FPM's moments, weights'
+// magnitudes), in every build: entry s's term goes to partial sum s mod 4, each partial sums
+// its terms in entry order from +0, and the four are combined as (p0 + p1) + (p2 + p3). The
+// AVX2 builds keep the four partials in the lanes of one register, four entries per step; the
+// baseline build sums the same terms in the same partials, so both give the same bits.
+constexpr std::size_t sum_lanes = 4;
+inline double combine_partials(const double *partial) { return (partial[0] + partial[1]) + (partial[2] + partial[3]); }
+
+// A row's sums of |weight| per component, entry by entry in the order above, and its
+// row_weight_bound: what a method gives StencilBlock::set_row_bound as it writes a row.
+class RowMagnitudes {
+ public:
+  // Entry `slot` (its place in the order of the sums) with weights w[0..components).
+  void add(std::size_t slot, const double *w, std::size_t components) {
+    for (std::size_t c = 0; c < components; ++c) partial_[c][slot % sum_lanes] += std::fabs(w[c]);
+  }
+  double bound(std::size_t components) const {
+    double sums[max_components];
+    for (std::size_t c = 0; c < components; ++c) sums[c] = combine_partials(partial_[c]);
+    return row_weight_bound(sums, components);
+  }
+
+ private:
+  static constexpr std::size_t max_components = 1 + 3 + 6;  // plan_components(3, 2)
+  double partial_[max_components][sum_lanes] = {};
+};
 
 struct StencilBlock {
   std::size_t first_slot = 0, count = 0;  // target slots [first_slot, first_slot + count)
@@ -103,10 +129,12 @@ struct StencilBlock {
     s.weights.clear();
     s.cond.clear();
     s.flags.clear();
-    s.row_bound.clear();
     s.offsets.reserve(count + 1);
     s.cond.reserve(count);
     s.flags.reserve(count);
+    weight_bound = 0;
+    overflowed = 0;
+    row_bound_ = 0;
     s.neighbours.reserve(count * expected_stencil);
     s.weights.reserve(count * expected_stencil * stride);
   }
@@ -120,13 +148,9 @@ struct StencilBlock {
     s.weights.resize(s.weights.size() + count * stride);
     return &s.weights[s.weights.size() - count * stride];
   }
-  // The current row's row_weight_bound, from a method that summed |weight| per component over
-  // the row's entries in their order as it wrote them (the sums finish_block forms otherwise).
-  // Given for every row of the block or for none.
-  void set_row_bound(double bound) {
-    if (scratch_->row_bound.empty()) scratch_->row_bound.reserve(count);
-    scratch_->row_bound.push_back(bound);
-  }
+  // The current row's row_weight_bound, which the method that writes its weights gives as it
+  // writes them (RowMagnitudes), before the row is closed; a row given none (no entry) has 0.
+  void set_row_bound(double bound) { row_bound_ = bound; }
   // Closes the current target's stencil, whose weights are relative to source slot `ref`.
   void finish_target(double particle_cond, unsigned particle_flags, index_t ref) {
     if (scratch_->reference.empty()) scratch_->reference.reserve(count);
@@ -139,30 +163,16 @@ struct StencilBlock {
     s.offsets.push_back(s.neighbours.size());
     s.cond.push_back(particle_cond);
     s.flags.push_back(particle_flags);
+    if (std::isfinite(weight_bound)) {  // the block's bound: the first that is not finite, else the largest
+      if (!std::isfinite(row_bound_)) weight_bound = row_bound_, overflowed = s.cond.size() - 1;
+      else weight_bound = std::max(weight_bound, row_bound_);
+    }
+    row_bound_ = 0;
   }
-  // Called once after the last particle, while the weights are still in cache: their bound,
-  // and the block's arrays copied into one exactly sized piece of the arena.
+  // Called once after the last particle: the block's arrays copied into one exactly sized
+  // piece of the arena while they are still in cache.
   void finish_block() {
     const BlockScratch &s = *scratch_;
-    const bool bounds_given = s.row_bound.size() == count;
-    weight_bound = 0;
-    for (std::size_t k = 0; k < count; ++k) {
-      double row = 0;
-      if (bounds_given) {
-        row = s.row_bound[k];
-      } else {
-        double sums[plan_components(3, 2)] = {};
-        for (std::size_t c = 0; c < stride; ++c)
-          for (std::size_t e = s.offsets[k]; e < s.offsets[k + 1]; ++e) sums[c] += std::fabs(s.weights[e * stride + c]);
-        row = row_weight_bound(sums, stride);
-      }
-      if (!std::isfinite(row)) {
-        weight_bound = row;
-        overflowed = k;
-        break;
-      }
-      weight_bound = std::max(weight_bound, row);
-    }
     const std::size_t bytes =
         piece(s.offsets.size(), sizeof(std::size_t)) + piece(s.weights.size(), sizeof(double)) +
         piece(s.cond.size(), sizeof(double)) + piece(s.neighbours.size(), sizeof(index_t)) +
@@ -190,6 +200,7 @@ struct StencilBlock {
   }
   BlockScratch *scratch_ = nullptr;
   PlanArena *arena_ = nullptr;
+  double row_bound_ = 0;  // set_row_bound's, for the row being built
 };
 
 struct Plan {

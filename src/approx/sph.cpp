@@ -12,19 +12,31 @@ namespace {
 
 #if IFPM_HAVE_AVX2_BUILD
 // The weights of a stencil for a shape with a vector form, four entries at a time
-// (kernels/shape_lanes.hpp): sph_build's loop lane by lane, so the same bits.
+// (kernels/shape_lanes.hpp): sph_build's loop lane by lane, so the same bits, and the row's
+// weight bound with RowMagnitudes' partial sums in the lanes. Returns the bound.
 template <std::size_t DIM, class Shape>
-__attribute__((target("avx2"))) void sph_weights_avx2(const ifpm_particles &p, const ifpm_kernel &kernel,
-                                                      const Shape &shape_of, const double *xi,
-                                                      const std::vector<ifpm::index_t> &stencil, double *w) {
-  for (std::size_t first = 0; first < stencil.size(); first += 4) {
-    const std::size_t count = std::min<std::size_t>(4, stencil.size() - first);
-    ifpm::double_lanes r[DIM], volume, grad[DIM], weights[DIM + 1];
+__attribute__((target("avx2"))) double sph_weights_avx2(const ifpm_particles &p, const ifpm_kernel &kernel,
+                                                        const Shape &shape_of, const double *xi,
+                                                        const std::vector<ifpm::index_t> &stencil, double *w) {
+  constexpr std::size_t m = DIM + 1;
+  const ifpm::double_lanes zero = {}, lane = {0.0, 1.0, 2.0, 3.0};
+  ifpm::double_lanes magnitude[m];
+  for (std::size_t c = 0; c < m; ++c) magnitude[c] = zero;
+  const std::size_t entries = stencil.size();
+  for (std::size_t first = 0; first < entries; first += 4) {
+    const std::size_t count = std::min<std::size_t>(4, entries - first);
+    ifpm::double_lanes r[DIM], volume, grad[DIM], weights[m];
     ifpm::gather_offsets<DIM, true>(p, &stencil[first], count, xi, r, volume);  // x_i - x_j
     weights[0] = (kernel.norm * ifpm::shape_lanes<DIM>(kernel, shape_of, r, grad)) * volume;  // eval_in's W
     for (std::size_t d = 0; d < DIM; ++d) weights[1 + d] = (grad[d] * kernel.gradient_norm) * volume;
-    ifpm::store_entries<DIM + 1>(weights, count, &w[first * (DIM + 1)]);
+    const auto inside = lane < static_cast<double>(count);  // the lanes past the end repeat the last entry
+#pragma GCC unroll 4
+    for (std::size_t c = 0; c < m; ++c) magnitude[c] += inside ? ifpm::absolute(weights[c]) : zero;
+    ifpm::store_entries<m>(weights, count, &w[first * m]);
   }
+  double sums[m];
+  for (std::size_t c = 0; c < m; ++c) sums[c] = ifpm::combine_lanes(magnitude[c]);
+  return ifpm::row_weight_bound(sums, m);
 }
 #endif
 
@@ -44,18 +56,22 @@ void sph_build(const ifpm::BuildInput &input, const Shape &shape_of, ifpm::Stenc
 #if IFPM_HAVE_AVX2_BUILD
     if constexpr (Shape::lanes) {
       four_at_a_time = avx2;
-      if (avx2) sph_weights_avx2<DIM>(p, kernel, shape_of, xi, stencil, w);
+      if (avx2) block.set_row_bound(sph_weights_avx2<DIM>(p, kernel, shape_of, xi, stencil, w));
     }
 #endif
-    for (std::size_t s = 0; s < stencil.size() && !four_at_a_time; ++s) {
-      const ifpm::index_t j = stencil[s];
-      const double *xj = &p.positions[j * dim];
-      double r[3], grad[3];
-      for (std::size_t d = 0; d < dim; ++d) r[d] = xi[d] - xj[d];
-      const double volume = p.volumes[j];
-      w[0] = kernel.eval_in<DIM>(shape_of, r, grad) * volume;
-      for (std::size_t d = 0; d < dim; ++d) w[1 + d] = grad[d] * volume;
-      w += dim + 1;
+    if (!four_at_a_time) {
+      ifpm::RowMagnitudes magnitudes;
+      for (std::size_t s = 0; s < stencil.size(); ++s, w += dim + 1) {
+        const ifpm::index_t j = stencil[s];
+        const double *xj = &p.positions[j * dim];
+        double r[3], grad[3];
+        for (std::size_t d = 0; d < dim; ++d) r[d] = xi[d] - xj[d];
+        const double volume = p.volumes[j];
+        w[0] = kernel.eval_in<DIM>(shape_of, r, grad) * volume;
+        for (std::size_t d = 0; d < dim; ++d) w[1 + d] = grad[d] * volume;
+        magnitudes.add(s, w, dim + 1);
+      }
+      block.set_row_bound(magnitudes.bound(dim + 1));
     }
     // Alone: only the target's own particle, or (a point that is no particle) nothing.
     const std::size_t alone = input.self_of(t) == ifpm::no_source ? 0 : 1;

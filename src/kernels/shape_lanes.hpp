@@ -111,6 +111,16 @@ __attribute__((target("avx2"))) inline void store_entries(const double_lanes *la
     for (std::size_t k = 0; k < M; ++k) out[l * M + k] = lanes[k][l];
 }
 
+// combine_partials (approx/plan.hpp) of the four partial sums in a vector's lanes.
+__attribute__((target("avx2"))) inline double combine_lanes(const double_lanes &partial) {
+  return (partial[0] + partial[1]) + (partial[2] + partial[3]);
+}
+
+// |v| in every lane (the sign bit cleared, as std::fabs does).
+__attribute__((target("avx2"))) inline double_lanes absolute(const double_lanes &v) {
+  return reinterpret_cast<double_lanes>(_mm256_andnot_pd(_mm256_set1_pd(-0.0), reinterpret_cast<__m256d>(v)));
+}
+
 }  // namespace ifpm
 
 #endif
