@@ -84,6 +84,7 @@ class CellGrid final : public GridSearch {
   // Returns false (grid unusable) for crowded or overly many cells.
   bool build(const double *points, std::size_t n, double radius) {
     cell_ = radius;
+    inverse_cell_ = 1.0 / radius;
     std::size_t cells = 1;
     const BoundingBox box = bounding_box(points, n, DIM);
     for (int d = 0; d < DIM; ++d) {
@@ -91,6 +92,8 @@ class CellGrid final : public GridSearch {
       const double count = std::floor((box.hi[d] - box.lo[d]) / cell_) + 1;
       if (!(count <= static_cast<double>(4 * n + 8))) return false;
       count_[d] = static_cast<std::size_t>(count);
+      last_cell_[d] = static_cast<long>(count_[d]) - 1;
+      margin_[d] = 1e-7 + 1e-13 * count;
       cells *= count_[d];
       if (cells > 4 * n + 64) return false;
     }
@@ -117,34 +120,10 @@ class CellGrid final : public GridSearch {
   }
 
   void within(const double *query, double radius, std::vector<index_t> &out) const override {
-    const double radius2 = radius * radius;
-    std::size_t found = 0;
-    // Branch-free: every candidate's index is written and kept only if it is within (the test
-    // is true for about a third of the candidates, in no pattern a branch predictor learns).
-    // The vector is used to its capacity, which it keeps from query to query.
-    out.resize(std::max<std::size_t>(out.capacity(), 64));
 #if IFPM_HAVE_AVX2_BUILD
-    if constexpr (DIM == 2) {
-      if (use_avx2()) {
-        for_each_row(query, radius, [&](std::size_t first, std::size_t last) {
-          if (out.size() < found + (last - first) + 4) out.resize(2 * (found + (last - first) + 4));
-          found += keep_within_2d_avx2(sorted_points_.data(), sorted_index_.data(), first, last, query, radius2,
-                                       out.data() + found);
-        });
-        out.resize(found);
-        return;
-      }
-    }
+    if (use_avx2()) return within_avx2(query, radius, out);
 #endif
-    for_each_row(query, radius, [&](std::size_t first, std::size_t last) {
-      if (out.size() < found + (last - first)) out.resize(2 * (found + (last - first)));
-      index_t *kept = out.data();
-      for (std::size_t s = first; s < last; ++s) {
-        kept[found] = sorted_index_[s];
-        found += squared_distance(s, query) < radius2;
-      }
-    });
-    out.resize(found);
+    within_rows<false>(query, radius, out);
   }
 
   void squared_distances_within(const double *query, double radius, std::size_t exclude,
@@ -160,6 +139,45 @@ class CellGrid final : public GridSearch {
   }
 
  private:
+  // within's scan, rows of cells in order. Branch-free: every candidate's index is written and
+  // kept only if it is within (the test is true for about a third of the candidates, in no
+  // pattern a branch predictor learns). The vector is used to its capacity, which it keeps from
+  // query to query. Avx2: the 2D scan four candidates at a time (keep_within_2d_avx2).
+  template <bool Avx2>
+  [[gnu::always_inline]] inline void within_rows(const double *query, double radius, std::vector<index_t> &out) const {
+    const double radius2 = radius * radius;
+    std::size_t found = 0;
+    out.resize(std::max<std::size_t>(out.capacity(), 64));
+#if IFPM_HAVE_AVX2_BUILD
+    if constexpr (Avx2 && DIM == 2) {
+      for_each_row(query, radius, [&](std::size_t first, std::size_t last) {
+        if (out.size() < found + (last - first) + 4) out.resize(2 * (found + (last - first) + 4));
+        found += keep_within_2d_avx2(sorted_points_.data(), sorted_index_.data(), first, last, query, radius2,
+                                     out.data() + found);
+      });
+      out.resize(found);
+      return;
+    }
+#endif
+    for_each_row(query, radius, [&](std::size_t first, std::size_t last) {
+      if (out.size() < found + (last - first)) out.resize(2 * (found + (last - first)));
+      index_t *kept = out.data();
+      for (std::size_t s = first; s < last; ++s) {
+        kept[found] = sorted_index_[s];
+        found += squared_distance(s, query) < radius2;
+      }
+    });
+    out.resize(found);
+  }
+
+#if IFPM_HAVE_AVX2_BUILD
+  // within built for AVX2 (core/simd.hpp): the cell range's floors are one instruction each.
+  __attribute__((target("avx2"))) void within_avx2(const double *query, double radius,
+                                                   std::vector<index_t> &out) const {
+    within_rows<true>(query, radius, out);
+  }
+#endif
+
   // |x_s - query|^2 of the point in sorted slot s.
   double squared_distance(std::size_t s, const double *query) const {
     double dist2 = 0;
@@ -183,26 +201,27 @@ class CellGrid final : public GridSearch {
   // points within radius of query, rows in increasing order (z, then y), so that the points are
   // visited in the grid's order: by cell, then by index within a cell.
   template <class Row>
-  void for_each_row(const double *query, double radius, Row &&row) const {
-    const double radius2 = radius * radius;
+  [[gnu::always_inline]] inline void for_each_row(const double *query, double radius, Row &&row) const {
+    // In cells: the query's offset from the grid's corner and the radius, by the cell's
+    // reciprocal (a division per coordinate and per row was the query's latency). The cells
+    // [x - r, x + r] meets, with a margin far above the rounding of these steps (margin_): an
+    // extra cell costs a scan and no result, since every point is tested; a missing one would
+    // lose a neighbour. At the radius the grid was sized for that is the query's cell and one
+    // either side. A range that misses the grid comes out empty (from > to).
+    const double reach = radius * inverse_cell_;
+    double offset[3] = {0, 0, 0};
     long from[3] = {0, 0, 0}, to[3] = {0, 0, 0};
-    const long last_cell[3] = {static_cast<long>(count_[0]) - 1, static_cast<long>(count_[1]) - 1,
-                               static_cast<long>(count_[2]) - 1};
-    // The cells [x - r, x + r] meets, with a margin far above rounding (an extra cell costs a
-    // scan and no result, since every point is tested; a missing one would lose a neighbour).
-    // At the radius the grid was sized for that is the query's cell and one either side.
-    // A range that misses the grid comes out empty (from > to).
     for (int d = 0; d < DIM; ++d) {
-      from[d] = cell_floor((query[d] - lo_[d] - radius) / cell_ - 1e-7, 0, last_cell[d] + 1);
-      to[d] = cell_floor((query[d] - lo_[d] + radius) / cell_ + 1e-7, -1, last_cell[d]);
+      offset[d] = (query[d] - lo_[d]) * inverse_cell_;
+      from[d] = cell_floor(offset[d] - reach - margin_[d], 0, last_cell_[d] + 1);
+      to[d] = cell_floor(offset[d] + reach + margin_[d], -1, last_cell_[d]);
     }
-    // The distance from the query to a band of cells along axis d (0 inside it), less the same
+    // The distance from the query to a band of cells along axis d (0 inside it), less the
     // margin: a row's cells along x are cut to the chord the sphere leaves at its nearest point
     // (the corner cells of the 3^dim hold no neighbour for most queries).
     auto band_gap = [&](int d, long cell) {
-      const double offset = (query[d] - lo_[d]) / cell_;
-      const double gap = std::max(static_cast<double>(cell) - offset, offset - static_cast<double>(cell + 1));
-      return std::max(gap - 1e-7, 0.0) * cell_;
+      const double gap = std::max(static_cast<double>(cell) - offset[d], offset[d] - static_cast<double>(cell + 1));
+      return std::max(gap - margin_[d], 0.0);
     };
     for (long z = DIM > 2 ? from[2] : 0; z <= (DIM > 2 ? to[2] : 0); ++z) {
       const double gap_z = DIM > 2 ? band_gap(2, z) : 0.0;
@@ -210,11 +229,11 @@ class CellGrid final : public GridSearch {
         long row_from = from[0], row_to = to[0];
         if (DIM > 1) {
           const double gap_y = band_gap(1, y);
-          const double chord2 = radius2 - gap_y * gap_y - gap_z * gap_z;
+          const double chord2 = reach * reach - gap_y * gap_y - gap_z * gap_z;
           if (!(chord2 > 0)) continue;
           const double chord = std::sqrt(chord2);
-          row_from = cell_floor((query[0] - lo_[0] - chord) / cell_ - 1e-7, from[0], to[0] + 1);
-          row_to = cell_floor((query[0] - lo_[0] + chord) / cell_ + 1e-7, from[0] - 1, to[0]);
+          row_from = cell_floor(offset[0] - chord - margin_[0], from[0], to[0] + 1);
+          row_to = cell_floor(offset[0] + chord + margin_[0], from[0] - 1, to[0]);
           if (row_from > row_to) continue;
         }
         const std::size_t row_start = (static_cast<std::size_t>(z) * (DIM > 1 ? count_[1] : 1) +
@@ -236,8 +255,12 @@ class CellGrid final : public GridSearch {
     return index;
   }
 
-  double cell_ = 0, lo_[3] = {0, 0, 0};
+  double cell_ = 0, inverse_cell_ = 0, lo_[3] = {0, 0, 0};
   std::size_t count_[3] = {1, 1, 1};
+  long last_cell_[3] = {0, 0, 0};
+  // Per axis, the margin in cells of for_each_row's ranges: 1e-7, and more where a grid so long
+  // that the offsets' rounding (relative 1e-16) could approach it.
+  double margin_[3] = {0, 0, 0};
   LargeVector<std::size_t> cell_start_;
   LargeVector<index_t> sorted_index_;
   LargeVector<double> sorted_points_;
