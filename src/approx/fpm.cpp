@@ -122,6 +122,25 @@ __attribute__((target("avx2"))) inline __m256d lanes_equal(const ifpm::index_t *
   return _mm256_castsi256_pd(_mm256_load_si256(reinterpret_cast<const __m256i *>(equal)));
 }
 
+// The largest volume of the stencil's entries, four at a time (as exact as the scalar maximum).
+__attribute__((target("avx2"))) inline double largest_volume_avx2(const ifpm_particles &p,
+                                                                   const std::vector<ifpm::index_t> &stencil) {
+  const std::size_t entries = stencil.size();
+  const bool gather = p.n <= static_cast<std::size_t>(std::numeric_limits<int>::max());
+  __m256d largest = _mm256_setzero_pd();
+  std::size_t first = 0;
+  for (; gather && first + 4 <= entries; first += 4) {
+    const __m128i index = _mm_loadu_si128(reinterpret_cast<const __m128i *>(&stencil[first]));
+    largest = _mm256_max_pd(largest, _mm256_mask_i32gather_pd(_mm256_setzero_pd(), p.volumes.data(), index,
+                                                              _mm256_castsi256_pd(_mm256_set1_epi64x(-1)), 8));
+  }
+  alignas(32) double lanes[4];
+  _mm256_store_pd(lanes, largest);
+  double result = std::max(std::max(lanes[0], lanes[1]), std::max(lanes[2], lanes[3]));
+  for (; first < entries; ++first) result = std::max(result, p.volumes[stencil[first]]);
+  return result;
+}
+
 // form_system at order 1 for a shape with a vector form, four stencil entries at a time
 // (kernels/shape_lanes.hpp): the basis, the moments and the neighbours' and own weights, each
 // lane entry s of its step, so that a lane's sums are the partial sums of the order above. The
@@ -256,7 +275,13 @@ double form_system(const ifpm_particles &p, const ifpm_kernel &kernel, const Sha
   // A c = B is homogeneous in the basis, so the kernel's norm and the largest volume of the
   // stencil are left out of phi: every entry is then O(1), whatever h and the volumes.
   double largest_volume = 0;
-  for (ifpm::index_t j : stencil) largest_volume = std::max(largest_volume, p.volumes[j]);
+  if (system_in_lanes<ORDER, Shape>(avx2)) {
+#if IFPM_HAVE_AVX2_BUILD
+    largest_volume = largest_volume_avx2(p, stencil);
+#endif
+  } else {
+    for (ifpm::index_t j : stencil) largest_volume = std::max(largest_volume, p.volumes[j]);
+  }
   const double inverse_volume = 1.0 / largest_volume;
   const std::size_t padded = (stencil.size() + sum_lanes - 1) / sum_lanes * sum_lanes;  // whole steps
   if (basis.size() < padded * m) basis.resize(2 * padded * m);
