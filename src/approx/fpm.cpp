@@ -91,7 +91,7 @@ template <std::size_t M, std::size_t DIM, class Vector>
     for (std::size_t g = 0; g < groups; ++g)
       for (std::size_t l = 0; l < lanes; ++l)
         column[k][g][l] = g * lanes + l < M ? inverse[(g * lanes + l) * M + k] : 0.0;
-  ifpm::RowMagnitudes magnitudes;
+  ifpm::RowMagnitudes magnitudes(M);
   for (std::size_t s = 0; s < entries; ++s, w += M) {
     const std::size_t slot = s < reference_slot ? s : s + 1;
     const double *phi = &basis[slot * M];
@@ -103,9 +103,9 @@ template <std::size_t M, std::size_t DIM, class Vector>
     w[0] = sum[0];
     for (std::size_t c = 1; c <= DIM; ++c) w[c] = sum[c] * inverse_h;
     for (std::size_t c = DIM + 1; c < M; ++c) w[c] = sum[c] * inverse_h * inverse_h;
-    magnitudes.add(slot, w, M);
+    magnitudes.add(slot, w);
   }
-  return magnitudes.bound(M);
+  return magnitudes.bound();
 }
 
 #if IFPM_HAVE_AVX2_BUILD

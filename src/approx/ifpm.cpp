@@ -181,15 +181,15 @@ double fill_system(const ifpm_particles &p, const double *xi, const std::vector<
 void append_weights(ifpm::StencilBlock &block, const std::vector<index_t> &stencil, const double *solution,
                     std::size_t columns, std::size_t m, std::size_t dim, double scale) {
   const double square = scale * scale;
-  ifpm::RowMagnitudes magnitudes;
+  ifpm::RowMagnitudes magnitudes(m);
   for (std::size_t s = 0; s < stencil.size(); ++s) {
     double *w = block.append(stencil[s]);
     w[0] = solution[s];
     for (std::size_t c = 1; c <= dim; ++c) w[c] = solution[c * columns + s] / scale;
     for (std::size_t c = dim + 1; c < m; ++c) w[c] = solution[c * columns + s] / square;
-    magnitudes.add(s, w, m);
+    magnitudes.add(s, w);
   }
-  block.set_row_bound(magnitudes.bound(m));
+  block.set_row_bound(magnitudes.bound());
 }
 
 // Truncation length of a first-order fit whose gradient rows (scaled offsets) are

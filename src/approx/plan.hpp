@@ -82,19 +82,24 @@ inline double combine_partials(const double *partial) { return (partial[0] + par
 // row_weight_bound: what a method gives StencilBlock::set_row_bound as it writes a row.
 class RowMagnitudes {
  public:
-  // Entry `slot` (its place in the order of the sums) with weights w[0..components).
-  void add(std::size_t slot, const double *w, std::size_t components) {
-    for (std::size_t c = 0; c < components; ++c) partial_[c][slot % sum_lanes] += std::fabs(w[c]);
+  explicit RowMagnitudes(std::size_t components) : components_(components) {
+    for (std::size_t c = 0; c < components; ++c)
+      for (std::size_t l = 0; l < sum_lanes; ++l) partial_[c][l] = 0;
   }
-  double bound(std::size_t components) const {
+  // Entry `slot` (its place in the order of the sums) with weights w[0..components).
+  void add(std::size_t slot, const double *w) {
+    for (std::size_t c = 0; c < components_; ++c) partial_[c][slot % sum_lanes] += std::fabs(w[c]);
+  }
+  double bound() const {
     double sums[max_components];
-    for (std::size_t c = 0; c < components; ++c) sums[c] = combine_partials(partial_[c]);
-    return row_weight_bound(sums, components);
+    for (std::size_t c = 0; c < components_; ++c) sums[c] = combine_partials(partial_[c]);
+    return row_weight_bound(sums, components_);
   }
 
  private:
   static constexpr std::size_t max_components = 1 + 3 + 6;  // plan_components(3, 2)
-  double partial_[max_components][sum_lanes] = {};
+  std::size_t components_;
+  double partial_[max_components][sum_lanes];
 };
 
 struct StencilBlock {

@@ -60,7 +60,7 @@ void sph_build(const ifpm::BuildInput &input, const Shape &shape_of, ifpm::Stenc
     }
 #endif
     if (!four_at_a_time) {
-      ifpm::RowMagnitudes magnitudes;
+      ifpm::RowMagnitudes magnitudes(dim + 1);
       for (std::size_t s = 0; s < stencil.size(); ++s, w += dim + 1) {
         const ifpm::index_t j = stencil[s];
         const double *xj = &p.positions[j * dim];
@@ -69,9 +69,9 @@ void sph_build(const ifpm::BuildInput &input, const Shape &shape_of, ifpm::Stenc
         const double volume = p.volumes[j];
         w[0] = kernel.eval_in<DIM>(shape_of, r, grad) * volume;
         for (std::size_t d = 0; d < dim; ++d) w[1 + d] = grad[d] * volume;
-        magnitudes.add(s, w, dim + 1);
+        magnitudes.add(s, w);
       }
-      block.set_row_bound(magnitudes.bound(dim + 1));
+      block.set_row_bound(magnitudes.bound());
     }
     // Alone: only the target's own particle, or (a point that is no particle) nothing.
     const std::size_t alone = input.self_of(t) == ifpm::no_source ? 0 : 1;
