@@ -405,124 +405,155 @@ struct Support {
 // inverted together (LocalSolver::invert_several).
 constexpr std::size_t targets_together = 4;
 
+// FPM's rows of one block: for each group of targets_together targets, their first supports
+// formed and inverted together, then target by target the support repair and the weights.
 template <std::size_t DIM, std::size_t ORDER, class Shape>
-void fpm_build(const ifpm::BuildInput &input, const Shape &shape_of, ifpm::StencilBlock &block) {
-  const ifpm_particles &p = input.particles;
-  constexpr std::size_t dim = DIM, m = ifpm::plan_components(DIM, ORDER);
-  const double cond_max = input.settings.cond_max;
-  const bool repair = input.settings.support_repair;
-  const double repair_cond =
-      std::min(input.settings.stencil_cond * (ORDER == 2 ? order2_repair_factor : 1.0), cond_max);
-  block.start(m, 20);
-  const bool avx2 = ifpm::use_avx2();  // decided once per process; asked once per block
+class FpmBlockBuilder {
+ public:
+  static constexpr std::size_t m = ifpm::plan_components(DIM, ORDER);
 
-  ifpm::LocalSolver solver(m, m, dim);
-  Support<m> supports[targets_together];
-  std::vector<double> nearest_dist2;
-  // A support's stencil and system, within radius `kernel.support` of xi (not inverted).
-  auto form = [&](Support<m> &support, const ifpm_kernel &kernel, const double *xi, ifpm::index_t self,
-                  std::size_t own) {
-    input.radius_search->within(xi, kernel.support, support.stencil);
-    support.cond = std::numeric_limits<double>::infinity();
-    support.formed = support.stencil.size() > own;
-    if (support.formed)
-      support.neighbour_weight = form_system<DIM, ORDER>(p, kernel, shape_of, avx2, xi, self, support.stencil,
-                                                         support.basis, support.taylor, support.moment);
-  };
-  // Whether a tried support is too sparse.
-  auto sparse = [&](const Support<m> &support) {
-    return !support.formed || support.stencil.size() <= m || support.neighbour_weight < sparse_weight;
-  };
-  const std::size_t end = block.first_slot + block.count;
-  for (std::size_t group = block.first_slot; group < end; group += targets_together) {
-    const std::size_t members = std::min(targets_together, end - group);
-    // The first support of every target of the group, their systems inverted together.
-    const double *moments[targets_together];
-    double *inverses[targets_together], conds[targets_together];
-    ifpm_kernel own_kernels[targets_together];  // each target's kernel (its own h: made once)
-    std::size_t systems = 0, member_of[targets_together];
-    for (std::size_t g = 0; g < members; ++g) {
-      const ifpm::index_t self = input.self_of(group + g);
-      own_kernels[g] = input.kernel_of(group + g);
-      form(supports[g], own_kernels[g], input.target(group + g), self, self == ifpm::no_source ? 0 : 1);
-      if (!supports[g].formed) continue;
-      moments[systems] = supports[g].moment;
-      inverses[systems] = supports[g].inverse;
-      member_of[systems++] = g;
-    }
-    solver.invert_several(systems, moments, inverses, conds);
-    for (std::size_t k = 0; k < systems; ++k) supports[member_of[k]].cond = conds[k];
+  FpmBlockBuilder(const ifpm::BuildInput &input, const Shape &shape_of, ifpm::StencilBlock &block)
+      : input_(input),
+        p_(input.particles),
+        shape_of_(shape_of),
+        block_(block),
+        repair_(input.settings.support_repair),
+        repair_cond_(std::min(input.settings.stencil_cond * (ORDER == 2 ? order2_repair_factor : 1.0),
+                              input.settings.cond_max)),
+        avx2_(ifpm::use_avx2()),  // decided once per process; asked once per block
+        solver_(m, m, DIM) {}
 
-    for (std::size_t g = 0; g < members; ++g) {
-      const std::size_t t = group + g;
-      Support<m> &support = supports[g];
-      std::vector<ifpm::index_t> &stencil = support.stencil;
-      const double *xi = input.target(t);
-      const ifpm::index_t self = input.self_of(t);
-      const std::size_t own = self == ifpm::no_source ? 0 : 1;  // the target's own entry in its stencil
-      const ifpm_kernel &own_kernel = own_kernels[g];
-      ifpm_kernel kernel = own_kernel;
-      unsigned flags = IFPM_FLAG_OK;
-      // One support tried again (the first was above): its stencil, system and inverse.
-      auto attempt = [&]() {
-        form(support, kernel, xi, self, own);
-        if (support.formed) support.cond = solver.invert(support.moment, support.inverse);
-      };
-      // The support repair: a support that is too sparse or too ill-conditioned is retried 1.25x
-      // wider, up to 8 times; the first that passes is kept, else the best tried (a support that
-      // is not sparse before one that is, then the lowest cond). Best, not widest: a boundary
-      // particle is one-sided whatever its support, and widening it only adds O(h) error.
-      int widening = 0, best = 0;
-      bool best_sparse = true, passed = false;
-      double best_cond = std::numeric_limits<double>::infinity();
-      for (;; ++widening) {
-        kernel = widened_kernel(own_kernel, widening);
-        if (widening > 0) attempt();
-        const bool too_sparse = sparse(support);
-        passed = !too_sparse && support.cond <= repair_cond;
-        if (!repair || passed) break;
-        if (widening == 0 || (best_sparse && !too_sparse) || (best_sparse == too_sparse && support.cond < best_cond))
-          best = widening, best_sparse = too_sparse, best_cond = support.cond;
-        if (widening == ifpm::max_support_widenings) break;
-      }
-      if (repair && !passed && widening != best) {  // none passed, and the best was an earlier one
-        widening = best;
-        kernel = widened_kernel(own_kernel, widening);
-        attempt();
-      }
-      const double cond = support.cond;
-      if (widening > 0) flags |= IFPM_FLAG_SUPPORT_WIDENED;
-      if (stencil.size() <= own) {  // empty stencil: value f_i, gradient 0
-        ifpm::index_t reference = self;
-        if (self == ifpm::no_source) {  // a point that is no particle: the nearest source's value
-          input.nearest_search->nearest(xi, 1, SIZE_MAX, stencil, nearest_dist2);
-          reference = stencil[0];
-        }
-        ifpm::finish_target(input, block, std::numeric_limits<double>::infinity(),
-                            flags | IFPM_FLAG_ISOLATED | IFPM_FLAG_REDUCED_ORDER, reference);
-        continue;
-      }
-
-      if (!(cond <= cond_max)) {
-        flags |= IFPM_FLAG_ILL_CONDITIONED;
-        if (solver.pseudo_inverse(support.moment, m, input.settings.fallback_cond(), support.inverse) < m)
-          flags |= IFPM_FLAG_REDUCED_ORDER;
-      }
-      // Weights of f_j - f_ref: c = A^-1 phi(x_j); the gradient rows carry the factor h back out.
-      // The reference is the particle itself, or at a point that is no particle the nearest
-      // source of the stencil; it contributes f_ref - f_ref = 0 and is left out of the stencil.
-      const double inverse_h = kernel.inverse_h;
-      const ifpm::index_t reference = self != ifpm::no_source ? self : nearest_of(p, xi, stencil);
-      const auto reference_entry = std::find(stencil.begin(), stencil.end(), reference);
-      const std::size_t reference_slot = static_cast<std::size_t>(reference_entry - stencil.begin());
-      const std::size_t slots = stencil.size();  // the basis's entries, the reference's included
-      if (reference_entry != stencil.end()) stencil.erase(reference_entry);
-      double *w = block.append(stencil.data(), stencil.size());
-      block.set_row_bound(write_weights<DIM, ORDER, Shape>(avx2, support.inverse, support.basis.data(), slots,
-                                                           reference_slot, inverse_h, w));
-      ifpm::finish_target(input, block, cond, flags, reference);
+  void build() {
+    block_.start(m, 20);
+    const std::size_t end = block_.first_slot + block_.count;
+    for (std::size_t group = block_.first_slot; group < end; group += targets_together) {
+      const std::size_t members = std::min(targets_together, end - group);
+      form_first_supports(group, members);
+      for (std::size_t g = 0; g < members; ++g) finish_row(group + g, supports_[g], own_kernels_[g]);
     }
   }
+
+ private:
+  // The target's own entry in its stencil: 1 for a particle, 0 for a point that is no particle.
+  static std::size_t own_entries(ifpm::index_t self) { return self == ifpm::no_source ? 0 : 1; }
+
+  // A support's stencil and system, within radius `kernel.support` of xi (not inverted).
+  void form(Support<m> &support, const ifpm_kernel &kernel, const double *xi, ifpm::index_t self) {
+    input_.radius_search->within(xi, kernel.support, support.stencil);
+    support.cond = std::numeric_limits<double>::infinity();
+    support.formed = support.stencil.size() > own_entries(self);
+    if (support.formed)
+      support.neighbour_weight = form_system<DIM, ORDER>(p_, kernel, shape_of_, avx2_, xi, self, support.stencil,
+                                                         support.basis, support.taylor, support.moment);
+  }
+  // One support tried again (the first is form_first_supports'): its stencil, system and inverse.
+  void attempt(Support<m> &support, const ifpm_kernel &kernel, const double *xi, ifpm::index_t self) {
+    form(support, kernel, xi, self);
+    if (support.formed) support.cond = solver_.invert(support.moment, support.inverse);
+  }
+  // Whether a tried support is too sparse.
+  static bool sparse(const Support<m> &support) {
+    return !support.formed || support.stencil.size() <= m || support.neighbour_weight < sparse_weight;
+  }
+
+  // The first support of each of the group's targets, their systems inverted together.
+  void form_first_supports(std::size_t group, std::size_t members) {
+    const double *moments[targets_together];
+    double *inverses[targets_together], conds[targets_together];
+    std::size_t systems = 0, member_of[targets_together];
+    for (std::size_t g = 0; g < members; ++g) {
+      own_kernels_[g] = input_.kernel_of(group + g);  // the target's own h: made once
+      form(supports_[g], own_kernels_[g], input_.target(group + g), input_.self_of(group + g));
+      if (!supports_[g].formed) continue;
+      moments[systems] = supports_[g].moment;
+      inverses[systems] = supports_[g].inverse;
+      member_of[systems++] = g;
+    }
+    solver_.invert_several(systems, moments, inverses, conds);
+    for (std::size_t k = 0; k < systems; ++k) supports_[member_of[k]].cond = conds[k];
+  }
+
+  // The support repair on target t's first support: a support that is too sparse or too
+  // ill-conditioned is retried 1.25x wider, up to 8 times; the first that passes is kept, else
+  // the best tried (a support that is not sparse before one that is, then the lowest cond).
+  // Best, not widest: a boundary particle is one-sided whatever its support, and widening it
+  // only adds O(h) error. Leaves the kept support in `support`; returns its widening.
+  int repair_support(std::size_t t, Support<m> &support, const ifpm_kernel &own_kernel) {
+    const double *xi = input_.target(t);
+    const ifpm::index_t self = input_.self_of(t);
+    int widening = 0, best = 0;
+    bool best_sparse = true, passed = false;
+    double best_cond = std::numeric_limits<double>::infinity();
+    for (;; ++widening) {
+      if (widening > 0) attempt(support, widened_kernel(own_kernel, widening), xi, self);
+      const bool too_sparse = sparse(support);
+      passed = !too_sparse && support.cond <= repair_cond_;
+      if (!repair_ || passed) break;
+      if (widening == 0 || (best_sparse && !too_sparse) || (best_sparse == too_sparse && support.cond < best_cond))
+        best = widening, best_sparse = too_sparse, best_cond = support.cond;
+      if (widening == ifpm::max_support_widenings) break;
+    }
+    if (repair_ && !passed && widening != best) {  // none passed, and the best was an earlier one
+      widening = best;
+      attempt(support, widened_kernel(own_kernel, widening), xi, self);
+    }
+    return widening;
+  }
+
+  // Target t's row: the repaired support, its solve and its weights.
+  void finish_row(std::size_t t, Support<m> &support, const ifpm_kernel &own_kernel) {
+    std::vector<ifpm::index_t> &stencil = support.stencil;
+    const double *xi = input_.target(t);
+    const ifpm::index_t self = input_.self_of(t);
+    const int widening = repair_support(t, support, own_kernel);
+    unsigned flags = widening > 0 ? IFPM_FLAG_SUPPORT_WIDENED : IFPM_FLAG_OK;
+    const double cond = support.cond;
+    if (stencil.size() <= own_entries(self)) {  // empty stencil: value f_i, gradient 0
+      ifpm::index_t reference = self;
+      if (self == ifpm::no_source) {  // a point that is no particle: the nearest source's value
+        input_.nearest_search->nearest(xi, 1, SIZE_MAX, stencil, nearest_dist2_);
+        reference = stencil[0];
+      }
+      ifpm::finish_target(input_, block_, std::numeric_limits<double>::infinity(),
+                          flags | IFPM_FLAG_ISOLATED | IFPM_FLAG_REDUCED_ORDER, reference);
+      return;
+    }
+    if (!(cond <= input_.settings.cond_max)) {
+      flags |= IFPM_FLAG_ILL_CONDITIONED;
+      if (solver_.pseudo_inverse(support.moment, m, input_.settings.fallback_cond(), support.inverse) < m)
+        flags |= IFPM_FLAG_REDUCED_ORDER;
+    }
+    // Weights of f_j - f_ref: c = A^-1 phi(x_j); the gradient rows carry the factor h back out.
+    // The reference is the particle itself, or at a point that is no particle the nearest
+    // source of the stencil; it contributes f_ref - f_ref = 0 and is left out of the stencil.
+    const double inverse_h = widening == 0 ? own_kernel.inverse_h : widened_kernel(own_kernel, widening).inverse_h;
+    const ifpm::index_t reference = self != ifpm::no_source ? self : nearest_of(p_, xi, stencil);
+    const auto reference_entry = std::find(stencil.begin(), stencil.end(), reference);
+    const std::size_t reference_slot = static_cast<std::size_t>(reference_entry - stencil.begin());
+    const std::size_t slots = stencil.size();  // the basis's entries, the reference's included
+    if (reference_entry != stencil.end()) stencil.erase(reference_entry);
+    double *w = block_.append(stencil.data(), stencil.size());
+    block_.set_row_bound(write_weights<DIM, ORDER, Shape>(avx2_, support.inverse, support.basis.data(), slots,
+                                                          reference_slot, inverse_h, w));
+    ifpm::finish_target(input_, block_, cond, flags, reference);
+  }
+
+  const ifpm::BuildInput &input_;
+  const ifpm_particles &p_;
+  const Shape &shape_of_;
+  ifpm::StencilBlock &block_;
+  const bool repair_;
+  const double repair_cond_;
+  const bool avx2_;
+  ifpm::LocalSolver solver_;
+  Support<m> supports_[targets_together];
+  ifpm_kernel own_kernels_[targets_together];  // each target's kernel of its own h
+  std::vector<double> nearest_dist2_;
+};
+
+template <std::size_t DIM, std::size_t ORDER, class Shape>
+void fpm_build(const ifpm::BuildInput &input, const Shape &shape_of, ifpm::StencilBlock &block) {
+  FpmBlockBuilder<DIM, ORDER, Shape>(input, shape_of, block).build();
 }
 
 void fpm_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) {
