@@ -55,7 +55,8 @@ ifpm::index_t nearest_of(const ifpm_particles &p, const double *y, const std::ve
 }
 
 // moment = sum_s phi_s P_s^T over the stencil's entries (phi and P m per entry), in
-// combine_partials' order: each partial a few rows at a time in local sums the compiler keeps in registers.
+// combine_partials' order: each partial a few rows at a time, in local sums the compiler keeps
+// in registers.
 template <std::size_t M>
 [[gnu::always_inline]] inline void accumulate_moments(const double *phi, const double *taylor,
                                                       std::size_t entries, double *moment) {
@@ -142,10 +143,10 @@ __attribute__((target("avx2"))) inline double largest_volume_avx2(const ifpm_par
 }
 
 // form_system at order 1 for a shape with a vector form, four stencil entries at a time
-// (kernels/shape_lanes.hpp): the basis, the moments and the neighbours' and own weights, each
-// lane entry s of its step, so that a lane's sums are the partial sums of the order above. The
-// basis is stored four entries at a time, lane-major: entry 4g + l's phi_k
-// at basis[4m g + 4k + l], the lanes past the stencil's end zero.
+// (kernels/shape_lanes.hpp): the basis, the moments and the neighbours' and own weights. Lane l
+// of step g holds entry 4g + l, so that a lane's sums are combine_partials' partial sums. The
+// basis is stored a step at a time, lane-major: entry 4g + l's phi_k at basis[4m g + 4k + l],
+// the lanes past the stencil's end zero.
 template <std::size_t DIM, class Shape>
 __attribute__((target("avx2"))) void order1_system_avx2(const ifpm_particles &p, const ifpm_kernel &kernel,
                                                         const Shape &shape_of, const double *xi, ifpm::index_t self,
