@@ -323,8 +323,10 @@ double form_system(const ifpm_particles &p, const ifpm_kernel &kernel, const Sha
     }
   }
   double own_partial[sum_lanes] = {}, neighbour_partial[sum_lanes] = {};
-  for (std::size_t s = 0; s < stencil.size(); ++s)
-    (stencil[s] == self ? own_partial : neighbour_partial)[s % sum_lanes] += basis[s * m];
+  for (std::size_t s = 0; s < stencil.size(); ++s) {
+    double *partial = stencil[s] == self ? own_partial : neighbour_partial;
+    partial[s % sum_lanes] += basis[s * m];
+  }
   own_weight = combine_partials(own_partial);
   neighbour_weight = combine_partials(neighbour_partial);
   // P_0 = 1: the first column sums phi itself (phi * 1 is phi to the bit).
