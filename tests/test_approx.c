@@ -342,6 +342,65 @@ static void test_diagnostics_of_a_regular_set(void **state) {
   ifpm_particles_free(p);
 }
 
+/* SPH's stencils hold every particle strictly within the support and no other: their total
+   against a brute-force count of the pairs, the squared distance summed coordinate by
+   coordinate as the library sums it. Three sets per dimension:
+   - a lattice of spacing 1/16 with support 3/16: many pairs lie exactly at the support
+     (excluded) and many points exactly on the search grid's cell boundaries (its cells are
+     as wide as the support);
+   - random points;
+   - along each axis, a point 1e-8 support past a cell boundary and one just inside its
+     support 1e-9 support past the next boundary, which a cell range cut without its margin
+     for rounding (or with a negative one) loses. */
+static size_t pairs_within(const double *x, size_t n, size_t dim, double radius) {
+  size_t pairs = 0;
+  for (size_t i = 0; i < n; ++i)
+    for (size_t j = 0; j < n; ++j) {
+      double dist2 = 0;
+      for (size_t d = 0; d < dim; ++d) dist2 += (x[j * dim + d] - x[i * dim + d]) * (x[j * dim + d] - x[i * dim + d]);
+      pairs += dist2 < radius * radius;
+    }
+  return pairs;
+}
+
+static void test_stencils_are_the_particles_within_the_support(void **state) {
+  (void)state;
+  for (size_t dim = 1; dim <= 3; ++dim) {
+    for (int set = 0; set < 3; ++set) {
+      const size_t per_axis = dim == 1 ? 161 : dim == 2 ? 41 : 12;
+      size_t n = 1;
+      for (size_t d = 0; d < dim; ++d) n *= per_axis;
+      double *x = NULL, h = 1.5 / 16;
+      if (set == 0) {
+        x = malloc(n * dim * sizeof *x);
+        for (size_t i = 0; i < n; ++i)
+          for (size_t d = 0, rest = i; d < dim; ++d, rest /= per_axis) x[i * dim + d] = (double)(rest % per_axis) / 16;
+      } else if (set == 1) {
+        x = test_random_points(n, dim, 1.0, 90 + dim);
+        h = 1.2 * pow(1.0 / (double)n, 1.0 / (double)dim);
+      } else {
+        n = 1 + 2 * dim;  /* the origin (the grid's corner), then a pair per axis */
+        x = calloc(n * dim, sizeof *x);
+        const double support = 2 * h;  /* the cubic spline's */
+        for (size_t a = 0; a < dim; ++a) {
+          x[(1 + 2 * a) * dim + a] = support * (1 + 1e-8);
+          x[(2 + 2 * a) * dim + a] = support * (1 + 1e-8) + support * (1 - 1e-9);
+        }
+      }
+      ifpm_particles *p = test_particles(dim, n, x, 1.0 / (double)n);
+      ifpm_kernel *k = ifpm_kernel_alloc(ifpm_kernel_cubic_spline, dim, h);
+      ifpm_approx *a = test_approx("sph", k, p);
+      const size_t expected = pairs_within(x, n, dim, ifpm_kernel_support(k));
+      assert_true(expected > (set == 2 ? n : 4 * n)); /* neighbours besides the particle itself */
+      assert_int_equal(ifpm_approx_stencil_entries(a), expected);
+      ifpm_approx_free(a);
+      ifpm_kernel_free(k);
+      ifpm_particles_free(p);
+      free(x);
+    }
+  }
+}
+
 /* 1D IFPM takes the two nearest other particles, ties in distance to the lower index: checked
  * against a brute-force choice on 3000 points rounded to multiples of 2^-16 (so that exact
  * duplicates and exact ties in distance occur), through the gradient of a random field,
@@ -400,6 +459,7 @@ int main(void) {
       cmocka_unit_test(test_clear_forgets_the_plan),
       cmocka_unit_test(test_names_and_parameters),
       cmocka_unit_test(test_diagnostics_of_a_regular_set),
+      cmocka_unit_test(test_stencils_are_the_particles_within_the_support),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }
