@@ -272,6 +272,37 @@ static void test_automatic_supports_are_the_kth_distance(void **state) {
   free(x);
 }
 
+/* Automatic supports on a set a few subnormal spacings wide: the search grid's cell (the first
+   neighbour radius, about 1e-321) has no finite reciprocal, so the kd-tree serves the queries.
+   With the grid's queries in cells this init did not return (fuzz_api). Init ends with a
+   clear answer: the plan, or a refusal whose message says why. */
+static void test_automatic_supports_on_a_subnormal_set(void **state) {
+  (void)state;
+  const size_t n = 20, dim = 1;
+  double x[20];
+  for (size_t i = 0; i < n; ++i) x[i] = ldexp((double)i, -1070);
+  const char *methods[] = {"sph", "fpm"};
+  for (int m = 0; m < 2; ++m) {
+    ifpm_particles *p = test_particles(dim, n, x, 1.0 / (double)n);
+    ifpm_kernel *k;
+    ifpm_approx *a = kernel_approx(methods[m], dim, 0.3, &k);
+    IFPM_ASSERT_OK(ifpm_approx_set_param(a, IFPM_PARAM_SUPPORT_NEIGHBOURS, 4));
+    const int status = ifpm_approx_init(a, p);
+    if (status == IFPM_SUCCESS) {
+      double f[20], value[20], grad[20];
+      for (size_t i = 0; i < n; ++i) f[i] = 1.0 + (double)i;
+      IFPM_ASSERT_OK(ifpm_approx_apply(a, f, value, grad));
+      for (size_t i = 0; i < n; ++i) assert_true(isfinite(value[i]) && isfinite(grad[i]));
+    } else {
+      assert_int_equal(status, IFPM_EDOM);
+      assert_true(strlen(ifpm_last_error()) > 0);
+    }
+    ifpm_approx_free(a);
+    ifpm_kernel_free(k);
+    ifpm_particles_free(p);
+  }
+}
+
 /* The support repair touches only the particles it flags: every other particle's outputs are
    those of SUPPORT_REPAIR = 0, bit for bit; the widened ones reproduce linear fields and are
    far more accurate on a smooth field than the fallback they replace. */
@@ -503,6 +534,7 @@ int main(void) {
       cmocka_unit_test(test_sph_gathers_with_its_own_length),
       cmocka_unit_test(test_graded_set_reproduces_linear_fields),
       cmocka_unit_test(test_automatic_supports_are_the_kth_distance),
+      cmocka_unit_test(test_automatic_supports_on_a_subnormal_set),
       cmocka_unit_test(test_repair_touches_only_what_it_flags),
       cmocka_unit_test(test_volumes_from_density),
       cmocka_unit_test(test_targets_take_the_nearest_length),

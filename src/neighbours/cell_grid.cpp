@@ -85,6 +85,9 @@ class CellGrid final : public GridSearch {
   bool build(const double *points, std::size_t n, double radius) {
     cell_ = radius;
     inverse_cell_ = 1.0 / radius;
+    // The queries work in cells, by this reciprocal: a cell too small for one (below 2^-1024,
+    // where 0 x Inf would make a query's offset NaN) gets the kd-tree.
+    if (!std::isfinite(inverse_cell_)) return false;
     std::size_t cells = 1;
     const BoundingBox box = bounding_box(points, n, DIM);
     for (int d = 0; d < DIM; ++d) {
@@ -229,6 +232,10 @@ class CellGrid final : public GridSearch {
         long row_from = from[0], row_to = to[0];
         if (DIM > 1) {
           const double gap_y = band_gap(1, y);
+          // Never Inf - Inf (NaN, a row skipped) for a query the library makes: a radius of
+          // many cells is asked for at sources only, whose gaps are at most the cell count
+          // (4n + 8), and a target's reach is at most the widest support (a far target's gap
+          // squared may be Inf: no row, rightly).
           const double chord2 = reach * reach - gap_y * gap_y - gap_z * gap_z;
           if (!(chord2 > 0)) continue;
           const double chord = std::sqrt(chord2);
