@@ -260,6 +260,16 @@ constexpr bool system_in_lanes(bool avx2) {
   return false;
 }
 
+// form_system's result: the neighbours' weight relative to the target's own. A particle is in
+// its own stencil (at distance 0), with w(0) > 0 for every kernel here, unless its support's
+// square underflows or its weight does (fuzz_api: h and volumes far out of range). Then no ratio
+// is formed (a float division by zero): +Inf, which the sparse test reads as the IEEE quotient
+// would have been read, not sparse. +Inf too at a target that is no particle.
+inline double neighbours_relative(ifpm::index_t self, double own_weight, double neighbour_weight) {
+  if (self == ifpm::no_source || !(own_weight > 0)) return std::numeric_limits<double>::infinity();
+  return neighbour_weight / own_weight;
+}
+
 // The moment system of one target over its stencil: moment (m x m) and, per stencil entry, the
 // basis phi(x_j) V_j / (norm V_max) (and in taylor P(x_j)), entry after entry, or lane-major
 // where system_in_lanes. Returns the neighbours' weight relative to the target's own,
@@ -292,8 +302,7 @@ double form_system(const ifpm_particles &p, const ifpm_kernel &kernel, const Sha
     if (avx2) {
       order1_system_avx2<DIM>(p, kernel, shape_of, xi, self, stencil, inverse_volume, basis.data(), moment,
                               own_weight, neighbour_weight);
-      return self == ifpm::no_source || !(own_weight > 0) ? std::numeric_limits<double>::infinity()
-                                                          : neighbour_weight / own_weight;
+      return neighbours_relative(self, own_weight, neighbour_weight);
     }
   }
 #endif
@@ -338,12 +347,7 @@ double form_system(const ifpm_particles &p, const ifpm_kernel &kernel, const Sha
   (void)avx2;
 #endif
     accumulate_moments<m>(basis.data(), taylor.data(), stencil.size(), moment);
-  // A particle is in its own stencil (at distance 0), with w(0) > 0 for every kernel here,
-  // unless its support's square underflows or its weight does (fuzz_api: h and volumes far out
-  // of range). Then no ratio is formed (a float division by zero): +Inf, which the sparse test
-  // reads as the IEEE quotient would have been read, not sparse.
-  if (self == ifpm::no_source || !(own_weight > 0)) return std::numeric_limits<double>::infinity();
-  return neighbour_weight / own_weight;
+  return neighbours_relative(self, own_weight, neighbour_weight);
 }
 
 // entry_weights of the slots - 1 entries of a basis form_system formed (slots with the
