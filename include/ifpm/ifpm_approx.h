@@ -69,7 +69,7 @@ IFPM_API void ifpm_approx_free(ifpm_approx *a);
  * Afterwards a is as after ifpm_approx_alloc() with the same parameters (apply and diagnostics
  * return IFPM_ESTATE until the next init), except that it holds one plan's worth of memory, the
  * cleared plan's, which the next init builds in without faulting in fresh pages. Memory held
- * drops from up to two plans' worth to one. For a code that keeps a spare approximator beside
+ * drops from up to two plans' worth to one, and the last init's temporaries are freed. For a code that keeps a spare approximator beside
  * the one in use (to fall back to the plan in use if a new init fails elsewhere, as libifpm_mpi
  * does), clearing the spare before its init keeps both at one plan each. NULL is a no-op.
  * Cannot fail. Complexity O(blocks of the plan).
@@ -128,7 +128,9 @@ IFPM_API int ifpm_approx_get_param(const ifpm_approx *a, ifpm_param key, double 
  * neighbours each. A previous plan is kept if init fails. Memory: a re-init builds in the
  * memory of the plan before the current one (no new pages to fault in when the particles
  * moved), so an approximator initialised more than once holds up to two plans' worth until
- * ifpm_approx_free().
+ * ifpm_approx_free(). It also keeps the large temporaries of its last init (the spatial order,
+ * the sorted copy of the particles, the cell grid: about 80 bytes per particle in 2D) for the
+ * next init of the same particle count to reuse.
  * @return IFPM_SUCCESS; IFPM_EINVAL for NULL; IFPM_EBADLEN if p's dim differs from a's;
  *         IFPM_EINVAL if SUPPORT_NEIGHBOURS exceeds n - 1;
  *         IFPM_ESING in strict mode when a particle could not be given a full-order answer

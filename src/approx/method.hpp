@@ -10,6 +10,7 @@
 #include <ifpm/ifpm_approx.h>
 
 #include "approx/plan.hpp"
+#include "core/large_memory.hpp"
 #include "core/particles.hpp"
 #include "kernels/kernel.hpp"
 #include "neighbours/search.hpp"
@@ -94,6 +95,8 @@ struct ifpm_approx {
   // The arena of the plan before the current one, kept for the next init to build in: a re-init
   // then touches no fresh memory for its plan (plan_memory.hpp). It holds no plan.
   std::unique_ptr<ifpm::PlanArena> spare_arena;
+  // The large temporaries the last init freed, for the next init to take (large_memory.hpp).
+  ifpm::LargeMemoryPool init_temporaries;
   // The sources init keeps for the Laplacian, and its stencil once built (laplacian.hpp).
   ifpm::LaplacianCache laplacian;
 };

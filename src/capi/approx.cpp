@@ -18,6 +18,7 @@ namespace {
 // previous plan whole). The Laplacian setting is checked again for the order of this plan.
 int init_plan(const char *fn, ifpm_approx &a, const ifpm_particles &p, const double *targets, std::size_t m) {
   if (int rc = ifpm::check_laplacian_setting(fn, a, a.settings.laplacian)) return rc;
+  const ifpm::LargeMemoryPool::Scope reuse_temporaries(a.init_temporaries);
   ifpm::LaplacianSources sources = ifpm::laplacian_sources(a, p, targets, m);
   if (int rc = ifpm::build_plan(a, p, targets, m, fn)) return rc;
   ifpm::set_row_lengths(sources, a.plan);
@@ -90,7 +91,7 @@ IFPM_API ifpm_approx *ifpm_approx_alloc(const ifpm_approx_type *T, size_t dim, c
       IFPM_RAISE(IFPM_EBADLEN, "%s: kernel has dim %zu, approximator %zu", fn, k->dim, dim);
       return nullptr;
     }
-    auto *a = new ifpm_approx{T, dim, {}, {}, {}, false, {}, {}};
+    auto *a = new ifpm_approx{T, dim, {}, {}, {}, false, {}, {}, {}};
     if (k) a->kernel = *k;
     return a;
   });
@@ -105,6 +106,7 @@ IFPM_API void ifpm_approx_clear(ifpm_approx *a) {
   if (a->plan.arena) a->spare_arena = std::move(a->plan.arena);
   a->plan = ifpm::Plan{};
   a->laplacian.reset({});
+  a->init_temporaries.release();
   a->initialised = false;
 }
 
