@@ -120,7 +120,8 @@ struct IfpmScratch {
 
 // Row of C at offset o (already divided by the scale): [1, o] at order 1, [1, o, P2(o)] at
 // order 2 with P2 = o_a o_b (a < b) and o_a^2 / 2 (a = b), upper triangle row by row.
-void taylor_row(const double *o, std::size_t dim, std::size_t m, double *row) {
+// Inlined, so that where dim is known at compile time its loops unroll.
+[[gnu::always_inline]] inline void taylor_row(const double *o, std::size_t dim, std::size_t m, double *row) {
   row[0] = 1.0;
   for (std::size_t d = 0; d < dim; ++d) row[1 + d] = o[d];
   if (m == dim + 1) return;
@@ -216,32 +217,86 @@ double truncation_length(const ifpm_particles &p, const double *xi, const index_
 
 // Solves the m x m symmetric positive definite system A X = B (B: m x columns, row-major) in
 // place by Cholesky (A's lower triangle becomes the factor, B becomes X); false when a pivot
-// is not positive.
-bool cholesky_solve(double *a, std::size_t m, double *b, std::size_t columns) {
-  for (std::size_t j = 0; j < m; ++j) {
-    double pivot = a[j * m + j];
-    for (std::size_t k = 0; k < j; ++k) pivot -= a[j * m + k] * a[j * m + k];
+// is not positive. M is m where the caller knows it at compile time (0: m at run time): the
+// loops over the systems' 3 to 10 rows then unroll, the same operations in the same order (the
+// run-time loops were 17 % of an IFPM init's instructions).
+template <std::size_t M>
+bool cholesky_solve_of(double *a, std::size_t m, double *b, std::size_t columns) {
+  const std::size_t size = M > 0 ? M : m;
+  for (std::size_t j = 0; j < size; ++j) {
+    double pivot = a[j * size + j];
+    for (std::size_t k = 0; k < j; ++k) pivot -= a[j * size + k] * a[j * size + k];
     if (!(pivot > 0)) return false;
-    a[j * m + j] = std::sqrt(pivot);
-    for (std::size_t i = j + 1; i < m; ++i) {
-      double v = a[i * m + j];
-      for (std::size_t k = 0; k < j; ++k) v -= a[i * m + k] * a[j * m + k];
-      a[i * m + j] = v / a[j * m + j];
+    a[j * size + j] = std::sqrt(pivot);
+    for (std::size_t i = j + 1; i < size; ++i) {
+      double v = a[i * size + j];
+      for (std::size_t k = 0; k < j; ++k) v -= a[i * size + k] * a[j * size + k];
+      a[i * size + j] = v / a[j * size + j];
     }
   }
   for (std::size_t c = 0; c < columns; ++c) {
-    for (std::size_t i = 0; i < m; ++i) {  // L y = b
+    for (std::size_t i = 0; i < size; ++i) {  // L y = b
       double v = b[i * columns + c];
-      for (std::size_t k = 0; k < i; ++k) v -= a[i * m + k] * b[k * columns + c];
-      b[i * columns + c] = v / a[i * m + i];
+      for (std::size_t k = 0; k < i; ++k) v -= a[i * size + k] * b[k * columns + c];
+      b[i * columns + c] = v / a[i * size + i];
     }
-    for (std::size_t i = m; i-- > 0;) {  // L^T x = y
+    for (std::size_t i = size; i-- > 0;) {  // L^T x = y
       double v = b[i * columns + c];
-      for (std::size_t k = i + 1; k < m; ++k) v -= a[k * m + i] * b[k * columns + c];
-      b[i * columns + c] = v / a[i * m + i];
+      for (std::size_t k = i + 1; k < size; ++k) v -= a[k * size + i] * b[k * columns + c];
+      b[i * columns + c] = v / a[i * size + i];
     }
   }
   return true;
+}
+
+// The sizes IFPM solves: dim + 1 unknowns at order 1, (dim + 1)(dim + 2) / 2 at order 2.
+bool cholesky_solve(double *a, std::size_t m, double *b, std::size_t columns) {
+  switch (m) {
+    case 2: return cholesky_solve_of<2>(a, m, b, columns);
+    case 3: return cholesky_solve_of<3>(a, m, b, columns);
+    case 4: return cholesky_solve_of<4>(a, m, b, columns);
+    case 6: return cholesky_solve_of<6>(a, m, b, columns);
+    case 10: return cholesky_solve_of<10>(a, m, b, columns);
+    default: return cholesky_solve_of<0>(a, m, b, columns);
+  }
+}
+
+// choose_lower_truncation's least squares over the k nearest candidates, k = m+1..count, by the
+// normal equations M X = N (M = C^T C, N = C^T Q, accumulated one candidate at a time; offsets
+// over the farthest candidate's distance): X's gradient rows are E. Every such set holds the
+// nearest m, whose C is well-conditioned (cond <= repair_above, the caller's test), and more
+// rows only raise C's singular values: M is positive definite, Cholesky solves it. Lowers best
+// to the least truncation length found below it, and best_rows to its k. DIM at compile time,
+// so that the small loops unroll (they were 21 % of an IFPM init's instructions with dim at
+// run time); the same operations in the same order.
+template <std::size_t DIM>
+void least_squares_lengths(const ifpm_particles &p, const double *xi, const std::vector<index_t> &candidates,
+                           double &best, std::size_t &best_rows) {
+  constexpr std::size_t m = DIM + 1, full = (DIM + 1) * (DIM + 2) / 2, quadratics = full - m;
+  const double scale = farthest_distance(p, xi, candidates);
+  if (!(scale > 0)) return;
+  double gram[m * m] = {}, cross[m * quadratics] = {}, factor[m * m], solution[m * quadratics];
+  for (std::size_t k = 0; k < candidates.size(); ++k) {
+    double o[DIM], row[full];
+    for (std::size_t d = 0; d < DIM; ++d) o[d] = (p.positions[candidates[k] * DIM + d] - xi[d]) / scale;
+    taylor_row(o, DIM, full, row);
+    for (std::size_t a = 0; a < m; ++a) {
+      for (std::size_t b = 0; b < m; ++b) gram[a * m + b] += row[a] * row[b];
+      for (std::size_t e = 0; e < quadratics; ++e) cross[a * quadratics + e] += row[a] * row[m + e];
+    }
+    if (k + 1 <= m) continue;
+    std::copy(gram, gram + m * m, factor);
+    std::copy(cross, cross + m * quadratics, solution);
+    if (!cholesky_solve_of<m>(factor, m, solution, quadratics)) continue;
+    double sum = 0;
+    for (std::size_t c = 1; c < m; ++c)
+      for (std::size_t e = 0; e < quadratics; ++e) sum += solution[c * quadratics + e] * solution[c * quadratics + e];
+    const double length = scale * std::sqrt(sum);
+    if (length < best) {
+      best = length;
+      best_rows = k + 1;
+    }
+  }
 }
 
 // Order 1's search for a stencil that extrapolates less than the nearest (see the top of the
@@ -252,7 +307,7 @@ bool cholesky_solve(double *a, std::size_t m, double *b, std::size_t columns) {
 bool choose_lower_truncation(const ifpm_particles &p, const double *xi, double repair_above,
                              double fallback_cond, double nearest_length, double extrapolating,
                              IfpmScratch &scratch, ifpm::StencilBlock &block) {
-  const std::size_t dim = p.dim, m = dim + 1, full = (dim + 1) * (dim + 2) / 2;
+  const std::size_t dim = p.dim, m = dim + 1;
   const std::vector<index_t> &candidates = scratch.nearest;
   const std::size_t count = candidates.size();
   if (count <= m) return false;
@@ -261,38 +316,13 @@ bool choose_lower_truncation(const ifpm_particles &p, const double *xi, double r
   index_t best_subset[4] = {};
   bool subset_found = false;
 
-  // Least squares over the k nearest, k = m+1..count, by the normal equations M X = N
-  // (M = C^T C, N = C^T Q, accumulated one candidate at a time; offsets over the farthest
-  // candidate's distance): X's gradient rows are E. Every such set holds the nearest m, whose
-  // C is well-conditioned (cond <= repair_above, the caller's test), and more rows only raise
-  // C's singular values: M is positive definite, Cholesky solves it.
-  const double scale = farthest_distance(p, xi, candidates);
-  if (scale > 0) {
-    double gram[16] = {}, cross[4 * 6] = {}, factor[16], solution[4 * 6];
-    const std::size_t quadratics = full - m;
-    for (std::size_t k = 0; k < count; ++k) {
-      double o[3] = {}, row[10];
-      for (std::size_t d = 0; d < dim; ++d) o[d] = (p.positions[candidates[k] * dim + d] - xi[d]) / scale;
-      taylor_row(o, dim, full, row);
-      for (std::size_t a = 0; a < m; ++a) {
-        for (std::size_t b = 0; b < m; ++b) gram[a * m + b] += row[a] * row[b];
-        for (std::size_t e = 0; e < quadratics; ++e) cross[a * quadratics + e] += row[a] * row[m + e];
-      }
-      if (k + 1 <= m) continue;
-      std::copy(gram, gram + m * m, factor);
-      std::copy(cross, cross + m * quadratics, solution);
-      if (!cholesky_solve(factor, m, solution, quadratics)) continue;
-      double sum = 0;
-      for (std::size_t c = 1; c < m; ++c)
-        for (std::size_t e = 0; e < quadratics; ++e)
-          sum += solution[c * quadratics + e] * solution[c * quadratics + e];
-      const double length = scale * std::sqrt(sum);
-      if (length < best) {
-        best = length;
-        best_rows = k + 1;
-      }
-    }
-  }
+  // Least squares over the k nearest, k = m+1..count (see least_squares_lengths).
+  if (dim == 2)
+    least_squares_lengths<2>(p, xi, candidates, best, best_rows);
+  else if (dim == 3)
+    least_squares_lengths<3>(p, xi, candidates, best, best_rows);
+  else
+    least_squares_lengths<1>(p, xi, candidates, best, best_rows);
 
   // 2D, where least squares still extrapolates by twice the threshold (the corner of a domain):
   // the other three-point subsets of the six nearest, each an exact fit. They take the graded
