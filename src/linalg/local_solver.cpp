@@ -67,17 +67,19 @@ bool column_scales(const double *a, std::size_t rows, std::size_t cols, double *
 // error handler (abort, by default, in the caller's program) when they do not converge, which
 // the fuzzer provoked with finite input; with at most 10 columns a bounded number of sweeps
 // always ends, and after them the result is used as it is.
-void LocalSolver::jacobi_svd(std::size_t rows) {
+template <std::size_t M>
+void LocalSolver::jacobi_svd_of(std::size_t rows) {
+  const std::size_t m = M > 0 ? M : m_;
   std::fill(v_.begin(), v_.end(), 0.0);
-  for (std::size_t k = 0; k < m_; ++k) v_[k * m_ + k] = 1.0;
+  for (std::size_t k = 0; k < m; ++k) v_[k * m + k] = 1.0;
   const double eps = std::numeric_limits<double>::epsilon();
   for (int sweep = 0; sweep < 64; ++sweep) {
     bool rotated = false;
-    for (std::size_t p = 0; p + 1 < m_; ++p)
-      for (std::size_t q = p + 1; q < m_; ++q) {
+    for (std::size_t p = 0; p + 1 < m; ++p)
+      for (std::size_t q = p + 1; q < m; ++q) {
         double alpha = 0, beta = 0, gamma = 0;
         for (std::size_t r = 0; r < rows; ++r) {
-          const double up = u_[r * m_ + p], uq = u_[r * m_ + q];
+          const double up = u_[r * m + p], uq = u_[r * m + q];
           alpha += up * up;
           beta += uq * uq;
           gamma += up * uq;
@@ -90,34 +92,48 @@ void LocalSolver::jacobi_svd(std::size_t rows) {
             (std::fabs(zeta) + (std::fabs(zeta) < 1e150 ? std::sqrt(1.0 + zeta * zeta) : std::fabs(zeta)));
         const double c = 1.0 / std::sqrt(1.0 + t * t), s = c * t;
         for (std::size_t r = 0; r < rows; ++r) {
-          const double up = u_[r * m_ + p], uq = u_[r * m_ + q];
-          u_[r * m_ + p] = c * up - s * uq;
-          u_[r * m_ + q] = s * up + c * uq;
+          const double up = u_[r * m + p], uq = u_[r * m + q];
+          u_[r * m + p] = c * up - s * uq;
+          u_[r * m + q] = s * up + c * uq;
         }
-        for (std::size_t r = 0; r < m_; ++r) {
-          const double vp = v_[r * m_ + p], vq = v_[r * m_ + q];
-          v_[r * m_ + p] = c * vp - s * vq;
-          v_[r * m_ + q] = s * vp + c * vq;
+        for (std::size_t r = 0; r < m; ++r) {
+          const double vp = v_[r * m + p], vq = v_[r * m + q];
+          v_[r * m + p] = c * vp - s * vq;
+          v_[r * m + q] = s * vp + c * vq;
         }
       }
     if (!rotated) break;
   }
-  for (std::size_t k = 0; k < m_; ++k) {
+  for (std::size_t k = 0; k < m; ++k) {
     double norm = 0;
-    for (std::size_t r = 0; r < rows; ++r) norm += u_[r * m_ + k] * u_[r * m_ + k];
+    for (std::size_t r = 0; r < rows; ++r) norm += u_[r * m + k] * u_[r * m + k];
     s_[k] = std::sqrt(norm);
     if (s_[k] > 0)
-      for (std::size_t r = 0; r < rows; ++r) u_[r * m_ + k] /= s_[k];
+      for (std::size_t r = 0; r < rows; ++r) u_[r * m + k] /= s_[k];
   }
   // Sort by decreasing singular value (selection sort: m <= 10), permuting U's and V's columns.
-  for (std::size_t k = 0; k < m_; ++k) {
+  for (std::size_t k = 0; k < m; ++k) {
     std::size_t largest = k;
-    for (std::size_t j = k + 1; j < m_; ++j)
+    for (std::size_t j = k + 1; j < m; ++j)
       if (s_[j] > s_[largest]) largest = j;
     if (largest == k) continue;
     std::swap(s_[k], s_[largest]);
-    for (std::size_t r = 0; r < rows; ++r) std::swap(u_[r * m_ + k], u_[r * m_ + largest]);
-    for (std::size_t r = 0; r < m_; ++r) std::swap(v_[r * m_ + k], v_[r * m_ + largest]);
+    for (std::size_t r = 0; r < rows; ++r) std::swap(u_[r * m + k], u_[r * m + largest]);
+    for (std::size_t r = 0; r < m; ++r) std::swap(v_[r * m + k], v_[r * m + largest]);
+  }
+}
+
+// The sizes the methods solve: dim + 1 unknowns at order 1, (dim + 1)(dim + 2) / 2 at order 2.
+// With m at run time the SVD's loops were 18 % of an IFPM init's instructions; the unrolled
+// ones do the same operations in the same order.
+void LocalSolver::jacobi_svd(std::size_t rows) {
+  switch (m_) {
+    case 2: return jacobi_svd_of<2>(rows);
+    case 3: return jacobi_svd_of<3>(rows);
+    case 4: return jacobi_svd_of<4>(rows);
+    case 6: return jacobi_svd_of<6>(rows);
+    case 10: return jacobi_svd_of<10>(rows);
+    default: return jacobi_svd_of<0>(rows);
   }
 }
 

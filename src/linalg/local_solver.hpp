@@ -45,6 +45,9 @@ class LocalSolver {
 
  private:
   void jacobi_svd(std::size_t rows);
+  // jacobi_svd with m_ = M known at compile time (0: at run time), so that its loops unroll.
+  template <std::size_t M>
+  void jacobi_svd_of(std::size_t rows);
 
   std::size_t m_, max_rows_, hessian_first_;
   std::vector<double> u_, v_, s_, row_scale_, column_scale_;  // pseudo_inverse's work arrays
