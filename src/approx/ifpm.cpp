@@ -116,6 +116,10 @@ struct IfpmScratch {
   // system/inverse hold the least-squares fit of repair 1, which repair 2 must not overwrite:
   // it is the last resort when repair 2 finds nothing.
   std::vector<double> dist2, system, inverse, chosen_system, chosen_inverse;
+  // The target's largest query so far (see ifpm_build_block's nearest).
+  std::vector<index_t> queried;
+  std::vector<double> queried_dist2;
+  std::size_t queried_k = 0;
 };
 
 // Row of C at offset o (already divided by the scale): [1, o] at order 1, [1, o, P2(o)] at
@@ -686,15 +690,34 @@ void ifpm_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) 
   block.start(m, m);
   IfpmScratch scratch(m, dim);
 
+  bool wanted_candidates = second_order;  // by the target before (see nearest below)
   for (std::size_t t = block.first_slot; t < block.first_slot + block.count; ++t) {
     const double *xi = input.target(t);
     const index_t self = input.self_of(t);
-    // The k nearest sources other than the target's own particle.
+
+    // The k nearest sources other than the target's own particle (and their squared distances
+    // in scratch.dist2). The order (distance, then tie rank) is total, so a smaller query's
+    // answer is the prefix of a larger one's: the target's queries are answered from its largest
+    // so far, and its first asks for the candidate_count(m) nearest straight away when the
+    // previous target (its neighbour in the spatial order) wanted them, as order 2 always does
+    // and order 1 does where the nearest set extrapolates (most particles of a random set, few
+    // of a grid's). One kd-tree query then serves the m nearest and the candidates: the tree's
+    // queries were 22 % of an IFPM 2D init's instructions. The answers are the same either way.
+    scratch.queried_k = 0;
+    const bool prefetch = wanted_candidates;
+    wanted_candidates = false;
     auto nearest = [&](std::size_t k, std::vector<index_t> &out) {
-      if (self != ifpm::no_source)
-        input.nearest_search->nearest_of(self, k, out, scratch.dist2);
-      else
-        input.nearest_search->nearest(xi, k, SIZE_MAX, out, scratch.dist2);
+      wanted_candidates = wanted_candidates || k >= candidate_count(m);
+      if (k > scratch.queried_k && !(scratch.queried.size() < scratch.queried_k)) {
+        scratch.queried_k = std::max(k, prefetch ? candidate_count(m) : k);
+        if (self != ifpm::no_source)
+          input.nearest_search->nearest_of(self, scratch.queried_k, scratch.queried, scratch.queried_dist2);
+        else
+          input.nearest_search->nearest(xi, scratch.queried_k, SIZE_MAX, scratch.queried, scratch.queried_dist2);
+      }
+      const auto found = static_cast<std::ptrdiff_t>(std::min(k, scratch.queried.size()));
+      out.assign(scratch.queried.begin(), scratch.queried.begin() + found);
+      scratch.dist2.assign(scratch.queried_dist2.begin(), scratch.queried_dist2.begin() + found);
     };
     nearest(m, scratch.nearest);
     if (scratch.nearest.empty()) {  // a set of one particle: value f_i, gradient 0
