@@ -447,9 +447,100 @@ static void test_ifpm_1d_nearest_two_with_ties(void **state) {
   ifpm_particles_free(p);
 }
 
+/* The gradient of the linear interpolant through the dim + 1 points `nearest` (in 2D or 3D), by
+ * Gaussian elimination with partial pivoting on [1, x_j] c = f_j; false if singular. */
+static int interpolant_gradient(const double *x, const double *f, const size_t *nearest, size_t dim,
+                                double *gradient) {
+  double a[4][5];
+  const size_t m = dim + 1;
+  for (size_t r = 0; r < m; ++r) {
+    a[r][0] = 1.0;
+    for (size_t d = 0; d < dim; ++d) a[r][1 + d] = x[nearest[r] * dim + d];
+    a[r][m] = f[nearest[r]];
+  }
+  for (size_t c = 0; c < m; ++c) {
+    size_t pivot = c;
+    for (size_t r = c + 1; r < m; ++r)
+      if (fabs(a[r][c]) > fabs(a[pivot][c])) pivot = r;
+    if (a[pivot][c] == 0) return 0;
+    for (size_t e = 0; e <= m; ++e) {
+      const double t = a[c][e];
+      a[c][e] = a[pivot][e], a[pivot][e] = t;
+    }
+    for (size_t r = 0; r < m; ++r) {
+      if (r == c) continue;
+      const double factor = a[r][c] / a[c][c];
+      for (size_t e = c; e <= m; ++e) a[r][e] -= factor * a[c][e];
+    }
+  }
+  for (size_t d = 0; d < dim; ++d) gradient[d] = a[1 + d][m] / a[1 + d][1 + d];
+  return 1;
+}
+
+/* 2D and 3D IFPM with STENCIL_SEARCH = 0 fits the dim + 1 nearest other particles, ties in
+ * distance to the lower index: checked against a brute-force choice through the gradient of a
+ * random field at every particle whose stencil was not repaired, on two sets of points rounded
+ * to a lattice (exact ties and duplicates occur): one even, whose nearest sets come from a cell
+ * grid, and one with half its points in a cluster a hundredth of the set wide, too crowded for
+ * a grid, whose nearest sets come from the kd-tree. */
+static void test_ifpm_nearest_sets_with_ties(void **state) {
+  (void)state;
+  const size_t n = 3000;
+  for (size_t dim = 2; dim <= 3; ++dim) {
+    for (int clustered = 0; clustered <= 1; ++clustered) {
+      const double lattice = dim == 2 ? 256.0 : 32.0;
+      uint64_t seed = 11 + dim + 2 * (uint64_t)clustered;
+      double *x = malloc(n * dim * sizeof *x), *f = malloc(n * sizeof *f), *grad = malloc(n * dim * sizeof *grad);
+      unsigned *flags = malloc(n * sizeof *flags);
+      assert_non_null(x), assert_non_null(f), assert_non_null(grad), assert_non_null(flags);
+      for (size_t i = 0; i < n; ++i) {
+        const double width = clustered && i % 2 ? 0.01 : 1.0;
+        for (size_t d = 0; d < dim; ++d)
+          x[i * dim + d] = width * floor(lattice * test_uniform(&seed)) / lattice;
+        f[i] = test_uniform(&seed);
+      }
+      ifpm_particles *p = test_particles(dim, n, x, 0);
+      ifpm_approx *a = ifpm_approx_alloc(ifpm_approx_ifpm, dim, NULL);
+      IFPM_ASSERT_OK(ifpm_approx_set_param(a, IFPM_PARAM_STENCIL_SEARCH, 0));
+      IFPM_ASSERT_OK(ifpm_approx_init(a, p));
+      IFPM_ASSERT_OK(ifpm_approx_apply(a, f, NULL, grad));
+      IFPM_ASSERT_OK(ifpm_approx_diagnostics(a, NULL, flags));
+      size_t checked = 0, decided_by_index = 0;
+      for (size_t i = 0; i < n; ++i) {
+        size_t best[5] = {n, n, n, n, n}; /* the dim + 2 nearest by (distance^2, index) */
+        double best2[5] = {INFINITY, INFINITY, INFINITY, INFINITY, INFINITY};
+        for (size_t j = 0; j < n; ++j) {
+          if (j == i) continue;
+          double d2 = 0;
+          for (size_t d = 0; d < dim; ++d) d2 += (x[j * dim + d] - x[i * dim + d]) * (x[j * dim + d] - x[i * dim + d]);
+          for (size_t r = 0; r < dim + 2; ++r)
+            if (d2 < best2[r] || (d2 == best2[r] && j < best[r])) {
+              for (size_t s = dim + 1; s > r; --s) best[s] = best[s - 1], best2[s] = best2[s - 1];
+              best[r] = j, best2[r] = d2;
+              break;
+            }
+        }
+        if (best2[dim] == best2[dim + 1]) ++decided_by_index;
+        double expected[3];
+        if (flags[i] != IFPM_FLAG_OK || !interpolant_gradient(x, f, best, dim, expected)) continue;
+        for (size_t d = 0; d < dim; ++d) IFPM_ASSERT_REL(grad[i * dim + d], expected[d], 1e-8, 1.0);
+        ++checked;
+      }
+      print_message("%zuD%s: %zu of %zu stencils checked, %zu with the last nearest and the next at one distance\n",
+                    dim, clustered ? ", clustered" : "", checked, n, decided_by_index);
+      assert_true(checked > n / 2);
+      assert_true(decided_by_index > 20);
+      free(x), free(f), free(grad), free(flags);
+      ifpm_approx_free(a);
+      ifpm_particles_free(p);
+    }
+  }
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_ifpm_1d_nearest_two_with_ties),
+      cmocka_unit_test(test_ifpm_nearest_sets_with_ties),
       cmocka_unit_test(test_fpm_ifpm_reproduce_linear_fields),
       cmocka_unit_test(test_sph_does_not_reproduce_linear_fields),
       cmocka_unit_test(test_ifpm_quadratic_error_is_dx_squared),

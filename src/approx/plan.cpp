@@ -67,6 +67,27 @@ int thread_count(const Settings &settings, std::size_t blocks) {
 #endif
 }
 
+namespace {
+
+// The search of a nearest-set method's full init (IFPM: every query is at a particle): a cell
+// grid sized for about 4 m nearest where the set is even enough for one (grid_nearest.cpp: the
+// kd-tree's answers, bit for bit, in a fraction of its instructions), else the kd-tree; in 1D
+// the sorted line, which is as cheap.
+std::unique_ptr<NeighbourSearch> nearest_sets_search(const ifpm_approx &a, const ifpm_particles &sorted,
+                                                     const index_t *order) {
+  const double *points = sorted.positions.data();
+  if (sorted.dim > 1) {
+    const std::size_t wanted =
+        std::max<std::size_t>(12, 4 * plan_components(sorted.dim, static_cast<std::size_t>(a.settings.order)));
+    const double radius = first_neighbour_radius(sorted, std::min(wanted, sorted.n - 1));
+    if (std::unique_ptr<GridSearch> grid = make_cell_grid(points, sorted.n, sorted.dim, radius))
+      return make_grid_nearest_search(std::move(grid), points, sorted.n, sorted.dim, order, radius);
+  }
+  return make_neighbour_search(points, sorted.n, sorted.dim, order);
+}
+
+}  // namespace
+
 int build_plan(ifpm_approx &a, const ifpm_particles &p, const double *targets, std::size_t m, const char *fn) {
   if (p.n >= std::numeric_limits<index_t>::max() || m >= std::numeric_limits<index_t>::max())
     return IFPM_RAISE(IFPM_EINVAL, "%s: %zu sources and %zu targets, at most %zu of each are supported", fn, p.n,
@@ -138,7 +159,9 @@ int build_plan(ifpm_approx &a, const ifpm_particles &p, const double *targets, s
     grid_radius = first_neighbour_radius(sorted, a.settings.support_neighbours);
     grid = make_cell_grid(sorted.positions.data(), p.n, p.dim, grid_radius);
   }
-  if (!a.type->needs_kernel || targets != nullptr || (own_lengths && !grid))
+  if (!a.type->needs_kernel && targets == nullptr)
+    nearest_search = nearest_sets_search(a, sorted, order.data());
+  else if (!a.type->needs_kernel || targets != nullptr || (own_lengths && !grid))
     nearest_search = make_neighbour_search(sorted.positions.data(), p.n, p.dim, order.data());
   const index_t *self_of_slot = target_self.empty() ? nullptr : target_self.data();
   std::vector<double> target_h;

@@ -92,6 +92,7 @@ class CellGrid final : public GridSearch {
     const BoundingBox box = bounding_box(points, n, DIM);
     for (int d = 0; d < DIM; ++d) {
       lo_[d] = box.lo[d];
+      hi_[d] = box.hi[d];
       const double count = std::floor((box.hi[d] - box.lo[d]) / cell_) + 1;
       if (!(count <= static_cast<double>(4 * n + 8))) return false;
       count_[d] = static_cast<std::size_t>(count);
@@ -127,6 +128,30 @@ class CellGrid final : public GridSearch {
     if (use_avx2()) return within_avx2(query, radius, out);
 #endif
     within_rows<false>(query, radius, out);
+  }
+
+  std::size_t collect_within(const double *query, double radius, std::size_t exclude, std::vector<index_t> &index,
+                             std::vector<double> &dist2) const override {
+    // Branch-free as within_rows: every candidate is written, and kept if within.
+    const double radius2 = radius * radius;
+    std::size_t found = 0;
+    for_each_row(query, radius, [&](std::size_t first, std::size_t last) {
+      if (index.size() < found + (last - first)) {
+        index.resize(2 * (found + (last - first)));
+        dist2.resize(index.size());
+      }
+      for (std::size_t s = first; s < last; ++s) {
+        const double d2 = squared_distance(s, query);
+        index[found] = sorted_index_[s];
+        dist2[found] = d2;
+        found += (d2 < radius2) & (sorted_index_[s] != exclude);
+      }
+    });
+    return found;
+  }
+
+  void bounds(double *lo, double *hi) const override {
+    for (int d = 0; d < DIM; ++d) lo[d] = lo_[d], hi[d] = hi_[d];
   }
 
   void squared_distances_within(const double *query, double radius, std::size_t exclude,
@@ -181,7 +206,8 @@ class CellGrid final : public GridSearch {
   }
 #endif
 
-  // |x_s - query|^2 of the point in sorted slot s.
+  // |x_s - query|^2 of the point in sorted slot s: the kd-tree's value too (its differences
+  // have the other sign, whose squares are the same).
   double squared_distance(std::size_t s, const double *query) const {
     double dist2 = 0;
     for (int d = 0; d < DIM; ++d) {
@@ -262,7 +288,7 @@ class CellGrid final : public GridSearch {
     return index;
   }
 
-  double cell_ = 0, inverse_cell_ = 0, lo_[3] = {0, 0, 0};
+  double cell_ = 0, inverse_cell_ = 0, lo_[3] = {0, 0, 0}, hi_[3] = {0, 0, 0};
   std::size_t count_[3] = {1, 1, 1};
   long last_cell_[3] = {0, 0, 0};
   // Per axis, the margin in cells of for_each_row's ranges: 1e-7, and more where a grid so long

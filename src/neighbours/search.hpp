@@ -62,11 +62,26 @@ class GridSearch : public RadiusSearch {
   // order fixed by the point set (replaces out).
   virtual void squared_distances_within(const double *query, double radius, std::size_t exclude,
                                         std::vector<double> &out) const = 0;
+  // The same points in index[0, count) with their squared distances in dist2[0, count)
+  // (computed as the kd-tree computes them, coordinate by coordinate from 0: its bits); returns
+  // count. The vectors are grown as needed and never shrunk: their sizes are capacities.
+  virtual std::size_t collect_within(const double *query, double radius, std::size_t exclude,
+                                     std::vector<index_t> &index, std::vector<double> &dist2) const = 0;
+  // The box of the points, for a radius that holds them all.
+  virtual void bounds(double *lo, double *hi) const = 0;
 };
 
 // A cell grid of cells `cell` wide, or null where it would be crowded (a cell holding far more
 // than the mean) or hold too many cells: a clustered or graded set then needs the kd-tree.
 std::unique_ptr<GridSearch> make_cell_grid(const double *points, std::size_t n, std::size_t dim, double cell);
+
+// The k nearest points by radius queries on `grid` (built on the same n points), each starting
+// at first_radius and doubling until k points are within: the kd-tree's answers, bit for bit
+// (the same squared distances, the same ties by tie_rank), in a fraction of its instructions
+// where the grid is even (grid_nearest.cpp). Radius queries go to the grid.
+std::unique_ptr<NeighbourSearch> make_grid_nearest_search(std::unique_ptr<GridSearch> grid, const double *points,
+                                                          std::size_t n, std::size_t dim, const index_t *tie_rank,
+                                                          double first_radius);
 
 // For radius queries of radii between smallest and largest: the cell grid sized for the
 // largest when they differ by at most 2x (a query then scans at most 2^dim times its own
