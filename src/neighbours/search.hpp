@@ -1,8 +1,9 @@
 // Neighbour search over a fixed set of points: all points within a radius, and the k nearest
 // points other than a given one. Backed in 2D and 3D by nanoflann's kd-tree (O(n log n) build,
 // O(log n + m) per query), which copes with clustered and degenerate sets where a cell list
-// degrades, and in 1D by a sorted array (same costs, smaller constants). Ties in distance are
-// broken by the lower index, so results never depend on the structure's layout.
+// degrades, or by a cell grid where the set is even enough for one (O(n) build, O(m) per
+// query), and in 1D by a sorted array (same costs, smaller constants). Ties in distance are
+// broken by the lower index (or tie rank), so results never depend on the structure's layout.
 #ifndef IFPM_NEIGHBOURS_SEARCH_HPP
 #define IFPM_NEIGHBOURS_SEARCH_HPP
 
