@@ -27,34 +27,27 @@ constexpr std::size_t plan_components(std::size_t dim, std::size_t order) {
   return 1 + dim + (order == 2 ? hessian_components(dim) : 0);
 }
 
-// An allocator whose value-less construct() leaves doubles uninitialised: growing the weights
-// then costs no zero-fill pass over memory that is written right after.
-template <class T>
-struct uninitialised_allocator : std::allocator<T> {
-  template <class U>
-  struct rebind {
-    using other = uninitialised_allocator<U>;
-  };
-  uninitialised_allocator() = default;
-  template <class U>
-  uninitialised_allocator(const uninitialised_allocator<U> &) noexcept {}
-  template <class U>
-  void construct(U *p) noexcept {
-    ::new (static_cast<void *>(p)) U;
-  }
-  template <class U, class... Args>
-  void construct(U *p, Args &&...args) {
-    ::new (static_cast<void *>(p)) U(std::forward<Args>(args)...);
-  }
+// Where one thread writes its blocks' weights: a piece of the plan's arena that its blocks
+// fill one after the other, so that weights are written where they stay. (Built in scratch and
+// copied into the arena, the weights' copy was 6 to 7 % of a warm FPM init.) A block whose
+// weights outgrow the piece moves them to a new one, twice as large (1 MB to 32 MB), leaving
+// the old one's tail unused: at most one block's weights per piece.
+struct WeightRun {
+  double *base = nullptr;
+  std::size_t capacity = 0;   // doubles
+  std::size_t committed = 0;  // doubles of the blocks finished in it
+  std::uint64_t generation = 0;  // the arena's use it belongs to (PlanArena::generation)
+  std::size_t next_bytes = std::size_t{1} << 20;
 };
 
 // The growing arrays a block is built in, before finish_block copies them, sized exactly, into
-// the plan's arena. One per thread, reused from block to block and from init to init, so that
-// building touches no fresh memory once the first block has grown it.
+// the plan's arena (the weights excepted: see WeightRun). One per thread, reused from block to
+// block and from init to init, so that building touches no fresh memory once the first block
+// has grown it.
 struct BlockScratch {
   std::vector<std::size_t> offsets;
   std::vector<index_t> neighbours, reference;
-  std::vector<double, uninitialised_allocator<double>> weights;
+  WeightRun weights;
   std::vector<double> cond;
   std::vector<unsigned> flags;
 };
@@ -131,7 +124,8 @@ struct StencilBlock {
     s.offsets.assign(1, 0);
     s.neighbours.clear();
     s.reference.clear();
-    s.weights.clear();
+    weight_count_ = 0;
+    if (s.weights.generation != arena_->generation()) s.weights = WeightRun{};
     s.cond.clear();
     s.flags.clear();
     s.offsets.reserve(count + 1);
@@ -141,7 +135,8 @@ struct StencilBlock {
     overflowed = 0;
     row_bound_ = 0;
     s.neighbours.reserve(count * expected_stencil);
-    s.weights.reserve(count * expected_stencil * stride);
+    if (s.weights.capacity - s.weights.committed < count * expected_stencil * stride)
+      move_weights(count * expected_stencil * stride);
   }
   // Appends neighbour j to the current particle's stencil; returns its stride weight slots,
   // which the caller must all write.
@@ -150,8 +145,11 @@ struct StencilBlock {
   double *append(const index_t *j, std::size_t count) {
     BlockScratch &s = *scratch_;
     s.neighbours.insert(s.neighbours.end(), j, j + count);
-    s.weights.resize(s.weights.size() + count * stride);
-    return &s.weights[s.weights.size() - count * stride];
+    const std::size_t more = count * stride;
+    if (s.weights.capacity - s.weights.committed - weight_count_ < more) move_weights(2 * (weight_count_ + more));
+    double *w = s.weights.base + s.weights.committed + weight_count_;
+    weight_count_ += more;
+    return w;
   }
   // The current row's row_weight_bound, which the method that writes its weights gives as it
   // writes them (RowMagnitudes), before the row is closed; a row given none (no entry) has 0.
@@ -177,14 +175,15 @@ struct StencilBlock {
   // Called once after the last particle: the block's arrays copied into one exactly sized
   // piece of the arena while they are still in cache.
   void finish_block() {
-    const BlockScratch &s = *scratch_;
+    BlockScratch &s = *scratch_;
     const std::size_t bytes =
-        piece(s.offsets.size(), sizeof(std::size_t)) + piece(s.weights.size(), sizeof(double)) +
-        piece(s.cond.size(), sizeof(double)) + piece(s.neighbours.size(), sizeof(index_t)) +
-        piece(s.reference.size(), sizeof(index_t)) + piece(s.flags.size(), sizeof(unsigned));
+        piece(s.offsets.size(), sizeof(std::size_t)) + piece(s.cond.size(), sizeof(double)) +
+        piece(s.neighbours.size(), sizeof(index_t)) + piece(s.reference.size(), sizeof(index_t)) +
+        piece(s.flags.size(), sizeof(unsigned));
     char *next = static_cast<char *>(arena_->allocate(bytes));
+    weights = {s.weights.base + s.weights.committed, weight_count_};
+    s.weights.committed += weight_count_;
     offsets = copy_to(next, s.offsets.data(), s.offsets.size());
-    weights = copy_to(next, s.weights.data(), s.weights.size());
     cond = copy_to(next, s.cond.data(), s.cond.size());
     neighbours = copy_to(next, s.neighbours.data(), s.neighbours.size());
     reference = copy_to(next, s.reference.data(), s.reference.size());
@@ -203,8 +202,20 @@ struct StencilBlock {
     next += piece(count, sizeof(T));
     return {to, count};
   }
+  // A new piece of the arena for the thread's weights, holding at least `doubles`, with this
+  // block's weights so far moved into it.
+  void move_weights(std::size_t doubles) {
+    WeightRun &run = scratch_->weights;
+    const std::size_t bytes = std::max(run.next_bytes, doubles * sizeof(double));
+    auto *base = static_cast<double *>(arena_->allocate(bytes));
+    if (weight_count_) std::memcpy(base, run.base + run.committed, weight_count_ * sizeof(double));
+    run = {base, bytes / sizeof(double), 0, arena_->generation(), std::min(2 * run.next_bytes, largest_run)};
+  }
+  static constexpr std::size_t largest_run = std::size_t{32} << 20;
+
   BlockScratch *scratch_ = nullptr;
   PlanArena *arena_ = nullptr;
+  std::size_t weight_count_ = 0;  // the block's weights so far, in scratch_->weights
   double row_bound_ = 0;  // set_row_bound's, for the row being built
 };
 

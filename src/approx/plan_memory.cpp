@@ -49,6 +49,12 @@ void PlanArena::reuse() {
   std::lock_guard<std::mutex> lock(mutex_);
   for (Chunk &chunk : chunks_) chunk.used = 0;
   current_ = 0;
+  generation_.store(next_generation(), std::memory_order_relaxed);
+}
+
+std::uint64_t PlanArena::next_generation() {
+  static std::atomic<std::uint64_t> counter{0};
+  return counter.fetch_add(1, std::memory_order_relaxed) + 1;
 }
 
 void PlanArena::release_unused() {

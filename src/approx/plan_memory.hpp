@@ -7,7 +7,9 @@
 #ifndef IFPM_APPROX_PLAN_MEMORY_HPP
 #define IFPM_APPROX_PLAN_MEMORY_HPP
 
+#include <atomic>
 #include <cstddef>
+#include <cstdint>
 #include <mutex>
 #include <vector>
 
@@ -32,14 +34,19 @@ class PlanArena {
   void release_unused();
 
   std::size_t reserved_bytes() const;  // the chunks' total size
+  // Which use of the arena allocations belong to: changed by reuse(), and unique across arenas,
+  // so that a thread's piece of an arena (WeightRun in plan.hpp) is never taken for another's.
+  std::uint64_t generation() const { return generation_.load(std::memory_order_relaxed); }
 
  private:
+  static std::uint64_t next_generation();
   struct Chunk {
     char *base;
     std::size_t size, used;
   };
   std::vector<Chunk> chunks_;
   std::size_t current_ = 0;  // the chunk allocations are taken from
+  std::atomic<std::uint64_t> generation_{next_generation()};
   mutable std::mutex mutex_;
 };
 
