@@ -40,7 +40,7 @@ using ifpm::sum_lanes;
 using double_pair = double __attribute__((vector_size(16)));
 
 // The entry of the stencil nearest to y (the lowest slot among equals).
-ifpm::index_t nearest_of(const ifpm_particles &p, const double *y, const std::vector<ifpm::index_t> &stencil) {
+ifpm::index_t nearest_of(const ifpm_particles &p, const double *y, const ifpm::IndexList &stencil) {
   ifpm::index_t best = stencil[0];
   double best_dist2 = std::numeric_limits<double>::infinity();
   for (ifpm::index_t j : stencil) {
@@ -125,7 +125,7 @@ __attribute__((target("avx2"))) inline __m256d lanes_equal(const ifpm::index_t *
 
 // The largest volume of the stencil's entries, four at a time (as exact as the scalar maximum).
 __attribute__((target("avx2"))) inline double largest_volume_avx2(const ifpm_particles &p,
-                                                                   const std::vector<ifpm::index_t> &stencil) {
+                                                                   const ifpm::IndexList &stencil) {
   const std::size_t entries = stencil.size();
   const bool gather = p.n <= static_cast<std::size_t>(std::numeric_limits<int>::max());
   __m256d largest = _mm256_setzero_pd();
@@ -150,7 +150,7 @@ __attribute__((target("avx2"))) inline double largest_volume_avx2(const ifpm_par
 template <std::size_t DIM, class Shape>
 __attribute__((target("avx2"))) void order1_system_avx2(const ifpm_particles &p, const ifpm_kernel &kernel,
                                                         const Shape &shape_of, const double *xi, ifpm::index_t self,
-                                                        const std::vector<ifpm::index_t> &stencil,
+                                                        const ifpm::IndexList &stencil,
                                                         double inverse_volume, double *basis, double *moment,
                                                         double &own_weight, double &neighbour_weight) {
   using ifpm::double_lanes;
@@ -279,7 +279,7 @@ inline double neighbours_relative(ifpm::index_t self, double own_weight, double 
 // avx2: use the AVX2 build of the sums.
 template <std::size_t DIM, std::size_t ORDER, class Shape>
 double form_system(const ifpm_particles &p, const ifpm_kernel &kernel, const Shape &shape_of, bool avx2,
-                   const double *xi, ifpm::index_t self, const std::vector<ifpm::index_t> &stencil,
+                   const double *xi, ifpm::index_t self, const ifpm::IndexList &stencil,
                    std::vector<double> &basis, std::vector<double> &taylor, double *moment) {
   constexpr std::size_t dim = DIM, m = ifpm::plan_components(DIM, ORDER);
   const double inverse_h = kernel.inverse_h;
@@ -399,7 +399,7 @@ constexpr double order2_repair_factor = 10;
 // One support tried for a target: its stencil, basis, system, inverse and their verdicts.
 template <std::size_t M>
 struct Support {
-  std::vector<ifpm::index_t> stencil;
+  ifpm::IndexList stencil;
   // M per stencil entry, grown as needed: phi_k(x_j) V_j, and the Taylor terms P_l(x_j)
   std::vector<double> basis = std::vector<double>(64 * M), taylor = std::vector<double>(64 * M);
   double moment[M * M], inverse[M * M];
@@ -509,7 +509,7 @@ class FpmBlockBuilder {
 
   // Target t's row: the repaired support, its solve and its weights.
   void finish_row(std::size_t t, Support<m> &support, const ifpm_kernel &own_kernel) {
-    std::vector<ifpm::index_t> &stencil = support.stencil;
+    ifpm::IndexList &stencil = support.stencil;
     const double *xi = input_.target(t);
     const ifpm::index_t self = input_.self_of(t);
     const int widening = repair_support(t, support, own_kernel);

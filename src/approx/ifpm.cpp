@@ -117,7 +117,7 @@ struct IfpmScratch {
   // it is the last resort when repair 2 finds nothing.
   std::vector<double> dist2, system, inverse, chosen_system, chosen_inverse;
   // The target's largest query so far (see ifpm_build_block's nearest).
-  std::vector<index_t> queried;
+  ifpm::IndexList queried;
   std::vector<double> queried_dist2;
   std::size_t queried_k = 0;
 };

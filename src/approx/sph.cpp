@@ -17,7 +17,7 @@ namespace {
 template <std::size_t DIM, class Shape>
 __attribute__((target("avx2"))) double sph_weights_avx2(const ifpm_particles &p, const ifpm_kernel &kernel,
                                                         const Shape &shape_of, const double *xi,
-                                                        const std::vector<ifpm::index_t> &stencil, double *w) {
+                                                        const ifpm::IndexList &stencil, double *w) {
   constexpr std::size_t m = DIM + 1;
   const ifpm::double_lanes zero = {}, lane = {0.0, 1.0, 2.0, 3.0};
   ifpm::double_lanes magnitude[m];
@@ -46,7 +46,7 @@ void sph_build(const ifpm::BuildInput &input, const Shape &shape_of, ifpm::Stenc
   constexpr std::size_t dim = DIM;
   block.start(dim + 1, 20);
   const bool avx2 = ifpm::use_avx2();  // decided once per process; asked once per block
-  std::vector<ifpm::index_t> stencil;
+  ifpm::IndexList stencil;
   for (std::size_t t = block.first_slot; t < block.first_slot + block.count; ++t) {
     const double *xi = input.target(t);
     const ifpm_kernel kernel = input.kernel_of(t);  // gather: the target's own h

@@ -62,7 +62,7 @@ std::vector<double> target_smoothing_lengths(const ifpm_approx &a, const ifpm_pa
   std::atomic<bool> out_of_memory{false};
 #pragma omp parallel num_threads(thread_count(a.settings, (m + chunk - 1) / chunk))
   {
-    std::vector<index_t> index;
+    IndexList index;
     std::vector<double> dist2;
 #pragma omp for schedule(dynamic, 1)
     for (std::size_t first = 0; first < m; first += chunk) {

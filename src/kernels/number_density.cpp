@@ -27,7 +27,7 @@ ParticleValues density_volumes(const ifpm_particles &p, const ifpm_kernel &kerne
   std::atomic<bool> out_of_memory{false};
 #pragma omp parallel
   {
-    std::vector<index_t> neighbours;
+    IndexList neighbours;
 #pragma omp for schedule(dynamic, 1024)
     for (std::size_t i = 0; i < n; ++i) {
       if (out_of_memory.load(std::memory_order_relaxed)) continue;

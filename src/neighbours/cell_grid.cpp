@@ -123,14 +123,14 @@ class CellGrid final : public GridSearch {
     return true;
   }
 
-  void within(const double *query, double radius, std::vector<index_t> &out) const override {
+  void within(const double *query, double radius, IndexList &out) const override {
 #if IFPM_HAVE_AVX2_BUILD
     if (use_avx2()) return within_avx2(query, radius, out);
 #endif
     within_rows<false>(query, radius, out);
   }
 
-  std::size_t collect_within(const double *query, double radius, std::size_t exclude, std::vector<index_t> &index,
+  std::size_t collect_within(const double *query, double radius, std::size_t exclude, IndexList &index,
                              std::vector<double> &dist2) const override {
     // Branch-free as within_rows: every candidate is written, and kept if within.
     const double radius2 = radius * radius;
@@ -172,7 +172,7 @@ class CellGrid final : public GridSearch {
   // pattern a branch predictor learns). The vector is used to its capacity, which it keeps from
   // query to query. Avx2: the 2D scan four candidates at a time (keep_within_2d_avx2).
   template <bool Avx2>
-  [[gnu::always_inline]] inline void within_rows(const double *query, double radius, std::vector<index_t> &out) const {
+  [[gnu::always_inline]] inline void within_rows(const double *query, double radius, IndexList &out) const {
     const double radius2 = radius * radius;
     std::size_t found = 0;
     out.resize(std::max<std::size_t>(out.capacity(), 64));
@@ -201,7 +201,7 @@ class CellGrid final : public GridSearch {
 #if IFPM_HAVE_AVX2_BUILD
   // within built for AVX2 (core/simd.hpp): the cell range's floors are one instruction each.
   __attribute__((target("avx2"))) void within_avx2(const double *query, double radius,
-                                                   std::vector<index_t> &out) const {
+                                                   IndexList &out) const {
     within_rows<true>(query, radius, out);
   }
 #endif

@@ -23,11 +23,11 @@ class GridNearest final : public NeighbourSearch {
     grid_->bounds(lo_, hi_);
   }
 
-  void within(const double *query, double radius, std::vector<index_t> &out) const override {
+  void within(const double *query, double radius, IndexList &out) const override {
     grid_->within(query, radius, out);
   }
 
-  void nearest(const double *query, std::size_t k, std::size_t exclude, std::vector<index_t> &out_index,
+  void nearest(const double *query, std::size_t k, std::size_t exclude, IndexList &out_index,
                std::vector<double> &out_dist2) const override {
     out_index.clear();
     out_dist2.clear();
@@ -43,7 +43,7 @@ class GridNearest final : public NeighbourSearch {
     }
     const double everything = 2 * std::sqrt(reach2) + first_radius_;
     // Candidates per thread: the search is shared by init's threads.
-    thread_local std::vector<index_t> index;
+    thread_local IndexList index;
     thread_local std::vector<double> dist2;
     std::size_t found = 0;
     if (std::isfinite(everything)) {
@@ -56,14 +56,14 @@ class GridNearest final : public NeighbourSearch {
     keep_nearest(k, index.data(), dist2.data(), found, out_index, out_dist2);
   }
 
-  void nearest_of(index_t i, std::size_t k, std::vector<index_t> &out_index,
+  void nearest_of(index_t i, std::size_t k, IndexList &out_index,
                   std::vector<double> &out_dist2) const override {
     nearest(&points_[std::size_t{i} * dim_], k, i, out_index, out_dist2);
   }
 
  private:
   // Every point but `exclude`, with its squared distance summed as the grid's; returns their count.
-  std::size_t all_points(const double *query, std::size_t exclude, std::vector<index_t> &index,
+  std::size_t all_points(const double *query, std::size_t exclude, IndexList &index,
                          std::vector<double> &dist2) const {
     index.resize(std::max(index.size(), n_));
     dist2.resize(index.size());
@@ -84,7 +84,7 @@ class GridNearest final : public NeighbourSearch {
   // The k least (distance, tie rank) of the `count` candidates, in that order (the kd-tree's
   // answer), by insertion as the kd-tree keeps them: the candidates are about 1.5 k.
   void keep_nearest(std::size_t k, const index_t *index, const double *dist2, std::size_t count,
-                    std::vector<index_t> &out_index, std::vector<double> &out_dist2) const {
+                    IndexList &out_index, std::vector<double> &out_dist2) const {
     out_index.resize(k);
     out_dist2.resize(k);
     index_t *best = out_index.data();

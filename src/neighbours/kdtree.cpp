@@ -27,7 +27,7 @@ struct PointCloud {
 // Collects every index with squared distance below radius2.
 class WithinRadius {
  public:
-  WithinRadius(double radius2, std::vector<index_t> &out) : radius2_(radius2), out_(out) {}
+  WithinRadius(double radius2, IndexList &out) : radius2_(radius2), out_(out) {}
   bool addPoint(double dist2, std::size_t index) {
     if (dist2 < radius2_) out_.push_back(static_cast<index_t>(index));
     return true;
@@ -37,7 +37,7 @@ class WithinRadius {
 
  private:
   double radius2_;
-  std::vector<index_t> &out_;
+  IndexList &out_;
 };
 
 // The next double above a squared distance: its bits plus one where it is finite and not
@@ -58,7 +58,7 @@ double next_up(double x) {
 class NearestK {
  public:
   NearestK(std::size_t k, std::size_t exclude, const index_t *tie_rank,
-           std::vector<index_t> &index, std::vector<double> &dist2)
+           IndexList &index, std::vector<double> &dist2)
       : k_(k), exclude_(exclude), tie_rank_(tie_rank), index_(index), dist2_(dist2) {
     index_.clear();
     dist2_.clear();
@@ -96,7 +96,7 @@ class NearestK {
   std::size_t k_, exclude_;
   const index_t *tie_rank_;
   double worst_ = std::numeric_limits<double>::max();
-  std::vector<index_t> &index_;
+  IndexList &index_;
   std::vector<double> &dist2_;
 };
 
@@ -110,7 +110,7 @@ class KdTreeSearch final : public NeighbourSearch {
       : cloud_{points, n, DIM}, tree_(DIM, cloud_, nanoflann::KDTreeSingleIndexAdaptorParams(16)),
         tie_rank_(tie_rank) {}
 
-  void within(const double *query, double radius, std::vector<index_t> &out) const override {
+  void within(const double *query, double radius, IndexList &out) const override {
     out.clear();
     WithinRadius result(radius * radius, out);
     tree_.findNeighbors(result, query, nanoflann::SearchParams(0, 0.0, false));
@@ -118,12 +118,12 @@ class KdTreeSearch final : public NeighbourSearch {
   }
 
   void nearest(const double *query, std::size_t k, std::size_t exclude,
-               std::vector<index_t> &out_index, std::vector<double> &out_dist2) const override {
+               IndexList &out_index, std::vector<double> &out_dist2) const override {
     NearestK result(k, exclude, tie_rank_, out_index, out_dist2);
     if (k > 0) tree_.findNeighbors(result, query, nanoflann::SearchParams(0, 0.0, false));
   }
 
-  void nearest_of(index_t i, std::size_t k, std::vector<index_t> &out_index,
+  void nearest_of(index_t i, std::size_t k, IndexList &out_index,
                   std::vector<double> &out_dist2) const override {
     nearest(&cloud_.points[std::size_t{i} * DIM], k, i, out_index, out_dist2);
   }

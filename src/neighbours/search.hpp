@@ -10,11 +10,38 @@
 #include <cstddef>
 #include <cstdint>
 #include <memory>
+#include <utility>
 #include <vector>
 
 namespace ifpm {
 
 using index_t = std::uint32_t;  // particle index inside a plan; init refuses n >= 2^32
+
+// An allocator whose value-less construct() leaves the values uninitialised, for vectors whose
+// entries are all written before they are read.
+template <class T>
+struct uninitialised_allocator : std::allocator<T> {
+  template <class U>
+  struct rebind {
+    using other = uninitialised_allocator<U>;
+  };
+  uninitialised_allocator() = default;
+  template <class U>
+  uninitialised_allocator(const uninitialised_allocator<U> &) noexcept {}
+  template <class U>
+  void construct(U *p) noexcept {
+    ::new (static_cast<void *>(p)) U;
+  }
+  template <class U, class... Args>
+  void construct(U *p, Args &&...args) {
+    ::new (static_cast<void *>(p)) U(std::forward<Args>(args)...);
+  }
+};
+
+// The index lists the searches write: a query sizes one to its candidates and writes each, so
+// growing it need not zero it (the zero-fill of std::vector's resize was 4 % of an FPM init's
+// instructions).
+using IndexList = std::vector<index_t, uninitialised_allocator<index_t>>;
 
 // All points within a radius.
 class RadiusSearch {
@@ -23,7 +50,7 @@ class RadiusSearch {
 
   // Indices j with |x_j - query| < radius, in an order fixed by the point set (replaces out).
   // Any radius is answered; a cell grid answers one wider than its cells by scanning more cells.
-  virtual void within(const double *query, double radius, std::vector<index_t> &out) const = 0;
+  virtual void within(const double *query, double radius, IndexList &out) const = 0;
 };
 
 // Radius queries and the k nearest points.
@@ -32,11 +59,11 @@ class NeighbourSearch : public RadiusSearch {
   // The k nearest points other than `exclude` (pass SIZE_MAX for none), ordered by
   // (distance, tie rank); fewer if the set is smaller. Replaces out_index and out_dist2.
   virtual void nearest(const double *query, std::size_t k, std::size_t exclude,
-                       std::vector<index_t> &out_index, std::vector<double> &out_dist2) const = 0;
+                       IndexList &out_index, std::vector<double> &out_dist2) const = 0;
 
   // nearest() at point i of the set, excluding i: the same answer, and a search that knows
   // where i is may skip finding it.
-  virtual void nearest_of(index_t i, std::size_t k, std::vector<index_t> &out_index,
+  virtual void nearest_of(index_t i, std::size_t k, IndexList &out_index,
                           std::vector<double> &out_dist2) const = 0;
 };
 
@@ -67,7 +94,7 @@ class GridSearch : public RadiusSearch {
   // (computed as the kd-tree computes them, coordinate by coordinate from 0: its bits); returns
   // count. The vectors are grown as needed and never shrunk: their sizes are capacities.
   virtual std::size_t collect_within(const double *query, double radius, std::size_t exclude,
-                                     std::vector<index_t> &index, std::vector<double> &dist2) const = 0;
+                                     IndexList &index, std::vector<double> &dist2) const = 0;
   // The box of the points, for a radius that holds them all.
   virtual void bounds(double *lo, double *hi) const = 0;
 };

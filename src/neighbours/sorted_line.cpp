@@ -23,7 +23,7 @@ class SortedLine final : public NeighbourSearch {
       x_[s] = points[order_[s]], slot_of_[order_[s]] = static_cast<index_t>(s);
   }
 
-  void within(const double *query, double radius, std::vector<index_t> &out) const override {
+  void within(const double *query, double radius, IndexList &out) const override {
     out.clear();
     const double q = query[0], radius2 = radius * radius;
     // (x - q)^2 is monotone in x on each side of q, so each walk stops at its first miss.
@@ -33,13 +33,13 @@ class SortedLine final : public NeighbourSearch {
     std::sort(out.begin(), out.end());
   }
 
-  void nearest(const double *query, std::size_t k, std::size_t exclude, std::vector<index_t> &out_index,
+  void nearest(const double *query, std::size_t k, std::size_t exclude, IndexList &out_index,
                std::vector<double> &out_dist2) const override {
     const std::size_t start = first_not_below(query[0]);
     walk_outward(query[0], start, start, k, exclude, out_index, out_dist2);
   }
 
-  void nearest_of(index_t i, std::size_t k, std::vector<index_t> &out_index,
+  void nearest_of(index_t i, std::size_t k, IndexList &out_index,
                   std::vector<double> &out_dist2) const override {
     const std::size_t slot = slot_of_[i];  // no binary search: i's place is known
     walk_outward(x_[slot], slot, slot + 1, k, i, out_index, out_dist2);
@@ -51,7 +51,7 @@ class SortedLine final : public NeighbourSearch {
   // right on is >= q); past the k-th point it keeps taking points at exactly its distance, so
   // that the tie rank, not the walk, decides among them.
   void walk_outward(double q, std::size_t left, std::size_t right, std::size_t k, std::size_t exclude,
-                    std::vector<index_t> &out_index, std::vector<double> &out_dist2) const {
+                    IndexList &out_index, std::vector<double> &out_dist2) const {
     out_index.clear();
     out_dist2.clear();
     if (k == 0) return;

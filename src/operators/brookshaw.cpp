@@ -33,7 +33,7 @@ PairLaplacian brookshaw_laplacian(const LaplacianPoints &points, const ifpm_kern
   }
   PairLaplacian pairs;
   pairs.offsets.reserve(points.rows + 1);
-  std::vector<index_t> neighbours;
+  IndexList neighbours;
   for (std::size_t i = 0; i < points.rows; ++i) {
     const double *xi = &points.positions[i * dim];
     const ifpm_kernel own = points.row_h ? make_kernel(kernel.type, dim, points.row_h[i]) : kernel;

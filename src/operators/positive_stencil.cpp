@@ -215,7 +215,7 @@ PairLaplacian nearest_candidates(const LaplacianPoints &points, const NeighbourS
   const std::size_t rows = points.rows;
   PairLaplacian candidates;
   candidates.offsets.reserve(rows + 1);
-  std::vector<index_t> nearest;
+  IndexList nearest;
   std::vector<double> distance2;
   for (std::size_t i = 0; i < rows; ++i) {
     if (only && !(*only)[i]) {

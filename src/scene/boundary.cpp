@@ -61,7 +61,7 @@ BoundaryCondition::BoundaryCondition(const Config &config, const ParticleLayout 
         config.where("boundary.neumann") +
         ": every particle is within one spacing of a face; the condition needs particles inside");
   const auto search = make_neighbour_search(inside_positions.data(), inside.size(), dim);
-  std::vector<index_t> nearest;
+  IndexList nearest;
   std::vector<double> distance2;
   for (std::size_t b : band_) {
     const double *xb = &layout.positions[b * dim];
