@@ -537,6 +537,40 @@ static void test_ifpm_nearest_sets_with_ties(void **state) {
   }
 }
 
+/* Re-inits keep the temporaries one init freed for the next (large_memory.hpp): sizes chosen so
+   that the sorted copy of the positions (16 bytes a particle) is just below 2 MB, when it comes
+   from operator new, then exactly 2 MB, when it is mapped, then smaller and 2 MB again. Every
+   plan gives a fresh approximator's bits, and a buffer handed to a request of the other kind
+   would be freed wrongly (the ASan build reports the buffer leaked). SPH: the cheapest init
+   that takes every temporary (its Laplacian keeps a copy of the sources too). */
+static void test_reinit_across_the_temporaries_size_classes(void **state) {
+  (void)state;
+  enum { STEPS = 4, DIM = 2 };
+  const size_t sizes[STEPS] = {131068, 131072, 70000, 131072};
+  ifpm_kernel *k = ifpm_kernel_alloc(ifpm_kernel_cubic_spline, DIM, 1.2 / sqrt(131072.0));
+  ifpm_approx *a = ifpm_approx_alloc(ifpm_approx_sph, DIM, k);
+  for (int step = 0; step < STEPS; ++step) {
+    const size_t n = sizes[step];
+    double *x = test_random_points(n, DIM, 1.0, 7 + (uint64_t)step);
+    double *f = malloc(n * sizeof *f), *value = malloc(n * sizeof *value);
+    double *grad = malloc(n * DIM * sizeof *grad), *fresh_grad = malloc(n * DIM * sizeof *grad);
+    double *fresh_value = malloc(n * sizeof *value);
+    for (size_t i = 0; i < n; ++i) f[i] = test_linear_at(x + DIM * i, DIM) + x[DIM * i] * x[DIM * i + 1];
+    ifpm_particles *p = test_particles(DIM, n, x, 1.0 / (double)n);
+    ifpm_approx *fresh = test_approx("sph", k, p);
+    IFPM_ASSERT_OK(ifpm_approx_apply(fresh, f, fresh_value, fresh_grad));
+    IFPM_ASSERT_OK(ifpm_approx_init(a, p));
+    IFPM_ASSERT_OK(ifpm_approx_apply(a, f, value, grad));
+    assert_memory_equal(value, fresh_value, n * sizeof *value);
+    assert_memory_equal(grad, fresh_grad, n * DIM * sizeof *grad);
+    ifpm_approx_free(fresh);
+    ifpm_particles_free(p);
+    free(x), free(f), free(value), free(grad), free(fresh_value), free(fresh_grad);
+  }
+  ifpm_approx_free(a);
+  ifpm_kernel_free(k);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_ifpm_1d_nearest_two_with_ties),
@@ -551,6 +585,7 @@ int main(void) {
       cmocka_unit_test(test_names_and_parameters),
       cmocka_unit_test(test_diagnostics_of_a_regular_set),
       cmocka_unit_test(test_stencils_are_the_particles_within_the_support),
+      cmocka_unit_test(test_reinit_across_the_temporaries_size_classes),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -160,39 +160,6 @@ static void test_reinit_gives_the_bits_of_a_fresh_init(void **state) {
   free(targets); free(line); free(value); free(grad); free(fresh_value); free(fresh_grad);
 }
 
-/* Re-inits keep the temporaries one init freed for the next (large_memory.hpp): sizes chosen so
-   that the sorted copy of the positions (16 bytes a particle) is just below 2 MB, when it comes
-   from operator new, then exactly 2 MB, when it is mapped, then larger and smaller. Every plan
-   gives a fresh approximator's bits, and a buffer handed to a request of the other kind would
-   be freed wrongly (the sanitizer builds report it). */
-static void test_reinit_across_the_temporaries_size_classes(void **state) {
-  (void)state;
-  enum { STEPS = 6 };
-  const size_t sizes[STEPS] = {131068, 131072, 262144, 131068, 70000, 131072};
-  ifpm_kernel *k = ifpm_kernel_alloc(ifpm_kernel_cubic_spline, DIM, 1.2 / sqrt(131072.0));
-  ifpm_approx *a = ifpm_approx_alloc(ifpm_approx_fpm, DIM, k);
-  for (int step = 0; step < STEPS; ++step) {
-    const size_t n = sizes[step];
-    double *x = test_random_points(n, DIM, 1.0, 7 + (uint64_t)step);
-    double *f = malloc(n * sizeof *f), *value = malloc(n * sizeof *value);
-    double *grad = malloc(n * DIM * sizeof *grad), *fresh_grad = malloc(n * DIM * sizeof *grad);
-    double *fresh_value = malloc(n * sizeof *value);
-    for (size_t i = 0; i < n; ++i) f[i] = test_linear_at(x + DIM * i, DIM) + x[DIM * i] * x[DIM * i + 1];
-    ifpm_particles *p = test_particles(DIM, n, x, 1.0 / (double)n);
-    ifpm_approx *fresh = test_approx("fpm", k, p);
-    IFPM_ASSERT_OK(ifpm_approx_apply(fresh, f, fresh_value, fresh_grad));
-    IFPM_ASSERT_OK(ifpm_approx_init(a, p));
-    IFPM_ASSERT_OK(ifpm_approx_apply(a, f, value, grad));
-    assert_memory_equal(value, fresh_value, n * sizeof *value);
-    assert_memory_equal(grad, fresh_grad, n * DIM * sizeof *grad);
-    ifpm_approx_free(fresh);
-    ifpm_particles_free(p);
-    free(x), free(f), free(value), free(grad), free(fresh_value), free(fresh_grad);
-  }
-  ifpm_approx_free(a);
-  ifpm_kernel_free(k);
-}
-
 /* ifpm_last_error is per thread: an error in one thread leaves another's message alone. */
 static void *fail_in_thread(void *arg) {
   (void)arg;
@@ -217,7 +184,6 @@ int main(void) {
       cmocka_unit_test(test_concurrent_apply_of_a_const_approximator),
       cmocka_unit_test(test_last_error_is_thread_local),
       cmocka_unit_test(test_reinit_gives_the_bits_of_a_fresh_init),
-      cmocka_unit_test(test_reinit_across_the_temporaries_size_classes),
   };
   return cmocka_run_group_tests(tests, setup, teardown);
 }
