@@ -82,9 +82,12 @@ class GridNearest final : public NeighbourSearch {
   }
 
   // The k least (distance, tie rank) of the `count` candidates, in that order (the kd-tree's
-  // answer), by insertion as the kd-tree keeps them: the candidates are about 1.5 k.
+  // answer): by insertion as the kd-tree keeps them for the few nearest of a stencil, by a
+  // partial sort for the long lists of IFPM's repairs (hundreds, where insertion is quadratic:
+  // it made a 2D set on a line 10x slower to initialise).
   void keep_nearest(std::size_t k, const index_t *index, const double *dist2, std::size_t count,
                     IndexList &out_index, std::vector<double> &out_dist2) const {
+    if (k > insertion_up_to) return sort_nearest(k, index, dist2, count, out_index, out_dist2);
     out_index.resize(k);
     out_dist2.resize(k);
     index_t *best = out_index.data();
@@ -111,6 +114,26 @@ class GridNearest final : public NeighbourSearch {
     }
   }
 
+  void sort_nearest(std::size_t k, const index_t *index, const double *dist2, std::size_t count,
+                    IndexList &out_index, std::vector<double> &out_dist2) const {
+    struct Candidate {
+      double dist2;
+      index_t rank, index;
+    };
+    thread_local std::vector<Candidate> candidates;
+    candidates.resize(count);
+    for (std::size_t c = 0; c < count; ++c)
+      candidates[c] = {dist2[c], tie_rank_ ? tie_rank_[index[c]] : index[c], index[c]};
+    std::partial_sort(candidates.begin(), candidates.begin() + static_cast<std::ptrdiff_t>(k), candidates.end(),
+                      [](const Candidate &a, const Candidate &b) {
+                        return a.dist2 < b.dist2 || (a.dist2 == b.dist2 && a.rank < b.rank);
+                      });
+    out_index.resize(k);
+    out_dist2.resize(k);
+    for (std::size_t c = 0; c < k; ++c) out_index[c] = candidates[c].index, out_dist2[c] = candidates[c].dist2;
+  }
+
+  static constexpr std::size_t insertion_up_to = 32;
   std::unique_ptr<GridSearch> grid_;
   const double *points_;
   std::size_t n_, dim_;
