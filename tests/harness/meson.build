@@ -1,6 +1,7 @@
 # Tests of make check's own tools (suite 'harness'): tools/test_summary.py counts synthetic
 # meson logs, tools/run-checks.sh runs against a stand-in meson, tools/check_fortran_interface.py
-# against edited copies of ifpm_mpi.h and ifpm_mpi.f90.
+# against edited copies of ifpm_mpi.h and ifpm_mpi.f90, tools/check_layers.py on synthetic
+# source trees (the real src/ joins once it passes: pass meson.project_source_root() / 'src').
 harness_python = find_program(get_option('python_interpreter'))
 test('test_summary', harness_python,
   args : [files('test_summary_test.py'), files('../../tools/test_summary.py')],
@@ -11,4 +12,7 @@ test('test_run_checks', harness_python,
 test('test_check_fortran_interface', harness_python,
   args : [files('check_fortran_interface_test.py'), files('../../tools/check_fortran_interface.py'),
           meson.project_source_root()],
+  suite : ['harness'], timeout : 60)
+test('test_check_layers', harness_python,
+  args : [files('check_layers_test.py'), files('../../tools/check_layers.py')],
   suite : ['harness'], timeout : 60)
