@@ -18,6 +18,7 @@ unit_tests = {
   'test_laplacian' : ['unit'],
   'test_supports' : ['unit'],
   'test_stability' : ['stability'],
+  'test_flat_supports' : ['stability'],
   'test_stability_large' : ['stability', 'slow'],
 }
 unit_executables = {}

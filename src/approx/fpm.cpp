@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "approx/method.hpp"
+#include "approx/row_resolution.hpp"
 #include "approx/support_repair.hpp"
 #include "core/simd.hpp"
 #include "kernels/shape_lanes.hpp"
@@ -79,11 +80,11 @@ template <std::size_t M>
 // The weights of the stencil's entries, m per entry (w, after the reference's entry is left
 // out): w_c = sum_k A^-1_ck phi_k, summed over k in order from 0 as a dot product would be, but
 // LANES components c at a time from the inverse's columns (the same bits as c by c); the
-// gradient rows carry the factor h back out. Returns the row's row_weight_bound (plan.hpp):
+// gradient rows carry the factor h back out. Returns the row's RowSums (plan.hpp):
 // each component's |w| summed (RowMagnitudes) as the weights are written, entry s at its slot in
 // the basis (the reference's included).
 template <std::size_t M, std::size_t DIM, class Vector>
-[[gnu::always_inline]] inline double entry_weights(const double *inverse, const double *basis,
+[[gnu::always_inline]] inline ifpm::RowSums entry_weights(const double *inverse, const double *basis,
                                                    std::size_t entries, std::size_t reference_slot,
                                                    double inverse_h, double *w) {
   constexpr std::size_t lanes = sizeof(Vector) / sizeof(double), groups = (M + lanes - 1) / lanes;
@@ -106,7 +107,7 @@ template <std::size_t M, std::size_t DIM, class Vector>
     for (std::size_t c = DIM + 1; c < M; ++c) w[c] = sum[c] * inverse_h * inverse_h;
     magnitudes.add(slot, w);
   }
-  return magnitudes.bound();
+  return magnitudes.sums(DIM);
 }
 
 #if IFPM_HAVE_AVX2_BUILD
@@ -195,7 +196,7 @@ __attribute__((target("avx2"))) void order1_system_avx2(const ifpm_particles &p,
 // entry_weights on order1_system_avx2's basis, four entries at a time: the same products and
 // sums per entry, the magnitudes' partials in the lanes (the reference's lane left out).
 template <std::size_t M, std::size_t DIM>
-__attribute__((target("avx2"))) double entry_weights_lanes_avx2(const double *inverse, const double *basis,
+__attribute__((target("avx2"))) ifpm::RowSums entry_weights_lanes_avx2(const double *inverse, const double *basis,
                                                                 std::size_t slots, std::size_t reference_slot,
                                                                 double inverse_h, double *w) {
   using ifpm::double_lanes;
@@ -235,7 +236,7 @@ __attribute__((target("avx2"))) double entry_weights_lanes_avx2(const double *in
   }
   double sums[M];
   for (std::size_t c = 0; c < M; ++c) sums[c] = ifpm::combine_lanes(magnitude[c]);
-  return ifpm::row_weight_bound(sums, M);
+  return ifpm::row_sums(sums, M, DIM);
 }
 
 // accumulate_moments and entry_weights built for AVX2 (core/simd.hpp), four doubles per operation.
@@ -245,7 +246,7 @@ __attribute__((target("avx2"))) void accumulate_moments_avx2(const double *phi, 
   accumulate_moments<M>(phi, taylor, entries, moment);
 }
 template <std::size_t M, std::size_t DIM>
-__attribute__((target("avx2"))) double entry_weights_avx2(const double *inverse, const double *basis,
+__attribute__((target("avx2"))) ifpm::RowSums entry_weights_avx2(const double *inverse, const double *basis,
                                                           std::size_t entries, std::size_t reference_slot,
                                                           double inverse_h, double *w) {
   return entry_weights<M, DIM, ifpm::double_lanes>(inverse, basis, entries, reference_slot, inverse_h, w);
@@ -352,9 +353,9 @@ double form_system(const ifpm_particles &p, const ifpm_kernel &kernel, const Sha
 
 // entry_weights of the slots - 1 entries of a basis form_system formed (slots with the
 // reference's, at reference_slot; none left out if reference_slot = slots), in the build it
-// was formed for. Returns the row's weight bound.
+// was formed for. Returns the row's sums of |weight| (RowSums).
 template <std::size_t DIM, std::size_t ORDER, class Shape>
-double write_weights(bool avx2, const double *inverse, const double *basis, std::size_t slots,
+ifpm::RowSums write_weights(bool avx2, const double *inverse, const double *basis, std::size_t slots,
                      std::size_t reference_slot, double inverse_h, double *w) {
   constexpr std::size_t m = ifpm::plan_components(DIM, ORDER);
   const std::size_t entries = reference_slot < slots ? slots - 1 : slots;
@@ -428,6 +429,7 @@ class FpmBlockBuilder {
         repair_cond_(std::min(input.settings.stencil_cond * (ORDER == 2 ? order2_repair_factor : 1.0),
                               input.settings.cond_max)),
         avx2_(ifpm::use_avx2()),  // decided once per process; asked once per block
+        limits_(input.settings.cond_max),
         solver_(m, m, DIM) {}
 
   void build() {
@@ -507,42 +509,68 @@ class FpmBlockBuilder {
     return widening;
   }
 
-  // Target t's row: the repaired support, its solve and its weights.
+  // Target t's row: the repaired support, its solve and its weights. A row whose gradient is not
+  // resolved (row_resolution.hpp) is treated as a degenerate system: retried on wider supports
+  // (with the support repair), else the truncated solve (ILL_CONDITIONED | REDUCED_ORDER).
   void finish_row(std::size_t t, Support<m> &support, const ifpm_kernel &own_kernel) {
-    ifpm::IndexList &stencil = support.stencil;
     const double *xi = input_.target(t);
     const ifpm::index_t self = input_.self_of(t);
-    const int widening = repair_support(t, support, own_kernel);
+    int widening = repair_support(t, support, own_kernel);
     unsigned flags = widening > 0 ? IFPM_FLAG_SUPPORT_WIDENED : IFPM_FLAG_OK;
-    const double cond = support.cond;
-    if (stencil.size() <= own_entries(self)) {  // empty stencil: value f_i, gradient 0
+    if (support.stencil.size() <= own_entries(self)) {  // empty stencil: value f_i, gradient 0
       ifpm::index_t reference = self;
       if (self == ifpm::no_source) {  // a point that is no particle: the nearest source's value
-        input_.nearest_search->nearest(xi, 1, SIZE_MAX, stencil, nearest_dist2_);
-        reference = stencil[0];
+        input_.nearest_search->nearest(xi, 1, SIZE_MAX, support.stencil, nearest_dist2_);
+        reference = support.stencil[0];
       }
       ifpm::finish_target(input_, block_, std::numeric_limits<double>::infinity(),
                           flags | IFPM_FLAG_ISOLATED | IFPM_FLAG_REDUCED_ORDER, reference);
       return;
     }
-    if (!(cond <= input_.settings.cond_max)) {
-      flags |= IFPM_FLAG_ILL_CONDITIONED;
-      if (solver_.pseudo_inverse(support.moment, m, input_.settings.fallback_cond(), support.inverse) < m)
-        flags |= IFPM_FLAG_REDUCED_ORDER;
+    if (support.cond <= input_.settings.cond_max) {
+      const ifpm::index_t reference = write_row(xi, self, support, own_kernel, widening);
+      if (resolved_) return ifpm::finish_target(input_, block_, support.cond, flags, reference);
+      block_.discard_row();
+      for (int wider = widening + 1; repair_ && wider <= ifpm::max_support_widenings; ++wider) {
+        attempt(support, widened_kernel(own_kernel, wider), xi, self);
+        if (sparse(support) || !(support.cond <= repair_cond_)) continue;
+        const ifpm::index_t wider_reference = write_row(xi, self, support, own_kernel, wider);
+        if (resolved_)
+          return ifpm::finish_target(input_, block_, support.cond, IFPM_FLAG_SUPPORT_WIDENED, wider_reference);
+        block_.discard_row();
+      }
+      attempt(support, widened_kernel(own_kernel, widening), xi, self);  // the kept support, again
     }
-    // Weights of f_j - f_ref: c = A^-1 phi(x_j); the gradient rows carry the factor h back out.
-    // The reference is the particle itself, or at a point that is no particle the nearest
-    // source of the stencil; it contributes f_ref - f_ref = 0 and is left out of the stencil.
-    const double inverse_h = widening == 0 ? own_kernel.inverse_h : widened_kernel(own_kernel, widening).inverse_h;
+    // Ill-conditioned or unresolved: the truncated solve.
+    flags |= IFPM_FLAG_ILL_CONDITIONED;
+    if (solver_.pseudo_inverse(support.moment, m, input_.settings.fallback_cond(), support.inverse) < m)
+      flags |= IFPM_FLAG_REDUCED_ORDER;
+    const double cond = support.cond;
+    const ifpm::index_t reference = write_row(xi, self, support, own_kernel, widening);
+    if (!resolved_) flags |= IFPM_FLAG_REDUCED_ORDER;
+    ifpm::finish_target(input_, block_, cond, flags, reference);
+  }
+
+  // The weights of the support's solution (support.inverse) as a row of the block, for f_j - f_ref:
+  // c = A^-1 phi(x_j), the gradient rows carrying the factor h back out. The reference is the
+  // particle itself, or at a point that is no particle the nearest source of the stencil; it
+  // contributes f_ref - f_ref = 0 and is left out of the stencil (which loses it). Sets
+  // resolved_; returns the reference.
+  ifpm::index_t write_row(const double *xi, ifpm::index_t self, Support<m> &support, const ifpm_kernel &own_kernel,
+                          int widening) {
+    ifpm::IndexList &stencil = support.stencil;
+    const ifpm_kernel kernel = widening == 0 ? own_kernel : widened_kernel(own_kernel, widening);
     const ifpm::index_t reference = self != ifpm::no_source ? self : nearest_of(p_, xi, stencil);
     const auto reference_entry = std::find(stencil.begin(), stencil.end(), reference);
     const std::size_t reference_slot = static_cast<std::size_t>(reference_entry - stencil.begin());
     const std::size_t slots = stencil.size();  // the basis's entries, the reference's included
     if (reference_entry != stencil.end()) stencil.erase(reference_entry);
     double *w = block_.append(stencil.data(), stencil.size());
-    block_.set_row_bound(write_weights<DIM, ORDER, Shape>(avx2_, support.inverse, support.basis.data(), slots,
-                                                          reference_slot, inverse_h, w));
-    ifpm::finish_target(input_, block_, cond, flags, reference);
+    const ifpm::RowSums sums = write_weights<DIM, ORDER, Shape>(avx2_, support.inverse, support.basis.data(), slots,
+                                                                reference_slot, kernel.inverse_h, w);
+    block_.set_row_bound(sums.bound);
+    resolved_ = limits_.resolved(sums.gradient, kernel.support, xi, DIM);
+    return reference;
   }
 
   const ifpm::BuildInput &input_;
@@ -552,6 +580,8 @@ class FpmBlockBuilder {
   const bool repair_;
   const double repair_cond_;
   const bool avx2_;
+  const ifpm::GradientLimits limits_;
+  bool resolved_ = false;  // write_row's verdict on the row it wrote
   ifpm::LocalSolver solver_;
   Support<m> supports_[targets_together];
   ifpm_kernel own_kernels_[targets_together];  // each target's kernel of its own h

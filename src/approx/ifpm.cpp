@@ -79,6 +79,7 @@
 #include <vector>
 
 #include "approx/method.hpp"
+#include "approx/row_resolution.hpp"
 #include "linalg/local_solver.hpp"
 
 namespace {
@@ -182,9 +183,9 @@ double fill_system(const ifpm_particles &p, const double *xi, const std::vector<
 
 // Weights of the solution c = S F where S (m x columns) is the inverse or pseudo-inverse, and
 // the row's weight bound. The gradient rows carry 1/scale back out, the Hessian rows (order 2)
-// 1/scale^2.
-void append_weights(ifpm::StencilBlock &block, const std::vector<index_t> &stencil, const double *solution,
-                    std::size_t columns, std::size_t m, std::size_t dim, double scale) {
+// 1/scale^2. Returns the row's sums (RowSums).
+ifpm::RowSums append_weights(ifpm::StencilBlock &block, const std::vector<index_t> &stencil, const double *solution,
+                             std::size_t columns, std::size_t m, std::size_t dim, double scale) {
   const double square = scale * scale;
   ifpm::RowMagnitudes magnitudes(m);
   for (std::size_t s = 0; s < stencil.size(); ++s) {
@@ -194,7 +195,26 @@ void append_weights(ifpm::StencilBlock &block, const std::vector<index_t> &stenc
     for (std::size_t c = dim + 1; c < m; ++c) w[c] = solution[c * columns + s] / square;
     magnitudes.add(s, w);
   }
-  block.set_row_bound(magnitudes.bound());
+  const ifpm::RowSums sums = magnitudes.sums(dim);
+  block.set_row_bound(sums.bound);
+  return sums;
+}
+
+// What a stencil's row must pass beyond its system's condition: a resolved gradient
+// (row_resolution.hpp) at the target x.
+struct RowCheck {
+  const ifpm::GradientLimits &limits;
+  const double *x;
+};
+
+// append_weights, the row kept when its gradient is resolved at the scale (the stencil's
+// radius); otherwise nothing is left written and false is returned.
+bool append_resolved(ifpm::StencilBlock &block, const std::vector<index_t> &stencil, const double *solution,
+                     std::size_t columns, std::size_t m, std::size_t dim, double scale, const RowCheck &check) {
+  const ifpm::RowSums sums = append_weights(block, stencil, solution, columns, m, dim, scale);
+  if (check.limits.resolved(sums.gradient, scale, check.x, dim)) return true;
+  block.discard_row();
+  return false;
 }
 
 // Truncation length of a first-order fit whose gradient rows (scaled offsets) are
@@ -310,7 +330,7 @@ void least_squares_lengths(const ifpm_particles &p, const double *xi, const std:
 // while the best length exceeds `extrapolating`.
 bool choose_lower_truncation(const ifpm_particles &p, const double *xi, double repair_above,
                              double fallback_cond, double nearest_length, double extrapolating,
-                             IfpmScratch &scratch, ifpm::StencilBlock &block) {
+                             const RowCheck &check, IfpmScratch &scratch, ifpm::StencilBlock &block) {
   const std::size_t dim = p.dim, m = dim + 1;
   const std::vector<index_t> &candidates = scratch.nearest;
   const std::size_t count = candidates.size();
@@ -368,15 +388,13 @@ bool choose_lower_truncation(const ifpm_particles &p, const double *xi, double r
     if (scratch.solver.pseudo_inverse(scratch.chosen_system.data(), best_rows, fallback_cond,
                                       scratch.chosen_inverse.data()) != m)
       return false;
-    append_weights(block, subset, scratch.chosen_inverse.data(), best_rows, m, dim, fit_scale);
-    return true;
+    return append_resolved(block, subset, scratch.chosen_inverse.data(), best_rows, m, dim, fit_scale, check);
   }
   if (!subset_found) return false;
   subset.assign(best_subset, best_subset + m);
   const double fit_scale = fill_system(p, xi, subset, m, m, scratch.chosen_system.data());
   scratch.solver.invert(scratch.chosen_system.data(), scratch.chosen_inverse.data());
-  append_weights(block, subset, scratch.chosen_inverse.data(), m, m, dim, fit_scale);
-  return true;
+  return append_resolved(block, subset, scratch.chosen_inverse.data(), m, m, dim, fit_scale, check);
 }
 
 // ||C||_1 ||C^+||_1 of a least-squares fit over `rows` scaled rows of C (fill_system()), pinv
@@ -455,7 +473,8 @@ std::size_t binomial(std::size_t n, std::size_t k) {
 // either way (the largest of the fits averaged; +Inf if singular or too few candidates) and
 // rows_out to the size of the stencil.
 bool order_two_nearest(const ifpm_particles &p, const double *xi, double repair_above, double fallback_cond,
-                       IfpmScratch &scratch, ifpm::StencilBlock &block, double &cond, std::size_t &rows_out) {
+                       const RowCheck &check, IfpmScratch &scratch, ifpm::StencilBlock &block, double &cond,
+                       std::size_t &rows_out) {
   const std::size_t dim = p.dim, m = (dim + 1) * (dim + 2) / 2;
   const std::vector<index_t> &candidates = scratch.nearest;
   cond = std::numeric_limits<double>::infinity();
@@ -522,8 +541,7 @@ bool order_two_nearest(const ifpm_particles &p, const double *xi, double repair_
   const double reference = std::sqrt(scratch.dist2.back());
   if (!(hessian_gain(solution, rows, rows, m, dim, scale, reference) <= hessian_gain_limit[dim - 1]))
     return false;
-  append_weights(block, stencil, solution, rows, m, dim, scale);
-  return true;
+  return append_resolved(block, stencil, solution, rows, m, dim, scale, check);
 }
 
 // Order 2's repair 1: the least-squares fit over the k nearest candidates (scratch.nearest,
@@ -536,8 +554,8 @@ bool order_two_nearest(const ifpm_particles &p, const double *xi, double repair_
 // chosen is solved by the SVD. Writes scratch.chosen and the weights; returns false (nothing
 // written) when no k passes.
 bool order_two_least_squares(const ifpm_particles &p, const double *xi, double repair_above,
-                             double fallback_cond, std::size_t first_rows, IfpmScratch &scratch,
-                             ifpm::StencilBlock &block) {
+                             double fallback_cond, std::size_t first_rows, const RowCheck &check,
+                             IfpmScratch &scratch, ifpm::StencilBlock &block) {
   const std::size_t dim = p.dim, m = (dim + 1) * (dim + 2) / 2;
   const std::vector<index_t> &candidates = scratch.nearest;
   const std::size_t count = candidates.size();
@@ -605,8 +623,7 @@ bool order_two_least_squares(const ifpm_particles &p, const double *xi, double r
   if (scratch.solver.pseudo_inverse(scratch.chosen_system.data(), chosen_rows, fallback_cond,
                                     scratch.chosen_inverse.data()) != m)
     return false;
-  append_weights(block, stencil, scratch.chosen_inverse.data(), chosen_rows, m, dim, fit_scale);
-  return true;
+  return append_resolved(block, stencil, scratch.chosen_inverse.data(), chosen_rows, m, dim, fit_scale, check);
 }
 
 // Greedy affinely independent subset of the candidates, nearest first (Gram-Schmidt on the
@@ -687,6 +704,7 @@ void ifpm_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) 
   const bool second_order = m > dim + 1;
   const double cond_max = input.settings.cond_max;
   const double repair_above = std::min(input.settings.stencil_cond, cond_max);
+  const ifpm::GradientLimits limits(cond_max);
   block.start(m, m);
   IfpmScratch scratch(m, dim);
 
@@ -728,18 +746,19 @@ void ifpm_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) 
     // Weights are for f_j - f_ref: the particle itself, or at a point that is no particle its
     // nearest source (whose own term is then f_ref - f_ref = 0).
     const index_t reference = self != ifpm::no_source ? self : scratch.nearest[0];
+    const RowCheck check{limits, xi};
 
     double cond = std::numeric_limits<double>::infinity();
     if (second_order) {
       nearest(candidate_count(m), scratch.nearest);
       std::size_t nearest_rows = 0;
-      if (order_two_nearest(p, xi, repair_above, input.settings.fallback_cond(), scratch, block, cond,
+      if (order_two_nearest(p, xi, repair_above, input.settings.fallback_cond(), check, scratch, block, cond,
                             nearest_rows)) {
         ifpm::finish_target(input, block, cond, IFPM_FLAG_OK, reference);
         continue;
       }
-      if (order_two_least_squares(p, xi, repair_above, input.settings.fallback_cond(), nearest_rows, scratch,
-                                  block)) {
+      if (order_two_least_squares(p, xi, repair_above, input.settings.fallback_cond(), nearest_rows, check,
+                                  scratch, block)) {
         ifpm::finish_target(input, block, cond, IFPM_FLAG_STENCIL_REPAIRED, reference);
         continue;
       }
@@ -756,16 +775,19 @@ void ifpm_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) 
           if (length > extrapolating) {
             nearest(candidate_count(m), scratch.nearest);
             if (choose_lower_truncation(p, xi, repair_above, input.settings.fallback_cond(), length,
-                                        extrapolating, scratch, block)) {
+                                        extrapolating, check, scratch, block)) {
               ifpm::finish_target(input, block, cond, IFPM_FLAG_OK, reference);
               continue;
             }
             nearest(m, scratch.nearest);
           }
         }
-        append_weights(block, scratch.nearest, scratch.inverse.data(), m, m, dim, scale);
-        ifpm::finish_target(input, block, cond, IFPM_FLAG_OK, reference);
-        continue;
+        if (append_resolved(block, scratch.nearest, scratch.inverse.data(), m, m, dim, scale, check)) {
+          ifpm::finish_target(input, block, cond, IFPM_FLAG_OK, reference);
+          continue;
+        }
+        // An unresolved nearest set (its points on a line or plane to the coordinates' rounding)
+        // is repaired as a singular one.
       }
     }
 
@@ -776,8 +798,7 @@ void ifpm_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) 
     const std::size_t rank =
         scratch.solver.pseudo_inverse(scratch.system.data(), rows, input.settings.fallback_cond(),
                                       scratch.inverse.data());
-    if (rank == m) {
-      append_weights(block, scratch.nearest, scratch.inverse.data(), rows, m, dim, scale);
+    if (rank == m && append_resolved(block, scratch.nearest, scratch.inverse.data(), rows, m, dim, scale, check)) {
       ifpm::finish_target(input, block, cond, IFPM_FLAG_STENCIL_REPAIRED, reference);
       continue;
     }
@@ -794,8 +815,8 @@ void ifpm_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) 
     }
     if (independent) {
       const double chosen_scale = fill_system(p, xi, scratch.chosen, m, m, scratch.chosen_system.data());
-      if (scratch.solver.invert(scratch.chosen_system.data(), scratch.chosen_inverse.data()) <= cond_max) {
-        append_weights(block, scratch.chosen, scratch.chosen_inverse.data(), m, m, dim, chosen_scale);
+      if (scratch.solver.invert(scratch.chosen_system.data(), scratch.chosen_inverse.data()) <= cond_max &&
+          append_resolved(block, scratch.chosen, scratch.chosen_inverse.data(), m, m, dim, chosen_scale, check)) {
         ifpm::finish_target(input, block, cond, IFPM_FLAG_STENCIL_REPAIRED, reference);
         continue;
       }

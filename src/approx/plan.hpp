@@ -11,6 +11,7 @@
 #include <cmath>
 #include <cstddef>
 #include <cstring>
+#include <limits>
 #include <memory>
 #include <utility>
 #include <vector>
@@ -63,6 +64,20 @@ inline double row_weight_bound(const double *component_sums, std::size_t compone
   return bound;
 }
 
+// A row's sums of |weight| per component, reduced two ways: `bound`, its share of the plan's
+// weight bound (row_weight_bound), and `gradient`, the largest over the gradient components
+// 1..dim (row_resolution.hpp's G; +Inf where one is not finite).
+struct RowSums {
+  double bound = 0, gradient = 0;
+};
+inline RowSums row_sums(const double *component_sums, std::size_t components, std::size_t dim) {
+  double gradient = 0;
+  for (std::size_t c = 1; c <= dim && c < components; ++c)
+    gradient = std::isfinite(component_sums[c]) ? std::max(gradient, component_sums[c])
+                                                : std::numeric_limits<double>::infinity();
+  return {row_weight_bound(component_sums, components), gradient};
+}
+
 // The order in which the plan builders sum over a stencil's entries (FPM's moments, weights'
 // magnitudes), in every build: entry s's term goes to partial sum s mod 4, each partial sums
 // its terms in entry order from +0, and the four are combined as (p0 + p1) + (p2 + p3). The
@@ -83,10 +98,12 @@ class RowMagnitudes {
   void add(std::size_t slot, const double *w) {
     for (std::size_t c = 0; c < components_; ++c) partial_[c][slot % sum_lanes] += std::fabs(w[c]);
   }
-  double bound() const {
-    double sums[max_components];
-    for (std::size_t c = 0; c < components_; ++c) sums[c] = combine_partials(partial_[c]);
-    return row_weight_bound(sums, components_);
+  double bound() const { return sums(0).bound; }
+  // The row's sums reduced both ways (RowSums), dim its gradient components.
+  RowSums sums(std::size_t dim) const {
+    double component_sums[max_components];
+    for (std::size_t c = 0; c < components_; ++c) component_sums[c] = combine_partials(partial_[c]);
+    return row_sums(component_sums, components_, dim);
   }
 
  private:
@@ -154,6 +171,13 @@ struct StencilBlock {
   // The current row's row_weight_bound, which the method that writes its weights gives as it
   // writes them (RowMagnitudes), before the row is closed; a row given none (no entry) has 0.
   void set_row_bound(double bound) { row_bound_ = bound; }
+  // Forgets the current row's entries and weights (a row the method writes again otherwise).
+  void discard_row() {
+    BlockScratch &s = *scratch_;
+    s.neighbours.resize(s.offsets.back());
+    weight_count_ = s.offsets.back() * stride;
+    row_bound_ = 0;
+  }
   // Closes the current target's stencil, whose weights are relative to source slot `ref`.
   void finish_target(double particle_cond, unsigned particle_flags, index_t ref) {
     if (scratch_->reference.empty()) scratch_->reference.reserve(count);
