@@ -12,10 +12,10 @@
 #include <limits>
 #include <vector>
 
+#include "core/index_list.hpp"
 #include "core/particles.hpp"
 #include "core/simd.hpp"
 #include "kernels/kernel.hpp"
-#include "neighbours/search.hpp"
 
 #if IFPM_HAVE_AVX2_BUILD
 #include <immintrin.h>
