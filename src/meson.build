@@ -4,11 +4,11 @@ library_sources = scene_sources + files(
   'core/error.cpp', 'core/large_memory.cpp', 'core/version.cpp',
   'capi/particles.cpp', 'capi/kernel.cpp', 'capi/approx.cpp',
   'kernels/cubic_spline.cpp', 'kernels/quintic_spline.cpp', 'kernels/wendland_c2.cpp',
-  'kernels/gaussian.cpp', 'kernels/number_density.cpp',
+  'kernels/gaussian.cpp',
   'neighbours/kdtree.cpp', 'neighbours/sorted_line.cpp', 'neighbours/cell_grid.cpp', 'neighbours/grid_nearest.cpp', 'neighbours/spatial_order.cpp',
   'linalg/local_solver.cpp',
   'approx/plan.cpp', 'approx/plan_memory.cpp', 'approx/apply.cpp', 'approx/sph.cpp', 'approx/fpm.cpp', 'approx/ifpm.cpp',
-  'approx/supports.cpp',
+  'approx/supports.cpp', 'approx/number_density.cpp',
   'operators/laplacian.cpp', 'operators/brookshaw.cpp', 'operators/positive_stencil.cpp',
 )
 

@@ -3,11 +3,11 @@
 #include <cmath>
 #include <numeric>
 
+#include "approx/number_density.hpp"
 #include "core/checks.hpp"
 #include "core/guard.hpp"
 #include "core/particles.hpp"
 #include "kernels/kernel.hpp"
-#include "kernels/number_density.hpp"
 
 using ifpm::guarded;
 

@@ -1,7 +1,7 @@
 // The number density n_i = sum_j W(x_i - x_j; h_i) and the volumes 1 / n_i it implies, the SPH
 // way of giving volumes to points that come without them (mesh nodes, scattered data). Each
 // particle's sum depends on that particle alone, so the result is the same for any thread count.
-#include "kernels/number_density.hpp"
+#include "approx/number_density.hpp"
 
 #include <algorithm>
 #include <atomic>

@@ -1,6 +1,8 @@
 // Particle volumes from the kernel's number density (ifpm_particles_volumes_from_density).
-#ifndef IFPM_KERNELS_NUMBER_DENSITY_HPP
-#define IFPM_KERNELS_NUMBER_DENSITY_HPP
+// In approx, not kernels: like SPH it sums a kernel over a neighbour search, and kernels sit
+// beside neighbours, below approx (tools/check_layers.py).
+#ifndef IFPM_APPROX_NUMBER_DENSITY_HPP
+#define IFPM_APPROX_NUMBER_DENSITY_HPP
 
 #include <vector>
 
