@@ -252,12 +252,67 @@ static void test_plane_near_a_million(void **state) {
   free_cloud(&c);
 }
 
+/* The Taylor-Green vortex's velocity, u = -cos 2 pi x sin 2 pi y, v = sin 2 pi x cos 2 pi y. */
+static void taylor_green_velocity(const double *x, double *v) {
+  v[0] = -cos(2 * M_PI * x[0]) * sin(2 * M_PI * x[1]);
+  v[1] = sin(2 * M_PI * x[0]) * cos(2 * M_PI * x[1]);
+}
+
+/* A stagnation-point squeeze: the 50 x 50 cell-centred grid on the unit square, offset by 1e-15
+   (4.5 ulps of 0.25) in x and y, advected by the Taylor-Green velocity for 280 RK4 steps of 0.02
+   (positions wrapped into [0, 1): the field is 1-periodic). The grid's column at x = 0.25 passes
+   the saddle (0.25, 0.25) just off its stable manifold and lingers there: its offsets across
+   y = 0.25 are compressed to a few ulps while the rows beside it are pushed away. Before the
+   rows were checked, FPM returned one such row unflagged with an amplification G 2h of 1.9e13,
+   IFPM 68 rows (up to 3.7e12). */
+static void test_taylor_green_squeeze(void **state) {
+  (void)state;
+  const size_t side = 50, n = side * side;
+  cloud c = {2, n, n, malloc(n * 2 * sizeof(double)), NULL, {0, 0, 0}};
+  for (size_t i = 0; i < n; ++i) {
+    c.x[2 * i] = ((double)(i % side) + 0.5) / (double)side + 1e-15;
+    c.x[2 * i + 1] = ((double)(i / side) + 0.5) / (double)side + 1e-15;
+  }
+  c.y = c.x;
+  const double dt = 0.02;
+  for (int step = 0; step < 280; ++step)
+    for (size_t i = 0; i < n; ++i) {
+      double *x = &c.x[2 * i], k[4][2], at[2];
+      taylor_green_velocity(x, k[0]);
+      for (int stage = 1; stage < 4; ++stage) {
+        const double fraction = stage == 3 ? 1.0 : 0.5;
+        for (int d = 0; d < 2; ++d) at[d] = x[d] + fraction * dt * k[stage - 1][d];
+        taylor_green_velocity(at, k[stage]);
+      }
+      for (int d = 0; d < 2; ++d) {
+        x[d] += dt / 6 * (k[0][d] + 2 * k[1][d] + 2 * k[2][d] + k[3][d]);
+        x[d] -= floor(x[d]);
+      }
+    }
+  /* Measured: FPM keeps every row at full order (order 1 widens 12 supports, order 2 none);
+     IFPM flags 56 rows at order 1 ILL_CONDITIONED | REDUCED_ORDER (particles collapsed onto the
+     saddles) and none at order 2. The linear field's gradient on the rows of full order errs by
+     f's rounding times G (at most 1.2e4): at most 2.9e-12 measured. */
+  const double spacing = 1.0 / (double)side;
+  for (int order = 1; order <= 2; ++order) {
+    const double fpm_h = (order == 1 ? 1.2 : 1.6) * spacing;
+    rows fpm = run("fpm", &c, fpm_h, order, 1), ifpm = run("ifpm", &c, 0, order, 1);
+    assert_int_equal(assert_rows(&c, &fpm, fpm_h, 1e-10), n);
+    IFPM_ASSERT_AT_MOST(count_with(&fpm, n, IFPM_FLAG_SUPPORT_WIDENED), n / 100);
+    IFPM_ASSERT_AT_MOST(n - assert_rows(&c, &ifpm, 0, 1e-10), 3 * n / 100);
+    free_rows(&fpm);
+    free_rows(&ifpm);
+  }
+  free_cloud(&c);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_line_near_a_quarter),
       cmocka_unit_test(test_line_near_a_million),
       cmocka_unit_test(test_plane_near_a_quarter),
       cmocka_unit_test(test_plane_near_a_million),
+      cmocka_unit_test(test_taylor_green_squeeze),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -6,7 +6,8 @@
 // lifts offsets that are nothing but the rounding of the coordinates (particles squeezed onto a
 // line by a flow), and the estimate then sees a regular system. The weights see it: a direction
 // spread over s has gradient weights of about 1/s. Two measures of a row's gradient weights g_j,
-// with G = max_d sum_j |g_jd| over its stencil (the weights of f_j - f_ref) and r the row's
+// with G = max_d sum_j |g_jd| over the weights of f (the weights of f_j - f_ref, and f_ref's own,
+// minus their sum, which at most doubles G: the bound used is twice the former) and r the row's
 // radius (FPM: its support; IFPM: the distance to its farthest stencil point):
 //  - amplification G r: the gradient's error from f's rounding (eps |f|) is eps |f| G, which is
 //    eps G r in units of |f| / r, the largest gradient a field of size |f| can have on a
@@ -34,13 +35,14 @@ class GradientLimits {
   explicit GradientLimits(double cond_max)
       : amplification_max_(cond_max), position_error_max_(1.0 / std::sqrt(cond_max)) {}
 
-  // Whether a row at x (dim coordinates) of radius `radius` whose gradient weights sum to
-  // `gradient_sum` (the largest over the components; not finite: not resolved) is resolved.
+  // Whether a row at x (dim coordinates) of radius `radius` whose differenced gradient weights
+  // sum to `gradient_sum` (the largest over the components; not finite: not resolved) is resolved.
   bool resolved(double gradient_sum, double radius, const double *x, std::size_t dim) const {
     double magnitude = 0;
     for (std::size_t d = 0; d < dim; ++d) magnitude = std::max(magnitude, std::fabs(x[d]));
-    const double amplification = gradient_sum * radius;
-    const double position_error = std::numeric_limits<double>::epsilon() * gradient_sum * (magnitude + radius);
+    const double gain = 2 * gradient_sum;  // G, the reference's weight included
+    const double amplification = gain * radius;
+    const double position_error = std::numeric_limits<double>::epsilon() * gain * (magnitude + radius);
     return amplification <= amplification_max_ && position_error <= position_error_max_;
   }
 
