@@ -544,7 +544,7 @@ __attribute__((target("avx512f,avx512vl"))) void apply_block_avx512(const Stenci
 #endif
 
 template <std::size_t DIM, std::size_t ORDER, bool DIFFERENCED, std::size_t FIELDS, Output OUT>
-void apply_chunk(const ifpm_approx &a, std::size_t k, std::size_t first_field, const double *f, double *out,
+void apply_chunk(const Approximator &a, std::size_t k, std::size_t first_field, const double *f, double *out,
                  double *out2) {
   const std::vector<StencilBlock> &blocks = a.plan.blocks;
   const std::vector<index_t> &order = a.plan.order;
@@ -584,7 +584,7 @@ void apply_chunk(const ifpm_approx &a, std::size_t k, std::size_t first_field, c
 }
 
 template <std::size_t DIM, std::size_t ORDER, bool DIFFERENCED, Output OUT>
-void apply_fields(const ifpm_approx &a, std::size_t k, const double *f, double *out, double *out2) {
+void apply_fields(const Approximator &a, std::size_t k, const double *f, double *out, double *out2) {
   for (std::size_t first = 0; first < k; first += max_chunk) {
     switch (std::min(max_chunk, k - first)) {
       case 1: apply_chunk<DIM, ORDER, DIFFERENCED, 1, OUT>(a, k, first, f, out, out2); break;
@@ -596,7 +596,7 @@ void apply_fields(const ifpm_approx &a, std::size_t k, const double *f, double *
 }
 
 template <std::size_t DIM, bool DIFFERENCED, Output OUT>
-void apply_order(const ifpm_approx &a, std::size_t k, const double *f, double *out, double *out2) {
+void apply_order(const Approximator &a, std::size_t k, const double *f, double *out, double *out2) {
   if constexpr (OUT == Output::value_gradient) {
     if (a.plan.taylor_order == 1) return apply_fields<DIM, 1, DIFFERENCED, OUT>(a, k, f, out, out2);
   }
@@ -604,7 +604,7 @@ void apply_order(const ifpm_approx &a, std::size_t k, const double *f, double *o
 }
 
 template <bool DIFFERENCED, Output OUT>
-void apply_dim(const ifpm_approx &a, std::size_t k, const double *f, double *out, double *out2) {
+void apply_dim(const Approximator &a, std::size_t k, const double *f, double *out, double *out2) {
   switch (a.plan.dim) {
     case 1: apply_order<1, DIFFERENCED, OUT>(a, k, f, out, out2); break;
     case 2: apply_order<2, DIFFERENCED, OUT>(a, k, f, out, out2); break;
@@ -613,7 +613,7 @@ void apply_dim(const ifpm_approx &a, std::size_t k, const double *f, double *out
 }
 
 template <Output OUT>
-void apply_output(const ifpm_approx &a, std::size_t k, const double *f, double *out, double *out2) {
+void apply_output(const Approximator &a, std::size_t k, const double *f, double *out, double *out2) {
   if (a.type->differenced)
     apply_dim<true, OUT>(a, k, f, out, out2);
   else
@@ -622,15 +622,15 @@ void apply_output(const ifpm_approx &a, std::size_t k, const double *f, double *
 
 }  // namespace
 
-void apply_plan(const ifpm_approx &a, std::size_t k, const double *f, double *value, double *grad) {
+void apply_plan(const Approximator &a, std::size_t k, const double *f, double *value, double *grad) {
   apply_output<Output::value_gradient>(a, k, f, value, grad);
 }
 
-void apply_plan_hessian(const ifpm_approx &a, std::size_t k, const double *f, double *hess) {
+void apply_plan_hessian(const Approximator &a, std::size_t k, const double *f, double *hess) {
   apply_output<Output::hessian>(a, k, f, hess, nullptr);
 }
 
-void apply_plan_hessian_trace(const ifpm_approx &a, std::size_t k, const double *f, double *trace) {
+void apply_plan_hessian_trace(const Approximator &a, std::size_t k, const double *f, double *trace) {
   apply_output<Output::trace>(a, k, f, trace, nullptr);
 }
 

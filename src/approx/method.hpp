@@ -1,4 +1,6 @@
-// What every method file provides, and the approximator handle the C API hands out.
+// What every method file provides, and the approximator's state the plan builder and apply
+// read and write (Approximator). The C API's handle (capi/approx_handle.hpp) is an Approximator
+// plus what the operators keep beside the plan, so that approx need not include operators.
 #ifndef IFPM_APPROX_METHOD_HPP
 #define IFPM_APPROX_METHOD_HPP
 
@@ -14,7 +16,6 @@
 #include "core/particles.hpp"
 #include "kernels/kernel.hpp"
 #include "neighbours/search.hpp"
-#include "operators/laplacian.hpp"
 
 namespace ifpm {
 
@@ -85,42 +86,43 @@ struct ifpm_approx_type {
   void (*build_block)(const ifpm::BuildInput &input, ifpm::StencilBlock &block);
 };
 
-struct ifpm_approx {
+namespace ifpm {
+
+// An approximator's method, settings and plan: what build_plan and apply_plan read and write.
+// The handle ifpm_approx (capi/approx_handle.hpp) derives from it and adds the Laplacian's
+// cache (operators/laplacian.hpp), which sits a layer above.
+struct Approximator {
   const ifpm_approx_type *type;
   std::size_t dim;
   std::optional<ifpm_kernel> kernel;
-  ifpm::Settings settings;
-  ifpm::Plan plan;
+  Settings settings;
+  Plan plan;
   bool initialised = false;
   // The arena of the plan before the current one, kept for the next init to build in: a re-init
   // then touches no fresh memory for its plan (plan_memory.hpp). It holds no plan.
-  std::unique_ptr<ifpm::PlanArena> spare_arena;
+  std::unique_ptr<PlanArena> spare_arena;
   // The large temporaries the last init freed, for the next init to take (large_memory.hpp).
-  ifpm::LargeMemoryPool init_temporaries;
-  // The sources init keeps for the Laplacian, and its stencil once built (laplacian.hpp).
-  ifpm::LaplacianCache laplacian;
+  LargeMemoryPool init_temporaries;
 };
-
-namespace ifpm {
 
 // Builds the plan of method `a` from the sources p (front end: search, blocks, threads) at m
 // targets: the m*dim positions `targets`, or (targets null) the first m particles of p.
 // Returns a status (messages name the function fn); on failure the approximator's previous plan
 // is left as it was.
-int build_plan(ifpm_approx &a, const ifpm_particles &p, const double *targets, std::size_t m, const char *fn);
+int build_plan(Approximator &a, const ifpm_particles &p, const double *targets, std::size_t m, const char *fn);
 
 // Applies a's plan to k fields stored particle-major (f[i*k + c]): value (n*k) and grad
 // (n*k*dim) may be null. f is checked by the caller. At order 2 the order-2 value and gradient.
-void apply_plan(const ifpm_approx &a, std::size_t k, const double *f, double *value, double *grad);
+void apply_plan(const Approximator &a, std::size_t k, const double *f, double *value, double *grad);
 
 // The Hessians of k fields from a plan of order 2 (the caller checks the order):
 // hess[(i*k + c) * dim(dim+1)/2 + e], upper triangle row by row.
-void apply_plan_hessian(const ifpm_approx &a, std::size_t k, const double *f, double *hess);
+void apply_plan_hessian(const Approximator &a, std::size_t k, const double *f, double *hess);
 
 // The Hessians' traces (the Laplacian of an order-2 plan) of k fields: trace[i*k + c]. The
 // diagonal weights of each entry are summed first, so this is one pass with one weight per
 // entry, not the sum of three apply_plan_hessian components (equal to rounding).
-void apply_plan_hessian_trace(const ifpm_approx &a, std::size_t k, const double *f, double *trace);
+void apply_plan_hessian_trace(const Approximator &a, std::size_t k, const double *f, double *trace);
 
 // Threads to use for a parallel region over `blocks` blocks under these settings.
 int thread_count(const Settings &settings, std::size_t blocks);

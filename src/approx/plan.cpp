@@ -73,7 +73,7 @@ namespace {
 // grid sized for about 4 m nearest where the set is even enough for one (grid_nearest.cpp: the
 // kd-tree's answers, bit for bit, in a fraction of its instructions), else the kd-tree; in 1D
 // the sorted line, which is as cheap.
-std::unique_ptr<NeighbourSearch> nearest_sets_search(const ifpm_approx &a, const ifpm_particles &sorted,
+std::unique_ptr<NeighbourSearch> nearest_sets_search(const Approximator &a, const ifpm_particles &sorted,
                                                      const index_t *order) {
   const double *points = sorted.positions.data();
   if (sorted.dim > 1) {
@@ -88,7 +88,7 @@ std::unique_ptr<NeighbourSearch> nearest_sets_search(const ifpm_approx &a, const
 
 }  // namespace
 
-int build_plan(ifpm_approx &a, const ifpm_particles &p, const double *targets, std::size_t m, const char *fn) {
+int build_plan(Approximator &a, const ifpm_particles &p, const double *targets, std::size_t m, const char *fn) {
   if (p.n >= std::numeric_limits<index_t>::max() || m >= std::numeric_limits<index_t>::max())
     return IFPM_RAISE(IFPM_EINVAL, "%s: %zu sources and %zu targets, at most %zu of each are supported", fn, p.n,
                       m, static_cast<std::size_t>(std::numeric_limits<index_t>::max()) - 1);
@@ -191,7 +191,7 @@ int build_plan(ifpm_approx &a, const ifpm_particles &p, const double *targets, s
   plan.arena = a.spare_arena ? std::move(a.spare_arena) : std::make_unique<PlanArena>();
   plan.arena->reuse();
   struct KeepArena {
-    ifpm_approx &a;
+    Approximator &a;
     Plan &plan;
     ~KeepArena() {
       if (plan.arena) a.spare_arena = std::move(plan.arena);

@@ -3,7 +3,7 @@
 // of FPM at 10^6 2D particles, as much as the arithmetic). So the plan's arrays are carved,
 // sized exactly, out of a few large chunks that are 2 MB aligned and advised as transparent
 // huge pages (one fault per 2 MB where the system allows it), and an approximator keeps the
-// chunks of its previous plan to build the next one in (see ifpm_approx::spare_arena).
+// chunks of its previous plan to build the next one in (Approximator::spare_arena, method.hpp).
 #ifndef IFPM_APPROX_PLAN_MEMORY_HPP
 #define IFPM_APPROX_PLAN_MEMORY_HPP
 

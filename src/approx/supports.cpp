@@ -15,7 +15,7 @@
 
 namespace ifpm {
 
-bool has_target_smoothing_lengths(const ifpm_approx &a, const ifpm_particles &p) {
+bool has_target_smoothing_lengths(const Approximator &a, const ifpm_particles &p) {
   return a.type->needs_kernel && (a.settings.support_neighbours > 0 || !p.smoothing_lengths.empty());
 }
 
@@ -50,7 +50,7 @@ double kth_distance_on_grid(const GridSearch &grid, const ifpm_particles &p, ind
 
 }  // namespace
 
-std::vector<double> target_smoothing_lengths(const ifpm_approx &a, const ifpm_particles &sorted,
+std::vector<double> target_smoothing_lengths(const Approximator &a, const ifpm_particles &sorted,
                                              const NeighbourSearch *nearest, const GridSearch *grid,
                                              double grid_radius, const double *target_xs,
                                              const index_t *target_self, std::size_t m) {

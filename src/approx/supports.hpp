@@ -10,7 +10,7 @@
 namespace ifpm {
 
 // Whether a's plan on the sources p gives its targets smoothing lengths of their own.
-bool has_target_smoothing_lengths(const ifpm_approx &a, const ifpm_particles &p);
+bool has_target_smoothing_lengths(const Approximator &a, const ifpm_particles &p);
 
 // The radius of the first query for a particle's k-th neighbour on a grid: 1.2 times the
 // distance that holds k+1 particles at the set's mean density (over the axes its bounding box
@@ -25,7 +25,7 @@ double first_neighbour_radius(const ifpm_particles &p, std::size_t k);
 // each slot's source (null: slot t is source t; no_source: a point that is no particle).
 // Sources' k-th distances come from `grid` if given (radius queries from grid_radius up),
 // everything else from `nearest` (which must then be given). May throw std::bad_alloc.
-std::vector<double> target_smoothing_lengths(const ifpm_approx &a, const ifpm_particles &sorted,
+std::vector<double> target_smoothing_lengths(const Approximator &a, const ifpm_particles &sorted,
                                              const NeighbourSearch *nearest, const GridSearch *grid,
                                              double grid_radius, const double *target_xs,
                                              const index_t *target_self, std::size_t m);

@@ -6,7 +6,7 @@
 #include <cstring>
 #include <initializer_list>
 
-#include "approx/method.hpp"
+#include "capi/approx_handle.hpp"
 #include "core/checks.hpp"
 #include "core/guard.hpp"
 
@@ -14,10 +14,31 @@ using ifpm::guarded;
 
 namespace {
 
+// The checks of IFPM_PARAM_LAPLACIAN = kind for a (set_param and init): a known value,
+// HESSIAN_TRACE at order 2 only, BROOKSHAW with a kernel. Messages name fn.
+int check_laplacian_setting(const char *fn, const ifpm_approx &a, double kind) {
+  const int order = a.settings.order;  // set ORDER before LAPLACIAN = HESSIAN_TRACE
+  if (kind == IFPM_LAPLACIAN_AUTO || kind == IFPM_LAPLACIAN_POSITIVE) return IFPM_SUCCESS;
+  if (kind == IFPM_LAPLACIAN_HESSIAN_TRACE) {
+    if (order == 2) return IFPM_SUCCESS;
+    return IFPM_RAISE(IFPM_EINVAL, "%s: LAPLACIAN = HESSIAN_TRACE needs ORDER 2 (order 2 only), ORDER is %d",
+                      fn, order);
+  }
+  if (kind == IFPM_LAPLACIAN_BROOKSHAW) {
+    if (a.kernel) return IFPM_SUCCESS;
+    return IFPM_RAISE(IFPM_EINVAL,
+                      "%s: LAPLACIAN = BROOKSHAW needs a kernel, and this %s approximator has none", fn,
+                      a.type->name);
+  }
+  return IFPM_RAISE(IFPM_EINVAL,
+                    "%s: LAPLACIAN = %g, must be AUTO (0), HESSIAN_TRACE (1), POSITIVE (2) or BROOKSHAW (3)",
+                    fn, kind);
+}
+
 // build_plan, and what the Laplacian keeps of the sources (copied first: a failed copy keeps the
 // previous plan whole). The Laplacian setting is checked again for the order of this plan.
 int init_plan(const char *fn, ifpm_approx &a, const ifpm_particles &p, const double *targets, std::size_t m) {
-  if (int rc = ifpm::check_laplacian_setting(fn, a, a.settings.laplacian)) return rc;
+  if (int rc = check_laplacian_setting(fn, a, a.settings.laplacian)) return rc;
   const ifpm::LargeMemoryPool::Scope reuse_temporaries(a.init_temporaries);
   ifpm::LaplacianSources sources = ifpm::laplacian_sources(a, p, targets, m);
   if (int rc = ifpm::build_plan(a, p, targets, m, fn)) return rc;
@@ -36,7 +57,7 @@ int laplacian_of(const char *fn, const ifpm_approx *a, const ifpm::LaplacianSten
                       "%s: the plan evaluates at target points, and the Laplacian is defined at particles only "
                       "(use ifpm_approx_init, or init_targets with targets NULL)",
                       fn);
-  stencil = &ifpm::laplacian_stencil(*a);
+  stencil = &ifpm::laplacian_stencil(*a, a->laplacian);
   return IFPM_SUCCESS;
 }
 
@@ -91,7 +112,7 @@ IFPM_API ifpm_approx *ifpm_approx_alloc(const ifpm_approx_type *T, size_t dim, c
       IFPM_RAISE(IFPM_EBADLEN, "%s: kernel has dim %zu, approximator %zu", fn, k->dim, dim);
       return nullptr;
     }
-    auto *a = new ifpm_approx{T, dim, {}, {}, {}, false, {}, {}, {}};
+    auto *a = new ifpm_approx{{T, dim, {}, {}, {}, false, {}, {}}, {}};
     if (k) a->kernel = *k;
     return a;
   });
@@ -148,7 +169,7 @@ IFPM_API int ifpm_approx_set_param(ifpm_approx *a, ifpm_param key, double value)
         a->settings.strict = value == 1.0;
         return IFPM_SUCCESS;
       case IFPM_PARAM_LAPLACIAN:
-        if (int rc = ifpm::check_laplacian_setting(fn, *a, value)) return rc;
+        if (int rc = check_laplacian_setting(fn, *a, value)) return rc;
         a->settings.laplacian = static_cast<int>(value);
         return IFPM_SUCCESS;
       case IFPM_PARAM_SUPPORT_NEIGHBOURS:

@@ -8,11 +8,10 @@
 
 #include "approx/method.hpp"
 #include "approx/supports.hpp"
-#include "core/error.hpp"
 
 namespace ifpm {
 
-LaplacianSources laplacian_sources(const ifpm_approx &a, const ifpm_particles &p, const double *targets,
+LaplacianSources laplacian_sources(const Approximator &a, const ifpm_particles &p, const double *targets,
                                    std::size_t m) {
   LaplacianSources sources;
   sources.kind = laplacian_kind(a);
@@ -33,26 +32,7 @@ void set_row_lengths(LaplacianSources &sources, const Plan &plan) {
   for (std::size_t t = 0; t < plan.target_h.size(); ++t) sources.row_h[rows[t]] = plan.target_h[t];
 }
 
-int check_laplacian_setting(const char *fn, const ifpm_approx &a, double kind) {
-  const int order = a.settings.order;  // set ORDER before LAPLACIAN = HESSIAN_TRACE
-  if (kind == IFPM_LAPLACIAN_AUTO || kind == IFPM_LAPLACIAN_POSITIVE) return IFPM_SUCCESS;
-  if (kind == IFPM_LAPLACIAN_HESSIAN_TRACE) {
-    if (order == 2) return IFPM_SUCCESS;
-    return IFPM_RAISE(IFPM_EINVAL, "%s: LAPLACIAN = HESSIAN_TRACE needs ORDER 2 (order 2 only), ORDER is %d",
-                      fn, order);
-  }
-  if (kind == IFPM_LAPLACIAN_BROOKSHAW) {
-    if (a.kernel) return IFPM_SUCCESS;
-    return IFPM_RAISE(IFPM_EINVAL,
-                      "%s: LAPLACIAN = BROOKSHAW needs a kernel, and this %s approximator has none", fn,
-                      a.type->name);
-  }
-  return IFPM_RAISE(IFPM_EINVAL,
-                    "%s: LAPLACIAN = %g, must be AUTO (0), HESSIAN_TRACE (1), POSITIVE (2) or BROOKSHAW (3)",
-                    fn, kind);
-}
-
-int laplacian_kind(const ifpm_approx &a) {
+int laplacian_kind(const Approximator &a) {
   if (a.settings.laplacian != IFPM_LAPLACIAN_AUTO) return a.settings.laplacian;
   if (a.settings.order == 2) return IFPM_LAPLACIAN_HESSIAN_TRACE;  // sph has no order 2
   return a.type == ifpm_approx_sph ? IFPM_LAPLACIAN_BROOKSHAW : IFPM_LAPLACIAN_POSITIVE;
@@ -60,12 +40,12 @@ int laplacian_kind(const ifpm_approx &a) {
 
 namespace {
 
-LaplacianStencil build_stencil(const ifpm_approx &a) {
-  const LaplacianPoints points = a.laplacian.sources().points();
+LaplacianStencil build_stencil(const Approximator &a, const LaplacianSources &sources) {
+  const LaplacianPoints points = sources.points();
   // Rows are independent: the thread count changes the time, never the weights.
   const int threads = thread_count(a.settings, std::numeric_limits<std::size_t>::max());
   LaplacianStencil stencil;
-  switch (a.laplacian.sources().kind) {
+  switch (sources.kind) {
     case IFPM_LAPLACIAN_BROOKSHAW: stencil.pairs = brookshaw_laplacian(points, *a.kernel); break;
     case IFPM_LAPLACIAN_POSITIVE:
       // Candidates as the method sees its neighbours: the kernel's (weighted as Brookshaw's
@@ -92,8 +72,8 @@ LaplacianStencil build_stencil(const ifpm_approx &a) {
 
 }  // namespace
 
-const LaplacianStencil &laplacian_stencil(const ifpm_approx &a) {
-  return a.laplacian.get([&a] { return build_stencil(a); });
+const LaplacianStencil &laplacian_stencil(const Approximator &a, const LaplacianCache &cache) {
+  return cache.get([&a, &cache] { return build_stencil(a, cache.sources()); });
 }
 
 }  // namespace ifpm

@@ -37,13 +37,14 @@ struct LaplacianSources {
   }
 };
 
+struct Approximator;  // approx/method.hpp
+struct Plan;
+
 // The copy init of a keeps: p's sources, and rows m at the first m of them (targets null) or
 // at target points, with room for the rows' smoothing lengths when a's plan gives them their
 // own. May throw std::bad_alloc.
-LaplacianSources laplacian_sources(const ifpm_approx &a, const ifpm_particles &p, const double *targets,
+LaplacianSources laplacian_sources(const Approximator &a, const ifpm_particles &p, const double *targets,
                                    std::size_t m);
-
-struct Plan;
 
 // Fills the rows' smoothing lengths of `sources` from the plan just built (no allocation).
 void set_row_lengths(LaplacianSources &sources, const Plan &plan);
@@ -83,15 +84,13 @@ class LaplacianCache {
   mutable std::unique_ptr<LaplacianStencil> stencil_;
 };
 
-// The checks of IFPM_PARAM_LAPLACIAN = kind for a (set_param and init): a known value,
-// HESSIAN_TRACE at order 2 only, BROOKSHAW with a kernel. Messages name fn.
-int check_laplacian_setting(const char *fn, const ifpm_approx &a, double kind);
+// The operator a's Laplacian applies: AUTO resolved for a's method and order. (Which settings
+// are valid is the C API's to check: capi/approx.cpp.)
+int laplacian_kind(const Approximator &a);
 
-// The operator a's Laplacian applies: AUTO resolved for a's method and order.
-int laplacian_kind(const ifpm_approx &a);
-
-// a's stencil (initialised, at particles), built on the first call. May throw std::bad_alloc.
-const LaplacianStencil &laplacian_stencil(const ifpm_approx &a);
+// The stencil of a's Laplacian from the sources `cache` kept at a's init (at particles), built
+// on the first call and kept in cache. May throw std::bad_alloc.
+const LaplacianStencil &laplacian_stencil(const Approximator &a, const LaplacianCache &cache);
 
 }  // namespace ifpm
 
