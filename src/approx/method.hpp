@@ -106,9 +106,11 @@ struct Approximator {
 };
 
 // Builds the plan of method `a` from the sources p (front end: search, blocks, threads) at m
-// targets: the m*dim positions `targets`, or (targets null) the first m particles of p.
-// Returns a status (messages name the function fn); on failure the approximator's previous plan
-// is left as it was.
+// targets: the m*dim positions `targets`, or (targets null) the first m particles of p. The C
+// API has checked the arguments (capi/approx.cpp: sizes below 2^32 - 1, SUPPORT_NEIGHBOURS < n,
+// a span whose square is finite). Returns a status, IFPM_ENOMEM, IFPM_EDOM (weights overflow)
+// or IFPM_ESING (strict mode), messages naming the function fn; on failure the approximator's
+// previous plan is left as it was.
 int build_plan(Approximator &a, const ifpm_particles &p, const double *targets, std::size_t m, const char *fn);
 
 // Applies a's plan to k fields stored particle-major (f[i*k + c]): value (n*k) and grad

@@ -5,7 +5,6 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
-#include <limits>
 #include <memory>
 #include <new>
 
@@ -27,24 +26,6 @@ constexpr std::size_t particles_per_block = 2048;
 // The flags that strict mode rejects: the answer is not of the method's full order.
 // (EXTRAPOLATED alone is a full-order answer, outside the cloud.)
 constexpr unsigned not_full_order = IFPM_FLAG_ILL_CONDITIONED | IFPM_FLAG_REDUCED_ORDER | IFPM_FLAG_ISOLATED;
-
-// The largest coordinate span of the particles and the targets must have a finite square, or
-// distances overflow.
-bool extent_is_representable(const ifpm_particles &p, const double *targets, std::size_t m) {
-  BoundingBox box = bounding_box(p.positions.data(), p.n, p.dim);
-  if (targets) {
-    const BoundingBox target_box = bounding_box(targets, m, p.dim);
-    for (std::size_t d = 0; d < p.dim; ++d) {
-      box.lo[d] = std::min(box.lo[d], target_box.lo[d]);
-      box.hi[d] = std::max(box.hi[d], target_box.hi[d]);
-    }
-  }
-  for (std::size_t d = 0; d < p.dim; ++d) {
-    const double span = box.hi[d] - box.lo[d];
-    if (!std::isfinite(span * span * 3.0)) return false;
-  }
-  return true;
-}
 
 // The calling thread's scratch for building blocks: it keeps its capacity from block to block
 // and from init to init (threads of OpenMP's pool live on).
@@ -89,15 +70,6 @@ std::unique_ptr<NeighbourSearch> nearest_sets_search(const Approximator &a, cons
 }  // namespace
 
 int build_plan(Approximator &a, const ifpm_particles &p, const double *targets, std::size_t m, const char *fn) {
-  if (p.n >= std::numeric_limits<index_t>::max() || m >= std::numeric_limits<index_t>::max())
-    return IFPM_RAISE(IFPM_EINVAL, "%s: %zu sources and %zu targets, at most %zu of each are supported", fn, p.n,
-                      m, static_cast<std::size_t>(std::numeric_limits<index_t>::max()) - 1);
-  if (a.type->needs_kernel && a.settings.support_neighbours > p.n - 1)
-    return IFPM_RAISE(IFPM_EINVAL, "%s: SUPPORT_NEIGHBOURS = %zu, but there are only %zu other particles", fn,
-                      a.settings.support_neighbours, p.n - 1);
-  if (!extent_is_representable(p, targets, m))
-    return IFPM_RAISE(IFPM_EDOM, "%s: the particles span too large a range for squared distances", fn);
-
   // The methods run on a copy of the particles in a spatial order, so that neighbours are
   // near in memory whatever the caller's order; the plan is translated back at the end.
   // The steps before the blocks run on the blocks' threads too: what one thread does alone

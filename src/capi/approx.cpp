@@ -9,6 +9,7 @@
 #include "capi/approx_handle.hpp"
 #include "core/checks.hpp"
 #include "core/guard.hpp"
+#include "neighbours/bounding_box.hpp"
 
 using ifpm::guarded;
 
@@ -35,10 +36,44 @@ int check_laplacian_setting(const char *fn, const ifpm_approx &a, double kind) {
                     fn, kind);
 }
 
+// The largest coordinate span of the particles and the targets must have a finite square, or
+// distances overflow.
+bool extent_is_representable(const ifpm_particles &p, const double *targets, std::size_t m) {
+  ifpm::BoundingBox box = ifpm::bounding_box(p.positions.data(), p.n, p.dim);
+  if (targets) {
+    const ifpm::BoundingBox target_box = ifpm::bounding_box(targets, m, p.dim);
+    for (std::size_t d = 0; d < p.dim; ++d) {
+      box.lo[d] = std::min(box.lo[d], target_box.lo[d]);
+      box.hi[d] = std::max(box.hi[d], target_box.hi[d]);
+    }
+  }
+  for (std::size_t d = 0; d < p.dim; ++d) {
+    const double span = box.hi[d] - box.lo[d];
+    if (!std::isfinite(span * span * 3.0)) return false;
+  }
+  return true;
+}
+
+// What a plan of a on the sources p at m targets needs beyond each argument's own checks:
+// indices that fit index_t, enough particles for automatic supports, a representable span.
+int check_plan(const char *fn, const ifpm_approx &a, const ifpm_particles &p, const double *targets,
+               std::size_t m) {
+  if (p.n >= std::numeric_limits<ifpm::index_t>::max() || m >= std::numeric_limits<ifpm::index_t>::max())
+    return IFPM_RAISE(IFPM_EINVAL, "%s: %zu sources and %zu targets, at most %zu of each are supported", fn, p.n,
+                      m, static_cast<std::size_t>(std::numeric_limits<ifpm::index_t>::max()) - 1);
+  if (a.type->needs_kernel && a.settings.support_neighbours > p.n - 1)
+    return IFPM_RAISE(IFPM_EINVAL, "%s: SUPPORT_NEIGHBOURS = %zu, but there are only %zu other particles", fn,
+                      a.settings.support_neighbours, p.n - 1);
+  if (!extent_is_representable(p, targets, m))
+    return IFPM_RAISE(IFPM_EDOM, "%s: the particles span too large a range for squared distances", fn);
+  return IFPM_SUCCESS;
+}
+
 // build_plan, and what the Laplacian keeps of the sources (copied first: a failed copy keeps the
 // previous plan whole). The Laplacian setting is checked again for the order of this plan.
 int init_plan(const char *fn, ifpm_approx &a, const ifpm_particles &p, const double *targets, std::size_t m) {
   if (int rc = check_laplacian_setting(fn, a, a.settings.laplacian)) return rc;
+  if (int rc = check_plan(fn, a, p, targets, m)) return rc;
   const ifpm::LargeMemoryPool::Scope reuse_temporaries(a.init_temporaries);
   ifpm::LaplacianSources sources = ifpm::laplacian_sources(a, p, targets, m);
   if (int rc = ifpm::build_plan(a, p, targets, m, fn)) return rc;
