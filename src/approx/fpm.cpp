@@ -527,27 +527,31 @@ class FpmBlockBuilder {
                           flags | IFPM_FLAG_ISOLATED | IFPM_FLAG_REDUCED_ORDER, reference);
       return;
     }
-    if (support.cond <= input_.settings.cond_max) {
-      const ifpm::index_t reference = write_row(xi, self, support, own_kernel, widening);
-      if (resolved_) return ifpm::finish_target(input_, block_, support.cond, flags, reference);
-      block_.discard_row();
-      for (int wider = widening + 1; repair_ && wider <= ifpm::max_support_widenings; ++wider) {
+    double cond = support.cond;
+    ifpm::index_t reference = ifpm::no_source;
+    bool written = false;  // a row of full order
+    if (cond <= input_.settings.cond_max) {
+      reference = write_row(xi, self, support, own_kernel, widening);
+      written = resolved_;
+      for (int wider = widening + 1; !written && repair_ && wider <= ifpm::max_support_widenings; ++wider) {
+        block_.discard_row();
         attempt(support, widened_kernel(own_kernel, wider), xi, self);
         if (sparse(support) || !(support.cond <= repair_cond_)) continue;
-        const ifpm::index_t wider_reference = write_row(xi, self, support, own_kernel, wider);
-        if (resolved_)
-          return ifpm::finish_target(input_, block_, support.cond, IFPM_FLAG_SUPPORT_WIDENED, wider_reference);
-        block_.discard_row();
+        reference = write_row(xi, self, support, own_kernel, wider);
+        if (resolved_) written = true, cond = support.cond, flags = IFPM_FLAG_SUPPORT_WIDENED;
       }
-      attempt(support, widened_kernel(own_kernel, widening), xi, self);  // the kept support, again
+      if (!written) {
+        block_.discard_row();
+        attempt(support, widened_kernel(own_kernel, widening), xi, self);  // the kept support, again
+      }
     }
-    // Ill-conditioned or unresolved: the truncated solve.
-    flags |= IFPM_FLAG_ILL_CONDITIONED;
-    if (solver_.pseudo_inverse(support.moment, m, input_.settings.fallback_cond(), support.inverse) < m)
-      flags |= IFPM_FLAG_REDUCED_ORDER;
-    const double cond = support.cond;
-    const ifpm::index_t reference = write_row(xi, self, support, own_kernel, widening);
-    if (!resolved_) flags |= IFPM_FLAG_REDUCED_ORDER;
+    if (!written) {  // ill-conditioned or unresolved: the truncated solve
+      flags |= IFPM_FLAG_ILL_CONDITIONED;
+      if (solver_.pseudo_inverse(support.moment, m, input_.settings.fallback_cond(), support.inverse) < m)
+        flags |= IFPM_FLAG_REDUCED_ORDER;
+      reference = write_row(xi, self, support, own_kernel, widening);
+      if (!resolved_) flags |= IFPM_FLAG_REDUCED_ORDER;
+    }
     ifpm::finish_target(input_, block_, cond, flags, reference);
   }
 
@@ -556,7 +560,8 @@ class FpmBlockBuilder {
   // particle itself, or at a point that is no particle the nearest source of the stencil; it
   // contributes f_ref - f_ref = 0 and is left out of the stencil (which loses it). Sets
   // resolved_; returns the reference.
-  ifpm::index_t write_row(const double *xi, ifpm::index_t self, Support<m> &support, const ifpm_kernel &own_kernel,
+  [[gnu::always_inline]] ifpm::index_t write_row(const double *xi, ifpm::index_t self, Support<m> &support,
+                                                 const ifpm_kernel &own_kernel,
                           int widening) {
     ifpm::IndexList &stencil = support.stencil;
     const ifpm_kernel kernel = widening == 0 ? own_kernel : widened_kernel(own_kernel, widening);

@@ -64,7 +64,7 @@ struct BuildInput {
 
 // Closes target t's stencil in block: weights relative to source slot `ref` (differenced plans;
 // the target's own slot in a full init, where it need not be stored).
-inline void finish_target(const BuildInput &input, StencilBlock &block, double cond, unsigned flags,
+[[gnu::always_inline]] inline void finish_target(const BuildInput &input, StencilBlock &block, double cond, unsigned flags,
                           index_t ref) {
   if (input.target_self)
     block.finish_target(cond, flags, ref);

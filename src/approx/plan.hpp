@@ -185,7 +185,7 @@ struct StencilBlock {
     finish_particle(particle_cond, particle_flags);
   }
   // Closes the current particle's stencil.
-  void finish_particle(double particle_cond, unsigned particle_flags) {
+  [[gnu::always_inline]] void finish_particle(double particle_cond, unsigned particle_flags) {
     BlockScratch &s = *scratch_;
     s.offsets.push_back(s.neighbours.size());
     s.cond.push_back(particle_cond);

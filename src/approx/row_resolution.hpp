@@ -37,7 +37,7 @@ class GradientLimits {
 
   // Whether a row at x (dim coordinates) of radius `radius` whose differenced gradient weights
   // sum to `gradient_sum` (the largest over the components; not finite: not resolved) is resolved.
-  bool resolved(double gradient_sum, double radius, const double *x, std::size_t dim) const {
+  [[gnu::always_inline]] bool resolved(double gradient_sum, double radius, const double *x, std::size_t dim) const {
     double magnitude = 0;
     for (std::size_t d = 0; d < dim; ++d) magnitude = std::max(magnitude, std::fabs(x[d]));
     const double gain = 2 * gradient_sum;  // G, the reference's weight included

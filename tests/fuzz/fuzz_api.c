@@ -38,6 +38,50 @@ static double take_double(input *in, double scale) {
 
 #define SENTINEL 7.25
 
+/* value moved by `ulps` units in the last place. */
+static double ulps_from(double value, int ulps) {
+  for (; ulps > 0; --ulps) value = nextafter(value, INFINITY);
+  for (; ulps < 0; ++ulps) value = nextafter(value, -INFINITY);
+  return value;
+}
+
+/* FPM's and IFPM's promise on every row of full order (no ILL_CONDITIONED, REDUCED_ORDER or
+   ISOLATED): a resolved gradient (doc/stability.md, "Resolved rows"). G, the largest over d of
+   sum_j |dgrad_d / df_j|, is measured from the responses to unit fields; the row's radius is
+   at least the distance to the nearest particle at a distance above 0 (a row of full order has
+   one in its stencil), which makes G r <= COND_MAX and eps G (|x|_inf + r) <= 1 / sqrt(COND_MAX)
+   necessary conditions of the library's own. */
+static void check_resolved_rows(const ifpm_approx *a, size_t n, size_t dim, const double *x, const unsigned *flags) {
+  double cond_max = 0;
+  if (ifpm_approx_get_param(a, IFPM_PARAM_COND_MAX, &cond_max) != IFPM_SUCCESS) abort();
+  double *unit = calloc(n, sizeof *unit), *grad = malloc(n * dim * sizeof *grad), *sums = calloc(n * dim, sizeof *sums);
+  for (size_t j = 0; j < n; ++j) {
+    unit[j] = 1;
+    if (ifpm_approx_apply(a, unit, NULL, grad) != IFPM_SUCCESS) abort();
+    for (size_t e = 0; e < n * dim; ++e) sums[e] += fabs(grad[e]);
+    unit[j] = 0;
+  }
+  const unsigned degenerate = IFPM_FLAG_ILL_CONDITIONED | IFPM_FLAG_REDUCED_ORDER | IFPM_FLAG_ISOLATED;
+  for (size_t i = 0; i < n; ++i) {
+    if (flags[i] & degenerate) continue;
+    double gain = 0, magnitude = 0, nearest = INFINITY;
+    for (size_t d = 0; d < dim; ++d) {
+      gain = fmax(gain, sums[i * dim + d]);
+      magnitude = fmax(magnitude, fabs(x[i * dim + d]));
+    }
+    for (size_t j = 0; j < n; ++j) {
+      double r2 = 0;
+      for (size_t d = 0; d < dim; ++d) r2 += (x[j * dim + d] - x[i * dim + d]) * (x[j * dim + d] - x[i * dim + d]);
+      if (r2 > 0) nearest = fmin(nearest, sqrt(r2));
+    }
+    if (!isfinite(nearest)) continue; /* overflowed distances: nothing to compare with */
+    const double slack = 1 + 1e-9;    /* the rounding of the sums, here and in the library */
+    if (!(gain * nearest <= cond_max * slack)) abort();
+    if (!(0x1p-52 * gain * (magnitude + nearest) <= slack / sqrt(cond_max))) abort();
+  }
+  free(unit); free(grad); free(sums);
+}
+
 /* The flags an init may set (EXTRAPOLATED needs targets; LAPLACIAN_INCONSISTENT is the
    Laplacian's). */
 static const unsigned init_flags = IFPM_FLAG_ILL_CONDITIONED | IFPM_FLAG_STENCIL_REPAIRED | IFPM_FLAG_REDUCED_ORDER |
@@ -58,12 +102,16 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
   double *cond = malloc(n * sizeof *cond);
   unsigned *flags = malloc(n * sizeof *flags);
   for (size_t i = 0; i < n; ++i) {
-    const uint8_t how = take_byte(&in) % 4;
+    const uint8_t how = take_byte(&in) % 5;
     for (size_t d = 0; d < dim; ++d) {
       if (how == 0 && i > 0)
         x[i * dim + d] = x[(i - 1) * dim + d]; /* coincident with the previous one */
       else if (how == 1)
         x[i * dim + d] = d == 0 ? take_double(&in, 1.0) : 0.0; /* on a line */
+      else if (how == 2 && i > 0)
+        /* beside the previous one along the first axis, a few ulps off it across: a line or a
+           plane flat to rounding */
+        x[i * dim + d] = d == 0 ? x[(i - 1) * dim] + take_double(&in, 0.25) : ulps_from(x[(i - 1) * dim + d], take_byte(&in) % 7 - 3);
       else
         x[i * dim + d] = take_double(&in, 1.0);
     }
@@ -147,6 +195,8 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
       for (size_t i = 0; i < n; ++i)
         if (isnan(cond[i]) || cond[i] < 0 || (flags[i] & ~init_flags) != 0) abort();
       if (ifpm_approx_count_flagged(a) > n) abort();
+      if (init_status == IFPM_SUCCESS && status == IFPM_SUCCESS && strcmp(method, "sph") != 0)
+        check_resolved_rows(a, n, dim, x, flags);
     } else {
       for (size_t i = 0; i < n; ++i)
         if (cond[i] != SENTINEL || flags[i] != 0xA5A5A5A5u) abort();
