@@ -14,8 +14,11 @@ supports_cost = executable('supports_cost', 'supports_cost.c', dependencies : [i
 # POSIX only (getrusage, clock_gettime).
 if meson.get_compiler('c').has_header('sys/resource.h')
   init_memory = executable('init_memory', 'init_memory.c', dependencies : [ifpm_dep, m_dep])
+  # init_repeat: repeated inits of one approximator, for callgrind's instruction counts.
+  init_repeat = executable('init_repeat', 'init_repeat.c', dependencies : [ifpm_dep, m_dep])
   if get_option('tests')
     test('init_memory_quick', init_memory, args : ['20000', '1'], suite : ['examples'], timeout : 60)
+    test('init_repeat_quick', init_repeat, args : ['ifpm', '2000', '2'], suite : ['examples'], timeout : 60)
   endif
 endif
 # accuracy_cost: the accuracy/cost report (doc/accuracy_cost.md) and the speed targets

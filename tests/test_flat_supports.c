@@ -263,8 +263,8 @@ static void taylor_green_velocity(const double *x, double *v) {
    (positions wrapped into [0, 1): the field is 1-periodic). The grid's column at x = 0.25 passes
    the saddle (0.25, 0.25) just off its stable manifold and lingers there: its offsets across
    y = 0.25 are compressed to a few ulps while the rows beside it are pushed away. Before the
-   rows were checked, FPM returned one such row unflagged with an amplification G 2h of 1.9e13,
-   IFPM 68 rows (up to 3.7e12). */
+   rows were checked, FPM returned 4 rows of full order above the limits (G 2h up to 1.9e13),
+   IFPM 89. */
 static void test_taylor_green_squeeze(void **state) {
   (void)state;
   const size_t side = 50, n = side * side;

@@ -258,7 +258,7 @@ IFPM_API int ifpm_approx_laplacian_diagnostics(const ifpm_approx *a, double *dia
 /** Per-particle diagnostic flags of the last init (bits, see ifpm_approx_diagnostics()). */
 enum {
   IFPM_FLAG_OK = 0,                    /**< the method's own system was solved as such */
-  IFPM_FLAG_ILL_CONDITIONED = 1u << 0, /**< condition number above COND_MAX: fallback used */
+  IFPM_FLAG_ILL_CONDITIONED = 1u << 0, /**< condition number above COND_MAX, or (fpm, ifpm) a gradient not resolved: its weights amplify the rounding of f or of the positions beyond the limits of doc/stability.md, "Resolved rows" (a support flat to rounding): fallback used */
   IFPM_FLAG_STENCIL_REPAIRED = 1u << 1,/**< IFPM: the nearest set was above STENCIL_COND or singular (order 2: or its Hessian amplified rounding beyond a limit), another was chosen; alone, the answer is still of full order (strict mode accepts it) */
   IFPM_FLAG_REDUCED_ORDER = 1u << 2,   /**< gradient could not be recovered: value only */
   IFPM_FLAG_ISOLATED = 1u << 3,        /**< no neighbour besides itself */
