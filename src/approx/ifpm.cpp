@@ -78,6 +78,7 @@
 #include <limits>
 #include <vector>
 
+#include "approx/ifpm_reach.hpp"
 #include "approx/method.hpp"
 #include "approx/row_resolution.hpp"
 #include "linalg/local_solver.hpp"
@@ -90,12 +91,16 @@ using ifpm::index_t;
 // is treated as lying on it.
 constexpr double independence_tolerance = 1e-2;
 
-std::size_t candidate_count(std::size_t m) { return std::max<std::size_t>(4 * m, 12); }
-
-// The repair looks at no more than this many candidates per unknown: enough to see past a
-// cluster of a thousand nearly coincident particles, while bounding the cost of a set that is
-// degenerate everywhere (all on one line) to a k-nearest query of 3072 (2D) per particle.
-constexpr std::size_t max_candidates = 1024;
+// How far the search and the repairs read (ifpm_reach.hpp, which libifpm_mpi's halos read too).
+using ifpm::candidate_count;
+constexpr bool reach_counts_plan_components() {
+  for (std::size_t dim = 1; dim <= 3; ++dim)
+    for (int order = 1; order <= 2; ++order)
+      if (ifpm::ifpm_unknowns(dim, order) != ifpm::plan_components(dim, static_cast<std::size_t>(order)))
+        return false;
+  return true;
+}
+static_assert(reach_counts_plan_components(), "ifpm_reach.hpp's unknowns are the plan's components");
 
 // Order 1 looks for a stencil that extrapolates less than the nearest dim+1 when the nearest
 // set's truncation length (truncation_length()) exceeds this many times the distance to the
@@ -805,13 +810,14 @@ void ifpm_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) 
 
     // Repair 2: the candidates lie on a lower-dimensional set (a line of particles, a column
     // of a grid spaced 1e-6 in y, a cluster): walk further along the nearest-neighbour list,
-    // 4x wider each time, for the nearest affinely independent set.
+    // 4x wider each time (ifpm_reach.hpp), for the nearest affinely independent set.
     bool independent = false;
-    for (std::size_t count = 4 * candidate_count(m);; count *= 4) {
+    const std::size_t walk_factor = ifpm::repair_walk_factor;
+    for (std::size_t count = walk_factor * candidate_count(m);; count *= walk_factor) {
       nearest(count, scratch.chosen_from);
       independent = second_order ? choose_unisolvent(p, xi, scratch.chosen_from, m, scratch.chosen)
                                  : choose_independent(p, xi, scratch.chosen_from, m, scratch.chosen);
-      if (independent || scratch.chosen_from.size() < count || count >= max_candidates * m) break;
+      if (independent || scratch.chosen_from.size() < count || ifpm::repair_walk_done(count, m)) break;
     }
     if (independent) {
       const double chosen_scale = fill_system(p, xi, scratch.chosen, m, m, scratch.chosen_system.data());

@@ -17,6 +17,7 @@
 #include <ifpm/ifpm_mpi.h>
 #include <nanoflann.hpp>
 
+#include "approx/ifpm_reach.hpp"
 #include "approx/support_repair.hpp"
 #include "decomposition.hpp"
 #include "status.hpp"
@@ -157,28 +158,6 @@ double boxes_gap(const double *lo, const double *hi, const double *other_lo, con
   double gap = 0;
   for (std::size_t d = 0; d < dim; ++d) gap = std::max({gap, other_lo[d] - hi[d], lo[d] - other_hi[d]});
   return gap;
-}
-
-// The unknowns of IFPM's fit: dim+1 at order 1, (dim+1)(dim+2)/2 at order 2.
-std::size_t ifpm_unknowns(std::size_t dim, int order) {
-  return order == 2 ? (dim + 1) * (dim + 2) / 2 : dim + 1;
-}
-
-// IFPM's repair (src/approx/ifpm.cpp) asks for the max(4m, 12) nearest particles (m unknowns)
-// and, for degenerate sets, walks 4x further each time while fewer than 1024m were asked:
-// this is the most it can ever read, the reach a repaired particle's halo must hold.
-std::size_t ifpm_repair_reach(std::size_t dim, int order) {
-  const std::size_t m = ifpm_unknowns(dim, order);
-  std::size_t count = 4 * std::max<std::size_t>(4 * m, 12);
-  while (count < 1024 * m) count *= 4;
-  return count;
-}
-
-// What an unflagged IFPM particle reads: its m nearest, and in 2D and 3D at order 1 (with the
-// stencil search on) the max(4(dim+1), 12) nearest of the search.
-std::size_t ifpm_stencil_reach(std::size_t dim, int order) {
-  const std::size_t m = ifpm_unknowns(dim, order);
-  return dim == 1 || order == 2 ? m : std::max<std::size_t>(4 * m, 12);
 }
 
 struct Cloud {
@@ -891,12 +870,14 @@ int init_plan(ifpm_mpi_approx &a, std::size_t n_local, const double *x, const do
     }
   } else {
     // IFPM reads up to ifpm_stencil_reach() nearest particles, and a repaired particle up to
-    // its repair reach: grow the radius until each owned particle's needs are provably held
-    // (halo_holds). The first test needs no plan; the second reads which particles were repaired.
+    // its repair reach (approx/ifpm_reach.hpp, the numbers ifpm.cpp's search reads): grow the
+    // radius until each owned particle's needs are provably held (halo_holds). The first test
+    // needs no plan; the second reads which particles were repaired.
     int order = 1;  // the last ORDER set, as libifpm applies them in turn
     for (const auto &param : a.params)
       if (param.first == IFPM_PARAM_ORDER) order = static_cast<int>(param.second);
-    const std::size_t m = ifpm_stencil_reach(a.dim, order), reach = ifpm_repair_reach(a.dim, order);
+    const std::size_t m = ifpm::ifpm_stencil_reach(a.dim, order);
+    const std::size_t reach = ifpm::ifpm_repair_reach(a.dim, order);
     double radius = first_ifpm_radius(a, n_local, x, total);
     for (;;) {
       exchange_halo(a, plan, radius);

@@ -6,7 +6,7 @@ if get_option('b_sanitize') == 'none'
   mpi_link_args += ['-Wl,--no-undefined']
 endif
 libifpm_mpi = library('ifpm_mpi', files('approx.cpp', 'decomposition.cpp', 'scene.cpp', 'status.cpp'),
-  include_directories : [public_include, include_directories('..')],  # ../approx/support_repair.hpp
+  include_directories : [public_include, include_directories('..')],  # ../approx/ifpm_reach.hpp, support_repair.hpp
   # The C interface only: OpenMPI's and MPICH's mpi.h would pull in their C++ bindings.
   cpp_args : ['-DIFPM_BUILDING_MPI_LIBRARY', '-DOMPI_SKIP_MPICXX=1', '-DMPICH_SKIP_MPICXX=1'],
   dependencies : [mpi_dep, nanoflann],
