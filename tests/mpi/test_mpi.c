@@ -103,8 +103,9 @@ static double max_abs(const double *v, size_t n) {
   return m;
 }
 
-/* Particles of the last compare() whose support the serial FPM widened. */
-static size_t serial_widened;
+/* Particles of the last compare() whose support the serial FPM widened, and whose stencil the
+   serial IFPM repaired. */
+static size_t serial_widened, serial_repaired;
 /* IFPM_PARAM_ORDER and IFPM_PARAM_SUPPORT_NEIGHBOURS of compare()'s serial and distributed
    approximators. */
 static int compare_order = 1;
@@ -131,8 +132,9 @@ static void compare(const char *method, const Layout *l, double h) {
   CHECK(ifpm_approx_apply(serial, f, value, grad) == IFPM_SUCCESS, "serial apply");
   CHECK(ifpm_approx_diagnostics(serial, cond, flags) == IFPM_SUCCESS, "serial diagnostics");
   const double value_scale = max_abs(value, n), grad_scale = max_abs(grad, n * dim);
-  serial_widened = 0;
+  serial_widened = serial_repaired = 0;
   for (size_t i = 0; i < n; ++i) serial_widened += (flags[i] & IFPM_FLAG_SUPPORT_WIDENED) != 0;
+  for (size_t i = 0; i < n; ++i) serial_repaired += (flags[i] & IFPM_FLAG_STENCIL_REPAIRED) != 0;
 
   ifpm_mpi_approx *a = ifpm_mpi_approx_alloc(MPI_COMM_WORLD, T, dim, k);
   CHECK(a != NULL, "alloc: %s", ifpm_mpi_last_error());
@@ -263,6 +265,26 @@ static void run_layouts(void) {
         snprintf(name, sizeof name, "%s_%zud_order_2", method, dim);
         compare_order = 2;
         begin_case(name), compare(method, &l, 1.6 * spacing(dim, nr)), end_case(name);
+        compare_order = 1;
+        free(l.x);
+      }
+
+      if (strcmp(method, "ifpm") == 0 && dim == 1) {
+        /* Order 2's nearest stencil passes or fails by its Hessian gain in units of the distance
+           to the 4m-th (12th) nearest particle (src/approx/ifpm_reach.hpp): two rows of 8
+           particles, spacing 1, 40 apart. Alone, each row's stencils pass; together, every
+           particle's 12th nearest lies across the gap, its gain fails, and the least-squares
+           repair reaches across. Split in two (or more), a halo that held only the m = 3 nearest
+           would give each rank its own row and the unrepaired stencils. */
+        l.dim = 1, l.n = 16;
+        l.x = malloc(l.n * sizeof(double));
+        for (size_t i = 0; i < 8; ++i) l.x[i] = (double)i, l.x[8 + i] = 47.0 + (double)i;
+        split_evenly(&l);
+        snprintf(name, sizeof name, "%s_%zud_order_2_reads_the_4m_nearest", method, dim);
+        compare_order = 2;
+        begin_case(name), compare(method, &l, 1.0);
+        CHECK(serial_repaired == l.n, "%zu of %zu particles repaired, the case needs all", serial_repaired, l.n);
+        end_case(name);
         compare_order = 1;
         free(l.x);
       }
@@ -656,10 +678,11 @@ int main(int argc, char **argv) {
     if (rank == 0) fprintf(stderr, "test_mpi: at most 64 ranks\n");
     MPI_Abort(MPI_COMM_WORLD, 2);
   }
-  /* layouts, FPM's widened supports (and the widest retry across ranks), order 2, automatic supports, errors,
+  /* layouts, FPM's widened supports (and the widest retry across ranks), order 2 (and its reach across ranks),
+     automatic supports, errors,
      re-init, apply_many and the traffic
      queries, the bindings' entry points */
-  const int planned = 3 * 3 * 6 + 3 + 1 + 6 + 6 + 7 + 1 + 6 + 1;
+  const int planned = 3 * 3 * 6 + 3 + 1 + 1 + 6 + 6 + 7 + 1 + 6 + 1;
   if (rank == 0) printf("[==========] Running %d test(s).\n", planned);
   run_layouts();
   run_errors();
