@@ -1,5 +1,5 @@
 project('libifpm', ['c', 'cpp'],
-  version : '0.1.0',
+  version : '0.2.0',
   license : 'MIT',
   meson_version : '>= 0.63',
   default_options : ['cpp_std=c++17', 'c_std=c11', 'warning_level=2', 'buildtype=release',
@@ -11,6 +11,10 @@ if get_option('fuzz')
   # Coverage instrumentation for the library too, so that libFuzzer sees inside it.
   add_project_arguments('-fsanitize=fuzzer-no-link', language : ['c', 'cpp'])
 endif
+# The release (project version above: MAJOR.MINOR.PATCH, as NEWS lists them) and the shared
+# library's ABI number are separate: soversion changes only when a program linked against an
+# earlier libifpm.so.0 would stop working (a removed or changed symbol). 0.2 only added to 0.1,
+# so it is still libifpm.so.0.
 soversion = '0'
 
 gsl = dependency('gsl')

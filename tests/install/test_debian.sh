@@ -116,6 +116,9 @@ echo
 for package in $packages; do
   ls "$work/${package}_"*.deb > /dev/null 2>&1 || failed "no ${package} .deb built"
 done
+# The packages' version is debian/changelog's top entry: its upstream part the release.
+deb_version=$(dpkg-deb -f "$(ls "$work"/libifpm0_*.deb | head -n 1)" Version)
+[ "${deb_version%-*}" = "$version" ] || failed "libifpm0 is version $deb_version, the release $version"
 passed
 
 step lintian "lintian on the .changes (errors fail)"

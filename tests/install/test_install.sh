@@ -1,8 +1,8 @@
 #!/bin/sh
 # Installs the build into a temporary prefix and builds and runs one C program with pkg-config
-# and with CMake (find_package), one MPI program with CMake (ifpm::ifpm_mpi) under mpirun, one
-# Fortran and one Python program against the installed copy only (pkg-config, the installed
-# CMake configuration, module source and package).
+# and with CMake (find_package of this release's MAJOR.MINOR), one MPI program with CMake
+# (ifpm::ifpm_mpi) under mpirun, one Fortran and one Python program against the installed copy
+# only (pkg-config, the installed CMake configuration, module source and package).
 #
 #   test_install.sh BUILD SOURCE PYTHON FORTRAN_COMPILER PYTHON_TESTED MPI_BUILT
 # FORTRAN_COMPILER is the build's (empty when it has no Fortran); PYTHON_TESTED is "python" when
@@ -12,6 +12,11 @@ set -eu
 build=$1 source=$2 python=$3 fortran=$4 python_tested=$5 mpi_built=$6
 ran="C"
 not_configured=""
+# The release (meson.build's project version): find_package asks for its MAJOR.MINOR.
+version=$(sed -n "s/^  version : '\([^']*\)',$/\1/p" "$source/meson.build")
+major=${version%%.*} minor=${version#*.}
+minor=${minor%%.*}
+[ -n "$version" ] && [ "$major.$minor" != "$version" ] || { echo "test_install: no MAJOR.MINOR.PATCH version in $source/meson.build"; exit 1; }
 stage=$(mktemp -d)
 trap 'rm -rf "$stage"' EXIT
 meson install -C "$build" --destdir "$stage" --no-rebuild --quiet
@@ -35,7 +40,7 @@ mkdir -p "$stage/cmake_user"
 cat > "$stage/cmake_user/CMakeLists.txt" <<CMAKE
 cmake_minimum_required(VERSION 3.13)
 project(ifpm_cmake_user C)
-find_package(ifpm 0.1 REQUIRED)
+find_package(ifpm $major.$minor REQUIRED)
 add_executable(quickstart_cmake "$source/examples/quickstart.c")
 target_link_libraries(quickstart_cmake PRIVATE ifpm::ifpm)
 CMAKE
@@ -43,11 +48,13 @@ cmake -S "$stage/cmake_user" -B "$stage/cmake_build" -DCMAKE_PREFIX_PATH="$root"
   cmake --build "$stage/cmake_build" >> "$stage/cmake.log" 2>&1 || { cat "$stage/cmake.log"; exit 1; }
 "$stage/cmake_build/quickstart_cmake" > "$stage/cmake.out"
 grep -q "0.3770   0.8977   1.0000" "$stage/cmake.out" || { cat "$stage/cmake.out"; exit 1; }
-# A version this release does not provide is refused.
-sed -i 's/find_package(ifpm 0.1 REQUIRED)/find_package(ifpm 1.0 REQUIRED)/' "$stage/cmake_user/CMakeLists.txt"
-if cmake -S "$stage/cmake_user" -B "$stage/cmake_build_1" -DCMAKE_PREFIX_PATH="$root" > "$stage/cmake1.log" 2>&1; then
-  echo "test_install: find_package(ifpm 1.0) succeeded against $(ls "$root"/lib*/*/cmake/ifpm 2>/dev/null)"; exit 1
-fi
+# Versions this release does not provide are refused: the next minor release and the next major.
+for refused in "$major.$((minor + 1))" "$((major + 1)).0"; do
+  sed -i "s/find_package(ifpm [0-9.]* REQUIRED)/find_package(ifpm $refused REQUIRED)/" "$stage/cmake_user/CMakeLists.txt"
+  if cmake -S "$stage/cmake_user" -B "$stage/cmake_build_$refused" -DCMAKE_PREFIX_PATH="$root" > "$stage/cmake_$refused.log" 2>&1; then
+    echo "test_install: find_package(ifpm $refused) succeeded against $version in $(ls -d "$root"/lib*/*/cmake/ifpm "$root"/lib*/cmake/ifpm 2>/dev/null)"; exit 1
+  fi
+done
 ran="$ran, CMake"
 
 # A CMake project that only reports what find_package(ifpm ${1}) found.
@@ -57,7 +64,7 @@ probe_components() {
   cat > "$stage/cmake_probe/CMakeLists.txt" <<CMAKE
 cmake_minimum_required(VERSION 3.13)
 project(ifpm_cmake_probe C)
-find_package(ifpm 0.1 $1)
+find_package(ifpm $major.$minor $1)
 foreach(variable ifpm_FOUND ifpm_mpi_FOUND)
   if(\${variable})
     message(STATUS "probe: \${variable} true")
@@ -165,10 +172,10 @@ int main(int argc, char **argv) {
   return failed;
 }
 C
-  cat > "$stage/cmake_mpi_user/CMakeLists.txt" <<'CMAKE'
+  cat > "$stage/cmake_mpi_user/CMakeLists.txt" <<CMAKE
 cmake_minimum_required(VERSION 3.13)
 project(ifpm_cmake_mpi_user C)
-find_package(ifpm 0.1 REQUIRED COMPONENTS mpi)
+find_package(ifpm $major.$minor REQUIRED COMPONENTS mpi)
 add_executable(sph_mpi sph_mpi.c)
 target_link_libraries(sph_mpi PRIVATE ifpm::ifpm_mpi m)
 CMAKE
