@@ -9,7 +9,8 @@
 #   5. c_pkgconfig     quickstart.c built with only `pkg-config --cflags --libs ifpm`, run against
 #                      the system's libifpm.so.0; the installed ifpm.pc requires nothing private;
 #   6. fortran_pkgconfig  quickstart.f90 with only `pkg-config --cflags --libs ifpm-fortran`;
-#   7. ifpm_scene      the installed ifpm-scene runs the heat scene to its documented error;
+#   7. ifpm_scene      the installed ifpm-scene (no run path) runs the heat scene to its
+#                      documented error;
 #   8. python          quickstart.py with no PYTHONPATH or IFPM_LIBRARY: the system's package
 #                      and library;
 #   9. purge           the packages purged (also when a step fails), the installed package
@@ -166,6 +167,10 @@ passed
 step ifpm_scene "ifpm-scene runs a shipped scene"
 [ "$(command -v ifpm-scene)" = /usr/bin/ifpm-scene ] || failed "ifpm-scene is not /usr/bin/ifpm-scene"
 ifpm-scene --version | grep -qF "libifpm $version" || failed "ifpm-scene --version: $(ifpm-scene --version)"
+# No run path in /usr/bin (Debian forbids one to the system's directories; src/cli/meson.build
+# sets none for prefix /usr), so the loader's libifpm0 is the one found.
+! readelf -d /usr/bin/ifpm-scene | grep -qE '\((RPATH|RUNPATH)\)' ||
+  failed "/usr/bin/ifpm-scene has a run path: $(readelf -d /usr/bin/ifpm-scene | grep -E 'RPATH|RUNPATH')"
 (cd "$work" && OMP_NUM_THREADS=1 ifpm-scene "$source/examples/scenes/heat2d.ini" \
    --set output.vtk= --set output.csv=) > "$work/scene.out" 2>&1 ||
   { cat "$work/scene.out"; failed "ifpm-scene heat2d.ini failed"; }

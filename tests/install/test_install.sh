@@ -2,7 +2,9 @@
 # Installs the build into a temporary prefix and builds and runs one C program with pkg-config
 # and with CMake (find_package of this release's MAJOR.MINOR), one MPI program with CMake
 # (ifpm::ifpm_mpi) under mpirun, one Fortran and one Python program against the installed copy
-# only (pkg-config, the installed CMake configuration, module source and package).
+# only (pkg-config, the installed CMake configuration, module source and package), and runs the
+# installed ifpm-scene without LD_LIBRARY_PATH: its relative run path finds the staged libraries,
+# in a prefix other than the one the build was configured for.
 #
 #   test_install.sh BUILD SOURCE PYTHON FORTRAN_COMPILER PYTHON_TESTED MPI_BUILT
 # FORTRAN_COMPILER is the build's (empty when it has no Fortran); PYTHON_TESTED is "python" when
@@ -246,4 +248,33 @@ if [ "$python_tested" = python ]; then
 else
   not_configured="$not_configured Python"
 fi
+echo "== ifpm-scene from the staged prefix, without LD_LIBRARY_PATH"
+# The build was configured for its own prefix (/usr/local by default), not for the stage: the
+# command finds libifpm (and libifpm_mpi) through its run path $ORIGIN/<bindir to libdir>
+# (src/cli/meson.build), those of the stage and not a system-wide copy.
+scene=$(find "$root" -name ifpm-scene -type f | head -n 1)
+[ -n "$scene" ] && [ -x "$scene" ] || { echo "test_install: no ifpm-scene installed under $root"; exit 1; }
+scene_libraries="libifpm.so.0"
+[ "$mpi_built" != mpi ] || scene_libraries="$scene_libraries libifpm_mpi.so.0"
+env -u LD_LIBRARY_PATH ldd "$scene" > "$stage/scene.ldd" 2>&1 || { cat "$stage/scene.ldd"; echo "test_install: ldd $scene failed"; exit 1; }
+for library in $scene_libraries; do
+  found=$(sed -n "s/^\s*$library => \(\S*\) .*/\1/p" "$stage/scene.ldd")
+  case "$found" in
+    "$stage"/*) [ "$(readlink -f "$found")" = "$(readlink -f "$libdir/$library")" ] ||
+                  { cat "$stage/scene.ldd"; echo "test_install: ifpm-scene loads $found, not $libdir/$library"; exit 1; } ;;
+    *) cat "$stage/scene.ldd"; readelf -d "$scene" | grep -i path
+       echo "test_install: without LD_LIBRARY_PATH ifpm-scene loads $library from '${found:-nowhere}', not from the stage"; exit 1 ;;
+  esac
+done
+env -u LD_LIBRARY_PATH "$scene" --version > "$stage/scene_version.out" 2>&1 &&
+  grep -qxF "ifpm-scene (libifpm $version)" "$stage/scene_version.out" ||
+  { cat "$stage/scene_version.out"; echo "test_install: ifpm-scene --version does not say libifpm $version"; exit 1; }
+# The heat scene to its documented error (README.md, "Scenes": FPM l2 1.4e-3 at t = 0.05).
+(cd "$stage" && env -u LD_LIBRARY_PATH OMP_NUM_THREADS=1 "$scene" "$source/examples/scenes/heat2d.ini" \
+   --set output.vtk= --set output.csv=) > "$stage/scene.out" 2>&1 ||
+  { cat "$stage/scene.out"; echo "test_install: the installed ifpm-scene failed on heat2d.ini"; exit 1; }
+grep -q "410 steps" "$stage/scene.out" && grep -q "l2 = 1\.36[0-9]*e-03 " "$stage/scene.out" ||
+  { cat "$stage/scene.out"; echo "test_install: ifpm-scene heat2d.ini: not 410 steps to l2 = 1.36e-03"; exit 1; }
+ran="$ran, ifpm-scene (no LD_LIBRARY_PATH)"
+
 echo "test_install: $ran ran against the installed copy${not_configured:+ (not in this build:$not_configured)}"
