@@ -14,7 +14,8 @@ endif
 # The release (project version above: MAJOR.MINOR.PATCH, as NEWS lists them) and the shared
 # library's ABI number are separate: soversion changes only when a program linked against an
 # earlier libifpm.so.0 would stop working (a removed or changed symbol). 0.2 only added to 0.1,
-# so it is still libifpm.so.0.
+# so it is still libifpm.so.0. tools/check_versions.py checks every place that states
+# the release.
 soversion = '0'
 
 gsl = dependency('gsl')

@@ -16,3 +16,11 @@ test('test_check_fortran_interface', harness_python,
 test('test_check_layers', harness_python,
   args : [files('check_layers_test.py'), files('../../tools/check_layers.py')],
   suite : ['harness'], timeout : 60)
+# Every place that states the release (meson.build, pyproject.toml, debian/, NEWS, README's
+# find_package, the CMake configuration's) against meson.build, and this build directory's
+# generated ifpm_version.h, ifpmConfigVersion.cmake, .pc files and Doxyfile; then copies of them
+# with one place changed, each of which must fail.
+test('check_versions', harness_python,
+  args : [files('check_versions_test.py'), files('../../tools/check_versions.py'),
+          meson.project_source_root(), meson.project_build_root()],
+  suite : ['harness'], timeout : 60)
