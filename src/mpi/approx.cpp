@@ -15,10 +15,10 @@
 
 #include <ifpm/ifpm.h>
 #include <ifpm/ifpm_mpi.h>
-#include <nanoflann.hpp>
 
 #include "approx/ifpm_reach.hpp"
 #include "approx/support_repair.hpp"
+#include "neighbours/search.hpp"
 #include "decomposition.hpp"
 #include "status.hpp"
 
@@ -159,32 +159,6 @@ double boxes_gap(const double *lo, const double *hi, const double *other_lo, con
   for (std::size_t d = 0; d < dim; ++d) gap = std::max({gap, other_lo[d] - hi[d], lo[d] - other_hi[d]});
   return gap;
 }
-
-struct Cloud {
-  const double *x;
-  std::size_t n, dim;
-  std::size_t kdtree_get_point_count() const { return n; }
-  double kdtree_get_pt(std::size_t i, std::size_t d) const { return x[i * dim + d]; }
-  template <class Box>
-  bool kdtree_get_bbox(Box &) const {
-    return false;
-  }
-};
-using Tree =
-    nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<double, Cloud>, Cloud, -1, std::size_t>;
-
-// Counts the points other than `self` closer than sqrt(radius2), stopping at `goal`.
-struct CountWithin {
-  double radius2;
-  std::size_t self, goal, count = 0;
-  std::size_t size() const { return count; }
-  bool full() const { return true; }
-  double worstDist() const { return radius2; }
-  bool addPoint(double dist2, std::size_t index) {
-    if (dist2 < radius2 && index != self) ++count;
-    return count < goal;
-  }
-};
 
 }  // namespace
 
@@ -555,28 +529,24 @@ void order_local_set(const ifpm_mpi_approx &a, Plan &plan, std::vector<double> &
   }
 }
 
-// A kd-tree over the local set (x, point-major), built on first use: the halo tests and the
-// automatic supports' k-th distances of one local set share it. x must not change meanwhile.
-class LocalTree {
+// libifpm's neighbour search (src/neighbours, compiled into libifpm_mpi too) over the local set
+// (x, point-major), built on first use: the halo tests and the automatic supports' k-th
+// distances of one local set share it. x must not change meanwhile.
+class LocalSearch {
  public:
-  LocalTree(const std::vector<double> &x, std::size_t dim) : x_(x), cloud_{x.data(), x.size() / dim, dim} {}
-  LocalTree(const LocalTree &) = delete;
-  LocalTree &operator=(const LocalTree &) = delete;
-  std::size_t size() const { return cloud_.n; }
-  const double *point(std::size_t i) const { return &x_[i * cloud_.dim]; }
-  const Tree &tree() {
-    if (!tree_) {
-      tree_ = std::make_unique<Tree>(static_cast<int>(cloud_.dim), cloud_,
-                                     nanoflann::KDTreeSingleIndexAdaptorParams(16));
-      tree_->buildIndex();
-    }
-    return *tree_;
+  LocalSearch(const std::vector<double> &x, std::size_t dim) : x_(x), dim_(dim) {}
+  LocalSearch(const LocalSearch &) = delete;
+  LocalSearch &operator=(const LocalSearch &) = delete;
+  std::size_t size() const { return x_.size() / dim_; }
+  const ifpm::NeighbourSearch &search() {
+    if (!search_) search_ = ifpm::make_neighbour_search(x_.data(), size(), dim_);
+    return *search_;
   }
 
  private:
   const std::vector<double> &x_;
-  Cloud cloud_;
-  std::unique_ptr<Tree> tree_;
+  std::size_t dim_;
+  std::unique_ptr<ifpm::NeighbourSearch> search_;
 };
 
 // Whether each owned particle's `needed(o)` nearest other particles in the union are provably
@@ -585,15 +555,12 @@ class LocalTree {
 // owned particle is within the radius of this rank's box and was sent; or when the local set
 // is the whole union.
 template <class Needed>
-bool halo_holds(const Plan &plan, LocalTree &local, unsigned long long total, Needed needed) {
+bool halo_holds(const Plan &plan, LocalSearch &local, unsigned long long total, Needed needed) {
   if (plan.owned.size() == 0 || local.size() == total) return true;
-  const Tree &tree = local.tree();
+  const ifpm::NeighbourSearch &search = local.search();
   const double r = plan.halo_radius * (1 - 1e-6);
-  for (std::size_t o = 0; o < plan.owned.size(); ++o) {
-    CountWithin counter{r * r, plan.owned_slot[o], needed(o)};
-    tree.findNeighbors(counter, local.point(plan.owned_slot[o]), nanoflann::SearchParams());
-    if (counter.count < counter.goal) return false;
-  }
+  for (std::size_t o = 0; o < plan.owned.size(); ++o)
+    if (!search.holds_within(static_cast<ifpm::index_t>(plan.owned_slot[o]), r, needed(o))) return false;
   return true;
 }
 
@@ -729,19 +696,18 @@ int build_widened(ifpm_mpi_approx &a, Plan &plan, const std::vector<std::uint64_
 // The largest automatic support of this rank's owned particles: SUPPORT_FACTOR times the
 // distance to the k-th nearest other particle of the local set (the union's, once halo_holds()
 // said so), or the kernel's support where k particles coincide with it, as libifpm.
-double largest_automatic_support(const ifpm_mpi_approx &a, const Plan &plan, LocalTree &local,
+double largest_automatic_support(const ifpm_mpi_approx &a, const Plan &plan, LocalSearch &local,
                                  const AutomaticSupports &automatic) {
   if (plan.owned.size() == 0) return 0;
   const std::size_t k = automatic.neighbours;
-  const Tree &tree = local.tree();
-  std::vector<std::size_t> index(k + 1);
-  std::vector<double> dist2(k + 1);
+  const ifpm::NeighbourSearch &search = local.search();
+  ifpm::IndexList index;
+  std::vector<double> dist2;
   double largest = 0;
   for (std::size_t o = 0; o < plan.owned.size(); ++o) {
-    // The k + 1 nearest include the particle itself (distance 0) unless k others coincide with
-    // it, where the k-th distance is 0 either way.
-    tree.knnSearch(local.point(plan.owned_slot[o]), k + 1, index.data(), dist2.data());
-    const double distance = std::sqrt(dist2[k]);
+    // The k nearest others are local (halo_holds); 0 where k others coincide with the particle.
+    search.nearest_of(static_cast<ifpm::index_t>(plan.owned_slot[o]), k, index, dist2);
+    const double distance = std::sqrt(dist2[k - 1]);
     largest =
         std::max(largest, distance > 0 ? automatic.factor * distance : ifpm_kernel_support(a.kernel.get()));
   }
@@ -831,11 +797,11 @@ int init_plan(ifpm_mpi_approx &a, std::size_t n_local, const double *x, const do
       if (automatic.neighbours > total - 1)
         return fail(IFPM_EINVAL, "%s: SUPPORT_NEIGHBOURS = %zu needs more than %llu particles in all", fn,
                     automatic.neighbours, total);
-      std::unique_ptr<LocalTree> local;  // the last local set's, which the k-th distances read too
+      std::unique_ptr<LocalSearch> local;  // the last local set's, which the k-th distances read too
       for (double radius = first_ifpm_radius(a, n_local, x, total);; radius *= 2) {
         exchange_halo(a, plan, radius);
         order_local_set(a, plan, local_x, local_volume);
-        local = std::make_unique<LocalTree>(local_x, a.dim);
+        local = std::make_unique<LocalSearch>(local_x, a.dim);
         if (all_ranks(a.comm,
                       halo_holds(plan, *local, total, [&](std::size_t) { return automatic.neighbours; })))
           break;
@@ -882,7 +848,7 @@ int init_plan(ifpm_mpi_approx &a, std::size_t n_local, const double *x, const do
     for (;;) {
       exchange_halo(a, plan, radius);
       order_local_set(a, plan, local_x, local_volume);
-      LocalTree local(local_x, a.dim);  // both tests of this radius read it
+      LocalSearch local(local_x, a.dim);  // both tests of this radius read it
       if (all_ranks(a.comm, halo_holds(plan, local, total, [&](std::size_t) { return m; }))) {
         code = build_local(a, plan, local_x, local_volume);
         if ((code = agree(a.comm, code)) != IFPM_SUCCESS) return code;

@@ -5,8 +5,13 @@ mpi_link_args = ['-Wl,--version-script=' + mpi_version_script]
 if get_option('b_sanitize') == 'none'
   mpi_link_args += ['-Wl,--no-undefined']
 endif
-libifpm_mpi = library('ifpm_mpi', files('approx.cpp', 'decomposition.cpp', 'scene.cpp', 'status.cpp'),
-  include_directories : [public_include, include_directories('..')],  # ../approx/ifpm_reach.hpp, support_repair.hpp
+# The halo tests use libifpm's neighbour search, whose symbols libifpm does not export: its two
+# sources that make_neighbour_search() needs (kd-tree, sorted line) are compiled in here too,
+# hidden, rather than a second search kept beside them.
+libifpm_mpi = library('ifpm_mpi', files('approx.cpp', 'decomposition.cpp', 'scene.cpp', 'status.cpp',
+                                        '../neighbours/kdtree.cpp', '../neighbours/sorted_line.cpp'),
+  # ../approx/ifpm_reach.hpp and support_repair.hpp (how far rows read), ../neighbours/search.hpp
+  include_directories : [public_include, include_directories('..')],
   # The C interface only: OpenMPI's and MPICH's mpi.h would pull in their C++ bindings.
   cpp_args : ['-DIFPM_BUILDING_MPI_LIBRARY', '-DOMPI_SKIP_MPICXX=1', '-DMPICH_SKIP_MPICXX=1'],
   dependencies : [mpi_dep, nanoflann],

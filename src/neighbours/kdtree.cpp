@@ -40,6 +40,25 @@ class WithinRadius {
   IndexList &out_;
 };
 
+// Counts the points other than `exclude` with squared distance below radius2, stopping (a
+// false from addPoint ends nanoflann's search) once there are `goal`.
+class CountWithin {
+ public:
+  CountWithin(double radius2, std::size_t exclude, std::size_t goal)
+      : radius2_(radius2), exclude_(exclude), goal_(goal) {}
+  bool addPoint(double dist2, std::size_t index) {
+    if (dist2 < radius2_ && index != exclude_) ++count_;
+    return count_ < goal_;
+  }
+  double worstDist() const { return radius2_; }
+  bool full() const { return true; }
+  bool reached() const { return count_ >= goal_; }
+
+ private:
+  double radius2_;
+  std::size_t exclude_, goal_, count_ = 0;
+};
+
 // The next double above a squared distance: its bits plus one where it is finite and not
 // negative (+0 included), as std::nextafter toward +Inf gives, without the libm call that was
 // 1.9 % of an IFPM init's instructions.
@@ -126,6 +145,13 @@ class KdTreeSearch final : public NeighbourSearch {
   void nearest_of(index_t i, std::size_t k, IndexList &out_index,
                   std::vector<double> &out_dist2) const override {
     nearest(&cloud_.points[std::size_t{i} * DIM], k, i, out_index, out_dist2);
+  }
+
+  bool holds_within(index_t i, double radius, std::size_t goal) const override {
+    if (goal == 0) return true;
+    CountWithin result(radius * radius, i, goal);
+    tree_.findNeighbors(result, &cloud_.points[std::size_t{i} * DIM], nanoflann::SearchParams(0, 0.0, false));
+    return result.reached();
   }
 
  private:

@@ -39,6 +39,19 @@ class NeighbourSearch : public RadiusSearch {
   // where i is may skip finding it.
   virtual void nearest_of(index_t i, std::size_t k, IndexList &out_index,
                           std::vector<double> &out_dist2) const = 0;
+
+  // Whether at least `goal` points other than i lie closer than `radius` to point i (squared
+  // distances below radius^2, as within() compares them). libifpm_mpi's halo tests ask it of
+  // every particle, with goals up to a repaired IFPM row's reach (thousands): the kd-tree and
+  // the sorted line count and stop at the goal, where nearest_of() would order the whole list
+  // (by insertion in the kd-tree, O(goal^2)). Others answer by nearest_of().
+  virtual bool holds_within(index_t i, double radius, std::size_t goal) const {
+    if (goal == 0) return true;
+    IndexList index;
+    std::vector<double> dist2;
+    nearest_of(i, goal, index, dist2);
+    return dist2.size() == goal && dist2.back() < radius * radius;
+  }
 };
 
 // The points are n*dim doubles, point-major; they must outlive the returned search. Ties in

@@ -45,6 +45,15 @@ class SortedLine final : public NeighbourSearch {
     walk_outward(x_[slot], slot, slot + 1, k, i, out_index, out_dist2);
   }
 
+  bool holds_within(index_t i, double radius, std::size_t goal) const override {
+    const std::size_t slot = slot_of_[i];
+    const double q = x_[slot], radius2 = radius * radius;
+    std::size_t count = 0;  // as within(): each side's walk stops at its first miss
+    for (std::size_t s = slot; s-- > 0 && count < goal && squared(x_[s] - q) < radius2;) ++count;
+    for (std::size_t s = slot + 1; s < x_.size() && count < goal && squared(x_[s] - q) < radius2; ++s) ++count;
+    return count >= goal;
+  }
+
  private:
   // The k nearest of q by (distance, tie rank), other than `exclude`: merges the two sides
   // outward from slots left - 1 and right (every slot below left is <= q, every slot from
