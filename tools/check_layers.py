@@ -11,7 +11,8 @@ list is printed, one line each,
 
     src/kernels/shape_lanes.hpp:12: layer kernels includes layer neighbours (neighbours/search.hpp)
 
-and the exit status is 1. Includes that resolve outside SRC_DIR (the public <ifpm/...> headers,
+and the exit status is 1. An entry of ALLOWED that names a header ("approx/ifpm_reach.hpp")
+allows that header alone, not its layer. Includes that resolve outside SRC_DIR (the public <ifpm/...> headers,
 the system's, third parties') are no edges. A file or header in a directory ALLOWED does not
 know is reported too: a new layer needs its line in the table. Exit 0: every edge is allowed.
 """
@@ -19,8 +20,9 @@ import os
 import re
 import sys
 
-# Which layers each layer may include, lowest layers first; a layer may only name layers above
-# it in this table (checked below), so the table itself has no cycle.
+# Which layers (or single headers, "layer/file.hpp") each layer may include, lowest layers first;
+# a layer may only name layers above it in this table (checked below), so the table itself has
+# no cycle.
 ALLOWED = {
     # errors and status codes, argument checks, the try/catch guard, particles, large memory,
     # SIMD dispatch: the ground floor, includes no other layer.
@@ -42,8 +44,11 @@ ALLOWED = {
     "scene": (),
     # the ifpm-scene command line program.
     "cli": (),
-    # libifpm_mpi: decomposition, halos, the distributed approximator and scene.
-    "mpi": (),
+    # libifpm_mpi: decomposition, halos, the distributed approximator and scene. Its halos must
+    # hold every particle a row reads, which the methods' headers state (IFPM's reach, FPM's
+    # widest support) so that no copy of the numbers drifts; it finds the particles with
+    # libifpm's neighbour search (compiled into it) and its IndexList (core).
+    "mpi": ("core", "neighbours", "approx/ifpm_reach.hpp", "approx/support_repair.hpp"),
 }
 
 SOURCE_SUFFIXES = (".cpp", ".hpp", ".h", ".c")
@@ -55,7 +60,7 @@ def check_table():
     seen = []
     for layer, allowed in ALLOWED.items():
         for lower in allowed:
-            if lower not in seen:
+            if lower.split("/")[0] not in seen:
                 raise SystemExit(f"check_layers.py: ALLOWED: {layer} may include {lower}, "
                                  f"which is not a layer listed before it")
         seen.append(layer)
@@ -146,7 +151,7 @@ def violations(src):
             if target not in ALLOWED:
                 found.append(f"{shown}/{relative}:{number}: layer {layer} includes a header in no "
                              f"known layer ({header})")
-            elif target not in ALLOWED[layer]:
+            elif target not in ALLOWED[layer] and header not in ALLOWED[layer]:
                 found.append(f"{shown}/{relative}:{number}: layer {layer} includes layer {target} "
                              f"({header})")
     return found

@@ -99,6 +99,14 @@ class Layers(unittest.TestCase):
             "src/scene/engine.cpp:2: layer scene includes layer core (core/checks.hpp)",
         ])
 
+    def test_a_header_allowed_alone(self):
+        # mpi may read IFPM's reach (approx/ifpm_reach.hpp), not the rest of approx
+        self.write("approx/ifpm_reach.hpp", "\n")
+        self.append("mpi/approx.cpp", '#include "approx/ifpm_reach.hpp"\n#include "approx/fpm.cpp"\n')
+        code, out = self.check()
+        self.assertEqual(code, 1)
+        self.assertEqual(out, "src/mpi/approx.cpp:4: layer mpi includes layer approx (approx/fpm.cpp)\n")
+
     def test_an_angle_include_of_an_internal_header(self):
         self.append("cli/ifpm_scene.c", "#  include <scene/engine.hpp>\n")
         code, out = self.check()
