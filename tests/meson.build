@@ -19,6 +19,7 @@ unit_tests = {
   'test_supports' : ['unit'],
   'test_stability' : ['stability'],
   'test_flat_supports' : ['stability'],
+  'test_periodic' : ['unit'],
   'test_stability_large' : ['stability', 'slow'],
 }
 unit_executables = {}

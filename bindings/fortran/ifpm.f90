@@ -256,6 +256,28 @@ module ifpm
       type(c_ptr) :: v
     end function ifpm_particles_volumes
 
+    !> Bit d of axes (0-based) makes axis d periodic with period hi(d) - lo(d) (lo, hi: c_loc of
+    !> dim doubles, or c_null_ptr with axes = 0, which removes periodicity); positions are then
+    !> taken modulo the period. IFPM_EINVAL names the axis. Added in 0.3.
+    function ifpm_particles_set_periodic(p, axes, lo, hi) bind(C, name="ifpm_particles_set_periodic") &
+        result(status)
+      import :: c_ptr, c_int
+      type(c_ptr), value :: p
+      integer(c_int), value :: axes
+      type(c_ptr), value :: lo
+      type(c_ptr), value :: hi
+      integer(c_int) :: status
+    end function ifpm_particles_set_periodic
+
+    !> The periodic axes (bit d: axis d), 0 if none; lo, hi: c_loc of dim doubles or c_null_ptr.
+    function ifpm_particles_periodic(p, lo, hi) bind(C, name="ifpm_particles_periodic") result(axes)
+      import :: c_ptr, c_int
+      type(c_ptr), value :: p
+      type(c_ptr), value :: lo
+      type(c_ptr), value :: hi
+      integer(c_int) :: axes
+    end function ifpm_particles_periodic
+
     ! ---- ifpm_kernel.h
     !> c_null_ptr if name is unknown (IFPM_EINVAL in ifpm_last_error()).
     function ifpm_kernel_type_by_name(name) bind(C, name="ifpm_kernel_type_by_name") result(T)
@@ -884,6 +906,46 @@ contains
     end if
     if (rc /= IFPM_SUCCESS) call forget_wrapper_error()
   end function ifpm_particles_set_smoothing_lengths_f
+
+  !> Make the axes of p flagged .true. in periodic(dim) periodic, with periods hi(d) - lo(d)
+  !> (lo(dim), hi(dim)); all .false. removes periodicity (lo and hi may then be left out).
+  !> IFPM_SUCCESS or the library's code (IFPM_EINVAL naming the axis, from 0); IFPM_EBADLEN if a
+  !> size is not the set's dim. On failure the set is unchanged. Added in 0.3.
+  function ifpm_particles_set_periodic_f(p, periodic, lo, hi) result(rc)
+    type(c_ptr), intent(in) :: p
+    logical, intent(in) :: periodic(:)
+    real(c_double), intent(in), optional, target, contiguous :: lo(:), hi(:)
+    integer(c_int) :: rc
+    integer(c_int) :: axes
+    integer :: d
+    type(c_ptr) :: lo_ptr, hi_ptr
+
+    character(len=160) :: message
+    integer(c_size_t) :: dim
+    logical :: mismatch
+
+    if (c_associated(p)) then
+      dim = ifpm_particles_dim(p)
+      mismatch = size(periodic, kind=c_size_t) /= dim
+      if (present(lo)) mismatch = mismatch .or. size(lo, kind=c_size_t) /= dim
+      if (present(hi)) mismatch = mismatch .or. size(hi, kind=c_size_t) /= dim
+      if (mismatch) then
+        write (message, '("ifpm_particles_set_periodic_f: periodic, lo and hi must have dim = ", i0, " entries")') dim
+        rc = wrapper_error(trim(message))
+        return
+      end if
+    end if
+    axes = 0
+    do d = 1, size(periodic)
+      if (periodic(d)) axes = ior(axes, ishft(1_c_int, d - 1))
+    end do
+    lo_ptr = c_null_ptr
+    hi_ptr = c_null_ptr
+    if (present(lo)) lo_ptr = c_loc(lo)
+    if (present(hi)) hi_ptr = c_loc(hi)
+    rc = ifpm_particles_set_periodic(p, axes, lo_ptr, hi_ptr)
+    if (rc /= IFPM_SUCCESS) call forget_wrapper_error()
+  end function ifpm_particles_set_periodic_f
 
   !> Apply an initialised approximator a to the field f(n): value(n) and grad(dim, n), each
   !> optional (after ifpm_init_targets_f: f at the n sources, value(m) and grad(dim, m)). rc: IFPM_SUCCESS or the library's code; IFPM_EBADLEN if size(f), size(value) or

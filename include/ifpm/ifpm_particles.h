@@ -113,6 +113,35 @@ IFPM_API const double *ifpm_particles_positions(const ifpm_particles *p);
 /** @brief The n volumes, owned by the set (NULL if p is NULL). */
 IFPM_API const double *ifpm_particles_volumes(const ifpm_particles *p);
 
+/**
+ * @brief Make axes of the set periodic (added in 0.3).
+ *
+ * Bit d of axes makes axis d periodic with period hi[d] - lo[d]; entries of lo and hi on axes
+ * that are not periodic are ignored; axes = 0 removes periodicity (lo and hi may then be NULL).
+ * Positions anywhere are taken modulo the period: the set's positions are wrapped into
+ * [lo, hi) now, and so are those ifpm_particles_set_positions() copies later. Distances and
+ * offsets x_j - x_i are then the minimum image, for every method, order, targets (also wrapped),
+ * ifpm_approx_apply_many() and the Laplacians: init builds on the particles' images within the
+ * reach of the faces (doc/methods.md, "Periodic domains"). ifpm_approx_init() refuses, with
+ * IFPM_EINVAL naming the axis, a support or stencil reach of half the period or more.
+ * @param p the set
+ * @param axes bit d: axis d is periodic; 0: no axis is
+ * @param lo dim values (NULL allowed when axes = 0): the box's lower bounds
+ * @param hi dim values (NULL allowed when axes = 0): the box's upper bounds
+ * @return IFPM_SUCCESS; IFPM_EINVAL for NULL p, a bit at or above dim, NULL lo or hi with
+ *         axes != 0, or lo[d] >= hi[d] or a non-finite bound on a periodic axis (the message names
+ *         the axis). On failure the set is unchanged.
+ */
+IFPM_API int ifpm_particles_set_periodic(ifpm_particles *p, unsigned axes, const double *lo, const double *hi);
+
+/**
+ * @brief The periodic axes of the set (bit d: axis d), 0 if none or p is NULL (added in 0.3).
+ * @param p the set
+ * @param lo if not NULL, dim values: the box's lower bounds (0 on axes that are not periodic)
+ * @param hi if not NULL, dim values: the box's upper bounds (0 on axes that are not periodic)
+ */
+IFPM_API unsigned ifpm_particles_periodic(const ifpm_particles *p, double *lo, double *hi);
+
 IFPM_END_DECLS
 
 #endif /* IFPM_PARTICLES_H */

@@ -460,6 +460,13 @@ class FpmBlockBuilder {
     form(support, kernel, xi, self);
     if (support.formed) support.cond = solver_.invert(support.moment, support.inverse);
   }
+  // Whether the repair may try the support `widening` times wider: at most max_support_widenings,
+  // and on a periodic set no wider than the images reach (Settings::widest_support).
+  bool may_widen(const ifpm_kernel &own_kernel, int widening) const {
+    return widening <= ifpm::max_support_widenings &&
+           (input_.settings.widest_support == std::numeric_limits<double>::infinity() ||
+            widened_kernel(own_kernel, widening).support < input_.settings.widest_support);
+  }
   // Whether a tried support is too sparse.
   static bool sparse(const Support<m> &support) {
     return !support.formed || support.stencil.size() <= m || support.neighbour_weight < sparse_weight;
@@ -500,7 +507,7 @@ class FpmBlockBuilder {
       if (!repair_ || passed) break;
       if (widening == 0 || (best_sparse && !too_sparse) || (best_sparse == too_sparse && support.cond < best_cond))
         best = widening, best_sparse = too_sparse, best_cond = support.cond;
-      if (widening == ifpm::max_support_widenings) break;
+      if (!may_widen(own_kernel, widening + 1)) break;
     }
     if (repair_ && !passed && widening != best) {  // none passed, and the best was an earlier one
       widening = best;
@@ -533,7 +540,7 @@ class FpmBlockBuilder {
     if (cond <= input_.settings.cond_max) {
       reference = write_row(xi, self, support, own_kernel, widening);
       written = resolved_;
-      for (int wider = widening + 1; !written && repair_ && wider <= ifpm::max_support_widenings; ++wider) {
+      for (int wider = widening + 1; !written && repair_ && may_widen(own_kernel, wider); ++wider) {
         block_.discard_row();
         attempt(support, widened_kernel(own_kernel, wider), xi, self);
         if (sparse(support) || !(support.cond <= repair_cond_)) continue;

@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <cstddef>
+#include <limits>
 #include <memory>
 #include <optional>
 
@@ -33,6 +34,9 @@ struct Settings {
   double support_factor = 1.5;
   bool support_repair = true;           // FPM widens a support that is too sparse
   bool stencil_search = true;           // IFPM looks past an extrapolating nearest set
+  // FPM's support repair widens no support beyond this radius: on a periodic set, the reach of
+  // the images the plan is built on (approx/periodic_images.hpp). Not a parameter.
+  double widest_support = std::numeric_limits<double>::infinity();
 };
 
 // A target without a source of its own (a point that is not a particle).
@@ -111,7 +115,10 @@ struct Approximator {
 // a span whose square is finite). Returns a status, IFPM_ENOMEM, IFPM_EDOM (weights overflow)
 // or IFPM_ESING (strict mode), messages naming the function fn; on failure the approximator's
 // previous plan is left as it was.
-int build_plan(Approximator &a, const ifpm_particles &p, const double *targets, std::size_t m, const char *fn);
+// tie_rank (by particle of p; null: the particle's index) breaks ties in distance between
+// nearest particles.
+int build_plan(Approximator &a, const ifpm_particles &p, const double *targets, std::size_t m, const char *fn,
+               const index_t *tie_rank = nullptr);
 
 // Applies a's plan to k fields stored particle-major (f[i*k + c]): value (n*k) and grad
 // (n*k*dim) may be null. f is checked by the caller. At order 2 the order-2 value and gradient.

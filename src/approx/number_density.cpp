@@ -8,13 +8,25 @@
 #include <memory>
 #include <new>
 
+#include "approx/periodic_images.hpp"
 #include "neighbours/search.hpp"
 
 namespace ifpm {
 
+double widest_density_support(const ifpm_particles &p, const ifpm_kernel &kernel) {
+  const ParticleValues &h = p.smoothing_lengths;
+  return h.empty() ? kernel.support : kernel.type->support_q * *std::max_element(h.begin(), h.end());
+}
+
 ParticleValues density_volumes(const ifpm_particles &p, const ifpm_kernel &kernel) {
   const std::size_t n = p.n, dim = p.dim;
   const ParticleValues &h = p.smoothing_lengths;
+  if (p.box.axes != 0) {  // the sums across the faces: the particles' rows on their images
+    const PeriodicImages images = periodic_images(p, widest_density_support(p, kernel));
+    ParticleValues volumes = density_volumes(images.particles, kernel);
+    volumes.resize(n);
+    return volumes;
+  }
   std::unique_ptr<RadiusSearch> search;
   if (h.empty()) {
     search = make_radius_search(p.positions.data(), n, dim, kernel.support);

@@ -14,7 +14,12 @@ namespace ifpm {
 // V_i = 1 / sum_j W(x_i - x_j; h_i) over the particles within i's support, i included; h_i is
 // the particle's smoothing length if the set has them, else the kernel's. May throw
 // std::bad_alloc; a volume may be +Inf when the kernel's norm underflows (the caller checks).
+// On a periodic set the sums run over the particles' images (periodic_images.hpp); the caller
+// checks that widest_density_support() is below half a period.
 ParticleValues density_volumes(const ifpm_particles &p, const ifpm_kernel &kernel);
+
+// The widest support of those sums: the kernel's, or the largest of the particles' own.
+double widest_density_support(const ifpm_particles &p, const ifpm_kernel &kernel);
 
 }  // namespace ifpm
 

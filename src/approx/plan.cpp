@@ -69,7 +69,8 @@ std::unique_ptr<NeighbourSearch> nearest_sets_search(const Approximator &a, cons
 
 }  // namespace
 
-int build_plan(Approximator &a, const ifpm_particles &p, const double *targets, std::size_t m, const char *fn) {
+int build_plan(Approximator &a, const ifpm_particles &p, const double *targets, std::size_t m, const char *fn,
+               const index_t *tie_rank) {
   // The methods run on a copy of the particles in a spatial order, so that neighbours are
   // near in memory whatever the caller's order; the plan is translated back at the end.
   // The steps before the blocks run on the blocks' threads too: what one thread does alone
@@ -77,7 +78,7 @@ int build_plan(Approximator &a, const ifpm_particles &p, const double *targets, 
   const std::size_t block_count = (m + particles_per_block - 1) / particles_per_block;
   const int threads = thread_count(a.settings, block_count);
   std::vector<index_t> order = spatial_order(p.positions.data(), p.n, p.dim, threads);
-  ifpm_particles sorted{p.dim, p.n, ParticleValues(p.n * p.dim), ParticleValues(p.n), {}};
+  ifpm_particles sorted{p.dim, p.n, ParticleValues(p.n * p.dim), ParticleValues(p.n), {}, {}};
 #pragma omp parallel for schedule(static) num_threads(threads)
   for (std::size_t s = 0; s < p.n; ++s) {
     for (std::size_t d = 0; d < p.dim; ++d) sorted.positions[s * p.dim + d] = p.positions[order[s] * p.dim + d];
@@ -113,6 +114,14 @@ int build_plan(Approximator &a, const ifpm_particles &p, const double *targets, 
     target_xs = target_positions.data();
   }
 
+  // The searches' tie ranks by slot: the caller's index, or the rank given for it.
+  std::vector<index_t> slot_rank;
+  if (tie_rank) {
+    slot_rank.resize(p.n);
+    for (std::size_t s = 0; s < p.n; ++s) slot_rank[s] = tie_rank[order[s]];
+  }
+  const index_t *ranks = tie_rank ? slot_rank.data() : order.data();
+
   // Kernel methods ask for everything within the support, IFPM for the nearest particles
   // (ties by the caller's index); kernel methods at points that are no particles also for the
   // nearest source of a point whose support holds none.
@@ -132,9 +141,9 @@ int build_plan(Approximator &a, const ifpm_particles &p, const double *targets, 
     grid = make_cell_grid(sorted.positions.data(), p.n, p.dim, grid_radius);
   }
   if (!a.type->needs_kernel && targets == nullptr)
-    nearest_search = nearest_sets_search(a, sorted, order.data());
+    nearest_search = nearest_sets_search(a, sorted, ranks);
   else if (!a.type->needs_kernel || targets != nullptr || (own_lengths && !grid))
-    nearest_search = make_neighbour_search(sorted.positions.data(), p.n, p.dim, order.data());
+    nearest_search = make_neighbour_search(sorted.positions.data(), p.n, p.dim, ranks);
   const index_t *self_of_slot = target_self.empty() ? nullptr : target_self.data();
   std::vector<double> target_h;
   if (own_lengths) {

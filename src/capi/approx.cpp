@@ -6,6 +6,7 @@
 #include <cstring>
 #include <initializer_list>
 
+#include "approx/periodic_images.hpp"
 #include "capi/approx_handle.hpp"
 #include "core/checks.hpp"
 #include "core/guard.hpp"
@@ -71,15 +72,71 @@ int check_plan(const char *fn, const ifpm_approx &a, const ifpm_particles &p, co
 
 // build_plan, and what the Laplacian keeps of the sources (copied first: a failed copy keeps the
 // previous plan whole). The Laplacian setting is checked again for the order of this plan.
+int init_periodic_plan(const char *fn, ifpm_approx &a, const ifpm_particles &p, const double *targets,
+                       std::size_t m);
+
 int init_plan(const char *fn, ifpm_approx &a, const ifpm_particles &p, const double *targets, std::size_t m) {
   if (int rc = check_laplacian_setting(fn, a, a.settings.laplacian)) return rc;
   if (int rc = check_plan(fn, a, p, targets, m)) return rc;
   const ifpm::LargeMemoryPool::Scope reuse_temporaries(a.init_temporaries);
+  if (p.box.axes != 0) return init_periodic_plan(fn, a, p, targets, m);
   ifpm::LaplacianSources sources = ifpm::laplacian_sources(a, p, targets, m);
   if (int rc = ifpm::build_plan(a, p, targets, m, fn)) return rc;
   ifpm::set_row_lengths(sources, a.plan);
   a.laplacian.reset(std::move(sources));
   return IFPM_SUCCESS;
+}
+
+// init_plan on a periodic set: the plan built on the particles' images (approx/periodic_images.hpp)
+// within a reach that covers every row, at the targets taken into the box, then read as a plan
+// on the particles. A plan that read beyond the images (a repair walked far) is built again on
+// images twice as wide, up to half a period. A failure after the first build (out of memory, or
+// rows that read half a period away) leaves the approximator without a plan: the one it had
+// was replaced by that build.
+int init_periodic_plan(const char *fn, ifpm_approx &a, const ifpm_particles &p, const double *targets,
+                       std::size_t m) {
+  std::vector<double> wrapped;
+  if (targets) {
+    wrapped.assign(targets, targets + m * p.dim);
+    p.box.wrap_points(wrapped.data(), m, p.dim);
+  }
+  const double *rows_at = targets ? wrapped.data() : nullptr;
+  const std::size_t rows = targets ? m : p.n;
+  ifpm::PeriodicImages images;
+  if (int rc = ifpm::images_for_plan(a, p, rows_at, rows, fn, images)) return rc;
+  struct RestoreWidest {
+    ifpm::Settings &settings;
+    ~RestoreWidest() { settings.widest_support = std::numeric_limits<double>::infinity(); }
+  } restore{a.settings};
+  const double widest = std::nextafter(0.5 * ifpm::smallest_period(p.box, p.dim), 0.0);
+  for (bool built = false;; built = true) {
+    a.settings.widest_support = images.reach;
+    ifpm::LaplacianSources sources = ifpm::laplacian_sources(a, images.particles, rows_at, rows);
+    int rc = ifpm::build_plan(a, images.particles, rows_at, rows, fn, images.tie_rank.data());
+    const bool replaced = rc == IFPM_SUCCESS || built;  // a.plan is a plan on images, not folded
+    if (rc == IFPM_SUCCESS && !ifpm::plan_within_reach(a.plan, images, rows_at)) {
+      if (images.reach < widest) {
+        images = ifpm::periodic_images(p, std::min(2 * images.reach, widest));
+        continue;
+      }
+      rc = ifpm::check_reach(p.box, p.dim, 2 * widest, fn);
+    }
+    if (rc != IFPM_SUCCESS) {
+      if (replaced) a.initialised = false;
+      return rc;
+    }
+    ifpm::fold_images(a.plan, images, p.n);
+    ifpm::set_row_lengths(sources, a.plan);
+    if (sources.at_particles && sources.kind != IFPM_LAPLACIAN_HESSIAN_TRACE) {
+      sources.image_of = std::move(images.original);
+      sources.tie_rank = std::move(images.tie_rank);
+      sources.originals = p.n;
+      sources.reach = images.reach;
+      sources.box = p.box;
+    }
+    a.laplacian.reset(std::move(sources));
+    return IFPM_SUCCESS;
+  }
 }
 
 // The checks of every Laplacian call but those of f: then its stencil, built if need be.

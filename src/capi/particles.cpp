@@ -4,6 +4,7 @@
 #include <numeric>
 
 #include "approx/number_density.hpp"
+#include "approx/periodic_images.hpp"
 #include "core/checks.hpp"
 #include "core/guard.hpp"
 #include "core/particles.hpp"
@@ -27,7 +28,7 @@ IFPM_API ifpm_particles *ifpm_particles_alloc(size_t dim, size_t n) {
       IFPM_RAISE(IFPM_ENOMEM, "ifpm_particles_alloc: n = %zu is too large", n);
       return nullptr;
     }
-    auto *p = new ifpm_particles{dim, n, {}, {}, {}};
+    auto *p = new ifpm_particles{dim, n, {}, {}, {}, {}};
     try {
       p->positions.assign(n * dim, 0.0);
       p->volumes.assign(n, 1.0);
@@ -52,6 +53,7 @@ IFPM_API int ifpm_particles_set_positions(ifpm_particles *p, const double *x) {
     IFPM_REQUIRE_NONNULL(fn, x);
     if (int rc = ifpm::check_finite_points(fn, "x", x, p->n, p->dim)) return rc;
     std::copy(x, x + p->n * p->dim, p->positions.begin());
+    p->box.wrap_points(p->positions.data(), p->n, p->dim);
     return IFPM_SUCCESS;
   });
 }
@@ -143,6 +145,7 @@ IFPM_API int ifpm_particles_volumes_from_density(ifpm_particles *p, const ifpm_k
     IFPM_REQUIRE_NONNULL(fn, k);
     if (k->dim != p->dim)
       return IFPM_RAISE(IFPM_EBADLEN, "%s: kernel has dim %zu, particles %zu", fn, k->dim, p->dim);
+    if (int rc = ifpm::check_reach(p->box, p->dim, ifpm::widest_density_support(*p, *k), fn)) return rc;
     ifpm::ParticleValues volumes = ifpm::density_volumes(*p, *k);
     for (size_t i = 0; i < p->n; ++i)
       if (!(std::isfinite(volumes[i]) && volumes[i] > 0))
@@ -151,6 +154,41 @@ IFPM_API int ifpm_particles_volumes_from_density(ifpm_particles *p, const ifpm_k
     p->volumes = std::move(volumes);
     return IFPM_SUCCESS;
   });
+}
+
+IFPM_API int ifpm_particles_set_periodic(ifpm_particles *p, unsigned axes, const double *lo, const double *hi) {
+  static const char *fn = "ifpm_particles_set_periodic";
+  return guarded(fn, [&]() -> int {
+    IFPM_REQUIRE_NONNULL(fn, p);
+    if (axes >> p->dim)
+      return IFPM_RAISE(IFPM_EINVAL, "%s: axes = 0x%x has a bit at or above dim %zu", fn, axes, p->dim);
+    ifpm::PeriodicBox box;
+    box.axes = axes;
+    if (axes != 0) {
+      IFPM_REQUIRE_NONNULL(fn, lo);
+      IFPM_REQUIRE_NONNULL(fn, hi);
+    }
+    for (size_t d = 0; d < p->dim; ++d) {
+      if (!box.periodic(d)) continue;
+      if (!(std::isfinite(lo[d]) && std::isfinite(hi[d]) && lo[d] < hi[d] && std::isfinite(hi[d] - lo[d])))
+        return IFPM_RAISE(IFPM_EINVAL, "%s: axis %zu: [lo, hi) = [%g, %g) is not a finite interval with lo < hi", fn,
+                          d, lo[d], hi[d]);
+      box.lo[d] = lo[d];
+      box.hi[d] = hi[d];
+    }
+    p->box = box;
+    p->box.wrap_points(p->positions.data(), p->n, p->dim);
+    return IFPM_SUCCESS;
+  });
+}
+
+IFPM_API unsigned ifpm_particles_periodic(const ifpm_particles *p, double *lo, double *hi) {
+  if (!p) return 0;
+  for (size_t d = 0; d < p->dim; ++d) {
+    if (lo) lo[d] = p->box.periodic(d) ? p->box.lo[d] : 0.0;
+    if (hi) hi[d] = p->box.periodic(d) ? p->box.hi[d] : 0.0;
+  }
+  return p->box.axes;
 }
 
 IFPM_API const double *ifpm_particles_positions(const ifpm_particles *p) {

@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "core/large_memory.hpp"
+#include "core/periodic_box.hpp"
 
 #include <ifpm/ifpm_particles.h>
 
@@ -23,6 +24,7 @@ struct ifpm_particles {
   ifpm::ParticleValues positions;  // n*dim, point-major
   ifpm::ParticleValues volumes;    // n
   ifpm::ParticleValues smoothing_lengths;  // n, or empty: kernel methods use the kernel's h
+  ifpm::PeriodicBox box;                   // no periodic axis unless set
 };
 
 #endif

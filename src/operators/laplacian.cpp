@@ -7,6 +7,7 @@
 #include <limits>
 
 #include "approx/method.hpp"
+#include "approx/periodic_images.hpp"
 #include "approx/supports.hpp"
 
 namespace ifpm {
@@ -40,7 +41,58 @@ int laplacian_kind(const Approximator &a) {
 
 namespace {
 
+LaplacianStencil build_on(const Approximator &a, const LaplacianSources &sources);
+
+// Whether every pair of the stencil joins points less than `reach` apart.
+bool pairs_within(const PairLaplacian &pairs, const LaplacianPoints &points, double reach) {
+  for (std::size_t i = 0; i < pairs.rows(); ++i)
+    for (std::size_t e = pairs.offsets[i]; e < pairs.offsets[i + 1]; ++e) {
+      double r2 = 0;
+      for (std::size_t d = 0; d < points.dim; ++d) {
+        const double r = points.positions[pairs.neighbours[e] * points.dim + d] - points.positions[i * points.dim + d];
+        r2 += r * r;
+      }
+      if (!(r2 < reach * reach)) return false;
+    }
+  return true;
+}
+
+// A periodic set's stencil: built on the images init kept, or on wider ones when a row read
+// beyond them (the positive stencil's repairs look at more particles than the plan does), then
+// its pairs folded onto the particles the images copy.
+LaplacianStencil build_periodic(const Approximator &a, const LaplacianSources &sources) {
+  LaplacianStencil stencil = build_on(a, sources);
+  LaplacianSources wider;
+  double reach = sources.reach;
+  const LaplacianSources *built = &sources;
+  while (!pairs_within(stencil.pairs, built->points(), reach)) {
+    reach = std::min(2 * reach, std::nextafter(0.5 * smallest_period(sources.box, sources.dim), 0.0));
+    ifpm_particles particles{sources.dim, sources.originals,
+                             ParticleValues(sources.positions.begin(),
+                                            sources.positions.begin() + static_cast<std::ptrdiff_t>(sources.originals * sources.dim)),
+                             ParticleValues(sources.volumes.begin(),
+                                            sources.volumes.begin() + static_cast<std::ptrdiff_t>(sources.originals)),
+                             {}, sources.box};
+    PeriodicImages images = periodic_images(particles, reach);
+    wider.kind = sources.kind, wider.dim = sources.dim, wider.rows = sources.rows, wider.row_h = sources.row_h;
+    wider.n = images.particles.n;
+    wider.positions = std::move(images.particles.positions);
+    wider.volumes = std::move(images.particles.volumes);
+    wider.image_of = std::move(images.original);
+    wider.tie_rank = std::move(images.tie_rank);
+    stencil = build_on(a, wider);
+    built = &wider;
+    if (reach >= 0.5 * smallest_period(sources.box, sources.dim) * (1 - 1e-12)) break;  // as wide as they go
+  }
+  for (index_t &j : stencil.pairs.neighbours) j = built->image_of[j];
+  return stencil;
+}
+
 LaplacianStencil build_stencil(const Approximator &a, const LaplacianSources &sources) {
+  return sources.image_of.empty() ? build_on(a, sources) : build_periodic(a, sources);
+}
+
+LaplacianStencil build_on(const Approximator &a, const LaplacianSources &sources) {
   const LaplacianPoints points = sources.points();
   // Rows are independent: the thread count changes the time, never the weights.
   const int threads = thread_count(a.settings, std::numeric_limits<std::size_t>::max());
@@ -53,7 +105,8 @@ LaplacianStencil build_stencil(const Approximator &a, const LaplacianSources &so
       if (a.type->needs_kernel) {
         stencil.pairs = positive_laplacian(points, brookshaw_laplacian(points, *a.kernel), nullptr, threads);
       } else {
-        const auto search = make_neighbour_search(points.positions, points.n, points.dim);
+        const auto search = make_neighbour_search(points.positions, points.n, points.dim,
+                                                  sources.tie_rank.empty() ? nullptr : sources.tie_rank.data());
         stencil.pairs =
             positive_laplacian(points, ifpm_candidates(points, search.get()), search.get(), threads);
       }

@@ -31,6 +31,12 @@ struct LaplacianSources {
   std::size_t n = 0, rows = 0, dim = 0;
   bool at_particles = true;            // false: the plan's targets are points that are no particles
   int kind = IFPM_LAPLACIAN_POSITIVE;  // the operator, resolved at init (set_param acts at init)
+  // A periodic set (approx/periodic_images.hpp): the sources are its `originals` particles and
+  // their images within `reach`, image_of[k] the particle source k copies; empty otherwise.
+  std::vector<index_t> image_of, tie_rank;  // tie_rank: PeriodicImages::tie_rank
+  std::size_t originals = 0;
+  double reach = 0;
+  PeriodicBox box;
 
   LaplacianPoints points() const {
     return {positions.data(), volumes.data(), n, rows, dim, row_h.empty() ? nullptr : row_h.data()};

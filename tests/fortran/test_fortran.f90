@@ -122,6 +122,7 @@ program test_fortran
   call test_laplacian_quadratic()
   call test_particle_accessors()
   call test_smoothing_lengths()
+  call test_periodic()
   call test_volumes_from_density()
   call test_support_neighbours()
   call test_params()
@@ -624,6 +625,50 @@ contains
     call ifpm_particles_free(p)
     call case_done("smoothing_lengths")
   end subroutine test_smoothing_lengths
+
+  ! A periodic 1D set of 16 points spacing 1/16 on [0, 1): positions outside are taken into the
+  ! box, and FPM's value of cos(2 pi x) at x = 0 (its neighbours across the wrap) is the one at
+  ! x = 1/2 (inside), 1 and -1 to the same digits; the wrapper refuses sizes other than dim.
+  subroutine test_periodic()
+    integer, parameter :: n = 16
+    real(c_double) :: x(1, n), f(n), value(n)
+    real(c_double), pointer :: stored(:)
+    real(c_double), target :: lo(1), hi(1), got_lo(1), got_hi(1)
+    type(c_ptr) :: p, a
+    integer :: i
+    integer(c_int) :: rc
+
+    do i = 1, n
+      x(1, i) = real(i - 1, c_double) / n
+    end do
+    x(1, 2) = x(1, 2) + 3  ! three periods out
+    p = ifpm_particles_from_f(x)
+    call check(ifpm_particles_volumes_uniform(p, 1.0_c_double / n) == IFPM_SUCCESS, "volumes")
+    lo = 0
+    hi = 1
+    call check(ifpm_particles_set_periodic_f(p, [.true.], lo, hi) == IFPM_SUCCESS, &
+      "ifpm_particles_set_periodic_f: " // ifpm_last_error_f())
+    call check(ifpm_particles_periodic(p, c_loc(got_lo), c_loc(got_hi)) == 1, "axis 0 periodic")
+    call check_near(got_hi, hi, 0.0_c_double, "hi read back")
+    call c_f_pointer(ifpm_particles_positions(p), stored, [n])
+    call check_near(stored(2:2), [1.0_c_double / n], 1e-15_c_double, "taken into [0, 1)")
+    a = planned("fpm", 1, 1.2_c_double / n, p)
+    f = cos(2 * acos(-1.0_c_double) * stored)
+    call ifpm_apply_f(a, f, value=value, rc=rc)
+    call check(rc == IFPM_SUCCESS, "apply: " // ifpm_last_error_f())
+    call check_near(value(1:1) + value(9:9), [0.0_c_double], 1e-12_c_double, "f(0) + f(1/2) = 0 across the wrap")
+    call check(ifpm_particles_set_periodic_f(p, [.true., .false.], lo, hi) == IFPM_EBADLEN, &
+      "two axes for a 1D set is IFPM_EBADLEN")
+    call check_text(ifpm_last_error_f(), "must have dim = 1", "the message says why")
+    hi = -1
+    call check(ifpm_particles_set_periodic_f(p, [.true.], lo, hi) == IFPM_EINVAL, "lo >= hi is IFPM_EINVAL")
+    call check_text(ifpm_last_error_f(), "axis 0", "the message names the axis")
+    call check(ifpm_particles_set_periodic_f(p, [.false.]) == IFPM_SUCCESS, "none periodic, no bounds")
+    call check(ifpm_particles_periodic(p, c_null_ptr, c_null_ptr) == 0, "removed")
+    call ifpm_approx_free(a)
+    call ifpm_particles_free(p)
+    call case_done("periodic")
+  end subroutine test_periodic
 
   ! Volumes from the number density on an 11 x 11 grid of spacing 0.1, h = 0.1: every volume is
   ! 1 / sum_j W(x_i - x_j; h), recomputed here from the cubic spline's formula, and at least two

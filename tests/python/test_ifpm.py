@@ -1180,6 +1180,50 @@ class Supports(ErrorAssertions, unittest.TestCase):
         self.assertEqual(ifpm.Approximator("ifpm", particles, support_neighbours=50).n, 10)
 
 
+class Periodic(ErrorAssertions, unittest.TestCase):
+    """Particles(..., periodic=...) and the periodic property (ifpm_particles_set_periodic)."""
+
+    def test_box_round_trip_and_wrapping(self):
+        x = np.array([[0.25, 0.5], [1.75, -0.5], [-3.0, 0.125]])
+        particles = ifpm.Particles(x, periodic=[(0.0, 1.0), None])
+        self.assertEqual(particles.periodic, [(0.0, 1.0), None])
+        np.testing.assert_array_equal(particles.positions, [[0.25, 0.5], [0.75, -0.5], [0.0, 0.125]])
+        particles.periodic = [(0.0, 1.0), (0.0, 2.0)]
+        np.testing.assert_array_equal(particles.positions[:, 1], [0.5, 1.5, 0.125])
+        particles.periodic = None
+        self.assertEqual(particles.periodic, [None, None])
+
+    def test_bad_boxes_name_the_axis_and_change_nothing(self):
+        particles = ifpm.Particles(np.zeros((4, 2)), periodic=[(0.0, 1.0), None])
+        self.assertError(ifpm.EINVAL, ["axis 1", "lo < hi"], setattr, particles, "periodic", [None, (1.0, 1.0)])
+        self.assertError(ifpm.EINVAL, ["axis 0"], setattr, particles, "periodic", [(0.0, np.nan), None])
+        self.assertError(ifpm.EINVAL, ["axis 0", "not None or a (lo, hi) pair"], setattr, particles, "periodic",
+                         [3.0, None])
+        self.assertError(ifpm.EBADLEN, ["3 entries", "dim 2"], setattr, particles, "periodic", [None] * 3)
+        self.assertEqual(particles.periodic, [(0.0, 1.0), None])
+
+    def test_fpm_gradient_across_the_wrap(self):
+        """FPM on 32 points of a periodic 1D box: the gradient of sin 2 pi x is as accurate at
+        the two ends, whose supports wrap, as inside (within 1e-2 of 2 pi cos 2 pi x, relative to
+        2 pi)."""
+        x = np.arange(32) / 32.0
+        particles = ifpm.Particles(x, volumes=np.full(32, 1 / 32), periodic=[(0.0, 1.0)])
+        with ifpm.Kernel("cubic_spline", 1, 1.2 / 32) as kernel, \
+                ifpm.Approximator("fpm", particles, kernel=kernel) as approx:
+            _, grad = approx.apply(np.sin(2 * np.pi * x))
+        error = np.abs(grad[:, 0] - 2 * np.pi * np.cos(2 * np.pi * x)) / (2 * np.pi)
+        self.assertLess(error.max(), 1e-2)
+        # x = 0 and 31/32 read across the wrap; x = 1/2 and 15/32 are where the same terms of the
+        # field's expansion have the same size, inside
+        np.testing.assert_allclose(error[[0, 31]], error[[16, 15]], rtol=1e-6, atol=1e-12)
+
+    def test_a_support_of_half_a_period_is_refused(self):
+        particles = ifpm.Particles(np.arange(8) / 8.0, periodic=[(0.0, 1.0)])
+        with ifpm.Kernel("cubic_spline", 1, 0.3) as kernel:
+            self.assertError(ifpm.EINVAL, ["half the period of axis 0"], ifpm.Approximator, "sph", particles,
+                             kernel=kernel)
+
+
 class SceneTests(unittest.TestCase):
     """ifpm.Scene against doc/scenes.md and the values tests/scene/test_scene.c asserts."""
 

@@ -216,6 +216,8 @@ PROTOTYPES = {
     "ifpm_particles_volumes_from_density": (_c_int, [particles_p, kernel_p]),
     "ifpm_particles_positions": (_double_p, [particles_p]),
     "ifpm_particles_volumes": (_double_p, [particles_p]),
+    "ifpm_particles_set_periodic": (_c_int, [particles_p, ctypes.c_uint, doubles_in_or_null, doubles_in_or_null]),
+    "ifpm_particles_periodic": (ctypes.c_uint, [particles_p, doubles_out, doubles_out]),
     # ifpm_kernel.h
     "ifpm_kernel_type_by_name": (kernel_type_p, [_c_char_p]),
     "ifpm_kernel_alloc": (kernel_p, [kernel_type_p, _c_size_t, _c_double]),

@@ -25,14 +25,15 @@ class Particles(Handle):
     """n particles in dim = 1, 2 or 3 dimensions, with a volume each (1 until set) and, if
     given, a smoothing length each.
 
-    ``Particles(x)`` copies x, an (n, dim) array (or (n,) in 1D); optional ``volumes``, (n,).
+    ``Particles(x)`` copies x, an (n, dim) array (or (n,) in 1D); optional ``volumes``, (n,),
+    and ``periodic``: per axis None or a (lo, hi) pair (see the ``periodic`` property).
     The set never keeps the caller's arrays; ``positions``, ``volumes`` and
     ``smoothing_lengths`` return copies.
     """
 
     _free = lib.ifpm_particles_free
 
-    def __init__(self, x, volumes=None):
+    def __init__(self, x, volumes=None, periodic=None):
         positions = _as_positions(x, "Particles")
         n, dim = positions.shape
         handle = lib.ifpm_particles_alloc(dim, n)
@@ -43,6 +44,8 @@ class Particles(Handle):
             check(lib.ifpm_particles_set_positions(handle, positions))
             if volumes is not None:
                 self.volumes = volumes
+            if periodic is not None:
+                self.periodic = periodic
         except Error:
             self.close()
             raise
@@ -101,6 +104,38 @@ class Particles(Handle):
             return
         lengths = as_vector(h, self.n, "Particles.smoothing_lengths", "h")
         check(lib.ifpm_particles_set_smoothing_lengths(self.handle, lengths))
+
+    @property
+    def periodic(self):
+        """The periodic box: a list of dim entries, None for an axis that is not periodic and
+        (lo, hi) for one that is. Assign such a list (None or [None] * dim removes periodicity):
+        positions are then taken modulo hi - lo on those axes, now and when set later, and every
+        approximation sees minimum-image distances (Error(EINVAL) naming the axis for lo >= hi
+        or a bound that is not finite; init refuses a support of half a period or more)."""
+        dim = self.dim
+        lo, hi = np.zeros(dim), np.zeros(dim)
+        axes = lib.ifpm_particles_periodic(self.handle, lo, hi)
+        return [(float(lo[d]), float(hi[d])) if axes >> d & 1 else None for d in range(dim)]
+
+    @periodic.setter
+    def periodic(self, box):
+        where = "Particles.periodic"
+        dim = self.dim
+        if box is None:
+            box = [None] * dim
+        box = list(box)
+        if len(box) != dim:
+            raise Error(EBADLEN, f"{where}: {len(box)} entries, the set has dim {dim}")
+        axes, lo, hi = 0, np.zeros(dim), np.zeros(dim)
+        for d, bounds in enumerate(box):
+            if bounds is None:
+                continue
+            try:
+                lo[d], hi[d] = (float(b) for b in bounds)
+            except (TypeError, ValueError):
+                raise Error(EINVAL, f"{where}: axis {d}: {bounds!r} is not None or a (lo, hi) pair") from None
+            axes |= 1 << d
+        check(lib.ifpm_particles_set_periodic(self.handle, axes, lo, hi))
 
     def volumes_from_density(self, kernel):
         """Volumes from the kernel's number density: V_i = 1 / sum_j W(x_i - x_j; h_i), with h_i
