@@ -2,7 +2,7 @@
 doxygen = find_program('doxygen', required : false)
 if doxygen.found()
   extra_pages = []
-  foreach page : ['accuracy_cost.md', 'benchmarks.md', 'distributed.md', 'scenes.md']
+  foreach page : ['accuracy_cost.md', 'architecture.md', 'benchmarks.md', 'distributed.md', 'scenes.md']
     if import('fs').exists(page)
       extra_pages += [meson.current_source_dir() / page]
     endif
