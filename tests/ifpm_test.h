@@ -86,7 +86,6 @@ static inline double test_linear_at(const double *x, size_t dim) {
   return f;
 }
 
-/* A set of n particles at x with uniform volume v (v <= 0: keep the default 1). */
 /* f = sin(2x + 0.5) cos(1.5y) exp(0.7z) on the first dim coordinates, its gradient and Hessian
    (upper triangle, row by row): the smooth field of the order-2 tests. */
 static inline double test_smooth_at(const double *x, size_t dim, double *grad, double *hess) {
@@ -104,12 +103,58 @@ static inline double test_smooth_at(const double *x, size_t dim, double *grad, d
   return s * cy * ez;
 }
 
+/* A set of n particles at x with uniform volume v (v <= 0: keep the default 1). */
 static inline ifpm_particles *test_particles(size_t dim, size_t n, const double *x, double v) {
   ifpm_particles *p = ifpm_particles_alloc(dim, n);
   assert_non_null(p);
   IFPM_ASSERT_OK(ifpm_particles_set_positions(p, x));
   if (v > 0) IFPM_ASSERT_OK(ifpm_particles_volumes_uniform(p, v));
   return p;
+}
+
+/* The fixture the cases build, "particles, kernel, approximator, init", in one call:
+     ifpm_approx *a = test_fixture((test_setup){.method = "fpm", .dim = 2, .h = 1.2 * dx,
+                                                .n = n, .x = x, .volume = dx * dx});
+   Fields left out take the library's defaults: kernel NULL is the cubic spline, h <= 0 no
+   kernel at all (ifpm needs none), threads 0 OpenMP's default, order 0 the default (1),
+   volume <= 0 the default 1; targets non-null plans at the m points targets (init_targets)
+   instead of at the particles. The particles and the kernel are freed before returning: the
+   approximator keeps copies of both. */
+typedef struct {
+  const char *method;
+  size_t dim;
+  const ifpm_kernel_type *kernel;
+  double h;
+  int threads, order;
+  size_t n;
+  const double *x;
+  double volume;
+  const double *targets;
+  size_t m;
+} test_setup;
+
+/* An approximator of s.method with s's kernel, threads and order, not yet initialised. */
+static inline ifpm_approx *test_fixture_alloc(test_setup s) {
+  ifpm_kernel *k = NULL;
+  if (s.h > 0) {
+    k = ifpm_kernel_alloc(s.kernel ? s.kernel : ifpm_kernel_cubic_spline, s.dim, s.h);
+    assert_non_null(k);
+  }
+  ifpm_approx *a = ifpm_approx_alloc(ifpm_approx_type_by_name(s.method), s.dim, k);
+  ifpm_kernel_free(k);
+  if (!a) fail_msg("ifpm_approx_alloc(%s, %zu): %s", s.method, s.dim, ifpm_last_error());
+  if (s.threads) IFPM_ASSERT_OK(ifpm_approx_set_param(a, IFPM_PARAM_THREADS, s.threads));
+  if (s.order) IFPM_ASSERT_OK(ifpm_approx_set_param(a, IFPM_PARAM_ORDER, s.order));
+  return a;
+}
+
+/* test_fixture_alloc's approximator, initialised on the s.n particles at s.x. */
+static inline ifpm_approx *test_fixture(test_setup s) {
+  ifpm_approx *a = test_fixture_alloc(s);
+  ifpm_particles *p = test_particles(s.dim, s.n, s.x, s.volume);
+  IFPM_ASSERT_OK(s.targets ? ifpm_approx_init_targets(a, p, s.targets, s.m) : ifpm_approx_init(a, p));
+  ifpm_particles_free(p);
+  return a;
 }
 
 /* Approximator of the named method, initialised on p; kernel may be NULL for ifpm. */
