@@ -2,7 +2,9 @@ cmocka = dependency('cmocka')
 test_include = include_directories('.')
 
 # One cmocka program per module. Suite 'threads' is what the ThreadSanitizer stage of make
-# check runs: the code that runs on several threads (OpenMP, or several callers at once).
+# check runs: the code that runs on several threads (OpenMP, or several callers at once). Its
+# programs are compiled with the library's OpenMP too, so that they know (_OPENMP) whether the
+# library's thread counts differ at all, and can call it from OpenMP threads of their own.
 unit_tests = {
   'test_paper' : ['paper'],
   'test_approx' : ['unit'],
@@ -24,7 +26,8 @@ unit_tests = {
 }
 unit_executables = {}
 foreach name, suites : unit_tests
-  exe = executable(name, name + '.c', dependencies : [ifpm_dep, cmocka, m_dep, dependency('threads')],
+  exe = executable(name, name + '.c',
+                   dependencies : [ifpm_dep, cmocka, m_dep, dependency('threads')] + ('threads' in suites ? [openmp] : []),
                    include_directories : test_include)
   test(name, exe, suite : suites, timeout : 300)
   unit_executables += {name : exe}

@@ -1,5 +1,12 @@
 /* ifpm_approx_apply_many: k fields in one pass equal k separate applies bit for bit, a
-   velocity field gives its gradient tensor, and bad input writes nothing. */
+   velocity field gives its gradient tensor, two threads give one thread's bytes, and bad input
+   writes nothing. The comparison of thread counts needs the library's OpenMP, which
+   tests/meson.build compiles this program with: without it, two threads run as one, and that
+   case says so and skips (a skip fails make check). */
+#ifdef _OPENMP
+#include <omp.h>
+#endif
+
 #include "ifpm_test.h"
 
 static const char *const methods[] = {"sph", "fpm", "ifpm"};
@@ -9,14 +16,9 @@ static ifpm_approx *random_approx(const char *method, size_t dim, size_t n, doub
                                   double **x_out) {
   double *x = test_random_points(n, dim, 1.0, 1000 + dim);
   const double spacing = pow(1.0 / (double)n, 1.0 / (double)dim);
-  ifpm_particles *p = test_particles(dim, n, x, pow(spacing, (double)dim));
-  ifpm_kernel *k = ifpm_kernel_alloc(ifpm_kernel_cubic_spline, dim, h_factor * spacing);
-  ifpm_approx *a = ifpm_approx_alloc(ifpm_approx_type_by_name(method), dim, k);
-  assert_non_null(a);
-  IFPM_ASSERT_OK(ifpm_approx_set_param(a, IFPM_PARAM_THREADS, threads));
-  IFPM_ASSERT_OK(ifpm_approx_init(a, p));
-  ifpm_kernel_free(k);
-  ifpm_particles_free(p);
+  ifpm_approx *a = test_fixture((test_setup){.method = method, .dim = dim, .h = h_factor * spacing,
+                                             .threads = threads, .n = n, .x = x,
+                                             .volume = pow(spacing, (double)dim)});
   if (x_out) *x_out = x;
   else free(x);
   return a;
@@ -93,10 +95,23 @@ static void test_velocity_gradient_tensor(void **state) {
     }
 }
 
-/* Two threads over several blocks give the same bytes as one thread, and value or grad may be
-   NULL without changing the other. */
-static void test_threads_and_null_outputs(void **state) {
+/* Two threads over several blocks give the same bytes as one thread, on an OpenMP runtime that
+   gives a team of two (OMP_THREAD_LIMIT=1 would make the two one). */
+static void test_two_threads_equal_one(void **state) {
   (void)state;
+#ifdef _OPENMP
+  int team = 0;
+#pragma omp parallel num_threads(2)
+  {
+#pragma omp single
+    team = omp_get_num_threads();
+  }
+  if (team != 2) fail_msg("OpenMP ran num_threads(2) on %d threads: two threads would be one", team);
+#else
+  print_message("SKIPPED: built without OpenMP, IFPM_PARAM_THREADS is ignored and two threads run as one, so "
+                "comparing them cannot fail\n");
+  skip();
+#endif
   const size_t n = 5000, dim = 2, k = 3;
   double *x;
   ifpm_approx *one = random_approx("fpm", dim, n, 1.2, 1, &x);
@@ -109,15 +124,28 @@ static void test_threads_and_null_outputs(void **state) {
   IFPM_ASSERT_OK(ifpm_approx_apply_many(two, k, f, value2, grad2));
   assert_memory_equal(value1, value2, n * k * sizeof(double));
   assert_memory_equal(grad1, grad2, n * k * dim * sizeof(double));
-  memset(value2, 0, n * k * sizeof(double));
-  memset(grad2, 0, n * k * dim * sizeof(double));
-  IFPM_ASSERT_OK(ifpm_approx_apply_many(two, k, f, value2, NULL));
-  IFPM_ASSERT_OK(ifpm_approx_apply_many(two, k, f, NULL, grad2));
-  assert_memory_equal(value1, value2, n * k * sizeof(double));
-  assert_memory_equal(grad1, grad2, n * k * dim * sizeof(double));
   free(f), free(value1), free(value2), free(grad1), free(grad2), free(x);
   ifpm_approx_free(one);
   ifpm_approx_free(two);
+}
+
+/* value or grad may be NULL without changing the other (on two threads where there are two). */
+static void test_null_outputs(void **state) {
+  (void)state;
+  const size_t n = 5000, dim = 2, k = 3;
+  double *x;
+  ifpm_approx *a = random_approx("fpm", dim, n, 1.2, 2, &x);
+  double *f = malloc(n * k * sizeof *f);
+  for (size_t e = 0; e < n * k; ++e) f[e] = cos(5.0 * x[(e / k) * dim + (e % 2)] + (double)(e % k));
+  double *value1 = malloc(n * k * sizeof(double)), *value2 = calloc(n * k, sizeof(double));
+  double *grad1 = malloc(n * k * dim * sizeof(double)), *grad2 = calloc(n * k * dim, sizeof(double));
+  IFPM_ASSERT_OK(ifpm_approx_apply_many(a, k, f, value1, grad1));
+  IFPM_ASSERT_OK(ifpm_approx_apply_many(a, k, f, value2, NULL));
+  IFPM_ASSERT_OK(ifpm_approx_apply_many(a, k, f, NULL, grad2));
+  assert_memory_equal(value1, value2, n * k * sizeof(double));
+  assert_memory_equal(grad1, grad2, n * k * dim * sizeof(double));
+  free(f), free(value1), free(value2), free(grad1), free(grad2), free(x);
+  ifpm_approx_free(a);
 }
 
 /* Every error condition, provoked, with value and grad left untouched. */
@@ -163,7 +191,8 @@ int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_equals_separate_applies_bit_for_bit),
       cmocka_unit_test(test_velocity_gradient_tensor),
-      cmocka_unit_test(test_threads_and_null_outputs),
+      cmocka_unit_test(test_two_threads_equal_one),
+      cmocka_unit_test(test_null_outputs),
       cmocka_unit_test(test_errors_write_nothing),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
