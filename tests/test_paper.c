@@ -1,4 +1,4 @@
-/* The paper's tables, with the settings of PAPER.md: Tables 1-2 (10 particles on [0, 10],
+/* The paper's tables, with the settings of doc/paper.md: Tables 1-2 (10 particles on [0, 10],
    Voronoi volumes, h = 1), Table 4 (uniform particles on [0, 100], V = dx, h = 1.2 dx) and the
    2D analogue of Table 3 (5664 random particles in [0, 100]^2). */
 #include "ifpm_test.h"
@@ -14,13 +14,12 @@ static const double table2_sph[10] = {0.3386, 2.8021, 4.5517, 5.0218, 6.8541,
 static void table_values(const char *method, int linear, double *value, double *grad) {
   ifpm_particles *p = test_particles(1, 10, table_x, 0);
   IFPM_ASSERT_OK(ifpm_particles_volumes_voronoi1d(p, 0.0, 10.0));
-  ifpm_kernel *k = ifpm_kernel_alloc(ifpm_kernel_cubic_spline, 1, 1.0);
-  ifpm_approx *a = test_approx(method, k, p);
+  ifpm_approx *a = test_fixture_alloc((test_setup){.method = method, .dim = 1, .h = 1.0});
+  IFPM_ASSERT_OK(ifpm_approx_init(a, p));
   double f[10];
   for (int i = 0; i < 10; ++i) f[i] = linear ? table_x[i] : 1.0;
   IFPM_ASSERT_OK(ifpm_approx_apply(a, f, value, grad));
   ifpm_approx_free(a);
-  ifpm_kernel_free(k);
   ifpm_particles_free(p);
 }
 
@@ -65,15 +64,11 @@ static double table4_mse(const char *method, size_t n, int power) {
     x[k] = 100.0 * (double)k / (double)(n - 1);
     f[k] = pow(x[k], power);
   }
-  ifpm_particles *p = test_particles(1, n, x, dx);
-  ifpm_kernel *kernel = ifpm_kernel_alloc(ifpm_kernel_cubic_spline, 1, 1.2 * dx);
-  ifpm_approx *a = test_approx(method, kernel, p);
+  ifpm_approx *a = test_fixture((test_setup){.method = method, .dim = 1, .h = 1.2 * dx, .n = n, .x = x, .volume = dx});
   IFPM_ASSERT_OK(ifpm_approx_apply(a, f, value, NULL));
   double sum = 0;
   for (size_t k = 0; k < n; ++k) sum += (value[k] - f[k]) * (value[k] - f[k]);
   ifpm_approx_free(a);
-  ifpm_kernel_free(kernel);
-  ifpm_particles_free(p);
   free(x);
   free(f);
   free(value);
@@ -118,14 +113,14 @@ static void test_table4_ifpm(void **state) {
   assert_true(table4_mse("ifpm", 10001, 1) <= 1e-24);
 }
 
-/* Table 3's 2D analogue: FPM and IFPM reproduce 1 and x + y to rounding, SPH does not. */
+/* Table 3's 2D analogue: FPM and IFPM reproduce 1 and x + y to rounding, SPH does not. The
+   paper gives no seed (nor h, nor volumes): its own set gave SPH 0.0357 and 427.7, and this
+   set's SPH MSE is pinned to the value measured here, as README's "The paper's tables" quotes it. */
 static void test_table3_2d_magnitudes(void **state) {
   (void)state;
   const size_t n = 5664;
   double *x = test_random_points(n, 2, 100.0, 3);
   const double spacing = 100.0 / sqrt((double)n);
-  ifpm_particles *p = test_particles(2, n, x, 100.0 * 100.0 / (double)n);
-  ifpm_kernel *k = ifpm_kernel_alloc(ifpm_kernel_cubic_spline, 2, 1.2 * spacing);
   double *one = malloc(n * sizeof *one), *linear = malloc(n * sizeof *linear);
   double *value = malloc(n * sizeof *value);
   for (size_t i = 0; i < n; ++i) {
@@ -135,7 +130,8 @@ static void test_table3_2d_magnitudes(void **state) {
   const char *methods[] = {"sph", "fpm", "ifpm"};
   double mse[3][2];
   for (int m = 0; m < 3; ++m) {
-    ifpm_approx *a = test_approx(methods[m], k, p);
+    ifpm_approx *a = test_fixture((test_setup){.method = methods[m], .dim = 2, .h = 1.2 * spacing, .n = n, .x = x,
+                                               .volume = 100.0 * 100.0 / (double)n});
     for (int f = 0; f < 2; ++f) {
       const double *field = f ? linear : one;
       IFPM_ASSERT_OK(ifpm_approx_apply(a, field, value, NULL));
@@ -145,20 +141,26 @@ static void test_table3_2d_magnitudes(void **state) {
     }
     ifpm_approx_free(a);
   }
-  /* SPH: the paper prints 0.0357 and 427.7; a random set gives the same orders. */
-  assert_true(mse[0][0] > 1e-3 && mse[0][0] < 1.0);
-  assert_true(mse[0][1] > 10.0 && mse[0][1] < 1e4);
+  /* SPH: measured 0.27156885204969583 and 2954.4479400674795. SPH solves nothing: its MSE is a
+     sum of kernel sums, and a change of summation order moves it by rounding (~1e-15 relative);
+     1e-9 relative leaves a million times that, and any change to the kernel, the supports, the
+     volumes or SPH's sum fails it. */
+  IFPM_ASSERT_REL(mse[0][0], 0.27156885204969583, 1e-9, 0);
+  IFPM_ASSERT_REL(mse[0][1], 2954.4479400674795, 1e-9, 0);
+  /* FPM, IFPM: MSE(1) is exactly 0 (the weights act on f_j - f_i, doc/paper.md); MSE(x + y)
+     measured 9.2e-30 (FPM) and 6.6e-29 (IFPM), an RMS error of 0.07 and 0.18 ulps of the
+     largest |f| = 200 (eps 200 = 4.4e-14). Bound: RMS 4 such ulps, (4 eps 200)^2 = 3.2e-26. */
+  const double rounding = 4 * DBL_EPSILON * 200.0;
   for (int m = 1; m < 3; ++m) {
-    printf("%s: MSE(1) = %.3g, MSE(x+y) = %.3g\n", methods[m], mse[m][0], mse[m][1]);
-    assert_true(mse[m][0] <= 1e-26);
-    assert_true(mse[m][1] <= 1e-24);
+    IFPM_ASSERT_NEAR(mse[m][0], 0, 0);
+    if (!(mse[m][1] <= rounding * rounding))
+      fail_msg("%s: MSE(x+y) = %.3g, RMS error %.3g ulps of 200 (at most 4)", methods[m], mse[m][1],
+               sqrt(mse[m][1]) / (DBL_EPSILON * 200.0));
   }
   free(x);
   free(one);
   free(linear);
   free(value);
-  ifpm_kernel_free(k);
-  ifpm_particles_free(p);
 }
 
 int main(void) {
