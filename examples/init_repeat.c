@@ -1,6 +1,6 @@
-/* init_repeat METHOD N REPEATS [DIM [STENCIL_SEARCH]]: REPEATS inits of one approximator on N
-   random points in the unit square (cube), h = 1.2 spacings, one thread; prints each init's
-   wall time in seconds. Run under `valgrind --tool=callgrind` for an instruction count that
+/* init_repeat METHOD N REPEATS [DIM [STENCIL_SEARCH [PERIODIC]]]: REPEATS inits of one
+   approximator on N random points in the unit square (cube), periodic on every axis if PERIODIC
+   is 1, h = 1.2 spacings, one thread; prints each init's wall time in seconds. Run under `valgrind --tool=callgrind` for an instruction count that
    does not depend on the machine's load (doc/benchmarks.md, doc/stability.md). */
 #define _POSIX_C_SOURCE 200809L /* clock_gettime */
 #include <math.h>
@@ -13,7 +13,7 @@
 
 int main(int argc, char **argv) {
   if (argc < 4) {
-    fprintf(stderr, "usage: %s METHOD N REPEATS [DIM [STENCIL_SEARCH]]\n", argv[0]);
+    fprintf(stderr, "usage: %s METHOD N REPEATS [DIM [STENCIL_SEARCH [PERIODIC]]]\n", argv[0]);
     return 2;
   }
   const char *method = argv[1];
@@ -29,6 +29,11 @@ int main(int argc, char **argv) {
   if (!p || !k || !a || ifpm_particles_set_positions(p, x) ||
       ifpm_particles_volumes_uniform(p, pow(spacing, (double)dim)) || ifpm_approx_set_param(a, IFPM_PARAM_THREADS, 1) ||
       (argc > 5 && ifpm_approx_set_param(a, IFPM_PARAM_STENCIL_SEARCH, atof(argv[5])))) {
+    fprintf(stderr, "%s\n", ifpm_last_error());
+    return 1;
+  }
+  const double lo[3] = {0, 0, 0}, hi[3] = {1, 1, 1};
+  if (argc > 6 && atoi(argv[6]) == 1 && ifpm_particles_set_periodic(p, (1u << dim) - 1, lo, hi)) {
     fprintf(stderr, "%s\n", ifpm_last_error());
     return 1;
   }

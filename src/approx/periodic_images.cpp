@@ -83,57 +83,65 @@ int check_reach(const PeriodicBox &box, std::size_t dim, double reach, const cha
   return IFPM_SUCCESS;
 }
 
-PeriodicImages periodic_images(const ifpm_particles &p, double reach) {
+PeriodicImages periodic_images(const ifpm_particles &p, double reach, bool ranks) {
   const std::size_t dim = p.dim, n = p.n;
   const PeriodicBox &box = p.box;
-  // Per particle, each axis's shifts that bring an image within reach: -1, 0, +1 periods.
-  std::vector<double> positions(p.positions.begin(), p.positions.end());
-  std::vector<double> volumes(p.volumes.begin(), p.volumes.end());
-  std::vector<double> lengths(p.smoothing_lengths.begin(), p.smoothing_lengths.end());
-  std::vector<index_t> original(n);
-  std::iota(original.begin(), original.end(), index_t{0});
-  std::size_t combinations = 1;
-  for (std::size_t d = 0; d < dim; ++d) combinations *= 3;
-  for (std::size_t i = 0; i < n; ++i) {
+  // Per particle, the periods each axis may shift it by (-1 near hi, +1 near lo, 0 always), and
+  // their combinations but the particle itself: most particles, far from the faces, have none.
+  auto shifts_of = [&](std::size_t i, int (*out)[3], std::size_t *counts) {
     const double *x = &p.positions[i * dim];
-    for (std::size_t c = 0; c < combinations; ++c) {  // c's base-3 digits: shifts -1, 0, +1 per axis
-      if (c == combinations / 2) continue;             // all digits 1: no shift, the particle itself
-      double shifted[3];
-      bool inside = true;
-      for (std::size_t d = 0, rest = c; d < dim; ++d, rest /= 3) {
-        const int shift = static_cast<int>(rest % 3) - 1;
-        shifted[d] = x[d];
-        if (shift == 0) continue;
-        if (!box.periodic(d)) {
-          inside = false;
-          break;
-        }
-        shifted[d] = x[d] + shift * box.period(d);
-        inside = shift > 0 ? shifted[d] < box.hi[d] + reach : shifted[d] >= box.lo[d] - reach;
-        if (!inside) break;
-      }
-      if (!inside) continue;
-      positions.insert(positions.end(), shifted, shifted + dim);
-      volumes.push_back(p.volumes[i]);
-      if (!lengths.empty()) lengths.push_back(p.smoothing_lengths[i]);
-      original.push_back(static_cast<index_t>(i));
+    bool any = false;
+    for (std::size_t d = 0; d < dim; ++d) {
+      counts[d] = 0;
+      out[d][counts[d]++] = 0;
+      if (!box.periodic(d)) continue;
+      if (x[d] + box.period(d) < box.hi[d] + reach) out[d][counts[d]++] = 1, any = true;
+      if (x[d] - box.period(d) >= box.lo[d] - reach) out[d][counts[d]++] = -1, any = true;
+    }
+    return any;
+  };
+  std::size_t total = n;
+  int shifts[3][3];
+  std::size_t counts[3];
+  for (std::size_t i = 0; i < n; ++i)
+    if (shifts_of(i, shifts, counts)) {
+      std::size_t combinations = 1;
+      for (std::size_t d = 0; d < dim; ++d) combinations *= counts[d];
+      total += combinations - 1;
+    }
+  PeriodicImages images{ifpm_particles{dim, total, ParticleValues(total * dim), ParticleValues(total),
+                                       ParticleValues(p.smoothing_lengths.empty() ? 0 : total), PeriodicBox{}},
+                        std::vector<index_t>(total), {}, reach};
+  ifpm_particles &q = images.particles;
+  std::copy(p.positions.begin(), p.positions.end(), q.positions.begin());
+  std::copy(p.volumes.begin(), p.volumes.end(), q.volumes.begin());
+  std::copy(p.smoothing_lengths.begin(), p.smoothing_lengths.end(), q.smoothing_lengths.begin());
+  std::iota(images.original.begin(), images.original.begin() + static_cast<std::ptrdiff_t>(n), index_t{0});
+  std::size_t next = n;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!shifts_of(i, shifts, counts)) continue;
+    std::size_t combinations = 1;
+    for (std::size_t d = 0; d < dim; ++d) combinations *= counts[d];
+    for (std::size_t c = 1; c < combinations; ++c, ++next) {  // c = 0: every shift 0, the particle
+      for (std::size_t d = 0, rest = c; d < dim; rest /= counts[d], ++d)
+        q.positions[next * dim + d] = p.positions[i * dim + d] + shifts[d][rest % counts[d]] * box.period(d);
+      q.volumes[next] = p.volumes[i];
+      if (!p.smoothing_lengths.empty()) q.smoothing_lengths[next] = p.smoothing_lengths[i];
+      images.original[next] = static_cast<index_t>(i);
     }
   }
-  const std::size_t total = original.size();
-  PeriodicImages images{ifpm_particles{dim, total, ParticleValues(positions.begin(), positions.end()),
-                                       ParticleValues(volumes.begin(), volumes.end()),
-                                       ParticleValues(lengths.begin(), lengths.end()), PeriodicBox{}},
-                        std::move(original), std::vector<index_t>(total), reach};
+  if (!ranks) return images;
   // Ranks by position, the last axis first, ties (none between distinct points) by index.
   std::vector<index_t> by_position(total);
   std::iota(by_position.begin(), by_position.end(), index_t{0});
   std::sort(by_position.begin(), by_position.end(), [&](index_t a, index_t b) {
     for (std::size_t d = dim; d-- > 0;) {
-      const double xa = images.particles.positions[a * dim + d], xb = images.particles.positions[b * dim + d];
+      const double xa = q.positions[a * dim + d], xb = q.positions[b * dim + d];
       if (xa != xb) return xa < xb;
     }
     return a < b;
   });
+  images.tie_rank.resize(total);
   for (std::size_t r = 0; r < total; ++r) images.tie_rank[by_position[r]] = static_cast<index_t>(r);
   return images;
 }
@@ -148,8 +156,9 @@ int images_for_plan(const Approximator &a, const ifpm_particles &p, const double
   const double spacing = std::pow(volume / static_cast<double>(p.n), 1.0 / static_cast<double>(p.dim));
   double reach = std::min(4 * spacing, 0.5 * half);
   const double widest = std::nextafter(half, 0.0);
+  const bool ranks = plan_needs_tie_ranks(a, p, targets);
   for (;;) {
-    images = periodic_images(p, reach);
+    images = periodic_images(p, reach, ranks);
     // What the rows read, measured on these images: where they are too narrow, an overestimate.
     double needed = 0;
     if (a.type->needs_kernel) {
@@ -167,22 +176,35 @@ int images_for_plan(const Approximator &a, const ifpm_particles &p, const double
   }
 }
 
-bool plan_within_reach(const Plan &plan, const PeriodicImages &images, const double *targets) {
+bool plan_within_reach(const Approximator &a, const PeriodicImages &images, const double *targets) {
+  const Plan &plan = a.plan;
   const ifpm_particles &q = images.particles;
   const index_t *rows = plan.targets_order();
   const double reach2 = images.reach * images.reach;
+  // The rows whose reach images_for_plan did not bound: IFPM's repaired ones (a walk), and a
+  // kernel method's target whose support held no source (its value is the nearest source's).
+  const unsigned unbounded = a.type->needs_kernel ? IFPM_FLAG_ISOLATED : IFPM_FLAG_STENCIL_REPAIRED;
+  auto within = [&](const double *x, index_t slot) {
+    const double *xj = &q.positions[plan.order[slot] * q.dim];
+    double r2 = 0;
+    for (std::size_t d = 0; d < q.dim; ++d) r2 += (xj[d] - x[d]) * (xj[d] - x[d]);
+    return r2 < reach2;
+  };
   for (const StencilBlock &block : plan.blocks)
     for (std::size_t k = 0; k < block.count; ++k) {
+      if (!(block.flags[k] & unbounded)) continue;
       const index_t row = rows[block.first_slot + k];
       const double *x = targets ? &targets[row * q.dim] : &q.positions[row * q.dim];
-      for (std::size_t e = block.offsets[k]; e < block.offsets[k + 1]; ++e) {
-        const double *xj = &q.positions[plan.order[block.neighbours[e]] * q.dim];
-        double r2 = 0;
-        for (std::size_t d = 0; d < q.dim; ++d) r2 += (xj[d] - x[d]) * (xj[d] - x[d]);
-        if (!(r2 < reach2)) return false;
-      }
+      if (!block.reference.empty() && !within(x, block.reference[k])) return false;
+      for (std::size_t e = block.offsets[k]; e < block.offsets[k + 1]; ++e)
+        if (!within(x, block.neighbours[e])) return false;
     }
   return true;
+}
+
+bool plan_needs_tie_ranks(const Approximator &a, const ifpm_particles &p, const double *targets) {
+  return !a.type->needs_kernel || targets != nullptr || a.settings.support_neighbours > 0 ||
+         !p.smoothing_lengths.empty();
 }
 
 void fold_images(Plan &plan, const PeriodicImages &images, std::size_t n) {

@@ -25,9 +25,13 @@ struct PeriodicImages {
   double reach = 0;
 };
 
-// The particles of p and their images within `reach` of the box on its periodic axes.
-// May throw std::bad_alloc.
-PeriodicImages periodic_images(const ifpm_particles &p, double reach);
+// The particles of p and their images within `reach` of the box on its periodic axes, with
+// their tie ranks if `ranks` (else tie_rank is empty). May throw std::bad_alloc.
+PeriodicImages periodic_images(const ifpm_particles &p, double reach, bool ranks = true);
+
+// Whether a's plan on p at these targets asks for nearest particles, whose ties the images' tie
+// ranks break (IFPM, targets, supports of the particles' own).
+bool plan_needs_tie_ranks(const Approximator &a, const ifpm_particles &p, const double *targets);
 
 // How far a's rows at the particles of p, or at the m targets (null: at the particles), may
 // read: the support (widened as far as the support repair goes) of kernel methods, the distance
@@ -37,9 +41,12 @@ PeriodicImages periodic_images(const ifpm_particles &p, double reach);
 int images_for_plan(const Approximator &a, const ifpm_particles &p, const double *targets, std::size_t m,
                     const char *fn, PeriodicImages &images);
 
-// Whether every row of a's plan, built on images, read within images.reach: the distance from
-// each row's point (targets, or null: the particles) to its stencil's entries.
-bool plan_within_reach(const Plan &plan, const PeriodicImages &images, const double *targets);
+// Whether every row of a's plan, built on images, read within images.reach (the distance from
+// the row's point, a target or, targets null, a particle, to its stencil's entries and its
+// reference), checked on the rows whose reach images_for_plan could not bound: IFPM's repaired
+// ones (a repair walks past the candidates), a kernel method's isolated targets (the nearest
+// source's value). The others read what the reach holds by construction.
+bool plan_within_reach(const Approximator &a, const PeriodicImages &images, const double *targets);
 
 // The plan built on images read as a plan on the n particles: every slot of an image reads its
 // original's value.

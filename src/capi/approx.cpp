@@ -112,11 +112,12 @@ int init_periodic_plan(const char *fn, ifpm_approx &a, const ifpm_particles &p, 
   for (bool built = false;; built = true) {
     a.settings.widest_support = images.reach;
     ifpm::LaplacianSources sources = ifpm::laplacian_sources(a, images.particles, rows_at, rows);
-    int rc = ifpm::build_plan(a, images.particles, rows_at, rows, fn, images.tie_rank.data());
+    int rc = ifpm::build_plan(a, images.particles, rows_at, rows, fn,
+                              images.tie_rank.empty() ? nullptr : images.tie_rank.data());
     const bool replaced = rc == IFPM_SUCCESS || built;  // a.plan is a plan on images, not folded
-    if (rc == IFPM_SUCCESS && !ifpm::plan_within_reach(a.plan, images, rows_at)) {
+    if (rc == IFPM_SUCCESS && !ifpm::plan_within_reach(a, images, rows_at)) {
       if (images.reach < widest) {
-        images = ifpm::periodic_images(p, std::min(2 * images.reach, widest));
+        images = ifpm::periodic_images(p, std::min(2 * images.reach, widest), !images.tie_rank.empty());
         continue;
       }
       rc = ifpm::check_reach(p.box, p.dim, 2 * widest, fn);
