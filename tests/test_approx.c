@@ -37,14 +37,6 @@ static point_set make_set(size_t dim, size_t target, layout_t layout, uint64_t s
   return s;
 }
 
-static const double slope[3] = {2.0, -3.0, 0.5};
-
-static double linear_field(const double *x, size_t dim) {
-  double f = 1.5;
-  for (size_t d = 0; d < dim; ++d) f += slope[d] * x[d];
-  return f;
-}
-
 /* What a reproduction run found: the largest relative error of value and gradient for f = const
    and f linear over every particle (an ISOLATED one is checked here instead, exactly: FPM and
    IFPM keep f_i with gradient 0 there), and how the particles were flagged. */
@@ -58,10 +50,8 @@ typedef struct {
 
 static reproduction reproduction_errors(const char *method, size_t dim, layout_t layout) {
   point_set s = make_set(dim, dim == 1 ? 200 : dim == 2 ? 900 : 1000, layout, 11 + dim);
-  double volume = 1.0 / (double)s.n;
-  ifpm_particles *p = test_particles(dim, s.n, s.x, volume);
-  ifpm_kernel *k = ifpm_kernel_alloc(ifpm_kernel_cubic_spline, dim, 1.2 * s.spacing);
-  ifpm_approx *a = test_approx(method, k, p);
+  ifpm_approx *a = test_fixture((test_setup){.method = method, .dim = dim, .h = 1.2 * s.spacing, .n = s.n,
+                                             .x = s.x, .volume = 1.0 / (double)s.n});
   double *f = malloc(s.n * sizeof *f), *value = malloc(s.n * sizeof *value);
   double *grad = malloc(s.n * dim * sizeof *grad);
   unsigned *flags = malloc(s.n * sizeof *flags);
@@ -78,7 +68,7 @@ static reproduction reproduction_errors(const char *method, size_t dim, layout_t
   }
   assert_int_equal(result.repaired + result.isolated + result.widened + result.other, ifpm_approx_count_flagged(a));
   for (int linear = 0; linear < 2; ++linear) {
-    for (size_t i = 0; i < s.n; ++i) f[i] = linear ? linear_field(&s.x[i * dim], dim) : 4.0;
+    for (size_t i = 0; i < s.n; ++i) f[i] = linear ? test_linear_at(&s.x[i * dim], dim) : 4.0;
     IFPM_ASSERT_OK(ifpm_approx_apply(a, f, value, grad));
     for (size_t i = 0; i < s.n; ++i) {
       if (corrected && (flags[i] & IFPM_FLAG_ISOLATED)) {
@@ -88,7 +78,7 @@ static reproduction reproduction_errors(const char *method, size_t dim, layout_t
       }
       result.worst = fmax(result.worst, fabs(value[i] - f[i]) / fmax(fabs(f[i]), 1.0));
       for (size_t d = 0; d < dim; ++d)
-        result.worst = fmax(result.worst, fabs(grad[i * dim + d] - (linear ? slope[d] : 0.0)) / 3.0);
+        result.worst = fmax(result.worst, fabs(grad[i * dim + d] - (linear ? TEST_SLOPE[d] : 0.0)) / 3.0);
     }
   }
   free(f);
@@ -97,8 +87,6 @@ static reproduction reproduction_errors(const char *method, size_t dim, layout_t
   free(flags);
   free(s.x);
   ifpm_approx_free(a);
-  ifpm_kernel_free(k);
-  ifpm_particles_free(p);
   return result;
 }
 
@@ -135,10 +123,16 @@ static void test_fpm_ifpm_reproduce_linear_fields(void **state) {
       }
 }
 
+/* SPH's worst relative error on the random sets, measured: 604.57335582311487 (1D),
+   59.945511248323676 (2D), 16.145281362213897 (3D), the gradients of boundary particles, which
+   see half a kernel. SPH solves nothing: these are kernel sums, which a change of summation
+   order moves by rounding (~1e-15 relative); pinned to 1e-9 relative, a million times that,
+   so that any change to SPH's sums, kernels or supports fails here (not just an exact one). */
 static void test_sph_does_not_reproduce_linear_fields(void **state) {
   (void)state;
-  for (size_t dim = 1; dim <= 3; ++dim) /* boundary particles see half a kernel */
-    assert_true(reproduction_errors("sph", dim, LAYOUT_RANDOM).worst > 1e-2);
+  const double measured[3] = {604.57335582311487, 59.945511248323676, 16.145281362213897};
+  for (size_t dim = 1; dim <= 3; ++dim)
+    IFPM_ASSERT_REL(reproduction_errors("sph", dim, LAYOUT_RANDOM).worst, measured[dim - 1], 1e-9, 0);
 }
 
 /* IFPM interior particles of a uniform 1D set: central difference, value error dx^2 for x^2. */
@@ -167,9 +161,8 @@ static void test_ifpm_quadratic_error_is_dx_squared(void **state) {
 static void test_apply_optional_outputs(void **state) {
   (void)state;
   point_set s = make_set(2, 400, LAYOUT_RANDOM, 5);
-  ifpm_particles *p = test_particles(2, s.n, s.x, 1.0 / (double)s.n);
-  ifpm_kernel *k = ifpm_kernel_alloc(ifpm_kernel_wendland_c2, 2, 1.3 * s.spacing);
-  ifpm_approx *a = test_approx("fpm", k, p);
+  ifpm_approx *a = test_fixture((test_setup){.method = "fpm", .dim = 2, .kernel = ifpm_kernel_wendland_c2,
+                                             .h = 1.3 * s.spacing, .n = s.n, .x = s.x, .volume = 1.0 / (double)s.n});
   double *f = malloc(s.n * sizeof *f), *v1 = malloc(s.n * sizeof *v1), *v2 = malloc(s.n * sizeof *v2);
   double *g1 = malloc(2 * s.n * sizeof *g1), *g2 = malloc(2 * s.n * sizeof *g2);
   for (size_t i = 0; i < s.n; ++i) f[i] = sin(3 * s.x[2 * i]) * cos(2 * s.x[2 * i + 1]);
@@ -181,8 +174,6 @@ static void test_apply_optional_outputs(void **state) {
   assert_memory_equal(g1, g2, 2 * s.n * sizeof *g1);
   free(f); free(v1); free(v2); free(g1); free(g2); free(s.x);
   ifpm_approx_free(a);
-  ifpm_kernel_free(k);
-  ifpm_particles_free(p);
 }
 
 /* Every kernel gives FPM its linear reproduction; the kernel copy outlives the caller's. */
@@ -193,7 +184,7 @@ static void test_fpm_with_every_kernel(void **state) {
   ifpm_particles *p = test_particles(2, s.n, s.x, 1.0 / (double)s.n);
   double *f = malloc(s.n * sizeof *f), *value = malloc(s.n * sizeof *value);
   double *grad = malloc(2 * s.n * sizeof *grad);
-  for (size_t i = 0; i < s.n; ++i) f[i] = linear_field(&s.x[2 * i], 2);
+  for (size_t i = 0; i < s.n; ++i) f[i] = test_linear_at(&s.x[2 * i], 2);
   for (int kk = 0; kk < 4; ++kk) {
     ifpm_kernel *k = ifpm_kernel_alloc(ifpm_kernel_type_by_name(kernels[kk]), 2, 1.2 * s.spacing);
     ifpm_approx *a = ifpm_approx_alloc(ifpm_approx_fpm, 2, k);
@@ -202,8 +193,8 @@ static void test_fpm_with_every_kernel(void **state) {
     IFPM_ASSERT_OK(ifpm_approx_apply(a, f, value, grad));
     for (size_t i = 0; i < s.n; ++i) {
       IFPM_ASSERT_REL(value[i], f[i], 1e-12, 1.0);
-      IFPM_ASSERT_NEAR(grad[2 * i], slope[0], 1e-10);
-      IFPM_ASSERT_NEAR(grad[2 * i + 1], slope[1], 1e-10);
+      IFPM_ASSERT_NEAR(grad[2 * i], TEST_SLOPE[0], 1e-10);
+      IFPM_ASSERT_NEAR(grad[2 * i + 1], TEST_SLOPE[1], 1e-10);
     }
     ifpm_approx_free(a);
   }
@@ -222,11 +213,11 @@ static void test_reinit_after_move(void **state) {
   IFPM_ASSERT_OK(ifpm_approx_init(a, p));
   double *f = malloc(s.n * sizeof *f), *value = malloc(s.n * sizeof *value);
   double *grad = malloc(2 * s.n * sizeof *grad);
-  for (size_t i = 0; i < s.n; ++i) f[i] = linear_field(&s.x[2 * i], 2);
+  for (size_t i = 0; i < s.n; ++i) f[i] = test_linear_at(&s.x[2 * i], 2);
   IFPM_ASSERT_OK(ifpm_approx_apply(a, f, value, grad));
   for (size_t i = 0; i < s.n; ++i) {
     IFPM_ASSERT_REL(value[i], f[i], 1e-12, 1.0);
-    IFPM_ASSERT_NEAR(grad[2 * i + 1], slope[1], 1e-10);
+    IFPM_ASSERT_NEAR(grad[2 * i + 1], TEST_SLOPE[1], 1e-10);
   }
   assert_int_equal(ifpm_approx_size(a), s.n);
   free(f); free(value); free(grad); free(s.x);
