@@ -150,6 +150,18 @@ module ifpm
       type(c_funptr) :: previous
     end function ifpm_set_error_handler
 
+    !> Records reason (NUL-terminated) as the calling thread's last error, code ifpm_errno, and
+    !> calls the error handler; returns ifpm_errno. For code over the library, as the _f
+    !> wrappers' size errors: ifpm_last_error() and ifpm_last_errno() then tell them too.
+    function ifpm_error(reason, file, line, ifpm_errno) bind(C, name="ifpm_error") result(status)
+      import :: c_char, c_int
+      character(kind=c_char), intent(in) :: reason(*)
+      character(kind=c_char), intent(in) :: file(*)
+      integer(c_int), value :: line
+      integer(c_int), value :: ifpm_errno
+      integer(c_int) :: status
+    end function ifpm_error
+
     ! ---- ifpm_version.h
     function ifpm_version() bind(C, name="ifpm_version") result(version)
       import :: c_ptr
@@ -787,15 +799,11 @@ module ifpm
   end interface ifpm_particles_from_f
 
 
-  ! Size errors found by the wrappers below, which the library cannot know of. The message
-  ! stands as the last error until the library raises a newer one, which is told apart by its
-  ! text: library_message_then is the library's message when the wrapper failed.
-  ! Module state, so, unlike the library's own message, shared by all threads.
-  character(len=:), allocatable, private :: wrapper_message
-  character(len=:), allocatable, private :: library_message_then
-
+  ! The wrappers below record the size errors they find, which the library cannot know of,
+  ! through ifpm_error(): in the library's own message, thread-local, so that each thread reads
+  ! its own last error and ifpm_last_error() and ifpm_last_errno() tell these errors too.
   private :: particles_from_points, particles_from_line, to_c_string, size_mismatch, &
-    wrapper_error, forget_wrapper_error
+    wrapper_error
 
 contains
 
@@ -821,19 +829,13 @@ contains
     end do
   end function ifpm_c_string
 
-  !> Message of the last error: the library's (ifpm_last_error()) or a size error found by one
-  !> of the _f wrappers of this module, whichever came last. "" if there was none.
+  !> Message of the last error raised in the calling thread (ifpm_last_error()): the library's
+  !> or a size error found by one of the _f wrappers of this module, whichever came last.
+  !> "" if there was none.
   function ifpm_last_error_f() result(message)
     character(len=:), allocatable :: message
 
     message = ifpm_c_string(ifpm_last_error())
-    if (allocated(wrapper_message)) then
-      if (message == library_message_then) then
-        message = wrapper_message
-      else
-        call forget_wrapper_error()
-      end if
-    end if
   end function ifpm_last_error_f
 
   !> Description of a status code, e.g. ifpm_strerror_f(IFPM_EDOM).
@@ -863,7 +865,6 @@ contains
     k = c_null_ptr
     kernel_type = ifpm_kernel_type_by_name(to_c_string(name))
     if (c_associated(kernel_type)) k = ifpm_kernel_alloc(kernel_type, int(dim, c_size_t), h)
-    if (.not. c_associated(k)) call forget_wrapper_error()  ! the library's message is the newest
   end function ifpm_kernel_alloc_f
 
   !> An approximator by method name ("sph", "fpm", "ifpm"); kernel: required for sph and fpm,
@@ -883,7 +884,6 @@ contains
       if (present(kernel)) k = kernel
       a = ifpm_approx_alloc(method_type, int(dim, c_size_t), k)
     end if
-    if (.not. c_associated(a)) call forget_wrapper_error()  ! the library's message is the newest
   end function ifpm_approx_alloc_f
 
   !> Give each particle of p its own smoothing length, h(n), or, with h left out, remove them
@@ -904,7 +904,6 @@ contains
       ! removing them, or p is NULL, which the library reports
       rc = ifpm_particles_set_smoothing_lengths(p, c_null_ptr)
     end if
-    if (rc /= IFPM_SUCCESS) call forget_wrapper_error()
   end function ifpm_particles_set_smoothing_lengths_f
 
   !> Make the axes of p flagged .true. in periodic(dim) periodic, with periods hi(d) - lo(d)
@@ -944,7 +943,6 @@ contains
     if (present(lo)) lo_ptr = c_loc(lo)
     if (present(hi)) hi_ptr = c_loc(hi)
     rc = ifpm_particles_set_periodic(p, axes, lo_ptr, hi_ptr)
-    if (rc /= IFPM_SUCCESS) call forget_wrapper_error()
   end function ifpm_particles_set_periodic_f
 
   !> Apply an initialised approximator a to the field f(n): value(n) and grad(dim, n), each
@@ -965,7 +963,6 @@ contains
     if (n == 0) then
       ! NULL or not initialised: the library reports which, writing nothing.
       rc = ifpm_approx_apply(a, f, c_null_ptr, c_null_ptr)
-      if (rc /= IFPM_SUCCESS) call forget_wrapper_error()
       return
     end if
     rc = size_mismatch("ifpm_apply_f", "size(f)", size(f, kind=c_size_t), ifpm_approx_sources(a))
@@ -989,7 +986,6 @@ contains
       grad_ptr = c_loc(grad)
     end if
     rc = ifpm_approx_apply(a, f, value_ptr, grad_ptr)
-    if (rc /= IFPM_SUCCESS) call forget_wrapper_error()
   end subroutine ifpm_apply_f
 
   !> The Hessian of the field f(n) from a plan of order 2: hess(dim*(dim+1)/2, n), upper
@@ -1008,7 +1004,6 @@ contains
     if (n == 0) then
       ! NULL or not initialised: the library reports which, writing nothing.
       rc = ifpm_approx_apply_hessian(a, f, hess)
-      if (rc /= IFPM_SUCCESS) call forget_wrapper_error()
       return
     end if
     rc = size_mismatch("ifpm_apply_hessian_f", "size(f)", size(f, kind=c_size_t), ifpm_approx_sources(a))
@@ -1023,7 +1018,6 @@ contains
       return
     end if
     rc = ifpm_approx_apply_hessian(a, f, hess)
-    if (rc /= IFPM_SUCCESS) call forget_wrapper_error()
   end subroutine ifpm_apply_hessian_f
 
   !> The Laplacian of an initialised approximator (IFPM_PARAM_LAPLACIAN) applied to the field
@@ -1041,7 +1035,6 @@ contains
     if (n == 0) then
       ! NULL or not initialised: the library reports which, writing nothing.
       rc = ifpm_approx_apply_laplacian(a, f, lap)
-      if (rc /= IFPM_SUCCESS) call forget_wrapper_error()
       return
     end if
     rc = size_mismatch("ifpm_apply_laplacian_f", "size(f)", size(f, kind=c_size_t), ifpm_approx_sources(a))
@@ -1049,7 +1042,6 @@ contains
     rc = size_mismatch("ifpm_apply_laplacian_f", "size(lap)", size(lap, kind=c_size_t), n)
     if (rc /= IFPM_SUCCESS) return
     rc = ifpm_approx_apply_laplacian(a, f, lap)
-    if (rc /= IFPM_SUCCESS) call forget_wrapper_error()
   end subroutine ifpm_apply_laplacian_f
 
   !> Plan a to evaluate from the particles of sources at targets(dim, m), or, with owned = m
@@ -1065,9 +1057,7 @@ contains
     character(len=160) :: message
 
     if (present(targets) .eqv. present(owned)) then
-      wrapper_message = "ifpm_init_targets_f: give targets or owned, not both or neither"
-      library_message_then = ifpm_c_string(ifpm_last_error())
-      rc = IFPM_EINVAL
+      rc = wrapper_error("ifpm_init_targets_f: give targets or owned, not both or neither", IFPM_EINVAL)
       return
     end if
     if (present(owned)) then
@@ -1081,7 +1071,6 @@ contains
       end if
       rc = ifpm_approx_init_targets(a, sources, c_loc(targets), size(targets, 2, kind=c_size_t))
     end if
-    if (rc /= IFPM_SUCCESS) call forget_wrapper_error()
   end subroutine ifpm_init_targets_f
 
   !> Apply a to k fields at once, f(k, n) (a velocity v(dim, n) is k = dim): value(k, n) and
@@ -1103,7 +1092,6 @@ contains
     if (n == 0) then
       ! NULL or not initialised: the library reports which, writing nothing.
       rc = ifpm_approx_apply_many(a, k, f, c_null_ptr, c_null_ptr)
-      if (rc /= IFPM_SUCCESS) call forget_wrapper_error()
       return
     end if
     rc = size_mismatch("ifpm_apply_many_f", "size(f, 2)", size(f, 2, kind=c_size_t), ifpm_approx_sources(a))
@@ -1130,7 +1118,6 @@ contains
       grad_ptr = c_loc(grad)
     end if
     rc = ifpm_approx_apply_many(a, k, f, value_ptr, grad_ptr)
-    if (rc /= IFPM_SUCCESS) call forget_wrapper_error()
   end subroutine ifpm_apply_many_f
 
   !> Diagnostics of the last init of a: cond(n) condition numbers and flags(n) IFPM_FLAG_* bits,
@@ -1160,7 +1147,6 @@ contains
       end if
     end if
     rc = ifpm_approx_diagnostics(a, cond_ptr, flags_ptr)
-    if (rc /= IFPM_SUCCESS) call forget_wrapper_error()
   end subroutine ifpm_diagnostics_f
 
   !> A scene from INI text, its lines separated by new_line('a'), checked completely; nothing is
@@ -1180,7 +1166,6 @@ contains
       name_ptr = c_loc(c_name)
     end if
     s = ifpm_scene_load_string(to_c_string(text), name_ptr)
-    if (.not. c_associated(s)) call forget_wrapper_error()
   end function ifpm_scene_load_string_f
 
   !> A scene from an INI file (doc/scenes.md), checked completely; nothing is run. c_null_ptr on
@@ -1191,7 +1176,6 @@ contains
     type(c_ptr) :: s
 
     s = ifpm_scene_load_file(to_c_string(path))
-    if (.not. c_associated(s)) call forget_wrapper_error()
   end function ifpm_scene_load_file_f
 
   !> Override the key "section.key" (e.g. "effects.diffusion") before the scene starts, as if
@@ -1204,7 +1188,6 @@ contains
     integer(c_int) :: rc
 
     rc = ifpm_scene_set(s, to_c_string(key), to_c_string(value))
-    if (rc /= IFPM_SUCCESS) call forget_wrapper_error()
   end function ifpm_scene_set_f
 
   !> The value of "section.key" as the scene uses it, defaults included (e.g. "fpm" for
@@ -1241,13 +1224,11 @@ contains
       ! NULL or not started: the library reports which, writing nothing. (u itself could be
       ! empty, which C may see as NULL and report as that instead.)
       rc = ifpm_scene_get_field(s, never_written)
-      if (rc /= IFPM_SUCCESS) call forget_wrapper_error()
       return
     end if
     rc = size_mismatch("ifpm_scene_get_field_f", "size(u)", size(u, kind=c_size_t), n)
     if (rc /= IFPM_SUCCESS) return
     rc = ifpm_scene_get_field(s, u)
-    if (rc /= IFPM_SUCCESS) call forget_wrapper_error()
   end subroutine ifpm_scene_get_field_f
 
   !> Copy the positions of a started scene into x(dim, n) (point-major, as C lays them out).
@@ -1266,7 +1247,6 @@ contains
     if (n == 0) then
       ! NULL or not started: the library reports which, writing nothing.
       rc = ifpm_scene_get_positions(s, never_written)
-      if (rc /= IFPM_SUCCESS) call forget_wrapper_error()
       return
     end if
     rc = size_mismatch("ifpm_scene_get_positions_f", "size(x, 2)", size(x, 2, kind=c_size_t), n)
@@ -1278,7 +1258,6 @@ contains
       return
     end if
     rc = ifpm_scene_get_positions(s, x)
-    if (rc /= IFPM_SUCCESS) call forget_wrapper_error()
   end subroutine ifpm_scene_get_positions_f
 
   !> Copy the exact solution (output.exact) at the particles at the current time into u(n).
@@ -1296,13 +1275,11 @@ contains
     if (n == 0) then
       ! NULL or not started: the library reports which, writing nothing.
       rc = ifpm_scene_get_exact(s, never_written)
-      if (rc /= IFPM_SUCCESS) call forget_wrapper_error()
       return
     end if
     rc = size_mismatch("ifpm_scene_get_exact_f", "size(u)", size(u, kind=c_size_t), n)
     if (rc /= IFPM_SUCCESS) return
     rc = ifpm_scene_get_exact(s, u)
-    if (rc /= IFPM_SUCCESS) call forget_wrapper_error()
   end subroutine ifpm_scene_get_exact_f
 
   !> Errors of the field against output.exact at the current time, relative to max |exact|:
@@ -1321,7 +1298,6 @@ contains
     near_boundary_ptr = c_null_ptr
     if (present(near_boundary)) near_boundary_ptr = c_loc(near_boundary)
     rc = ifpm_scene_errors(s, l2_ptr, linf_ptr, near_boundary_ptr)
-    if (rc /= IFPM_SUCCESS) call forget_wrapper_error()
   end subroutine ifpm_scene_errors_f
 
   function particles_from_points(x) result(p)
@@ -1365,19 +1341,17 @@ contains
     rc = wrapper_error(message)
   end function size_mismatch
 
-  ! Record a size error found here as the last error; returns IFPM_EBADLEN.
-  function wrapper_error(message) result(rc)
+  ! Record an error found here as the calling thread's last error, in the library's message
+  ! (the error handler sees it too, with this file and line 0); returns code, IFPM_EBADLEN if
+  ! left out.
+  function wrapper_error(message, code) result(rc)
     character(len=*), intent(in) :: message
+    integer(c_int), intent(in), optional :: code
     integer(c_int) :: rc
 
-    wrapper_message = trim(message)
-    library_message_then = ifpm_c_string(ifpm_last_error())
     rc = IFPM_EBADLEN
+    if (present(code)) rc = code
+    rc = ifpm_error(to_c_string(message), to_c_string("ifpm.f90"), 0_c_int, rc)
   end function wrapper_error
-
-  ! The library has just failed: its message is the last error now.
-  subroutine forget_wrapper_error()
-    if (allocated(wrapper_message)) deallocate(wrapper_message)
-  end subroutine forget_wrapper_error
 
 end module ifpm

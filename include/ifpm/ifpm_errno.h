@@ -53,8 +53,9 @@ IFPM_API int ifpm_last_errno(void);
 /**
  * @brief Signature of an error handler.
  * @param reason the message (as ifpm_last_error() returns it)
- * @param file source file of the library where the error was raised
- * @param line line in that file
+ * @param file source file of the library where the error was raised (for ifpm_error(), the
+ *        caller's file, "" if it gave none)
+ * @param line line in that file (for ifpm_error(), 0 if the caller did not know it)
  * @param ifpm_errno the status code that is being returned
  */
 typedef void ifpm_error_handler_t(const char *reason, const char *file, int line, int ifpm_errno);
@@ -68,6 +69,21 @@ typedef void ifpm_error_handler_t(const char *reason, const char *file, int line
  * @return the previous handler
  */
 IFPM_API ifpm_error_handler_t *ifpm_set_error_handler(ifpm_error_handler_t *handler);
+
+/**
+ * @brief Record an error found outside the library as the calling thread's last error.
+ *
+ * For bindings and other layers over the library (the Fortran module's _f wrappers record their
+ * size errors with it), as GSL's gsl_error() is: the message becomes ifpm_last_error() and the
+ * code ifpm_last_errno() in the calling thread only, and the handler installed with
+ * ifpm_set_error_handler(), if any, is called with them, as for the library's own errors.
+ * @param reason the message; NULL records ifpm_strerror(ifpm_errno). Cut as ifpm_last_error() says.
+ * @param file source file where the error was found, or NULL (the handler then gets "")
+ * @param line line in that file, 0 if not known
+ * @param ifpm_errno the status code being returned; IFPM_SUCCESS records nothing
+ * @return ifpm_errno, so that a caller can write `return ifpm_error(...)`
+ */
+IFPM_API int ifpm_error(const char *reason, const char *file, int line, int ifpm_errno);
 
 IFPM_END_DECLS
 

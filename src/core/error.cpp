@@ -55,4 +55,9 @@ IFPM_API ifpm_error_handler_t *ifpm_set_error_handler(ifpm_error_handler_t *hand
   return user_handler.exchange(handler);
 }
 
+IFPM_API int ifpm_error(const char *reason, const char *file, int line, int ifpm_errno) {
+  if (ifpm_errno == IFPM_SUCCESS) return IFPM_SUCCESS;
+  return ifpm::raise(ifpm_errno, file ? file : "", line, "%s", reason ? reason : ifpm_strerror(ifpm_errno));
+}
+
 }  // extern "C"

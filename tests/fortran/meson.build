@@ -24,4 +24,15 @@ if fortran_ok
     dependencies : ifpm_fortran_dep,
     override_options : ['fortran_std=f2008'])
   test('quickstart_fortran', quickstart_fortran, suite : 'fortran')
+
+  # The wrappers' last error is per thread: two OpenMP threads provoke different errors at
+  # once. The module itself is built without OpenMP; this program needs it for Fortran, as the
+  # openmp option says (left out where it is disabled, or auto and not found).
+  openmp_fortran = dependency('openmp', language : 'fortran', required : get_option('openmp'))
+  if openmp_fortran.found()
+    test_fortran_threads = executable('test_fortran_threads', 'test_fortran_threads.f90',
+      dependencies : [ifpm_fortran_dep, test_checks_dep, openmp_fortran],
+      override_options : ['fortran_std=f2008'])
+    test('test_fortran_threads', test_fortran_threads, suite : 'fortran', timeout : 120)
+  endif
 endif

@@ -36,11 +36,15 @@ contains
     type(c_ptr), value :: file
     integer(c_int), value :: line
     integer(c_int), value :: ifpm_errno
+    character(len=:), allocatable :: where
 
     handler_calls = handler_calls + 1
     handler_code = ifpm_errno
     handler_reason = ifpm_c_string(reason)
-    if (len(ifpm_c_string(file)) == 0 .or. line <= 0) handler_code = -2  ! must say where
+    ! Must say where: the library's file and line; the module's own errors (ifpm_error() from
+    ! its wrappers) give its file and line 0, Fortran having no line number to give.
+    where = ifpm_c_string(file)
+    if (len(where) == 0 .or. (line <= 0 .and. where /= "ifpm.f90")) handler_code = -2
   end subroutine record_error
 
   ! A progress callback of ifpm_scene_run (ifpm_scene_progress_t) given the scene itself as user:
@@ -134,6 +138,7 @@ program test_fortran
   call test_esing_strict()
   call test_enomem()
   call test_wrapper_size_errors()
+  call test_error_recorded_by_caller()
   call test_strerror()
   call test_scene_reaction_1d()
   call test_scene_heat_2d()
@@ -981,19 +986,49 @@ contains
     call ifpm_apply_f(a, paper_x, grad=grad, rc=rc)
     call check(rc == IFPM_EBADLEN, "size(grad, 1) = 4 is IFPM_EBADLEN")
     call check_text(ifpm_last_error_f(), "size(grad, 1) is 4", "names grad")
+    handler_calls = 0
+    handler_code = -1
     call ifpm_diagnostics_f(a, cond, flags, rc)
     call check(rc == IFPM_EBADLEN, "size(flags) = 11 is IFPM_EBADLEN")
     call check_text(ifpm_last_error_f(), "size(flags) is 11", "names flags")
+    ! The wrappers' errors are the library's last error (per thread), its handler sees them.
+    call check_text(ifpm_c_string(ifpm_last_error()), "ifpm_diagnostics_f: size(flags) is 11", &
+      "ifpm_last_error() tells the wrapper's error")
+    call check(ifpm_last_errno() == IFPM_EBADLEN, "ifpm_last_errno() is IFPM_EBADLEN")
+    call check(handler_calls == 1 .and. handler_code == IFPM_EBADLEN, "the handler saw IFPM_EBADLEN once")
+    call check_text(handler_reason, "size(flags) is 11", "the handler saw the wrapper's message")
     ! A success leaves the last error as it was; a newer library error replaces it.
     call ifpm_apply_f(a, paper_x, value=value, rc=rc)
     call check(rc == IFPM_SUCCESS, "valid sizes")
     call check_text(ifpm_last_error_f(), "size(flags) is 11", "still the last error")
     call check(ifpm_approx_set_param(a, IFPM_PARAM_ORDER, 3.0_c_double) == IFPM_EINVAL, "ORDER 3")
     call check_text(ifpm_last_error_f(), "ORDER", "the library's newer message")
+    call ifpm_init_targets_f(a, p, rc)
+    call check(rc == IFPM_EINVAL, "neither targets nor owned is IFPM_EINVAL")
+    call check(ifpm_last_errno() == IFPM_EINVAL, "ifpm_last_errno() is IFPM_EINVAL")
+    call check_text(ifpm_last_error_f(), "give targets or owned", "says what to give")
+    call check(ifpm_approx_size(a) == 10, "the plan is kept")
     call ifpm_approx_free(a)
     call ifpm_particles_free(p)
     call case_done("wrapper_size_errors")
   end subroutine test_wrapper_size_errors
+
+  ! ifpm_error(): an error found over the library recorded as the library's last error.
+  subroutine test_error_recorded_by_caller()
+    handler_calls = 0
+    handler_code = -1
+    call check(ifpm_error("my_solver: dt is 0" // c_null_char, "app.f90" // c_null_char, 12_c_int, &
+      IFPM_EDOM) == IFPM_EDOM, "returns the code")
+    call check(ifpm_last_error_f() == "my_solver: dt is 0", "the message: '" // ifpm_last_error_f() // "'")
+    call check(ifpm_last_errno() == IFPM_EDOM, "the code")
+    call check(handler_calls == 1 .and. handler_code == IFPM_EDOM, "the handler saw it")
+    call check(handler_reason == "my_solver: dt is 0", "the handler's reason: '" // handler_reason // "'")
+    call check(ifpm_error("not an error" // c_null_char, "app.f90" // c_null_char, 13_c_int, &
+      IFPM_SUCCESS) == IFPM_SUCCESS, "IFPM_SUCCESS returns IFPM_SUCCESS")
+    call check(ifpm_last_error_f() == "my_solver: dt is 0", "IFPM_SUCCESS records no message")
+    call check(ifpm_last_errno() == IFPM_EDOM .and. handler_calls == 1, "IFPM_SUCCESS records no code")
+    call case_done("error_recorded_by_caller")
+  end subroutine test_error_recorded_by_caller
 
   subroutine test_strerror()
     integer(c_int) :: code

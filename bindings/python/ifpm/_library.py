@@ -200,6 +200,7 @@ PROTOTYPES = {
     "ifpm_last_error": (_c_char_p, []),
     "ifpm_last_errno": (_c_int, []),
     "ifpm_set_error_handler": (error_handler_t, [_OptionalCallback(error_handler_t)]),
+    "ifpm_error": (_c_int, [_c_char_p, _c_char_p, _c_int, _c_int]),
     # ifpm_version.h
     "ifpm_version": (_c_char_p, []),
     # ifpm_particles.h
