@@ -49,12 +49,7 @@ static double quadratic_at(const quadratic *q, const double *x, size_t dim, doub
 
 /* An approximator of method at order 2, the cubic spline at h = h_factor * dx (not initialised). */
 static ifpm_approx *order2_approx(const char *method, size_t dim, double h) {
-  ifpm_kernel *k = ifpm_kernel_alloc(ifpm_kernel_cubic_spline, dim, h);
-  ifpm_approx *a = ifpm_approx_alloc(ifpm_approx_type_by_name(method), dim, k);
-  assert_non_null(a);
-  IFPM_ASSERT_OK(ifpm_approx_set_param(a, IFPM_PARAM_ORDER, 2));
-  ifpm_kernel_free(k);
-  return a;
+  return test_fixture_alloc((test_setup){.method = method, .dim = dim, .h = h, .order = 2});
 }
 
 /* n random points in the unit box, followed by its 2^dim corners and (2D, 3D) the centres of
@@ -197,9 +192,8 @@ static void smooth_errors(const char *method, size_t dim, size_t n, double err[4
   double *x = test_random_points(n, dim, 1.0, 300 + dim);
   const double dx = pow(1.0 / (double)n, 1.0 / (double)dim);
   const size_t nh = hessian_size(dim);
-  ifpm_particles *p = test_particles(dim, n, x, pow(dx, (double)dim));
-  ifpm_approx *a = order2_approx(method, dim, fpm_h_factor * dx);
-  IFPM_ASSERT_OK(ifpm_approx_init(a, p));
+  ifpm_approx *a = test_fixture((test_setup){.method = method, .dim = dim, .h = fpm_h_factor * dx, .order = 2,
+                                             .n = n, .x = x, .volume = pow(dx, (double)dim)});
   double *f = malloc(n * sizeof *f), *grad = malloc(n * dim * sizeof *grad),
          *hess = malloc(n * nh * sizeof *hess);
   double exact_grad[3], exact_hess[6];
@@ -223,21 +217,29 @@ static void smooth_errors(const char *method, size_t dim, size_t n, double err[4
   }
   for (int e = 0; e < 4; ++e) err[e] = sqrt(sum[e] / (double)count[e / 2]);
   ifpm_approx_free(a);
-  ifpm_particles_free(p);
   free(x), free(f), free(grad), free(hess);
 }
 
-/* Measured orders over two refinements (n x 4 twice in 2D, n x 8 twice in 3D: dx / 4 in
-   all): the gradient's RMS error falls as dx^2, the Hessian's as dx. Measured when written
-   (all particles / interior [0.2, 0.8]^dim, coarsest to finest set): FPM 2D gradient 1.96 /
-   1.99, Hessian 1.26 / 1.11; IFPM 2D 2.10 / 2.12 and 1.13 / 1.17; FPM 3D 1.86 / 1.96 and
-   1.37 / 1.25; IFPM 3D 2.24 / 2.01 and 1.27 / 1.02. Asserted with a margin: gradient >= 1.7,
-   Hessian >= 0.75. (Maxima converge too but noisily: the worst of n random stencils gets worse
-   as n grows; IFPM's interior Hessian maximum stayed near 0.2-0.4 in 2D.) */
+/* Measured orders over two refinements (n x 4 twice in 2D, n x 8 twice in 3D: dx / 2 a step,
+   dx / 4 in all): the gradient's RMS error falls as dx^2, the Hessian's as dx. Each order is
+   pinned near the value measured when it was set (on 3767484): over both steps, coarse to fine, to
+   0.15 (the finest RMS within 4^0.15 = 23% of what the measured order predicts), and over the
+   finer step alone, middle to fine, to 0.2 (2^0.2 = 15%), which a convergence that stalls
+   towards the finest set breaks even where the whole span still looks right. Measured, [dim -
+   2][method][gradient all, Hessian all, gradient interior [0.2, 0.8]^dim, Hessian interior],
+   {both steps, finer step}. (Maxima converge too but noisily: the worst of n random stencils
+   gets worse as n grows; IFPM's interior Hessian maximum stayed near 0.2-0.4 in 2D.) */
+static const double measured_order[2][2][4][2] = {
+    {{{1.965, 1.982}, {1.262, 1.216}, {1.987, 2.021}, {1.108, 1.121}},   /* FPM 2D */
+     {{2.157, 2.091}, {1.092, 1.023}, {2.158, 2.030}, {1.143, 1.050}}},  /* IFPM 2D */
+    {{{2.038, 1.883}, {1.403, 1.386}, {1.962, 2.002}, {1.255, 1.205}},   /* FPM 3D */
+     {{2.313, 2.237}, {1.247, 1.176}, {1.967, 2.004}, {1.014, 1.134}}}}; /* IFPM 3D */
+
 static void test_convergence_on_random_particles(void **state) {
   (void)state;
   static const char *const region[4] = {"gradient, all", "Hessian, all", "gradient, interior",
                                         "Hessian, interior"};
+  const double margin[2] = {0.15, 0.2};
   for (size_t dim = 2; dim <= 3; ++dim)
     for (int method = 0; method < 2; ++method) {
       const size_t n0 = dim == 2 ? 1600 : 512, growth = dim == 2 ? 4 : 8;
@@ -246,13 +248,16 @@ static void test_convergence_on_random_particles(void **state) {
       smooth_errors(methods[method], dim, n0 * growth, middle);
       smooth_errors(methods[method], dim, n0 * growth * growth, fine);
       for (int e = 0; e < 4; ++e) {
-        const double order = log(coarse[e] / fine[e]) / log(4.0); /* dx falls by 4 */
-        const double least = e % 2 == 0 ? 1.7 : 0.75;
-        print_message("%s %zuD %s: RMS %.3g %.3g %.3g, order %.2f\n", methods[method], dim, region[e],
-                      coarse[e], middle[e], fine[e], order);
-        if (!(order >= least))
-          fail_msg("%s %zuD %s: measured order %.2f < %.2f (RMS %.3g, %.3g, %.3g)", methods[method], dim,
-                   region[e], order, least, coarse[e], middle[e], fine[e]);
+        const double order[2] = {log(coarse[e] / fine[e]) / log(4.0),  /* dx falls by 4 */
+                                 log(middle[e] / fine[e]) / log(2.0)}; /* by 2 */
+        const double *expected = measured_order[dim - 2][method][e];
+        print_message("%s %zuD %s: RMS %.3g %.3g %.3g, order %.3f, finer step %.3f\n", methods[method], dim,
+                      region[e], coarse[e], middle[e], fine[e], order[0], order[1]);
+        for (int span = 0; span < 2; ++span)
+          if (!(fabs(order[span] - expected[span]) <= margin[span]))
+            fail_msg("%s %zuD %s: order %.3f over %s, measured %.3f +- %.2f (RMS %.3g, %.3g, %.3g)",
+                     methods[method], dim, region[e], order[span], span ? "the finer step" : "both steps",
+                     expected[span], margin[span], coarse[e], middle[e], fine[e]);
       }
     }
 }
