@@ -17,7 +17,6 @@ import sys
 import sysconfig
 import tempfile
 import unittest
-import unittest.mock
 
 import numpy as np
 
@@ -27,7 +26,7 @@ import ifpm
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from case_lines import CaseLinesResult  # noqa: E402
 
-# The paper's Tables 1 and 2 (PAPER.md): 10 particles in [0, 10], Voronoi volumes, h = 1.
+# The paper's Tables 1 and 2 (doc/paper.md): 10 particles in [0, 10], Voronoi volumes, h = 1.
 PAPER_X = np.array([0.3770, 2.3160, 3.9550, 4.8890, 6.2410, 6.7910, 7.9620, 8.8520, 9.1330, 9.8800])
 TABLE1_SPH = [0.8977, 1.2028, 1.1022, 1.0648, 1.0745, 1.0971, 0.9539, 1.0076, 0.9476, 0.5817]
 TABLE2_SPH = [0.3386, 2.8021, 4.5517, 5.0218, 6.8541, 7.3309, 7.6692, 8.8754, 8.5581, 5.5330]
@@ -40,7 +39,7 @@ EXACT_TOL = 1e-13
 
 
 def cubic_spline_1d(r, h):
-    """Monaghan's cubic spline in 1D (PAPER.md) and its derivative, written out independently."""
+    """Monaghan's cubic spline in 1D (doc/paper.md) and its derivative, written out independently."""
     a, q = 2.0 / (3.0 * h), abs(r) / h
     if q < 1:
         w, dw_dq = a * (1 - 1.5 * q**2 + 0.75 * q**3), a * (-3 * q + 2.25 * q**2)
@@ -153,7 +152,7 @@ def run_reference(program, x, volumes, f, h):
     return results
 
 
-# The cubic spline's norms per dimension (PAPER.md), and what a float64 rounding is worth.
+# The cubic spline's norms per dimension (doc/paper.md), and what a float64 rounding is worth.
 CUBIC_NORM = {1: 2.0 / 3.0, 2: 10.0 / (7.0 * math.pi), 3: 1.0 / math.pi}
 EPS = np.finfo(float).eps
 
@@ -237,7 +236,7 @@ def random_set(dim, n, seed):
 
 
 class AgainstNumpy(unittest.TestCase):
-    """The three methods recomputed here in numpy from their definitions (PAPER.md): SPH sums of
+    """The three methods recomputed here in numpy from their definitions (doc/paper.md): SPH sums of
     the cubic spline, FPM's moment system solved by numpy.linalg.solve, IFPM's affine fit through
     the dim+1 nearest others (and the documented least-squares repair over the 4(dim+1), at least
     12, nearest). Tolerances: 20 roundings of SPH's sums, 100 roundings of f (over h for a
@@ -371,7 +370,7 @@ class AgainstNumpy(unittest.TestCase):
                 c = np.linalg.solve(np.column_stack([np.ones(2), x[stencil] - x[i]]), f[stencil])
                 self.assertLessEqual(abs(value[i] - c[0]), 100 * EPS * 10)
                 self.assertLessEqual(abs(grad[i, 0] - c[1]), 100 * EPS * 10)
-            # Table 1/2's FPM and IFPM columns: errors of rounding size (PAPER.md: <= ~2e-15)
+            # Table 1/2's FPM and IFPM columns: errors of rounding size (README: |error| <= 2e-15)
             for method in ("fpm", "ifpm"):
                 value, _, _ = self.library(method, x[:, None], volumes, f, 1.0)
                 np.testing.assert_allclose(value, f, rtol=0, atol=10 * EPS * 10)
@@ -668,7 +667,7 @@ class Objects(unittest.TestCase):
             self.assertEqual(caught.exception.code, ifpm.ESTATE)
 
     def test_kernel_may_be_closed_while_in_use(self):
-        # The approximator keeps its own copy of the kernel (API.md).
+        # The approximator keeps its own copy of the kernel (ifpm_approx.h, ifpm_approx_alloc).
         particles = paper_particles()
         kernel = ifpm.Kernel("cubic_spline", 1, 1.0)
         approx = ifpm.Approximator("sph", particles, kernel=kernel)
@@ -725,7 +724,7 @@ class LibrarySearch(unittest.TestCase):
 
 class MatchesTheHeaders(unittest.TestCase):
     """Every IFPM_API function of include/ifpm/*.h has a prototype of the same shape, and every
-    enum constant is exported with its value (one declaration per line, STYLE.md)."""
+    enum constant is exported with its value (one declaration per line, as the headers keep them)."""
 
     SCALARS = {"int": ctypes.c_int, "unsigned": ctypes.c_uint, "unsigned int": ctypes.c_uint,
                "double": ctypes.c_double, "size_t": ctypes.c_size_t,
@@ -764,9 +763,8 @@ class MatchesTheHeaders(unittest.TestCase):
                 c_arguments = [] if arguments.strip() == "void" else arguments.split(",")
                 self.assertEqual([self.ctypes_kind(t) for t in argtypes],
                                  [self.c_type(argument, named=True) for argument in c_arguments])
-                if name in ifpm._library.PROTOTYPES or ifpm.HAS_SCENE:
-                    function = getattr(ifpm.lib, name)
-                    self.assertEqual((function.restype, function.argtypes), (restype, argtypes))
+                function = getattr(ifpm.lib, name)
+                self.assertEqual((function.restype, function.argtypes), (restype, argtypes))
 
     def test_every_constant_is_exported(self):
         self.assertIn("IFPM_ESTATE", self.constants)
@@ -777,9 +775,9 @@ class MatchesTheHeaders(unittest.TestCase):
                 self.assertEqual(getattr(ifpm, c_name), value)
                 self.assertEqual(getattr(ifpm, c_name[len("IFPM_"):]), value)
 
-    def test_scene_prototypes_when_the_engine_is_built(self):
-        if not ifpm.HAS_SCENE:
-            self.skipTest("this libifpm has no scene engine")
+    def test_scene_prototypes(self):
+        # the scene engine is always part of libifpm (src/meson.build): its functions are declared
+        self.assertTrue(ifpm.HAS_SCENE, f"{ifpm.library_path} has no ifpm_scene_load_string")
         self.assertEqual(ifpm.lib.ifpm_scene_effect_name(ifpm.SCENE_DIFFUSION), b"diffusion")
         self.assertIsNone(ifpm.lib.ifpm_scene_effect_name(ifpm.SCENE_EFFECT_COUNT))
         self.assertFalse(ifpm.lib.ifpm_scene_load_string(b"[scene]\nno_such_key = 1\n", b"bad.ini"))
@@ -999,7 +997,6 @@ def heat2d(overrides=None):
     return scene
 
 
-@unittest.skipUnless(ifpm.HAS_SCENE, "this libifpm has no scene engine")
 class Supports(ErrorAssertions, unittest.TestCase):
     """Per-particle smoothing lengths, supports from the k-th neighbour, FPM's support repair and
     volumes from the number density (ifpm_particles.h, ifpm_approx.h), each recomputed in numpy
@@ -1499,16 +1496,6 @@ class SceneTests(unittest.TestCase):
         self.assertEqual([(ctype, name) for ctype, name in fields],
                          [("size_t", name) for name, _ in ifpm._library.SceneCountsStruct._fields_])
         self.assertTrue(all(ctype is ctypes.c_size_t for _, ctype in ifpm._library.SceneCountsStruct._fields_))
-
-
-class SceneWithoutEngine(unittest.TestCase):
-    def test_loading_is_an_error_without_the_scene_engine(self):
-        with unittest.mock.patch.object(ifpm.scene, "HAS_SCENE", False):
-            for load in (ifpm.Scene.from_file, ifpm.Scene.from_string):
-                with self.assertRaises(ifpm.Error) as caught:
-                    load("heat2d.ini")
-                self.assertEqual(caught.exception.code, ifpm.EINVAL)
-                self.assertIn("this libifpm has no scene engine", caught.exception.message)
 
 
 if __name__ == "__main__":
