@@ -24,9 +24,17 @@ def run(ranks, *args, timeout=120):
     return subprocess.run(command, capture_output=True, text=True, timeout=timeout)
 
 
+def lines_starting(out, prefix):
+    return [line for line in out.splitlines() if line.startswith(prefix)]
+
+
 def summary_line(out, prefix):
-    lines = [line for line in out.splitlines() if line.startswith(prefix)]
-    return lines[0] if len(lines) == 1 else None
+    """The one line of ifpm-scene's summary that starts with prefix. A summary without it (or
+    with two) fails here, with the output: two runs that both lack it must not compare equal."""
+    lines = lines_starting(out, prefix)
+    if len(lines) != 1:
+        raise AssertionError(f"{len(lines)} lines start with {prefix!r} in the summary, one expected:\n{out}")
+    return lines[0]
 
 
 class SceneOverMpi(unittest.TestCase):
@@ -46,17 +54,15 @@ class SceneOverMpi(unittest.TestCase):
             self.assertEqual(out.count("errors against exact"), 1, out)
             self.assertEqual(summary_line(out, "time "), summary_line(serial, "time "))
             self.assertEqual(summary_line(out, "  l2 = "), summary_line(serial, "  l2 = "))
-            self.assertIsNotNone(summary_line(serial, "  l2 = "), serial)
             # heat2d: 33 x 33 particles, 128 in the band; rk4: 4 Laplacians of the 961 free rows per step
             processes = summary_line(out, "processes ")
-            self.assertIsNotNone(processes, out)
             mine = 961 * 1 // ranks
             self.assertIn(f"processes  {ranks} (MPI): rank 0 received {4 * 8 * (961 - mine)} bytes per step", processes)
             self.assertEqual(sorted(p.name for p in directory.iterdir()),
                              sorted(p.name for p in serial_dir.iterdir()))
             self.assertEqual(len((directory / "heat.csv").read_text().splitlines()),
                              len((serial_dir / "heat.csv").read_text().splitlines()))
-        self.assertIsNone(summary_line(serial, "processes "), "one process prints no exchange")
+        self.assertEqual(lines_starting(serial, "processes "), [], "one process prints no exchange")
 
     def test_bad_scene_fails_once_on_every_rank(self):
         for ranks in (1, 3):
