@@ -4,8 +4,8 @@ usage: check_fortran_interface.py INCLUDE_DIR IFPM_F90 [IFPM_MPI_F90]
 
 INCLUDE_DIR is include/ifpm (its *.h and *.h.in files are read), IFPM_F90 is
 bindings/fortran/ifpm.f90, IFPM_MPI_F90 bindings/fortran/ifpm_mpi.f90. Each IFPM_API and
-IFPM_MPI_API declaration in the headers sits on one line (STYLE.md), which is what makes this
-check mechanical. The IFPM_API declarations are checked against IFPM_F90; when IFPM_MPI_F90 is
+IFPM_MPI_API declaration in the headers sits on one line (the headers' rule, as FFTW keeps its
+own for fftw3.f03), which is what makes this check mechanical. The IFPM_API declarations are checked against IFPM_F90; when IFPM_MPI_F90 is
 given, the IFPM_MPI_API ones (ifpm_mpi.h) against it too, by the same rules, except that the
 enum constants are left to IFPM_F90 (the module ifpm_mpi uses ifpm) and that a function taking
 an MPI_Comm needs no interface: a C MPI_Comm has no Fortran type (OpenMPI's is a pointer,

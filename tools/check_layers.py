@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Checks that src/'s includes point down only (STYLE.md, "Arrows point down only").
+"""Checks that src/'s includes point down only (README.md, "Layout": the layers of src/).
 
     check_layers.py [SRC_DIR]      (default: the repository's src/)
 
