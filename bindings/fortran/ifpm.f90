@@ -529,6 +529,12 @@ module ifpm
       integer(c_size_t) :: entries
     end function ifpm_approx_stencil_entries
 
+    !> The build of the hot loops this process runs, a C string: read it with ifpm_simd_path_f().
+    function ifpm_simd_path() bind(C, name="ifpm_simd_path") result(path)
+      import :: c_ptr
+      type(c_ptr) :: path
+    end function ifpm_simd_path
+
     ! ---- ifpm_scene.h
     !> path: NUL-terminated. c_null_ptr on failure (the reason in ifpm_last_error()).
     function ifpm_scene_load_file(path) bind(C, name="ifpm_scene_load_file") result(s)
@@ -852,6 +858,14 @@ contains
 
     version = ifpm_c_string(ifpm_version())
   end function ifpm_version_f
+
+  !> The build of the hot loops this process runs: "baseline", "avx2" or "avx512vl" (decided
+  !> once per process from the CPU, capped by the environment variable IFPM_SIMD).
+  function ifpm_simd_path_f() result(path)
+    character(len=:), allocatable :: path
+
+    path = ifpm_c_string(ifpm_simd_path())
+  end function ifpm_simd_path_f
 
   !> A kernel by type name ("cubic_spline", "quintic_spline", "wendland_c2", "gaussian"),
   !> or c_null_ptr with the reason in ifpm_last_error_f(). Free it with ifpm_kernel_free.

@@ -289,6 +289,19 @@ IFPM_API size_t ifpm_approx_sources(const ifpm_approx *a);
 /** @brief Total number of (particle, neighbour) weights in the plan (0 before init). */
 IFPM_API size_t ifpm_approx_stencil_entries(const ifpm_approx *a);
 
+/**
+ * @brief Which build of the hot loops this process runs, a diagnostic (all give the same bits).
+ *
+ * "baseline" (the x86-64 baseline, and every other architecture), "avx2" (apply's stencil pass
+ * and FPM's moment and weight loops built for AVX2) or "avx512vl" (those, and apply's pass for
+ * several fields built for AVX-512VL): the highest the CPU has, capped by the environment
+ * variable IFPM_SIMD ("baseline" or "avx2"; any other value caps nothing). Decided once per
+ * process, at the first call of this function or the first init or apply that needs it:
+ * changing IFPM_SIMD afterwards changes nothing.
+ * @return a static string, never NULL.
+ */
+IFPM_API const char *ifpm_simd_path(void);
+
 IFPM_END_DECLS
 
 #endif /* IFPM_APPROX_H */

@@ -635,3 +635,8 @@ void apply_plan_hessian_trace(const Approximator &a, std::size_t k, const double
 }
 
 }  // namespace ifpm
+
+// The choice of build is apply's above all (FPM's init follows it): the query lives here.
+extern "C" IFPM_API const char *ifpm_simd_path(void) {
+  return ifpm::simd_level_name(ifpm::simd_level());
+}

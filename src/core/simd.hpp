@@ -44,6 +44,15 @@ inline SimdLevel simd_level() {
   return level;
 }
 
+// The level's name, as ifpm_simd_path() reports it.
+inline const char *simd_level_name(SimdLevel level) {
+  switch (level) {
+    case SimdLevel::avx512: return "avx512vl";
+    case SimdLevel::avx2: return "avx2";
+    default: return "baseline";
+  }
+}
+
 // True where the AVX2 builds run (AVX-512 CPUs included).
 inline bool use_avx2() {
   return simd_level() >= SimdLevel::avx2;

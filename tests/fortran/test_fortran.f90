@@ -114,6 +114,7 @@ program test_fortran
   call check_handler_install(previous_handler)
 
   call test_version()
+  call test_simd_path()
   call test_type_objects()
   call test_kernel_eval()
   call test_paper_sph()
@@ -201,6 +202,16 @@ contains
       "ifpm_version() is '" // ifpm_version_f() // "', expected '" // trim(expected) // "'")
     call case_done("version")
   end subroutine test_version
+
+  ! The build of the hot loops, as C names it (tests/test_simd_paths.c checks which one).
+  subroutine test_simd_path()
+    character(len=:), allocatable :: path
+
+    path = ifpm_simd_path_f()
+    call check(path == "baseline" .or. path == "avx2" .or. path == "avx512vl", "path '" // path // "'")
+    call check(path == ifpm_c_string(ifpm_simd_path()), "the wrapper reads the C string")
+    call case_done("simd_path")
+  end subroutine test_simd_path
 
   subroutine test_type_objects()
     type(c_ptr) :: k, a

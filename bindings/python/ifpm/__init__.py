@@ -32,12 +32,19 @@ def version():
     return lib.ifpm_version().decode()
 
 
+def simd_path():
+    """The build of the hot loops this process runs: "baseline", "avx2" or "avx512vl"
+    (ifpm_simd_path; decided once per process from the CPU, capped by IFPM_SIMD). All give the
+    same bits."""
+    return lib.ifpm_simd_path().decode()
+
+
 __version__ = version()
 
 globals().update({name: getattr(_constants, name) for name in CONSTANT_NAMES})
 globals().update({"IFPM_" + name: getattr(_constants, name) for name in CONSTANT_NAMES})
 
 __all__ = ["Particles", "Kernel", "Approximator", "Scene", "Error", "version", "strerror",
-           "last_error", "check", "flag_names", "lib", "library_path", "HAS_SCENE", "KERNEL_TYPES",
+           "simd_path", "last_error", "check", "flag_names", "lib", "library_path", "HAS_SCENE", "KERNEL_TYPES",
            "APPROX_TYPES", "SCENE_EFFECTS",
            *CONSTANT_NAMES, *("IFPM_" + name for name in CONSTANT_NAMES)]

@@ -250,6 +250,7 @@ PROTOTYPES = {
     "ifpm_approx_size": (_c_size_t, [approx_p]),
     "ifpm_approx_sources": (_c_size_t, [approx_p]),
     "ifpm_approx_stencil_entries": (_c_size_t, [approx_p]),
+    "ifpm_simd_path": (_c_char_p, []),
 }
 
 SCENE_PROTOTYPES = {
