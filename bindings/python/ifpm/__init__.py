@@ -45,6 +45,6 @@ globals().update({name: getattr(_constants, name) for name in CONSTANT_NAMES})
 globals().update({"IFPM_" + name: getattr(_constants, name) for name in CONSTANT_NAMES})
 
 __all__ = ["Particles", "Kernel", "Approximator", "Scene", "Error", "version", "strerror",
-           "simd_path", "last_error", "check", "flag_names", "lib", "library_path", "HAS_SCENE", "KERNEL_TYPES",
-           "APPROX_TYPES", "SCENE_EFFECTS",
+           "last_error", "check", "flag_names", "lib", "library_path", "HAS_SCENE", "KERNEL_TYPES",
+           "APPROX_TYPES", "SCENE_EFFECTS", "simd_path",
            *CONSTANT_NAMES, *("IFPM_" + name for name in CONSTANT_NAMES)]
