@@ -6,13 +6,30 @@
    Covered: sph, fpm and ifpm, dims 1-3, orders 1 and 2, k = 1..5 fields (value and gradient),
    FPM with each polynomial kernel and on a set with singular and coincident supports,
    the Hessian and the Hessian's trace (the order-2 Laplacian), and plans at targets that are no
-   particles (weights relative to the nearest source). */
-#define _POSIX_C_SOURCE 200809L /* popen, readlink, unsetenv */
+   particles (weights relative to the nearest source).
+   Each run also reports the path it took (ifpm_simd_path(), the first PATH_BYTES of a dump), which
+   must be what IFPM_SIMD asked for as far as the CPU has it: otherwise an IFPM_SIMD that was not
+   honoured would compare a build with itself and pass. */
+#define _POSIX_C_SOURCE 200809L /* popen, readlink, setenv, unsetenv */
 #include <unistd.h>
 
 #include "ifpm_test.h"
 
-enum { N = 400, TARGETS = 150, MAX_FIELDS = 5 };
+enum { N = 400, TARGETS = 150, MAX_FIELDS = 5, PATH_BYTES = 16 };
+
+/* The path the library must take with IFPM_SIMD=request (NULL: unset), from what the CPU has:
+   the highest of baseline, AVX2 and AVX-512F with VL, capped by "baseline" or "avx2". */
+static const char *expected_path(const char *request) {
+  int avx2 = 0, avx512 = 0;
+#if defined(__x86_64__) && defined(__GNUC__)
+  __builtin_cpu_init();
+  avx2 = __builtin_cpu_supports("avx2");
+  avx512 = avx2 && __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl");
+#endif
+  if (request != NULL && strcmp(request, "baseline") == 0) return "baseline";
+  if (avx512 && !(request != NULL && strcmp(request, "avx2") == 0)) return "avx512vl";
+  return avx2 ? "avx2" : "baseline";
+}
 
 /* All outputs, appended in a fixed order, and where each case begins (for the failure message). */
 typedef struct {
@@ -159,10 +176,11 @@ static Outputs compute_outputs(void) {
 
 static char self_path[4096];
 
-/* The outputs of a copy of this program run with IFPM_SIMD=level. */
-static unsigned char *outputs_at_level(const char *level, size_t *size) {
+/* What a copy of this program run with IFPM_SIMD=level writes with `mode` (--dump: the path,
+   PATH_BYTES, then the outputs; --path: the path alone). */
+static unsigned char *run_at_level(const char *level, const char *mode, size_t *size) {
   char command[sizeof self_path + 64];
-  snprintf(command, sizeof command, "IFPM_SIMD=%s '%s' --dump", level, self_path);
+  snprintf(command, sizeof command, "IFPM_SIMD=%s '%s' %s", level, self_path, mode);
   FILE *child = popen(command, "r");
   assert_non_null(child);
   size_t capacity = 1 << 20;
@@ -177,11 +195,32 @@ static unsigned char *outputs_at_level(const char *level, size_t *size) {
   return bytes;
 }
 
+/* The path a run reported (its first PATH_BYTES, NUL-padded) is the one IFPM_SIMD=level asks for. */
+static void assert_reported_path(const unsigned char *bytes, size_t size, const char *level) {
+  char reported[PATH_BYTES + 1] = "";
+  assert_true(size >= PATH_BYTES);
+  memcpy(reported, bytes, PATH_BYTES);
+  if (strcmp(reported, expected_path(level)) != 0)
+    fail_msg("IFPM_SIMD=%s took the path \"%s\", expected \"%s\" on this CPU", level, reported,
+             expected_path(level));
+}
+
+/* The path, NUL-padded to PATH_BYTES, on stdout. */
+static int write_path(void) {
+  char path[PATH_BYTES] = "";
+  snprintf(path, sizeof path, "%s", ifpm_simd_path());
+  return fwrite(path, 1, sizeof path, stdout) == sizeof path;
+}
+
 /* This process's outputs (the default level) are the same bytes as those at `level`. */
 static void assert_default_equals(const char *level) {
   Outputs mine = compute_outputs();
+  assert_string_equal(ifpm_simd_path(), expected_path(NULL)); /* the default: what the CPU has */
   size_t size = 0;
-  unsigned char *theirs = outputs_at_level(level, &size);
+  unsigned char *dump = run_at_level(level, "--dump", &size);
+  assert_reported_path(dump, size, level);
+  const unsigned char *theirs = dump + PATH_BYTES;
+  size -= PATH_BYTES;
   assert_int_equal(size, mine.size);
   for (size_t c = 0; c < mine.cases; ++c) {
     const size_t end = c + 1 < mine.cases ? mine.case_start[c + 1] : mine.size;
@@ -199,7 +238,28 @@ static void assert_default_equals(const char *level) {
      degenerate set and its diagnostics. */
   assert_int_equal(mine.cases, 3 * 2 * (5 * 5 + 2 * 2 + 2 * 5) + 3 * (5 + 1));
   free(mine.bytes);
-  free(theirs);
+  free(dump);
+}
+
+/* The path each IFPM_SIMD takes, on any CPU (no case above runs on one without AVX2): baseline
+   for "baseline"; AVX2 for "avx2" where the CPU has it; for a value that names no level, as for
+   none, the highest the CPU has. */
+static void test_path_follows_the_environment(void **state) {
+  (void)state;
+  static const char *const levels[] = {"baseline", "avx2", "avx512vl"};
+  for (size_t l = 0; l < sizeof levels / sizeof levels[0]; ++l) {
+    size_t size = 0;
+    unsigned char *reported = run_at_level(levels[l], "--path", &size);
+    assert_int_equal(size, PATH_BYTES);
+    /* "avx512vl" is no value IFPM_SIMD knows: it caps nothing, as if unset. */
+    assert_reported_path(reported, size, strcmp(levels[l], "avx512vl") == 0 ? NULL : levels[l]);
+    free(reported);
+  }
+  assert_string_equal(ifpm_simd_path(), expected_path(NULL));
+  /* Decided once per process: a later IFPM_SIMD changes nothing. */
+  assert_int_equal(setenv("IFPM_SIMD", "baseline", 1), 0);
+  assert_string_equal(ifpm_simd_path(), expected_path(NULL));
+  assert_int_equal(unsetenv("IFPM_SIMD"), 0);
 }
 
 /* The default pass (AVX2 or AVX-512) against the baseline one. */
@@ -228,9 +288,10 @@ static void test_avx512_equals_avx2_bit_for_bit(void **state) {
 }
 
 int main(int argc, char **argv) {
-  if (argc == 2 && strcmp(argv[1], "--dump") == 0) { /* the baseline copy */
+  if (argc == 2 && strcmp(argv[1], "--path") == 0) return write_path() ? 0 : 1;
+  if (argc == 2 && strcmp(argv[1], "--dump") == 0) { /* a copy at the level IFPM_SIMD says */
     Outputs o = compute_outputs();
-    const int written = fwrite(o.bytes, 1, o.size, stdout) == o.size;
+    const int written = write_path() && fwrite(o.bytes, 1, o.size, stdout) == o.size;
     free(o.bytes);
     return written ? 0 : 1;
   }
@@ -244,6 +305,7 @@ int main(int argc, char **argv) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_default_equals_baseline_bit_for_bit),
       cmocka_unit_test(test_avx512_equals_avx2_bit_for_bit),
+      cmocka_unit_test(test_path_follows_the_environment),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }
