@@ -1,6 +1,4 @@
-subdir('scene')
-
-library_sources = scene_sources + files(
+library_sources = files(
   'core/error.cpp', 'core/large_memory.cpp', 'core/version.cpp',
   'capi/particles.cpp', 'capi/kernel.cpp', 'capi/approx.cpp',
   'kernels/cubic_spline.cpp', 'kernels/quintic_spline.cpp', 'kernels/wendland_c2.cpp',
@@ -23,6 +21,7 @@ library_cpp_args = ['-DIFPM_BUILDING_LIBRARY']
 if not openmp.found()
   library_cpp_args += ['-Wno-unknown-pragmas']  # the omp pragmas then simply run serially
 endif
+subdir('scene')
 if get_option('b_sanitize') == 'none'
   # Sanitizer runtimes are resolved by the executable, so only plain builds can insist.
   library_link_args += ['-Wl,--no-undefined']
@@ -31,6 +30,7 @@ libifpm = library('ifpm', library_sources,
   include_directories : [public_include, private_include],
   cpp_args : library_cpp_args,
   dependencies : [gsl, nanoflann, openmp, m_dep] + scene_deps,
+  link_whole : scene_objects,
   gnu_symbol_visibility : 'hidden',
   link_args : library_link_args,
   link_depends : version_script,

@@ -1,19 +1,62 @@
-#include "scene/boundary.hpp"
+#include "boundary.hpp"
 
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <limits>
+#include <utility>
+#include <vector>
+
+#include <nanoflann.hpp>
 
 #include <ifpm/ifpm_scene.h>
 
-#include "neighbours/search.hpp"
-#include "scene/scene_error.hpp"
+#include "scene_error.hpp"
 
 namespace ifpm::scene {
 namespace {
 
 // Keeps the second grid row (exactly one step from the face, up to rounding) out of the band.
 constexpr double band_tolerance = 1e-9;
+
+// The point of a set nearest to a query, ties to the lowest index, by nanoflann's kd-tree: the
+// scene sits on libifpm's public API and does not reach into its searches.
+class NearestPoint {
+ public:
+  NearestPoint(const double *points, std::size_t n, std::size_t dim)
+      : cloud_{points, n, dim}, tree_(static_cast<int>(dim), cloud_, nanoflann::KDTreeSingleIndexAdaptorParams(16)) {
+    tree_.buildIndex();
+  }
+  std::size_t nearest(const double *query) const {
+    std::size_t index = 0;
+    double distance2 = 0;
+    nanoflann::KNNResultSet<double, std::size_t> best(1);
+    best.init(&index, &distance2);
+    tree_.findNeighbors(best, query, nanoflann::SearchParams());
+    // Every point at that distance (nanoflann keeps those strictly within the radius given).
+    std::vector<std::pair<std::size_t, double>> ties;
+    tree_.radiusSearch(query, std::nextafter(distance2, std::numeric_limits<double>::infinity()), ties,
+                       nanoflann::SearchParams());
+    for (const auto &[candidate, candidate_distance2] : ties)
+      if (candidate_distance2 == distance2 && candidate < index) index = candidate;
+    return index;
+  }
+
+ private:
+  struct Cloud {
+    const double *points;
+    std::size_t n, dim;
+    std::size_t kdtree_get_point_count() const { return n; }
+    double kdtree_get_pt(std::size_t i, std::size_t d) const { return points[i * dim + d]; }
+    template <class Box>
+    bool kdtree_get_bbox(Box &) const {
+      return false;
+    }
+  };
+  using Tree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<double, Cloud>, Cloud, -1, std::size_t>;
+  Cloud cloud_;
+  Tree tree_;
+};
 
 }  // namespace
 
@@ -60,13 +103,10 @@ BoundaryCondition::BoundaryCondition(const Config &config, const ParticleLayout 
     throw SceneError(
         config.where("boundary.neumann") +
         ": every particle is within one spacing of a face; the condition needs particles inside");
-  const auto search = make_neighbour_search(inside_positions.data(), inside.size(), dim);
-  IndexList nearest;
-  std::vector<double> distance2;
+  const NearestPoint search(inside_positions.data(), inside.size(), dim);
   for (std::size_t b : band_) {
     const double *xb = &layout.positions[b * dim];
-    search->nearest(xb, 1, SIZE_MAX, nearest, distance2);
-    const std::size_t p = inside[nearest[0]];
+    const std::size_t p = inside[search.nearest(xb)];
     // The outward normal of the nearest face (the first axis on a tie, e.g. at a corner).
     std::size_t axis = 0;
     double sign = -1, closest = INFINITY;
@@ -83,8 +123,7 @@ BoundaryCondition::BoundaryCondition(const Config &config, const ParticleLayout 
     double deeper[3];
     for (std::size_t d = 0; d < dim; ++d) deeper[d] = xb[d];
     deeper[axis] = face + 2 * sign * tp;
-    search->nearest(deeper, 1, SIZE_MAX, nearest, distance2);
-    const std::size_t q = inside[nearest[0]];
+    const std::size_t q = inside[search.nearest(deeper)];
     const double tq = depth(q);
     // Off b's normal line by more than a tenth of p's depth the tangential variation spoils the
     // quadratic (measured on 1024 and 4096 random particles: l2 0.14 and 0.34 against 0.075

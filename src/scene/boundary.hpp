@@ -8,9 +8,9 @@
 #include <memory>
 #include <vector>
 
-#include "scene/config.hpp"
-#include "scene/expression.hpp"
-#include "scene/layout.hpp"
+#include "config.hpp"
+#include "expression.hpp"
+#include "layout.hpp"
 
 namespace ifpm::scene {
 

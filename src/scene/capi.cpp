@@ -1,19 +1,21 @@
 // C API of scenes: argument checks and state, then the parser, the engine and the writers.
-// Every SceneError becomes its status code with its message; guarded() catches the rest.
+// Every SceneError becomes its status code with its message; guarded() (scene_guard.hpp) catches
+// the rest.
+#include <cstdarg>
+#include <cstdio>
 #include <memory>
 #include <string>
 #include <vector>
 
 #include <ifpm/ifpm_scene.h>
 
-#include "core/checks.hpp"
-#include "core/guard.hpp"
-#include "scene/config.hpp"
-#include "scene/distribution.hpp"
-#include "scene/engine.hpp"
-#include "scene/ini_source.hpp"
-#include "scene/output.hpp"
-#include "scene/scene_error.hpp"
+#include "config.hpp"
+#include "distribution.hpp"
+#include "engine.hpp"
+#include "ini_source.hpp"
+#include "output.hpp"
+#include "scene_error.hpp"
+#include "scene_guard.hpp"
 
 using ifpm::scene::SceneError;
 
@@ -28,18 +30,22 @@ struct ifpm_scene {
   bool stop_requested = false;  // by ifpm_scene_stop(), during ifpm_scene_run()
 };
 
+namespace ifpm::scene {
+
+int raise(int code, const char *file, int line, const char *fmt, ...) {
+  char message[4096];  // ifpm_error() cuts what ifpm_last_error() cannot hold
+  va_list arguments;
+  va_start(arguments, fmt);
+  std::vsnprintf(message, sizeof message, fmt, arguments);
+  va_end(arguments);
+  return ifpm_error(message, file, line, code);
+}
+
+}  // namespace ifpm::scene
+
 namespace {
 
-template <class Body>
-int scene_guarded(const char *function, Body &&body) noexcept {
-  return ifpm::guarded(function, [&]() -> int {
-    try {
-      return body();
-    } catch (const SceneError &error) {
-      return IFPM_RAISE(error.code(), "%s", error.what());
-    }
-  });
-}
+using ifpm::scene::guarded;
 
 // A handle for a freshly read scene, once it passes every check.
 ifpm_scene *make_scene(ifpm::scene::IniText text) {
@@ -77,14 +83,14 @@ bool valid_effect(int effect) {
 // Applies the overrides to a copy, checks the whole scene, and commits only if it passes.
 int set_many(const char *fn, ifpm_scene *s, std::size_t count, const char *const *keys,
              const char *const *values) {
-  IFPM_REQUIRE_NONNULL(fn, s);
-  if (s->engine) return IFPM_RAISE(IFPM_ESTATE, "%s: the scene has already started", fn);
+  SCENE_REQUIRE_NONNULL(fn, s);
+  if (s->engine) return SCENE_RAISE(IFPM_ESTATE, "%s: the scene has already started", fn);
   std::vector<ifpm::scene::Override> overrides = s->overrides;
   for (std::size_t k = 0; k < count; ++k) {
-    if (keys[k] == nullptr) return IFPM_RAISE(IFPM_EINVAL, "%s: keys[%zu] is NULL", fn, k);
-    if (values[k] == nullptr) return IFPM_RAISE(IFPM_EINVAL, "%s: values[%zu] is NULL", fn, k);
+    if (keys[k] == nullptr) return SCENE_RAISE(IFPM_EINVAL, "%s: keys[%zu] is NULL", fn, k);
+    if (values[k] == nullptr) return SCENE_RAISE(IFPM_EINVAL, "%s: values[%zu] is NULL", fn, k);
     if (!ifpm::scene::is_known_key(keys[k]))
-      return IFPM_RAISE(IFPM_EINVAL,
+      return SCENE_RAISE(IFPM_EINVAL,
                         "%s: unknown key '%.100s' (expected section.key, e.g. effects.diffusion)", fn,
                         keys[k]);
     bool replaced = false;
@@ -101,7 +107,7 @@ int set_many(const char *fn, ifpm_scene *s, std::size_t count, const char *const
 #define REQUIRE_STARTED(function, s)                                                                \
   do {                                                                                              \
     if (!(s)->engine)                                                                               \
-      return IFPM_RAISE(IFPM_ESTATE, "%s: the scene has not started (ifpm_scene_start)", function); \
+      return SCENE_RAISE(IFPM_ESTATE, "%s: the scene has not started (ifpm_scene_start)", function); \
   } while (0)
 
 }  // namespace
@@ -111,8 +117,8 @@ extern "C" {
 IFPM_API ifpm_scene *ifpm_scene_load_file(const char *path) {
   static const char *fn = "ifpm_scene_load_file";
   ifpm_scene *scene = nullptr;
-  scene_guarded(fn, [&]() -> int {
-    IFPM_REQUIRE_NONNULL(fn, path);
+  guarded(fn, [&]() -> int {
+    SCENE_REQUIRE_NONNULL(fn, path);
     scene = make_scene(ifpm::scene::read_ini_file(path));
     return IFPM_SUCCESS;
   });
@@ -122,8 +128,8 @@ IFPM_API ifpm_scene *ifpm_scene_load_file(const char *path) {
 IFPM_API ifpm_scene *ifpm_scene_load_string(const char *text, const char *name) {
   static const char *fn = "ifpm_scene_load_string";
   ifpm_scene *scene = nullptr;
-  scene_guarded(fn, [&]() -> int {
-    IFPM_REQUIRE_NONNULL(fn, text);
+  guarded(fn, [&]() -> int {
+    SCENE_REQUIRE_NONNULL(fn, text);
     scene = make_scene(ifpm::scene::read_ini_string(text, name ? name : "<string>"));
     return IFPM_SUCCESS;
   });
@@ -136,9 +142,9 @@ IFPM_API void ifpm_scene_free(ifpm_scene *s) {
 
 IFPM_API int ifpm_scene_set(ifpm_scene *s, const char *key, const char *value) {
   static const char *fn = "ifpm_scene_set";
-  return scene_guarded(fn, [&]() -> int {
-    IFPM_REQUIRE_NONNULL(fn, key);
-    IFPM_REQUIRE_NONNULL(fn, value);
+  return guarded(fn, [&]() -> int {
+    SCENE_REQUIRE_NONNULL(fn, key);
+    SCENE_REQUIRE_NONNULL(fn, value);
     return set_many(fn, s, 1, &key, &value);
   });
 }
@@ -146,10 +152,10 @@ IFPM_API int ifpm_scene_set(ifpm_scene *s, const char *key, const char *value) {
 IFPM_API int ifpm_scene_set_many(ifpm_scene *s, size_t count, const char *const *keys,
                                  const char *const *values) {
   static const char *fn = "ifpm_scene_set_many";
-  return scene_guarded(fn, [&]() -> int {
+  return guarded(fn, [&]() -> int {
     if (count > 0) {
-      IFPM_REQUIRE_NONNULL(fn, keys);
-      IFPM_REQUIRE_NONNULL(fn, values);
+      SCENE_REQUIRE_NONNULL(fn, keys);
+      SCENE_REQUIRE_NONNULL(fn, values);
     }
     return set_many(fn, s, count, keys, values);
   });
@@ -157,7 +163,7 @@ IFPM_API int ifpm_scene_set_many(ifpm_scene *s, size_t count, const char *const 
 
 IFPM_API const char *ifpm_scene_get(const ifpm_scene *s, const char *key) {
   if (s == nullptr || key == nullptr) return nullptr;
-  return ifpm::guarded_alloc<const char>("ifpm_scene_get", [&]() -> const char * {
+  return ifpm::scene::guarded_alloc<const char>("ifpm_scene_get", [&]() -> const char * {
     const auto found = s->config.values.find(key);  // builds a std::string: may throw bad_alloc
     return found == s->config.values.end() ? nullptr : found->second.c_str();
   });
@@ -165,8 +171,8 @@ IFPM_API const char *ifpm_scene_get(const ifpm_scene *s, const char *key) {
 
 IFPM_API int ifpm_scene_start(ifpm_scene *s) {
   static const char *fn = "ifpm_scene_start";
-  return scene_guarded(fn, [&]() -> int {
-    IFPM_REQUIRE_NONNULL(fn, s);
+  return guarded(fn, [&]() -> int {
+    SCENE_REQUIRE_NONNULL(fn, s);
     ensure_started(*s);
     return IFPM_SUCCESS;
   });
@@ -174,8 +180,8 @@ IFPM_API int ifpm_scene_start(ifpm_scene *s) {
 
 IFPM_API int ifpm_scene_step(ifpm_scene *s) {
   static const char *fn = "ifpm_scene_step";
-  return scene_guarded(fn, [&]() -> int {
-    IFPM_REQUIRE_NONNULL(fn, s);
+  return guarded(fn, [&]() -> int {
+    SCENE_REQUIRE_NONNULL(fn, s);
     ensure_started(*s);
     s->engine->step();
     return IFPM_SUCCESS;
@@ -184,8 +190,8 @@ IFPM_API int ifpm_scene_step(ifpm_scene *s) {
 
 IFPM_API int ifpm_scene_write_output(ifpm_scene *s) {
   static const char *fn = "ifpm_scene_write_output";
-  return scene_guarded(fn, [&]() -> int {
-    IFPM_REQUIRE_NONNULL(fn, s);
+  return guarded(fn, [&]() -> int {
+    SCENE_REQUIRE_NONNULL(fn, s);
     REQUIRE_STARTED(fn, s);
     write_output(*s);
     return IFPM_SUCCESS;
@@ -194,8 +200,8 @@ IFPM_API int ifpm_scene_write_output(ifpm_scene *s) {
 
 IFPM_API int ifpm_scene_run(ifpm_scene *s, ifpm_scene_progress_t *progress, void *user) {
   static const char *fn = "ifpm_scene_run";
-  return scene_guarded(fn, [&]() -> int {
-    IFPM_REQUIRE_NONNULL(fn, s);
+  return guarded(fn, [&]() -> int {
+    SCENE_REQUIRE_NONNULL(fn, s);
     ensure_started(*s);
     ifpm::scene::Engine &engine = *s->engine;
     const std::size_t every = s->config.every;
@@ -220,8 +226,8 @@ IFPM_API int ifpm_scene_run(ifpm_scene *s, ifpm_scene_progress_t *progress, void
 
 IFPM_API int ifpm_scene_stop(ifpm_scene *s) {
   static const char *fn = "ifpm_scene_stop";
-  return scene_guarded(fn, [&]() -> int {
-    IFPM_REQUIRE_NONNULL(fn, s);
+  return guarded(fn, [&]() -> int {
+    SCENE_REQUIRE_NONNULL(fn, s);
     s->stop_requested = true;
     return IFPM_SUCCESS;
   });
@@ -257,9 +263,9 @@ IFPM_API size_t ifpm_scene_total_steps(const ifpm_scene *s) {
 
 IFPM_API int ifpm_scene_get_field(const ifpm_scene *s, double *u) {
   static const char *fn = "ifpm_scene_get_field";
-  return scene_guarded(fn, [&]() -> int {
-    IFPM_REQUIRE_NONNULL(fn, s);
-    IFPM_REQUIRE_NONNULL(fn, u);
+  return guarded(fn, [&]() -> int {
+    SCENE_REQUIRE_NONNULL(fn, s);
+    SCENE_REQUIRE_NONNULL(fn, u);
     REQUIRE_STARTED(fn, s);
     std::copy(s->engine->field().begin(), s->engine->field().end(), u);
     return IFPM_SUCCESS;
@@ -268,9 +274,9 @@ IFPM_API int ifpm_scene_get_field(const ifpm_scene *s, double *u) {
 
 IFPM_API int ifpm_scene_get_positions(const ifpm_scene *s, double *x) {
   static const char *fn = "ifpm_scene_get_positions";
-  return scene_guarded(fn, [&]() -> int {
-    IFPM_REQUIRE_NONNULL(fn, s);
-    IFPM_REQUIRE_NONNULL(fn, x);
+  return guarded(fn, [&]() -> int {
+    SCENE_REQUIRE_NONNULL(fn, s);
+    SCENE_REQUIRE_NONNULL(fn, x);
     REQUIRE_STARTED(fn, s);
     const std::vector<double> &positions = s->engine->layout().positions;
     std::copy(positions.begin(), positions.end(), x);
@@ -280,9 +286,9 @@ IFPM_API int ifpm_scene_get_positions(const ifpm_scene *s, double *x) {
 
 IFPM_API int ifpm_scene_get_regions(const ifpm_scene *s, unsigned *region) {
   static const char *fn = "ifpm_scene_get_regions";
-  return scene_guarded(fn, [&]() -> int {
-    IFPM_REQUIRE_NONNULL(fn, s);
-    IFPM_REQUIRE_NONNULL(fn, region);
+  return guarded(fn, [&]() -> int {
+    SCENE_REQUIRE_NONNULL(fn, s);
+    SCENE_REQUIRE_NONNULL(fn, region);
     REQUIRE_STARTED(fn, s);
     const std::vector<unsigned> &regions = s->engine->regions().region;
     std::copy(regions.begin(), regions.end(), region);
@@ -292,9 +298,9 @@ IFPM_API int ifpm_scene_get_regions(const ifpm_scene *s, unsigned *region) {
 
 IFPM_API int ifpm_scene_rhs(ifpm_scene *s, double *dudt) {
   static const char *fn = "ifpm_scene_rhs";
-  return scene_guarded(fn, [&]() -> int {
-    IFPM_REQUIRE_NONNULL(fn, s);
-    IFPM_REQUIRE_NONNULL(fn, dudt);
+  return guarded(fn, [&]() -> int {
+    SCENE_REQUIRE_NONNULL(fn, s);
+    SCENE_REQUIRE_NONNULL(fn, dudt);
     REQUIRE_STARTED(fn, s);
     std::vector<double> result(s->engine->layout().n);
     s->engine->current_rhs(result.data());
@@ -330,9 +336,9 @@ IFPM_API const char *ifpm_scene_effect_name(int effect) {
 IFPM_API int ifpm_scene_effect_stats(const ifpm_scene *s, int effect, size_t *gradient_applications,
                                      size_t *laplacian_applications, double *seconds) {
   static const char *fn = "ifpm_scene_effect_stats";
-  return scene_guarded(fn, [&]() -> int {
-    IFPM_REQUIRE_NONNULL(fn, s);
-    if (!valid_effect(effect)) return IFPM_RAISE(IFPM_EINVAL, "%s: unknown effect %d", fn, effect);
+  return guarded(fn, [&]() -> int {
+    SCENE_REQUIRE_NONNULL(fn, s);
+    if (!valid_effect(effect)) return SCENE_RAISE(IFPM_EINVAL, "%s: unknown effect %d", fn, effect);
     ifpm::scene::EffectStats stats;
     if (s->engine) stats = s->engine->stats(static_cast<ifpm_scene_effect>(effect));
     if (gradient_applications) *gradient_applications = stats.counts.gradient_applications;
@@ -344,9 +350,9 @@ IFPM_API int ifpm_scene_effect_stats(const ifpm_scene *s, int effect, size_t *gr
 
 IFPM_API int ifpm_scene_operation_counts(const ifpm_scene *s, ifpm_scene_counts *counts) {
   static const char *fn = "ifpm_scene_operation_counts";
-  return scene_guarded(fn, [&]() -> int {
-    IFPM_REQUIRE_NONNULL(fn, s);
-    IFPM_REQUIRE_NONNULL(fn, counts);
+  return guarded(fn, [&]() -> int {
+    SCENE_REQUIRE_NONNULL(fn, s);
+    SCENE_REQUIRE_NONNULL(fn, counts);
     *counts = s->engine ? s->engine->operation_counts() : ifpm_scene_counts{};
     return IFPM_SUCCESS;
   });
@@ -372,17 +378,17 @@ IFPM_API double ifpm_scene_setup_seconds(const ifpm_scene *s) {
 
 IFPM_API int ifpm_scene_set_distribution(ifpm_scene *s, const ifpm_scene_distribution *d) {
   static const char *fn = "ifpm_scene_set_distribution";
-  return scene_guarded(fn, [&]() -> int {
-    IFPM_REQUIRE_NONNULL(fn, s);
-    if (s->engine) return IFPM_RAISE(IFPM_ESTATE, "%s: the scene has already started", fn);
+  return guarded(fn, [&]() -> int {
+    SCENE_REQUIRE_NONNULL(fn, s);
+    if (s->engine) return SCENE_RAISE(IFPM_ESTATE, "%s: the scene has already started", fn);
     if (d == nullptr) {
       s->distribution = std::make_unique<ifpm::scene::Distribution>();
       return IFPM_SUCCESS;
     }
     if (d->size == 0 || d->rank >= d->size)
-      return IFPM_RAISE(IFPM_EINVAL, "%s: rank %zu of %zu processes", fn, d->rank, d->size);
+      return SCENE_RAISE(IFPM_EINVAL, "%s: rank %zu of %zu processes", fn, d->rank, d->size);
     if (d->size > 1 && (!d->allgather || !d->agree))
-      return IFPM_RAISE(IFPM_EINVAL, "%s: allgather and agree are required for more than one process", fn);
+      return SCENE_RAISE(IFPM_EINVAL, "%s: allgather and agree are required for more than one process", fn);
     s->distribution = std::make_unique<ifpm::scene::Distribution>(*d);
     return IFPM_SUCCESS;
   });
@@ -390,8 +396,8 @@ IFPM_API int ifpm_scene_set_distribution(ifpm_scene *s, const ifpm_scene_distrib
 
 IFPM_API int ifpm_scene_exchanged_bytes(const ifpm_scene *s, size_t *setup_bytes, size_t *step_bytes) {
   static const char *fn = "ifpm_scene_exchanged_bytes";
-  return scene_guarded(fn, [&]() -> int {
-    IFPM_REQUIRE_NONNULL(fn, s);
+  return guarded(fn, [&]() -> int {
+    SCENE_REQUIRE_NONNULL(fn, s);
     if (setup_bytes) *setup_bytes = s->engine ? s->engine->setup_bytes() : 0;
     if (step_bytes) *step_bytes = s->engine ? s->engine->total_counts().exchanged_bytes : 0;
     return IFPM_SUCCESS;
@@ -404,11 +410,11 @@ IFPM_API int ifpm_scene_has_exact(const ifpm_scene *s) {
 
 IFPM_API int ifpm_scene_get_exact(ifpm_scene *s, double *u_exact) {
   static const char *fn = "ifpm_scene_get_exact";
-  return scene_guarded(fn, [&]() -> int {
-    IFPM_REQUIRE_NONNULL(fn, s);
-    IFPM_REQUIRE_NONNULL(fn, u_exact);
+  return guarded(fn, [&]() -> int {
+    SCENE_REQUIRE_NONNULL(fn, s);
+    SCENE_REQUIRE_NONNULL(fn, u_exact);
     if (!s->config.exact)
-      return IFPM_RAISE(IFPM_EINVAL, "%s: %s gives no [output] exact", fn, s->config.name.c_str());
+      return SCENE_RAISE(IFPM_EINVAL, "%s: %s gives no [output] exact", fn, s->config.name.c_str());
     REQUIRE_STARTED(fn, s);
     const std::vector<double> &exact = s->engine->exact();
     std::copy(exact.begin(), exact.end(), u_exact);
@@ -418,10 +424,10 @@ IFPM_API int ifpm_scene_get_exact(ifpm_scene *s, double *u_exact) {
 
 IFPM_API int ifpm_scene_errors(ifpm_scene *s, double *l2, double *linf, double *boundary_linf) {
   static const char *fn = "ifpm_scene_errors";
-  return scene_guarded(fn, [&]() -> int {
-    IFPM_REQUIRE_NONNULL(fn, s);
+  return guarded(fn, [&]() -> int {
+    SCENE_REQUIRE_NONNULL(fn, s);
     if (!s->config.exact)
-      return IFPM_RAISE(IFPM_EINVAL, "%s: %s gives no [output] exact", fn, s->config.name.c_str());
+      return SCENE_RAISE(IFPM_EINVAL, "%s: %s gives no [output] exact", fn, s->config.name.c_str());
     REQUIRE_STARTED(fn, s);
     const ifpm::scene::ErrorNorms norms = s->engine->errors();
     if (l2) *l2 = norms.l2;

@@ -1,13 +1,13 @@
-#include "scene/config.hpp"
+#include "config.hpp"
 
 #include <charconv>
 #include <cmath>
 #include <cstdio>
 #include <initializer_list>
 
-#include "scene/expression.hpp"
-#include "scene/layout.hpp"
-#include "scene/scene_error.hpp"
+#include "expression.hpp"
+#include "layout.hpp"
+#include "scene_error.hpp"
 
 namespace ifpm::scene {
 namespace {

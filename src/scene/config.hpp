@@ -14,7 +14,7 @@
 #include <ifpm/ifpm_approx.h>
 #include <ifpm/ifpm_kernel.h>
 
-#include "scene/ini_source.hpp"
+#include "ini_source.hpp"
 
 namespace ifpm::scene {
 

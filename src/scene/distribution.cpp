@@ -1,10 +1,10 @@
-#include "scene/distribution.hpp"
+#include "distribution.hpp"
 
 #include <algorithm>
 
 #include <ifpm/ifpm_errno.h>
 
-#include "scene/scene_error.hpp"
+#include "scene_error.hpp"
 
 namespace ifpm::scene {
 

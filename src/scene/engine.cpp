@@ -1,4 +1,4 @@
-#include "scene/engine.hpp"
+#include "engine.hpp"
 
 #include <algorithm>
 #include <chrono>
@@ -6,7 +6,7 @@
 #include <cstdio>
 #include <numeric>
 
-#include "scene/scene_error.hpp"
+#include "scene_error.hpp"
 
 namespace ifpm::scene {
 namespace {

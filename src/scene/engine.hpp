@@ -14,11 +14,11 @@
 
 #include <ifpm/ifpm_scene.h>
 
-#include "scene/boundary.hpp"
-#include "scene/config.hpp"
-#include "scene/expression.hpp"
-#include "scene/layout.hpp"
-#include "scene/operators.hpp"
+#include "boundary.hpp"
+#include "config.hpp"
+#include "expression.hpp"
+#include "layout.hpp"
+#include "operators.hpp"
 
 namespace ifpm::scene {
 

@@ -1,10 +1,10 @@
-#include "scene/expression.hpp"
+#include "expression.hpp"
 
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 
-#include "scene/scene_error.hpp"
+#include "scene_error.hpp"
 
 namespace ifpm::scene {
 namespace {

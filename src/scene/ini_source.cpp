@@ -2,7 +2,7 @@
 // that key's line, so a reader that counts lines tells the handler where each key is. The
 // reader also strips leading blanks: inih would otherwise read an indented line as the
 // continuation of the previous value, which a scene file never means.
-#include "scene/ini_source.hpp"
+#include "ini_source.hpp"
 
 #include <cerrno>
 #include <cstring>
@@ -12,7 +12,7 @@
 
 #include <ini.h>
 
-#include "scene/scene_error.hpp"
+#include "scene_error.hpp"
 
 namespace ifpm::scene {
 namespace {

@@ -3,7 +3,7 @@
 // the paper's Table 4 does). Random and file particles without volumes share the box volume
 // equally: V = box volume / n, which misweighs a graded cloud; volumes = density gives each
 // particle the volume its neighbourhood implies instead.
-#include "scene/layout.hpp"
+#include "layout.hpp"
 
 #include <algorithm>
 #include <charconv>
@@ -18,8 +18,8 @@
 #include <ifpm/ifpm_kernel.h>
 #include <ifpm/ifpm_particles.h>
 
-#include "scene/config.hpp"
-#include "scene/scene_error.hpp"
+#include "config.hpp"
+#include "scene_error.hpp"
 
 namespace ifpm::scene {
 namespace {

@@ -1,5 +1,7 @@
-# Scene engine sources compiled into libifpm (owned by the scene engine): INI parsing by
-# Debian's libinih, expressions by libmuparser.
+# The scene engine (owned by the scene engine): a static library of its own over libifpm's public
+# headers only (include/, no src/: the compiler refuses an include of libifpm's internals, which
+# tools/check_layers.py checks too), linked whole into libifpm. INI parsing by Debian's libinih,
+# expressions by libmuparser, the Neumann condition's nearest particles by nanoflann.
 inih = dependency('inih')
 muparser = dependency('muparser')
 
@@ -7,4 +9,10 @@ scene_sources = files(
   'ini_source.cpp', 'config.cpp', 'expression.cpp', 'layout.cpp', 'boundary.cpp',
   'operators.cpp', 'distribution.cpp', 'engine.cpp', 'output.cpp', 'capi.cpp',
 )
+scene_objects = static_library('ifpm_scene', scene_sources,
+  include_directories : public_include,
+  cpp_args : library_cpp_args,
+  dependencies : [inih, muparser, nanoflann, openmp, m_dep],
+  gnu_symbol_visibility : 'hidden',
+  pic : true)
 scene_deps = [inih, muparser]

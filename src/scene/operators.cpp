@@ -1,4 +1,4 @@
-#include "scene/operators.hpp"
+#include "operators.hpp"
 
 #include <algorithm>
 #include <memory>
@@ -9,7 +9,7 @@
 #include <ifpm/ifpm_kernel.h>
 #include <ifpm/ifpm_particles.h>
 
-#include "scene/scene_error.hpp"
+#include "scene_error.hpp"
 
 namespace ifpm::scene {
 namespace {

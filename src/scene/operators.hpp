@@ -32,9 +32,9 @@
 
 #include <ifpm/ifpm_approx.h>
 
-#include "scene/config.hpp"
-#include "scene/distribution.hpp"
-#include "scene/layout.hpp"
+#include "config.hpp"
+#include "distribution.hpp"
+#include "layout.hpp"
 
 namespace ifpm::scene {
 

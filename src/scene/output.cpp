@@ -1,4 +1,4 @@
-#include "scene/output.hpp"
+#include "output.hpp"
 
 #include <algorithm>
 #include <cerrno>
@@ -7,7 +7,7 @@
 #include <filesystem>
 #include <system_error>
 
-#include "scene/scene_error.hpp"
+#include "scene_error.hpp"
 
 namespace ifpm::scene {
 namespace {

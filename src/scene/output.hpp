@@ -11,7 +11,7 @@
 #include <utility>
 #include <vector>
 
-#include "scene/engine.hpp"
+#include "engine.hpp"
 
 namespace ifpm::scene {
 

@@ -1,7 +1,7 @@
 # Tests of make check's own tools (suite 'harness'): tools/test_summary.py counts synthetic
 # meson logs, tools/run-checks.sh runs against a stand-in meson, tools/check_fortran_interface.py
 # against edited copies of ifpm_mpi.h and ifpm_mpi.f90, tools/check_layers.py on synthetic
-# source trees (the real src/ joins once it passes: pass meson.project_source_root() / 'src').
+# source trees and on the real src/.
 harness_python = find_program(get_option('python_interpreter'))
 test('test_summary', harness_python,
   args : [files('test_summary_test.py'), files('../../tools/test_summary.py')],
@@ -14,7 +14,7 @@ test('test_check_fortran_interface', harness_python,
           meson.project_source_root()],
   suite : ['harness'], timeout : 60)
 test('test_check_layers', harness_python,
-  args : [files('check_layers_test.py'), files('../../tools/check_layers.py')],
+  args : [files('check_layers_test.py'), files('../../tools/check_layers.py'), meson.project_source_root() / 'src'],
   suite : ['harness'], timeout : 60)
 # Every place that states the release (meson.build, pyproject.toml, debian/, NEWS, README's
 # find_package, the CMake configuration's) against meson.build, and this build directory's
