@@ -353,14 +353,16 @@ static void test_strict_mode_singular(void **state) {
 
 static int handler_calls;
 static int handler_code;
-static char handler_reason[256];
+static int handler_line;
+static char handler_reason[256], handler_file[256];
 
 static void recording_handler(const char *reason, const char *file, int line, int code) {
   ++handler_calls;
   handler_code = code;
+  handler_line = line;
   snprintf(handler_reason, sizeof handler_reason, "%s", reason);
   assert_non_null(file);
-  assert_true(line > 0);
+  snprintf(handler_file, sizeof handler_file, "%s", file);
 }
 
 static void test_error_handler(void **state) {
@@ -371,9 +373,41 @@ static void test_error_handler(void **state) {
   assert_int_equal(handler_calls, 1);
   assert_int_equal(handler_code, IFPM_EINVAL);
   assert_string_equal(handler_reason, ifpm_last_error());
+  assert_true(handler_line > 0); /* the library's own source line */
   assert_ptr_equal(ifpm_set_error_handler(NULL), recording_handler);
   assert_null(ifpm_particles_alloc(7, 1));
   assert_int_equal(handler_calls, 1);
+}
+
+/* ifpm_error() records a caller's error as the library records its own: the thread's message and
+   code, and the handler with the caller's file and line; a NULL reason is the code's text,
+   IFPM_SUCCESS records nothing, and a long reason is cut as the library's are. */
+static void test_error_recorded_by_a_caller(void **state) {
+  (void)state;
+  assert_null(ifpm_set_error_handler(recording_handler));
+  handler_calls = 0;
+  assert_int_equal(ifpm_error("binding: size(x) is 3, must be 4", "binding.f90", 12, IFPM_EBADLEN), IFPM_EBADLEN);
+  assert_string_equal(ifpm_last_error(), "binding: size(x) is 3, must be 4");
+  assert_int_equal(ifpm_last_errno(), IFPM_EBADLEN);
+  assert_int_equal(handler_calls, 1);
+  assert_int_equal(handler_code, IFPM_EBADLEN);
+  assert_string_equal(handler_reason, "binding: size(x) is 3, must be 4");
+  assert_string_equal(handler_file, "binding.f90");
+  assert_int_equal(handler_line, 12);
+  assert_int_equal(ifpm_error(NULL, NULL, 0, IFPM_EDOM), IFPM_EDOM);
+  assert_string_equal(ifpm_last_error(), ifpm_strerror(IFPM_EDOM));
+  assert_int_equal(handler_calls, 2);
+  assert_string_equal(handler_file, "");
+  assert_int_equal(handler_line, 0);
+  assert_int_equal(ifpm_error("nothing", NULL, 0, IFPM_SUCCESS), IFPM_SUCCESS);
+  assert_int_equal(handler_calls, 2);
+  assert_string_equal(ifpm_last_error(), ifpm_strerror(IFPM_EDOM)); /* unchanged */
+  static char reason[3001];
+  memset(reason, 'y', 3000);
+  assert_int_equal(ifpm_error(reason, NULL, 0, IFPM_EINVAL), IFPM_EINVAL);
+  assert_int_equal(strlen(ifpm_last_error()), 1023);
+  assert_string_equal(ifpm_last_error() + 1020, "...");
+  assert_ptr_equal(ifpm_set_error_handler(NULL), recording_handler);
 }
 
 /* A message longer than ifpm_last_error()'s 1023 characters (one quoting a 3000-character scene
@@ -415,6 +449,7 @@ int main(void) {
       cmocka_unit_test(test_strict_mode_singular),
       cmocka_unit_test(test_long_message_is_cut_visibly),
       cmocka_unit_test(test_error_handler),
+      cmocka_unit_test(test_error_recorded_by_a_caller),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -35,7 +35,7 @@ static void test_positions_are_copied(void **state) {
   ifpm_particles_free(p);
 }
 
-/* PAPER.md's volumes for Tables 1-2: V_1 = (x_1 + x_2)/2 - 0, V_k = (x_{k+1} - x_{k-1})/2,
+/* doc/paper.md's volumes for Tables 1-2: V_1 = (x_1 + x_2)/2 - 0, V_k = (x_{k+1} - x_{k-1})/2,
    V_10 = 10 - (x_9 + x_10)/2; given in shuffled order they follow their particles. */
 static void test_voronoi1d(void **state) {
   (void)state;

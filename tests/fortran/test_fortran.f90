@@ -243,7 +243,7 @@ contains
     call case_done("type_objects")
   end subroutine test_type_objects
 
-  ! Cubic spline in 1D, h = 2, at r = 1 (q = 0.5), against its formula (PAPER.md).
+  ! Cubic spline in 1D, h = 2, at r = 1 (q = 0.5), against its formula (doc/paper.md).
   subroutine test_kernel_eval()
     real(c_double), parameter :: h = 2, r(1) = [1.0_c_double], q = 0.5_c_double
     real(c_double), parameter :: norm = 2 / (3 * h)

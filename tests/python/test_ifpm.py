@@ -685,6 +685,25 @@ class Objects(unittest.TestCase):
         self.assertEqual(version, expected)
 
 
+class Diagnostics(unittest.TestCase):
+    """ifpm.simd_path() (ifpm_simd_path) and ifpm_error, which bindings record errors with."""
+
+    def test_simd_path_is_what_ifpm_simd_asked_for(self):
+        self.assertIn(ifpm.simd_path(), ("baseline", "avx2", "avx512vl"))
+        env = dict(os.environ, IFPM_SIMD="baseline", PYTHONDONTWRITEBYTECODE="1")
+        run = subprocess.run([sys.executable, "-c", "import ifpm; print(ifpm.simd_path())"], env=env,
+                             capture_output=True, text=True, timeout=30)
+        self.assertEqual(run.returncode, 0, run.stderr)
+        self.assertEqual(run.stdout.strip(), "baseline")
+
+    def test_error_recorded_by_a_caller(self):
+        self.assertEqual(ifpm.lib.ifpm_error(b"binding: x is short", None, 0, ifpm.EDOM), ifpm.EDOM)
+        self.assertEqual(ifpm.last_error(), "binding: x is short")
+        self.assertEqual(ifpm.lib.ifpm_last_errno(), ifpm.EDOM)
+        self.assertEqual(ifpm.lib.ifpm_error(None, None, 0, ifpm.EBADLEN), ifpm.EBADLEN)
+        self.assertEqual(ifpm.last_error(), ifpm.strerror(ifpm.EBADLEN))
+
+
 class LibrarySearch(unittest.TestCase):
     """How the package finds libifpm.so (ifpm/_library.py), each in a fresh interpreter."""
 
