@@ -6,6 +6,7 @@ library_sources = files(
   'neighbours/kdtree.cpp', 'neighbours/sorted_line.cpp', 'neighbours/cell_grid.cpp', 'neighbours/grid_nearest.cpp', 'neighbours/spatial_order.cpp',
   'linalg/local_solver.cpp',
   'approx/plan.cpp', 'approx/plan_memory.cpp', 'approx/apply.cpp', 'approx/sph.cpp', 'approx/fpm.cpp', 'approx/ifpm.cpp',
+  'approx/apply_baseline.cpp', 'approx/apply_avx2.cpp', 'approx/apply_avx512.cpp',
   'approx/ifpm_order_one.cpp', 'approx/ifpm_order_two.cpp', 'approx/ifpm_repairs.cpp',
   'approx/supports.cpp', 'approx/number_density.cpp', 'approx/periodic_images.cpp',
   'operators/laplacian.cpp', 'operators/brookshaw.cpp', 'operators/positive_stencil.cpp',
