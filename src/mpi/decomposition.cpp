@@ -1,3 +1,7 @@
+// The decomposition of the particles over the ranks: which rank owns each particle (recursive
+// coordinate bisection, bisection_owners()), and moving every particle to its owner
+// (distribute(), for the approximator's init).
+//
 // Recursive coordinate bisection rather than a space-filling-curve sample sort: it needs no
 // quantisation of the coordinates (a curve's key must map them onto a fixed grid, which merges
 // nearby points and depends on the bounding box), its cuts are axis-aligned planes, so each
@@ -10,7 +14,10 @@
 #include <algorithm>
 #include <cstring>
 #include <limits>
+#include <numeric>
 #include <utility>
+
+#include "approx_state.hpp"
 
 namespace ifpm_mpi {
 namespace {
@@ -148,6 +155,60 @@ std::vector<int> bisection_owners(MPI_Comm comm, std::size_t dim, std::size_t n,
   std::vector<int> owner(n);
   for (std::size_t i = 0; i < n; ++i) owner[i] = groups[group_of[i]].first;
   return owner;
+}
+
+void order_by_gid(const std::vector<std::uint64_t> &gid, std::vector<std::size_t> &by_gid) {
+  by_gid.resize(gid.size());
+  std::iota(by_gid.begin(), by_gid.end(), 0);
+  if (!std::is_sorted(gid.begin(), gid.end()))
+    std::sort(by_gid.begin(), by_gid.end(), [&](std::size_t p, std::size_t q) { return gid[p] < gid[q]; });
+}
+
+void distribute(ifpm_mpi_approx &a, RankPlan &plan, const double *x, const double *volumes,
+                const std::vector<std::uint64_t> &gid) {
+  InitScratch &s = a.scratch;
+  const std::size_t n = plan.n_local, dim = a.dim;
+  const std::vector<int> owner = ifpm_mpi::bisection_owners(a.comm, dim, n, x, gid.data());
+  std::vector<int> counts(a.size, 0);
+  for (int r : owner) ++counts[r];
+  plan.caller_in_send_order.resize(n);
+  std::vector<int> next(a.size, 0);
+  for (int r = 1; r < a.size; ++r) next[r] = next[r - 1] + counts[r - 1];
+  for (std::size_t i = 0; i < n; ++i) plan.caller_in_send_order[next[owner[i]]++] = i;
+  plan.to_owners = make_exchange(a.comm, counts);
+
+  std::vector<double> &send_x = s.send_x, &send_v = s.send_v, &recv_x = s.recv_x, &recv_v = s.recv_v;
+  std::vector<std::uint64_t> &send_g = s.send_g, &recv_g = s.recv_g;
+  send_x.resize(n * dim);
+  send_v.resize(n);
+  send_g.resize(n);
+  for (std::size_t k = 0; k < n; ++k) {
+    const std::size_t i = plan.caller_in_send_order[k];
+    std::copy(x + i * dim, x + (i + 1) * dim, &send_x[k * dim]);
+    send_v[k] = volumes ? volumes[i] : 1.0;
+    send_g[k] = gid[i];
+  }
+  const std::size_t received = plan.to_owners.received;
+  recv_x.resize(received * dim);
+  recv_v.resize(received);
+  recv_g.resize(received);
+  transfer(a.comm, plan.to_owners, send_x.data(), recv_x.data(), static_cast<int>(dim));
+  transfer(a.comm, plan.to_owners, send_v.data(), recv_v.data(), 1);
+  transfer(a.comm, plan.to_owners, send_g.data(), recv_g.data(), 1);
+
+  std::vector<std::size_t> &by_gid = s.by_gid;
+  order_by_gid(recv_g, by_gid);
+  plan.owned_of_received.resize(received);
+  plan.owned.x.resize(received * dim);
+  plan.owned.volume.resize(received);
+  plan.owned.gid.resize(received);
+  for (std::size_t o = 0; o < received; ++o) {
+    const std::size_t j = by_gid[o];
+    plan.owned_of_received[j] = o;
+    std::copy(&recv_x[j * dim], &recv_x[(j + 1) * dim], &plan.owned.x[o * dim]);
+    plan.owned.volume[o] = recv_v[j];
+    plan.owned.gid[o] = recv_g[j];
+  }
 }
 
 }  // namespace ifpm_mpi

@@ -8,7 +8,8 @@ endif
 # The halo tests use libifpm's neighbour search, whose symbols libifpm does not export: its two
 # sources that make_neighbour_search() needs (kd-tree, sorted line) are compiled in here too,
 # hidden, rather than a second search kept beside them.
-libifpm_mpi = library('ifpm_mpi', files('approx.cpp', 'decomposition.cpp', 'scene.cpp', 'status.cpp',
+libifpm_mpi = library('ifpm_mpi', files('apply.cpp', 'approx.cpp', 'decomposition.cpp', 'exchange.cpp', 'halos.cpp',
+                                        'init.cpp', 'scene.cpp', 'status.cpp',
                                         '../neighbours/kdtree.cpp', '../neighbours/sorted_line.cpp'),
   # ../approx/ifpm_reach.hpp and support_repair.hpp (how far rows read), ../neighbours/search.hpp
   include_directories : [public_include, include_directories('..')],
