@@ -170,7 +170,7 @@ static const char *nodes_path;
    error rms 0.01167, max 0.2970 at the corners (1, 1) and (0, 1), where every fit through other
    particles lies in one quadrant and the cross derivative f_xy = -6 cos 3x sin 2y (5.5 there)
    enters the gradient times the spacing 0.04; at every other node at most 0.1190. With the
-   nearest three alone (the stencil before the truncation-length search, ifpm.cpp) it was rms
+   nearest three alone (the stencil before the truncation-length search, ifpm_order_one.cpp) it was rms
    0.0493, max 0.623. 19 stencils repaired (cond > STENCIL_COND), no other flag. */
 static void test_ifpm_graded_nodes_gradient(void **state) {
   (void)state;

@@ -290,7 +290,7 @@ static double worst_fpm_gradient(size_t dim, size_t n, int repair, double stenci
   return worst;
 }
 
-/* At order 2 FPM's repair retries systems above 10 STENCIL_COND (fpm.cpp says why): it makes
+/* At order 2 FPM's repair retries systems above 10 STENCIL_COND (fpm_widening.hpp says why): it makes
    the worst gradient better than no repair on random 2D and 3D sets and widens few particles.
    Measured when written (worst error, repair off / on, particles widened): 2D 0.831 / 0.00152,
    100 of 8000; 3D 0.231 / 0.217, 92 of 4000. Retried above STENCIL_COND itself (the earlier

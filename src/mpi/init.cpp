@@ -217,7 +217,7 @@ int init_plan(ifpm_mpi_approx &a, std::size_t n_local, const double *x, const do
     }
   } else {
     // IFPM reads up to ifpm_stencil_reach() nearest particles, and a repaired particle up to
-    // its repair reach (approx/ifpm_reach.hpp, the numbers ifpm.cpp's search reads): grow the
+    // its repair reach (approx/ifpm_reach.hpp, the numbers IFPM's search reads): grow the
     // radius until each owned particle's needs are provably held (halo_holds). The first test
     // needs no plan; the second reads which particles were repaired.
     int order = 1;  // the last ORDER set, as libifpm applies them in turn
