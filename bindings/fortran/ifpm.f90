@@ -817,11 +817,21 @@ contains
   function ifpm_c_string(ptr) result(str)
     type(c_ptr), intent(in) :: ptr
     character(len=:), allocatable :: str
+
+    call copy_c_string(ptr, str)
+  end function ifpm_c_string
+
+  ! ifpm_c_string's copy, into an argument rather than a function result: a deferred-length
+  ! function result assigned to another (ifpm_last_error_f's) was copied with the length of the
+  ! other thread's message when two threads called it at once (gfortran 12, seen by ASan).
+  subroutine copy_c_string(ptr, str)
+    type(c_ptr), intent(in) :: ptr
+    character(len=:), allocatable, intent(out) :: str
     character(kind=c_char), pointer :: chars(:)
     integer :: length, i
 
     if (.not. c_associated(ptr)) then
-      str = ""
+      allocate(character(len=0) :: str)
       return
     end if
     ! The length is unknown until the NUL is found; only the characters before it are read.
@@ -833,7 +843,7 @@ contains
     do i = 1, length
       str(i:i) = chars(i)
     end do
-  end function ifpm_c_string
+  end subroutine copy_c_string
 
   !> Message of the last error raised in the calling thread (ifpm_last_error()): the library's
   !> or a size error found by one of the _f wrappers of this module, whichever came last.
@@ -841,7 +851,7 @@ contains
   function ifpm_last_error_f() result(message)
     character(len=:), allocatable :: message
 
-    message = ifpm_c_string(ifpm_last_error())
+    call copy_c_string(ifpm_last_error(), message)
   end function ifpm_last_error_f
 
   !> Description of a status code, e.g. ifpm_strerror_f(IFPM_EDOM).
@@ -849,14 +859,14 @@ contains
     integer(c_int), intent(in) :: status
     character(len=:), allocatable :: message
 
-    message = ifpm_c_string(ifpm_strerror(status))
+    call copy_c_string(ifpm_strerror(status), message)
   end function ifpm_strerror_f
 
   !> Version of the library actually linked, "MAJOR.MINOR.PATCH".
   function ifpm_version_f() result(version)
     character(len=:), allocatable :: version
 
-    version = ifpm_c_string(ifpm_version())
+    call copy_c_string(ifpm_version(), version)
   end function ifpm_version_f
 
   !> The build of the hot loops this process runs: "baseline", "avx2" or "avx512vl" (decided
@@ -864,7 +874,7 @@ contains
   function ifpm_simd_path_f() result(path)
     character(len=:), allocatable :: path
 
-    path = ifpm_c_string(ifpm_simd_path())
+    call copy_c_string(ifpm_simd_path(), path)
   end function ifpm_simd_path_f
 
   !> A kernel by type name ("cubic_spline", "quintic_spline", "wendland_c2", "gaussian"),
@@ -1211,7 +1221,7 @@ contains
     character(len=*), intent(in) :: key
     character(len=:), allocatable :: value
 
-    value = ifpm_c_string(ifpm_scene_get(s, to_c_string(key)))
+    call copy_c_string(ifpm_scene_get(s, to_c_string(key)), value)
   end function ifpm_scene_get_f
 
   !> How diffusion's Laplacian is formed: "positive", "brookshaw" or "div_grad"; "" for a scene
@@ -1220,7 +1230,7 @@ contains
     type(c_ptr), intent(in) :: s
     character(len=:), allocatable :: name
 
-    name = ifpm_c_string(ifpm_scene_laplacian(s))
+    call copy_c_string(ifpm_scene_laplacian(s), name)
   end function ifpm_scene_laplacian_f
 
   !> Copy the field of a started scene into u(n), n = ifpm_scene_size(s), in particle order.
