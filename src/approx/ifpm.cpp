@@ -72,12 +72,12 @@ void ifpm_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) 
     // of a grid's). One query then serves the m nearest and the candidates: the kd-tree's
     // queries were 22 % of an IFPM 2D init's instructions. The answers are the same either way.
     scratch.queried_k = 0;
-    const bool prefetch = wanted_candidates;
+    const bool candidates_first = wanted_candidates;  // ask for the candidates in the first query
     wanted_candidates = false;
     auto nearest = [&](std::size_t k, std::vector<index_t> &out) {
       wanted_candidates = wanted_candidates || k >= candidate_count(m);
       if (k > scratch.queried_k && !(scratch.queried.size() < scratch.queried_k)) {
-        scratch.queried_k = std::max(k, prefetch ? candidate_count(m) : k);
+        scratch.queried_k = std::max(k, candidates_first ? candidate_count(m) : k);
         if (self != ifpm::no_source)
           input.nearest_search->nearest_of(self, scratch.queried_k, scratch.queried, scratch.queried_dist2);
         else

@@ -118,9 +118,9 @@ unsigned long long whole_of(const Setting &setting, const std::string &word) {
   return value;
 }
 
-class Settings {
+class SceneKeys {
  public:
-  Settings(const IniText &text, const std::vector<Override> &overrides) : text_(text) {
+  SceneKeys(const IniText &text, const std::vector<Override> &overrides) : text_(text) {
     for (const IniSection &section : text.sections)
       if (!is_section(section.name))
         throw SceneError(at(section.line) + ": [" + section.name +
@@ -232,7 +232,7 @@ std::string one_of(const Setting &setting, std::initializer_list<const char *> c
   fail(setting, "unknown value '" + setting.value + "' (" + list + ")");
 }
 
-void read_scene_section(const Settings &settings, Config &config) {
+void read_scene_section(const SceneKeys &settings, Config &config) {
   const Setting &dim = settings.require("scene", "dim");
   const std::vector<std::string> dim_words = words(dim.value);
   if (dim_words.size() != 1)
@@ -281,7 +281,7 @@ void read_scene_section(const Settings &settings, Config &config) {
 }
 
 // After the particles: k must leave a k-th neighbour to every particle.
-void read_supports(const Settings &settings, Config &config) {
+void read_supports(const SceneKeys &settings, Config &config) {
   const Setting &neighbours = settings.require("scene", "support_neighbours");
   const std::vector<std::string> list = words(neighbours.value);
   if (list.size() != 1) fail(neighbours, "expected one whole number, found " + std::to_string(list.size()));
@@ -292,7 +292,7 @@ void read_supports(const Settings &settings, Config &config) {
   config.support_neighbours = static_cast<std::size_t>(k);
 }
 
-void read_box(const Settings &settings, Config &config, bool required) {
+void read_box(const SceneKeys &settings, Config &config, bool required) {
   const Setting *lo = settings.find("particles", "lo"), *hi = settings.find("particles", "hi");
   if (required || lo || hi) {
     const std::string why = required ? "" : " (lo and hi go together)";
@@ -308,7 +308,7 @@ void read_box(const Settings &settings, Config &config, bool required) {
                     std::to_string(d) + "] = " + shortest(config.lo[d]));
 }
 
-void read_particles_section(const Settings &settings, const IniText &text, Config &config) {
+void read_particles_section(const SceneKeys &settings, const IniText &text, Config &config) {
   const Setting &layout = settings.require("particles", "layout");
   const std::string kind = one_of(layout, {"grid", "random", "file"});
   config.layout = kind == "grid" ? Layout::grid : kind == "random" ? Layout::random : Layout::file;
@@ -372,7 +372,7 @@ void read_particles_section(const Settings &settings, const IniText &text, Confi
   config.seed = static_cast<unsigned long>(whole_of(seed, seed_words[0]));
 }
 
-void read_effects_section(const Settings &settings, Config &config) {
+void read_effects_section(const SceneKeys &settings, Config &config) {
   if (const Setting *diffusion = settings.find("effects", "diffusion")) {
     config.diffusion = any_number(*diffusion);
     if (*config.diffusion < 0) fail(*diffusion, "must be >= 0 (backward diffusion is ill-posed)");
@@ -387,7 +387,7 @@ void read_effects_section(const Settings &settings, Config &config) {
                      ": [effects]: no effect given (diffusion, advection, reaction or source)");
 }
 
-void read_boundary_section(const Settings &settings, Config &config) {
+void read_boundary_section(const SceneKeys &settings, Config &config) {
   const Setting *dirichlet = settings.find("boundary", "dirichlet");
   const Setting *neumann = settings.find("boundary", "neumann");
   if (dirichlet && neumann) fail(*neumann, "give either dirichlet or neumann, not both");
@@ -400,7 +400,7 @@ void read_boundary_section(const Settings &settings, Config &config) {
   }
 }
 
-void read_time_section(const Settings &settings, Config &config) {
+void read_time_section(const SceneKeys &settings, Config &config) {
   config.t_end = positive_number(settings.require("time", "t_end"));
   const Setting &dt = settings.require("time", "dt");
   if (dt.value != "auto") {
@@ -418,7 +418,7 @@ void read_time_section(const Settings &settings, Config &config) {
                                             : Integrator::rk4;
 }
 
-void read_output_section(const Settings &settings, Config &config) {
+void read_output_section(const SceneKeys &settings, Config &config) {
   const Setting &every = settings.require("output", "every");
   const std::vector<std::string> list = words(every.value);
   if (list.size() != 1) fail(every, "expected one whole number, found " + std::to_string(list.size()));
@@ -446,7 +446,7 @@ bool is_known_key(const std::string &full_key) {
 }
 
 Config build_config(const IniText &text, const std::vector<Override> &overrides) {
-  const Settings settings(text, overrides);
+  const SceneKeys settings(text, overrides);
   Config config;
   config.name = text.name;
   read_scene_section(settings, config);
