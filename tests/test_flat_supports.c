@@ -208,48 +208,36 @@ static void check_case(const cloud *c, const char *method, double h) {
 
 static const double dx = 0.1, h = 0.25; /* a support of radius 0.5 holds 11 particles of a line */
 
+/* The layers of flat_layers at (along, across), each method at its particles and then at targets
+   on the middle layer. */
+static void check_layers(size_t dim, double along, double across, uint64_t seed) {
+  cloud c = flat_layers(dim, along, across, dx, h, seed);
+  for (int at_targets = 0; at_targets < 2; ++at_targets) {
+    if (at_targets) add_middle_targets(&c, dx);
+    check_case(&c, "fpm", h);
+    check_case(&c, "ifpm", 0);
+  }
+  free_cloud(&c);
+}
+
 static void test_line_near_a_quarter(void **state) {
   (void)state;
-  cloud c = flat_layers(2, 0.0, 0.25, dx, h, 1);
-  check_case(&c, "fpm", h);
-  check_case(&c, "ifpm", 0);
-  add_middle_targets(&c, dx);
-  check_case(&c, "fpm", h);
-  check_case(&c, "ifpm", 0);
-  free_cloud(&c);
+  check_layers(2, 0.0, 0.25, 1);
 }
 
 static void test_line_near_a_million(void **state) {
   (void)state;
-  cloud c = flat_layers(2, 1e6, 1e6 + 0.25, dx, h, 2);
-  check_case(&c, "fpm", h);
-  check_case(&c, "ifpm", 0);
-  add_middle_targets(&c, dx);
-  check_case(&c, "fpm", h);
-  check_case(&c, "ifpm", 0);
-  free_cloud(&c);
+  check_layers(2, 1e6, 1e6 + 0.25, 2);
 }
 
 static void test_plane_near_a_quarter(void **state) {
   (void)state;
-  cloud c = flat_layers(3, 0.0, 0.25, dx, h, 3);
-  check_case(&c, "fpm", h);
-  check_case(&c, "ifpm", 0);
-  add_middle_targets(&c, dx);
-  check_case(&c, "fpm", h);
-  check_case(&c, "ifpm", 0);
-  free_cloud(&c);
+  check_layers(3, 0.0, 0.25, 3);
 }
 
 static void test_plane_near_a_million(void **state) {
   (void)state;
-  cloud c = flat_layers(3, 1e6, 1e6 + 0.25, dx, h, 4);
-  check_case(&c, "fpm", h);
-  check_case(&c, "ifpm", 0);
-  add_middle_targets(&c, dx);
-  check_case(&c, "fpm", h);
-  check_case(&c, "ifpm", 0);
-  free_cloud(&c);
+  check_layers(3, 1e6, 1e6 + 0.25, 4);
 }
 
 /* The Taylor-Green vortex's velocity, u = -cos 2 pi x sin 2 pi y, v = sin 2 pi x cos 2 pi y. */

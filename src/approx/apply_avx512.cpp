@@ -87,8 +87,8 @@ __attribute__((target("avx512f,avx512vl"), always_inline)) inline void add_pair(
 
 // write_lanes for the AVX-512 pass: in 1D and 2D, a target's value row and its gradient row
 // each as one masked store (2D, 3 fields: 2 stores instead of 4). Nearly every row misses the
-// cache (the caller's numbering scatters them), and fewer stores waiting on their lines took
-// apply_many of 3 fields from 52.9 to 50.7 ms at 10^6 random 2D points (doc/benchmarks.md).
+// cache (the caller's numbering scatters them), and fewer stores wait on their lines
+// (doc/benchmarks.md).
 template <std::size_t DIM, std::size_t FIELDS, Output OUT, std::size_t COUNT>
 __attribute__((target("avx512f,avx512vl"), always_inline)) inline void write_rows_avx512(
     __m256d reference, __m256d (&sum)[COUNT], std::size_t i, std::size_t k, std::size_t first_field,

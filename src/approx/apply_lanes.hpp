@@ -27,8 +27,8 @@ __attribute__((target("avx2"))) inline void store_fields(double *row, __m256d v)
 // registers (sum[s] lane c: weight s, field first_field + c); the value is f_ref + sum.
 // The fields' values and (in 1D and 2D) their gradients are contiguous rows of the outputs,
 // written as such, a few wide stores instead of one per double: the rows of consecutive targets
-// lie anywhere in memory (the caller's numbering), and at 10^6 random 2D points writing them is
-// about 40 % of the time of three fields in one pass (doc/benchmarks.md).
+// lie anywhere in memory (the caller's numbering), and writing them is a large share of a
+// several-field pass (doc/benchmarks.md).
 template <std::size_t DIM, std::size_t FIELDS, Output OUT, std::size_t COUNT>
 __attribute__((target("avx2"))) inline void write_lanes(__m256d reference, __m256d (&sum)[COUNT],
                                                         std::size_t i, std::size_t k, std::size_t first_field,

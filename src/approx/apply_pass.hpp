@@ -30,7 +30,7 @@ constexpr std::size_t summed_components() {
 }
 
 // Writes target i's sums (sum[c][s] for field first_field + c) into the k-field outputs.
-// Always inlined: the baseline pass alone in its file called it (3 fields, +5 % instructions).
+// Always inlined: once the baseline pass sat alone in its file GCC called it instead.
 template <std::size_t DIM, std::size_t FIELDS, Output OUT, std::size_t COUNT>
 [[gnu::always_inline]] inline void write_target(const double (&reference)[FIELDS],
                                                 const double (&sum)[FIELDS][COUNT], std::size_t i, std::size_t k,

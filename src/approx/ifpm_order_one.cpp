@@ -17,8 +17,7 @@ namespace {
 // nearest m, whose C is well-conditioned (cond <= repair_above, the caller's test), and more
 // rows only raise C's singular values: M is positive definite, Cholesky solves it. Lowers best
 // to the least truncation length found below it, and best_rows to its k. DIM at compile time,
-// so that the small loops unroll (they were 21 % of an IFPM init's instructions with dim at
-// run time); the same operations in the same order.
+// so that the small loops unroll; the same operations in the same order.
 template <std::size_t DIM>
 void least_squares_lengths(const ifpm_particles &p, const double *xi, const std::vector<index_t> &candidates,
                            double &best, std::size_t &best_rows) {

@@ -36,8 +36,8 @@ struct uninitialised_allocator : std::allocator<T> {
 };
 
 // The index lists the searches write: a query sizes one to its candidates and writes each, so
-// growing it need not zero it (the zero-fill of std::vector's resize was 4 % of an FPM init's
-// instructions).
+// growing it need not zero it (std::vector's zero-fill on resize is measurable in an FPM init:
+// doc/benchmarks.md, "Figures behind the code's comments").
 using IndexList = std::vector<index_t, uninitialised_allocator<index_t>>;
 
 }  // namespace ifpm

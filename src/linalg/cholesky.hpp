@@ -10,8 +10,8 @@ namespace ifpm {
 // Solves the m x m symmetric positive definite system A X = B (B: m x columns, row-major) in
 // place by Cholesky (A's lower triangle becomes the factor, B becomes X); false when a pivot
 // is not positive. M is m where the caller knows it at compile time (0: m at run time): the
-// loops over the systems' 3 to 10 rows then unroll, the same operations in the same order (the
-// run-time loops were 17 % of an IFPM init's instructions).
+// loops over the systems' 3 to 10 rows then unroll, the same operations in the same order (doc/benchmarks.md,
+// "Figures behind the code's comments").
 template <std::size_t M>
 bool cholesky_solve_of(double *a, std::size_t m, double *b, std::size_t columns) {
   const std::size_t size = M > 0 ? M : m;

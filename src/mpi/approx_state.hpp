@@ -64,8 +64,8 @@ struct RankPlan {
 };
 
 // Apply's arrays, kept from call to call: fresh ones of a few MB each call cost more in page
-// faults (glibc returns them to the system on free) than the apply itself (measured: 20000
-// particles, k = 3 fields, 17 ms a call instead of 1.5 ms).
+// faults (glibc returns them to the system on free) than the apply itself (doc/benchmarks.md,
+// "Figures behind the code's comments").
 struct ApplyBuffers {
   std::vector<double> send, received, owned_f, local_f, row_value, row_grad, owned_rows, caller_rows,
       back_send, back_received, widened_f, widened_value, widened_grad;
@@ -81,16 +81,16 @@ struct AutomaticSupports {
 // libifpm approximators cleared (ifpm_approx_clear) after their plan was replaced, holding that
 // plan's memory: init builds in them, so that a re-init (a time step of moving particles) faults
 // in no fresh pages for its libifpm plans while the plan in use stays intact until every rank
-// has succeeded. Fresh approximators made a 10^6-particle FPM init 1.25-1.8x slower (faults
-// of a 530 MB plan). One spare per plan role keeps the memory at one plan's worth per role.
+// has succeeded: fresh approximators fault a whole plan's pages in at every init. One spare per
+// plan role keeps the memory at one plan's worth per role.
 struct SpareApproximators {
   std::unique_ptr<ifpm_approx, ApproxDeleter> local, widened;
 };
 
 // Init's temporary arrays, kept from init to init for the same reason as the spares: glibc
 // gives arrays of several MB back to the system on free, and a fresh one faults its pages in
-// again (27 600 minor faults per init of 10^6 particles on one rank, about 0.3 s, before they
-// were kept). Every user sizes and fills them afresh.
+// again (doc/benchmarks.md, "Figures behind the code's comments"). Every user sizes and fills
+// them afresh.
 struct InitScratch {
   std::vector<double> send_x, send_v, recv_x, recv_v, local_x, local_volume, widened_x, widened_volume, cond;
   std::vector<std::uint64_t> send_g, recv_g, gid;
@@ -143,7 +143,7 @@ inline bool is_ifpm(const ifpm_mpi_approx &a) {
 // decomposition.cpp
 // by_gid: the indices of gid in increasing gid order. Received items usually arrive in that
 // order already (a rank's own particles, or one sender's, keep their order), and the check
-// costs a pass where the sort of 10^6 sorted items took ~40 ms.
+// costs one pass where a sort costs many.
 void order_by_gid(const std::vector<std::uint64_t> &gid, std::vector<std::size_t> &by_gid);
 // Moves every particle to its owner; fills plan's caller -> owner maps and plan.owned.
 void distribute(ifpm_mpi_approx &a, RankPlan &plan, const double *x, const double *volumes,
