@@ -73,7 +73,13 @@ module ifpm
   integer(c_int), parameter :: IFPM_SCENE_REACTION = 2
   integer(c_int), parameter :: IFPM_SCENE_SOURCE = 3
   integer(c_int), parameter :: IFPM_SCENE_BOUNDARY = 4
-  integer(c_int), parameter :: IFPM_SCENE_EFFECT_COUNT = 5
+  !> The terms of a flow (a scene with a [flow] section).
+  integer(c_int), parameter :: IFPM_SCENE_PRESSURE = 5
+  integer(c_int), parameter :: IFPM_SCENE_VISCOSITY = 6
+  integer(c_int), parameter :: IFPM_SCENE_BODY_FORCE = 7
+  integer(c_int), parameter :: IFPM_SCENE_DENSITY_DIFFUSION = 8
+  integer(c_int), parameter :: IFPM_SCENE_SHIFTING = 9
+  integer(c_int), parameter :: IFPM_SCENE_EFFECT_COUNT = 10
   integer(c_int), parameter :: IFPM_SCENE_REGION_INTERIOR = 0
   integer(c_int), parameter :: IFPM_SCENE_REGION_BOUNDARY = 1
   integer(c_int), parameter :: IFPM_SCENE_REGION_NEXT_TO_BOUNDARY = 2
@@ -253,6 +259,18 @@ module ifpm
       type(c_ptr), value :: k
       integer(c_int) :: status
     end function ifpm_particles_volumes_from_density
+
+    !> grad: a (dim, n) array, grad C of particle shifting (shift by -D grad); spacing > 0, the
+    !> particles' mean spacing. Nothing is written on failure. Added in 0.3.
+    function ifpm_particles_concentration_gradient(p, k, spacing, grad) &
+        bind(C, name="ifpm_particles_concentration_gradient") result(status)
+      import :: c_ptr, c_double, c_int
+      type(c_ptr), value :: p
+      type(c_ptr), value :: k
+      real(c_double), value :: spacing
+      real(c_double), intent(out) :: grad(*)
+      integer(c_int) :: status
+    end function ifpm_particles_concentration_gradient
 
     !> The set's n*dim positions (owned by the set): c_f_pointer(ptr, x, [dim, n]).
     function ifpm_particles_positions(p) bind(C, name="ifpm_particles_positions") result(x)
@@ -668,6 +686,33 @@ module ifpm
       integer(c_int) :: status
     end function ifpm_scene_get_positions
 
+    !> v: a (dim, n) array. IFPM_EINVAL for a scene that is not a flow (no [flow] section).
+    function ifpm_scene_get_velocity(s, v) bind(C, name="ifpm_scene_get_velocity") &
+        result(status)
+      import :: c_ptr, c_double, c_int
+      type(c_ptr), value :: s
+      real(c_double), intent(out) :: v(*)
+      integer(c_int) :: status
+    end function ifpm_scene_get_velocity
+
+    !> p: n values. IFPM_EINVAL for a scene that is not a flow.
+    function ifpm_scene_get_pressure(s, p) bind(C, name="ifpm_scene_get_pressure") &
+        result(status)
+      import :: c_ptr, c_double, c_int
+      type(c_ptr), value :: s
+      real(c_double), intent(out) :: p(*)
+      integer(c_int) :: status
+    end function ifpm_scene_get_pressure
+
+    !> rho: n values. IFPM_EINVAL for a scene that is not a flow.
+    function ifpm_scene_get_density(s, rho) bind(C, name="ifpm_scene_get_density") &
+        result(status)
+      import :: c_ptr, c_double, c_int
+      type(c_ptr), value :: s
+      real(c_double), intent(out) :: rho(*)
+      integer(c_int) :: status
+    end function ifpm_scene_get_density
+
     !> region: n values IFPM_SCENE_REGION_*.
     function ifpm_scene_get_regions(s, region) bind(C, name="ifpm_scene_get_regions") &
         result(status)
@@ -684,7 +729,7 @@ module ifpm
       integer(c_int) :: status
     end function ifpm_scene_rhs
 
-    !> effect: one of IFPM_SCENE_DIFFUSION ... IFPM_SCENE_BOUNDARY.
+    !> effect: one of IFPM_SCENE_DIFFUSION ... IFPM_SCENE_SHIFTING.
     function ifpm_scene_has_effect(s, effect) bind(C, name="ifpm_scene_has_effect") &
         result(has_effect)
       import :: c_ptr, c_int
@@ -710,6 +755,17 @@ module ifpm
       type(c_ptr), value :: seconds
       integer(c_int) :: status
     end function ifpm_scene_effect_stats
+
+    !> evaluations: an integer(c_size_t) variable (C refuses NULL here); 0 for an effect the
+    !> scene does not have.
+    function ifpm_scene_effect_evaluations(s, effect, evaluations) &
+        bind(C, name="ifpm_scene_effect_evaluations") result(status)
+      import :: c_ptr, c_int, c_size_t
+      type(c_ptr), value :: s
+      integer(c_int), value :: effect
+      integer(c_size_t), intent(out) :: evaluations
+      integer(c_int) :: status
+    end function ifpm_scene_effect_evaluations
 
     !> d: c_loc of an ifpm_scene_distribution, a C struct of callbacks with no Fortran type
     !> here (C only): from Fortran, distribute a scene with ifpm_mpi_scene_distribute_fcomm
@@ -968,6 +1024,38 @@ contains
     if (present(hi)) hi_ptr = c_loc(hi)
     rc = ifpm_particles_set_periodic(p, axes, lo_ptr, hi_ptr)
   end function ifpm_particles_set_periodic_f
+
+  !> The concentration gradient of particle shifting into grad(dim, n): grad C_i with Lind et
+  !> al.'s anti-clumping term, from the set's volumes, the kernel k's shape (and its h, unless
+  !> the particles have their own lengths) and spacing, the particles' mean spacing; a shift
+  !> -D grad(:, i) moves particle i towards uniform spacing. rc: IFPM_SUCCESS or the library's
+  !> code (IFPM_EINVAL for a spacing not finite and > 0, IFPM_EBADLEN for a kernel of another
+  !> dim); IFPM_EBADLEN if size(grad, 2) is not n or size(grad, 1) not the set's dim. Nothing
+  !> is written on failure. Added in 0.3.
+  subroutine ifpm_particles_concentration_gradient_f(p, k, spacing, grad, rc)
+    type(c_ptr), intent(in) :: p, k
+    real(c_double), intent(in) :: spacing
+    real(c_double), intent(inout) :: grad(:, :)  ! inout, not out: grad keeps its values on failure
+    integer(c_int), intent(out) :: rc
+    real(c_double) :: never_written(1)
+    character(len=160) :: message
+
+    if (.not. c_associated(p)) then
+      ! NULL: the library reports it, writing nothing.
+      rc = ifpm_particles_concentration_gradient(p, k, spacing, never_written)
+      return
+    end if
+    rc = size_mismatch("ifpm_particles_concentration_gradient_f", "size(grad, 2)", &
+      size(grad, 2, kind=c_size_t), ifpm_particles_size(p))
+    if (rc /= IFPM_SUCCESS) return
+    if (size(grad, 1, kind=c_size_t) /= ifpm_particles_dim(p)) then
+      write (message, '("ifpm_particles_concentration_gradient_f: size(grad, 1) is ", i0, &
+        &", must be the dimension ", i0)') size(grad, 1), ifpm_particles_dim(p)
+      rc = wrapper_error(message)
+      return
+    end if
+    rc = ifpm_particles_concentration_gradient(p, k, spacing, grad)
+  end subroutine ifpm_particles_concentration_gradient_f
 
   !> Apply an initialised approximator a to the field f(n): value(n) and grad(dim, n), each
   !> optional (after ifpm_init_targets_f: f at the n sources, value(m) and grad(dim, m)). rc: IFPM_SUCCESS or the library's code; IFPM_EBADLEN if size(f), size(value) or
@@ -1234,8 +1322,9 @@ contains
   end function ifpm_scene_laplacian_f
 
   !> Copy the field of a started scene into u(n), n = ifpm_scene_size(s), in particle order.
-  !> rc: IFPM_SUCCESS or the library's code (IFPM_ESTATE before the scene started);
-  !> IFPM_EBADLEN if size(u) is not n. Nothing is written on failure.
+  !> rc: IFPM_SUCCESS or the library's code (IFPM_ESTATE before the scene started, IFPM_EINVAL
+  !> for a flow, which has no scalar field); IFPM_EBADLEN if size(u) is not n. Nothing is
+  !> written on failure.
   subroutine ifpm_scene_get_field_f(s, u, rc)
     type(c_ptr), intent(in) :: s
     real(c_double), intent(inout) :: u(:)  ! inout, not out: u keeps its values on failure
@@ -1283,6 +1372,76 @@ contains
     end if
     rc = ifpm_scene_get_positions(s, x)
   end subroutine ifpm_scene_get_positions_f
+
+  !> Copy the velocities of a started flow (a scene with a [flow] section) into v(dim, n), as
+  !> the positions. rc: IFPM_SUCCESS or the library's code (IFPM_EINVAL for a scene that is not
+  !> a flow, IFPM_ESTATE before the scene started); IFPM_EBADLEN if size(v, 2) is not n or
+  !> size(v, 1) is not ifpm_scene_dim(s). Nothing is written on failure.
+  subroutine ifpm_scene_get_velocity_f(s, v, rc)
+    type(c_ptr), intent(in) :: s
+    real(c_double), intent(inout) :: v(:, :)  ! inout, not out: v keeps its values on failure
+    integer(c_int), intent(out) :: rc
+    integer(c_size_t) :: n
+    real(c_double) :: never_written(1)
+    character(len=128) :: message
+
+    n = ifpm_scene_size(s)
+    if (n == 0) then
+      ! NULL or not started: the library reports which, writing nothing.
+      rc = ifpm_scene_get_velocity(s, never_written)
+      return
+    end if
+    rc = size_mismatch("ifpm_scene_get_velocity_f", "size(v, 2)", size(v, 2, kind=c_size_t), n)
+    if (rc /= IFPM_SUCCESS) return
+    if (size(v, 1, kind=c_size_t) /= ifpm_scene_dim(s)) then
+      write (message, '("ifpm_scene_get_velocity_f: size(v, 1) is ", i0, &
+        &", must be the dimension ", i0)') size(v, 1), ifpm_scene_dim(s)
+      rc = wrapper_error(message)
+      return
+    end if
+    rc = ifpm_scene_get_velocity(s, v)
+  end subroutine ifpm_scene_get_velocity_f
+
+  !> Copy the pressures of a started flow, from its equation of state (0 without [effects]
+  !> pressure), into p(n). rc: as for ifpm_scene_get_velocity_f; IFPM_EBADLEN if size(p) is
+  !> not n. Nothing is written on failure.
+  subroutine ifpm_scene_get_pressure_f(s, p, rc)
+    type(c_ptr), intent(in) :: s
+    real(c_double), intent(inout) :: p(:)  ! inout, not out: p keeps its values on failure
+    integer(c_int), intent(out) :: rc
+    integer(c_size_t) :: n
+    real(c_double) :: never_written(1)
+
+    n = ifpm_scene_size(s)
+    if (n == 0) then
+      ! NULL or not started: the library reports which, writing nothing.
+      rc = ifpm_scene_get_pressure(s, never_written)
+      return
+    end if
+    rc = size_mismatch("ifpm_scene_get_pressure_f", "size(p)", size(p, kind=c_size_t), n)
+    if (rc /= IFPM_SUCCESS) return
+    rc = ifpm_scene_get_pressure(s, p)
+  end subroutine ifpm_scene_get_pressure_f
+
+  !> Copy the densities of a started flow into rho(n). rc: as for ifpm_scene_get_velocity_f;
+  !> IFPM_EBADLEN if size(rho) is not n. Nothing is written on failure.
+  subroutine ifpm_scene_get_density_f(s, rho, rc)
+    type(c_ptr), intent(in) :: s
+    real(c_double), intent(inout) :: rho(:)  ! inout, not out: rho keeps its values on failure
+    integer(c_int), intent(out) :: rc
+    integer(c_size_t) :: n
+    real(c_double) :: never_written(1)
+
+    n = ifpm_scene_size(s)
+    if (n == 0) then
+      ! NULL or not started: the library reports which, writing nothing.
+      rc = ifpm_scene_get_density(s, never_written)
+      return
+    end if
+    rc = size_mismatch("ifpm_scene_get_density_f", "size(rho)", size(rho, kind=c_size_t), n)
+    if (rc /= IFPM_SUCCESS) return
+    rc = ifpm_scene_get_density(s, rho)
+  end subroutine ifpm_scene_get_density_f
 
   !> Copy the exact solution (output.exact) at the particles at the current time into u(n).
   !> rc: IFPM_SUCCESS or the library's code (IFPM_EINVAL for a scene without output.exact,

@@ -107,6 +107,25 @@ IFPM_API const double *ifpm_particles_smoothing_lengths(const ifpm_particles *p)
  */
 IFPM_API int ifpm_particles_volumes_from_density(ifpm_particles *p, const ifpm_kernel *k);
 
+/**
+ * @brief The particles' concentration gradient for particle shifting (added in 0.3).
+ *
+ * grad C_i = sum_j V_j (1 + R (W_ij / W(spacing))^4) grad W(x_i - x_j; h_i), with Lind et al.
+ * (2012)'s anti-clumping term, R = 0.2: the gradient of C_i = sum_j V_j W_ij, plus a repulsion
+ * between particles closer than spacing, which keeps a flow's stretched and squeezed particles
+ * spread where C alone would not see it (C is blind to an area-preserving squeeze). A shift
+ * delta x_i = -D grad C_i moves particles towards uniform spacing. The sums run as in
+ * ifpm_particles_volumes_from_density() (supports, smoothing lengths, periodic images).
+ * @param p the set, with its volumes
+ * @param k the kernel whose shape (and h, without per-particle lengths) is used
+ * @param spacing the particles' mean spacing (> 0), where the anti-clumping term is R
+ * @param grad output, n*dim values, point-major
+ * @return IFPM_SUCCESS; IFPM_EINVAL for NULL, a spacing that is not finite and > 0, or a
+ *         support of half a period or more; IFPM_EBADLEN if dims differ; IFPM_EDOM if a sum is
+ *         not finite. Nothing is written on failure. Complexity O(n log n + n m).
+ */
+IFPM_API int ifpm_particles_concentration_gradient(const ifpm_particles *p, const ifpm_kernel *k, double spacing, double *grad);
+
 /** @brief The n*dim positions, owned by the set (NULL if p is NULL). */
 IFPM_API const double *ifpm_particles_positions(const ifpm_particles *p);
 

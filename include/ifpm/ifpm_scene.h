@@ -35,17 +35,23 @@ IFPM_BEGIN_DECLS
 /** Opaque scene. */
 typedef struct ifpm_scene ifpm_scene;
 
-/** The terms of a scene, for ifpm_scene_has_effect() and ifpm_scene_effect_stats(). */
+/** The terms of a scene, for ifpm_scene_has_effect(), ifpm_scene_effect_stats() and
+ *  ifpm_scene_effect_evaluations(): a field scene's (0 to 4), then a flow's (5 to 9). */
 typedef enum {
   IFPM_SCENE_DIFFUSION = 0, /**< du/dt += D lap(u) */
   IFPM_SCENE_ADVECTION = 1, /**< du/dt += -v . grad(u) */
   IFPM_SCENE_REACTION = 2,  /**< du/dt += -k u */
   IFPM_SCENE_SOURCE = 3,    /**< du/dt += q(x, y, z, t) */
   IFPM_SCENE_BOUNDARY = 4,  /**< the Dirichlet or Neumann condition of [boundary] (not a term: imposed on values) */
+  IFPM_SCENE_PRESSURE = 5,  /**< flows: dv/dt += -grad(p) / rho, p from the equation of state */
+  IFPM_SCENE_VISCOSITY = 6, /**< flows: dv/dt += nu lap(v) */
+  IFPM_SCENE_BODY_FORCE = 7, /**< flows: dv/dt += f, a constant acceleration */
+  IFPM_SCENE_DENSITY_DIFFUSION = 8, /**< flows: drho/dt += delta h c0 lap(rho) (delta-SPH's diffusive term) */
+  IFPM_SCENE_SHIFTING = 9,  /**< flows: particle shifting, a transport velocity down the particles' concentration gradient */
 } ifpm_scene_effect;
 
 /** Number of ifpm_scene_effect values. */
-enum { IFPM_SCENE_EFFECT_COUNT = 5 };
+enum { IFPM_SCENE_EFFECT_COUNT = 10 };
 
 /** Where a particle lies, for ifpm_scene_get_regions(). */
 enum {
@@ -199,7 +205,8 @@ IFPM_API size_t ifpm_scene_total_steps(const ifpm_scene *s);
  * @brief Copy the field.
  * @param s a started scene
  * @param u output, n values in particle order
- * @return IFPM_SUCCESS; IFPM_EINVAL for NULL; IFPM_ESTATE before start.
+ * @return IFPM_SUCCESS; IFPM_EINVAL for NULL or a flow (which has velocity, pressure and
+ *         density instead); IFPM_ESTATE before start.
  */
 IFPM_API int ifpm_scene_get_field(const ifpm_scene *s, double *u);
 
@@ -210,6 +217,30 @@ IFPM_API int ifpm_scene_get_field(const ifpm_scene *s, double *u);
  * @return IFPM_SUCCESS; IFPM_EINVAL for NULL; IFPM_ESTATE before start.
  */
 IFPM_API int ifpm_scene_get_positions(const ifpm_scene *s, double *x);
+
+/**
+ * @brief Copy a flow's velocities.
+ * @param s a started flow (a scene with a [flow] section)
+ * @param v output, n*dim values, particle-major: v[i*dim + d]
+ * @return IFPM_SUCCESS; IFPM_EINVAL for NULL or a scene that is not a flow; IFPM_ESTATE before start.
+ */
+IFPM_API int ifpm_scene_get_velocity(const ifpm_scene *s, double *v);
+
+/**
+ * @brief Copy a flow's pressures, from its equation of state ([effects] pressure; 0 without one).
+ * @param s a started flow
+ * @param p output, n values
+ * @return as ifpm_scene_get_velocity().
+ */
+IFPM_API int ifpm_scene_get_pressure(const ifpm_scene *s, double *p);
+
+/**
+ * @brief Copy a flow's densities.
+ * @param s a started flow
+ * @param rho output, n values
+ * @return as ifpm_scene_get_velocity().
+ */
+IFPM_API int ifpm_scene_get_density(const ifpm_scene *s, double *rho);
 
 /**
  * @brief Copy each particle's region (IFPM_SCENE_REGION_*).
@@ -226,15 +257,15 @@ IFPM_API int ifpm_scene_get_regions(const ifpm_scene *s, unsigned *region);
  * statistics like one stage of a step.
  * @param s a started scene
  * @param dudt output, n values
- * @return IFPM_SUCCESS; IFPM_EINVAL for NULL; IFPM_ESTATE before start; IFPM_EDOM if the
- *         source is NaN or Inf at a particle.
+ * @return IFPM_SUCCESS; IFPM_EINVAL for NULL or a flow; IFPM_ESTATE before start; IFPM_EDOM
+ *         if the source is NaN or Inf at a particle.
  */
 IFPM_API int ifpm_scene_rhs(ifpm_scene *s, double *dudt);
 
 /** @brief 1 if the scene has effect (an ifpm_scene_effect; for IFPM_SCENE_BOUNDARY: a [boundary] condition), else 0. */
 IFPM_API int ifpm_scene_has_effect(const ifpm_scene *s, int effect);
 
-/** @brief Name of effect (an ifpm_scene_effect): "diffusion", "advection", "reaction", "source", "boundary"; NULL if unknown. */
+/** @brief Name of effect (an ifpm_scene_effect): "diffusion", "advection", "reaction", "source", "boundary", "pressure", "viscosity", "body_force", "density_diffusion", "shifting"; NULL if unknown. */
 IFPM_API const char *ifpm_scene_effect_name(int effect);
 
 /**
@@ -252,6 +283,17 @@ IFPM_API const char *ifpm_scene_effect_name(int effect);
  * @return IFPM_SUCCESS; IFPM_EINVAL for NULL s or an unknown effect.
  */
 IFPM_API int ifpm_scene_effect_stats(const ifpm_scene *s, int effect, size_t *gradient_applications, size_t *laplacian_applications, double *seconds);
+
+/**
+ * @brief How many times an effect was evaluated since the scene started: once per stage for a
+ *        term (every rhs of a field scene, every stage of a flow), once per imposition for the
+ *        boundary; 0 for an effect the scene does not have. A failed step counts nothing.
+ * @param s the scene
+ * @param effect an ifpm_scene_effect
+ * @param evaluations output
+ * @return IFPM_SUCCESS; IFPM_EINVAL for NULL s or evaluations, or an unknown effect.
+ */
+IFPM_API int ifpm_scene_effect_evaluations(const ifpm_scene *s, int effect, size_t *evaluations);
 
 /**
  * @brief How diffusion's Laplacian is formed: "positive" (a positive stencil exact for

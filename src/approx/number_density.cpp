@@ -13,20 +13,15 @@
 
 namespace ifpm {
 
-double widest_density_support(const ifpm_particles &p, const ifpm_kernel &kernel) {
-  const ParticleValues &h = p.smoothing_lengths;
-  return h.empty() ? kernel.support : kernel.type->support_q * *std::max_element(h.begin(), h.end());
-}
 
-ParticleValues density_volumes(const ifpm_particles &p, const ifpm_kernel &kernel) {
+namespace {
+
+// Calls row(i, own kernel, neighbours) for every particle, in parallel; the sums of each row
+// depend on that particle alone, so the result is the same for any thread count.
+template <typename Row>
+void for_each_row(const ifpm_particles &p, const ifpm_kernel &kernel, Row row) {
   const std::size_t n = p.n, dim = p.dim;
   const ParticleValues &h = p.smoothing_lengths;
-  if (p.box.axes != 0) {  // the sums across the faces: the particles' rows on their images
-    const PeriodicImages images = periodic_images(p, widest_density_support(p, kernel));
-    ParticleValues volumes = density_volumes(images.particles, kernel);
-    volumes.resize(n);
-    return volumes;
-  }
   std::unique_ptr<RadiusSearch> search;
   if (h.empty()) {
     search = make_radius_search(p.positions.data(), n, dim, kernel.support);
@@ -35,7 +30,6 @@ ParticleValues density_volumes(const ifpm_particles &p, const ifpm_kernel &kerne
     search = make_variable_radius_search(p.positions.data(), n, dim, kernel.type->support_q * *smallest,
                                          kernel.type->support_q * *largest);
   }
-  ParticleValues volumes(n);
   std::atomic<bool> out_of_memory{false};
 #pragma omp parallel
   {
@@ -44,24 +38,74 @@ ParticleValues density_volumes(const ifpm_particles &p, const ifpm_kernel &kerne
     for (std::size_t i = 0; i < n; ++i) {
       if (out_of_memory.load(std::memory_order_relaxed)) continue;
       const ifpm_kernel own = h.empty() ? kernel : make_kernel(kernel.type, dim, h[i]);
-      const double *xi = &p.positions[i * dim];
       try {  // no exception may cross the OpenMP region
-        search->within(xi, own.support, neighbours);
+        search->within(&p.positions[i * dim], own.support, neighbours);
       } catch (...) {
         out_of_memory.store(true);
         continue;
       }
-      double density = 0;
-      for (index_t j : neighbours) {
-        double r[3];
-        for (std::size_t d = 0; d < dim; ++d) r[d] = xi[d] - p.positions[j * dim + d];
-        density += own.eval(r, nullptr);
-      }
-      volumes[i] = 1.0 / density;  // density >= W(0) > 0: i is its own neighbour
+      row(i, own, neighbours);
     }
   }
   if (out_of_memory.load()) throw std::bad_alloc();
+}
+
+}  // namespace
+
+ParticleValues density_volumes(const ifpm_particles &p, const ifpm_kernel &kernel) {
+  const std::size_t n = p.n, dim = p.dim;
+  if (p.box.axes != 0) {  // the sums across the faces: the particles' rows on their images
+    const PeriodicImages images = periodic_images(p, widest_density_support(p, kernel));
+    ParticleValues volumes = density_volumes(images.particles, kernel);
+    volumes.resize(n);
+    return volumes;
+  }
+  ParticleValues volumes(n);
+  for_each_row(p, kernel, [&](std::size_t i, const ifpm_kernel &own, const IndexList &neighbours) {
+    const double *xi = &p.positions[i * dim];
+    double density = 0;
+    for (index_t j : neighbours) {
+      double r[3];
+      for (std::size_t d = 0; d < dim; ++d) r[d] = xi[d] - p.positions[j * dim + d];
+      density += own.eval(r, nullptr);
+    }
+    volumes[i] = 1.0 / density;  // density >= W(0) > 0: i is its own neighbour
+  });
   return volumes;
+}
+
+ParticleValues concentration_gradient(const ifpm_particles &p, const ifpm_kernel &kernel, double spacing) {
+  constexpr double clumping = 0.2;  // Lind et al.'s R, with their exponent 4
+  const std::size_t n = p.n, dim = p.dim;
+  if (p.box.axes != 0) {
+    const PeriodicImages images = periodic_images(p, widest_density_support(p, kernel));
+    ParticleValues gradient = concentration_gradient(images.particles, kernel, spacing);
+    gradient.resize(n * dim);
+    return gradient;
+  }
+  ParticleValues gradient(n * dim, 0.0);
+  for_each_row(p, kernel, [&](std::size_t i, const ifpm_kernel &own, const IndexList &neighbours) {
+    const double *xi = &p.positions[i * dim];
+    double at_spacing[3] = {spacing, 0, 0};
+    const double reference = own.eval(at_spacing, nullptr);
+    double sum[3] = {0, 0, 0};
+    for (index_t j : neighbours) {
+      if (j == i) continue;
+      double r[3], grad[3] = {0, 0, 0};
+      for (std::size_t d = 0; d < dim; ++d) r[d] = xi[d] - p.positions[j * dim + d];
+      const double w = own.eval(r, grad);
+      const double ratio = reference > 0 ? w / reference : 0.0;
+      const double weight = p.volumes[j] * (1 + clumping * ratio * ratio * ratio * ratio);
+      for (std::size_t d = 0; d < dim; ++d) sum[d] += weight * grad[d];
+    }
+    for (std::size_t d = 0; d < dim; ++d) gradient[i * dim + d] = sum[d];
+  });
+  return gradient;
+}
+
+double widest_density_support(const ifpm_particles &p, const ifpm_kernel &kernel) {
+  const ParticleValues &h = p.smoothing_lengths;
+  return h.empty() ? kernel.support : kernel.type->support_q * *std::max_element(h.begin(), h.end());
 }
 
 }  // namespace ifpm

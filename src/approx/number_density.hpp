@@ -18,6 +18,12 @@ namespace ifpm {
 // checks that widest_density_support() is below half a period.
 ParticleValues density_volumes(const ifpm_particles &p, const ifpm_kernel &kernel);
 
+// Lind et al. (2012)'s concentration gradient for particle shifting, n*dim values:
+//   grad C_i = sum_j V_j (1 + R (W_ij / W(spacing))^4) grad W(x_i - x_j; h_i), R = 0.2,
+// the anti-clumping term making pairs closer than the spacing repel. Same supports, images
+// and exceptions as density_volumes().
+ParticleValues concentration_gradient(const ifpm_particles &p, const ifpm_kernel &kernel, double spacing);
+
 // The widest support of those sums: the kernel's, or the largest of the particles' own.
 double widest_density_support(const ifpm_particles &p, const ifpm_kernel &kernel);
 

@@ -156,6 +156,27 @@ IFPM_API int ifpm_particles_volumes_from_density(ifpm_particles *p, const ifpm_k
   });
 }
 
+IFPM_API int ifpm_particles_concentration_gradient(const ifpm_particles *p, const ifpm_kernel *k, double spacing,
+                                                   double *grad) {
+  static const char *fn = "ifpm_particles_concentration_gradient";
+  return guarded(fn, [&]() -> int {
+    IFPM_REQUIRE_NONNULL(fn, p);
+    IFPM_REQUIRE_NONNULL(fn, k);
+    IFPM_REQUIRE_NONNULL(fn, grad);
+    if (k->dim != p->dim)
+      return IFPM_RAISE(IFPM_EBADLEN, "%s: kernel has dim %zu, particles %zu", fn, k->dim, p->dim);
+    if (!(std::isfinite(spacing) && spacing > 0))
+      return IFPM_RAISE(IFPM_EINVAL, "%s: spacing is %g, must be finite and > 0", fn, spacing);
+    if (int rc = ifpm::check_reach(p->box, p->dim, ifpm::widest_density_support(*p, *k), fn)) return rc;
+    const ifpm::ParticleValues gradient = ifpm::concentration_gradient(*p, *k, spacing);
+    for (size_t i = 0; i < gradient.size(); ++i)
+      if (!std::isfinite(gradient[i]))
+        return IFPM_RAISE(IFPM_EDOM, "%s: the gradient at particle %zu is not finite", fn, i / p->dim);
+    std::copy(gradient.begin(), gradient.end(), grad);
+    return IFPM_SUCCESS;
+  });
+}
+
 IFPM_API int ifpm_particles_set_periodic(ifpm_particles *p, unsigned axes, const double *lo, const double *hi) {
   static const char *fn = "ifpm_particles_set_periodic";
   return guarded(fn, [&]() -> int {

@@ -12,6 +12,7 @@
 #include "config.hpp"
 #include "distribution.hpp"
 #include "engine.hpp"
+#include "flow_engine.hpp"
 #include "ini_source.hpp"
 #include "output.hpp"
 #include "scene_error.hpp"
@@ -25,7 +26,7 @@ struct ifpm_scene {
   ifpm::scene::Config config;
   // Before the engine, which refers to it: destroyed after it.
   std::unique_ptr<ifpm::scene::Distribution> distribution = std::make_unique<ifpm::scene::Distribution>();
-  std::unique_ptr<ifpm::scene::Engine> engine;
+  std::unique_ptr<ifpm::scene::Simulation> engine;  // an Engine, or a FlowEngine for a flow
   std::unique_ptr<ifpm::scene::OutputWriter> output;
   bool stop_requested = false;  // by ifpm_scene_stop(), during ifpm_scene_run()
 };
@@ -55,10 +56,26 @@ ifpm_scene *make_scene(ifpm::scene::IniText text) {
   return scene.release();
 }
 
+// The started scene's field engine, or nullptr for a flow.
+ifpm::scene::Engine *field_engine(const ifpm_scene *s) {
+  return dynamic_cast<ifpm::scene::Engine *>(s->engine.get());
+}
+ifpm::scene::FlowEngine *flow_engine(const ifpm_scene *s) {
+  return dynamic_cast<ifpm::scene::FlowEngine *>(s->engine.get());
+}
+
 void ensure_started(ifpm_scene &s) {
   if (s.engine) return;
-  auto engine = std::make_unique<ifpm::scene::Engine>(s.config, *s.distribution);
-  s.output = std::make_unique<ifpm::scene::OutputWriter>(s.config.vtk, s.config.csv);
+  // A flow runs whole on every process of a distribution (its particles move: each holds
+  // them all and computes every row); the results are those of one process, and rank 0 writes.
+  std::unique_ptr<ifpm::scene::Simulation> engine;
+  if (s.config.flow)
+    engine = std::make_unique<ifpm::scene::FlowEngine>(s.config);
+  else
+    engine = std::make_unique<ifpm::scene::Engine>(s.config, *s.distribution);
+  s.output = std::make_unique<ifpm::scene::OutputWriter>(
+      s.config.vtk, s.config.csv,
+      s.config.vtk_binary ? ifpm::scene::VtkEncoding::binary : ifpm::scene::VtkEncoding::ascii);
   s.engine = std::move(engine);
 }
 
@@ -109,6 +126,20 @@ int set_many(const char *fn, ifpm_scene *s, std::size_t count, const char *const
     if (!(s)->engine)                                                                               \
       return SCENE_RAISE(IFPM_ESTATE, "%s: the scene has not started (ifpm_scene_start)", function); \
   } while (0)
+
+// A flow's per-particle values into out.
+template <typename Values>
+int copy_flow(const char *fn, const ifpm_scene *s, double *out, Values values) {
+  SCENE_REQUIRE_NONNULL(fn, s);
+  SCENE_REQUIRE_NONNULL(fn, out);
+  REQUIRE_STARTED(fn, s);
+  const ifpm::scene::FlowEngine *flow = flow_engine(s);
+  if (!flow)
+    return SCENE_RAISE(IFPM_EINVAL, "%s: %s is not a flow (it has no [flow] section)", fn, s->config.name.c_str());
+  const std::vector<double> copy = values(*flow);
+  std::copy(copy.begin(), copy.end(), out);
+  return IFPM_SUCCESS;
+}
 
 }  // namespace
 
@@ -203,7 +234,7 @@ IFPM_API int ifpm_scene_run(ifpm_scene *s, ifpm_scene_progress_t *progress, void
   return guarded(fn, [&]() -> int {
     SCENE_REQUIRE_NONNULL(fn, s);
     ensure_started(*s);
-    ifpm::scene::Engine &engine = *s->engine;
+    ifpm::scene::Simulation &engine = *s->engine;
     const std::size_t every = s->config.every;
     s->stop_requested = false;
     if (engine.steps_taken() == 0) write_output(*s);
@@ -242,7 +273,7 @@ IFPM_API size_t ifpm_scene_dim(const ifpm_scene *s) {
 }
 
 IFPM_API size_t ifpm_scene_size(const ifpm_scene *s) {
-  return s && s->engine ? s->engine->layout().n : 0;
+  return s && s->engine ? s->engine->size() : 0;
 }
 
 IFPM_API double ifpm_scene_time(const ifpm_scene *s) {
@@ -267,7 +298,12 @@ IFPM_API int ifpm_scene_get_field(const ifpm_scene *s, double *u) {
     SCENE_REQUIRE_NONNULL(fn, s);
     SCENE_REQUIRE_NONNULL(fn, u);
     REQUIRE_STARTED(fn, s);
-    std::copy(s->engine->field().begin(), s->engine->field().end(), u);
+    const ifpm::scene::Engine *engine = field_engine(s);
+    if (!engine)
+      return SCENE_RAISE(IFPM_EINVAL,
+                         "%s: %s is a flow, which has no scalar field (ifpm_scene_get_velocity, _pressure, _density)",
+                         fn, s->config.name.c_str());
+    std::copy(engine->field().begin(), engine->field().end(), u);
     return IFPM_SUCCESS;
   });
 }
@@ -278,7 +314,7 @@ IFPM_API int ifpm_scene_get_positions(const ifpm_scene *s, double *x) {
     SCENE_REQUIRE_NONNULL(fn, s);
     SCENE_REQUIRE_NONNULL(fn, x);
     REQUIRE_STARTED(fn, s);
-    const std::vector<double> &positions = s->engine->layout().positions;
+    const std::vector<double> &positions = s->engine->positions();
     std::copy(positions.begin(), positions.end(), x);
     return IFPM_SUCCESS;
   });
@@ -290,7 +326,7 @@ IFPM_API int ifpm_scene_get_regions(const ifpm_scene *s, unsigned *region) {
     SCENE_REQUIRE_NONNULL(fn, s);
     SCENE_REQUIRE_NONNULL(fn, region);
     REQUIRE_STARTED(fn, s);
-    const std::vector<unsigned> &regions = s->engine->regions().region;
+    const std::vector<unsigned> &regions = s->engine->regions();
     std::copy(regions.begin(), regions.end(), region);
     return IFPM_SUCCESS;
   });
@@ -302,8 +338,12 @@ IFPM_API int ifpm_scene_rhs(ifpm_scene *s, double *dudt) {
     SCENE_REQUIRE_NONNULL(fn, s);
     SCENE_REQUIRE_NONNULL(fn, dudt);
     REQUIRE_STARTED(fn, s);
-    std::vector<double> result(s->engine->layout().n);
-    s->engine->current_rhs(result.data());
+    ifpm::scene::Engine *engine = field_engine(s);
+    if (!engine)
+      return SCENE_RAISE(IFPM_EINVAL, "%s: %s is a flow: its right-hand side is not a scalar field", fn,
+                         s->config.name.c_str());
+    std::vector<double> result(engine->size());
+    engine->current_rhs(result.data());
     std::copy(result.begin(), result.end(), dudt);
     return IFPM_SUCCESS;
   });
@@ -317,6 +357,16 @@ IFPM_API int ifpm_scene_has_effect(const ifpm_scene *s, int effect) {
     case IFPM_SCENE_REACTION: return s->config.reaction ? 1 : 0;
     case IFPM_SCENE_SOURCE: return s->config.source ? 1 : 0;
     case IFPM_SCENE_BOUNDARY: return s->config.boundary != ifpm::scene::BoundaryKind::none ? 1 : 0;
+    default: break;
+  }
+  if (!s->config.flow) return 0;
+  const ifpm::scene::FlowConfig &flow = *s->config.flow;
+  switch (effect) {
+    case IFPM_SCENE_PRESSURE: return flow.pressure_force ? 1 : 0;
+    case IFPM_SCENE_VISCOSITY: return flow.viscosity ? 1 : 0;
+    case IFPM_SCENE_BODY_FORCE: return flow.body_force ? 1 : 0;
+    case IFPM_SCENE_DENSITY_DIFFUSION: return flow.density_diffusion ? 1 : 0;
+    case IFPM_SCENE_SHIFTING: return flow.shifting ? 1 : 0;
   }
   return 0;
 }
@@ -329,6 +379,11 @@ IFPM_API const char *ifpm_scene_effect_name(int effect) {
     case IFPM_SCENE_REACTION: return "reaction";
     case IFPM_SCENE_SOURCE: return "source";
     case IFPM_SCENE_BOUNDARY: return "boundary";
+    case IFPM_SCENE_PRESSURE: return "pressure";
+    case IFPM_SCENE_VISCOSITY: return "viscosity";
+    case IFPM_SCENE_BODY_FORCE: return "body_force";
+    case IFPM_SCENE_DENSITY_DIFFUSION: return "density_diffusion";
+    case IFPM_SCENE_SHIFTING: return "shifting";
   }
   return nullptr;
 }
@@ -358,14 +413,27 @@ IFPM_API int ifpm_scene_operation_counts(const ifpm_scene *s, ifpm_scene_counts 
   });
 }
 
+IFPM_API int ifpm_scene_effect_evaluations(const ifpm_scene *s, int effect, size_t *evaluations) {
+  static const char *fn = "ifpm_scene_effect_evaluations";
+  return guarded(fn, [&]() -> int {
+    SCENE_REQUIRE_NONNULL(fn, s);
+    SCENE_REQUIRE_NONNULL(fn, evaluations);
+    if (!valid_effect(effect)) return SCENE_RAISE(IFPM_EINVAL, "%s: unknown effect %d", fn, effect);
+    *evaluations = s->engine ? s->engine->stats(static_cast<ifpm_scene_effect>(effect)).evaluations : 0;
+    return IFPM_SUCCESS;
+  });
+}
+
 IFPM_API const char *ifpm_scene_laplacian(const ifpm_scene *s) {
   if (!s) return nullptr;
-  return s->config.diffusion ? s->config.laplacian_name.c_str() : "";
+  const bool laplacian = s->config.flow ? s->config.flow->viscosity || s->config.flow->density_diffusion
+                                        : s->config.diffusion.has_value();
+  return laplacian ? s->config.laplacian_name.c_str() : "";
 }
 
 IFPM_API size_t ifpm_scene_laplacian_inconsistent(const ifpm_scene *s) {
-  if (!s || !s->engine) return 0;
-  return s->engine->laplacian_inconsistent();  // Brookshaw's counts none
+  const ifpm::scene::Engine *engine = s ? field_engine(s) : nullptr;
+  return engine ? engine->laplacian_inconsistent() : 0;  // Brookshaw's counts none
 }
 
 IFPM_API double ifpm_scene_step_seconds(const ifpm_scene *s) {
@@ -399,7 +467,7 @@ IFPM_API int ifpm_scene_exchanged_bytes(const ifpm_scene *s, size_t *setup_bytes
   return guarded(fn, [&]() -> int {
     SCENE_REQUIRE_NONNULL(fn, s);
     if (setup_bytes) *setup_bytes = s->engine ? s->engine->setup_bytes() : 0;
-    if (step_bytes) *step_bytes = s->engine ? s->engine->total_counts().exchanged_bytes : 0;
+    if (step_bytes) *step_bytes = s->engine ? s->engine->step_bytes() : 0;
     return IFPM_SUCCESS;
   });
 }
@@ -416,7 +484,7 @@ IFPM_API int ifpm_scene_get_exact(ifpm_scene *s, double *u_exact) {
     if (!s->config.exact)
       return SCENE_RAISE(IFPM_EINVAL, "%s: %s gives no [output] exact", fn, s->config.name.c_str());
     REQUIRE_STARTED(fn, s);
-    const std::vector<double> &exact = s->engine->exact();
+    const std::vector<double> &exact = field_engine(s)->exact();  // a flow has no [output] exact
     std::copy(exact.begin(), exact.end(), u_exact);
     return IFPM_SUCCESS;
   });
@@ -429,11 +497,32 @@ IFPM_API int ifpm_scene_errors(ifpm_scene *s, double *l2, double *linf, double *
     if (!s->config.exact)
       return SCENE_RAISE(IFPM_EINVAL, "%s: %s gives no [output] exact", fn, s->config.name.c_str());
     REQUIRE_STARTED(fn, s);
-    const ifpm::scene::ErrorNorms norms = s->engine->errors();
+    const ifpm::scene::ErrorNorms norms = field_engine(s)->errors();
     if (l2) *l2 = norms.l2;
     if (linf) *linf = norms.linf;
     if (boundary_linf) *boundary_linf = norms.next_to_boundary_linf;
     return IFPM_SUCCESS;
+  });
+}
+
+IFPM_API int ifpm_scene_get_velocity(const ifpm_scene *s, double *v) {
+  static const char *fn = "ifpm_scene_get_velocity";
+  return guarded(fn, [&]() -> int {
+    return copy_flow(fn, s, v, [](const ifpm::scene::FlowEngine &flow) { return flow.velocity(); });
+  });
+}
+
+IFPM_API int ifpm_scene_get_pressure(const ifpm_scene *s, double *p) {
+  static const char *fn = "ifpm_scene_get_pressure";
+  return guarded(fn, [&]() -> int {
+    return copy_flow(fn, s, p, [](const ifpm::scene::FlowEngine &flow) { return flow.pressure(); });
+  });
+}
+
+IFPM_API int ifpm_scene_get_density(const ifpm_scene *s, double *rho) {
+  static const char *fn = "ifpm_scene_get_density";
+  return guarded(fn, [&]() -> int {
+    return copy_flow(fn, s, rho, [](const ifpm::scene::FlowEngine &flow) { return flow.density(); });
   });
 }
 

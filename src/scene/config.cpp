@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <initializer_list>
 
+#include "config_keys.hpp"
 #include "expression.hpp"
 #include "layout.hpp"
 #include "scene_error.hpp"
@@ -12,227 +13,10 @@
 namespace ifpm::scene {
 namespace {
 
-struct KeySpec {
-  const char *section, *key;
-  const char *default_value;  // nullptr: none (required or optional, decided when checking)
-};
-
-const KeySpec schema[] = {
-    {"scene", "dim", nullptr},           {"scene", "method", nullptr},
-    {"scene", "kernel", "cubic_spline"}, {"scene", "h_factor", "1.2"},
-    {"scene", "laplacian", "auto"},      {"scene", "support_neighbours", "0"},
-    {"scene", "support_factor", "1.5"},  {"particles", "layout", nullptr},
-    {"particles", "n", nullptr},         {"particles", "lo", nullptr},
-    {"particles", "hi", nullptr},        {"particles", "seed", "1"},
-    {"particles", "file", nullptr},      {"particles", "volumes", "auto"},
-    {"field", "initial", nullptr},
-    {"effects", "diffusion", nullptr},   {"effects", "advection", nullptr},
-    {"effects", "reaction", nullptr},    {"effects", "source", nullptr},
-    {"boundary", "dirichlet", nullptr},  {"boundary", "neumann", nullptr},
-    {"time", "t_end", nullptr},          {"time", "dt", "auto"},
-    {"time", "integrator", "rk4"},       {"output", "every", "10"},
-    {"output", "vtk", nullptr},          {"output", "csv", nullptr},
-    {"output", "exact", nullptr},
-};
-
-const char *const section_names[] = {"scene", "particles", "field", "effects", "boundary", "time", "output"};
-
 // Largest particle count a scene may ask for (muparser evaluates with an int count).
 constexpr std::size_t max_particles = 100000000;
 
-std::string shortest(double value) {
-  char text[32];
-  std::snprintf(text, sizeof text, "%g", value);
-  return text;
-}
-
-bool is_section(const std::string &name) {
-  for (const char *section : section_names)
-    if (name == section) return true;
-  return false;
-}
-
-bool is_key(const std::string &section, const std::string &key) {
-  for (const KeySpec &spec : schema)
-    if (section == spec.section && key == spec.key) return true;
-  return false;
-}
-
-std::string keys_of(const std::string &section) {
-  std::string list;
-  for (const KeySpec &spec : schema)
-    if (section == spec.section) list += std::string(list.empty() ? "" : ", ") + spec.key;
-  return list;
-}
-
-std::string sections_list() {
-  std::string list;
-  for (const char *section : section_names) list += std::string(list.empty() ? "" : ", ") + section;
-  return list;
-}
-
-// One key's value and where it came from ("heat.ini:7", "heat.ini (override)").
-struct Setting {
-  std::string section, key, value, origin;
-};
-
-[[noreturn]] void fail(const Setting &setting, const std::string &problem) {
-  throw SceneError(setting.origin + ": [" + setting.section + "] " + setting.key + ": " + problem);
-}
-
-// Whitespace- or comma-separated words of a value.
-std::vector<std::string> words(const std::string &value) {
-  std::vector<std::string> out;
-  std::string word;
-  for (char c : value) {
-    if (c == ' ' || c == '\t' || c == ',') {
-      if (!word.empty()) out.push_back(word);
-      word.clear();
-    } else {
-      word += c;
-    }
-  }
-  if (!word.empty()) out.push_back(word);
-  return out;
-}
-
-// Locale-independent, whole-word conversion: "0.5" is a number whatever the C locale says.
-double number_of(const Setting &setting, const std::string &word) {
-  const char *begin = word.data(), *end = begin + word.size();
-  if (begin != end && *begin == '+') ++begin;  // from_chars refuses a leading '+'
-  double value = 0;
-  const auto [stop, status] = std::from_chars(begin, end, value);
-  if (status == std::errc::result_out_of_range) fail(setting, "'" + word + "' is out of range");
-  if (status != std::errc() || stop != end) fail(setting, "'" + word + "' is not a number");
-  if (!std::isfinite(value)) fail(setting, "'" + word + "' is not a finite number");
-  return value;
-}
-
-unsigned long long whole_of(const Setting &setting, const std::string &word) {
-  const char *begin = word.data(), *end = begin + word.size();
-  if (begin != end && *begin == '+') ++begin;
-  unsigned long long value = 0;
-  const auto [stop, status] = std::from_chars(begin, end, value);
-  if (status == std::errc::result_out_of_range) fail(setting, "'" + word + "' is out of range");
-  if (status != std::errc() || stop != end) fail(setting, "'" + word + "' is not a whole number >= 0");
-  return value;
-}
-
-class SceneKeys {
- public:
-  SceneKeys(const IniText &text, const std::vector<Override> &overrides) : text_(text) {
-    for (const IniSection &section : text.sections)
-      if (!is_section(section.name))
-        throw SceneError(at(section.line) + ": [" + section.name +
-                         "]: unknown section (sections: " + sections_list() + ")");
-    std::map<std::string, int> first_line;
-    for (const IniEntry &entry : text.entries) {
-      const Setting setting{entry.section, entry.key, entry.value, at(entry.line)};
-      if (entry.section.empty())
-        throw SceneError(at(entry.line) + ": " + entry.key + ": key outside any [section]");
-      if (!is_key(entry.section, entry.key))
-        fail(setting, "unknown key (keys of [" + entry.section + "]: " + keys_of(entry.section) + ")");
-      const std::string full_key = entry.section + "." + entry.key;
-      if (first_line.count(full_key))
-        fail(setting, "given twice (first on line " + std::to_string(first_line[full_key]) + ")");
-      if (entry.value.empty()) fail(setting, "empty value");
-      first_line[full_key] = entry.line;
-      by_key_[full_key] = setting;
-    }
-    for (const Override &change : overrides) {
-      const std::size_t dot = change.key.find('.');
-      const std::string section = change.key.substr(0, dot), key = change.key.substr(dot + 1);
-      if (change.value.empty())
-        by_key_.erase(change.key);
-      else
-        by_key_[change.key] = Setting{section, key, change.value, text.name + " (override)"};
-    }
-    for (const KeySpec &spec : schema) {
-      const std::string full_key = std::string(spec.section) + "." + spec.key;
-      if (spec.default_value && !by_key_.count(full_key))
-        by_key_[full_key] = Setting{spec.section, spec.key, spec.default_value, text.name + " (default)"};
-    }
-  }
-
-  const Setting *find(const char *section, const char *key) const {
-    const auto found = by_key_.find(std::string(section) + "." + key);
-    return found == by_key_.end() ? nullptr : &found->second;
-  }
-
-  const Setting &require(const char *section, const char *key, const std::string &why = "") const {
-    if (const Setting *setting = find(section, key)) return *setting;
-    const std::string note =
-        has_section(section) ? "" : std::string(" (there is no [") + section + "] section)";
-    throw SceneError(section_origin(section) + ": [" + section + "] " + key + ": required key is missing" +
-                     why + note);
-  }
-
-  bool has_section(const char *section) const {
-    for (const IniSection &header : text_.sections)
-      if (header.name == section) return true;
-    return false;
-  }
-
-  // Where a whole section is at fault: its header, or the end of the file.
-  std::string section_origin(const char *section) const {
-    for (const IniSection &header : text_.sections)
-      if (header.name == section) return at(header.line);
-    return at(text_.last_line);
-  }
-
-  void export_values(Config &config) const {
-    for (const auto &[full_key, setting] : by_key_) {
-      config.values[full_key] = setting.value;
-      config.origins[full_key] = setting.origin;
-    }
-  }
-
- private:
-  std::string at(int line) const { return text_.name + ":" + std::to_string(line); }
-  const IniText &text_;
-  std::map<std::string, Setting> by_key_;
-};
-
-double positive_number(const Setting &setting) {
-  const std::vector<std::string> list = words(setting.value);
-  if (list.size() != 1) fail(setting, "expected one number, found " + std::to_string(list.size()));
-  const double value = number_of(setting, list[0]);
-  if (!(value > 0)) fail(setting, "must be > 0");
-  return value;
-}
-
-double any_number(const Setting &setting) {
-  const std::vector<std::string> list = words(setting.value);
-  if (list.size() != 1) fail(setting, "expected one number, found " + std::to_string(list.size()));
-  return number_of(setting, list[0]);
-}
-
-std::array<double, 3> axis_numbers(const Setting &setting, std::size_t dim) {
-  const std::vector<std::string> list = words(setting.value);
-  if (list.size() != dim)
-    fail(setting, "expected " + std::to_string(dim) + " numbers (one per axis, dim = " + std::to_string(dim) +
-                      "), found " + std::to_string(list.size()));
-  std::array<double, 3> out{};
-  for (std::size_t d = 0; d < dim; ++d) out[d] = number_of(setting, list[d]);
-  return out;
-}
-
-std::string expression(const Setting &setting, std::size_t dim) {
-  const std::string problem = expression_problem(setting.value, dim);
-  if (!problem.empty()) fail(setting, problem);
-  return setting.value;
-}
-
-std::string one_of(const Setting &setting, std::initializer_list<const char *> choices) {
-  std::string list;
-  for (const char *choice : choices) {
-    if (setting.value == choice) return setting.value;
-    list += std::string(list.empty() ? "" : ", ") + choice;
-  }
-  fail(setting, "unknown value '" + setting.value + "' (" + list + ")");
-}
-
-void read_scene_section(const SceneKeys &settings, Config &config) {
+void read_scene_section(const SceneKeys &settings, Config &config, bool flow) {
   const Setting &dim = settings.require("scene", "dim");
   const std::vector<std::string> dim_words = words(dim.value);
   if (dim_words.size() != 1)
@@ -261,17 +45,26 @@ void read_scene_section(const SceneKeys &settings, Config &config) {
 
   // auto: SPH's own Brookshaw form; the positive stencil for FPM and IFPM (div(grad), the
   // first-order operator applied twice, is unstable for IFPM and on disordered FPM particles).
+  // A flow rebuilds its operators at every stage: FPM and IFPM take the order-2 Hessian's
+  // trace, which costs one order-2 init instead of a stencil search (doc/scenes.md).
   const Setting &laplacian = settings.require("scene", "laplacian");
+  const bool sph = config.method == ifpm_approx_sph;
   if (laplacian.value == "auto")
-    config.laplacian = config.method == ifpm_approx_sph ? LaplacianKind::brookshaw : LaplacianKind::positive;
+    config.laplacian = sph ? LaplacianKind::brookshaw : flow ? LaplacianKind::hessian_trace : LaplacianKind::positive;
   else if (laplacian.value == "positive")
     config.laplacian = LaplacianKind::positive;
-  else if (laplacian.value == "div_grad")
+  else if (laplacian.value == "div_grad" && !flow)
     config.laplacian = LaplacianKind::div_grad;
   else if (laplacian.value == "brookshaw")
     config.laplacian = LaplacianKind::brookshaw;
+  else if (laplacian.value == "hessian_trace" && flow && !sph)
+    config.laplacian = LaplacianKind::hessian_trace;
+  else if (laplacian.value == "hessian_trace" && flow)
+    fail(laplacian, "sph has no order-2 Hessian (auto, positive, brookshaw)");
   else
-    fail(laplacian, "unknown Laplacian '" + laplacian.value + "' (auto, positive, div_grad, brookshaw)");
+    fail(laplacian, "unknown Laplacian '" + laplacian.value + "' (" +
+                        (flow ? "auto, positive, brookshaw, hessian_trace" : "auto, positive, div_grad, brookshaw") +
+                        ")");
   config.laplacian_name = laplacian_names[static_cast<int>(config.laplacian)];
 
   // Checked against the particle count in read_supports, once the layout is known.
@@ -370,6 +163,20 @@ void read_particles_section(const SceneKeys &settings, const IniText &text, Conf
   if (seed_words.size() != 1)
     fail(seed, "expected one whole number, found " + std::to_string(seed_words.size()));
   config.seed = static_cast<unsigned long>(whole_of(seed, seed_words[0]));
+
+  const Setting &jitter = settings.require("particles", "jitter");
+  config.jitter = any_number(jitter);
+  if (!(config.jitter >= 0 && config.jitter < 0.5)) fail(jitter, "must be >= 0 and below 0.5 (spacings)");
+  if (const Setting *periodic = settings.find("particles", "periodic")) {
+    if (!settings.find("particles", "lo")) fail(*periodic, "a periodic box needs [particles] lo and hi");
+    for (const std::string &axis : words(periodic->value)) {
+      const std::size_t d = axis == "x" ? 0 : axis == "y" ? 1 : axis == "z" ? 2 : 3;
+      if (d == 3) fail(*periodic, "'" + axis + "' is not an axis (x, y, z)");
+      if (d >= config.dim) fail(*periodic, "axis " + axis + " is beyond dim = " + std::to_string(config.dim));
+      if (config.periodic_axes & (1u << d)) fail(*periodic, "axis " + axis + " is given twice");
+      config.periodic_axes |= 1u << d;
+    }
+  }
 }
 
 void read_effects_section(const SceneKeys &settings, Config &config) {
@@ -412,10 +219,13 @@ void read_time_section(const SceneKeys &settings, Config &config) {
     if (config.t_end / value > 1e9) fail(dt, "t_end / dt is more than 10^9 steps");
     config.dt = value;
   }
-  const std::string integrator = one_of(settings.require("time", "integrator"), {"euler", "rk2", "rk4"});
-  config.integrator = integrator == "euler" ? Integrator::euler
-                      : integrator == "rk2" ? Integrator::rk2
-                                            : Integrator::rk4;
+  const Setting &integrator = settings.require("time", "integrator");
+  const std::string name = config.flow ? one_of(integrator, {"euler", "rk2", "rk4", "verlet"})
+                                       : one_of(integrator, {"euler", "rk2", "rk4"});
+  config.integrator = name == "euler"  ? Integrator::euler
+                      : name == "rk2"  ? Integrator::rk2
+                      : name == "rk4"  ? Integrator::rk4
+                                       : Integrator::verlet;
 }
 
 void read_output_section(const SceneKeys &settings, Config &config) {
@@ -427,7 +237,9 @@ void read_output_section(const SceneKeys &settings, Config &config) {
   config.every = static_cast<std::size_t>(steps);
   if (const Setting *vtk = settings.find("output", "vtk")) config.vtk = vtk->value;
   if (const Setting *csv = settings.find("output", "csv")) config.csv = csv->value;
-  if (const Setting *exact = settings.find("output", "exact")) config.exact = expression(*exact, config.dim);
+  config.vtk_binary = one_of(settings.require("output", "vtk_encoding"), {"ascii", "binary"}) == "binary";
+  if (const Setting *exact = settings.find("output", "exact"); exact && !config.flow)
+    config.exact = expression(*exact, config.dim);
 }
 
 }  // namespace
@@ -446,15 +258,25 @@ bool is_known_key(const std::string &full_key) {
 }
 
 Config build_config(const IniText &text, const std::vector<Override> &overrides) {
-  const SceneKeys settings(text, overrides);
+  SceneKeys settings(text, overrides);
+  const bool flow = is_flow(settings);
+  // A flow's particles move with the fluid: one evaluation per step suffices (doc/scenes.md).
+  settings.set_default("time", "integrator", flow ? "verlet" : "rk4");
+  // A flow writes many frames of moving particles: binary, 8 bytes a value and no formatting.
+  settings.set_default("output", "vtk_encoding", flow ? "binary" : "ascii");
   Config config;
   config.name = text.name;
-  read_scene_section(settings, config);
+  read_scene_section(settings, config, flow);
   read_particles_section(settings, text, config);
   read_supports(settings, config);
-  config.initial = expression(settings.require("field", "initial"), config.dim);
-  read_effects_section(settings, config);
-  read_boundary_section(settings, config);
+  if (flow) {
+    read_flow_sections(settings, config);
+  } else {
+    refuse_flow_keys(settings);
+    config.initial = expression(settings.require("field", "initial"), config.dim);
+    read_effects_section(settings, config);
+    read_boundary_section(settings, config);
+  }
   read_time_section(settings, config);
   read_output_section(settings, config);
   settings.export_values(config);

@@ -14,6 +14,7 @@
 #include <ifpm/ifpm_approx.h>
 #include <ifpm/ifpm_kernel.h>
 
+#include "flow_config.hpp"
 #include "ini_source.hpp"
 
 namespace ifpm::scene {
@@ -23,10 +24,12 @@ enum class Layout { grid, random, file };
 // the kernel's number density, V_i = 1 / sum_j W(x_i - x_j; h_i).
 enum class Volumes { automatic, density };
 enum class BoundaryKind { none, dirichlet, neumann };
-enum class Integrator { euler, rk2, rk4 };
+// verlet: kick-drift-kick with one evaluation per step (flows only: it needs velocities).
+enum class Integrator { euler, rk2, rk4, verlet };
 // How diffusion's Laplacian is formed (operators.hpp).
-enum class LaplacianKind { positive, div_grad, brookshaw };
-inline constexpr const char *laplacian_names[] = {"positive", "div_grad", "brookshaw"};
+// hessian_trace: the trace of the order-2 Hessian (flows: FPM's and IFPM's default there).
+enum class LaplacianKind { positive, div_grad, brookshaw, hessian_trace };
+inline constexpr const char *laplacian_names[] = {"positive", "div_grad", "brookshaw", "hessian_trace"};
 
 struct Config {
   std::string name;  // the scene's file name, for messages
@@ -51,8 +54,13 @@ struct Config {
   std::vector<double> file_positions;    // file: particle_count*dim
   std::vector<double> file_volumes;      // file: particle_count, or empty when the file has none
   Volumes volumes = Volumes::automatic;
+  unsigned periodic_axes = 0;  // bit d: axis d is periodic, its period hi[d] - lo[d] (flows)
+  double jitter = 0;           // largest random offset of a particle, in spacings
 
-  // [field]
+  // [flow], its [effects] and [exact]: present for a flow, whose particles move
+  std::optional<FlowConfig> flow;
+
+  // [field] (field scenes)
   std::string initial;
 
   // [effects]: an absent key is an effect not simulated
@@ -73,6 +81,7 @@ struct Config {
   // [output]
   std::size_t every = 10;
   std::string vtk, csv;
+  bool vtk_binary = false;  // output.vtk_encoding: VTK's raw appended binary, else ASCII
   std::optional<std::string> exact;
 
   // "section.key" -> the value as the scene uses it, defaults included, and where it was given

@@ -139,6 +139,7 @@ void Engine::impose(double t, double *u) {
   ScopedTimer timer(statistics_.effects[IFPM_SCENE_BOUNDARY].seconds);
   boundary_->impose(t, u);
   ++statistics_.stages.boundary_impositions;
+  ++statistics_.effects[IFPM_SCENE_BOUNDARY].evaluations;
 }
 
 void Engine::rhs(double t, const double *u, double *dudt) {
@@ -148,6 +149,7 @@ void Engine::rhs(double t, const double *u, double *dudt) {
   if (config_.diffusion) {
     EffectStats &effect = statistics_.effects[IFPM_SCENE_DIFFUSION];
     ScopedTimer timer(effect.seconds);
+    ++effect.evaluations;
     operators_->laplacian(u, laplacian_.data(), effect.counts);
     const double D = *config_.diffusion;
     for (std::size_t i = 0; i < n; ++i) dudt[i] += D * laplacian_[i];
@@ -155,6 +157,7 @@ void Engine::rhs(double t, const double *u, double *dudt) {
   if (config_.advection) {
     EffectStats &effect = statistics_.effects[IFPM_SCENE_ADVECTION];
     ScopedTimer timer(effect.seconds);
+    ++effect.evaluations;
     operators_->gradient(u, gradient_.data(), effect.counts);
     const std::array<double, 3> &v = *config_.advection;
     for (std::size_t i = 0; i < n; ++i)
@@ -162,11 +165,13 @@ void Engine::rhs(double t, const double *u, double *dudt) {
   }
   if (config_.reaction) {
     ScopedTimer timer(statistics_.effects[IFPM_SCENE_REACTION].seconds);
+    ++statistics_.effects[IFPM_SCENE_REACTION].evaluations;
     const double k = *config_.reaction;
     for (std::size_t i = 0; i < n; ++i) dudt[i] -= k * u[i];
   }
   if (config_.source) {
     ScopedTimer timer(statistics_.effects[IFPM_SCENE_SOURCE].seconds);
+    ++statistics_.effects[IFPM_SCENE_SOURCE].evaluations;
     const std::vector<double> &q = source_->evaluate(t);
     ++statistics_.stages.source_evaluations;
     for (std::size_t i = 0; i < n; ++i) dudt[i] += q[i];
@@ -261,6 +266,8 @@ void Engine::integrate(double t, double t_next) {
         stage_[i] = u_[i] + h / 6.0 * (k1_[i] + 2.0 * (k2_[i] + k3_[i]) + k4_[i]);
       break;
     }
+    case Integrator::verlet:  // refused for field scenes when the scene is read (config.cpp)
+      throw SceneError(config_.where("time.integrator") + ": verlet integrates flows only");
   }
   impose(t_next, stage_.data());
   ensure_finite(stage_, t_next);

@@ -19,13 +19,9 @@
 #include "expression.hpp"
 #include "layout.hpp"
 #include "operators.hpp"
+#include "simulation.hpp"
 
 namespace ifpm::scene {
-
-struct EffectStats {
-  OperatorCounts counts;
-  double seconds = 0;
-};
 
 // What the engine does beside the operators: right-hand sides, source evaluations, impositions.
 struct StageCounts {
@@ -42,40 +38,43 @@ struct ErrorNorms {
   double l2 = 0, linf = 0, next_to_boundary_linf = 0;  // relative to max |exact|
 };
 
-class Engine {
+class Engine : public Simulation {
  public:
   // Builds everything the scene needs and sets the initial field; throws SceneError (alike
   // on every process of distribution, which must outlive the engine).
   Engine(const Config &config, const Distribution &distribution);
 
   // One step; throws SceneError (IFPM_EDOM when the field diverged) leaving everything as it was.
-  void step();
+  void step() override;
   // du/dt of the current field at the current time into dudt (n values), counted like one stage;
   // on failure the statistics are left as they were.
   void current_rhs(double *dudt);
 
-  const EffectStats &stats(ifpm_scene_effect effect) const { return statistics_.effects[effect]; }
+  EffectStats stats(ifpm_scene_effect effect) const override { return statistics_.effects[effect]; }
   OperatorCounts total_counts() const;
-  ifpm_scene_counts operation_counts() const;
+  ifpm_scene_counts operation_counts() const override;
 
   const std::vector<double> &exact();  // at the current time; requires config.exact
   ErrorNorms errors();                 // requires config.exact
 
   const Config &config() const { return config_; }
   const ParticleLayout &layout() const { return layout_; }
-  const Regions &regions() const { return regions_; }
+  std::size_t size() const override { return layout_.n; }
+  const std::vector<double> &positions() const override { return layout_.positions; }
+  const std::vector<unsigned> &regions() const override { return regions_.region; }
   const std::vector<double> &field() const { return u_; }
   // Evolving particles whose pair-form Laplacian is not exact for quadratics (0 without one).
   std::size_t laplacian_inconsistent() const { return operators_ ? operators_->laplacian_inconsistent() : 0; }
-  double time() const;
-  double dt() const { return dt_; }
-  std::size_t steps_taken() const { return steps_taken_; }
-  std::size_t total_steps() const { return total_steps_; }
-  double step_seconds() const { return step_seconds_; }
-  double setup_seconds() const { return setup_seconds_; }
+  double time() const override;
+  double dt() const override { return dt_; }
+  std::size_t steps_taken() const override { return steps_taken_; }
+  std::size_t total_steps() const override { return total_steps_; }
+  double step_seconds() const override { return step_seconds_; }
+  double setup_seconds() const override { return setup_seconds_; }
   const Distribution &distribution() const { return distribution_; }
   // Bytes received from the other processes while starting, and in the steps and rhs since.
-  std::size_t setup_bytes() const { return operators_ ? operators_->setup_bytes() : 0; }
+  std::size_t setup_bytes() const override { return operators_ ? operators_->setup_bytes() : 0; }
+  std::size_t step_bytes() const override { return total_counts().exchanged_bytes; }
 
  private:
   double stable_step() const;

@@ -54,6 +54,12 @@ Coordinates::Coordinates(const std::vector<double> &positions, std::size_t dim_,
     for (std::size_t d = 0; d < dim; ++d) (*axes[d])[k] = positions[indices[k] * dim + d];
 }
 
+void Coordinates::move_to(const std::vector<double> &positions) {
+  std::vector<double> *axes[3] = {&x, &y, &z};
+  for (std::size_t k = 0; k < size(); ++k)
+    for (std::size_t d = 0; d < dim; ++d) (*axes[d])[k] = positions[k * dim + d];
+}
+
 FieldExpression::FieldExpression(const std::string &text, const std::string &label, Coordinates &points)
     : label_(label), points_(points), values_(points.size(), 0.0) {
   try {

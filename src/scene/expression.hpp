@@ -20,6 +20,8 @@ struct Coordinates {
   // The points positions[i*dim ...] for i in indices.
   Coordinates(const std::vector<double> &positions, std::size_t dim, const std::vector<std::size_t> &indices);
   std::size_t size() const { return x.size(); }
+  // Every point moved: positions has size() points (all of them, in order).
+  void move_to(const std::vector<double> &positions);
   std::size_t dim;
   std::vector<double> x, y, z, t;  // y and z are 0 below their dimension; t is filled per evaluation
 };
@@ -36,6 +38,8 @@ class FieldExpression {
   // SceneError (IFPM_EDOM) naming the first point where the value is NaN or Inf.
   const std::vector<double> &evaluate(double t);
   bool uses_time() const { return uses_time_; }
+  // The points moved (Coordinates::move_to): the next evaluate() computes anew.
+  void points_moved() { evaluated_ = false; }
 
  private:
   mu::Parser parser_;

@@ -34,7 +34,9 @@ void make_grid(const Config &config, ParticleLayout &layout) {
   const std::size_t dim = config.dim;
   double cell_volume = 1;
   for (std::size_t d = 0; d < dim; ++d) {
-    layout.spacing[d] = (config.hi[d] - config.lo[d]) / static_cast<double>(config.grid_counts[d] - 1);
+    const bool periodic = config.periodic_axes & (1u << d);
+    const std::size_t cells = periodic ? config.grid_counts[d] : config.grid_counts[d] - 1;
+    layout.spacing[d] = (config.hi[d] - config.lo[d]) / static_cast<double>(cells);
     cell_volume *= layout.spacing[d];
   }
   for (std::size_t i = 0; i < layout.n; ++i) {
@@ -42,9 +44,13 @@ void make_grid(const Config &config, ParticleLayout &layout) {
     for (std::size_t d = 0; d < dim; ++d) {
       const std::size_t count = config.grid_counts[d], k = rest % count;
       rest /= count;
-      // The last index lands on hi exactly, so the face is where the condition says.
-      layout.positions[i * dim + d] =
-          k + 1 == count ? config.hi[d] : config.lo[d] + (config.hi[d] - config.lo[d]) * k / (count - 1);
+      // The last index lands on hi exactly, so the face is where the condition says. On a
+      // periodic axis the particles are cell-centred: one on both faces would be one point twice.
+      if (config.periodic_axes & (1u << d))
+        layout.positions[i * dim + d] = config.lo[d] + (config.hi[d] - config.lo[d]) * (k + 0.5) / count;
+      else
+        layout.positions[i * dim + d] =
+            k + 1 == count ? config.hi[d] : config.lo[d] + (config.hi[d] - config.lo[d]) * k / (count - 1);
     }
   }
   std::fill(layout.volumes.begin(), layout.volumes.end(), cell_volume);
@@ -68,6 +74,36 @@ void make_from_file(const Config &config, ParticleLayout &layout) {
     std::fill(layout.volumes.begin(), layout.volumes.end(), box_volume(config) / layout.n);
   else
     layout.volumes = config.file_volumes;
+}
+
+// Moves every particle by a random offset in the ball of radius jitter x spacing (drawn by
+// rejection from the cube), seeded by particles.seed but drawn from its own stream, so that a
+// random layout's points stay the same with or without jitter. A periodic axis wraps the
+// moved coordinate into the box; any other clamps it to the box.
+void apply_jitter(const Config &config, ParticleLayout &layout) {
+  std::vector<unsigned char> state(gsl_rng_mt19937->size);
+  gsl_rng rng{gsl_rng_mt19937, state.data()};
+  gsl_rng_set(&rng, config.seed + 0x9e3779b9UL);
+  const std::size_t dim = layout.dim;
+  for (std::size_t i = 0; i < layout.n; ++i) {
+    std::array<double, 3> offset{};
+    double norm2 = 0;
+    do {
+      norm2 = 0;
+      for (std::size_t d = 0; d < dim; ++d) offset[d] = 2 * gsl_rng_uniform(&rng) - 1, norm2 += offset[d] * offset[d];
+    } while (norm2 > 1);
+    for (std::size_t d = 0; d < dim; ++d) {
+      const double lo = config.lo[d], hi = config.hi[d];
+      double x = layout.positions[i * dim + d] + config.jitter * layout.spacing[d] * offset[d];
+      if (config.periodic_axes & (1u << d)) {
+        if (x < lo) x += hi - lo;
+        if (x >= hi) x -= hi - lo;
+      } else {
+        x = std::clamp(x, lo, hi);
+      }
+      layout.positions[i * dim + d] = x;
+    }
+  }
 }
 
 struct KernelFree {
@@ -157,6 +193,7 @@ ParticleLayout make_layout(const Config &config) {
   for (double v : layout.volumes) total_volume += v;
   layout.mean_spacing = std::pow(total_volume / layout.n, 1.0 / layout.dim);
   if (config.layout != Layout::grid) layout.spacing.fill(layout.mean_spacing);
+  if (config.jitter > 0) apply_jitter(config, layout);
   // Only the volumes change: h and the boundary band keep the layout's spacing.
   if (config.volumes == Volumes::density) layout.volumes = density_volumes(config, layout);
   return layout;

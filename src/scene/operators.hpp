@@ -35,15 +35,9 @@
 #include "config.hpp"
 #include "distribution.hpp"
 #include "layout.hpp"
+#include "simulation.hpp"
 
 namespace ifpm::scene {
-
-struct OperatorCounts {
-  std::size_t gradient_applications = 0;   // ifpm_approx_apply calls, one gradient of a field each
-  std::size_t laplacian_applications = 0;  // of either form
-  std::size_t stencil_applications = 0;    // of the pair-form Laplacian
-  std::size_t exchanged_bytes = 0;         // received from the other processes' blocks
-};
 
 struct ApproxFree {
   void operator()(ifpm_approx *a) const { ifpm_approx_free(a); }

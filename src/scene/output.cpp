@@ -7,7 +7,9 @@
 #include <filesystem>
 #include <system_error>
 
+#include "flow_engine.hpp"
 #include "scene_error.hpp"
+#include "vtk_frame.hpp"
 
 namespace ifpm::scene {
 namespace {
@@ -24,22 +26,6 @@ FilePtr open_for_writing(const std::string &path) {
 void finish(FilePtr &file, const std::string &path) {
   const bool failed = std::ferror(file.get()) != 0;
   if (std::fclose(file.release()) != 0 || failed) throw SceneError("error writing '" + path + "'");
-}
-
-// 17 significant digits: every double of the frame reads back as itself (ParaView, VTK's readers).
-void write_scalars(std::FILE *file, const char *name, const std::vector<double> &values) {
-  std::fprintf(file, "        <DataArray type=\"Float64\" Name=\"%s\" format=\"ascii\">\n", name);
-  for (std::size_t i = 0; i < values.size(); ++i)
-    std::fprintf(file, "%s%.17g", i % 8 == 0 ? (i ? "\n          " : "          ") : " ", values[i]);
-  std::fprintf(file, "\n        </DataArray>\n");
-}
-
-// Counts from 0 to n-1 (connectivity) or 1 to n (offsets), one vertex cell per particle.
-void write_indices(std::FILE *file, const char *name, std::size_t n, std::size_t first) {
-  std::fprintf(file, "        <DataArray type=\"Int64\" Name=\"%s\" format=\"ascii\">\n", name);
-  for (std::size_t i = 0; i < n; ++i)
-    std::fprintf(file, "%s%zu", i % 16 == 0 ? (i ? "\n          " : "          ") : " ", i + first);
-  std::fprintf(file, "\n        </DataArray>\n");
 }
 
 std::string base_name(const std::string &path) {
@@ -62,67 +48,107 @@ const char *csv_header() {
          "next_to_boundary_linf_error,u_min,u_max";
 }
 
-OutputWriter::OutputWriter(std::string vtk_prefix, std::string csv_path)
-    : vtk_prefix_(std::move(vtk_prefix)), csv_path_(std::move(csv_path)) {}
+const char *flow_csv_header(bool exact_velocity, bool exact_pressure) {
+  if (exact_velocity && exact_pressure)
+    return "step,t,kinetic_energy,max_speed,l1_velocity,linf_velocity,l1_pressure,exact_kinetic_energy";
+  if (exact_velocity) return "step,t,kinetic_energy,max_speed,l1_velocity,linf_velocity,exact_kinetic_energy";
+  if (exact_pressure) return "step,t,kinetic_energy,max_speed,l1_pressure";
+  return "step,t,kinetic_energy,max_speed";
+}
 
-void OutputWriter::write(Engine &engine) {
+OutputWriter::OutputWriter(std::string vtk_prefix, std::string csv_path, VtkEncoding encoding)
+    : vtk_prefix_(std::move(vtk_prefix)), csv_path_(std::move(csv_path)), encoding_(encoding) {}
+
+void OutputWriter::write(Simulation &simulation) {
   if (vtk_prefix_.empty() && csv_path_.empty()) return;
-  const std::vector<double> *exact = engine.config().exact ? &engine.exact() : nullptr;
-  if (!vtk_prefix_.empty()) {
-    write_frame(engine, exact);
-    write_index();
+  if (auto *flow = dynamic_cast<FlowEngine *>(&simulation)) {
+    if (!vtk_prefix_.empty()) write_flow_frame(*flow);
+    if (!csv_path_.empty()) write_flow_csv_row(*flow);
+    return;
   }
+  Engine &engine = dynamic_cast<Engine &>(simulation);
+  const std::vector<double> *exact = engine.config().exact ? &engine.exact() : nullptr;
+  if (!vtk_prefix_.empty()) write_frame(engine, exact);
   if (!csv_path_.empty()) write_csv_row(engine, exact);
 }
 
-void OutputWriter::write_frame(Engine &engine, const std::vector<double> *exact) {
-  const ParticleLayout &layout = engine.layout();
-  const std::size_t n = layout.n, dim = layout.dim, step = engine.steps_taken();
+std::string OutputWriter::frame_path(std::size_t step) const {
   char suffix[32];
   std::snprintf(suffix, sizeof suffix, "_%06zu.vtp", step);
-  const std::string path = vtk_prefix_ + suffix;
-  FilePtr file = open_for_writing(path);
-  std::FILE *out = file.get();
-  std::fprintf(out, "<?xml version=\"1.0\"?>\n");
-  std::fprintf(out, "<VTKFile type=\"PolyData\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">\n");
-  std::fprintf(out, "  <PolyData>\n");
-  std::fprintf(out, "    <Piece NumberOfPoints=\"%zu\" NumberOfVerts=\"%zu\" NumberOfLines=\"0\" "
-                    "NumberOfStrips=\"0\" NumberOfPolys=\"0\">\n", n, n);
-  std::fprintf(out, "      <PointData Scalars=\"u\">\n");
-  write_scalars(out, "u", engine.field());
+  return vtk_prefix_ + suffix;
+}
+
+void OutputWriter::add_to_index(const std::string &path, std::size_t step, double t) {
+  // Writing the same step again replaces its frame in the index.
+  if (!frames_.empty() && last_frame_step_ == step) frames_.pop_back();
+  frames_.emplace_back(base_name(path), t);
+  last_frame_step_ = step;
+  write_index();
+}
+
+namespace {
+VtkArray region_array(const std::vector<unsigned> &regions) {
+  VtkArray region{"region", 1, {}, {}};
+  region.bytes.assign(regions.begin(), regions.end());
+  return region;
+}
+}  // namespace
+
+void OutputWriter::write_frame(Engine &engine, const std::vector<double> *exact) {
+  const std::size_t n = engine.size(), step = engine.steps_taken();
+  std::vector<VtkArray> arrays;
+  arrays.push_back({"u", 1, engine.field(), {}});
   if (exact) {
     std::vector<double> error(n);
     for (std::size_t i = 0; i < n; ++i) error[i] = engine.field()[i] - (*exact)[i];
-    write_scalars(out, "exact", *exact);
-    write_scalars(out, "error", error);
+    arrays.push_back({"exact", 1, *exact, {}});
+    arrays.push_back({"error", 1, std::move(error), {}});
   }
-  std::fprintf(out, "        <DataArray type=\"UInt8\" Name=\"region\" format=\"ascii\">\n");
-  for (std::size_t i = 0; i < n; ++i)
-    std::fprintf(out, "%s%u", i % 32 == 0 ? (i ? "\n          " : "          ") : " ", engine.regions().region[i]);
-  std::fprintf(out, "\n        </DataArray>\n");
-  std::fprintf(out, "      </PointData>\n");
-  std::fprintf(out, "      <Points>\n");
-  std::fprintf(out, "        <DataArray type=\"Float64\" NumberOfComponents=\"3\" format=\"ascii\">\n");
-  for (std::size_t i = 0; i < n; ++i) {
-    double x[3] = {0, 0, 0};
-    for (std::size_t d = 0; d < dim; ++d) x[d] = layout.positions[i * dim + d];
-    std::fprintf(out, "          %.17g %.17g %.17g\n", x[0], x[1], x[2]);
-  }
-  std::fprintf(out, "        </DataArray>\n");
-  std::fprintf(out, "      </Points>\n");
-  std::fprintf(out, "      <Verts>\n");
-  write_indices(out, "connectivity", n, 0);
-  write_indices(out, "offsets", n, 1);
-  std::fprintf(out, "      </Verts>\n");
-  std::fprintf(out, "    </Piece>\n");
-  std::fprintf(out, "  </PolyData>\n");
-  std::fprintf(out, "</VTKFile>\n");
-  finish(file, path);
+  arrays.push_back(region_array(engine.regions()));
+  const std::string path = frame_path(step);
+  write_vtk_frame(path, encoding_, engine.layout().dim, engine.positions(), arrays, "u");
+  add_to_index(path, step, engine.time());
+}
 
-  // Writing the same step again replaces its frame in the index.
-  if (!frames_.empty() && last_frame_step_ == step) frames_.pop_back();
-  frames_.emplace_back(base_name(path), engine.time());
-  last_frame_step_ = step;
+void OutputWriter::write_flow_frame(FlowEngine &flow) {
+  const std::size_t n = flow.size(), dim = flow.dim(), step = flow.steps_taken();
+  std::vector<double> velocity(3 * n, 0.0);
+  for (std::size_t i = 0; i < n; ++i)
+    for (std::size_t d = 0; d < dim; ++d) velocity[3 * i + d] = flow.velocity()[i * dim + d];
+  std::vector<VtkArray> arrays;
+  arrays.push_back({"velocity", 3, std::move(velocity), {}});
+  arrays.push_back({"pressure", 1, flow.pressure(), {}});
+  arrays.push_back({"density", 1, flow.density(), {}});
+  arrays.push_back(region_array(flow.regions()));
+  const std::string path = frame_path(step);
+  write_vtk_frame(path, encoding_, dim, flow.positions(), arrays, "pressure");
+  add_to_index(path, step, flow.time());
+}
+
+void OutputWriter::open_csv(const char *header) {
+  if (csv_) return;
+  csv_ = open_for_writing(csv_path_);
+  std::fprintf(csv_.get(), "%s\n", header);
+}
+
+void OutputWriter::flush_csv() {
+  if (std::fflush(csv_.get()) != 0 || std::ferror(csv_.get()))
+    throw SceneError("error writing '" + csv_path_ + "': " + std::strerror(errno));
+}
+
+void OutputWriter::write_flow_csv_row(FlowEngine &flow) {
+  const bool velocity = flow.has_exact_velocity(), pressure = flow.has_exact_pressure();
+  open_csv(flow_csv_header(velocity, pressure));
+  std::fprintf(csv_.get(), "%zu,%.10g,%.10e,%.10e", flow.steps_taken(), flow.time(), flow.kinetic_energy(),
+               flow.max_speed());
+  if (velocity || pressure) {
+    const FlowErrors errors = flow.errors();
+    if (velocity) std::fprintf(csv_.get(), ",%.6e,%.6e", errors.l1_velocity, errors.linf_velocity);
+    if (pressure) std::fprintf(csv_.get(), ",%.6e", errors.l1_pressure);
+    if (velocity) std::fprintf(csv_.get(), ",%.10e", errors.exact_kinetic_energy);
+  }
+  std::fprintf(csv_.get(), "\n");
+  flush_csv();
 }
 
 // The .pvd collection, rewritten at every frame so that it is complete whenever the run stops.
@@ -140,10 +166,7 @@ void OutputWriter::write_index() const {
 }
 
 void OutputWriter::write_csv_row(Engine &engine, const std::vector<double> *exact) {
-  if (!csv_) {
-    csv_ = open_for_writing(csv_path_);
-    std::fprintf(csv_.get(), "%s\n", csv_header());
-  }
+  open_csv(csv_header());
   const std::vector<double> &u = engine.field();
   double u_min = u[0], u_max = u[0];
   for (double value : u) u_min = std::min(u_min, value), u_max = std::max(u_max, value);
@@ -158,8 +181,7 @@ void OutputWriter::write_csv_row(Engine &engine, const std::vector<double> *exac
     std::fprintf(csv_.get(), ",,%zu,%zu,,", counts.gradient_applications, counts.laplacian_applications);
   }
   std::fprintf(csv_.get(), "%.10g,%.10g\n", u_min, u_max);
-  if (std::fflush(csv_.get()) != 0 || std::ferror(csv_.get()))
-    throw SceneError("error writing '" + csv_path_ + "': " + std::strerror(errno));
+  flush_csv();
 }
 
 }  // namespace ifpm::scene

@@ -1,7 +1,7 @@
 ! Tests of the Fortran module ifpm: the paper's 1D tables, a 2D field (which checks the
 ! point-major (dim, n) gradient layout through c_loc), the type objects, the wrappers, every
-! error code and scenes (from INI text and from a file, stopped by a progress callback). One
-! line per case, "[       OK ] name" or "[  FAILED  ] name: why" (the cmocka format
+! error code and scenes (from INI text and from a file, stopped by a progress callback, a
+! flow). One line per case, "[       OK ] name" or "[  FAILED  ] name: why" (the cmocka format
 ! tools/test_summary.py counts); stop 1 if any case failed.
 ! Argument 1: the version the library must report.
 
@@ -129,6 +129,7 @@ program test_fortran
   call test_smoothing_lengths()
   call test_periodic()
   call test_volumes_from_density()
+  call test_concentration_gradient()
   call test_support_neighbours()
   call test_params()
   call test_einval_unknown_kernel()
@@ -146,6 +147,7 @@ program test_fortran
   call test_scene_load_file()
   call test_scene_errors()
   call test_scene_stop()
+  call test_scene_flow()
 
   previous_handler = ifpm_set_error_handler(previous_handler)
   call check(c_associated(previous_handler, c_funloc(record_error)), &
@@ -744,6 +746,74 @@ contains
     call case_done("volumes_from_density")
   end subroutine test_volumes_from_density
 
+  ! The concentration gradient of particle shifting on a periodic 16 x 16 lattice of the unit
+  ! square (volumes 1/256, cubic spline, h = 1.2 spacings): 0 at every particle, the sums being
+  ! symmetric; one particle moved 0.3 spacing along x gets a gradient towards the neighbour it
+  ! approached, so that the shift -D grad C takes it back, and that neighbour one towards it,
+  ! which pushes it away. The wrapper checks the shape; nothing is written on failure.
+  subroutine test_concentration_gradient()
+    integer, parameter :: side = 16, n = side * side
+    real(c_double), parameter :: spacing = 1.0_c_double / side
+    real(c_double) :: x(2, n), grad(2, n), short(2, n - 1), wide(3, n)
+    real(c_double), target :: lo(2), hi(2)
+    type(c_ptr) :: p, k, k_1d
+    integer(c_int) :: rc
+    integer :: i, moved, approached
+
+    do i = 1, n
+      x(1, i) = spacing * mod(i - 1, side)
+      x(2, i) = spacing * ((i - 1) / side)
+    end do
+    p = ifpm_particles_from_f(x)
+    call check(ifpm_particles_volumes_uniform(p, 1.0_c_double / n) == IFPM_SUCCESS, "volumes")
+    lo = 0
+    hi = 1
+    call check(ifpm_particles_set_periodic_f(p, [.true., .true.], lo, hi) == IFPM_SUCCESS, &
+      "ifpm_particles_set_periodic_f: " // ifpm_last_error_f())
+    k = ifpm_kernel_alloc_f("cubic_spline", 2, 1.2_c_double * spacing)
+    call ifpm_particles_concentration_gradient_f(p, k, spacing, grad, rc)
+    call check(rc == IFPM_SUCCESS, "ifpm_particles_concentration_gradient_f: " // ifpm_last_error_f())
+    call check_near(reshape(grad, [2 * n]), [(0.0_c_double, i = 1, 2 * n)], 1e-12_c_double, &
+      "grad C on the lattice")
+
+    ! Particle (5, 5), away from the faces, towards (6, 5), its neighbour along +x.
+    moved = 4 * side + 5
+    approached = moved + 1
+    x(1, moved) = x(1, moved) + 0.3_c_double * spacing
+    call check(ifpm_particles_set_positions(p, x) == IFPM_SUCCESS, "move one particle")
+    call ifpm_particles_concentration_gradient_f(p, k, spacing, grad, rc)
+    call check(rc == IFPM_SUCCESS, "ifpm_particles_concentration_gradient_f: " // ifpm_last_error_f())
+    call check(grad(1, moved) > 0, "the moved particle's shift -D grad C points back along -x")
+    call check(grad(1, approached) < 0, "the approached neighbour's shift points away, along +x")
+    call check_near([grad(2, moved), grad(2, approached)], [0.0_c_double, 0.0_c_double], &
+      1e-12_c_double, "no y component on the row of the move")
+
+    grad = -7
+    call ifpm_particles_concentration_gradient_f(p, k, 0.0_c_double, grad, rc)
+    call check(rc == IFPM_EINVAL, "spacing 0 is IFPM_EINVAL")
+    call check_text(ifpm_last_error_f(), "spacing", "the message names spacing")
+    call check_near(reshape(grad, [2 * n]), [(-7.0_c_double, i = 1, 2 * n)], 0.0_c_double, &
+      "nothing written on failure")
+    k_1d = ifpm_kernel_alloc_f("cubic_spline", 1, 1.2_c_double * spacing)
+    call ifpm_particles_concentration_gradient_f(p, k_1d, spacing, grad, rc)
+    call check(rc == IFPM_EBADLEN, "a 1D kernel is IFPM_EBADLEN")
+    call check_text(ifpm_last_error_f(), "kernel has dim 1, particles 2", "the message names the dims")
+    call ifpm_particles_concentration_gradient_f(p, k, spacing, short, rc)
+    call check(rc == IFPM_EBADLEN, "size(grad, 2) = n - 1 is IFPM_EBADLEN")
+    call check_text(ifpm_last_error_f(), "size(grad, 2) is 255, must be 256", "names grad")
+    call ifpm_particles_concentration_gradient_f(p, k, spacing, wide, rc)
+    call check(rc == IFPM_EBADLEN, "size(grad, 1) = 3 is IFPM_EBADLEN")
+    call check_text(ifpm_last_error_f(), "size(grad, 1) is 3, must be the dimension 2", "names grad")
+    call ifpm_particles_concentration_gradient_f(c_null_ptr, k, spacing, grad, rc)
+    call check(rc == IFPM_EINVAL, "a NULL set is IFPM_EINVAL")
+    call check_near(reshape(grad, [2 * n]), [(-7.0_c_double, i = 1, 2 * n)], 0.0_c_double, &
+      "nothing written on failure")
+    call ifpm_kernel_free(k_1d)
+    call ifpm_kernel_free(k)
+    call ifpm_particles_free(p)
+    call case_done("concentration_gradient")
+  end subroutine test_concentration_gradient
+
   ! FPM with supports from the 9th nearest neighbour on 300 seeded random points reproduces
   ! f = 1 + 2x - 3y whatever the kernel's h (here 1000 times too large); and k > n - 1 is an
   ! error of init.
@@ -1081,6 +1151,22 @@ contains
       "[output]" // nl // "exact = exp(-2*pi^2*t) * sin(pi*x) * sin(pi*y)" // nl
   end function heat_scene_text
 
+  ! The Taylor-Green vortex of examples/scenes/taylor_green.ini on a periodic 12 x 12 grid,
+  ! weakly compressible (rho0 = 1, c0 = 10, the linear equation of state p = c0^2 (rho - rho0)).
+  function flow_scene_text() result(text)
+    character(len=:), allocatable :: text
+
+    text = "[scene]" // nl // "dim = 2" // nl // "method = fpm" // nl // &
+      "[particles]" // nl // "layout = grid" // nl // "n = 12 12" // nl // "lo = 0 0" // nl // &
+      "hi = 1 1" // nl // "periodic = x y" // nl // &
+      "[flow]" // nl // "density = 1" // nl // "sound_speed = 10" // nl // &
+      "u = -cos(2*pi*x)*sin(2*pi*y)" // nl // "v = sin(2*pi*x)*cos(2*pi*y)" // nl // &
+      "p = -(cos(4*pi*x) + cos(4*pi*y))/4" // nl // &
+      "[effects]" // nl // "pressure = linear" // nl // "viscosity = 0.01" // nl // &
+      "shifting = 4" // nl // &
+      "[time]" // nl // "t_end = 0.01" // nl
+  end function flow_scene_text
+
   subroutine test_scene_reaction_1d()
     type(c_ptr) :: s
     real(c_double) :: u(11), x(1, 11)
@@ -1367,5 +1453,92 @@ contains
     call ifpm_scene_free(s)
     call case_done("scene_stop")
   end subroutine test_scene_stop
+
+  ! A flow: at t = 0 its velocity, density and pressure are the [flow] expressions at the
+  ! particles (the density rho0 + p / c0^2 of the linear equation of state, from which the
+  ! pressure is computed back: c0^2 = 100 times the density's rounding); one step evaluates the
+  ! pressure term and not the absent body force. A field scene has none of them: IFPM_EINVAL,
+  ! the arrays as they were.
+  subroutine test_scene_flow()
+    integer, parameter :: n = 12 * 12
+    real(c_double), parameter :: two_pi = 2 * acos(-1.0_c_double)
+    type(c_ptr) :: s
+    real(c_double) :: x(2, n), v(2, n), p(n), rho(n), p0(n), field_v(1, 11), field_p(11)
+    real(c_double) :: short(n - 1)
+    integer(c_size_t) :: evaluations
+    integer(c_int) :: rc
+    integer :: i
+
+    s = ifpm_scene_load_string_f(flow_scene_text(), "flow.ini")
+    call check(c_associated(s), "ifpm_scene_load_string_f: " // ifpm_last_error_f())
+    call check(ifpm_scene_has_effect(s, IFPM_SCENE_PRESSURE) == 1, "has pressure")
+    call check(ifpm_scene_has_effect(s, IFPM_SCENE_SHIFTING) == 1, "has shifting")
+    call check(ifpm_scene_has_effect(s, IFPM_SCENE_BODY_FORCE) == 0, "has no body force")
+    call check(ifpm_c_string(ifpm_scene_effect_name(IFPM_SCENE_DENSITY_DIFFUSION)) == "density_diffusion", &
+      "ifpm_scene_effect_name(IFPM_SCENE_DENSITY_DIFFUSION)")
+    call check(.not. c_associated(ifpm_scene_effect_name(IFPM_SCENE_EFFECT_COUNT)), &
+      "no effect IFPM_SCENE_EFFECT_COUNT")
+    v = -7
+    call ifpm_scene_get_velocity_f(s, v, rc)
+    call check(rc == IFPM_ESTATE, "ifpm_scene_get_velocity_f before start is IFPM_ESTATE")
+    call check_near(reshape(v, [2 * n]), [(-7.0_c_double, i = 1, 2 * n)], 0.0_c_double, "v not written")
+    evaluations = 99
+    call check(ifpm_scene_effect_evaluations(s, IFPM_SCENE_PRESSURE, evaluations) == IFPM_SUCCESS, &
+      "ifpm_scene_effect_evaluations before start: " // ifpm_last_error_f())
+    call check(evaluations == 0, "no evaluation before start")
+
+    call check(ifpm_scene_start(s) == IFPM_SUCCESS, "ifpm_scene_start: " // ifpm_last_error_f())
+    call check(ifpm_scene_size(s) == n, "12 x 12 particles")
+    call ifpm_scene_get_positions_f(s, x, rc)
+    call check(rc == IFPM_SUCCESS, "ifpm_scene_get_positions_f: " // ifpm_last_error_f())
+    call ifpm_scene_get_velocity_f(s, v, rc)
+    call check(rc == IFPM_SUCCESS, "ifpm_scene_get_velocity_f: " // ifpm_last_error_f())
+    call check_near(v(1, :), -cos(two_pi * x(1, :)) * sin(two_pi * x(2, :)), 1e-14_c_double, "u at t = 0")
+    call check_near(v(2, :), sin(two_pi * x(1, :)) * cos(two_pi * x(2, :)), 1e-14_c_double, "v at t = 0")
+    p0 = -(cos(2 * two_pi * x(1, :)) + cos(2 * two_pi * x(2, :))) / 4
+    call ifpm_scene_get_density_f(s, rho, rc)
+    call check(rc == IFPM_SUCCESS, "ifpm_scene_get_density_f: " // ifpm_last_error_f())
+    call check_near(rho, 1 + p0 / 100, 1e-14_c_double, "rho = rho0 + p / c0^2 at t = 0")
+    call ifpm_scene_get_pressure_f(s, p, rc)
+    call check(rc == IFPM_SUCCESS, "ifpm_scene_get_pressure_f: " // ifpm_last_error_f())
+    call check_near(p, p0, 1e-12_c_double, "p at t = 0")
+    p = -7
+    call ifpm_scene_get_pressure_f(s, short, rc)
+    call check(rc == IFPM_EBADLEN, "size(p) = n - 1 is IFPM_EBADLEN")
+    call check_text(ifpm_last_error_f(), "ifpm_scene_get_pressure_f: size(p) is 143, must be 144", "names p")
+    call ifpm_scene_get_velocity_f(s, v(1:1, :), rc)
+    call check(rc == IFPM_EBADLEN, "size(v, 1) = 1 in 2D is IFPM_EBADLEN")
+    call check_text(ifpm_last_error_f(), "size(v, 1) is 1, must be the dimension 2", "names v")
+
+    call check(ifpm_scene_step(s) == IFPM_SUCCESS, "ifpm_scene_step: " // ifpm_last_error_f())
+    call check(ifpm_scene_effect_evaluations(s, IFPM_SCENE_PRESSURE, evaluations) == IFPM_SUCCESS, &
+      "ifpm_scene_effect_evaluations: " // ifpm_last_error_f())
+    call check(evaluations > 0, "one step evaluates the pressure term")
+    evaluations = 99
+    call check(ifpm_scene_effect_evaluations(s, IFPM_SCENE_BODY_FORCE, evaluations) == IFPM_SUCCESS, &
+      "ifpm_scene_effect_evaluations: " // ifpm_last_error_f())
+    call check(evaluations == 0, "the absent body force is never evaluated")
+    call check(ifpm_scene_effect_evaluations(s, IFPM_SCENE_EFFECT_COUNT, evaluations) == IFPM_EINVAL, &
+      "an unknown effect is IFPM_EINVAL")
+    call check(ifpm_scene_effect_evaluations(c_null_ptr, IFPM_SCENE_PRESSURE, evaluations) == IFPM_EINVAL, &
+      "a NULL scene is IFPM_EINVAL")
+    call ifpm_scene_free(s)
+
+    s = ifpm_scene_load_string_f(reaction_scene_text(), "reaction.ini")
+    call check(ifpm_scene_start(s) == IFPM_SUCCESS, "ifpm_scene_start: " // ifpm_last_error_f())
+    field_v = -7
+    field_p = -7
+    call ifpm_scene_get_velocity_f(s, field_v, rc)
+    call check(rc == IFPM_EINVAL, "ifpm_scene_get_velocity_f of a field scene is IFPM_EINVAL")
+    call check_text(ifpm_last_error_f(), "not a flow", "the message says why")
+    call ifpm_scene_get_pressure_f(s, field_p, rc)
+    call check(rc == IFPM_EINVAL, "ifpm_scene_get_pressure_f of a field scene is IFPM_EINVAL")
+    call ifpm_scene_get_density_f(s, field_p, rc)
+    call check(rc == IFPM_EINVAL, "ifpm_scene_get_density_f of a field scene is IFPM_EINVAL")
+    call check_near([reshape(field_v, [11]), field_p], [(-7.0_c_double, i = 1, 22)], 0.0_c_double, &
+      "nothing written")
+    call ifpm_scene_free(s)
+    call case_done("scene_flow")
+  end subroutine test_scene_flow
 
 end program test_fortran

@@ -1240,6 +1240,107 @@ class Periodic(ErrorAssertions, unittest.TestCase):
                              kernel=kernel)
 
 
+class Shifting(ErrorAssertions, unittest.TestCase):
+    """Particles.concentration_gradient (ifpm_particles_concentration_gradient) on a periodic
+    16 x 16 lattice of the unit square: volumes 1/256, cubic spline, h = 1.2 spacings."""
+
+    SIDE = 16
+    SPACING = 1.0 / SIDE
+
+    def lattice(self):
+        k, j = np.meshgrid(np.arange(self.SIDE), np.arange(self.SIDE))
+        return np.column_stack([k.ravel(), j.ravel()]) * self.SPACING  # x runs fastest
+
+    def gradient(self, x):
+        particles = ifpm.Particles(x, volumes=np.full(len(x), self.SPACING**2), periodic=[(0.0, 1.0)] * 2)
+        with ifpm.Kernel("cubic_spline", 2, 1.2 * self.SPACING) as kernel:
+            return particles.concentration_gradient(kernel, self.SPACING)
+
+    def documented_gradient(self, x):
+        """grad C_i = sum_{j != i} V_j (1 + 0.2 (W_ij / W(spacing))^4) grad W(x_i - x_j; h), the
+        offsets taken to their minimum image (the support, 0.15, is below half the period)."""
+        h = 1.2 * self.SPACING
+        reference, _ = cubic_spline(np.array([self.SPACING, 0.0]), h)
+        grad = np.zeros_like(x)
+        for i in range(len(x)):
+            r = x[i] - x
+            r -= np.round(r)
+            r = np.delete(r, i, axis=0)
+            w, dw = cubic_spline(r, h)
+            grad[i] = self.SPACING**2 * (1 + 0.2 * (w / reference) ** 4) @ dw
+        return grad
+
+    def test_zero_on_a_uniform_lattice(self):
+        grad = self.gradient(self.lattice())
+        self.assertEqual((grad.shape, grad.dtype), ((self.SIDE**2, 2), np.float64))
+        # each sum is of about 20 terms of up to 4 that cancel in pairs
+        np.testing.assert_allclose(grad, 0.0, rtol=0, atol=1e-12)
+
+    def test_a_displaced_particle_is_pushed_back(self):
+        # Particle (5, 5) moved 0.3 spacing towards (6, 5): its gradient points to the neighbour
+        # it approached, so that the shift dx = -D grad C takes it back, and the neighbour's
+        # points to it, which pushes the neighbour away.
+        x = self.lattice()
+        moved = 5 * self.SIDE + 5
+        approached = moved + 1
+        x[moved, 0] += 0.3 * self.SPACING
+        grad = self.gradient(x)
+        self.assertGreater(grad[moved, 0], 0.0)
+        self.assertLess(grad[approached, 0], 0.0)
+        # the (n, dim) layout and the documented sum, anti-clumping term included
+        np.testing.assert_allclose(grad, self.documented_gradient(x), rtol=0, atol=1e-12)
+        self.assertGreater(abs(grad[moved, 0]), 1.0)  # far above that tolerance
+
+    def test_bad_arguments_change_nothing(self):
+        particles = ifpm.Particles(self.lattice(), volumes=np.full(self.SIDE**2, self.SPACING**2))
+        with ifpm.Kernel("cubic_spline", 2, 1.2 * self.SPACING) as kernel:
+            self.assertError(ifpm.EINVAL, ["Particles.concentration_gradient: kernel is float, must be ifpm.Kernel"],
+                             particles.concentration_gradient, 1.0, self.SPACING)
+            for spacing in (0.0, -1.0, np.nan, np.inf):
+                with self.subTest(spacing=spacing):
+                    self.assertError(ifpm.EINVAL, ["ifpm_particles_concentration_gradient", "spacing"],
+                                     particles.concentration_gradient, kernel, spacing)
+            self.assertError(ifpm.EINVAL, ["spacing has shape (2,), must be a number"],
+                             particles.concentration_gradient, kernel, [0.1, 0.1])
+            self.assertError(ifpm.EINVAL, ["spacing is not an array of numbers"],
+                             particles.concentration_gradient, kernel, "wide")
+        with ifpm.Kernel("cubic_spline", 1, 0.1) as kernel:
+            self.assertError(ifpm.EBADLEN, ["kernel has dim 1, particles 2"], particles.concentration_gradient,
+                             kernel, self.SPACING)
+        # a support of half a period or more
+        particles.periodic = [(0.0, 1.0), None]
+        with ifpm.Kernel("cubic_spline", 2, 0.3) as kernel:
+            self.assertError(ifpm.EINVAL, ["half the period of axis 0"], particles.concentration_gradient, kernel,
+                             self.SPACING)
+        np.testing.assert_array_equal(particles.volumes, self.SPACING**2)
+        np.testing.assert_array_equal(particles.positions, self.lattice())
+
+
+FLOW_2D = """\
+[scene]
+dim = 2
+method = fpm
+[particles]
+layout = grid
+n = 12 12
+lo = 0 0
+hi = 1 1
+periodic = x y
+[flow]
+density = 1
+sound_speed = 10
+u = -cos(2*pi*x)*sin(2*pi*y)
+v = sin(2*pi*x)*cos(2*pi*y)
+p = -(cos(4*pi*x) + cos(4*pi*y))/4
+[effects]
+pressure = linear
+viscosity = 0.01
+shifting = 4
+[time]
+t_end = 0.01
+"""
+
+
 class SceneTests(unittest.TestCase):
     """ifpm.Scene against doc/scenes.md and the values tests/scene/test_scene.c asserts."""
 
@@ -1469,17 +1570,73 @@ class SceneTests(unittest.TestCase):
                              {"scene.method": "sph", "particles.n": 17})
             self.assertEqual(scene.get("scene.method"), "fpm")  # nothing was applied
             self.assertError(ifpm.EINVAL, ["Scene.get: key is None"], scene.get, None)
-            self.assertError(ifpm.EINVAL, ["unknown effect 'viscosity' (diffusion, advection, reaction, "
-                                           "source, boundary)"], scene.has_effect, "viscosity")
-            self.assertError(ifpm.EINVAL, ["unknown effect 5"], scene.effect_stats, ifpm.SCENE_EFFECT_COUNT)
+            self.assertError(ifpm.EINVAL, ["unknown effect 'conduction' (diffusion, advection, reaction, "
+                                           "source, boundary, pressure, viscosity, body_force, density_diffusion, "
+                                           "shifting)"], scene.has_effect, "conduction")
+            self.assertError(ifpm.EINVAL, ["unknown effect 10"], scene.effect_stats, ifpm.SCENE_EFFECT_COUNT)
+            self.assertError(ifpm.EINVAL, ["Scene.effect_evaluations: unknown effect 10"],
+                             scene.effect_evaluations, ifpm.SCENE_EFFECT_COUNT)
+            self.assertError(ifpm.EINVAL, ["Scene.effect_evaluations: unknown effect 'conduction'"],
+                             scene.effect_evaluations, "conduction")
             self.assertError(ifpm.EINVAL, ["unknown effect -1"], scene.has_effect, -1)
             self.assertError(ifpm.EINVAL, ["unknown effect 4294967296"], scene.has_effect, 2**32)
             self.assertError(ifpm.EINVAL, ["effect is 1.0"], scene.effect_stats, 1.0)
 
     def test_effect_names_match_the_constants(self):
-        self.assertEqual(ifpm.SCENE_EFFECTS, ("diffusion", "advection", "reaction", "source", "boundary"))
+        self.assertEqual(ifpm.SCENE_EFFECTS, ("diffusion", "advection", "reaction", "source", "boundary",
+                                              "pressure", "viscosity", "body_force", "density_diffusion",
+                                              "shifting"))
+        self.assertEqual(len(ifpm.SCENE_EFFECTS), ifpm.SCENE_EFFECT_COUNT)
         for name in ifpm.SCENE_EFFECTS:
             self.assertEqual(ifpm.SCENE_EFFECTS.index(name), getattr(ifpm, "SCENE_" + name.upper()))
+
+    def test_flow_at_t0_and_after_one_step(self):
+        # At t = 0 the velocity, density and pressure are the [flow] expressions at the
+        # particles: the density rho0 + p / c0^2 of the linear equation of state
+        # p = c0^2 (rho - rho0), rho0 = 1, c0 = 10, from which the pressure is computed back
+        # (c0^2 = 100 times the density's rounding).
+        with ifpm.Scene.from_string(FLOW_2D, "flow.ini") as scene:
+            for effect in ("pressure", "viscosity", "shifting"):
+                self.assertTrue(scene.has_effect(effect), effect)
+            for effect in ("body_force", "density_diffusion", "diffusion"):
+                self.assertFalse(scene.has_effect(effect), effect)
+            for method in (scene.velocity, scene.pressure, scene.density):
+                with self.subTest(method=method.__name__):
+                    self.assertError(ifpm.ESTATE, [f"ifpm_scene_get_{method.__name__}"], method)
+            self.assertEqual(scene.effect_evaluations("pressure"), 0)
+            scene.start()
+            self.assertEqual(scene.size, 144)
+            x = scene.positions()
+            v = scene.velocity()
+            self.assertEqual((v.shape, v.dtype), ((144, 2), np.float64))
+            two_pi_x, two_pi_y = 2 * np.pi * x[:, 0], 2 * np.pi * x[:, 1]
+            np.testing.assert_allclose(v[:, 0], -np.cos(two_pi_x) * np.sin(two_pi_y), rtol=0, atol=1e-14)
+            np.testing.assert_allclose(v[:, 1], np.sin(two_pi_x) * np.cos(two_pi_y), rtol=0, atol=1e-14)
+            p0 = -(np.cos(2 * two_pi_x) + np.cos(2 * two_pi_y)) / 4
+            rho, p = scene.density(), scene.pressure()
+            self.assertEqual((rho.shape, p.shape), ((144,), (144,)))
+            np.testing.assert_allclose(rho, 1 + p0 / 100, rtol=0, atol=1e-14)
+            np.testing.assert_allclose(p, p0, rtol=0, atol=1e-12)
+            first = v.copy()
+            v[:] = 7.0  # a copy: the scene's velocities are unchanged
+            np.testing.assert_array_equal(scene.velocity(), first)
+            scene.step()
+            self.assertGreater(scene.effect_evaluations("pressure"), 0)
+            self.assertEqual(scene.effect_evaluations(ifpm.SCENE_PRESSURE), scene.effect_evaluations("pressure"))
+            self.assertEqual(scene.effect_evaluations("body_force"), 0)
+            self.assertEqual(scene.effect_evaluations(ifpm.SCENE_BODY_FORCE), 0)
+
+    def test_a_field_scene_is_not_a_flow(self):
+        with ifpm.Scene.from_string(REACTION_1D, "reaction.ini") as scene:
+            scene.start()
+            for method in (scene.velocity, scene.pressure, scene.density):
+                with self.subTest(method=method.__name__):
+                    self.assertError(ifpm.EINVAL, [f"ifpm_scene_get_{method.__name__}", "reaction.ini",
+                                                   "not a flow"], method)
+            np.testing.assert_array_equal(scene.field(), 1.0)  # the field scene's own state is untouched
+            scene.step()
+            self.assertEqual(scene.effect_evaluations("reaction"), 1)  # Euler: one stage
+            self.assertEqual(scene.effect_evaluations("pressure"), 0)
 
     def test_with_closes(self):
         with ifpm.Scene.from_string(REACTION_1D) as scene:

@@ -12,6 +12,11 @@ test('scene', test_scene_exe, args : ['--skip', 'shipped_*'],
 test('scene_shipped', test_scene_exe, args : ['--only', 'shipped_*'],
   suite : ['scene', 'slow'], env : scene_test_env, timeout : 120)
 
+test_flow_exe = executable('test_flow', 'test_flow.c',
+  dependencies : [ifpm_dep, cmocka, m_dep],
+  c_args : ['-DIFPM_SCENES_DIR="' + scenes_dir + '"'])
+test('flow', test_flow_exe, suite : ['scene'], env : scene_test_env, timeout : 300)
+
 scene_python = find_program(get_option('python_interpreter'))
 test('scene_cli', scene_python,
   args : [files('test_cli.py'), ifpm_scene_exe, scenes_dir],

@@ -146,6 +146,21 @@ class Particles(Handle):
             raise Error(EINVAL, f"{where}: kernel is {type(kernel).__name__}, must be ifpm.Kernel")
         check(lib.ifpm_particles_volumes_from_density(self.handle, kernel.handle))
 
+    def concentration_gradient(self, kernel, spacing):
+        """The concentration gradient of particle shifting, (n, dim) float64: grad C_i =
+        sum_j V_j (1 + R (W_ij / W(spacing))^4) grad W(x_i - x_j; h_i), R = 0.2 (Lind et al.'s
+        anti-clumping term), from the set's volumes; a shift -D grad C moves the particles
+        towards uniform spacing. kernel: an ifpm.Kernel of the set's dim (its shape, and its h
+        without smoothing lengths); spacing: the particles' mean spacing, finite and > 0."""
+        where = "Particles.concentration_gradient"
+        if not isinstance(kernel, Kernel):
+            raise Error(EINVAL, f"{where}: kernel is {type(kernel).__name__}, must be ifpm.Kernel")
+        spacing = _as_scalar(spacing, where, "spacing")
+        n, dim = self.n, self.dim
+        grad = np.empty(n * dim)
+        check(lib.ifpm_particles_concentration_gradient(self.handle, kernel.handle, spacing, grad))
+        return grad.reshape(n, dim)
+
     def set_uniform_volume(self, v):
         """Give every particle the volume v (finite, > 0)."""
         volume = _as_scalar(v, "Particles.set_uniform_volume", "v")

@@ -1,5 +1,5 @@
-"""Scenes: a scalar field on particles evolved by the effects a scene file asks for
-(ifpm_scene.h, doc/scenes.md)."""
+"""Scenes: a scalar field on particles evolved by the effects a scene file asks for, or a flow
+whose particles move with the fluid (ifpm_scene.h, doc/scenes.md)."""
 import ctypes
 import operator
 import os
@@ -12,8 +12,9 @@ from ._library import HAS_SCENE, SceneCountsStruct, lib, scene_progress_t
 from .constants import EINVAL, SCENE_EFFECT_COUNT
 from .errors import Error, check, error_from_null
 
-#: Effect names accepted by Scene.has_effect() and Scene.effect_stats(), in the order of the
-#: SCENE_* constants, as ifpm_scene_effect_name() gives them (empty without a scene engine).
+#: Effect names accepted by Scene.has_effect(), Scene.effect_stats() and
+#: Scene.effect_evaluations(), in the order of the SCENE_* constants, as ifpm_scene_effect_name()
+#: gives them (empty without a scene engine): a field scene's terms and boundary, then a flow's.
 SCENE_EFFECTS = tuple(lib.ifpm_scene_effect_name(effect).decode()
                       for effect in range(SCENE_EFFECT_COUNT)) if HAS_SCENE else ()
 
@@ -22,8 +23,9 @@ class Scene(Handle):
     """A scene loaded and checked from an INI file: ``Scene.from_file("heat2d.ini")``.
 
     Override keys with set() or set_many() before it starts, then run() (or start() and
-    step()), and read the field, the errors against output.exact and the statistics. Every
-    array returned is a fresh copy. Scenes are not thread-safe: use one per thread.
+    step()), and read the field, the errors against output.exact and the statistics (of a flow,
+    a scene with a [flow] section: its velocity, pressure and density instead of the field).
+    Every array returned is a fresh copy. Scenes are not thread-safe: use one per thread.
     """
 
     _free = lib.ifpm_scene_free if HAS_SCENE else None
@@ -203,7 +205,7 @@ class Scene(Handle):
     # ---- results (a started scene; Error(ESTATE) before) ----------------------------------
 
     def field(self):
-        """The field u, (n,) float64 in particle order."""
+        """The field u, (n,) float64 in particle order; Error(EINVAL) for a flow."""
         u = np.empty(self.size)
         check(lib.ifpm_scene_get_field(self.handle, u))
         return u
@@ -214,6 +216,27 @@ class Scene(Handle):
         x = np.empty(n * dim)
         check(lib.ifpm_scene_get_positions(self.handle, x))
         return x.reshape(n, dim)
+
+    def velocity(self):
+        """A flow's velocities, (n, dim) float64; Error(EINVAL) for a scene that is not a flow
+        (no [flow] section)."""
+        n, dim = self.size, self.dim
+        v = np.empty(n * dim)
+        check(lib.ifpm_scene_get_velocity(self.handle, v))
+        return v.reshape(n, dim)
+
+    def pressure(self):
+        """A flow's pressures from its equation of state, (n,) float64 (0 without [effects]
+        pressure); Error(EINVAL) for a scene that is not a flow."""
+        p = np.empty(self.size)
+        check(lib.ifpm_scene_get_pressure(self.handle, p))
+        return p
+
+    def density(self):
+        """A flow's densities, (n,) float64; Error(EINVAL) for a scene that is not a flow."""
+        rho = np.empty(self.size)
+        check(lib.ifpm_scene_get_density(self.handle, rho))
+        return rho
 
     def regions(self):
         """Each particle's region, (n,) uint32: SCENE_REGION_INTERIOR, SCENE_REGION_BOUNDARY
@@ -231,7 +254,8 @@ class Scene(Handle):
 
     def rhs(self):
         """du/dt of the current field at the current time, (n,) float64 (0 where [boundary]
-        sets the value). Counts in effect_stats() like one stage of a step."""
+        sets the value). Counts in effect_stats() like one stage of a step. Error(EINVAL) for a
+        flow."""
         dudt = np.empty(self.size)
         check(lib.ifpm_scene_rhs(self.handle, dudt))
         return dudt
@@ -259,6 +283,15 @@ class Scene(Handle):
                                           ctypes.byref(gradients), ctypes.byref(laplacians),
                                           ctypes.byref(seconds)))
         return gradients.value, laplacians.value, seconds.value
+
+    def effect_evaluations(self, effect):
+        """How many times effect (as for has_effect()) was evaluated since the scene started:
+        once per stage for a term, once per imposition for the boundary; 0 for an effect the
+        scene does not have."""
+        evaluations = ctypes.c_size_t()
+        check(lib.ifpm_scene_effect_evaluations(self.handle, _effect(effect, "Scene.effect_evaluations"),
+                                                ctypes.byref(evaluations)))
+        return evaluations.value
 
     def operation_counts(self):
         """The work done since the scene started, counted exactly (all 0 before): a dict of
