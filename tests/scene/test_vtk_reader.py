@@ -7,7 +7,8 @@ the scene reports after every step (field, exact solution, time; positions and r
 reads every frame the .pvd lists with vtkXMLPolyDataReader: the point count, one vertex cell per
 particle, the points equal to the positions (z = 0 below 3D), the arrays u, exact, error and
 region equal to the scene's values, the .pvd's times to the scene's times, and the CSV's rows to
-the frames. VTK has no reader of .pvd collections (that is ParaView's vtkPVDReader): the .pvd is
+the frames. A flow's frames (binary by default, ASCII on request) hold the moved positions and
+velocity, pressure, density and region, equal to what the scene reports (binary: bit for bit). VTK has no reader of .pvd collections (that is ParaView's vtkPVDReader): the .pvd is
 parsed as the XML it is and the files it names are read with VTK.
 
 VTK missing is a failure, not a skip: make check installs python3-vtk9.
@@ -153,6 +154,79 @@ class VtkReader(unittest.TestCase):
             "output.exact": ""})
         self.assertFalse(scene.has_exact)
         self.check_frames(scene, states, index, table, [0, 5, 10])
+
+
+class FlowFrames(unittest.TestCase):
+    def setUp(self):
+        self.directory = tempfile.TemporaryDirectory()
+
+    def tearDown(self):
+        self.directory.cleanup()
+
+    def run_flow(self, encoding):
+        prefix = os.path.join(self.directory.name, encoding, "flow")
+        table = os.path.join(self.directory.name, encoding + ".csv")
+        scene = ifpm.Scene.from_file(os.path.join(SCENES, "taylor_green.ini"))
+        scene.set_many({"particles.n": "12 12", "time.t_end": "0.02", "output.every": "4",
+                        "output.vtk": prefix, "output.csv": table, "output.vtk_encoding": encoding})
+        scene.start()
+        states = {}
+
+        def record(step, _total, _t):
+            states[step] = (scene.time, scene.positions(), scene.velocity(), scene.pressure(),
+                            scene.density())
+        record(0, 0, 0)
+        scene.run(record)
+        return scene, states, prefix + ".pvd", table
+
+    def check(self, encoding, tolerance):
+        scene, states, index, table = self.run_flow(encoding)
+        last = scene.steps_taken
+        expected = sorted({0, last} | set(range(0, last + 1, 4)))
+        datasets = ET.parse(index).getroot().findall("./Collection/DataSet")
+        self.assertEqual([d.get("file") for d in datasets], [f"flow_{step:06d}.vtp" for step in expected])
+        with open(table, newline="") as handle:
+            rows = list(csv.DictReader(handle))
+        self.assertEqual([int(row["step"]) for row in rows], expected)
+        for step, dataset, row in zip(expected, datasets, rows):
+            t, x, v, p, rho = states[step]
+            where = f"{encoding} step {step}"
+            path = os.path.join(os.path.dirname(index), dataset.get("file"))
+            with open(path, "rb") as handle:
+                head = handle.read(4096)
+            self.assertEqual(b'format="appended"' in head, encoding == "binary", where)
+            frame = read_frame(path)
+            n = scene.size
+            self.assertEqual(frame.GetNumberOfPoints(), n, where)
+            self.assertEqual(frame.GetVerts().GetNumberOfCells(), n, where)
+            points = np.zeros((n, 3))
+            points[:, :2] = x
+            velocity = np.zeros((n, 3))
+            velocity[:, :2] = v
+            data = frame.GetPointData()
+            self.assertEqual(data.GetScalars().GetName(), "pressure", where)
+            self.assertEqual(sorted(data.GetArrayName(k) for k in range(data.GetNumberOfArrays())),
+                             ["density", "pressure", "region", "velocity"], where)
+            for name, got, want in (("points", frame.GetPoints().GetData(), points),
+                                    ("velocity", data.GetArray("velocity"), velocity),
+                                    ("pressure", data.GetArray("pressure"), p),
+                                    ("density", data.GetArray("density"), rho)):
+                got = vtk_to_numpy(got)
+                self.assertEqual(got.shape, want.shape, where + ": " + name)
+                worst = np.max(np.abs(got - want) / np.maximum(1.0, np.abs(want)))
+                self.assertLessEqual(worst, tolerance, f"{where}: {name}: relative difference {worst:.3e}")
+            self.assertEqual(vtk_to_numpy(data.GetArray("region")).tolist(), [0] * n, where)
+            self.assertAlmostEqual(float(row["t"]), t, delta=1e-9)
+            speed = np.sqrt((v ** 2).sum(axis=1)).max()
+            self.assertAlmostEqual(float(row["max_speed"]), speed, delta=1e-9 * speed)
+        # the particles moved: the last frame's points are not the first's
+        self.assertGreater(np.abs(states[last][1] - states[0][1]).max(), 1e-4)
+
+    def test_binary_frames_are_the_state_bit_for_bit(self):
+        self.check("binary", 0.0)
+
+    def test_ascii_frames(self):
+        self.check("ascii", TOLERANCE)
 
 
 if __name__ == "__main__":
