@@ -4,7 +4,8 @@
 #   make            build the library, examples and tests (build/)
 #   make check      all tests: release build, ASan+UBSan build, TSan build, bounded fuzz run
 #   make demo       the paper's tables and the short accuracy/cost table
-#   make bench      the full accuracy/cost sweep (CSV + PNG in out/), supports' accuracy and cost
+#   make bench      the full accuracy/cost sweep (CSV + PNG in out/), supports' accuracy and cost,
+#                   Taylor-Green flows side by side with PySPH
 #   make doc        Doxygen HTML in build/doc/html
 #   make install    PREFIX=/usr/local by default
 #   make dist       the source tarball build/meson-dist/libifpm-X.Y.Z.tar.xz
@@ -38,6 +39,8 @@ CHECK_PACKAGES = $(BUILD_PACKAGES) clang libclang-rt-14-dev libomp-dev libopenmp
                  python3-mesonpy python3-venv python3-pip patchelf python3-vtk9 \
                  build-essential debhelper dh-python lintian doxygen
 DEMO_PACKAGES = $(BUILD_PACKAGES) gnuplot-nox python3-scipy
+# python3-pysph: the code people use for these flows today, timed side by side by make bench.
+BENCH_PACKAGES = $(DEMO_PACKAGES) python3-pysph
 DOC_PACKAGES = $(BUILD_PACKAGES) doxygen
 
 MESON_OPTIONS = --buildtype=release --werror -Dpython_interpreter=$(PYTHON)
@@ -95,7 +98,7 @@ demo: all
 	./$(BUILD)/src/cli/ifpm-scene examples/scenes/heat2d.ini --compare
 
 bench: all
-	@sh tools/install-deps.sh $(DEMO_PACKAGES)
+	@sh tools/install-deps.sh $(BENCH_PACKAGES)
 	./$(BUILD)/examples/accuracy_cost --out out
 	mkdir -p out
 	./$(BUILD)/examples/supports_cost 1000000 5 tests/data/plate_with_hole.nodes | tee out/supports_cost.md
@@ -108,6 +111,8 @@ bench: all
 	  mpirun --oversubscribe -np 1 $(BUILD)/examples/mpi_scaling 1000000 5 spatial out/mpi_base.txt && \
 	  mpirun --oversubscribe -np 2 $(BUILD)/examples/mpi_scaling 1000000 5 spatial out/mpi_base.txt; \
 	fi | tee out/mpi_scaling.txt
+	$(PYTHON) tools/bench_taylor_green.py --ifpm-scene $(BUILD)/src/cli/ifpm-scene --threads 1 2 \
+	  --out out/taylor_green_bench
 
 # Doxygen is installed before the build is configured (again), since meson adds the doc target
 # only where it finds doxygen.

@@ -359,7 +359,7 @@ def main(argv):
     options = parse_arguments(argv)
     command_line = shlex.join([sys.argv[0]] + argv)
     options.out.mkdir(parents=True, exist_ok=True)
-    rows = []
+    rows, failures = [], []
     try:
         quiet, libifpm_version = False, ""
         if options.methods:
@@ -370,10 +370,15 @@ def main(argv):
                 for threads in options.threads:
                     purpose = f"libifpm {method}, {nx}x{nx}, {threads} thread(s)"
                     print(f"running {purpose} ...", file=sys.stderr, flush=True)
-                    runs = [run_libifpm(options, method, nx, threads, repeat, quiet)
-                            for repeat in range(1, options.repeats + 1)]
-                    summary = median_of_runs(runs)
-                    check_final_time(summary, purpose)
+                    try:
+                        runs = [run_libifpm(options, method, nx, threads, repeat, quiet)
+                                for repeat in range(1, options.repeats + 1)]
+                        summary = median_of_runs(runs)
+                        check_final_time(summary, purpose)
+                    except RunFailed as failure:  # reported in the table, the others still run
+                        print(failure, file=sys.stderr)
+                        failures.append(f"{purpose}: " + str(failure).splitlines()[-1].strip())
+                        continue
                     rows.append(dict(summary, code="libifpm", method=method, nx=nx,
                                      threads=threads))
         if not options.skip_pysph:
@@ -403,6 +408,8 @@ def main(argv):
               f" {os.cpu_count()} CPU(s), load average {load} at the end.", ""]
     report += markdown_table(rows, pysph_wall_by_size, one_thread_wall)
     report += notes(options, rows, pysph_release, libifpm_version)
+    if failures:
+        report += ["", "Runs that did not reach t = 2:"] + [f"- {failure}" for failure in failures]
     text = "\n".join(report) + "\n"
     sys.stdout.write(text)
     (options.out / "taylor_green_bench.md").write_text(text)

@@ -12,9 +12,11 @@
 namespace ifpm::scene {
 namespace {
 
-// dt = auto: the weakly compressible limits with Monaghan's and Morris et al.'s constants
-// (doc/scenes.md): acoustic CFL, viscous diffusion and the body force.
-constexpr double acoustic_courant = 0.25;  // dt <= 0.25 h / (c0 + |v|max)
+// dt = auto: the weakly compressible limits (doc/scenes.md): acoustic CFL, viscous diffusion
+// (Morris et al.'s constant) and the body force (Monaghan's). The acoustic constant is 0.4
+// rather than the usual 0.25: the verlet predictor-corrector is stable to about 0.5 on FPM's
+// Taylor-Green, jittered particles included, and blows up at 0.75 (doc/scenes.md).
+constexpr double acoustic_courant = 0.4;  // dt <= 0.4 h / (c0 + |v|max)
 constexpr double viscous_safety = 0.125;   // dt <= 0.125 h^2 / nu
 constexpr double force_safety = 0.25;      // dt <= 0.25 sqrt(h / |f|)
 constexpr double tait_gamma = 7;

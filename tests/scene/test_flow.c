@@ -138,8 +138,8 @@ static void taylor_green_fpm_converges(void **state) {
     ifpm_scene_free(scene);
   }
   ASSERT_BELOW(l1[0], 0.015);  /* measured 0.0072 */
-  ASSERT_BELOW(l1[1], 0.004);  /* measured 0.0020 */
-  ASSERT_BELOW(l1[1], 0.4 * l1[0]);  /* measured 0.27: second order */
+  ASSERT_BELOW(l1[1], 0.004);  /* measured 0.0018 */
+  ASSERT_BELOW(l1[1], 0.4 * l1[0]);  /* measured 0.25: second order */
 }
 
 static void taylor_green_sph_stays_finite(void **state) {
