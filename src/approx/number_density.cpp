@@ -7,8 +7,10 @@
 #include <atomic>
 #include <memory>
 #include <new>
+#include <type_traits>
 
 #include "approx/periodic_images.hpp"
+#include "kernels/shapes.hpp"
 #include "neighbours/search.hpp"
 
 namespace ifpm {
@@ -84,21 +86,34 @@ ParticleValues concentration_gradient(const ifpm_particles &p, const ifpm_kernel
     return gradient;
   }
   ParticleValues gradient(n * dim, 0.0);
-  for_each_row(p, kernel, [&](std::size_t i, const ifpm_kernel &own, const IndexList &neighbours) {
-    const double *xi = &p.positions[i * dim];
-    double at_spacing[3] = {spacing, 0, 0};
-    const double reference = own.eval(at_spacing, nullptr);
-    double sum[3] = {0, 0, 0};
-    for (index_t j : neighbours) {
-      if (j == i) continue;
-      double r[3], grad[3] = {0, 0, 0};
-      for (std::size_t d = 0; d < dim; ++d) r[d] = xi[d] - p.positions[j * dim + d];
-      const double w = own.eval(r, grad);
-      const double ratio = reference > 0 ? w / reference : 0.0;
-      const double weight = p.volumes[j] * (1 + clumping * ratio * ratio * ratio * ratio);
-      for (std::size_t d = 0; d < dim; ++d) sum[d] += weight * grad[d];
+  // The inner loop compiled per dimension and polynomial shape (the shape inlined): the sums
+  // run at every stage of a flow.
+  const auto rows = [&](auto dimension, const auto &shape) {
+    constexpr std::size_t DIM = decltype(dimension)::value;
+    for_each_row(p, kernel, [&](std::size_t i, const ifpm_kernel &own, const IndexList &neighbours) {
+      const double *xi = &p.positions[i * DIM];
+      double at_spacing[DIM] = {spacing};
+      const double reference = own.eval_in<DIM>(shape, at_spacing, nullptr);
+      const double inverse_reference = reference > 0 ? 1 / reference : 0.0;
+      double sum[DIM] = {};
+      for (index_t j : neighbours) {
+        if (j == i) continue;
+        double r[DIM], grad[DIM];
+        for (std::size_t d = 0; d < DIM; ++d) r[d] = xi[d] - p.positions[j * DIM + d];
+        const double ratio = own.eval_in<DIM>(shape, r, grad) * inverse_reference;
+        const double ratio2 = ratio * ratio;
+        const double weight = p.volumes[j] * (1 + clumping * ratio2 * ratio2);
+        for (std::size_t d = 0; d < DIM; ++d) sum[d] += weight * grad[d];
+      }
+      for (std::size_t d = 0; d < DIM; ++d) gradient[i * DIM + d] = sum[d];
+    });
+  };
+  with_shape(kernel.type, [&](const auto &shape) {
+    switch (dim) {
+      case 1: rows(std::integral_constant<std::size_t, 1>{}, shape); break;
+      case 2: rows(std::integral_constant<std::size_t, 2>{}, shape); break;
+      default: rows(std::integral_constant<std::size_t, 3>{}, shape); break;
     }
-    for (std::size_t d = 0; d < dim; ++d) gradient[i * dim + d] = sum[d];
   });
   return gradient;
 }
