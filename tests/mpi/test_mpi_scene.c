@@ -4,7 +4,8 @@
  * boundary). Every rank runs the serial scene itself and the distributed one, and checks the
  * step count, dt, the errors and the whole field to 1e-12 relative, and the bytes received per
  * step against what the blocks give; then that only rank 0 writes files, and that failures
- * (a file rank 0 cannot write, a NULL scene on one rank) come back alike on every rank.
+ * (a file rank 0 cannot write, a NULL scene on one rank) come back alike on every rank. A flow
+ * (Taylor–Green) runs whole on every rank and gives the serial velocities and densities.
  * argv[1]: the directory of the example scenes; argv[2]: a scratch directory. */
 #include <math.h>
 #include <stdio.h>
@@ -199,6 +200,36 @@ static void test_failures_agree(void) {
   end_case("failures_agree");
 }
 
+/* A flow runs whole on every process: the distributed run is the serial one, bit for bit. */
+static void test_flow_same_as_one_process(void) {
+  begin_case("taylor_green_fpm");
+  const Case c = {"taylor_green_fpm", "taylor_green.ini", {"particles.n", "time.t_end"}, {"12 12", "0.02"},
+                  BYTES_UNCHECKED};
+  double *v[2] = {NULL, NULL}, *rho[2] = {NULL, NULL};
+  size_t n = 0, steps[2] = {0, 0};
+  for (int distribute = 0; distribute < 2; ++distribute) {
+    ifpm_scene *s = load(&c, NULL);
+    if (!s) break;
+    int status = distribute ? ifpm_mpi_scene_distribute(s, MPI_COMM_WORLD) : IFPM_SUCCESS;
+    if (status == IFPM_SUCCESS) status = ifpm_scene_run(s, NULL, NULL);
+    CHECK(status == IFPM_SUCCESS, "taylor_green: %s", ifpm_last_error());
+    if (status == IFPM_SUCCESS) {
+      n = ifpm_scene_size(s), steps[distribute] = ifpm_scene_steps_taken(s);
+      v[distribute] = malloc(2 * n * sizeof(double)), rho[distribute] = malloc(n * sizeof(double));
+      ifpm_scene_get_velocity(s, v[distribute]);
+      ifpm_scene_get_density(s, rho[distribute]);
+    }
+    ifpm_scene_free(s);
+  }
+  if (v[0] && v[1]) {
+    CHECK(steps[0] == steps[1] && steps[0] > 0, "steps %zu, distributed %zu", steps[0], steps[1]);
+    CHECK(memcmp(v[0], v[1], 2 * n * sizeof(double)) == 0, "the velocities differ");
+    CHECK(memcmp(rho[0], rho[1], n * sizeof(double)) == 0, "the densities differ");
+  }
+  for (int k = 0; k < 2; ++k) free(v[k]), free(rho[k]);
+  end_case("taylor_green_fpm");
+}
+
 int main(int argc, char **argv) {
   MPI_Init(&argc, &argv);
   MPI_Comm_rank(MPI_COMM_WORLD, &rank);
@@ -241,6 +272,7 @@ int main(int argc, char **argv) {
        BYTES_UNCHECKED},
   };
   for (size_t k = 0; k < sizeof cases / sizeof cases[0]; ++k) test_same_as_one_process(&cases[k]);
+  test_flow_same_as_one_process();
   test_rank0_writes_alone();
   test_failures_agree();
   if (rank == 0) printf("%d of %d cases failed on %d ranks\n", cases_failed, cases_run, size);
