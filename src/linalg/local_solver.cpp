@@ -235,6 +235,7 @@ __attribute__((target("avx2"))) inline double_lanes max_lanes(double_lanes a, do
 // harmless numbers (a divisor of 1) and reports +Inf, its inverse not written. The M <= 4
 // systems of order 1 leave most of a 256-bit register idle one at a time, and the chain of
 // divisions of one system kept the core waiting: invert_fixed<3> was 15 % of a 2D FPM init.
+// Order 2's systems (6 and 10 unknowns) go four at a time too: a flow builds them every step.
 template <std::size_t M>
 __attribute__((target("avx2"))) void invert_four(std::size_t count, const double *const *matrices,
                                                  double *const *inverses, double *conds) {
@@ -334,7 +335,9 @@ void LocalSolver::invert_several(std::size_t count, const double *const *matrice
       case 2: return invert_four<2>(count, matrices, inverses, conds);
       case 3: return invert_four<3>(count, matrices, inverses, conds);
       case 4: return invert_four<4>(count, matrices, inverses, conds);
-      default: break;  // order 2: one at a time
+      case 6: return invert_four<6>(count, matrices, inverses, conds);    // order 2 in 2D
+      case 10: return invert_four<10>(count, matrices, inverses, conds);  // order 2 in 3D
+      default: break;
     }
   }
 #endif
