@@ -57,7 +57,12 @@ static void check_resolved_rows(const ifpm_approx *a, size_t n, size_t dim, cons
   double *unit = calloc(n, sizeof *unit), *grad = malloc(n * dim * sizeof *grad), *sums = calloc(n * dim, sizeof *sums);
   for (size_t j = 0; j < n; ++j) {
     unit[j] = 1;
-    if (ifpm_approx_apply(a, unit, NULL, grad) != IFPM_SUCCESS) abort();
+    const int status = ifpm_approx_apply(a, unit, NULL, grad);
+    if (status == IFPM_EDOM) { /* weights near DBL_MAX (spacings near the smallest doubles): */
+      free(unit), free(grad), free(sums); /* even a unit field could overflow, and is refused */
+      return;
+    }
+    if (status != IFPM_SUCCESS) abort();
     for (size_t e = 0; e < n * dim; ++e) sums[e] += fabs(grad[e]);
     unit[j] = 0;
   }
