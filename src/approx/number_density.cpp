@@ -56,8 +56,9 @@ void for_each_row(const ifpm_particles &p, const ifpm_kernel &kernel, Row row) {
 
 ParticleValues density_volumes(const ifpm_particles &p, const ifpm_kernel &kernel) {
   const std::size_t n = p.n, dim = p.dim;
-  if (p.box.axes != 0) {  // the sums across the faces: the particles' rows on their images
-    const PeriodicImages images = periodic_images(p, widest_density_support(p, kernel));
+  if (p.box.axes != 0) {  // the sums across the faces: the particles' rows on their images,
+    // without the tie ranks (a sum over the support does not depend on its order of ties)
+    const PeriodicImages images = periodic_images(p, widest_density_support(p, kernel), false);
     ParticleValues volumes = density_volumes(images.particles, kernel);
     volumes.resize(n);
     return volumes;
@@ -80,7 +81,7 @@ ParticleValues concentration_gradient(const ifpm_particles &p, const ifpm_kernel
   constexpr double clumping = 0.2;  // Lind et al.'s R, with their exponent 4
   const std::size_t n = p.n, dim = p.dim;
   if (p.box.axes != 0) {
-    const PeriodicImages images = periodic_images(p, widest_density_support(p, kernel));
+    const PeriodicImages images = periodic_images(p, widest_density_support(p, kernel), false);
     ParticleValues gradient = concentration_gradient(images.particles, kernel, spacing);
     gradient.resize(n * dim);
     return gradient;
