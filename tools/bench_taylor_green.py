@@ -270,7 +270,9 @@ def run_libifpm(options, method, nx, threads, repeat, quiet):
     csv_path = options.out / f"ifpm_{method}_n{nx}_t{threads}_run{repeat}.csv"
     if csv_path.exists():
         csv_path.unlink()
-    command = [options.ifpm_scene, str(options.scene),
+    # SPH has no order-2 Hessian: its Laplacian is its own (auto: Brookshaw's).
+    laplacian = ["--set", "scene.laplacian=auto"] if method == "sph" else []
+    command = [options.ifpm_scene, str(options.scene), *laplacian,
                "--set", f"scene.method={method}", "--set", f"particles.n={nx} {nx}",
                "--set", f"output.csv={csv_path}", "--set", "output.vtk="]
     if quiet:
@@ -350,7 +352,8 @@ def notes(options, rows, pysph_release, libifpm_version):
                          for row in pysph_rows) + ".")
     if any(row["code"] == "libifpm" for row in rows):
         lines.append(f"libifpm: {libifpm_version or 'ifpm-scene'} on {options.scene.name}"
-                     " (--set scene.method=M particles.n=\"N N\", output.vtk removed),"
+                     " (--set scene.method=M particles.n=\"N N\", output.vtk removed; sph with"
+                     " scene.laplacian=auto, its Brookshaw form),"
                      " the CSV's last row.")
     return lines
 

@@ -59,11 +59,13 @@ void read_scene_section(const SceneKeys &settings, Config &config, bool flow) {
     config.laplacian = LaplacianKind::brookshaw;
   else if (laplacian.value == "hessian_trace" && flow && !sph)
     config.laplacian = LaplacianKind::hessian_trace;
-  else if (laplacian.value == "hessian_trace" && flow)
+  else if (laplacian.value == "extrapolated" && flow && !sph)
+    config.laplacian = LaplacianKind::extrapolated;  // its periodic box is checked with [particles]
+  else if ((laplacian.value == "hessian_trace" || laplacian.value == "extrapolated") && flow)
     fail(laplacian, "sph has no order-2 Hessian (auto, positive, brookshaw)");
   else
     fail(laplacian, "unknown Laplacian '" + laplacian.value + "' (" +
-                        (flow ? "auto, positive, brookshaw, hessian_trace" : "auto, positive, div_grad, brookshaw") +
+                        (flow ? "auto, positive, brookshaw, hessian_trace, extrapolated" : "auto, positive, div_grad, brookshaw") +
                         ")");
   config.laplacian_name = laplacian_names[static_cast<int>(config.laplacian)];
 
@@ -177,6 +179,10 @@ void read_particles_section(const SceneKeys &settings, const IniText &text, Conf
       config.periodic_axes |= 1u << d;
     }
   }
+  // The extrapolated Laplacian calibrates on a periodic mode of the box (flow_engine.cpp).
+  if (config.laplacian == LaplacianKind::extrapolated && config.periodic_axes != (1u << config.dim) - 1u)
+    fail(settings.require("scene", "laplacian"),
+         "extrapolated needs every axis periodic ([particles] periodic), where it calibrates");
 }
 
 void read_effects_section(const SceneKeys &settings, Config &config) {

@@ -27,9 +27,12 @@ enum class BoundaryKind { none, dirichlet, neumann };
 // verlet: kick-drift-kick with one evaluation per step (flows only: it needs velocities).
 enum class Integrator { euler, rk2, rk4, verlet };
 // How diffusion's Laplacian is formed (operators.hpp).
-// hessian_trace: the trace of the order-2 Hessian (flows: FPM's and IFPM's default there).
-enum class LaplacianKind { positive, div_grad, brookshaw, hessian_trace };
-inline constexpr const char *laplacian_names[] = {"positive", "div_grad", "brookshaw", "hessian_trace"};
+// hessian_trace: the trace of the order-2 Hessian (flows: FPM's and IFPM's default there);
+// extrapolated: flows in a periodic box, the combination of that trace and div(grad) with
+// order-2 gradients that cancels their leading truncation errors (doc/scenes.md).
+enum class LaplacianKind { positive, div_grad, brookshaw, hessian_trace, extrapolated };
+inline constexpr const char *laplacian_names[] = {"positive", "div_grad", "brookshaw", "hessian_trace",
+                                                  "extrapolated"};
 
 struct Config {
   std::string name;  // the scene's file name, for messages

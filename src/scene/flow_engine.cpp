@@ -97,11 +97,48 @@ FlowEngine::FlowEngine(const Config &config)
   // too small for the support is refused here) and give the first step its first stage.
   try {
     cached_rates_.emplace();
-    rates(0.0, state_, *cached_rates_);
+    rates(0.0, state_, *cached_rates_);  // which calibrates an extrapolated Laplacian first
   } catch (const FieldDiverged &error) {
     throw SceneError(config_.name + ": the initial state: " + error.what(), IFPM_EDOM);
   }
   setup_seconds_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+// The extrapolated Laplacian: the Hessian's trace H and div(grad) D with order-2 gradients are
+// both exact for quadratics, with leading truncation errors of one sign whose ratio r = e_D / e_H
+// depends on the kernel and h (2.2 to 2.3 for the Wendland C2 kernel at h = 1.2 dx, over modes,
+// jitter and resolution; doc/scenes.md): (r H - D) / (r - 1) cancels them. r is measured here on
+// the box's lowest mode, prod_d cos(2 pi (x_d - lo_d) / L_d), at the initial particles: one
+// Laplacian and 1 + dim gradient applications, counted in the totals (no effect's).
+void FlowEngine::calibrate_extrapolation() {
+  const std::size_t n = n_, dim = dim_;
+  std::vector<double> f(n, 1.0), exact(n), trace(n), gradient(n * dim), second(n * dim * dim);
+  double wavenumber2 = 0;
+  for (std::size_t d = 0; d < dim; ++d) {
+    const double k = 2 * 3.14159265358979323846 / (config_.hi[d] - config_.lo[d]);
+    wavenumber2 += k * k;
+    for (std::size_t i = 0; i < n; ++i) f[i] *= std::cos(k * (state_.x[i * dim + d] - config_.lo[d]));
+  }
+  for (std::size_t i = 0; i < n; ++i) exact[i] = -wavenumber2 * f[i];
+  operators_->laplacian(f.data(), trace.data());
+  operators_->gradients(1, f.data(), gradient.data());
+  operators_->gradients(dim, gradient.data(), second.data());
+  statistics_.laplacian_applications += 1, statistics_.gradient_applications += 1 + dim;
+  double trace_error = 0, div_grad_error = 0, norm = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    double div_grad = 0;
+    for (std::size_t d = 0; d < dim; ++d) div_grad += second[(i * dim + d) * dim + d];
+    trace_error += (trace[i] - exact[i]) * exact[i];
+    div_grad_error += (div_grad - exact[i]) * exact[i];
+    norm += exact[i] * exact[i];
+  }
+  const double ratio = div_grad_error / trace_error;
+  if (!(std::isfinite(ratio) && ratio > 1.2 && ratio < 10))
+    throw SceneError(config_.where("scene.laplacian") + " = extrapolated: the truncation errors of the Hessian's "
+                     "trace (" + std::to_string(trace_error / norm) + ") and of div(grad) (" +
+                     std::to_string(div_grad_error / norm) +
+                     ") on the box's lowest mode give no extrapolation (use hessian_trace)");
+  extrapolation_ratio_ = ratio;
 }
 
 double FlowEngine::stable_step(double speed) const {
@@ -169,6 +206,9 @@ void FlowEngine::rates(double t, const FlowState &s, Rates &out) {
   for (std::size_t i = 0; i < n; ++i) volumes_[i] = mass_[i] / s.rho[i];
   operators_->rebuild(s.x.data(), volumes_.data());
   ++statistics_.approximator_builds;
+  // At the start, on the initial particles' approximator.
+  if (config_.laplacian == LaplacianKind::extrapolated && flow_.viscosity && extrapolation_ratio_ == 0)
+    calibrate_extrapolation();  // the only Laplacian it replaces is viscosity's
 
   // One pass over the weights for every gradient the stage needs: v's components (the
   // divergence), then p, then rho for shifting.
@@ -213,9 +253,25 @@ void FlowEngine::rates(double t, const FlowState &s, Rates &out) {
     EffectStats &effect = statistics_.effects[IFPM_SCENE_VISCOSITY];
     ScopedTimer timer(effect.seconds);
     ++effect.evaluations;
+    const double r = extrapolation_ratio_;
+    if (r > 0) {  // div(grad v_c): the gradients of v's gradient components, in one pass
+      velocity_gradients_.resize(n * dim * dim);
+      for (std::size_t i = 0; i < n; ++i)
+        for (std::size_t c = 0; c < dim; ++c)
+          for (std::size_t d = 0; d < dim; ++d) velocity_gradients_[(i * dim + c) * dim + d] = gradient(i, c)[d];
+      second_derivatives_.resize(n * dim * dim * dim);
+      operators_->gradients(dim * dim, velocity_gradients_.data(), second_derivatives_.data());
+      effect.counts.gradient_applications += dim * dim, statistics_.gradient_applications += dim * dim;
+    }
     for (std::size_t c = 0; c < dim; ++c) {
       for (std::size_t i = 0; i < n; ++i) component_[i] = s.v[i * dim + c];
       laplacian_of(component_.data(), effect);
+      if (r > 0)
+        for (std::size_t i = 0; i < n; ++i) {
+          double div_grad = 0;
+          for (std::size_t d = 0; d < dim; ++d) div_grad += second_derivatives_[((i * dim + c) * dim + d) * dim + d];
+          laplacian_[i] = (r * laplacian_[i] - div_grad) / (r - 1);
+        }
       for (std::size_t i = 0; i < n; ++i) out.dv[i * dim + c] += *flow_.viscosity * laplacian_[i];
     }
   }

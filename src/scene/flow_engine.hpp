@@ -58,6 +58,8 @@ class FlowEngine : public Simulation {
   std::size_t step_bytes() const override { return 0; }
 
   const Config &config() const { return config_; }
+  // The extrapolated Laplacian's measured error ratio (0 for the other Laplacians).
+  double extrapolation_ratio() const { return extrapolation_ratio_; }
   std::size_t dim() const { return dim_; }
   const std::vector<double> &velocity() const { return state_.v; }
   const std::vector<double> &density() const { return state_.rho; }
@@ -79,6 +81,7 @@ class FlowEngine : public Simulation {
   };
 
   double stable_step(double max_speed) const;
+  void calibrate_extrapolation();
   double equation_of_state(double rho) const;
   double inverse_equation_of_state(double p) const;
   // The rates of state s at time t (one stage: an approximator built on s.x).
@@ -106,6 +109,8 @@ class FlowEngine : public Simulation {
   bool rates_current_ = true;
 
   // scratch of a stage
+  double extrapolation_ratio_ = 0;  // scene.laplacian = extrapolated: e_div_grad / e_trace, else 0
+  std::vector<double> velocity_gradients_, second_derivatives_;
   std::vector<double> fields_, gradients_, component_, laplacian_, concentration_, volumes_;  // concentration_: its gradient
 
   Coordinates points_;  // the moved positions, for [exact]

@@ -20,7 +20,7 @@ FlowOperators::FlowOperators(const Config &config, const ParticleLayout &layout,
   if (need_laplacian) {
     ifpm_laplacian kind = IFPM_LAPLACIAN_HESSIAN_TRACE;
     if (config.laplacian == LaplacianKind::positive) kind = IFPM_LAPLACIAN_POSITIVE;
-    if (config.laplacian == LaplacianKind::brookshaw) kind = IFPM_LAPLACIAN_BROOKSHAW;
+    if (config.laplacian == LaplacianKind::brookshaw) kind = IFPM_LAPLACIAN_BROOKSHAW;  // else order 2's trace
     pair_laplacian_ = kind != IFPM_LAPLACIAN_HESSIAN_TRACE;
     if (!pair_laplacian_) check(ifpm_approx_set_param(approx_.get(), IFPM_PARAM_ORDER, 2), "order 2");
     check(ifpm_approx_set_param(approx_.get(), IFPM_PARAM_LAPLACIAN, kind), "the Laplacian");

@@ -137,14 +137,35 @@ static void taylor_green_fpm_converges(void **state) {
     ASSERT_BELOW(e.linf_velocity, 2 * l1[k] + 1e-3);
     ifpm_scene_free(scene);
   }
-  ASSERT_BELOW(l1[0], 0.015);  /* measured 0.0072 */
-  ASSERT_BELOW(l1[1], 0.004);  /* measured 0.0018 */
-  ASSERT_BELOW(l1[1], 0.4 * l1[0]);  /* measured 0.25: second order */
+  /* The shipped extrapolated Laplacian: at t = 0.5 the error is the start's transient, which
+     falls faster than second order; the Hessian's trace alone gives 0.0072 and 0.0018 here and
+     grows with time (doc/scenes.md). */
+  ASSERT_BELOW(l1[0], 0.035);  /* measured 0.0175 */
+  ASSERT_BELOW(l1[1], 0.008);  /* measured 0.0038 */
+  ASSERT_BELOW(l1[1], 0.35 * l1[0]);  /* measured 0.22 */
+}
+
+/* To t = 2 at 32 x 32 the extrapolated Laplacian leaves about a third of the trace's error:
+   the vortex no longer decays too slowly. */
+static void extrapolated_laplacian_removes_the_slow_decay(void **state) {
+  (void)state;
+  double l1[2];
+  const char *laplacians[2] = {"hessian_trace", "extrapolated"};
+  for (int k = 0; k < 2; ++k) {
+    ifpm_scene *scene = taylor_green("particles.n", "32 32", "scene.laplacian", laplacians[k], NULL);
+    ASSERT_OK(ifpm_scene_run(scene, NULL, NULL));
+    assert_string_equal(ifpm_scene_laplacian(scene), laplacians[k]);
+    l1[k] = taylor_green_errors(scene).l1_velocity;
+    ifpm_scene_free(scene);
+  }
+  ASSERT_BELOW(l1[1], 0.5 * l1[0]);  /* measured 0.0059 against 0.0161 */
+  ASSERT_BELOW(l1[1], 0.012);
 }
 
 static void taylor_green_sph_stays_finite(void **state) {
   (void)state;
-  ifpm_scene *scene = taylor_green("particles.n", "16 16", "time.t_end", "0.5", "scene.method", "sph", NULL);
+  ifpm_scene *scene = taylor_green("particles.n", "16 16", "time.t_end", "0.5", "scene.method", "sph",
+                                   "scene.laplacian", "auto", NULL);
   ASSERT_OK(ifpm_scene_run(scene, NULL, NULL));
   assert_true(all_finite(scene));
   const struct flow_errors e = taylor_green_errors(scene);
@@ -163,7 +184,8 @@ static void flow_counts_follow_the_effects(void **state) {
   } cases[] = {{"verlet", steps + 1}, {"euler", steps}, {"rk2", 2 * steps}, {"rk4", 4 * steps}};
   for (size_t c = 0; c < sizeof cases / sizeof cases[0]; ++c) {
     ifpm_scene *scene = taylor_green("particles.n", "12 12", "time.dt", "0.001", "time.t_end", "0.005",
-                                     "time.integrator", cases[c].integrator, NULL);
+                                     "time.integrator", cases[c].integrator, "scene.laplacian", "hessian_trace",
+                                     NULL);
     ASSERT_OK(ifpm_scene_run(scene, NULL, NULL));
     assert_int_equal(ifpm_scene_steps_taken(scene), steps);
     ifpm_scene_counts counts;
@@ -188,6 +210,23 @@ static void flow_counts_follow_the_effects(void **state) {
     assert_int_equal(gradients, 0), assert_int_equal(laplacians, dim * e);
     ASSERT_OK(ifpm_scene_effect_stats(scene, IFPM_SCENE_PRESSURE, &gradients, &laplacians, NULL));
     assert_int_equal(gradients, e), assert_int_equal(laplacians, 0);
+    ifpm_scene_free(scene);
+  }
+
+  /* The extrapolated Laplacian adds div(grad v): the gradients of v's dim^2 gradient components
+     at every evaluation, and its calibration at the start (one Laplacian, 1 + dim gradients). */
+  {
+    ifpm_scene *scene = taylor_green("particles.n", "12 12", "time.dt", "0.001", "time.t_end", "0.005", NULL);
+    ASSERT_OK(ifpm_scene_run(scene, NULL, NULL));
+    ifpm_scene_counts counts;
+    ASSERT_OK(ifpm_scene_operation_counts(scene, &counts));
+    const size_t e = steps + 1;
+    assert_int_equal(counts.approximator_builds, e);
+    assert_int_equal(counts.gradient_applications, (dim + 2 + dim * dim) * e + 1 + dim);
+    assert_int_equal(counts.laplacian_applications, (dim + 1) * e + 1);
+    size_t gradients = 0;
+    ASSERT_OK(ifpm_scene_effect_stats(scene, IFPM_SCENE_VISCOSITY, &gradients, NULL, NULL));
+    assert_int_equal(gradients, dim * dim * e);
     ifpm_scene_free(scene);
   }
 
@@ -435,8 +474,20 @@ static void malformed_flows_are_refused(void **state) {
     if (!strstr(ifpm_last_error(), cases[c].message))
       fail_msg("case %zu: '%s' does not say '%s'", c, ifpm_last_error(), cases[c].message);
   }
+  /* the extrapolated Laplacian calibrates on the periodic box's lowest mode */
+  ifpm_scene *scene = ifpm_scene_load_string("[scene]\ndim = 2\nmethod = fpm\nlaplacian = extrapolated\n"
+                                 "[particles]\nlayout = grid\nn = 8 8\nlo = 0 0\nhi = 1 1\nperiodic = x\n"
+                                 "[flow]\ndensity = 1\nsound_speed = 1\nu = 0\nv = 0\n[effects]\nviscosity = 1\n"
+                                 "[time]\nt_end = 1\n",
+                                 "half_periodic.ini");
+  assert_null(scene);
+  assert_non_null(strstr(ifpm_last_error(), "[scene] laplacian: extrapolated needs every axis periodic"));
+  scene = taylor_green("particles.n", "12 12", NULL);
+  assert_int_equal(ifpm_scene_set(scene, "scene.method", "sph"), IFPM_EINVAL);
+  assert_non_null(strstr(ifpm_last_error(), "sph has no order-2 Hessian"));
+  ifpm_scene_free(scene);
   /* a field scene refuses verlet and periodic boxes */
-  ifpm_scene *scene = ifpm_scene_load_string(
+  scene = ifpm_scene_load_string(
       "[scene]\ndim = 1\nmethod = fpm\n[particles]\nlayout = grid\nn = 9\nlo = 0\nhi = 1\n"
       "[field]\ninitial = x\n[effects]\ndiffusion = 1\n[time]\nt_end = 1\nintegrator = verlet\n",
       "field.ini");
@@ -471,6 +522,7 @@ static void malformed_flows_are_refused(void **state) {
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(taylor_green_fpm_converges),
+      cmocka_unit_test(extrapolated_laplacian_removes_the_slow_decay),
       cmocka_unit_test(taylor_green_sph_stays_finite),
       cmocka_unit_test(flow_counts_follow_the_effects),
       cmocka_unit_test(uniform_acceleration_is_exact),
