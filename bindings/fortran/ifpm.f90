@@ -844,6 +844,18 @@ module ifpm
       integer(c_int) :: status
     end function ifpm_scene_errors
 
+    !> A flow's errors against [exact] (PySPH's definitions); each output: c_loc of one
+    !> real(c_double), or c_null_ptr.
+    function ifpm_scene_flow_errors(s, l1_velocity, linf_velocity, l1_pressure) &
+        bind(C, name="ifpm_scene_flow_errors") result(status)
+      import :: c_ptr, c_int
+      type(c_ptr), value :: s
+      type(c_ptr), value :: l1_velocity
+      type(c_ptr), value :: linf_velocity
+      type(c_ptr), value :: l1_pressure
+      integer(c_int) :: status
+    end function ifpm_scene_flow_errors
+
     !> counts: c_loc of a type(ifpm_scene_counts), target variable.
     function ifpm_scene_operation_counts(s, counts) bind(C, name="ifpm_scene_operation_counts") &
         result(status)
@@ -1482,6 +1494,24 @@ contains
     if (present(near_boundary)) near_boundary_ptr = c_loc(near_boundary)
     rc = ifpm_scene_errors(s, l2_ptr, linf_ptr, near_boundary_ptr)
   end subroutine ifpm_scene_errors_f
+
+  !> A flow's errors against [exact] at the current time (PySPH's definitions: l1 and linf of
+  !> the speeds, l1 of the pressure), each optional; one asked for whose [exact] expressions the
+  !> flow lacks is refused with IFPM_EINVAL. rc: IFPM_SUCCESS or the library's code.
+  subroutine ifpm_scene_flow_errors_f(s, l1_velocity, linf_velocity, l1_pressure, rc)
+    type(c_ptr), intent(in) :: s
+    real(c_double), intent(out), optional, target :: l1_velocity, linf_velocity, l1_pressure
+    integer(c_int), intent(out) :: rc
+    type(c_ptr) :: l1_ptr, linf_ptr, pressure_ptr
+
+    l1_ptr = c_null_ptr
+    if (present(l1_velocity)) l1_ptr = c_loc(l1_velocity)
+    linf_ptr = c_null_ptr
+    if (present(linf_velocity)) linf_ptr = c_loc(linf_velocity)
+    pressure_ptr = c_null_ptr
+    if (present(l1_pressure)) pressure_ptr = c_loc(l1_pressure)
+    rc = ifpm_scene_flow_errors(s, l1_ptr, linf_ptr, pressure_ptr)
+  end subroutine ifpm_scene_flow_errors_f
 
   function particles_from_points(x) result(p)
     real(c_double), intent(in) :: x(:, :)

@@ -243,6 +243,22 @@ IFPM_API int ifpm_scene_get_pressure(const ifpm_scene *s, double *p);
 IFPM_API int ifpm_scene_get_density(const ifpm_scene *s, double *rho);
 
 /**
+ * @brief A flow's errors against its [exact] expressions at the current time, as PySPH defines
+ *        them (doc/scenes.md): l1_velocity = mean | |v| - |v_e| | / mean |v_e|, linf_velocity =
+ *        | max |v| - max |v_e| | / max |v_e|, l1_pressure = mean |(p - mean p) - (p_e - mean p_e)|
+ *        / max |p_e|, at the moved particles (absolute where the exact values are 0); the CSV's
+ *        columns of the same names.
+ * @param s a started flow
+ * @param l1_velocity output (may be NULL; needs [exact] u, v, w)
+ * @param linf_velocity output (may be NULL; needs [exact] u, v, w)
+ * @param l1_pressure output (may be NULL; needs [exact] p)
+ * @return IFPM_SUCCESS; IFPM_EINVAL for NULL s, a scene that is not a flow, or an output asked
+ *         for whose [exact] expressions the flow lacks (nothing is written then); IFPM_ESTATE
+ *         before start; IFPM_EDOM if an expression is NaN or Inf at a particle.
+ */
+IFPM_API int ifpm_scene_flow_errors(ifpm_scene *s, double *l1_velocity, double *linf_velocity, double *l1_pressure);
+
+/**
  * @brief Copy each particle's region (IFPM_SCENE_REGION_*).
  * @param s a started scene
  * @param region output, n values

@@ -195,6 +195,26 @@ static const char *value_or(const ifpm_scene *scene, const char *key, const char
   return value ? value : fallback;
 }
 
+static int is_flow(const ifpm_scene *scene) {
+  return ifpm_scene_get(scene, "flow.density") != NULL;
+}
+
+/* A flow's state and its errors against [exact], what there is of them. */
+static void print_flow_errors(ifpm_scene *scene) {
+  const int velocity = ifpm_scene_get(scene, "exact.u") != NULL, pressure = ifpm_scene_get(scene, "exact.p") != NULL;
+  if (!velocity && !pressure) return;
+  double l1 = 0, linf = 0, l1_p = 0;
+  if (ifpm_scene_flow_errors(scene, velocity ? &l1 : NULL, velocity ? &linf : NULL, pressure ? &l1_p : NULL) !=
+      IFPM_SUCCESS) {
+    printf("\nerrors: %s\n", ifpm_last_error());
+    return;
+  }
+  printf("\nerrors against [exact] at t = %.6g (PySPH's definitions):\n ", ifpm_scene_time(scene));
+  if (velocity) printf(" l1_velocity = %.4e   linf_velocity = %.4e", l1, linf);
+  if (pressure) printf("   l1_pressure = %.4e", l1_p);
+  printf("\n");
+}
+
 static void print_summary(ifpm_scene *scene, const char *file) {
   printf("scene      %s\n", file);
   printf("method     %s (kernel %s, h = %s x spacing", ifpm_scene_get(scene, "scene.method"),
@@ -211,12 +231,14 @@ static void print_summary(ifpm_scene *scene, const char *file) {
          ifpm_scene_get(scene, "time.dt"), ifpm_scene_steps_taken(scene),
          ifpm_scene_get(scene, "time.integrator"));
   printf("effects   ");
-  static const char *const effect_keys[] = {"effects.diffusion", "effects.advection", "effects.reaction",
-                                            "effects.source"};
-  for (int e = IFPM_SCENE_DIFFUSION; e <= IFPM_SCENE_SOURCE; ++e)
-    if (ifpm_scene_has_effect(scene, e))
-      printf(" %s = %s;", ifpm_scene_effect_name(e), ifpm_scene_get(scene, effect_keys[e]));
+  for (int e = 0; e < IFPM_SCENE_EFFECT_COUNT; ++e)
+    if (e != IFPM_SCENE_BOUNDARY && ifpm_scene_has_effect(scene, e)) {
+      char key[64];
+      snprintf(key, sizeof key, "effects.%s", ifpm_scene_effect_name(e));
+      printf(" %s = %s;", ifpm_scene_effect_name(e), value_or(scene, key, "?"));
+    }
   printf("\n");
+  if (is_flow(scene) && *ifpm_scene_laplacian(scene)) printf("laplacian  %s\n", ifpm_scene_laplacian(scene));
   if (ifpm_scene_has_effect(scene, IFPM_SCENE_DIFFUSION)) {
     const char *laplacian = ifpm_scene_laplacian(scene);
     printf("laplacian  %s", laplacian);
@@ -231,7 +253,7 @@ static void print_summary(ifpm_scene *scene, const char *file) {
            dirichlet ? dirichlet : ifpm_scene_get(scene, "boundary.neumann"));
   }
 
-  printf("\n%-10s %14s %15s %10s\n", "effect", "gradient_apps", "laplacian_apps", "seconds");
+  printf("\n%-17s %14s %15s %10s\n", "effect", "gradient_apps", "laplacian_apps", "seconds");
   size_t total_gradient = 0, total_laplacian = 0;
   double total_seconds = 0;
   for (int e = 0; e < IFPM_SCENE_EFFECT_COUNT; ++e) {
@@ -239,11 +261,11 @@ static void print_summary(ifpm_scene *scene, const char *file) {
     size_t gradient = 0, laplacian = 0;
     double seconds = 0;
     ifpm_scene_effect_stats(scene, e, &gradient, &laplacian, &seconds);
-    printf("%-10s %14zu %15zu %10.4f\n", ifpm_scene_effect_name(e), gradient, laplacian, seconds);
+    printf("%-17s %14zu %15zu %10.4f\n", ifpm_scene_effect_name(e), gradient, laplacian, seconds);
     total_gradient += gradient, total_laplacian += laplacian, total_seconds += seconds;
   }
   const size_t steps = ifpm_scene_steps_taken(scene);
-  printf("%-10s %14zu %15zu %10.4f\n", "total", total_gradient, total_laplacian, total_seconds);
+  printf("%-17s %14zu %15zu %10.4f\n", "total", total_gradient, total_laplacian, total_seconds);
   printf("stepping   %.4f s (%.3g ms per step), setup %.4f s\n", ifpm_scene_step_seconds(scene),
          steps ? 1e3 * ifpm_scene_step_seconds(scene) / (double)steps : 0.0, ifpm_scene_setup_seconds(scene));
 
@@ -254,6 +276,7 @@ static void print_summary(ifpm_scene *scene, const char *file) {
            steps ? step_bytes / steps : 0, setup_bytes);
   }
 
+  if (is_flow(scene)) print_flow_errors(scene);
   if (ifpm_scene_has_exact(scene)) {
     double l2, linf, boundary_linf;
     if (ifpm_scene_errors(scene, &l2, &linf, &boundary_linf) == IFPM_SUCCESS)
@@ -303,9 +326,60 @@ static int run_once(const struct options *options) {
   return interrupted ? 130 : 0;
 }
 
+/* --compare for a flow: l1 and linf velocity, l1 pressure against [exact]. SPH has no order-2
+   Hessian: where the scene asks for one, SPH takes its own Laplacian (auto: Brookshaw's). */
+static int compare_flow_methods(const struct options *options, const char *laplacian) {
+  static const char *const methods[] = {"sph", "fpm", "ifpm"};
+  const int order_two = strcmp(laplacian, "hessian_trace") == 0 || strcmp(laplacian, "extrapolated") == 0;
+  for (size_t m = 0; m < sizeof methods / sizeof methods[0]; ++m) {
+    const int own = m == 0 && order_two;
+    const char *const extra[] = {"scene.method", methods[m], "output.vtk", "", "output.csv", "",
+                                 own ? "scene.laplacian" : NULL, "auto", NULL};
+    ifpm_scene *scene = load_scene(options, extra);
+    if (!scene) return 1;
+    if (m == 0) {
+      printf("%s: errors against [exact] at t = %s (PySPH's definitions)\n", options->file,
+             value_or(scene, "time.t_end", "?"));
+      printf("%-6s %13s %13s %13s %7s %9s  %s\n", "method", "l1_velocity", "linf_velocity", "l1_pressure",
+             "steps", "seconds", "laplacian");
+    }
+    const int status = ifpm_scene_run(scene, NULL, NULL);
+    const int pressure = ifpm_scene_get(scene, "exact.p") != NULL;
+    double l1 = 0, linf = 0, l1_p = 0;
+    if (status != IFPM_SUCCESS) {
+      printf("%-6s failed: %s\n", methods[m], ifpm_last_error());
+    } else if (ifpm_scene_flow_errors(scene, &l1, &linf, pressure ? &l1_p : NULL) == IFPM_SUCCESS) {
+      char pressure_column[32] = "-";
+      if (pressure) snprintf(pressure_column, sizeof pressure_column, "%.4e", l1_p);
+      printf("%-6s %13.4e %13.4e %13s %7zu %9.3f  %s\n", methods[m], l1, linf, pressure_column,
+             ifpm_scene_steps_taken(scene), ifpm_scene_step_seconds(scene), ifpm_scene_laplacian(scene));
+    } else {
+      printf("%-6s errors: %s\n", methods[m], ifpm_last_error());
+    }
+    ifpm_scene_free(scene);
+  }
+  return 0;
+}
+
 static int compare_methods(const struct options *options) {
   static const char *const methods[] = {"sph", "fpm", "ifpm"};
   int printed_header = 0;
+  {
+    ifpm_scene *probe = load_scene(options, NULL);
+    if (!probe) return 1;
+    if (is_flow(probe)) {
+      if (!ifpm_scene_get(probe, "exact.u")) {
+        fprintf(stderr, "ifpm-scene: --compare needs an exact velocity ([exact] u, v, w) in %s\n", options->file);
+        ifpm_scene_free(probe);
+        return 1;
+      }
+      char laplacian[32];
+      snprintf(laplacian, sizeof laplacian, "%s", value_or(probe, "scene.laplacian", "auto"));
+      ifpm_scene_free(probe);
+      return compare_flow_methods(options, laplacian);
+    }
+    ifpm_scene_free(probe);
+  }
   for (size_t m = 0; m < sizeof methods / sizeof methods[0]; ++m) {
     const char *const extra[] = {"scene.method", methods[m], "output.vtk", "", "output.csv", "", NULL};
     ifpm_scene *scene = load_scene(options, extra);

@@ -505,6 +505,26 @@ IFPM_API int ifpm_scene_errors(ifpm_scene *s, double *l2, double *linf, double *
   });
 }
 
+IFPM_API int ifpm_scene_flow_errors(ifpm_scene *s, double *l1_velocity, double *linf_velocity,
+                                   double *l1_pressure) {
+  static const char *fn = "ifpm_scene_flow_errors";
+  return guarded(fn, [&]() -> int {
+    SCENE_REQUIRE_NONNULL(fn, s);
+    if (!s->config.flow)
+      return SCENE_RAISE(IFPM_EINVAL, "%s: %s is not a flow (it has no [flow] section)", fn, s->config.name.c_str());
+    if ((l1_velocity || linf_velocity) && !s->config.flow->exact_velocity)
+      return SCENE_RAISE(IFPM_EINVAL, "%s: %s gives no [exact] velocity (u, v, w)", fn, s->config.name.c_str());
+    if (l1_pressure && !s->config.flow->exact_pressure)
+      return SCENE_RAISE(IFPM_EINVAL, "%s: %s gives no [exact] p", fn, s->config.name.c_str());
+    REQUIRE_STARTED(fn, s);
+    const ifpm::scene::FlowErrors errors = flow_engine(s)->errors();
+    if (l1_velocity) *l1_velocity = errors.l1_velocity;
+    if (linf_velocity) *linf_velocity = errors.linf_velocity;
+    if (l1_pressure) *l1_pressure = errors.l1_pressure;
+    return IFPM_SUCCESS;
+  });
+}
+
 IFPM_API int ifpm_scene_get_velocity(const ifpm_scene *s, double *v) {
   static const char *fn = "ifpm_scene_get_velocity";
   return guarded(fn, [&]() -> int {

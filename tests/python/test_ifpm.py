@@ -1626,6 +1626,28 @@ class SceneTests(unittest.TestCase):
             self.assertEqual(scene.effect_evaluations("body_force"), 0)
             self.assertEqual(scene.effect_evaluations(ifpm.SCENE_BODY_FORCE), 0)
 
+    def test_flow_errors_are_pysph_s(self):
+        # taylor_green.ini's [exact]: the errors the library reports equal PySPH's definitions
+        # computed here from the getters.
+        with ifpm.Scene.from_file(SCENES_DIR / "taylor_green.ini") as scene:
+            scene.set_many({"particles.n": "12 12", "time.t_end": "0.02", "output.vtk": "", "output.csv": ""})
+            scene.run()
+            l1, linf, l1_p = scene.flow_errors()
+            x, v, p, t = scene.positions(), scene.velocity(), scene.pressure(), scene.time
+            b = -8 * np.pi ** 2 / 100
+            ue = -np.exp(b * t) * np.cos(2 * np.pi * x[:, 0]) * np.sin(2 * np.pi * x[:, 1])
+            ve = np.exp(b * t) * np.sin(2 * np.pi * x[:, 0]) * np.cos(2 * np.pi * x[:, 1])
+            pe = -np.exp(2 * b * t) * (np.cos(4 * np.pi * x[:, 0]) + np.cos(4 * np.pi * x[:, 1])) / 4
+            speed, exact = np.hypot(v[:, 0], v[:, 1]), np.hypot(ue, ve)
+            self.assertAlmostEqual(l1, np.mean(np.abs(speed - exact)) / np.mean(exact), delta=1e-12)
+            self.assertAlmostEqual(linf, abs(speed.max() - exact.max()) / exact.max(), delta=1e-12)
+            self.assertAlmostEqual(l1_p, np.mean(np.abs((p - p.mean()) - (pe - pe.mean()))) / np.abs(pe).max(),
+                                   delta=1e-12)
+            self.assertGreater(l1, 0)
+        with ifpm.Scene.from_string(FLOW_2D, "flow.ini") as scene:  # no [exact]
+            scene.start()
+            self.assertError(ifpm.EINVAL, ["ifpm_scene_flow_errors", "[exact] velocity"], scene.flow_errors)
+
     def test_a_field_scene_is_not_a_flow(self):
         with ifpm.Scene.from_string(REACTION_1D, "reaction.ini") as scene:
             scene.start()

@@ -345,6 +345,10 @@ static void csv_columns_agree_with_the_getters(void **state) {
   IFPM_ASSERT_NEAR(l1, e.l1_velocity, 1e-6 * e.l1_velocity);
   IFPM_ASSERT_NEAR(linf, e.linf_velocity, 1e-6 * e.linf_velocity);
   IFPM_ASSERT_NEAR(l1_p, e.l1_pressure, 1e-6 * e.l1_pressure);
+  double api_l1 = 0, api_linf = 0, api_l1_p = 0;
+  ASSERT_OK(ifpm_scene_flow_errors(scene, &api_l1, &api_linf, &api_l1_p));
+  IFPM_ASSERT_NEAR(api_l1, e.l1_velocity, 1e-12), IFPM_ASSERT_NEAR(api_linf, e.linf_velocity, 1e-12);
+  IFPM_ASSERT_NEAR(api_l1_p, e.l1_pressure, 1e-12);
   /* masses rho_i(0) V_i: the density starts at 1 + p / c0^2 on cells of 1/144 */
   const size_t n = 144;
   double x0[288], v[288], rho[144], largest = 0, kinetic = 0;
@@ -498,6 +502,21 @@ static void malformed_flows_are_refused(void **state) {
   assert_int_equal(ifpm_scene_start(scene), IFPM_EINVAL);
   assert_int_equal(ifpm_scene_started(scene), 0);
   assert_non_null(strstr(ifpm_last_error(), "axis"));
+  ifpm_scene_free(scene);
+  /* the flow errors need the [exact] expressions they are asked for */
+  scene = ifpm_scene_load_string("[scene]\ndim = 2\nmethod = fpm\n"
+                                 "[particles]\nlayout = grid\nn = 8 8\nlo = 0 0\nhi = 1 1\nperiodic = x y\n"
+                                 "[flow]\ndensity = 1\nsound_speed = 1\nu = 0\nv = 0\n[effects]\nviscosity = 1\n"
+                                 "[exact]\nu = 0\nv = 0\n[time]\nt_end = 1\n",
+                                 "no_pressure.ini");
+  assert_non_null(scene);
+  ASSERT_OK(ifpm_scene_start(scene));
+  double l1 = -1, l1_p = -1;
+  ASSERT_OK(ifpm_scene_flow_errors(scene, &l1, NULL, NULL));
+  IFPM_ASSERT_NEAR(l1, 0, 0);  /* at rest, exactly: absolute */
+  assert_int_equal(ifpm_scene_flow_errors(scene, &l1, NULL, &l1_p), IFPM_EINVAL);
+  assert_non_null(strstr(ifpm_last_error(), "gives no [exact] p"));
+  IFPM_ASSERT_NEAR(l1_p, -1, 0);
   ifpm_scene_free(scene);
   /* the getters of a flow refuse a field scene, and a field's a flow */
   char path[512];

@@ -291,6 +291,7 @@ SCENE_PROTOTYPES = {
     "ifpm_scene_has_exact": (_c_int, [scene_p]),
     "ifpm_scene_get_exact": (_c_int, [scene_p, doubles_out]),
     "ifpm_scene_errors": (_c_int, [scene_p, _double_p, _double_p, _double_p]),
+    "ifpm_scene_flow_errors": (_c_int, [scene_p, _double_p, _double_p, _double_p]),
     "ifpm_scene_operation_counts": (_c_int, [scene_p, ctypes.POINTER(SceneCountsStruct)]),
     # the struct of C callbacks: from Python, ifpm.mpi.distribute() fills it (in libifpm_mpi)
     "ifpm_scene_set_distribution": (_c_int, [scene_p, ctypes.c_void_p]),

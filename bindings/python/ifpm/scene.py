@@ -268,6 +268,15 @@ class Scene(Handle):
                                     ctypes.byref(next_to_boundary)))
         return l2.value, linf.value, next_to_boundary.value
 
+    def flow_errors(self, pressure=True):
+        """A flow's (l1_velocity, linf_velocity, l1_pressure) against its [exact] expressions,
+        PySPH's definitions; l1_pressure is None with pressure=False (a flow without [exact] p).
+        Error(EINVAL) for a scene that is not a flow or lacks the expressions."""
+        l1, linf, l1_p = ctypes.c_double(), ctypes.c_double(), ctypes.c_double()
+        check(lib.ifpm_scene_flow_errors(self.handle, ctypes.byref(l1), ctypes.byref(linf),
+                                         ctypes.byref(l1_p) if pressure else None))
+        return l1.value, linf.value, l1_p.value if pressure else None
+
     # ---- effects ------------------------------------------------------------------------
 
     def has_effect(self, effect):
