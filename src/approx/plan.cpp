@@ -21,7 +21,16 @@
 namespace ifpm {
 namespace {
 
-constexpr std::size_t particles_per_block = 2048;
+// Rows per block: at most 2048 (a block's weights stay in cache while apply reads them), and at
+// least 4 blocks per thread where that leaves 256 rows a block, so that the dynamic schedule
+// balances the threads. With 2048 always, 2500 rows made one block of 2048 and one of 452 and
+// ran on one thread in effect, and 10^4 rows put 3 of their 5 blocks on one of 2 threads.
+constexpr std::size_t max_rows_per_block = 2048, min_rows_per_block = 256;
+
+std::size_t rows_per_block(std::size_t m, int threads) {
+  const std::size_t blocks = 4 * static_cast<std::size_t>(threads);
+  return std::clamp<std::size_t>((m + blocks - 1) / blocks, min_rows_per_block, max_rows_per_block);
+}
 
 // The flags that strict mode rejects: the answer is not of the method's full order.
 // (EXTRAPOLATED alone is a full-order answer, outside the cloud.)
@@ -75,8 +84,9 @@ int build_plan(Approximator &a, const ifpm_particles &p, const double *targets, 
   // near in memory whatever the caller's order; the plan is translated back at the end.
   // The steps before the blocks run on the blocks' threads too: what one thread does alone
   // bounds the speed-up of init.
+  const int threads = thread_count(a.settings, (m + min_rows_per_block - 1) / min_rows_per_block);
+  const std::size_t particles_per_block = rows_per_block(m, threads);
   const std::size_t block_count = (m + particles_per_block - 1) / particles_per_block;
-  const int threads = thread_count(a.settings, block_count);
   std::vector<index_t> order = spatial_order(p.positions.data(), p.n, p.dim, threads);
   ifpm_particles sorted{p.dim, p.n, ParticleValues(p.n * p.dim), ParticleValues(p.n), {}, {}};
 #pragma omp parallel for schedule(static) num_threads(threads)
