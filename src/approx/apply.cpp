@@ -66,11 +66,9 @@ double *gather_buffer(std::size_t size) {
 
 // How many slots ahead of the one it copies the gather asks for the caller's row of f (a read
 // prefetch). The rows of consecutive slots lie anywhere in f (the caller's numbering), and the
-// out-of-order window alone keeps too few of them in flight: at 10^6 random 2D points, three
-// fields (24 MB of f, out of cache after a pass has streamed the plan's 500 MB) took 6 to 7 ms to
-// gather, 3.3 ms with this (one field, 8 MB: 1.8 ms either way), so apply_many of 3 fields went
-// from 56.4 to 52.0 ms against 32 ms for one (doc/benchmarks.md). 64 and 128 did as well; 16,
-// half as well.
+// out-of-order window alone keeps too few of them in flight once f is out of cache, as it is
+// after a pass has streamed a large plan (doc/benchmarks.md, "Figures behind the code's
+// comments": the distance chosen and the others tried).
 constexpr std::size_t gather_prefetch_distance = 64;
 
 inline void prefetch_read(const double *p) {

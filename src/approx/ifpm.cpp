@@ -69,8 +69,8 @@ void ifpm_build_block(const ifpm::BuildInput &input, ifpm::StencilBlock &block) 
     // so far, and its first asks for the candidate_count(m) nearest straight away when the
     // previous target (its neighbour in the spatial order) wanted them, as order 2 always does
     // and order 1 does where the nearest set extrapolates (most particles of a random set, few
-    // of a grid's). One query then serves the m nearest and the candidates: the kd-tree's
-    // queries were 22 % of an IFPM 2D init's instructions. The answers are the same either way.
+    // of a grid's). One query then serves the m nearest and the candidates, where the kd-tree's
+    // queries weighed on IFPM's init. The answers are the same either way.
     scratch.queried_k = 0;
     const bool candidates_first = wanted_candidates;  // ask for the candidates in the first query
     wanted_candidates = false;

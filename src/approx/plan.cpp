@@ -23,8 +23,7 @@ namespace {
 
 // Rows per block: at most 2048 (a block's weights stay in cache while apply reads them), and at
 // least 4 blocks per thread where that leaves 256 rows a block, so that the dynamic schedule
-// balances the threads. With 2048 always, 2500 rows made one block of 2048 and one of 452 and
-// ran on one thread in effect, and 10^4 rows put 3 of their 5 blocks on one of 2 threads.
+// balances the threads on the small sets a flow rebuilds every step (doc/benchmarks.md, "Flows").
 constexpr std::size_t max_rows_per_block = 2048, min_rows_per_block = 256;
 
 std::size_t rows_per_block(std::size_t m, int threads) {
@@ -204,8 +203,8 @@ int build_plan(Approximator &a, const ifpm_particles &p, const double *targets, 
     block.first_slot = begin;
     block.count = end - begin;
     // Neighbours stay slots of the spatial order, so that apply reads a gathered copy of f
-    // in that order (2.6x faster than reading f where the caller's order scatters
-    // neighbours, measured at 10^6 random 2D points).
+    // in that order, much faster than reading f where the caller's order scatters
+    // neighbours (doc/benchmarks.md).
     try {  // no exception may cross the OpenMP region
       block.bind(thread_scratch(), *plan.arena);
       a.type->build_block(input, block);

@@ -29,8 +29,8 @@ constexpr std::size_t plan_components(std::size_t dim, std::size_t order) {
 }
 
 // Where one thread writes its blocks' weights: a piece of the plan's arena that its blocks
-// fill one after the other, so that weights are written where they stay. (Built in scratch and
-// copied into the arena, the weights' copy was 6 to 7 % of a warm FPM init.) A block whose
+// fill one after the other, so that weights are written where they stay (built in scratch and
+// copied into the arena, the copy showed in a warm FPM init). A block whose
 // weights outgrow the piece moves them to a new one, twice as large (1 MB to 32 MB), leaving
 // the old one's tail unused: at most one block's weights per piece.
 struct WeightRun {

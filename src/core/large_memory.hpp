@@ -6,9 +6,8 @@
 // A re-init allocates the same temporaries as the init before it (the spatial order's keys, the
 // sorted copy of the particles, the cell grid's arrays, the Laplacian's copy of the sources).
 // Mapped afresh each time, they were faulted in and zeroed by the kernel again at every time
-// step: 148 huge-page faults and about 10 % of a warm 10^6 FPM init's samples in the kernel's
-// clear_page, 11 % of a 2x10^5 one's in faults and memset. A LargeMemoryPool keeps what one init
-// freed for the next init of the same approximator.
+// step (doc/benchmarks.md, "Init memory"). A LargeMemoryPool keeps what one init freed for the
+// next init of the same approximator.
 #ifndef IFPM_CORE_LARGE_MEMORY_HPP
 #define IFPM_CORE_LARGE_MEMORY_HPP
 

@@ -13,8 +13,8 @@
 namespace ifpm {
 // Arrays as long as the particles: on huge pages from 2 MB on (large_memory.hpp). A std::vector
 // of the default allocator that large is mapped afresh by malloc at every allocation (above its
-// mmap threshold, at most 32 MB) and faulted in 4 KB at a time: init's sorted copy of 4x10^6 2D
-// particles and the Laplacian's copy cost 39 000 faults, 0.24 s of system time, per re-init.
+// mmap threshold, at most 32 MB) and faulted in 4 KB at a time, at every re-init
+// (doc/benchmarks.md, "Init memory").
 using ParticleValues = std::vector<double, large_allocator<double>>;
 }  // namespace ifpm
 

@@ -124,7 +124,7 @@ void LocalSolver::jacobi_svd_of(std::size_t rows) {
 }
 
 // The sizes the methods solve: dim + 1 unknowns at order 1, (dim + 1)(dim + 2) / 2 at order 2.
-// With m at run time the SVD's loops were 18 % of an IFPM init's instructions; the unrolled
+// With m at run time the SVD's loops weighed on IFPM's init (doc/benchmarks.md); the unrolled
 // ones do the same operations in the same order.
 void LocalSolver::jacobi_svd(std::size_t rows) {
   switch (m_) {
@@ -234,7 +234,8 @@ __attribute__((target("avx2"))) inline double_lanes max_lanes(double_lanes a, do
 // same bits as invert_fixed's. A lane that fails a test invert_fixed returns at goes on with
 // harmless numbers (a divisor of 1) and reports +Inf, its inverse not written. The M <= 4
 // systems of order 1 leave most of a 256-bit register idle one at a time, and the chain of
-// divisions of one system kept the core waiting: invert_fixed<3> was 15 % of a 2D FPM init.
+// divisions of one system kept the core waiting (doc/benchmarks.md, "Init's kernels and
+// systems in lanes").
 // Order 2's systems (6 and 10 unknowns) go four at a time too: a flow builds them every step.
 template <std::size_t M>
 __attribute__((target("avx2"))) void invert_four(std::size_t count, const double *const *matrices,

@@ -36,8 +36,8 @@ struct Group {
 // For each group g (of goal.size()), the smallest value v among its items with
 // count(value <= v) >= goal[g], found a byte at a time from the top: a 256-bin histogram of
 // the next byte of the items that share the bytes found so far, summed over the ranks (8
-// passes over the items and 8 MPI_Allreduce; it was a bisection of 64 passes and calls, 0.15 s
-// of a two-rank init at 10^6 particles per rank). below[g] returns count(value < v). A group
+// passes over the items and 8 MPI_Allreduce, where a bisection took 64 of each). below[g]
+// returns count(value < v). A group
 // with fewer than goal items gets all ones (the largest value) and keeps its items below.
 template <class GroupOf, class ValueOf>
 std::vector<std::uint64_t> smallest_reaching(MPI_Comm comm, std::size_t items, GroupOf group_of,

@@ -43,7 +43,7 @@ constexpr KeepShuffles keep_shuffles;
 // squared distances as the scalar loop ((x - qx)^2 + (y - qy)^2, no fused multiply-add: the
 // target has none), compared in the same way, and the kept indices written in slot order, so
 // the stencils are the same. kept must have room for last - first + 4 indices. The scalar loop
-// spent ~7 instructions per candidate, 21 % of a 2D FPM init at 10^6 particles (perf).
+// was a large share of a 2D FPM init (doc/benchmarks.md, "Figures behind the code's comments").
 __attribute__((target("avx2"))) std::size_t keep_within_2d_avx2(const double *points, const index_t *index,
                                                                  std::size_t first, std::size_t last,
                                                                  const double *query, double radius2,

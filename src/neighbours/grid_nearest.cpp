@@ -1,6 +1,6 @@
 // The k nearest points from a cell grid's radius queries. IFPM asks every particle for its
-// nearest set and its 12 (3D: 16) nearest candidates; nanoflann's kd-tree answered them in
-// about 4100 instructions a particle (2x10^4 random 2D points), 19 % of IFPM's init. On an even
+// nearest set and its 12 (3D: 16) nearest candidates, and nanoflann's kd-tree answering them
+// was a large share of IFPM's init (doc/benchmarks.md). On an even
 // set a radius that holds the k nearest holds few more, and a grid finds them in one scan of
 // a few cells; where it holds fewer than k, the radius doubles.
 #include <algorithm>
@@ -83,8 +83,8 @@ class GridNearest final : public NeighbourSearch {
 
   // The k least (distance, tie rank) of the `count` candidates, in that order (the kd-tree's
   // answer): by insertion as the kd-tree keeps them for the few nearest of a stencil, by a
-  // partial sort for the long lists of IFPM's repairs (hundreds, where insertion is quadratic:
-  // it made a 2D set on a line 10x slower to initialise).
+  // partial sort for the long lists of IFPM's repairs (hundreds, where insertion is quadratic
+  // and slowed a 2D set on a line down many times).
   void keep_nearest(std::size_t k, const index_t *index, const double *dist2, std::size_t count,
                     IndexList &out_index, std::vector<double> &out_dist2) const {
     if (k > insertion_up_to) return sort_nearest(k, index, dist2, count, out_index, out_dist2);

@@ -60,8 +60,8 @@ class CountWithin {
 };
 
 // The next double above a squared distance: its bits plus one where it is finite and not
-// negative (+0 included), as std::nextafter toward +Inf gives, without the libm call that was
-// 1.9 % of an IFPM init's instructions.
+// negative (+0 included), as std::nextafter toward +Inf gives, without the libm call, which
+// showed in IFPM's init profile.
 double next_up(double x) {
   if (std::signbit(x) || !std::isfinite(x)) return std::nextafter(x, std::numeric_limits<double>::infinity());
   std::uint64_t bits;
@@ -86,7 +86,7 @@ class NearestK {
     if (index == exclude_) return true;
     const auto candidate = static_cast<index_t>(index);
     // Insertion in place, the k-th dropping out when full: k is a stencil's few points, where
-    // vector::insert's memmove calls cost more than the shifts (2.6 % of an IFPM init).
+    // vector::insert's memmove calls cost more than the shifts.
     std::size_t at = index_.size();
     if (at == k_) {
       if (!less(dist2, candidate, dist2_[at - 1], index_[at - 1])) return true;

@@ -15,7 +15,7 @@ namespace {
 using Words = std::vector<std::uint64_t, large_allocator<std::uint64_t>>;
 
 // Spreads the low bits of v so that `stride - 1` zero bits separate consecutive ones. In 2D and
-// 3D by shifts and masks (the bit loop was 5 % of a 2D FPM init's instructions).
+// 3D by shifts and masks (a loop over the bits showed in a 2D FPM init's profile).
 std::uint64_t spread_bits(std::uint64_t v, std::size_t stride, std::size_t bits) {
   if (bits < 64) v &= (std::uint64_t{1} << bits) - 1;
   if (stride == 1) return v;
@@ -83,8 +83,8 @@ std::vector<index_t> spatial_order(const double *points, std::size_t n, std::siz
   const std::size_t key_bits = bits * dim;
   if (key_bits <= 32) {
     // Key and index packed in one word sort as the pair (key, index); a radix sort on the key's
-    // bits made the whole ordering 0.03 s of CPU where std::sort of the pairs made it 0.12 s
-    // (10^6 random 2D points): that much less of init that one thread does alone.
+    // bits is a few times faster than std::sort of the pairs (doc/benchmarks.md): that much
+    // less of init that one thread does alone.
     Words packed(n);
 #pragma omp parallel for schedule(static) num_threads(threads)
     for (std::size_t i = 0; i < n; ++i) packed[i] = key_of(i) << 32 | static_cast<std::uint64_t>(i);

@@ -13,9 +13,8 @@ namespace ifpm::scene {
 namespace {
 
 // dt = auto: the weakly compressible limits (doc/scenes.md): acoustic CFL, viscous diffusion
-// (Morris et al.'s constant) and the body force (Monaghan's). The acoustic constant is 0.4
-// rather than the usual 0.25: the verlet predictor-corrector is stable to about 0.5 on FPM's
-// Taylor-Green, jittered particles included, and blows up at 0.75 (doc/scenes.md).
+// (Morris et al.'s constant) and the body force (Monaghan's). The acoustic constant is above
+// the usual 0.25, within the verlet predictor-corrector's measured margin (doc/scenes.md).
 constexpr double acoustic_courant = 0.4;  // dt <= 0.4 h / (c0 + |v|max)
 constexpr double viscous_safety = 0.125;   // dt <= 0.125 h^2 / nu
 constexpr double force_safety = 0.25;      // dt <= 0.25 sqrt(h / |f|)
@@ -106,8 +105,8 @@ FlowEngine::FlowEngine(const Config &config)
 
 // The extrapolated Laplacian: the Hessian's trace H and div(grad) D with order-2 gradients are
 // both exact for quadratics, with leading truncation errors of one sign whose ratio r = e_D / e_H
-// depends on the kernel and h (2.2 to 2.3 for the Wendland C2 kernel at h = 1.2 dx, over modes,
-// jitter and resolution; doc/scenes.md): (r H - D) / (r - 1) cancels them. r is measured here on
+// depends on the kernel and h, hardly on the mode, the disorder or the resolution (measured in
+// doc/scenes.md): (r H - D) / (r - 1) cancels them. r is measured here on
 // the box's lowest mode, prod_d cos(2 pi (x_d - lo_d) / L_d), at the initial particles: one
 // Laplacian and 1 + dim gradient applications, counted in the totals (no effect's).
 void FlowEngine::calibrate_extrapolation() {
