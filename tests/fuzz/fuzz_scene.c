@@ -1,7 +1,7 @@
 /* libFuzzer harness for scenes: the input bytes are a scene file's text, loaded, started and
    stepped a few times with the output files switched off. It aborts when the engine breaks a
    promise: a refused scene without a message naming "fuzz.ini", or a non-finite field or
-   du/dt after a successful call. Scenes of more than a few hundred particles (or from a file)
+   du/dt after a successful call (a flow: a non-finite velocity, or a density not positive). Scenes of more than a few hundred particles (or from a file)
    are skipped to keep every run short; ASan/UBSan catch the rest. */
 #include <math.h>
 #include <stdint.h>
@@ -55,6 +55,22 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
     return 0;
   }
   const size_t n = ifpm_scene_size(scene);
+  if (ifpm_scene_get(scene, "flow.density")) { /* a flow: velocity and density, finite, rho > 0 */
+    const size_t dim = ifpm_scene_dim(scene);
+    double *v = malloc(n * dim * sizeof *v), *rho = malloc(n * sizeof *rho);
+    for (int step = 0; v && rho && step < MAX_STEPS && ifpm_scene_steps_taken(scene) < ifpm_scene_total_steps(scene);
+         ++step) {
+      if (ifpm_scene_step(scene) != IFPM_SUCCESS) break;
+      if (ifpm_scene_get_velocity(scene, v) != IFPM_SUCCESS || ifpm_scene_get_density(scene, rho) != IFPM_SUCCESS)
+        abort();
+      require_finite(v, n * dim);
+      for (size_t i = 0; i < n; ++i)
+        if (!(rho[i] > 0 && isfinite(rho[i]))) abort();
+    }
+    free(v), free(rho);
+    ifpm_scene_free(scene);
+    return 0;
+  }
   double *u = malloc(n * sizeof *u), *dudt = malloc(n * sizeof *dudt);
   if (u && dudt && ifpm_scene_rhs(scene, dudt) == IFPM_SUCCESS) require_finite(dudt, n);
   for (int step = 0; u && step < MAX_STEPS && ifpm_scene_steps_taken(scene) < ifpm_scene_total_steps(scene); ++step) {
