@@ -42,6 +42,14 @@
     if (!(ifpm_count_ <= ifpm_bound_)) fail_msg("%s = %zu > %zu", #count, ifpm_count_, ifpm_bound_); \
   } while (0)
 
+/* value < bound, both printed on failure: error bounds stated with the value measured when the
+   bound was set (see the caller's comment). NaN never passes. */
+#define IFPM_ASSERT_BELOW(value, bound)                                                          \
+  do {                                                                                           \
+    const double ifpm_value_ = (value), ifpm_bound_ = (bound);                                   \
+    if (!(ifpm_value_ < ifpm_bound_)) fail_msg("%s = %.6g, must be below %.6g", #value, ifpm_value_, ifpm_bound_); \
+  } while (0)
+
 #define IFPM_ASSERT_OK(call)                                                            \
   do {                                                                                  \
     int ifpm_rc_ = (call);                                                              \

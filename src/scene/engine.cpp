@@ -7,6 +7,7 @@
 #include <numeric>
 
 #include "scene_error.hpp"
+#include "scoped_timer.hpp"
 
 namespace ifpm::scene {
 namespace {
@@ -18,24 +19,6 @@ constexpr double advection_courant = 0.4;  // dt <= courant / sum_d |v_d|/dx_d
 constexpr double reaction_safety = 0.5;    // dt <= safety / |k|
 constexpr std::size_t min_auto_steps = 100;
 
-// Adds the wall-clock time of its scope to a counter.
-class ScopedTimer {
- public:
-  explicit ScopedTimer(double &seconds) : seconds_(seconds), start_(std::chrono::steady_clock::now()) {}
-  ~ScopedTimer() {
-    seconds_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
-  }
-
- private:
-  double &seconds_;
-  std::chrono::steady_clock::time_point start_;
-};
-
-std::vector<std::size_t> all_indices(std::size_t n) {
-  std::vector<std::size_t> indices(n);
-  std::iota(indices.begin(), indices.end(), std::size_t{0});
-  return indices;
-}
 
 }  // namespace
 
@@ -44,7 +27,7 @@ Engine::Engine(const Config &config, const Distribution &distribution)
       distribution_(distribution),
       layout_(make_layout(config_)),
       regions_(classify(config_, layout_)),
-      points_(layout_.positions, layout_.dim, all_indices(layout_.n)) {
+      points_(layout_.positions, layout_.dim) {
   const auto start = std::chrono::steady_clock::now();
   const std::size_t n = layout_.n;
   const bool need_gradient = config_.advection.has_value();

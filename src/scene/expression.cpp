@@ -54,6 +54,11 @@ Coordinates::Coordinates(const std::vector<double> &positions, std::size_t dim_,
     for (std::size_t d = 0; d < dim; ++d) (*axes[d])[k] = positions[indices[k] * dim + d];
 }
 
+Coordinates::Coordinates(const std::vector<double> &positions, std::size_t dim_)
+    : dim(dim_), x(positions.size() / dim_, 0.0), y(x.size(), 0.0), z(x.size(), 0.0), t(x.size(), 0.0) {
+  move_to(positions);
+}
+
 void Coordinates::move_to(const std::vector<double> &positions) {
   std::vector<double> *axes[3] = {&x, &y, &z};
   for (std::size_t k = 0; k < size(); ++k)

@@ -19,6 +19,8 @@ std::string expression_problem(const std::string &text, std::size_t dim);
 struct Coordinates {
   // The points positions[i*dim ...] for i in indices.
   Coordinates(const std::vector<double> &positions, std::size_t dim, const std::vector<std::size_t> &indices);
+  // Every point of positions, in order.
+  Coordinates(const std::vector<double> &positions, std::size_t dim);
   std::size_t size() const { return x.size(); }
   // Every point moved: positions has size() points (all of them, in order).
   void move_to(const std::vector<double> &positions);

@@ -8,6 +8,7 @@
 #include <string>
 
 #include "scene_error.hpp"
+#include "scoped_timer.hpp"
 
 namespace ifpm::scene {
 namespace {
@@ -21,30 +22,12 @@ constexpr double force_safety = 0.25;      // dt <= 0.25 sqrt(h / |f|)
 constexpr double tait_gamma = 7;
 constexpr std::size_t min_auto_steps = 100;
 
-class ScopedTimer {
- public:
-  explicit ScopedTimer(double &seconds) : seconds_(seconds), start_(std::chrono::steady_clock::now()) {}
-  ~ScopedTimer() {
-    seconds_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
-  }
-
- private:
-  double &seconds_;
-  std::chrono::steady_clock::time_point start_;
-};
-
-std::vector<std::size_t> all_indices(std::size_t n) {
-  std::vector<std::size_t> indices(n);
-  std::iota(indices.begin(), indices.end(), std::size_t{0});
-  return indices;
-}
-
 const char *const axis_names[] = {"x", "y", "z"};
 
 }  // namespace
 
 FlowEngine::FlowEngine(const Config &config)
-    : config_(config), flow_(*config_.flow), points_({}, config_.dim, {}) {
+    : config_(config), flow_(*config_.flow), points_({}, config_.dim) {
   const auto start = std::chrono::steady_clock::now();
   const ParticleLayout layout = make_layout(config_);
   n_ = layout.n, dim_ = layout.dim;
@@ -52,7 +35,7 @@ FlowEngine::FlowEngine(const Config &config)
   spacing_ = layout.mean_spacing;
   mean_volume_ = std::accumulate(layout.volumes.begin(), layout.volumes.end(), 0.0) / static_cast<double>(n_);
   regions_.assign(n_, IFPM_SCENE_REGION_INTERIOR);
-  points_ = Coordinates(layout.positions, dim_, all_indices(n_));
+  points_ = Coordinates(layout.positions, dim_);
 
   state_.x = layout.positions;
   state_.v.assign(n_ * dim_, 0.0);
@@ -169,33 +152,6 @@ double FlowEngine::inverse_equation_of_state(double p) const {
   return rho0 + excess / c2;
 }
 
-std::vector<double> FlowEngine::pressure() const {
-  std::vector<double> p(n_, 0.0);
-  if (flow_.pressure_force)
-    for (std::size_t i = 0; i < n_; ++i) p[i] = equation_of_state(state_.rho[i]);
-  return p;
-}
-
-double FlowEngine::kinetic_energy() const {
-  double energy = 0;
-  for (std::size_t i = 0; i < n_; ++i) {
-    double speed2 = 0;
-    for (std::size_t d = 0; d < dim_; ++d) speed2 += state_.v[i * dim_ + d] * state_.v[i * dim_ + d];
-    energy += 0.5 * mass_[i] * speed2;
-  }
-  return energy;
-}
-
-double FlowEngine::max_speed() const {
-  double largest2 = 0;
-  for (std::size_t i = 0; i < n_; ++i) {
-    double speed2 = 0;
-    for (std::size_t d = 0; d < dim_; ++d) speed2 += state_.v[i * dim_ + d] * state_.v[i * dim_ + d];
-    largest2 = std::max(largest2, speed2);
-  }
-  return std::sqrt(largest2);
-}
-
 void FlowEngine::rates(double t, const FlowState &s, Rates &out) {
   (void)t;  // no effect depends on time yet; the integrators pass it for those that will
   const std::size_t n = n_, dim = dim_;
@@ -297,18 +253,12 @@ void FlowEngine::rates(double t, const FlowState &s, Rates &out) {
     EffectStats &effect = statistics_.effects[IFPM_SCENE_SHIFTING];
     ScopedTimer timer(effect.seconds);
     ++effect.evaluations, ++effect.counts.gradient_applications;
-    concentration_.resize(n * dim);
-    operators_->concentration_gradient(spacing_, concentration_.data());
-    double largest2 = 0;
-    for (std::size_t i = 0; i < n; ++i) {
-      double speed2 = 0;
-      for (std::size_t d = 0; d < dim; ++d) speed2 += s.v[i * dim + d] * s.v[i * dim + d];
-      largest2 = std::max(largest2, speed2);
-    }
-    const double scale = -*flow_.shifting * h_ * std::sqrt(largest2);
+    concentration_gradient_.resize(n * dim);
+    operators_->concentration_gradient(spacing_, concentration_gradient_.data());
+    const double scale = -*flow_.shifting * h_ * largest_speed(s.v, dim);
     for (std::size_t i = 0; i < n; ++i) {
       double shift[3] = {0, 0, 0};
-      for (std::size_t d = 0; d < dim; ++d) shift[d] = scale * concentration_[i * dim + d];
+      for (std::size_t d = 0; d < dim; ++d) shift[d] = scale * concentration_gradient_[i * dim + d];
       for (std::size_t d = 0; d < dim; ++d) {
         out.dx[i * dim + d] += shift[d];
         out.drho[i] += shift[d] * gradient(i, rho_at)[d];
@@ -438,60 +388,6 @@ void FlowEngine::step() {
 
 double FlowEngine::time() const {
   return steps_taken_ == total_steps_ ? config_.t_end : static_cast<double>(steps_taken_) * dt_;
-}
-
-ifpm_scene_counts FlowEngine::operation_counts() const {
-  ifpm_scene_counts counts{};
-  counts.approximator_builds = statistics_.approximator_builds;
-  counts.laplacian_stencil_builds = statistics_.stencil_builds;
-  counts.rhs_evaluations = statistics_.rhs_evaluations;
-  counts.gradient_applications = statistics_.gradient_applications;
-  counts.laplacian_applications = statistics_.laplacian_applications;
-  counts.stencil_applications = statistics_.stencil_applications;
-  return counts;
-}
-
-FlowErrors FlowEngine::errors() {
-  points_.move_to(state_.x);
-  const double t = time();
-  FlowErrors errors;
-  if (has_exact_velocity()) {
-    std::vector<double> exact(n_ * dim_);
-    for (std::size_t d = 0; d < dim_; ++d) {
-      exact_velocity_[d]->points_moved();
-      const std::vector<double> &component = exact_velocity_[d]->evaluate(t);
-      for (std::size_t i = 0; i < n_; ++i) exact[i * dim_ + d] = component[i];
-    }
-    double difference = 0, exact_sum = 0, largest = 0, largest_exact = 0;
-    for (std::size_t i = 0; i < n_; ++i) {
-      double speed2 = 0, exact2 = 0;
-      for (std::size_t d = 0; d < dim_; ++d) {
-        speed2 += state_.v[i * dim_ + d] * state_.v[i * dim_ + d];
-        exact2 += exact[i * dim_ + d] * exact[i * dim_ + d];
-      }
-      const double speed = std::sqrt(speed2), exact_speed = std::sqrt(exact2);
-      difference += std::fabs(speed - exact_speed), exact_sum += exact_speed;
-      largest = std::max(largest, speed), largest_exact = std::max(largest_exact, exact_speed);
-      errors.exact_kinetic_energy += 0.5 * mass_[i] * exact2;
-    }
-    // Where the exact flow is at rest the errors are absolute.
-    errors.l1_velocity = difference / (exact_sum > 0 ? exact_sum : static_cast<double>(n_));
-    errors.linf_velocity = std::fabs(largest - largest_exact) / (largest_exact > 0 ? largest_exact : 1.0);
-  }
-  if (has_exact_pressure()) {
-    exact_pressure_->points_moved();
-    const std::vector<double> &exact = exact_pressure_->evaluate(t);
-    const std::vector<double> p = pressure();
-    const double mean = std::accumulate(p.begin(), p.end(), 0.0) / static_cast<double>(n_);
-    const double mean_exact = std::accumulate(exact.begin(), exact.end(), 0.0) / static_cast<double>(n_);
-    double difference = 0, largest_exact = 0;
-    for (std::size_t i = 0; i < n_; ++i) {
-      difference += std::fabs((p[i] - mean) - (exact[i] - mean_exact));
-      largest_exact = std::max(largest_exact, std::fabs(exact[i]));
-    }
-    errors.l1_pressure = difference / static_cast<double>(n_) / (largest_exact > 0 ? largest_exact : 1.0);
-  }
-  return errors;
 }
 
 }  // namespace ifpm::scene

@@ -37,6 +37,9 @@ struct FlowErrors {
   double l1_velocity = 0, linf_velocity = 0, l1_pressure = 0, exact_kinetic_energy = 0;
 };
 
+// max_i |v_i| of n*dim velocities, particle-major.
+double largest_speed(const std::vector<double> &v, std::size_t dim);
+
 class FlowEngine : public Simulation {
  public:
   // Builds the particles, masses and initial state; throws SceneError.
@@ -58,8 +61,6 @@ class FlowEngine : public Simulation {
   std::size_t step_bytes() const override { return 0; }
 
   const Config &config() const { return config_; }
-  // The extrapolated Laplacian's measured error ratio (0 for the other Laplacians).
-  double extrapolation_ratio() const { return extrapolation_ratio_; }
   std::size_t dim() const { return dim_; }
   const std::vector<double> &velocity() const { return state_.v; }
   const std::vector<double> &density() const { return state_.rho; }
@@ -111,7 +112,7 @@ class FlowEngine : public Simulation {
   // scratch of a stage
   double extrapolation_ratio_ = 0;  // scene.laplacian = extrapolated: e_div_grad / e_trace, else 0
   std::vector<double> velocity_gradients_, second_derivatives_;
-  std::vector<double> fields_, gradients_, component_, laplacian_, concentration_, volumes_;  // concentration_: its gradient
+  std::vector<double> fields_, gradients_, component_, laplacian_, concentration_gradient_, volumes_;
 
   Coordinates points_;  // the moved positions, for [exact]
   std::array<std::unique_ptr<FieldExpression>, 3> exact_velocity_;

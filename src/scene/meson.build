@@ -8,7 +8,7 @@ muparser = dependency('muparser')
 scene_sources = files(
   'ini_source.cpp', 'config.cpp', 'expression.cpp', 'layout.cpp', 'boundary.cpp',
   'operators.cpp', 'distribution.cpp', 'engine.cpp', 'output.cpp', 'capi.cpp',
-  'config_keys.cpp', 'flow_config.cpp', 'flow_operators.cpp', 'flow_engine.cpp', 'vtk_frame.cpp',
+  'config_keys.cpp', 'flow_config.cpp', 'flow_operators.cpp', 'flow_engine.cpp', 'flow_diagnostics.cpp', 'vtk_frame.cpp',
 )
 scene_objects = static_library('ifpm_scene', scene_sources,
   include_directories : public_include,

@@ -13,7 +13,7 @@ test('scene_shipped', test_scene_exe, args : ['--only', 'shipped_*'],
   suite : ['scene', 'slow'], env : scene_test_env, timeout : 120)
 
 test_flow_exe = executable('test_flow', 'test_flow.c',
-  dependencies : [ifpm_dep, cmocka, m_dep],
+  dependencies : [ifpm_dep, cmocka, m_dep], include_directories : test_include,
   c_args : ['-DIFPM_SCENES_DIR="' + scenes_dir + '"'])
 test('flow', test_flow_exe, suite : ['scene'], env : scene_test_env, timeout : 300)
 

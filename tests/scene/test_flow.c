@@ -9,51 +9,15 @@
  * (release build, gcc 12, x86-64); the measured value is written next to it. */
 #define _POSIX_C_SOURCE 200809L
 
-#include <math.h>
-#include <setjmp.h>
-#include <stdarg.h>
-#include <stddef.h>
-#include <stdint.h>
-#include <stdio.h>
-#include <stdlib.h>
-#include <string.h>
 #include <unistd.h>
 
-#include <cmocka.h>
+#include "ifpm_test.h"
 
-#include <ifpm/ifpm_errno.h>
-#include <ifpm/ifpm_scene.h>
-
-static const double pi = 3.14159265358979323846;
+static const double pi = M_PI;
 
 #ifndef IFPM_SCENES_DIR
 #error "IFPM_SCENES_DIR must name examples/scenes"
 #endif
-
-#define IFPM_ASSERT_NEAR(a, b, tol) assert_near_impl((a), (b), (tol), #a, __FILE__, __LINE__)
-#define ASSERT_BELOW(value, bound) assert_below_impl((value), (bound), #value, __FILE__, __LINE__)
-#define ASSERT_OK(call) assert_ok_impl((call), #call, __FILE__, __LINE__)
-
-static void assert_near_impl(double a, double b, double tol, const char *what, const char *file, int line) {
-  if (!(fabs(a - b) <= tol)) {
-    print_error("%s = %.17g, expected %.17g within %.3g\n", what, a, b, tol);
-    _fail(file, line);
-  }
-}
-
-static void assert_below_impl(double value, double bound, const char *what, const char *file, int line) {
-  if (!(value < bound)) {
-    print_error("%s = %.6g, must be below %.6g\n", what, value, bound);
-    _fail(file, line);
-  }
-}
-
-static void assert_ok_impl(int status, const char *what, const char *file, int line) {
-  if (status != IFPM_SUCCESS) {
-    print_error("%s returned %d: %s\n", what, status, ifpm_last_error());
-    _fail(file, line);
-  }
-}
 
 /* taylor_green.ini without output files, plus (key, value) overrides ending in NULL. */
 static ifpm_scene *taylor_green(const char *first_key, ...) {
@@ -70,7 +34,7 @@ static ifpm_scene *taylor_green(const char *first_key, ...) {
     values[count] = va_arg(args, const char *);
   }
   va_end(args);
-  ASSERT_OK(ifpm_scene_set_many(scene, count, keys, values));
+  IFPM_ASSERT_OK(ifpm_scene_set_many(scene, count, keys, values));
   return scene;
 }
 
@@ -83,9 +47,9 @@ static struct flow_errors taylor_green_errors(const ifpm_scene *scene) {
   const size_t n = ifpm_scene_size(scene);
   double *x = malloc(2 * n * sizeof *x), *v = malloc(2 * n * sizeof *v), *p = malloc(n * sizeof *p);
   assert_non_null(x), assert_non_null(v), assert_non_null(p);
-  ASSERT_OK(ifpm_scene_get_positions(scene, x));
-  ASSERT_OK(ifpm_scene_get_velocity(scene, v));
-  ASSERT_OK(ifpm_scene_get_pressure(scene, p));
+  IFPM_ASSERT_OK(ifpm_scene_get_positions(scene, x));
+  IFPM_ASSERT_OK(ifpm_scene_get_velocity(scene, v));
+  IFPM_ASSERT_OK(ifpm_scene_get_pressure(scene, p));
   const double t = ifpm_scene_time(scene), b = -8 * pi * pi / 100;
   double difference = 0, exact_sum = 0, largest = 0, largest_exact = 0, p_mean = 0, pe_mean = 0;
   double *pe = malloc(n * sizeof *pe);
@@ -113,8 +77,8 @@ static int all_finite(const ifpm_scene *scene) {
   const size_t n = ifpm_scene_size(scene), dim = ifpm_scene_dim(scene);
   double *v = malloc(n * dim * sizeof *v), *rho = malloc(n * sizeof *rho);
   assert_non_null(v), assert_non_null(rho);
-  ASSERT_OK(ifpm_scene_get_velocity(scene, v));
-  ASSERT_OK(ifpm_scene_get_density(scene, rho));
+  IFPM_ASSERT_OK(ifpm_scene_get_velocity(scene, v));
+  IFPM_ASSERT_OK(ifpm_scene_get_density(scene, rho));
   int finite = 1;
   for (size_t i = 0; i < n * dim; ++i) finite = finite && isfinite(v[i]);
   for (size_t i = 0; i < n; ++i) finite = finite && isfinite(rho[i]) && rho[i] > 0;
@@ -130,19 +94,19 @@ static void taylor_green_fpm_converges(void **state) {
   const char *sizes[2] = {"16 16", "32 32"};
   for (int k = 0; k < 2; ++k) {
     ifpm_scene *scene = taylor_green("particles.n", sizes[k], "time.t_end", "0.5", NULL);
-    ASSERT_OK(ifpm_scene_run(scene, NULL, NULL));
+    IFPM_ASSERT_OK(ifpm_scene_run(scene, NULL, NULL));
     IFPM_ASSERT_NEAR(ifpm_scene_time(scene), 0.5, 0);
     const struct flow_errors e = taylor_green_errors(scene);
     l1[k] = e.l1_velocity;
-    ASSERT_BELOW(e.linf_velocity, 2 * l1[k] + 1e-3);
+    IFPM_ASSERT_BELOW(e.linf_velocity, 2 * l1[k] + 1e-3);
     ifpm_scene_free(scene);
   }
   /* The shipped extrapolated Laplacian: at t = 0.5 the error is the start's transient, which
      falls faster than second order; the Hessian's trace alone gives 0.0072 and 0.0018 here and
      grows with time (doc/scenes.md). */
-  ASSERT_BELOW(l1[0], 0.035);  /* measured 0.0175 */
-  ASSERT_BELOW(l1[1], 0.008);  /* measured 0.0038 */
-  ASSERT_BELOW(l1[1], 0.35 * l1[0]);  /* measured 0.22 */
+  IFPM_ASSERT_BELOW(l1[0], 0.035);  /* measured 0.0175 */
+  IFPM_ASSERT_BELOW(l1[1], 0.008);  /* measured 0.0038 */
+  IFPM_ASSERT_BELOW(l1[1], 0.35 * l1[0]);  /* measured 0.22 */
 }
 
 /* To t = 2 at 32 x 32 the extrapolated Laplacian leaves about a third of the trace's error:
@@ -153,23 +117,23 @@ static void extrapolated_laplacian_removes_the_slow_decay(void **state) {
   const char *laplacians[2] = {"hessian_trace", "extrapolated"};
   for (int k = 0; k < 2; ++k) {
     ifpm_scene *scene = taylor_green("particles.n", "32 32", "scene.laplacian", laplacians[k], NULL);
-    ASSERT_OK(ifpm_scene_run(scene, NULL, NULL));
+    IFPM_ASSERT_OK(ifpm_scene_run(scene, NULL, NULL));
     assert_string_equal(ifpm_scene_laplacian(scene), laplacians[k]);
     l1[k] = taylor_green_errors(scene).l1_velocity;
     ifpm_scene_free(scene);
   }
-  ASSERT_BELOW(l1[1], 0.5 * l1[0]);  /* measured 0.0059 against 0.0161 */
-  ASSERT_BELOW(l1[1], 0.012);
+  IFPM_ASSERT_BELOW(l1[1], 0.5 * l1[0]);  /* measured 0.0059 against 0.0161 */
+  IFPM_ASSERT_BELOW(l1[1], 0.012);
 }
 
 static void taylor_green_sph_stays_finite(void **state) {
   (void)state;
   ifpm_scene *scene = taylor_green("particles.n", "16 16", "time.t_end", "0.5", "scene.method", "sph",
                                    "scene.laplacian", "auto", NULL);
-  ASSERT_OK(ifpm_scene_run(scene, NULL, NULL));
+  IFPM_ASSERT_OK(ifpm_scene_run(scene, NULL, NULL));
   assert_true(all_finite(scene));
   const struct flow_errors e = taylor_green_errors(scene);
-  ASSERT_BELOW(e.l1_velocity, 0.2); /* measured 0.085 */
+  IFPM_ASSERT_BELOW(e.l1_velocity, 0.2); /* measured 0.085 */
   ifpm_scene_free(scene);
 }
 
@@ -186,10 +150,10 @@ static void flow_counts_follow_the_effects(void **state) {
     ifpm_scene *scene = taylor_green("particles.n", "12 12", "time.dt", "0.001", "time.t_end", "0.005",
                                      "time.integrator", cases[c].integrator, "scene.laplacian", "hessian_trace",
                                      NULL);
-    ASSERT_OK(ifpm_scene_run(scene, NULL, NULL));
+    IFPM_ASSERT_OK(ifpm_scene_run(scene, NULL, NULL));
     assert_int_equal(ifpm_scene_steps_taken(scene), steps);
     ifpm_scene_counts counts;
-    ASSERT_OK(ifpm_scene_operation_counts(scene, &counts));
+    IFPM_ASSERT_OK(ifpm_scene_operation_counts(scene, &counts));
     const size_t e = cases[c].evaluations;
     assert_int_equal(counts.approximator_builds, e);
     assert_int_equal(counts.rhs_evaluations, e);
@@ -203,12 +167,12 @@ static void flow_counts_follow_the_effects(void **state) {
     assert_int_equal(counts.boundary_impositions, 0);
     size_t evaluations = 0, gradients = 0, laplacians = 0;
     for (int effect = IFPM_SCENE_PRESSURE; effect <= IFPM_SCENE_SHIFTING; ++effect) {
-      ASSERT_OK(ifpm_scene_effect_evaluations(scene, effect, &evaluations));
+      IFPM_ASSERT_OK(ifpm_scene_effect_evaluations(scene, effect, &evaluations));
       assert_int_equal(evaluations, effect == IFPM_SCENE_BODY_FORCE ? 0 : e);
     }
-    ASSERT_OK(ifpm_scene_effect_stats(scene, IFPM_SCENE_VISCOSITY, &gradients, &laplacians, NULL));
+    IFPM_ASSERT_OK(ifpm_scene_effect_stats(scene, IFPM_SCENE_VISCOSITY, &gradients, &laplacians, NULL));
     assert_int_equal(gradients, 0), assert_int_equal(laplacians, dim * e);
-    ASSERT_OK(ifpm_scene_effect_stats(scene, IFPM_SCENE_PRESSURE, &gradients, &laplacians, NULL));
+    IFPM_ASSERT_OK(ifpm_scene_effect_stats(scene, IFPM_SCENE_PRESSURE, &gradients, &laplacians, NULL));
     assert_int_equal(gradients, e), assert_int_equal(laplacians, 0);
     ifpm_scene_free(scene);
   }
@@ -217,15 +181,15 @@ static void flow_counts_follow_the_effects(void **state) {
      at every evaluation, and its calibration at the start (one Laplacian, 1 + dim gradients). */
   {
     ifpm_scene *scene = taylor_green("particles.n", "12 12", "time.dt", "0.001", "time.t_end", "0.005", NULL);
-    ASSERT_OK(ifpm_scene_run(scene, NULL, NULL));
+    IFPM_ASSERT_OK(ifpm_scene_run(scene, NULL, NULL));
     ifpm_scene_counts counts;
-    ASSERT_OK(ifpm_scene_operation_counts(scene, &counts));
+    IFPM_ASSERT_OK(ifpm_scene_operation_counts(scene, &counts));
     const size_t e = steps + 1;
     assert_int_equal(counts.approximator_builds, e);
     assert_int_equal(counts.gradient_applications, (dim + 2 + dim * dim) * e + 1 + dim);
     assert_int_equal(counts.laplacian_applications, (dim + 1) * e + 1);
     size_t gradients = 0;
-    ASSERT_OK(ifpm_scene_effect_stats(scene, IFPM_SCENE_VISCOSITY, &gradients, NULL, NULL));
+    IFPM_ASSERT_OK(ifpm_scene_effect_stats(scene, IFPM_SCENE_VISCOSITY, &gradients, NULL, NULL));
     assert_int_equal(gradients, dim * dim * e);
     ifpm_scene_free(scene);
   }
@@ -234,9 +198,9 @@ static void flow_counts_follow_the_effects(void **state) {
   ifpm_scene *scene = taylor_green("particles.n", "12 12", "time.dt", "0.001", "time.t_end", "0.005",
                                    "effects.viscosity", "", "effects.density_diffusion", "",
                                    "effects.shifting", "", NULL);
-  ASSERT_OK(ifpm_scene_run(scene, NULL, NULL));
+  IFPM_ASSERT_OK(ifpm_scene_run(scene, NULL, NULL));
   ifpm_scene_counts counts;
-  ASSERT_OK(ifpm_scene_operation_counts(scene, &counts));
+  IFPM_ASSERT_OK(ifpm_scene_operation_counts(scene, &counts));
   assert_int_equal(counts.laplacian_applications, 0);
   assert_int_equal(counts.gradient_applications, (dim + 1) * (steps + 1));
   assert_string_equal(ifpm_scene_laplacian(scene), "");
@@ -263,14 +227,14 @@ static void uniform_acceleration_is_exact(void **state) {
     snprintf(text, sizeof text, at_rest, method);
     ifpm_scene *scene = ifpm_scene_load_string(text, "at_rest.ini");
     assert_non_null(scene);
-    ASSERT_OK(ifpm_scene_start(scene));
+    IFPM_ASSERT_OK(ifpm_scene_start(scene));
     double x0[128], x[128], v[128], rho[64], p[64];
-    ASSERT_OK(ifpm_scene_get_positions(scene, x0));
-    ASSERT_OK(ifpm_scene_run(scene, NULL, NULL));
-    ASSERT_OK(ifpm_scene_get_positions(scene, x));
-    ASSERT_OK(ifpm_scene_get_velocity(scene, v));
-    ASSERT_OK(ifpm_scene_get_density(scene, rho));
-    ASSERT_OK(ifpm_scene_get_pressure(scene, p));
+    IFPM_ASSERT_OK(ifpm_scene_get_positions(scene, x0));
+    IFPM_ASSERT_OK(ifpm_scene_run(scene, NULL, NULL));
+    IFPM_ASSERT_OK(ifpm_scene_get_positions(scene, x));
+    IFPM_ASSERT_OK(ifpm_scene_get_velocity(scene, v));
+    IFPM_ASSERT_OK(ifpm_scene_get_density(scene, rho));
+    IFPM_ASSERT_OK(ifpm_scene_get_pressure(scene, p));
     const double t = 0.3, f[2] = {0.5, -1}, v0[2] = {0.25, 0};
     for (size_t i = 0; i < 64; ++i) {
       for (int d = 0; d < 2; ++d) {
@@ -289,9 +253,9 @@ static void uniform_acceleration_is_exact(void **state) {
 static void periodic_grid_and_jitter(void **state) {
   (void)state;
   ifpm_scene *scene = taylor_green("particles.n", "10 10", "time.t_end", "0.001", NULL);
-  ASSERT_OK(ifpm_scene_start(scene));
+  IFPM_ASSERT_OK(ifpm_scene_start(scene));
   double x[200], jittered[200], again[200];
-  ASSERT_OK(ifpm_scene_get_positions(scene, x));
+  IFPM_ASSERT_OK(ifpm_scene_get_positions(scene, x));
   for (size_t i = 0; i < 100; ++i) {
     IFPM_ASSERT_NEAR(x[2 * i], (i % 10 + 0.5) / 10, 1e-15);  /* x runs fastest, cell-centred */
     IFPM_ASSERT_NEAR(x[2 * i + 1], (i / 10 + 0.5) / 10, 1e-15);
@@ -299,8 +263,8 @@ static void periodic_grid_and_jitter(void **state) {
   ifpm_scene_free(scene);
   for (int k = 0; k < 2; ++k) {
     scene = taylor_green("particles.n", "10 10", "time.t_end", "0.001", "particles.jitter", "0.2", NULL);
-    ASSERT_OK(ifpm_scene_start(scene));
-    ASSERT_OK(ifpm_scene_get_positions(scene, k == 0 ? jittered : again));
+    IFPM_ASSERT_OK(ifpm_scene_start(scene));
+    IFPM_ASSERT_OK(ifpm_scene_get_positions(scene, k == 0 ? jittered : again));
     ifpm_scene_free(scene);
   }
   double largest = 0;
@@ -310,7 +274,7 @@ static void periodic_grid_and_jitter(void **state) {
     largest = fmax(largest, hypot(dx, dy));
     for (int d = 0; d < 2; ++d) assert_true(jittered[2 * i + d] >= 0 && jittered[2 * i + d] < 1);
   }
-  ASSERT_BELOW(largest, 0.2 * 0.1 + 1e-15);
+  IFPM_ASSERT_BELOW(largest, 0.2 * 0.1 + 1e-15);
   assert_true(largest > 0.1 * 0.1);  /* the offsets fill the disc: 100 draws reach its outer half */
   assert_memory_equal(jittered, again, sizeof jittered);  /* seeded */
 }
@@ -323,7 +287,7 @@ static void csv_columns_agree_with_the_getters(void **state) {
   close(fd);
   ifpm_scene *scene = taylor_green("particles.n", "12 12", "time.t_end", "0.05", "output.csv", csv,
                                    "output.every", "1000", NULL);
-  ASSERT_OK(ifpm_scene_run(scene, NULL, NULL));
+  IFPM_ASSERT_OK(ifpm_scene_run(scene, NULL, NULL));
   FILE *file = fopen(csv, "r");
   assert_non_null(file);
   char header[256], line[512], last[512] = "";
@@ -346,17 +310,18 @@ static void csv_columns_agree_with_the_getters(void **state) {
   IFPM_ASSERT_NEAR(linf, e.linf_velocity, 1e-6 * e.linf_velocity);
   IFPM_ASSERT_NEAR(l1_p, e.l1_pressure, 1e-6 * e.l1_pressure);
   double api_l1 = 0, api_linf = 0, api_l1_p = 0;
-  ASSERT_OK(ifpm_scene_flow_errors(scene, &api_l1, &api_linf, &api_l1_p));
-  IFPM_ASSERT_NEAR(api_l1, e.l1_velocity, 1e-12), IFPM_ASSERT_NEAR(api_linf, e.linf_velocity, 1e-12);
+  IFPM_ASSERT_OK(ifpm_scene_flow_errors(scene, &api_l1, &api_linf, &api_l1_p));
+  IFPM_ASSERT_NEAR(api_l1, e.l1_velocity, 1e-12);
+  IFPM_ASSERT_NEAR(api_linf, e.linf_velocity, 1e-12);
   IFPM_ASSERT_NEAR(api_l1_p, e.l1_pressure, 1e-12);
   /* masses rho_i(0) V_i: the density starts at 1 + p / c0^2 on cells of 1/144 */
   const size_t n = 144;
   double x0[288], v[288], rho[144], largest = 0, kinetic = 0;
-  ASSERT_OK(ifpm_scene_get_velocity(scene, v));
+  IFPM_ASSERT_OK(ifpm_scene_get_velocity(scene, v));
   ifpm_scene *start = taylor_green("particles.n", "12 12", NULL);
-  ASSERT_OK(ifpm_scene_start(start));
-  ASSERT_OK(ifpm_scene_get_positions(start, x0));
-  ASSERT_OK(ifpm_scene_get_density(start, rho));
+  IFPM_ASSERT_OK(ifpm_scene_start(start));
+  IFPM_ASSERT_OK(ifpm_scene_get_positions(start, x0));
+  IFPM_ASSERT_OK(ifpm_scene_get_density(start, rho));
   for (size_t i = 0; i < n; ++i) {
     const double p0 = -(cos(4 * pi * x0[2 * i]) + cos(4 * pi * x0[2 * i + 1])) / 4;
     IFPM_ASSERT_NEAR(rho[i], 1 + p0 / 100, 1e-15);
@@ -373,11 +338,11 @@ static void tait_pressure_starts_as_given(void **state) {
   (void)state;
   ifpm_scene *scene = taylor_green("particles.n", "12 12", "effects.pressure", "tait", "flow.background_pressure",
                                    "0.5", NULL);
-  ASSERT_OK(ifpm_scene_start(scene));
+  IFPM_ASSERT_OK(ifpm_scene_start(scene));
   double x[288], p[144], rho[144];
-  ASSERT_OK(ifpm_scene_get_positions(scene, x));
-  ASSERT_OK(ifpm_scene_get_pressure(scene, p));
-  ASSERT_OK(ifpm_scene_get_density(scene, rho));
+  IFPM_ASSERT_OK(ifpm_scene_get_positions(scene, x));
+  IFPM_ASSERT_OK(ifpm_scene_get_pressure(scene, p));
+  IFPM_ASSERT_OK(ifpm_scene_get_density(scene, rho));
   for (size_t i = 0; i < 144; ++i) {
     const double p0 = -(cos(4 * pi * x[2 * i]) + cos(4 * pi * x[2 * i + 1])) / 4;
     IFPM_ASSERT_NEAR(p[i], p0, 1e-12);
@@ -392,26 +357,26 @@ static void tait_pressure_starts_as_given(void **state) {
 static void failed_step_changes_nothing(void **state) {
   (void)state;
   ifpm_scene *scene = taylor_green("particles.n", "12 12", "time.dt", "0.05", "time.t_end", "1", NULL);
-  ASSERT_OK(ifpm_scene_start(scene));
+  IFPM_ASSERT_OK(ifpm_scene_start(scene));
   double v0[288], rho0[144], x0[288], v[288], rho[144], x[288];
   ifpm_scene_counts before, after;
   int status = IFPM_SUCCESS;
   size_t good_steps = 0;
   for (; good_steps < 20 && (status = ifpm_scene_step(scene)) == IFPM_SUCCESS; ++good_steps) {
-    ASSERT_OK(ifpm_scene_get_velocity(scene, v0));
-    ASSERT_OK(ifpm_scene_get_density(scene, rho0));
-    ASSERT_OK(ifpm_scene_get_positions(scene, x0));
-    ASSERT_OK(ifpm_scene_operation_counts(scene, &before));
+    IFPM_ASSERT_OK(ifpm_scene_get_velocity(scene, v0));
+    IFPM_ASSERT_OK(ifpm_scene_get_density(scene, rho0));
+    IFPM_ASSERT_OK(ifpm_scene_get_positions(scene, x0));
+    IFPM_ASSERT_OK(ifpm_scene_operation_counts(scene, &before));
   }
   assert_int_equal(status, IFPM_EDOM);  /* dt is 14 times the acoustic limit */
   assert_non_null(strstr(ifpm_last_error(), "taylor_green.ini: at t = "));
   assert_true(good_steps > 0);
   for (int again = 0; again < 2; ++again) {
     assert_int_equal(ifpm_scene_steps_taken(scene), good_steps);
-    ASSERT_OK(ifpm_scene_get_velocity(scene, v));
-    ASSERT_OK(ifpm_scene_get_density(scene, rho));
-    ASSERT_OK(ifpm_scene_get_positions(scene, x));
-    ASSERT_OK(ifpm_scene_operation_counts(scene, &after));
+    IFPM_ASSERT_OK(ifpm_scene_get_velocity(scene, v));
+    IFPM_ASSERT_OK(ifpm_scene_get_density(scene, rho));
+    IFPM_ASSERT_OK(ifpm_scene_get_positions(scene, x));
+    IFPM_ASSERT_OK(ifpm_scene_operation_counts(scene, &after));
     assert_memory_equal(v, v0, sizeof v), assert_memory_equal(rho, rho0, sizeof rho);
     assert_memory_equal(x, x0, sizeof x), assert_memory_equal(&after, &before, sizeof after);
     assert_int_equal(ifpm_scene_step(scene), IFPM_EDOM);
@@ -510,9 +475,9 @@ static void malformed_flows_are_refused(void **state) {
                                  "[exact]\nu = 0\nv = 0\n[time]\nt_end = 1\n",
                                  "no_pressure.ini");
   assert_non_null(scene);
-  ASSERT_OK(ifpm_scene_start(scene));
+  IFPM_ASSERT_OK(ifpm_scene_start(scene));
   double l1 = -1, l1_p = -1;
-  ASSERT_OK(ifpm_scene_flow_errors(scene, &l1, NULL, NULL));
+  IFPM_ASSERT_OK(ifpm_scene_flow_errors(scene, &l1, NULL, NULL));
   IFPM_ASSERT_NEAR(l1, 0, 0);  /* at rest, exactly: absolute */
   assert_int_equal(ifpm_scene_flow_errors(scene, &l1, NULL, &l1_p), IFPM_EINVAL);
   assert_non_null(strstr(ifpm_last_error(), "gives no [exact] p"));
@@ -522,16 +487,16 @@ static void malformed_flows_are_refused(void **state) {
   char path[512];
   snprintf(path, sizeof path, "%s/heat2d.ini", IFPM_SCENES_DIR);
   scene = ifpm_scene_load_file(path);
-  ASSERT_OK(ifpm_scene_set(scene, "output.vtk", ""));
-  ASSERT_OK(ifpm_scene_set(scene, "output.csv", ""));
-  ASSERT_OK(ifpm_scene_start(scene));
+  IFPM_ASSERT_OK(ifpm_scene_set(scene, "output.vtk", ""));
+  IFPM_ASSERT_OK(ifpm_scene_set(scene, "output.csv", ""));
+  IFPM_ASSERT_OK(ifpm_scene_start(scene));
   double *values = calloc(2 * ifpm_scene_size(scene), sizeof *values);
   assert_int_equal(ifpm_scene_get_velocity(scene, values), IFPM_EINVAL);
   assert_int_equal(ifpm_scene_get_density(scene, values), IFPM_EINVAL);
   assert_int_equal(values[0], 0);
   ifpm_scene_free(scene);
   scene = taylor_green("particles.n", "12 12", NULL);
-  ASSERT_OK(ifpm_scene_start(scene));
+  IFPM_ASSERT_OK(ifpm_scene_start(scene));
   assert_int_equal(ifpm_scene_get_field(scene, values), IFPM_EINVAL);
   assert_non_null(strstr(ifpm_last_error(), "is a flow"));
   free(values);
